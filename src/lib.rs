@@ -1,0 +1,9 @@
+//! # hzd-ndob
+//!
+//! Simulation and analysis of underactuated planar bipedal robots under hybrid-zero-dynamics
+//! control with a hybrid nonlinear disturbance observer.
+//!
+//! The data flow is one way: [`model`] (robot description and its algorithms) → gait →
+//! controller/observer → simulator → analysis → output.
+
+pub mod model;

@@ -1,0 +1,272 @@
+//! The robot: an immutable planar biped description ([`Model`]) and the per-step
+//! scratch space its algorithms write into ([`Data`]), as in Pinocchio.
+//!
+//! Conventions: the model is rooted at the stance foot (an unactuated pivot, joint 0),
+//! followed by the N−1 actuated joints, so `B = [0; I]`. Positions are `(x, z)`
+//! relative to the stance foot, x forward, z up; planar angles are counter-clockwise
+//! from x towards z. Joint coordinates are the URDF joint positions.
+
+pub mod builtin;
+mod dynamics;
+mod error;
+mod impact;
+pub mod spec;
+
+pub use dynamics::*;
+pub use error::ModelError;
+pub use impact::{impact_map, impact_matrix, relabel, ImpactResult};
+pub use spec::{Description, ModelSpec};
+
+use nalgebra::{SMatrix, SVector, Vector2};
+use std::path::Path;
+
+/// N×N matrix.
+pub type MatN<const N: usize> = SMatrix<f64, N, N>;
+/// N-vector.
+pub type VecN<const N: usize> = SVector<f64, N>;
+
+/// A point (with orientation) rigidly attached to a body: every URDF link is a frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub name: String,
+    pub body: usize,
+    pub offset: Vector2<f64>,
+    pub angle: f64,
+}
+
+/// Immutable description of a planar biped with `N` joints (N−1 actuated).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model<const N: usize> {
+    pub name: String,
+    /// URDF joint names in model order (joint 0 is the stance-foot pivot).
+    pub joint_names: Vec<String>,
+    /// URDF link moved by each joint.
+    pub link_names: Vec<String>,
+    /// Parent body of each body (`usize::MAX` for the pivot body).
+    pub parent: [usize; N],
+    /// Joint position in the parent frame.
+    pub offset: [Vector2<f64>; N],
+    pub angle0: [f64; N],
+    pub sign: [f64; N],
+    pub mass: [f64; N],
+    /// Centre of mass in the body frame.
+    pub com: [Vector2<f64>; N],
+    /// Inertia about the centre of mass (plane normal), kg·m².
+    pub inertia: [f64; N],
+    /// `ancestor[i][j]`: joint j lies on the path from the pivot to body i (j ≤ i).
+    pub ancestor: [[bool; N]; N],
+    pub total_mass: f64,
+    pub gravity: f64,
+    pub mu: f64,
+    pub rotor_inertia: f64,
+    /// Torque limits of the actuated joints, N·m (length N−1).
+    pub torque_limit: Vec<f64>,
+    pub frames: Vec<Frame>,
+    pub swing_foot: usize,
+    pub hip: usize,
+    pub torso: Option<usize>,
+    /// Leg-swap body permutation (new body b is physically old body `mirror[b]`).
+    pub mirror: [usize; N],
+    /// Relabelling `q⁺ = R q⁻ + c`, `q̇⁺ = R q̇⁻`.
+    pub relabel_matrix: MatN<N>,
+    pub relabel_offset: VecN<N>,
+}
+
+/// Sentinel parent of the pivot body.
+pub const ROOT: usize = usize::MAX;
+
+impl<const N: usize> Model<N> {
+    /// Build from a validated spec; fails if the spec does not have N joints or M(q) is singular.
+    pub fn from_spec(spec: &ModelSpec) -> Result<Self, ModelError> {
+        if spec.bodies.len() != N {
+            return Err(ModelError::Invalid(format!(
+                "model '{}' has {} joints, not {}",
+                spec.name,
+                spec.bodies.len(),
+                N
+            )));
+        }
+        let b = &spec.bodies;
+        let mut ancestor = [[false; N]; N];
+        for (i, row) in ancestor.iter_mut().enumerate() {
+            let mut j = Some(i);
+            while let Some(x) = j {
+                row[x] = true;
+                j = b[x].parent;
+            }
+        }
+        let model = Model {
+            name: spec.name.clone(),
+            joint_names: b.iter().map(|x| x.joint.clone()).collect(),
+            link_names: b.iter().map(|x| x.link.clone()).collect(),
+            parent: std::array::from_fn(|i| b[i].parent.unwrap_or(ROOT)),
+            offset: std::array::from_fn(|i| Vector2::new(b[i].offset[0], b[i].offset[1])),
+            angle0: std::array::from_fn(|i| b[i].angle0),
+            sign: std::array::from_fn(|i| b[i].sign),
+            mass: std::array::from_fn(|i| b[i].mass),
+            com: std::array::from_fn(|i| Vector2::new(b[i].com[0], b[i].com[1])),
+            inertia: std::array::from_fn(|i| b[i].inertia),
+            ancestor,
+            total_mass: b.iter().map(|x| x.mass).sum(),
+            gravity: spec.gravity,
+            mu: spec.mu,
+            rotor_inertia: spec.rotor_inertia,
+            torque_limit: spec.torque_limit.clone(),
+            frames: spec
+                .frames
+                .iter()
+                .map(|f| Frame {
+                    name: f.name.clone(),
+                    body: f.body,
+                    offset: Vector2::new(f.offset[0], f.offset[1]),
+                    angle: f.angle,
+                })
+                .collect(),
+            swing_foot: spec.swing_foot,
+            hip: spec.hip,
+            torso: spec.torso,
+            mirror: std::array::from_fn(|i| spec.mirror[i]),
+            relabel_matrix: MatN::<N>::from_fn(|i, j| spec.relabel_matrix[i][j]),
+            relabel_offset: VecN::<N>::from_fn(|i, _| spec.relabel_offset[i]),
+        };
+        model.check_mass_matrix()?;
+        Ok(model)
+    }
+
+    /// Reject models whose M(q) is singular (a joint that moves no mass or inertia).
+    fn check_mass_matrix(&self) -> Result<(), ModelError> {
+        let mut data = Data::new(self);
+        for k in 0..3 {
+            let q = VecN::<N>::from_fn(|i, _| 0.3 * k as f64 * (1.0 + i as f64).sin());
+            let m = *crba(self, &mut data, &q);
+            let scale = m.diagonal().amax().max(1e-300);
+            let ok = m.cholesky().map(|c| {
+                let d = c.l_dirty().diagonal();
+                d.iter().all(|x| x * x > 1e-12 * scale)
+            });
+            if ok != Some(true) {
+                let mut hint = String::new();
+                for i in 0..N {
+                    let moved: f64 = (0..N)
+                        .filter(|&b| self.ancestor[b][i])
+                        .map(|b| self.mass[b] + self.inertia[b])
+                        .sum();
+                    if moved == 0.0 {
+                        hint =
+                            format!(": joint '{}' moves no mass or inertia", self.joint_names[i]);
+                        break;
+                    }
+                }
+                return Err(ModelError::SingularMass {
+                    q: q.iter().copied().collect(),
+                    hint,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The actuation matrix `B = [0; I]` (N × N−1), row by row.
+    pub fn actuation_matrix(&self) -> Vec<Vec<f64>> {
+        (0..N)
+            .map(|i| {
+                (0..N - 1)
+                    .map(|j| if i == j + 1 { 1.0 } else { 0.0 })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Generalised force `B u` of the N−1 motor torques `u`.
+    pub fn actuation(&self, u: &[f64]) -> VecN<N> {
+        assert_eq!(u.len(), N - 1, "one torque per actuated joint");
+        VecN::<N>::from_fn(|i, _| if i == 0 { 0.0 } else { u[i - 1] })
+    }
+
+    /// Index of a frame by name.
+    pub fn frame_id(&self, name: &str) -> Option<usize> {
+        self.frames.iter().position(|f| f.name == name)
+    }
+
+    /// Names of all frames, comma separated (for error messages).
+    pub fn frame_list(&self) -> String {
+        self.frames
+            .iter()
+            .map(|f| f.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// A model of any supported size, for code that learns N at run time (CLI, files).
+#[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)] // one model per program: size is irrelevant
+pub enum AnyModel {
+    N2(Model<2>),
+    N3(Model<3>),
+    N4(Model<4>),
+    N5(Model<5>),
+    N6(Model<6>),
+    N7(Model<7>),
+}
+
+/// Run `$body` with `$m` bound to the concrete `Model<N>` inside an [`AnyModel`].
+#[macro_export]
+macro_rules! with_model {
+    ($any:expr, $m:ident => $body:expr) => {
+        match $any {
+            $crate::model::AnyModel::N2($m) => $body,
+            $crate::model::AnyModel::N3($m) => $body,
+            $crate::model::AnyModel::N4($m) => $body,
+            $crate::model::AnyModel::N5($m) => $body,
+            $crate::model::AnyModel::N6($m) => $body,
+            $crate::model::AnyModel::N7($m) => $body,
+        }
+    };
+}
+
+impl AnyModel {
+    /// Build from a validated spec.
+    pub fn from_spec(spec: &ModelSpec) -> Result<Self, ModelError> {
+        Ok(match spec.bodies.len() {
+            2 => AnyModel::N2(Model::from_spec(spec)?),
+            3 => AnyModel::N3(Model::from_spec(spec)?),
+            4 => AnyModel::N4(Model::from_spec(spec)?),
+            5 => AnyModel::N5(Model::from_spec(spec)?),
+            6 => AnyModel::N6(Model::from_spec(spec)?),
+            7 => AnyModel::N7(Model::from_spec(spec)?),
+            n => return Err(ModelError::UnsupportedSize(n)),
+        })
+    }
+
+    /// Load a built-in model by name (`rabbit`, `three-link`) or a `.urdf`/`.toml` file.
+    pub fn load(name_or_path: &str) -> Result<Self, ModelError> {
+        let spec = if let Some(spec) = builtin::spec(name_or_path) {
+            spec?
+        } else {
+            let p = Path::new(name_or_path);
+            if !p.exists() {
+                return Err(if p.extension().is_some() {
+                    ModelError::Io {
+                        path: name_or_path.to_string(),
+                        reason: "no such file".into(),
+                    }
+                } else {
+                    ModelError::UnknownModel(name_or_path.to_string())
+                });
+            }
+            spec::load_path(p)?
+        };
+        Self::from_spec(&spec)
+    }
+
+    /// Number of joints.
+    pub fn nq(&self) -> usize {
+        with_model!(self, m => m.joint_names.len())
+    }
+
+    /// The model's name.
+    pub fn name(&self) -> &str {
+        with_model!(self, m => &m.name)
+    }
+}

@@ -1,0 +1,806 @@
+//! Loading a planar biped from URDF plus a small biped description (sidecar TOML),
+//! into a size-independent [`ModelSpec`] that [`crate::model::Model`] is built from.
+
+use super::error::ModelError;
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use serde::Deserialize;
+use std::collections::HashMap;
+use std::f64::consts::PI;
+use std::path::Path;
+
+/// One moving body: a URDF link attached by a revolute joint, with every link
+/// welded to it by fixed joints merged in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodySpec {
+    /// The URDF link that carries the joint.
+    pub link: String,
+    /// The URDF name of the joint that moves this body.
+    pub joint: String,
+    /// Parent body, `None` for the stance-foot pivot body.
+    pub parent: Option<usize>,
+    /// Joint position in the parent body frame, `(x, z)` in metres.
+    pub offset: [f64; 2],
+    /// Planar angle of the body frame in the parent frame at `q = 0` (counter-clockwise
+    /// from x towards z, radians).
+    pub angle0: f64,
+    /// `+1` or `-1`: the body turns by `sign · q` (planar, counter-clockwise) when the joint turns by `q`.
+    pub sign: f64,
+    /// Mass in kg.
+    pub mass: f64,
+    /// Centre of mass in the body frame `(x, z)`.
+    pub com: [f64; 2],
+    /// Rotational inertia about the centre of mass, about the plane normal, kg·m².
+    pub inertia: f64,
+    /// Effort limit from the URDF (`<limit effort>`), N·m, if given and positive.
+    pub effort: Option<f64>,
+}
+
+/// A named point with orientation rigidly attached to a body (every URDF link is one).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameSpec {
+    pub name: String,
+    pub body: usize,
+    pub offset: [f64; 2],
+    pub angle: f64,
+}
+
+/// What a biped needs beyond URDF: the sidecar TOML (see `models/*.toml`).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Description {
+    /// Short name of the model (defaults to the URDF robot name).
+    pub name: Option<String>,
+    /// Path of the URDF, relative to the description file.
+    pub urdf: Option<String>,
+    /// The frame at the tip of the swing leg (the switching surface is its height).
+    pub swing_foot: String,
+    /// The hip frame (where the paper pushes).
+    pub hip: String,
+    /// The torso link, used for torso-angle fall checks.
+    pub torso: Option<String>,
+    /// Pairs of links that swap roles at impact (stance leg ↔ swing leg).
+    pub mirror: Vec<[String; 2]>,
+    /// Coulomb friction coefficient of the foot–ground contact.
+    #[serde(default = "default_mu")]
+    pub mu: f64,
+    /// Actuator torque limit, N·m: one number for all actuated joints, or one per actuated joint.
+    pub torque_limit: Option<TorqueLimit>,
+    /// Reflected rotor inertia added to each actuated joint's diagonal of M (kg·m²), default 0.
+    #[serde(default)]
+    pub rotor_inertia: f64,
+    /// Gravitational acceleration (m/s², along −z), default 9.81.
+    #[serde(default = "default_gravity")]
+    pub gravity: f64,
+}
+
+fn default_mu() -> f64 {
+    0.7
+}
+fn default_gravity() -> f64 {
+    9.81
+}
+
+/// A torque limit given as one value or one per actuated joint.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum TorqueLimit {
+    All(f64),
+    PerJoint(Vec<f64>),
+}
+
+/// A validated, size-independent planar biped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelSpec {
+    pub name: String,
+    pub bodies: Vec<BodySpec>,
+    pub frames: Vec<FrameSpec>,
+    pub gravity: f64,
+    pub mu: f64,
+    /// Torque limit of each actuated joint (joints 2..N), N·m.
+    pub torque_limit: Vec<f64>,
+    pub rotor_inertia: f64,
+    pub swing_foot: usize,
+    pub hip: usize,
+    pub torso: Option<usize>,
+    /// Body permutation of the leg swap: physical body of new body `b` is old body `mirror[b]`.
+    pub mirror: Vec<usize>,
+    /// Relabelling `q⁺ = R q⁻ + c`.
+    pub relabel_matrix: Vec<Vec<f64>>,
+    pub relabel_offset: Vec<f64>,
+}
+
+const AXIS_TOL: f64 = 1e-9;
+
+fn rpy_matrix(rpy: &[f64; 3]) -> Matrix3<f64> {
+    let (sr, cr) = rpy[0].sin_cos();
+    let (sp, cp) = rpy[1].sin_cos();
+    let (sy, cy) = rpy[2].sin_cos();
+    let rx = Matrix3::new(1.0, 0.0, 0.0, 0.0, cr, -sr, 0.0, sr, cr);
+    let ry = Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp);
+    let rz = Matrix3::new(cy, -sy, 0.0, sy, cy, 0.0, 0.0, 0.0, 1.0);
+    rz * ry * rx
+}
+
+/// Planar (counter-clockwise in x–z) angle of a URDF rotation that must be about y.
+fn planar_angle(rpy: &[f64; 3], joint: &str) -> Result<f64, ModelError> {
+    let r = rpy_matrix(rpy);
+    let ey = r * Vector3::y();
+    if (ey - Vector3::y()).norm() > 1e-9 {
+        return Err(ModelError::NonPlanar {
+            joint: joint.to_string(),
+            reason: format!(
+                "origin rpy {rpy:?} is not a rotation about y; a planar model may only rotate frames about y"
+            ),
+        });
+    }
+    // A rotation about +y by φ turns z towards x: clockwise in the (x, z) plane.
+    Ok(-r[(0, 2)].atan2(r[(0, 0)]))
+}
+
+fn rot(a: f64, v: [f64; 2]) -> [f64; 2] {
+    let (s, c) = a.sin_cos();
+    [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+}
+
+fn wrap(a: f64) -> f64 {
+    let mut x = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if x <= -PI + 1e-15 {
+        x += 2.0 * PI;
+    }
+    x
+}
+
+fn finite(link: &str, what: &str, v: &[f64]) -> Result<(), ModelError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(ModelError::NotFinite {
+            link: link.to_string(),
+            what: what.to_string(),
+        })
+    }
+}
+
+impl Description {
+    /// Parse a biped description from TOML text; `path` names the file in errors.
+    pub fn from_toml(text: &str, path: &str) -> Result<Self, ModelError> {
+        let d: Description = toml::from_str(text).map_err(|e| ModelError::Description {
+            path: path.to_string(),
+            reason: e.to_string().trim().replace('\n', " "),
+        })?;
+        let bad = |reason: String| ModelError::Description {
+            path: path.to_string(),
+            reason,
+        };
+        if !(d.mu.is_finite() && d.mu > 0.0) {
+            return Err(bad(format!("mu = {} must be a positive number", d.mu)));
+        }
+        if !(d.gravity.is_finite() && d.gravity > 0.0) {
+            return Err(bad(format!(
+                "gravity = {} must be a positive number",
+                d.gravity
+            )));
+        }
+        if !(d.rotor_inertia.is_finite() && d.rotor_inertia >= 0.0) {
+            return Err(bad(format!(
+                "rotor_inertia = {} must be ≥ 0",
+                d.rotor_inertia
+            )));
+        }
+        match &d.torque_limit {
+            Some(TorqueLimit::All(v)) if !(v.is_finite() && *v > 0.0) => {
+                return Err(bad(format!("torque_limit = {v} must be a positive number")))
+            }
+            Some(TorqueLimit::PerJoint(v)) if v.iter().any(|x| !(x.is_finite() && *x > 0.0)) => {
+                return Err(bad(format!(
+                    "torque_limit = {v:?}: every entry must be positive"
+                )))
+            }
+            _ => {}
+        }
+        Ok(d)
+    }
+}
+
+/// Load a model from a description TOML file (which names its URDF) or a URDF file
+/// (whose description is the `.toml` of the same stem beside it).
+pub fn load_path(path: &Path) -> Result<ModelSpec, ModelError> {
+    let read = |p: &Path| {
+        std::fs::read_to_string(p).map_err(|e| ModelError::Io {
+            path: p.display().to_string(),
+            reason: e.to_string(),
+        })
+    };
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let (urdf_path, desc_path) = match ext {
+        "toml" => {
+            let text = read(path)?;
+            let d = Description::from_toml(&text, &path.display().to_string())?;
+            let urdf = d.urdf.clone().ok_or_else(|| ModelError::Description {
+                path: path.display().to_string(),
+                reason: "missing key 'urdf' (the URDF file, relative to this file)".into(),
+            })?;
+            let base = path.parent().unwrap_or(Path::new("."));
+            (base.join(urdf), path.to_path_buf())
+        }
+        "urdf" | "xml" => (path.to_path_buf(), path.with_extension("toml")),
+        _ => {
+            return Err(ModelError::UnknownModel(path.display().to_string()));
+        }
+    };
+    let urdf_text = read(&urdf_path)?;
+    let desc_text = read(&desc_path).map_err(|e| match e {
+        ModelError::Io { path, reason } => ModelError::Io {
+            path,
+            reason: format!(
+                "{reason} (a URDF needs a biped description beside it: {} with swing_foot, hip and mirror)",
+                desc_path.display()
+            ),
+        },
+        e => e,
+    })?;
+    let desc = Description::from_toml(&desc_text, &desc_path.display().to_string())?;
+    build_spec(&urdf_text, &urdf_path.display().to_string(), &desc)
+}
+
+struct LinkInertial {
+    mass: f64,
+    com: [f64; 2],
+    inertia: f64,
+}
+
+/// Build and validate a model from URDF text and a biped description.
+pub fn build_spec(
+    urdf_text: &str,
+    urdf_path: &str,
+    desc: &Description,
+) -> Result<ModelSpec, ModelError> {
+    let robot = urdf_rs::read_from_string(urdf_text).map_err(|e| ModelError::Urdf {
+        path: urdf_path.to_string(),
+        reason: e.to_string().trim().replace('\n', " "),
+    })?;
+    let mut link_index: HashMap<&str, usize> = HashMap::new();
+    for (i, l) in robot.links.iter().enumerate() {
+        if link_index.insert(l.name.as_str(), i).is_some() {
+            return Err(ModelError::Urdf {
+                path: urdf_path.to_string(),
+                reason: format!("link '{}' is defined twice", l.name),
+            });
+        }
+    }
+    let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); robot.links.len()];
+    for (j, joint) in robot.joints.iter().enumerate() {
+        let p = *link_index
+            .get(joint.parent.link.as_str())
+            .ok_or_else(|| ModelError::Urdf {
+                path: urdf_path.to_string(),
+                reason: format!(
+                    "joint '{}' names unknown parent link '{}'",
+                    joint.name, joint.parent.link
+                ),
+            })?;
+        let c = *link_index
+            .get(joint.child.link.as_str())
+            .ok_or_else(|| ModelError::Urdf {
+                path: urdf_path.to_string(),
+                reason: format!(
+                    "joint '{}' names unknown child link '{}'",
+                    joint.name, joint.child.link
+                ),
+            })?;
+        if parent_joint[c].is_some() {
+            return Err(ModelError::Root(format!(
+                "link '{}' is the child of more than one joint (closed loops are not supported)",
+                joint.child.link
+            )));
+        }
+        parent_joint[c] = Some(j);
+        children[p].push(j);
+        use urdf_rs::JointType as T;
+        match joint.joint_type {
+            T::Revolute | T::Continuous | T::Fixed => {}
+            ref other => {
+                return Err(ModelError::UnsupportedJoint {
+                    joint: joint.name.clone(),
+                    kind: format!("{other:?}").to_lowercase(),
+                })
+            }
+        }
+    }
+    let roots: Vec<usize> = (0..robot.links.len())
+        .filter(|&i| parent_joint[i].is_none())
+        .collect();
+    if roots.len() != 1 {
+        let names: Vec<&str> = roots
+            .iter()
+            .map(|&i| robot.links[i].name.as_str())
+            .collect();
+        return Err(ModelError::Root(format!(
+            "expected one root link (the ground, e.g. 'world'), found {}: {}",
+            roots.len(),
+            names.join(", ")
+        )));
+    }
+    let root = roots[0];
+    let root_name = robot.links[root].name.clone();
+    if robot.links[root].inertial.mass.value != 0.0 {
+        return Err(ModelError::Root(format!(
+            "the root link '{}' has mass {} kg; the root is the ground and must be massless",
+            root_name, robot.links[root].inertial.mass.value
+        )));
+    }
+    if children[root].len() != 1 {
+        let names: Vec<&str> = children[root]
+            .iter()
+            .map(|&j| robot.joints[j].name.as_str())
+            .collect();
+        return Err(ModelError::Root(format!(
+            "the root link '{}' must connect to the robot by exactly one revolute joint (the stance-foot pivot); found {}: [{}]",
+            root_name,
+            names.len(),
+            names.join(", ")
+        )));
+    }
+    let pivot = children[root][0];
+    {
+        let pj = &robot.joints[pivot];
+        if pj.joint_type == urdf_rs::JointType::Fixed {
+            return Err(ModelError::Root(format!(
+                "the joint '{}' from the root link '{}' is fixed; it must be the revolute stance-foot pivot",
+                pj.name, root_name
+            )));
+        }
+    }
+    let pivot_name = robot.joints[pivot].name.clone();
+    let pivot_axis = normalised_axis(&robot.joints[pivot])?;
+    if pivot_axis[1].abs() < 1.0 - AXIS_TOL {
+        return Err(ModelError::NonPlanar {
+            joint: pivot_name,
+            reason: format!(
+                "the pivot axis {pivot_axis:?} is not along ±y; hzd-ndob models motion in the x–z plane"
+            ),
+        });
+    }
+
+    // Per-link inertial data in the link frame (planar).
+    let mut inertial = Vec::with_capacity(robot.links.len());
+    for l in &robot.links {
+        let i = &l.inertial;
+        finite(&l.name, "mass", &[i.mass.value])?;
+        finite(
+            &l.name,
+            "inertial origin",
+            &[i.origin.xyz[0], i.origin.xyz[1], i.origin.xyz[2]],
+        )?;
+        finite(&l.name, "inertial rpy", &i.origin.rpy.0)?;
+        let t = &i.inertia;
+        finite(
+            &l.name,
+            "inertia",
+            &[t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz],
+        )?;
+        if i.mass.value < 0.0 {
+            return Err(ModelError::NegativeInertial {
+                link: l.name.clone(),
+                what: "mass".into(),
+                value: i.mass.value,
+            });
+        }
+        for (what, v) in [("ixx", t.ixx), ("iyy", t.iyy), ("izz", t.izz)] {
+            if v < 0.0 {
+                return Err(ModelError::NegativeInertial {
+                    link: l.name.clone(),
+                    what: format!("inertia {what}"),
+                    value: v,
+                });
+            }
+        }
+        let tensor = Matrix3::new(
+            t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
+        );
+        let r = rpy_matrix(&i.origin.rpy.0);
+        let iyy = (r * tensor * r.transpose())[(1, 1)];
+        inertial.push(LinkInertial {
+            mass: i.mass.value,
+            com: [i.origin.xyz[0], i.origin.xyz[2]],
+            inertia: iyy,
+        });
+    }
+
+    // Depth-first traversal from the pivot: bodies in parent-before-child order.
+    let mut bodies: Vec<BodySpec> = Vec::new();
+    // For every link: (body, offset, angle) of its frame in the body frame.
+    let mut link_place: Vec<Option<(usize, [f64; 2], f64)>> = vec![None; robot.links.len()];
+    let mut stack: Vec<usize> = vec![pivot];
+    while let Some(j) = stack.pop() {
+        let joint = &robot.joints[j];
+        let child = link_index[joint.child.link.as_str()];
+        let xyz = &joint.origin.xyz;
+        finite(
+            &joint.child.link,
+            &format!("origin of joint '{}'", joint.name),
+            &[xyz[0], xyz[1], xyz[2]],
+        )?;
+        let phi = planar_angle(&joint.origin.rpy.0, &joint.name)?;
+        let (pbody, poff, pang) = if j == pivot {
+            (None, [0.0, 0.0], 0.0)
+        } else {
+            let parent_link = link_index[joint.parent.link.as_str()];
+            let (b, o, a) = link_place[parent_link].expect("parent placed before child");
+            (Some(b), o, a)
+        };
+        let d = rot(pang, [xyz[0], xyz[2]]);
+        let offset = [poff[0] + d[0], poff[1] + d[1]];
+        let angle = pang + phi;
+        if joint.joint_type == urdf_rs::JointType::Fixed {
+            let b = pbody.expect("pivot is not fixed");
+            link_place[child] = Some((b, offset, angle));
+        } else {
+            let axis = normalised_axis(joint)?;
+            if axis[1].abs() < 1.0 - AXIS_TOL {
+                return Err(ModelError::NonParallelAxis {
+                    joint: joint.name.clone(),
+                    axis,
+                    pivot: pivot_name.clone(),
+                    pivot_axis,
+                });
+            }
+            let effort = (joint.limit.effort.is_finite() && joint.limit.effort > 0.0)
+                .then_some(joint.limit.effort);
+            bodies.push(BodySpec {
+                link: joint.child.link.clone(),
+                joint: joint.name.clone(),
+                parent: pbody,
+                offset: if pbody.is_none() { [0.0, 0.0] } else { offset },
+                angle0: angle,
+                sign: -axis[1].signum(),
+                mass: 0.0,
+                com: [0.0, 0.0],
+                inertia: 0.0,
+                effort,
+            });
+            link_place[child] = Some((bodies.len() - 1, [0.0, 0.0], 0.0));
+        }
+        // Push children in reverse so they are visited in file order.
+        for &cj in children[child].iter().rev() {
+            stack.push(cj);
+        }
+    }
+    if !(2..=7).contains(&bodies.len()) {
+        return Err(ModelError::UnsupportedSize(bodies.len()));
+    }
+
+    // Merge link inertials into bodies.
+    let nb = bodies.len();
+    let mut m = vec![0.0; nb];
+    let mut first = vec![[0.0; 2]; nb];
+    let mut second = vec![0.0; nb]; // inertia about the body origin
+    for (li, place) in link_place.iter().enumerate() {
+        let Some((b, off, ang)) = *place else {
+            continue;
+        };
+        let li_in = &inertial[li];
+        let c = rot(ang, li_in.com);
+        let c = [off[0] + c[0], off[1] + c[1]];
+        m[b] += li_in.mass;
+        first[b][0] += li_in.mass * c[0];
+        first[b][1] += li_in.mass * c[1];
+        second[b] += li_in.inertia + li_in.mass * (c[0] * c[0] + c[1] * c[1]);
+    }
+    for b in 0..nb {
+        let com = if m[b] > 0.0 {
+            [first[b][0] / m[b], first[b][1] / m[b]]
+        } else {
+            [0.0, 0.0]
+        };
+        bodies[b].mass = m[b];
+        bodies[b].com = com;
+        bodies[b].inertia = (second[b] - m[b] * (com[0] * com[0] + com[1] * com[1])).max(0.0);
+    }
+    let total: f64 = m.iter().sum();
+    if total.is_nan() || total <= 0.0 {
+        return Err(ModelError::NonPositiveMass(total));
+    }
+
+    let frames: Vec<FrameSpec> = link_place
+        .iter()
+        .enumerate()
+        .filter_map(|(li, p)| {
+            p.map(|(body, offset, angle)| FrameSpec {
+                name: robot.links[li].name.clone(),
+                body,
+                offset,
+                angle,
+            })
+        })
+        .collect();
+    let find_frame = |name: &str, role: &str| -> Result<usize, ModelError> {
+        frames
+            .iter()
+            .position(|f| f.name == name)
+            .ok_or_else(|| ModelError::UnknownFrame {
+                name: name.to_string(),
+                role: role.to_string(),
+                available: frames
+                    .iter()
+                    .map(|f| f.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    };
+    let swing_foot = find_frame(&desc.swing_foot, "swing_foot")?;
+    let hip = find_frame(&desc.hip, "hip")?;
+    let torso = desc
+        .torso
+        .as_deref()
+        .map(|t| find_frame(t, "torso"))
+        .transpose()?;
+
+    let torque_limit = match &desc.torque_limit {
+        Some(TorqueLimit::All(v)) => vec![*v; nb - 1],
+        Some(TorqueLimit::PerJoint(v)) => {
+            if v.len() != nb - 1 {
+                return Err(ModelError::Invalid(format!(
+                    "torque_limit has {} entries; the model has {} actuated joints",
+                    v.len(),
+                    nb - 1
+                )));
+            }
+            v.clone()
+        }
+        None => bodies[1..]
+            .iter()
+            .map(|b| b.effort.unwrap_or(f64::INFINITY))
+            .collect(),
+    };
+
+    let mut spec = ModelSpec {
+        name: desc.name.clone().unwrap_or_else(|| robot.name.clone()),
+        bodies,
+        frames,
+        gravity: desc.gravity,
+        mu: desc.mu,
+        torque_limit,
+        rotor_inertia: desc.rotor_inertia,
+        swing_foot,
+        hip,
+        torso,
+        mirror: Vec::new(),
+        relabel_matrix: Vec::new(),
+        relabel_offset: Vec::new(),
+    };
+    let mirror = mirror_permutation(&spec, &desc.mirror)?;
+    let (r, c) = relabelling(&spec, &mirror)?;
+    spec.mirror = mirror;
+    spec.relabel_matrix = r;
+    spec.relabel_offset = c;
+    Ok(spec)
+}
+
+fn normalised_axis(joint: &urdf_rs::Joint) -> Result<[f64; 3], ModelError> {
+    let a = joint.axis.xyz.0;
+    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    if !(n.is_finite() && n > 0.0) {
+        return Err(ModelError::NonPlanar {
+            joint: joint.name.clone(),
+            reason: format!("axis {a:?} has no direction"),
+        });
+    }
+    Ok([a[0] / n, a[1] / n, a[2] / n])
+}
+
+fn body_of_link(spec: &ModelSpec, link: &str) -> Option<usize> {
+    spec.frames.iter().find(|f| f.name == link).map(|f| f.body)
+}
+
+fn mirror_permutation(spec: &ModelSpec, pairs: &[[String; 2]]) -> Result<Vec<usize>, ModelError> {
+    let nb = spec.bodies.len();
+    let mut perm: Vec<usize> = (0..nb).collect();
+    let mut used = vec![false; nb];
+    for [a, b] in pairs {
+        let err = |reason: String| ModelError::Mirror {
+            a: a.clone(),
+            b: b.clone(),
+            reason,
+        };
+        let links = spec
+            .frames
+            .iter()
+            .map(|f| f.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ");
+        let ba = body_of_link(spec, a)
+            .ok_or_else(|| err(format!("no link '{a}' in the model (links: {links})")))?;
+        let bb = body_of_link(spec, b)
+            .ok_or_else(|| err(format!("no link '{b}' in the model (links: {links})")))?;
+        if ba == bb {
+            return Err(err("both links belong to the same rigid body".into()));
+        }
+        if used[ba] || used[bb] {
+            return Err(err("a body appears in more than one mirror pair".into()));
+        }
+        used[ba] = true;
+        used[bb] = true;
+        perm[ba] = bb;
+        perm[bb] = ba;
+    }
+    let foot_body = spec.frames[spec.swing_foot].body;
+    if perm[0] != foot_body {
+        return Err(ModelError::Mirror {
+            a: spec.bodies[0].link.clone(),
+            b: spec.bodies[foot_body].link.clone(),
+            reason: format!(
+                "the stance-foot link '{}' must be mirrored by the link carrying the swing foot ('{}'); add this pair to `mirror`",
+                spec.bodies[0].link, spec.bodies[foot_body].link
+            ),
+        });
+    }
+    Ok(perm)
+}
+
+/// Neighbours of a body for matching its two descriptions: another body, or a foot contact.
+#[derive(Clone, Copy, PartialEq, Debug)]
+enum Anchor {
+    Body(usize),
+    StanceContact,
+    SwingContact,
+}
+
+/// Points of body `b` (in its own frame) where it meets each neighbour.
+fn anchors(spec: &ModelSpec, b: usize) -> Vec<(Anchor, [f64; 2])> {
+    let mut out = Vec::new();
+    match spec.bodies[b].parent {
+        None => out.push((Anchor::StanceContact, [0.0, 0.0])),
+        Some(p) => out.push((Anchor::Body(p), [0.0, 0.0])),
+    }
+    for (c, body) in spec.bodies.iter().enumerate() {
+        if body.parent == Some(b) {
+            out.push((Anchor::Body(c), body.offset));
+        }
+    }
+    let f = &spec.frames[spec.swing_foot];
+    if f.body == b {
+        out.push((Anchor::SwingContact, f.offset));
+    }
+    out
+}
+
+fn relabelling(spec: &ModelSpec, perm: &[usize]) -> Result<(Vec<Vec<f64>>, Vec<f64>), ModelError> {
+    let nb = spec.bodies.len();
+    let map_anchor = |a: Anchor| match a {
+        Anchor::Body(x) => Anchor::Body(perm[x]),
+        Anchor::StanceContact => Anchor::SwingContact,
+        Anchor::SwingContact => Anchor::StanceContact,
+    };
+    let mut delta = vec![0.0; nb];
+    for b in 0..nb {
+        let pb = perm[b];
+        let err = |reason: String| ModelError::Mirror {
+            a: spec.bodies[b].link.clone(),
+            b: spec.bodies[pb].link.clone(),
+            reason,
+        };
+        let new_anchors = anchors(spec, b);
+        let old_anchors = anchors(spec, pb);
+        let mut pairs = Vec::new();
+        for (a, p_new) in &new_anchors {
+            let target = map_anchor(*a);
+            let p_old = old_anchors.iter().find(|(x, _)| *x == target).map(|(_, p)| *p).ok_or_else(|| {
+                err(format!(
+                    "the kinematic trees do not match: '{}' meets {:?} but its mirror does not meet the mirrored neighbour",
+                    spec.bodies[b].link, a
+                ))
+            })?;
+            pairs.push((*p_new, p_old));
+        }
+        if new_anchors.len() != old_anchors.len() {
+            return Err(err("the links have different numbers of neighbours".into()));
+        }
+        // Rigid transform p_new = R(ρ) p_old + t from the two most separated anchors.
+        let (mut best, mut bi, mut bj) = (0.0, 0, 0);
+        for i in 0..pairs.len() {
+            for j in i + 1..pairs.len() {
+                let d = ((pairs[i].0[0] - pairs[j].0[0]).powi(2)
+                    + (pairs[i].0[1] - pairs[j].0[1]).powi(2))
+                .sqrt();
+                if d > best {
+                    best = d;
+                    bi = i;
+                    bj = j;
+                }
+            }
+        }
+        let rho = if best < 1e-9 {
+            if pb != b {
+                return Err(err(
+                    "cannot orient the mirrored link: all its joints sit at one point".into(),
+                ));
+            }
+            0.0
+        } else {
+            let vn = [
+                pairs[bj].0[0] - pairs[bi].0[0],
+                pairs[bj].0[1] - pairs[bi].0[1],
+            ];
+            let vo = [
+                pairs[bj].1[0] - pairs[bi].1[0],
+                pairs[bj].1[1] - pairs[bi].1[1],
+            ];
+            vn[1].atan2(vn[0]) - vo[1].atan2(vo[0])
+        };
+        let ro = rot(rho, pairs[bi].1);
+        let t = [pairs[bi].0[0] - ro[0], pairs[bi].0[1] - ro[1]];
+        let apply = |p: [f64; 2]| {
+            let r = rot(rho, p);
+            [r[0] + t[0], r[1] + t[1]]
+        };
+        let tol = 1e-9;
+        for (p_new, p_old) in &pairs {
+            let q = apply(*p_old);
+            if (q[0] - p_new[0]).hypot(q[1] - p_new[1]) > tol {
+                return Err(err(
+                    "the links are not mirror images: their joint positions differ".into(),
+                ));
+            }
+        }
+        let (bn, bo) = (&spec.bodies[b], &spec.bodies[pb]);
+        let c = apply(bo.com);
+        if (bn.mass - bo.mass).abs() > tol * (1.0 + bn.mass)
+            || (bn.inertia - bo.inertia).abs() > tol * (1.0 + bn.inertia)
+            || (bn.mass > 0.0 && (c[0] - bn.com[0]).hypot(c[1] - bn.com[1]) > tol)
+        {
+            return Err(err(format!(
+                "the links are not mirror images: mass {} vs {} kg, inertia {} vs {} kg·m², or centre of mass differs",
+                bn.mass, bo.mass, bn.inertia, bo.inertia
+            )));
+        }
+        delta[b] = -rho;
+    }
+    // α(q) = α0 + K q, with K[b][j] = sign_j for j on the path to b.
+    let mut k = DMatrix::<f64>::zeros(nb, nb);
+    let mut alpha0 = DVector::<f64>::zeros(nb);
+    for b in 0..nb {
+        let mut j = Some(b);
+        while let Some(x) = j {
+            k[(b, x)] = spec.bodies[x].sign;
+            alpha0[b] += spec.bodies[x].angle0;
+            j = spec.bodies[x].parent;
+        }
+    }
+    let mut p = DMatrix::<f64>::zeros(nb, nb);
+    for b in 0..nb {
+        p[(b, perm[b])] = 1.0;
+    }
+    let kinv = k
+        .clone()
+        .try_inverse()
+        .expect("K is triangular with ±1 diagonal");
+    let r = &kinv * &p * &k;
+    let dv = DVector::from_vec(delta);
+    let c = &kinv * (&p * &alpha0 + dv - &alpha0);
+    let r_rows = (0..nb)
+        .map(|i| {
+            (0..nb)
+                .map(|j| r[(i, j)].round_ties_even_if_close())
+                .collect()
+        })
+        .collect();
+    let c_vec = c.iter().map(|&x| wrap(x)).collect();
+    Ok((r_rows, c_vec))
+}
+
+trait RoundIfClose {
+    fn round_ties_even_if_close(self) -> f64;
+}
+impl RoundIfClose for f64 {
+    /// R is an integer matrix; remove rounding noise from the inverse.
+    fn round_ties_even_if_close(self) -> f64 {
+        let r = self.round();
+        if (self - r).abs() < 1e-9 {
+            r
+        } else {
+            self
+        }
+    }
+}

@@ -1,0 +1,62 @@
+//! Shared test helpers: the built-in models, seeded random states, an RK4 integrator.
+#![allow(dead_code)]
+
+use hzd_ndob::model::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+pub fn rabbit() -> Model<5> {
+    match AnyModel::load("rabbit").expect("built-in RABBIT loads") {
+        AnyModel::N5(m) => m,
+        _ => panic!("RABBIT has 5 joints"),
+    }
+}
+
+pub fn three_link() -> Model<3> {
+    match AnyModel::load("three-link").expect("built-in three-link loads") {
+        AnyModel::N3(m) => m,
+        _ => panic!("the three-link walker has 3 joints"),
+    }
+}
+
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+pub fn random_vec<const N: usize>(r: &mut ChaCha8Rng, scale: f64) -> VecN<N> {
+    VecN::<N>::from_fn(|_, _| r.random_range(-scale..scale))
+}
+
+/// Classical fourth-order Runge–Kutta on `(q, q̇)` with generalised force `tau`.
+pub fn rk4<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    q: &mut VecN<N>,
+    qd: &mut VecN<N>,
+    tau: &VecN<N>,
+    dt: f64,
+    steps: usize,
+) {
+    let mut f = |q: &VecN<N>, qd: &VecN<N>| *forward_dynamics(model, data, q, qd, tau).unwrap();
+    for _ in 0..steps {
+        let a1 = f(q, qd);
+        let (q2, v2) = (*q + 0.5 * dt * *qd, *qd + 0.5 * dt * a1);
+        let a2 = f(&q2, &v2);
+        let (q3, v3) = (*q + 0.5 * dt * v2, *qd + 0.5 * dt * a2);
+        let a3 = f(&q3, &v3);
+        let (q4, v4) = (*q + dt * v3, *qd + dt * a3);
+        let a4 = f(&q4, &v4);
+        *q += dt / 6.0 * (*qd + 2.0 * v2 + 2.0 * v3 + v4);
+        *qd += dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+    }
+}
+
+/// Total energy.
+pub fn energy<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    q: &VecN<N>,
+    qd: &VecN<N>,
+) -> f64 {
+    kinetic_energy(model, data, q, qd) + potential_energy(model, data, q)
+}

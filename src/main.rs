@@ -1,1 +1,7 @@
-fn main() {}
+//! The `hzd-ndob` command line.
+
+mod cli;
+
+fn main() {
+    std::process::exit(cli::run());
+}

@@ -93,14 +93,23 @@ fn impact_matches_the_full_extended_system() {
 }
 
 /// Angular momentum of the robot about a world point, with the stance foot moving at `vp`.
-fn angular_momentum(model: &Model<5>, q: &VecN<5>, qd: &VecN<5>, vp: Vector2<f64>, about: Vector2<f64>) -> f64 {
+fn angular_momentum(
+    model: &Model<5>,
+    q: &VecN<5>,
+    qd: &VecN<5>,
+    vp: Vector2<f64>,
+    about: Vector2<f64>,
+) -> f64 {
     let mut data = Data::new(model);
     forward_kinematics(model, &mut data, q);
     let mut l = 0.0;
     for b in 0..5 {
         let jc = point_jacobian(model, &data, b, &data.com[b]);
         let v = jc * qd + vp;
-        let w: f64 = (0..5).filter(|&k| model.ancestor[b][k]).map(|k| model.sign[k] * qd[k]).sum();
+        let w: f64 = (0..5)
+            .filter(|&k| model.ancestor[b][k])
+            .map(|k| model.sign[k] * qd[k])
+            .sum();
         let r = data.com[b] - about;
         l += model.inertia[b] * w + model.mass[b] * (r[0] * v[1] - r[1] * v[0]);
     }
@@ -122,7 +131,11 @@ fn impact_conserves_angular_momentum_about_the_impact_point_and_loses_energy() {
         // The swing foot is at rest after impact: its velocity with the moving base is zero.
         forward_kinematics(&m, &mut data, &q);
         let j = frame_jacobian(&m, &data, m.swing_foot);
-        assert_relative_eq!(j * res.qd_post + res.old_stance_foot_velocity, Vector2::zeros(), epsilon = 1e-12);
+        assert_relative_eq!(
+            j * res.qd_post + res.old_stance_foot_velocity,
+            Vector2::zeros(),
+            epsilon = 1e-12
+        );
         // Kinetic energy: before (stance pinned) and after, measured in the relabelled
         // coordinates (new stance foot pinned) — an independent path through the swap.
         let ke0 = kinetic_energy(&m, &mut data, &q, &qd);
@@ -134,7 +147,10 @@ fn impact_conserves_angular_momentum_about_the_impact_point_and_loses_energy() {
         v[6] = res.old_stance_foot_velocity[1];
         let ke_ext = 0.5 * v.dot(&(&de * &v));
         assert_relative_eq!(ke1, ke_ext, max_relative = 1e-10);
-        assert!(ke1 <= ke0 * (1.0 + 1e-12), "kinetic energy grew: {ke0} → {ke1}");
+        assert!(
+            ke1 <= ke0 * (1.0 + 1e-12),
+            "kinetic energy grew: {ke0} → {ke1}"
+        );
         if ke1 < ke0 * (1.0 - 1e-6) {
             lost += 1;
         }
@@ -154,7 +170,11 @@ fn wrap(x: f64) -> f64 {
 
 fn check_relabel_and_geometry<const N: usize>(model: &Model<N>, seed: u64) {
     let r = model.relabel_matrix;
-    assert_eq!(r * r, MatN::<N>::identity(), "relabelling twice is the identity");
+    assert_eq!(
+        r * r,
+        MatN::<N>::identity(),
+        "relabelling twice is the identity"
+    );
     let mut rg = rng(seed);
     let mut d0 = Data::new(model);
     let mut d1 = Data::new(model);
@@ -176,7 +196,11 @@ fn check_relabel_and_geometry<const N: usize>(model: &Model<N>, seed: u64) {
             assert!(wrap(d1.angle[b] - d0.angle[pb]).abs() < 1e-12);
         }
         // The new swing foot is the old stance foot; the hip stays the hip.
-        assert_relative_eq!(frame_position(model, &d1, model.swing_foot) + foot, Vector2::zeros(), epsilon = 1e-12);
+        assert_relative_eq!(
+            frame_position(model, &d1, model.swing_foot) + foot,
+            Vector2::zeros(),
+            epsilon = 1e-12
+        );
         assert_relative_eq!(
             frame_position(model, &d1, model.hip) + foot,
             frame_position(model, &d0, model.hip),
@@ -219,7 +243,12 @@ fn invalid_impacts_are_reported() {
     let (q, qd) = states
         .iter()
         .copied()
-        .find(|(q, qd)| impact_map(&m, &mut data, q, qd).unwrap().problems().is_empty())
+        .find(|(q, qd)| {
+            impact_map(&m, &mut data, q, qd)
+                .unwrap()
+                .problems()
+                .is_empty()
+        })
         .expect("some random downward impacts are valid walking impacts");
     let res = impact_map(&m, &mut data, &q, &qd).unwrap();
     assert!(res.impulse[1] > 0.0 && res.old_stance_foot_velocity[1] > 0.0);
@@ -235,5 +264,9 @@ fn invalid_impacts_are_reported() {
     let slippery: Model<5> = Model::from_spec(&spec).unwrap();
     let mut d2 = Data::new(&slippery);
     let r2 = impact_map(&slippery, &mut d2, &q, &qd).unwrap();
-    assert!(r2.problems().iter().any(|s| s.contains("friction cone")), "{:?}", r2.problems());
+    assert!(
+        r2.problems().iter().any(|s| s.contains("friction cone")),
+        "{:?}",
+        r2.problems()
+    );
 }

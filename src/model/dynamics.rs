@@ -131,6 +131,7 @@ fn rotate(cs: &Vector2<f64>, v: &Vector2<f64>) -> Vector2<f64> {
 }
 
 /// Forward kinematics: body poses, centres of mass, joint axes and world inertias.
+#[inline(always)]
 pub fn forward_kinematics<const N: usize>(model: &Model<N>, data: &mut Data<N>, q: &VecN<N>) {
     for i in 0..N {
         let p = model.parent[i];
@@ -140,7 +141,7 @@ pub fn forward_kinematics<const N: usize>(model: &Model<N>, data: &mut Data<N>, 
             (data.angle[p], data.origin[p], data.cs[p])
         };
         let a = pa + model.angle0[i] + model.sign[i] * q[i];
-        let (s, c) = a.sin_cos();
+        let (s, c) = super::trig::sin_cos(a);
         let cs = Vector2::new(c, s);
         let o = po + rotate(&pcs, &model.offset[i]);
         let com = o + rotate(&cs, &model.com[i]);
@@ -159,6 +160,7 @@ pub fn forward_kinematics<const N: usize>(model: &Model<N>, data: &mut Data<N>, 
     }
 }
 
+#[inline(always)]
 fn composite_inertias<const N: usize>(model: &Model<N>, data: &mut Data<N>) {
     data.composite = data.body_inertia;
     for i in (0..N).rev() {
@@ -170,24 +172,22 @@ fn composite_inertias<const N: usize>(model: &Model<N>, data: &mut Data<N>) {
     }
 }
 
+#[inline(always)]
 pub(crate) fn crba_after_kinematics<const N: usize>(model: &Model<N>, data: &mut Data<N>) {
     composite_inertias(model, data);
+    let mut m = MatN::<N>::zeros();
     for i in 0..N {
         let f = data.composite[i].apply(&data.s[i]);
-        for j in 0..=i {
+        for j in 0..i {
             if model.ancestor[i][j] {
                 let v = f.dot(&data.s[j]);
-                data.m[(i, j)] = v;
-                data.m[(j, i)] = v;
-            } else {
-                data.m[(i, j)] = 0.0;
-                data.m[(j, i)] = 0.0;
+                m[(i, j)] = v;
+                m[(j, i)] = v;
             }
         }
-        if i > 0 {
-            data.m[(i, i)] += model.rotor_inertia;
-        }
+        m[(i, i)] = f.dot(&data.s[i]) + if i > 0 { model.rotor_inertia } else { 0.0 };
     }
+    data.m = m;
 }
 
 /// Composite rigid-body algorithm: the joint-space mass matrix `M(q)`.
@@ -202,6 +202,7 @@ pub fn crba<'a, const N: usize>(
 }
 
 /// Recursive Newton–Euler after kinematics; writes `data.tau` and `data.root_force`.
+#[inline(always)]
 fn rnea_after_kinematics<const N: usize>(
     model: &Model<N>,
     data: &mut Data<N>,
@@ -289,7 +290,7 @@ pub fn gravity<'a, const N: usize>(
 }
 
 /// In-place Cholesky `M = L Lᵀ` into `data.chol` (lower triangle).
-#[inline]
+#[inline(always)]
 fn cholesky_in_place<const N: usize>(a: &MatN<N>, l: &mut MatN<N>) -> bool {
     for j in 0..N {
         let mut d = a[(j, j)];
@@ -314,7 +315,7 @@ fn cholesky_in_place<const N: usize>(a: &MatN<N>, l: &mut MatN<N>) -> bool {
     true
 }
 
-#[inline]
+#[inline(always)]
 fn cholesky_solve<const N: usize>(l: &MatN<N>, b: &mut VecN<N>) {
     for i in 0..N {
         let mut s = b[i];

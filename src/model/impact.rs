@@ -96,7 +96,7 @@ pub fn impact_map<const N: usize>(
         old_stance_foot_velocity: foot_v,
         q_plus: relabel(model, q),
         qd_plus: model.relabel_matrix * qd_post,
-        friction_ratio: if impulse[1] != 0.0 {
+        friction_ratio: if impulse[1] > 0.0 {
             impulse[0].abs() / impulse[1]
         } else {
             f64::INFINITY

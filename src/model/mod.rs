@@ -11,6 +11,7 @@ mod dynamics;
 mod error;
 mod impact;
 pub mod spec;
+mod trig;
 
 pub use dynamics::*;
 pub use error::ModelError;

@@ -1,0 +1,247 @@
+//! The `hzd-ndob model` command line: JSON contents, batch mode, error handling.
+
+use serde_json::Value;
+use std::io::Write;
+use std::process::{Command, Output, Stdio};
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hzd-ndob"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().unwrap()
+}
+
+fn run_stdin(args: &[&str], input: &str) -> Output {
+    let mut child = bin()
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    child.wait_with_output().unwrap()
+}
+
+fn json(o: &Output) -> Value {
+    assert!(
+        o.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+const Q: &str = "0.2,0.3,-0.4,-0.3,0.4";
+const QD: &str = "-0.8,0.5,0.4,1,-1.5";
+
+#[test]
+fn dynamics_json_has_every_field_in_joint_order() {
+    let v = json(&run(&[
+        "model", "dynamics", "--model", "rabbit", "--q", Q, "--qd", QD, "--json",
+    ]));
+    let joints: Vec<&str> = v["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        joints,
+        [
+            "stance_pivot",
+            "stance_knee",
+            "stance_hip",
+            "swing_hip",
+            "swing_knee"
+        ]
+    );
+    assert_eq!(v["M"].as_array().unwrap().len(), 5);
+    assert_eq!(v["M"][0].as_array().unwrap().len(), 5);
+    assert_eq!(v["h"].as_array().unwrap().len(), 5);
+    assert_eq!(v["G"].as_array().unwrap().len(), 5);
+    assert_eq!(v["B"].as_array().unwrap().len(), 5);
+    assert_eq!(v["B"][0].as_array().unwrap().len(), 4);
+    assert_eq!(v["B"][1][0].as_f64(), Some(1.0));
+    assert_eq!(v["swing_foot"]["J"].as_array().unwrap().len(), 2);
+    assert!(v["frames"]["hip"].as_array().unwrap().len() == 2);
+    assert!(v["kinetic_energy"].as_f64().unwrap() > 0.0);
+    assert!(v["potential_energy"].as_f64().unwrap() > 0.0);
+    // Symmetric M in the output; swing-foot position equals its frame.
+    for i in 0..5 {
+        for j in 0..5 {
+            assert_eq!(v["M"][i][j], v["M"][j][i]);
+        }
+    }
+    assert_eq!(v["swing_foot"]["p"], v["frames"]["swing_foot"]);
+}
+
+#[test]
+fn builtin_and_file_give_identical_output() {
+    let a = run(&[
+        "model", "dynamics", "--model", "rabbit", "--q", Q, "--qd", QD, "--json",
+    ]);
+    let b = run(&[
+        "model",
+        "dynamics",
+        "--model",
+        "models/rabbit.urdf",
+        "--q",
+        Q,
+        "--qd",
+        QD,
+        "--json",
+    ]);
+    assert!(a.status.success() && b.status.success());
+    assert_eq!(a.stdout, b.stdout);
+    let a = run(&[
+        "model",
+        "impact",
+        "--model",
+        "rabbit",
+        "--q",
+        "0.25,0,-0.25,-0.25,0",
+        "--qd",
+        QD,
+        "--json",
+    ]);
+    let b = run(&[
+        "model",
+        "impact",
+        "--model",
+        "models/rabbit.toml",
+        "--q",
+        "0.25,0,-0.25,-0.25,0",
+        "--qd",
+        QD,
+        "--json",
+    ]);
+    assert!(a.status.success());
+    assert_eq!(a.stdout, b.stdout);
+}
+
+#[test]
+fn impact_json_and_its_checks() {
+    let v = json(&run(&[
+        "model",
+        "impact",
+        "--q",
+        "0.25,0,-0.25,-0.25,0",
+        "--qd",
+        "1.2,0,-1.2,-0.5,0.8",
+        "--json",
+    ]));
+    for k in ["qd_post", "q_plus", "qd_plus"] {
+        assert_eq!(v[k].as_array().unwrap().len(), 5, "{k}");
+    }
+    assert_eq!(v["impulse"].as_array().unwrap().len(), 2);
+    assert!(v["problems"].is_array());
+    // A state off the switching surface is said to be so.
+    let v = json(&run(&[
+        "model",
+        "impact",
+        "--q",
+        "0.1,0,-0.1,-0.3,0",
+        "--qd",
+        "1,0,-1,0,0",
+        "--json",
+    ]));
+    let p = v["problems"].to_string();
+    assert!(p.contains("not on the switching surface"), "{p}");
+}
+
+#[test]
+fn three_link_walker_works() {
+    let v = json(&run(&[
+        "model",
+        "dynamics",
+        "--model",
+        "three-link",
+        "--q",
+        "0.2,-0.1,-0.3",
+        "--json",
+    ]));
+    assert_eq!(v["M"].as_array().unwrap().len(), 3);
+    let o = run(&["model", "info", "--model", "three-link"]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("total mass 35 kg"));
+}
+
+#[test]
+fn batch_mode_answers_line_by_line() {
+    let input = format!(
+        "{{\"q\":[{Q}],\"qd\":[{QD}]}}\n{{\"q\":[0,0,0,0,0]}}\n{{\"q\":[1,2]}}\nnot json\n{{\"q\":[0,0,0,0,0],\"qdd\":[1]}}\n"
+    );
+    let o = run_stdin(&["model", "dynamics", "--batch"], &input);
+    assert_eq!(o.status.code(), Some(2), "bad lines make the exit code 2");
+    let lines: Vec<Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 5, "one result per input line");
+    let single = json(&run(&["model", "dynamics", "--q", Q, "--qd", QD, "--json"]));
+    assert_eq!(lines[0]["M"], single["M"]);
+    assert_eq!(lines[0]["h"], single["h"]);
+    assert!(lines[1]["M"].is_array());
+    assert!(lines[2]["error"]
+        .as_str()
+        .unwrap()
+        .contains("line 3: \"q\" has 2 values"));
+    assert!(lines[3]["error"].as_str().unwrap().contains("line 4"));
+    assert!(lines[4]["error"].as_str().unwrap().contains("unknown key"));
+    // All good lines: exit 0.
+    let o = run_stdin(
+        &["model", "impact", "--batch"],
+        "{\"q\":[0.25,0,-0.25,-0.25,0],\"qd\":[1,0,-1,0,0]}\n",
+    );
+    assert!(o.status.success());
+}
+
+fn expect_error(args: &[&str], needle: &str) {
+    let o = run(args);
+    assert_eq!(o.status.code(), Some(2), "{args:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(needle), "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+}
+
+#[test]
+fn bad_input_is_a_one_line_error_with_exit_code_2() {
+    expect_error(
+        &["model", "dynamics", "--q", "1,2,3"],
+        "--q has 3 values; the model has 5 joints",
+    );
+    expect_error(
+        &["model", "dynamics", "--q", "1,2,NaN,4,5"],
+        "value 3 is NaN",
+    );
+    expect_error(
+        &["model", "dynamics", "--q", "1,2,x,4,5"],
+        "value 3 'x' is not a number",
+    );
+    expect_error(
+        &["model", "dynamics", "--q", Q, "--qd", "1,inf,0,0,0"],
+        "--qd: value 2 is inf",
+    );
+    expect_error(
+        &["model", "dynamics", "--model", "robbit", "--q", Q],
+        "unknown model 'robbit'",
+    );
+    expect_error(
+        &["model", "info", "--model", "missing.urdf"],
+        "missing.urdf",
+    );
+    expect_error(
+        &["model", "impact", "--q", Q, "--qd", "1,2"],
+        "--qd has 2 values",
+    );
+}

@@ -7,3 +7,4 @@
 //! controller/observer → simulator → analysis → output.
 
 pub mod model;
+pub mod sim;

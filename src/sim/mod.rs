@@ -1,0 +1,3 @@
+//! Simulation: the project's own DOPRI5 integrator with events, and the hybrid walker.
+
+pub mod ode;

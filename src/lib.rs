@@ -6,5 +6,6 @@
 //! The data flow is one way: [`model`] (robot description and its algorithms) → gait →
 //! controller/observer → simulator → analysis → output.
 
+pub mod gait;
 pub mod model;
 pub mod sim;

@@ -1,0 +1,229 @@
+//! Gaits: Bézier virtual constraints `y = H0 q − h_d(θ)` (eq. 8), their hybrid invariance
+//! (OH2), and the hybrid zero dynamics they induce (eqs. 10–13).
+//!
+//! Internally the N−1 outputs are stacked with the phase into an N-vector: with
+//! `T = [H0; c0]` and Bézier coefficients `a_k = [α_k; θ⁺ + k Δθ / M]`, the configuration on
+//! the constraint surface is `q(s) = T⁻¹ b(s)` and the augmented output `T q − b(s)` has a last
+//! component that vanishes identically.
+
+pub mod bezier;
+mod file;
+mod invariance;
+pub mod start;
+pub mod zero_dynamics;
+
+pub use file::GaitFile;
+pub use invariance::{impose_invariance, invariance_defect, InvariantImpact};
+pub use zero_dynamics::{analyze, OrbitSample, ZeroDynamics};
+
+use crate::model::{MatN, VecN};
+use thiserror::Error;
+
+/// Problems with a gait: each says which file, key or condition.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum GaitError {
+    #[error("{path}: {reason}")]
+    File { path: String, reason: String },
+    #[error("gait is for model '{gait}', not '{model}'")]
+    WrongModel { gait: String, model: String },
+    #[error("gait '{path}' is not hybrid invariant: defect {defect:.3e} > {tol:.0e} (α₀, α₁ or θ⁺ do not follow from the impact map; `hzd-ndob gait analyze` reports it, and designed gaits impose it)")]
+    NotInvariant { path: String, defect: f64, tol: f64 },
+    #[error("[H0; c0] is singular: θ = c0 q and H0 q are not independent coordinates")]
+    SingularCoordinates,
+    #[error("θ⁺ = θ⁻ = {0}: the gait has no phase range")]
+    EmptyPhase(f64),
+    #[error("after impact θ̇⁺ = c0 q̇⁺ = {0:.4} ≤ 0: the phase would run backwards")]
+    PhaseReverses(f64),
+    #[error("the decoupling matrix A(q) = ∂h/∂q M⁻¹ B is singular at θ = {theta:.4} (OH1 fails)")]
+    Decoupling { theta: f64 },
+    #[error("the configuration at θ = {theta:.4} leaves the workspace: {reason}")]
+    Workspace { theta: f64, reason: String },
+    #[error("numerical failure: {0}")]
+    Numerical(String),
+}
+
+/// A gait for a model with N joints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gait<const N: usize> {
+    /// Model this gait was designed for.
+    pub model: String,
+    /// `T = [H0; c0]`.
+    pub t: MatN<N>,
+    pub t_inv: MatN<N>,
+    pub theta_plus: f64,
+    pub theta_minus: f64,
+    /// Augmented Bézier coefficients `[α_k; θ⁺ + k Δθ/M]`, k = 0..=M.
+    pub coeffs: Vec<VecN<N>>,
+    /// The design settings it came from (free-form, kept for the record).
+    pub design: Option<toml::Table>,
+}
+
+/// Virtual-constraint quantities at one state.
+#[derive(Debug, Clone, Copy)]
+pub struct Outputs<const N: usize> {
+    pub theta: f64,
+    pub theta_dot: f64,
+    /// Normalised phase `s`.
+    pub s: f64,
+    /// Augmented `y` (last component 0).
+    pub y: VecN<N>,
+    pub y_dot: VecN<N>,
+    /// `∂y/∂q` (last row 0).
+    pub dy_dq: MatN<N>,
+    /// `(d/dt ∂y/∂q) q̇ = −h_d''(θ) θ̇²`.
+    pub drift: VecN<N>,
+}
+
+impl<const N: usize> Gait<N> {
+    /// Build from `H0` ((N−1)×N rows), `c0`, Bézier coefficients `alpha` ((N−1) rows of M+1) and θ±.
+    pub fn new(
+        model: &str,
+        h0: &[Vec<f64>],
+        c0: &[f64],
+        alpha: &[Vec<f64>],
+        theta_plus: f64,
+        theta_minus: f64,
+    ) -> Result<Self, GaitError> {
+        let bad = |reason: String| GaitError::File {
+            path: "<gait>".into(),
+            reason,
+        };
+        if h0.len() != N - 1 || h0.iter().any(|r| r.len() != N) {
+            return Err(bad(format!("H0 must be {}×{N}", N - 1)));
+        }
+        if c0.len() != N {
+            return Err(bad(format!("c0 must have {N} entries")));
+        }
+        if alpha.len() != N - 1 {
+            return Err(bad(format!(
+                "alpha must have {} rows (one per output)",
+                N - 1
+            )));
+        }
+        let m1 = alpha[0].len();
+        if m1 < 4 || alpha.iter().any(|r| r.len() != m1) {
+            return Err(bad(
+                "every alpha row must have the same number (≥ 4) of coefficients, degree + 1"
+                    .into(),
+            ));
+        }
+        let t = MatN::<N>::from_fn(|i, j| if i < N - 1 { h0[i][j] } else { c0[j] });
+        let t_inv = t.try_inverse().ok_or(GaitError::SingularCoordinates)?;
+        if (theta_minus - theta_plus).abs() < 1e-9 {
+            return Err(GaitError::EmptyPhase(theta_plus));
+        }
+        let mut g = Gait {
+            model: model.to_string(),
+            t,
+            t_inv,
+            theta_plus,
+            theta_minus,
+            coeffs: (0..m1)
+                .map(|k| VecN::<N>::from_fn(|i, _| if i < N - 1 { alpha[i][k] } else { 0.0 }))
+                .collect(),
+            design: None,
+        };
+        g.set_phase_coefficients();
+        Ok(g)
+    }
+
+    /// Refresh the phase component of the coefficients after θ± changed.
+    pub fn set_phase_coefficients(&mut self) {
+        let m = self.degree() as f64;
+        let (tp, dt) = (self.theta_plus, self.theta_minus - self.theta_plus);
+        for (k, a) in self.coeffs.iter_mut().enumerate() {
+            a[N - 1] = tp + k as f64 / m * dt;
+        }
+    }
+
+    /// Bézier degree M.
+    pub fn degree(&self) -> usize {
+        self.coeffs.len() - 1
+    }
+
+    /// `H0` as rows.
+    pub fn h0(&self) -> Vec<Vec<f64>> {
+        (0..N - 1)
+            .map(|i| (0..N).map(|j| self.t[(i, j)]).collect())
+            .collect()
+    }
+
+    /// `c0`.
+    pub fn c0(&self) -> Vec<f64> {
+        (0..N).map(|j| self.t[(N - 1, j)]).collect()
+    }
+
+    /// `α` as rows (one per output).
+    pub fn alpha(&self) -> Vec<Vec<f64>> {
+        (0..N - 1)
+            .map(|i| self.coeffs.iter().map(|a| a[i]).collect())
+            .collect()
+    }
+
+    /// Phase `θ = c0 q`.
+    #[inline]
+    pub fn theta(&self, q: &VecN<N>) -> f64 {
+        self.t.row(N - 1).dot(&q.transpose())
+    }
+
+    /// `Δθ = θ⁻ − θ⁺`.
+    #[inline]
+    pub fn delta_theta(&self) -> f64 {
+        self.theta_minus - self.theta_plus
+    }
+
+    /// Normalised phase `s = (θ − θ⁺)/(θ⁻ − θ⁺)`.
+    #[inline]
+    pub fn phase(&self, theta: f64) -> f64 {
+        (theta - self.theta_plus) / self.delta_theta()
+    }
+
+    /// `[h_d; θ]` and its first two θ-derivatives at phase θ.
+    pub fn desired(&self, theta: f64) -> (VecN<N>, VecN<N>, VecN<N>) {
+        let dt = self.delta_theta();
+        let (b, d1, d2) = bezier::eval(&self.coeffs, self.phase(theta));
+        (b, d1 / dt, d2 / (dt * dt))
+    }
+
+    /// Configuration on the constraint surface at phase θ (eq. 12).
+    pub fn q_of_theta(&self, theta: f64) -> VecN<N> {
+        self.t_inv * self.desired(theta).0
+    }
+
+    /// `q(θ)`, `σ = dq/dθ`, `σ' = d²q/dθ²` on the constraint surface.
+    pub fn surface(&self, theta: f64) -> (VecN<N>, VecN<N>, VecN<N>) {
+        let (b, d1, d2) = self.desired(theta);
+        (self.t_inv * b, self.t_inv * d1, self.t_inv * d2)
+    }
+
+    /// Outputs and their derivatives at a state (exact, no finite differences).
+    pub fn outputs(&self, q: &VecN<N>, qd: &VecN<N>) -> Outputs<N> {
+        let theta = self.theta(q);
+        let theta_dot = self.theta(qd);
+        let (b, d1, d2) = self.desired(theta);
+        let y = self.t * q - b;
+        let c0 = self.t.row(N - 1);
+        let mut dy_dq = self.t;
+        for i in 0..N - 1 {
+            for j in 0..N {
+                dy_dq[(i, j)] -= d1[i] * c0[j];
+            }
+        }
+        for j in 0..N {
+            dy_dq[(N - 1, j)] = 0.0;
+        }
+        let mut drift = -d2 * (theta_dot * theta_dot);
+        drift[N - 1] = 0.0;
+        let mut y = y;
+        y[N - 1] = 0.0;
+        Outputs {
+            theta,
+            theta_dot,
+            s: self.phase(theta),
+            y,
+            y_dot: dy_dq * qd,
+            dy_dq,
+            drift,
+        }
+    }
+}

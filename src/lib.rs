@@ -6,6 +6,8 @@
 //! The data flow is one way: [`model`] (robot description and its algorithms) → gait →
 //! controller/observer → simulator → analysis → output.
 
+pub mod control;
 pub mod gait;
+pub mod linalg;
 pub mod model;
 pub mod sim;

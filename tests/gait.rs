@@ -212,7 +212,7 @@ fn gait_files_round_trip_and_bad_files_are_explained() {
 #[test]
 fn three_link_gait_walks_in_the_zero_dynamics() {
     let t = three_link();
-    let g = three_link_start(&t, 0.25, 0.15, 4).unwrap();
+    let g = three_link_start(&t, 0.2, 0.2, 4).unwrap();
     assert!(invariance_defect(&t, &g).unwrap() < 1e-12);
     let zd = analyze(&t, &g, 0.0).unwrap();
     assert!(zd.delta2 > 0.0 && zd.delta2 < 1.0, "δ² = {}", zd.delta2);

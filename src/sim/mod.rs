@@ -1,3 +1,4 @@
 //! Simulation: the project's own DOPRI5 integrator with events, and the hybrid walker.
 
 pub mod ode;
+pub mod walker;

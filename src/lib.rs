@@ -6,6 +6,7 @@
 //! The data flow is one way: [`model`] (robot description and its algorithms) → gait →
 //! controller/observer → simulator → analysis → output.
 
+pub mod analysis;
 pub mod control;
 pub mod gait;
 pub mod linalg;

@@ -7,14 +7,16 @@
 //! component that vanishes identically.
 
 pub mod bezier;
+pub mod design;
 mod file;
 mod invariance;
+pub mod metrics;
 pub mod start;
 pub mod zero_dynamics;
 
 pub use file::GaitFile;
 pub use invariance::{impose_invariance, invariance_defect, InvariantImpact};
-pub use zero_dynamics::{analyze, OrbitSample, ZeroDynamics};
+pub use zero_dynamics::{analyze, analyze_on_grid, OrbitSample, ZeroDynamics};
 
 use crate::model::{MatN, VecN};
 use thiserror::Error;

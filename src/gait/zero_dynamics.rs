@@ -77,9 +77,19 @@ pub fn analyze<const N: usize>(
     gait: &Gait<N>,
     push: f64,
 ) -> Result<ZeroDynamics<N>, GaitError> {
+    analyze_on_grid(model, gait, push, PANELS)
+}
+
+/// [`analyze`] with `panels` Simpson panels over the step (the design loop uses a coarse grid).
+pub fn analyze_on_grid<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    push: f64,
+    panels: usize,
+) -> Result<ZeroDynamics<N>, GaitError> {
     let impact = invariant_impact(model, gait)?;
     let mut data = Data::new(model);
-    let n_pts = 2 * PANELS + 1;
+    let n_pts = 2 * panels.max(2) + 1;
     let (tp, tm) = (gait.theta_plus, gait.theta_minus);
     let theta: Vec<f64> = (0..n_pts)
         .map(|i| tp + (tm - tp) * i as f64 / (n_pts - 1) as f64)

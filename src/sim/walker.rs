@@ -22,6 +22,8 @@ pub struct SimSettings {
     pub hip_min_fraction: f64,
     /// Largest torso tilt from vertical, rad.
     pub torso_limit: f64,
+    /// Stop after this many impacts (e.g. 1 for a Poincaré map).
+    pub stop_after_steps: Option<usize>,
 }
 
 impl Default for SimSettings {
@@ -33,6 +35,7 @@ impl Default for SimSettings {
             step_timeout_factor: 3.0,
             hip_min_fraction: 0.5,
             torso_limit: 1.0,
+            stop_after_steps: None,
         }
     }
 }
@@ -88,6 +91,9 @@ pub struct SimResult<const N: usize> {
     pub distance: f64,
     pub average_speed: f64,
     pub rhs_evaluations: usize,
+    /// State at the end: after the last impact's relabelling if the run stopped on an impact.
+    pub final_q: VecN<N>,
+    pub final_qd: VecN<N>,
 }
 
 struct SwingFoot<'a, const N: usize> {
@@ -161,8 +167,15 @@ pub fn simulate<const N: usize>(
     let mut samples = Vec::new();
     let mut impacts = Vec::new();
     let mut fall: Option<(f64, String)> = None;
-    let dt_out = 1.0 / settings.output_rate;
-    let mut next_out = 0.0;
+    let mut next_out: f64 = 0.0;
+    let dt_out = if settings.output_rate > 0.0 {
+        1.0 / settings.output_rate
+    } else {
+        f64::INFINITY
+    };
+    if !dt_out.is_finite() {
+        next_out = f64::INFINITY;
+    }
     let mut buf = vec![0.0; 2 * N];
 
     let mut rhs = |_t: f64, x: &[f64], dx: &mut [f64]| -> Result<(), String> {
@@ -310,6 +323,9 @@ pub fn simulate<const N: usize>(
                             x[N..].copy_from_slice(r.qd_plus.as_slice());
                             step += 1;
                             step_start = te;
+                            if settings.stop_after_steps.is_some_and(|n| step >= n) {
+                                break;
+                            }
                         }
                     }
                 }
@@ -321,7 +337,10 @@ pub fn simulate<const N: usize>(
         forward_kinematics(model, &mut obs_data, &q);
         foot_x + frame_position(model, &obs_data, model.hip)[0] - hip_x0
     };
+    let (final_q, final_qd) = split::<N>(&x);
     SimResult {
+        final_q,
+        final_qd,
         samples,
         impacts,
         fell: fall.is_some(),

@@ -1,0 +1,3 @@
+//! Analysis of simulated walking: the full-order Poincaré map of the closed loop.
+
+pub mod poincare;

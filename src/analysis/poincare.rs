@@ -1,0 +1,127 @@
+//! The full-order Poincaré map of the closed-loop hybrid system, taken from one post-impact
+//! state to the next, its fixed point (Newton) and the eigenvalues of its Jacobian.
+//!
+//! A perturbation along the flow reaches the same next impact, so one eigenvalue of this
+//! 2N×2N Jacobian is ≈ 0 (the time-shift direction); the remaining 2N−1 are those of the
+//! Poincaré map on the switching surface. For high controller gain the dominant one tends to
+//! δ²_zero (the restricted map).
+
+use crate::control::Controller;
+use crate::gait::Gait;
+use crate::model::{Model, VecN};
+use crate::sim::ode::Tolerances;
+use crate::sim::walker::{simulate, SimSettings};
+use nalgebra::{Complex, DMatrix, DVector};
+
+/// Fixed point and linearisation of the full-order Poincaré map.
+#[derive(Debug, Clone)]
+pub struct PoincareAnalysis {
+    /// Post-impact fixed point `[q⁺; q̇⁺]`.
+    pub fixed_point: Vec<f64>,
+    /// `‖P(x*) − x*‖∞` after Newton.
+    pub residual: f64,
+    pub newton_iterations: usize,
+    /// Eigenvalues of DP, largest magnitude first.
+    pub eigenvalues: Vec<Complex<f64>>,
+}
+
+impl PoincareAnalysis {
+    /// Largest eigenvalue magnitude.
+    pub fn spectral_radius(&self) -> f64 {
+        self.eigenvalues
+            .first()
+            .map(|e| e.norm())
+            .unwrap_or(f64::NAN)
+    }
+}
+
+/// One step of the closed loop from a post-impact state to the next post-impact state.
+pub fn step_map<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    ctrl: &Controller,
+    x: &[f64],
+    step_time: f64,
+    tol: Tolerances,
+) -> Result<Vec<f64>, String> {
+    let q = VecN::<N>::from_column_slice(&x[..N]);
+    let qd = VecN::<N>::from_column_slice(&x[N..]);
+    let settings = SimSettings {
+        duration: 4.0 * step_time,
+        tol,
+        output_rate: 0.0,
+        stop_after_steps: Some(1),
+        ..SimSettings::default()
+    };
+    let r = simulate(model, gait, ctrl, &q, &qd, &settings, step_time);
+    if r.fell {
+        return Err(r.fall_reason.unwrap_or_default());
+    }
+    if r.steps != 1 {
+        return Err("no impact within four step times".into());
+    }
+    Ok(r.final_q.iter().chain(r.final_qd.iter()).copied().collect())
+}
+
+/// Newton on `P(x) = x` from `x0`, then the eigenvalues of DP by central differences.
+pub fn analyze_poincare<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    ctrl: &Controller,
+    x0: &[f64],
+    step_time: f64,
+) -> Result<PoincareAnalysis, String> {
+    let tol = Tolerances {
+        rtol: 1e-11,
+        atol: 1e-13,
+        ..Tolerances::default()
+    };
+    let n = 2 * N;
+    let jac = |x: &[f64]| -> Result<DMatrix<f64>, String> {
+        let mut j = DMatrix::<f64>::zeros(n, n);
+        for k in 0..n {
+            let h = 1e-6 * (1.0 + x[k].abs());
+            let mut xp = x.to_vec();
+            xp[k] += h;
+            let mut xm = x.to_vec();
+            xm[k] -= h;
+            let fp = step_map(model, gait, ctrl, &xp, step_time, tol)?;
+            let fm = step_map(model, gait, ctrl, &xm, step_time, tol)?;
+            for r in 0..n {
+                j[(r, k)] = (fp[r] - fm[r]) / (2.0 * h);
+            }
+        }
+        Ok(j)
+    };
+    let mut x = x0.to_vec();
+    let mut residual = f64::INFINITY;
+    let mut iterations = 0;
+    let mut dp = jac(&x)?;
+    for _ in 0..5 {
+        let px = step_map(model, gait, ctrl, &x, step_time, tol)?;
+        let r = DVector::from_iterator(n, px.iter().zip(&x).map(|(a, b)| a - b));
+        residual = r.amax();
+        if residual < 1e-11 {
+            break;
+        }
+        iterations += 1;
+        let a = &dp - DMatrix::<f64>::identity(n, n);
+        let dx = a.lu().solve(&(-r)).ok_or("DP − I is singular")?;
+        for (xi, d) in x.iter_mut().zip(dx.iter()) {
+            *xi += d;
+        }
+        dp = jac(&x)?;
+    }
+    let mut eig: Vec<Complex<f64>> = dp.complex_eigenvalues().iter().copied().collect();
+    eig.sort_by(|a, b| {
+        b.norm()
+            .partial_cmp(&a.norm())
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    Ok(PoincareAnalysis {
+        fixed_point: x,
+        residual,
+        newton_iterations: iterations,
+        eigenvalues: eig,
+    })
+}

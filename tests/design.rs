@@ -1,0 +1,106 @@
+//! Gait design, sustained-push limits and the full-order Poincaré map.
+
+mod common;
+use common::*;
+use hzd_ndob::analysis::poincare::analyze_poincare;
+use hzd_ndob::control::Controller;
+use hzd_ndob::gait::design::*;
+use hzd_ndob::gait::start::rabbit_start;
+use hzd_ndob::gait::*;
+
+#[test]
+fn designed_rabbit_gait_meets_every_constraint() {
+    let m = rabbit();
+    let start = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let s = DesignSettings::default();
+    let (m0, _) = check(&m, &start, &s).unwrap();
+    let r = design(&m, &start, &s).unwrap();
+    assert!(r.violations.is_empty(), "{:?}", r.violations);
+    assert!(invariance_defect(&m, &r.gait).unwrap() <= 1e-9);
+    let k = &r.metrics;
+    assert!((k.speed / s.speed - 1.0).abs() < 0.005, "speed {}", k.speed);
+    assert!(k.peak_torque.iter().all(|&p| p <= 150.0));
+    assert!(k.min_normal_force > 0.0 && k.max_friction_ratio <= m.mu);
+    assert!(k.delta2_zero > 0.0 && k.delta2_zero < 1.0);
+    assert!(
+        k.cost < 0.5 * m0.cost,
+        "the optimiser lowered the cost: {} → {}",
+        m0.cost,
+        k.cost
+    );
+    // The knee margin and the friction bound are active at an energy optimum (see the pitfalls).
+    assert!(
+        k.knee_extension > -0.06 && k.knee_extension <= -0.049,
+        "{}",
+        k.knee_extension
+    );
+}
+
+#[test]
+fn push_aware_design_survives_its_sustained_push() {
+    let m = rabbit();
+    let start = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let s = DesignSettings {
+        min_sustained_push: Some(10.0),
+        ..DesignSettings::default()
+    };
+    let r = design(&m, &start, &s).unwrap();
+    assert!(r.violations.is_empty(), "{:?}", r.violations);
+    let back = sustained_push_limit(&m, &r.gait, -1.0, 0.01).unwrap();
+    assert!(back >= 10.0, "backward limit {back}");
+    // Exact up to the bisection tolerance: just below exists, just above does not.
+    assert!(analyze(&m, &r.gait, -(back - 0.02)).unwrap().exists);
+    assert!(!analyze(&m, &r.gait, -(back + 0.02)).unwrap().exists);
+    let fwd = sustained_push_limit(&m, &r.gait, 1.0, 0.01).unwrap();
+    assert!(fwd > 0.0);
+}
+
+#[test]
+fn full_order_poincare_map_is_stable_and_tends_to_the_restricted_map() {
+    let m = rabbit();
+    let g = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let x0: Vec<f64> = zd
+        .impact
+        .q_plus
+        .iter()
+        .chain((zd.impact.qd_plus * zd.theta_dot_minus).iter())
+        .copied()
+        .collect();
+    let slow = analyze_poincare(
+        &m,
+        &g,
+        &Controller::from_time_constant(0.1).unwrap(),
+        &x0,
+        zd.step_time,
+    )
+    .unwrap();
+    assert!(
+        slow.residual < 1e-9,
+        "fixed point residual {}",
+        slow.residual
+    );
+    assert!(slow.spectral_radius() < 1.0, "{:?}", slow.eigenvalues);
+    let fast = analyze_poincare(
+        &m,
+        &g,
+        &Controller::from_time_constant(0.02).unwrap(),
+        &x0,
+        zd.step_time,
+    )
+    .unwrap();
+    let dominant = fast.eigenvalues[0];
+    assert!(
+        dominant.im.abs() < 1e-6 && (dominant.re - zd.delta2).abs() < 0.01 * zd.delta2,
+        "{dominant} vs δ² = {}",
+        zd.delta2
+    );
+    // The ZD fixed point is the closed-loop fixed point.
+    let d: f64 = fast
+        .fixed_point
+        .iter()
+        .zip(&x0)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(d < 1e-8, "{d}");
+}

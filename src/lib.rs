@@ -11,4 +11,5 @@ pub mod control;
 pub mod gait;
 pub mod linalg;
 pub mod model;
+pub mod output;
 pub mod sim;

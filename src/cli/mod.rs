@@ -1,5 +1,6 @@
 //! Command-line interface: parse arguments, run, print; errors are one line and exit 2.
 
+mod gait_cmd;
 mod model_cmd;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +23,20 @@ enum Command {
         #[command(subcommand)]
         command: model_cmd::ModelCommand,
     },
+    /// Design and analyse gaits (Bézier virtual constraints).
+    Gait {
+        #[command(subcommand)]
+        command: gait_cmd::GaitCommand,
+    },
+}
+
+/// A gait file by built-in name or path: the parsed file and the name to report.
+pub fn load_gait_file(name: &str) -> anyhow::Result<(hzd_ndob::gait::GaitFile, String)> {
+    if let Some(text) = hzd_ndob::gait::builtin::gait_text(name) {
+        let path = format!("<built-in>/models/gaits/{name}.toml");
+        return Ok((hzd_ndob::gait::GaitFile::parse(text, &path)?, path));
+    }
+    Ok((hzd_ndob::gait::GaitFile::read(name)?, name.to_string()))
 }
 
 /// Run the CLI; returns the process exit code.
@@ -29,6 +44,7 @@ pub fn run() -> i32 {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model { command } => model_cmd::run(command),
+        Command::Gait { command } => gait_cmd::run(command),
     };
     match result {
         Ok(code) => code,

@@ -19,6 +19,9 @@ pub struct DesignSettings {
     pub speed: f64,
     /// Required swing-foot clearance at mid-step (m), `mid · sin(π s)` along the step.
     pub mid_clearance: f64,
+    /// Require the swing foot to clear the ground (off for straight-legged walkers such as the
+    /// three-link model, whose swing foot must pass the ground at mid-step, as in the literature).
+    pub require_clearance: bool,
     /// Knees stay bent by at least this much (rad).
     pub knee_margin: f64,
     /// Smallest stance normal force as a fraction of the weight.
@@ -37,6 +40,7 @@ impl Default for DesignSettings {
         DesignSettings {
             speed: 0.75,
             mid_clearance: 0.04,
+            require_clearance: true,
             knee_margin: 0.05,
             min_normal_fraction: 0.1,
             friction_fraction: 0.9,
@@ -160,10 +164,15 @@ impl<const N: usize> Problem<'_, N> {
         out[8] = (m.max_friction_ratio - s.friction_fraction * self.model.mu) / self.model.mu;
         out[9] = (m.impact_friction_ratio - s.friction_fraction * self.model.mu) / self.model.mu;
         out[10] = (0.05 - m.lift_off_velocity) / 0.1;
-        out[11] = if self.knees.is_empty() {
+        let clearance = if s.require_clearance {
             -m.clearance_margin / 0.01
         } else {
-            (-m.clearance_margin / 0.01).max((m.knee_extension + s.knee_margin) / 0.05)
+            -1.0
+        };
+        out[11] = if self.knees.is_empty() {
+            clearance
+        } else {
+            clearance.max((m.knee_extension + s.knee_margin) / 0.05)
         };
         for v in out.iter_mut() {
             if !v.is_finite() {
@@ -307,6 +316,10 @@ pub fn design<const N: usize>(
     );
     design.insert("speed".into(), settings.speed.into());
     design.insert("mid_clearance".into(), settings.mid_clearance.into());
+    design.insert(
+        "require_clearance".into(),
+        settings.require_clearance.into(),
+    );
     design.insert("knee_margin".into(), settings.knee_margin.into());
     design.insert(
         "min_normal_fraction".into(),
@@ -390,7 +403,7 @@ pub fn check<const N: usize>(
     if m.lift_off_velocity <= 0.0 {
         v.push("the new swing leg does not lift off after impact".into());
     }
-    if m.clearance_margin < -1e-3 {
+    if s.require_clearance && m.clearance_margin < -1e-3 {
         v.push(format!(
             "swing-foot clearance falls {:.4} m short of the requirement",
             -m.clearance_margin

@@ -7,6 +7,7 @@
 //! component that vanishes identically.
 
 pub mod bezier;
+pub mod builtin;
 pub mod design;
 mod file;
 mod invariance;

@@ -1,0 +1,317 @@
+//! `hzd-ndob gait design|analyze`.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use hzd_ndob::analysis::poincare::analyze_poincare;
+use hzd_ndob::control::Controller;
+use hzd_ndob::gait::design::{check, design, sustained_push_limit, DesignSettings};
+use hzd_ndob::gait::start::{rabbit_start, three_link_start};
+use hzd_ndob::gait::*;
+use hzd_ndob::model::*;
+use hzd_ndob::with_model;
+use serde_json::json;
+
+#[derive(Subcommand)]
+pub enum GaitCommand {
+    /// Design a gait by optimisation (SLSQP) on the zero-dynamics orbit.
+    Design(DesignArgs),
+    /// Report a gait: invariance, zero dynamics, orbit, Poincaré eigenvalues, push limits.
+    Analyze(AnalyzeArgs),
+}
+
+#[derive(Args)]
+pub struct DesignArgs {
+    /// Built-in model name or model file.
+    #[arg(long, default_value = "rabbit")]
+    model: String,
+    /// Target average speed, m/s.
+    #[arg(long, default_value_t = 0.75)]
+    speed: f64,
+    /// Require a periodic orbit under this sustained backward hip push (N).
+    #[arg(long)]
+    min_sustained_push: Option<f64>,
+    /// Bézier degree (with the built-in starting gaits).
+    #[arg(long, default_value_t = 5)]
+    degree: usize,
+    /// Start from this gait file instead of the built-in starting gait.
+    #[arg(long)]
+    start: Option<String>,
+    /// Swing-foot clearance required at mid-step, m.
+    #[arg(long, default_value_t = 0.04)]
+    mid_clearance: f64,
+    /// Do not require swing-foot clearance (straight-legged walkers).
+    #[arg(long)]
+    no_clearance: bool,
+    /// Knees stay bent by at least this much, rad.
+    #[arg(long, default_value_t = 0.05)]
+    knee_margin: f64,
+    /// Write the gait file here.
+    #[arg(long)]
+    out: Option<String>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct AnalyzeArgs {
+    /// Gait: built-in name (rabbit, rabbit-efficient, three-link) or a gait file.
+    gait: String,
+    /// Model (default: the one the gait names).
+    #[arg(long)]
+    model: Option<String>,
+    /// Controller time constant for the full-order Poincaré map, s.
+    #[arg(long, default_value_t = 0.1)]
+    eps_c: f64,
+    /// Skip the full-order Poincaré map (it simulates 4N+1 steps).
+    #[arg(long)]
+    no_poincare: bool,
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(cmd: GaitCommand) -> Result<i32> {
+    match cmd {
+        GaitCommand::Design(a) => {
+            if !(a.speed.is_finite() && a.speed > 0.0) {
+                bail!("--speed {} must be a positive number (m/s)", a.speed);
+            }
+            let model = AnyModel::load(&a.model)?;
+            with_model!(&model, m => design_cmd(m, &a))
+        }
+        GaitCommand::Analyze(a) => {
+            let (file, path) = super::load_gait_file(&a.gait)?;
+            let model = AnyModel::load(a.model.as_deref().unwrap_or(&file.gait.model))?;
+            with_model!(&model, m => analyze_cmd(m, &file, &path, &a))
+        }
+    }
+}
+
+fn start_gait<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<Gait<N>> {
+    if let Some(p) = &a.start {
+        let (f, path) = super::load_gait_file(p)?;
+        return Ok(f.to_gait(m, &path)?);
+    }
+    let any: Box<dyn std::any::Any> = match N {
+        5 if m.name == "rabbit" => {
+            let AnyModel::N5(r) = AnyModel::load("rabbit")? else {
+                unreachable!()
+            };
+            Box::new(rabbit_start(&r, 0.2, 0.1, 0.15, 0.4, a.degree)?)
+        }
+        3 if m.name == "three-link" => {
+            let AnyModel::N3(t) = AnyModel::load("three-link")? else {
+                unreachable!()
+            };
+            Box::new(three_link_start(&t, 0.2, 0.2, a.degree)?)
+        }
+        _ => bail!(
+            "no built-in starting gait for model '{}': give one with --start <gait.toml>",
+            m.name
+        ),
+    };
+    any.downcast::<Gait<N>>()
+        .map(|g| *g)
+        .map_err(|_| anyhow::anyhow!("internal: starting gait size"))
+}
+
+fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
+    let start = start_gait(m, a)?;
+    let settings = DesignSettings {
+        speed: a.speed,
+        mid_clearance: a.mid_clearance,
+        require_clearance: !a.no_clearance,
+        knee_margin: a.knee_margin,
+        min_sustained_push: a.min_sustained_push,
+        ..DesignSettings::default()
+    };
+    let t0 = std::time::Instant::now();
+    let mut r = design(m, &start, &settings)?;
+    let wall = t0.elapsed().as_secs_f64();
+    let command: Vec<String> = std::env::args().skip(1).filter(|x| x != "--json").collect();
+    let mut cmd = format!("hzd-ndob {}", command.join(" "));
+    if let Some(i) = cmd.find(" --out") {
+        cmd.truncate(i);
+    }
+    let degree = r.gait.degree() as i64;
+    if let Some(d) = r.gait.design.as_mut() {
+        d.insert("command".into(), cmd.into());
+        d.insert("degree".into(), degree.into());
+    }
+    let text = GaitFile::from_gait(&r.gait).to_toml();
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &json!({"metrics": r.metrics, "violations": r.violations, "status": r.status, "evaluations": r.evaluations, "wall_seconds": wall})
+            )?
+        );
+    } else {
+        println!(
+            "designed a {} gait at {:.4} m/s in {:.2} s ({} evaluations, SLSQP: {})",
+            m.name, r.metrics.speed, wall, r.evaluations, r.status
+        );
+        println!(
+            "  cost ∫‖u‖²dt/L = {:.2}, peak torques {:.1?} N·m, δ²_zero = {:.4}",
+            r.metrics.cost, r.metrics.peak_torque, r.metrics.delta2_zero
+        );
+    }
+    if !r.violations.is_empty() {
+        bail!("the design is not feasible: {}", r.violations.join("; "));
+    }
+    if let Some(out) = &a.out {
+        if let Some(dir) = std::path::Path::new(out).parent() {
+            if !dir.as_os_str().is_empty() {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+        }
+        std::fs::write(out, text).with_context(|| format!("writing {out}"))?;
+        if !a.json {
+            println!("wrote {out}");
+        }
+    } else if !a.json {
+        print!("{text}");
+    }
+    let _ = check(m, &r.gait, &settings)?;
+    Ok(0)
+}
+
+fn analyze_cmd<const N: usize>(
+    m: &Model<N>,
+    file: &GaitFile,
+    path: &str,
+    a: &AnalyzeArgs,
+) -> Result<i32> {
+    let g0 = file.to_gait_unchecked(m, path)?;
+    let defect = invariance_defect(m, &g0)?;
+    let gait = file.to_gait(m, path)?;
+    let zd = analyze(m, &gait, 0.0)?;
+    // Check against the settings the gait was designed with (defaults where it does not say).
+    let d = gait.design.clone().unwrap_or_default();
+    let num = |k: &str, dflt: f64| {
+        d.get(k)
+            .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)))
+            .unwrap_or(dflt)
+    };
+    let base = DesignSettings::default();
+    let settings = DesignSettings {
+        speed: num("speed", zd.speed),
+        mid_clearance: num("mid_clearance", base.mid_clearance),
+        require_clearance: d
+            .get("require_clearance")
+            .and_then(|v| v.as_bool())
+            .unwrap_or(true),
+        knee_margin: num("knee_margin", base.knee_margin),
+        min_sustained_push: d.get("min_sustained_push").and_then(|v| v.as_float()),
+        ..base
+    };
+    let (metrics, violations) = check(m, &gait, &settings)?;
+    let back = sustained_push_limit(m, &gait, -1.0, 0.01)?;
+    let fwd = sustained_push_limit(m, &gait, 1.0, 0.01)?;
+    let poincare = if a.no_poincare || !zd.exists {
+        None
+    } else {
+        let ctrl = Controller::from_time_constant(a.eps_c)?;
+        let x0: Vec<f64> = zd
+            .impact
+            .q_plus
+            .iter()
+            .chain((zd.impact.qd_plus * zd.theta_dot_minus).iter())
+            .copied()
+            .collect();
+        Some(
+            analyze_poincare(m, &gait, &ctrl, &x0, zd.step_time)
+                .map_err(|e| anyhow::anyhow!("full-order Poincaré map: {e}"))?,
+        )
+    };
+    let eig: Option<Vec<[f64; 2]>> = poincare
+        .as_ref()
+        .map(|p| p.eigenvalues.iter().map(|e| [e.re, e.im]).collect());
+    let v = json!({
+        "gait": path,
+        "model": m.name,
+        "invariance_defect": defect,
+        "theta_plus": gait.theta_plus,
+        "theta_minus": gait.theta_minus,
+        "delta2_zero": zd.delta2,
+        "v_zero_minus": zd.v_minus,
+        "zeta_star": zd.zeta_star,
+        "orbit_exists": zd.exists,
+        "step_time": zd.step_time,
+        "step_length": zd.step_length,
+        "speed": zd.speed,
+        "metrics": metrics,
+        "restricted_poincare_eigenvalue": zd.delta2,
+        "full_order_poincare_eigenvalues": eig,
+        "full_order_eps_c": a.eps_c,
+        "sustained_push_backward_N": back,
+        "sustained_push_forward_N": fwd,
+        "violations": violations,
+    });
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(0);
+    }
+    println!("gait {path} for model {}", m.name);
+    println!("  hybrid invariance defect   {defect:.2e}");
+    println!(
+        "  θ⁺ = {:.5} rad, θ⁻ = {:.5} rad",
+        gait.theta_plus, gait.theta_minus
+    );
+    println!(
+        "  δ²_zero = {:.5}, V_zero(θ⁻) = {:.4} J, ζ* = {:.4} J, orbit exists: {}",
+        zd.delta2, zd.v_minus, zd.zeta_star, zd.exists
+    );
+    println!(
+        "  step time {:.5} s, step length {:.5} m, speed {:.5} m/s",
+        zd.step_time, zd.step_length, zd.speed
+    );
+    println!("  peak torque per joint {:.2?} N·m", metrics.peak_torque);
+    println!("  min normal force {:.2} N, max friction ratio {:.4} (μ = {}), impact friction ratio {:.4}", metrics.min_normal_force, metrics.max_friction_ratio, m.mu, metrics.impact_friction_ratio);
+    println!(
+        "  swing-foot clearance: min {:.4} m over 0.1 ≤ s ≤ 0.9, {:.4} m at mid-step",
+        metrics.min_clearance, metrics.mid_clearance
+    );
+    println!("  cost ∫‖u‖²dt / step length = {:.2}", metrics.cost);
+    println!(
+        "  restricted Poincaré eigenvalue δ²_zero = {:.5}",
+        zd.delta2
+    );
+    if let Some(p) = &poincare {
+        let list: Vec<String> = p
+            .eigenvalues
+            .iter()
+            .map(|e| {
+                if e.im.abs() > 1e-9 {
+                    format!("{:.4}{:+.4}i", e.re, e.im)
+                } else {
+                    format!("{:.4}", e.re)
+                }
+            })
+            .collect();
+        println!(
+            "  full-order Poincaré eigenvalues (ε_c = {}): {}",
+            a.eps_c,
+            list.join(", ")
+        );
+        println!(
+            "    (spectral radius {:.5}; one ≈ 0 is the time-shift direction)",
+            p.spectral_radius()
+        );
+    }
+    let fwd_text = if fwd.is_finite() {
+        format!("{fwd:.2} N forward")
+    } else {
+        "no forward limit (a forward push only adds energy to the zero dynamics)".to_string()
+    };
+    println!("  sustained hip push with a periodic orbit: {back:.2} N backward, {fwd_text}");
+    if violations.is_empty() {
+        println!("  all constraints hold");
+    } else {
+        for x in &violations {
+            println!("  constraint violated: {x}");
+        }
+    }
+    Ok(0)
+}

@@ -1,0 +1,136 @@
+//! Writing results: CSV time series and impact logs, JSON summaries.
+
+use crate::sim::walker::SimResult;
+use serde::Serialize;
+use std::io::Write;
+use std::path::Path;
+
+/// Summary of one simulated run (what `summary.json` holds).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub fell: bool,
+    pub fall_time: Option<f64>,
+    pub fall_reason: Option<String>,
+    pub steps: usize,
+    pub distance: f64,
+    pub average_speed: f64,
+    pub simulated_time: f64,
+    pub rhs_evaluations: usize,
+}
+
+impl RunSummary {
+    pub fn of<const N: usize>(r: &SimResult<N>) -> Self {
+        RunSummary {
+            fell: r.fell,
+            fall_time: r.fall_time,
+            fall_reason: r.fall_reason.clone(),
+            steps: r.steps,
+            distance: r.distance,
+            average_speed: r.average_speed,
+            simulated_time: r.t_end,
+            rhs_evaluations: r.rhs_evaluations,
+        }
+    }
+}
+
+fn create(path: &Path) -> std::io::Result<std::io::BufWriter<std::fs::File>> {
+    Ok(std::io::BufWriter::new(std::fs::File::create(path)?))
+}
+
+/// The time series at the fixed output rate: `t, step, theta, theta_dot, q_*, qd_*, u_*, y_*,
+/// yd_*, grf_t, grf_n, hip_x, hip_z` (joint names in the column headers).
+pub fn write_timeseries<const N: usize>(
+    path: &Path,
+    joints: &[String],
+    r: &SimResult<N>,
+) -> std::io::Result<()> {
+    let mut f = create(path)?;
+    let mut head = vec![
+        "t".to_string(),
+        "step".into(),
+        "theta".into(),
+        "theta_dot".into(),
+    ];
+    head.extend(joints.iter().map(|j| format!("q_{j}")));
+    head.extend(joints.iter().map(|j| format!("qd_{j}")));
+    head.extend(joints[1..].iter().map(|j| format!("u_{j}")));
+    head.extend((1..N).map(|i| format!("y_{i}")));
+    head.extend((1..N).map(|i| format!("yd_{i}")));
+    head.extend(["grf_t", "grf_n", "hip_x", "hip_z"].map(String::from));
+    writeln!(f, "{}", head.join(","))?;
+    for s in &r.samples {
+        let mut row = vec![
+            format!("{:.6}", s.t),
+            s.step.to_string(),
+            format!("{:.9}", s.theta),
+            format!("{:.9}", s.theta_dot),
+        ];
+        row.extend(s.q.iter().map(|v| format!("{v:.9}")));
+        row.extend(s.qd.iter().map(|v| format!("{v:.9}")));
+        row.extend(s.u.iter().take(N - 1).map(|v| format!("{v:.6}")));
+        row.extend(s.y.iter().take(N - 1).map(|v| format!("{v:.3e}")));
+        row.extend(s.y_dot.iter().take(N - 1).map(|v| format!("{v:.3e}")));
+        row.extend(
+            [s.grf[0], s.grf[1], s.hip[0], s.hip[1]]
+                .iter()
+                .map(|v| format!("{v:.6}")),
+        );
+        writeln!(f, "{}", row.join(","))?;
+    }
+    f.flush()
+}
+
+/// One row per impact: `step, t, step_time, step_length, theta_dot_minus, impulse_t, impulse_n,
+/// q_minus_*, qd_minus_*`.
+pub fn write_impacts<const N: usize>(
+    path: &Path,
+    joints: &[String],
+    r: &SimResult<N>,
+) -> std::io::Result<()> {
+    let mut f = create(path)?;
+    let mut head: Vec<String> = [
+        "step",
+        "t",
+        "step_time",
+        "step_length",
+        "theta_dot_minus",
+        "impulse_t",
+        "impulse_n",
+    ]
+    .map(String::from)
+    .to_vec();
+    head.extend(joints.iter().map(|j| format!("q_minus_{j}")));
+    head.extend(joints.iter().map(|j| format!("qd_minus_{j}")));
+    writeln!(f, "{}", head.join(","))?;
+    for i in &r.impacts {
+        let mut row = vec![(i.step + 1).to_string()];
+        row.extend(
+            [
+                i.t,
+                i.step_time,
+                i.step_length,
+                i.theta_dot_minus,
+                i.impulse[0],
+                i.impulse[1],
+            ]
+            .iter()
+            .map(|v| format!("{v:.9}")),
+        );
+        row.extend(
+            i.q_minus
+                .iter()
+                .chain(i.qd_minus.iter())
+                .map(|v| format!("{v:.9}")),
+        );
+        writeln!(f, "{}", row.join(","))?;
+    }
+    f.flush()
+}
+
+/// Write a value as pretty JSON.
+pub fn write_json<T: Serialize>(path: &Path, v: &T) -> std::io::Result<()> {
+    let mut f = create(path)?;
+    serde_json::to_writer_pretty(&mut f, v).map_err(std::io::Error::other)?;
+    writeln!(f)?;
+    f.flush()
+}

@@ -20,6 +20,7 @@ pub enum GaitCommand {
 }
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 pub struct DesignArgs {
     /// Built-in model name or model file.
     #[arg(long, default_value = "rabbit")]
@@ -54,6 +55,7 @@ pub struct DesignArgs {
 }
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 pub struct AnalyzeArgs {
     /// Gait: built-in name (rabbit, rabbit-efficient, three-link) or a gait file.
     gait: String,

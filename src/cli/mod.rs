@@ -2,6 +2,7 @@
 
 mod gait_cmd;
 mod model_cmd;
+mod sim_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -28,6 +29,8 @@ enum Command {
         #[command(subcommand)]
         command: gait_cmd::GaitCommand,
     },
+    /// Simulate undisturbed walking from the gait's periodic orbit.
+    Simulate(sim_cmd::SimArgs),
 }
 
 /// A gait file by built-in name or path: the parsed file and the name to report.
@@ -45,6 +48,7 @@ pub fn run() -> i32 {
     let result = match cli.command {
         Command::Model { command } => model_cmd::run(command),
         Command::Gait { command } => gait_cmd::run(command),
+        Command::Simulate(a) => sim_cmd::run(a),
     };
     match result {
         Ok(code) => code,

@@ -4,7 +4,7 @@
 
 use crate::gait::{Gait, Outputs};
 use crate::linalg::Lu;
-use crate::model::{crba, nonlinear_effects, Data, MatN, Model, VecN};
+use crate::model::{mass_and_nonlinear_effects, spd_inverse, Data, MatN, Model, VecN};
 use thiserror::Error;
 
 /// Controller failures.
@@ -90,9 +90,9 @@ pub fn nominal<const N: usize>(
     q: &VecN<N>,
     qd: &VecN<N>,
 ) -> Result<ControlTerms<N>, ControlError> {
-    let m = *crba(model, data, q);
-    let h = *nonlinear_effects(model, data, q, qd);
-    let m_inv = m.cholesky().ok_or(ControlError::MassMatrix)?.inverse();
+    mass_and_nonlinear_effects(model, data, q, qd);
+    let (m, h) = (data.m, data.h);
+    let m_inv = spd_inverse(&m).map_err(|_| ControlError::MassMatrix)?;
     let o = gait.outputs(q, qd);
     let jw = o.dy_dq * m_inv;
     // A = ∂h/∂q M⁻¹ B: column j of B is e_{j+1}.

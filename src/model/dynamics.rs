@@ -333,6 +333,34 @@ fn cholesky_solve<const N: usize>(l: &MatN<N>, b: &mut VecN<N>) {
     }
 }
 
+/// `M(q)` and `h(q, q̇)` together, sharing one kinematics pass (into `data.m`, `data.h`).
+pub fn mass_and_nonlinear_effects<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    q: &VecN<N>,
+    qd: &VecN<N>,
+) {
+    forward_kinematics(model, data, q);
+    crba_after_kinematics(model, data);
+    rnea_after_kinematics(model, data, qd, None, true);
+    data.h = data.tau;
+}
+
+/// Inverse of a symmetric positive definite matrix (Cholesky), allocation-free.
+pub fn spd_inverse<const N: usize>(a: &MatN<N>) -> Result<MatN<N>, DynamicsError> {
+    let mut l = MatN::<N>::zeros();
+    if !cholesky_in_place(a, &mut l) {
+        return Err(DynamicsError::NotPositiveDefinite);
+    }
+    let mut inv = MatN::<N>::identity();
+    for j in 0..N {
+        let mut col = inv.column(j).into_owned();
+        cholesky_solve(&l, &mut col);
+        inv.set_column(j, &col);
+    }
+    Ok(inv)
+}
+
 /// Solve `A x = b` for symmetric positive definite `A` (Cholesky), allocation-free.
 pub fn spd_solve<const N: usize>(a: &MatN<N>, b: &VecN<N>) -> Result<VecN<N>, DynamicsError> {
     let mut l = MatN::<N>::zeros();

@@ -1,0 +1,135 @@
+//! `hzd-ndob simulate`: an undisturbed walk from the gait's periodic orbit.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use hzd_ndob::control::Controller;
+use hzd_ndob::gait::analyze;
+use hzd_ndob::model::*;
+use hzd_ndob::output::{write_impacts, write_json, write_timeseries, RunSummary};
+use hzd_ndob::sim::ode::Tolerances;
+use hzd_ndob::sim::walker::{simulate, SimSettings};
+use hzd_ndob::with_model;
+use serde_json::json;
+use std::path::PathBuf;
+
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+pub struct SimArgs {
+    /// Model (default: the one the gait names).
+    #[arg(long)]
+    model: Option<String>,
+    /// Gait: built-in name (rabbit, rabbit-efficient, three-link) or a gait file.
+    #[arg(long, default_value = "rabbit")]
+    gait: String,
+    /// Simulated time, s.
+    #[arg(long, default_value_t = 10.0)]
+    duration: f64,
+    /// Controller time constant ε_c (Kp = 1/ε_c², Kd = 2/ε_c), s.
+    #[arg(long, default_value_t = 0.1)]
+    eps_c: f64,
+    /// Clamp torques to the model's limits.
+    #[arg(long)]
+    saturate: bool,
+    /// Relative tolerance of the integrator.
+    #[arg(long, default_value_t = 1e-8)]
+    rtol: f64,
+    /// Output rate of the time series, Hz.
+    #[arg(long, default_value_t = 200.0)]
+    rate: f64,
+    /// Scale the initial phase rate θ̇⁺ of the orbit by this factor (1 = on the orbit).
+    #[arg(long, default_value_t = 1.0)]
+    speed_factor: f64,
+    /// Directory for timeseries.csv, impacts.csv and summary.json.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: SimArgs) -> Result<i32> {
+    for (name, v) in [
+        ("--duration", a.duration),
+        ("--rtol", a.rtol),
+        ("--rate", a.rate),
+        ("--speed-factor", a.speed_factor),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{name} {v} must be a positive number");
+        }
+    }
+    let (file, path) = super::load_gait_file(&a.gait)?;
+    let model = AnyModel::load(a.model.as_deref().unwrap_or(&file.gait.model))?;
+    with_model!(&model, m => sim::<_>(m, &file, &path, &a))
+}
+
+fn sim<const N: usize>(
+    m: &Model<N>,
+    file: &hzd_ndob::gait::GaitFile,
+    path: &str,
+    a: &SimArgs,
+) -> Result<i32> {
+    let gait = file.to_gait(m, path)?;
+    let zd = analyze(m, &gait, 0.0)?;
+    if !zd.exists {
+        bail!("gait {path} has no periodic orbit (δ² = {:.4}): there is no walking state to start from", zd.delta2);
+    }
+    let mut ctrl = Controller::from_time_constant(a.eps_c)?;
+    ctrl.saturate = a.saturate;
+    let settings = SimSettings {
+        duration: a.duration,
+        tol: Tolerances {
+            rtol: a.rtol,
+            atol: a.rtol * 1e-2,
+            ..Tolerances::default()
+        },
+        output_rate: a.rate,
+        ..SimSettings::default()
+    };
+    let q0 = zd.impact.q_plus;
+    let qd0 = zd.impact.qd_plus * (zd.theta_dot_minus * a.speed_factor);
+    let t0 = std::time::Instant::now();
+    let r = simulate(m, &gait, &ctrl, &q0, &qd0, &settings, zd.step_time);
+    let wall = t0.elapsed().as_secs_f64();
+    let summary = RunSummary::of(&r);
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        write_timeseries(&dir.join("timeseries.csv"), &m.joint_names, &r)
+            .context("writing timeseries.csv")?;
+        write_impacts(&dir.join("impacts.csv"), &m.joint_names, &r)
+            .context("writing impacts.csv")?;
+        write_json(
+            &dir.join("summary.json"),
+            &json!({"model": m.name, "gait": path, "eps_c": a.eps_c, "predicted_speed": zd.speed, "predicted_step_time": zd.step_time, "run": summary}),
+        )
+        .context("writing summary.json")?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!(
+            "{} on {path}: {} steps, {:.3} m in {:.3} s ({:.4} m/s; zero dynamics predict {:.4} m/s), {}",
+            m.name,
+            r.steps,
+            r.distance,
+            r.t_end,
+            r.average_speed,
+            zd.speed,
+            match (&r.fall_reason, r.fall_time) {
+                (Some(why), Some(t)) => format!("FELL at {t:.3} s: {why}"),
+                _ => "no fall".to_string(),
+            }
+        );
+        println!(
+            "  {} right-hand-side evaluations, {:.1} ms wall",
+            r.rhs_evaluations,
+            wall * 1e3
+        );
+        if let Some(dir) = &a.out {
+            println!(
+                "  wrote {}/timeseries.csv, impacts.csv, summary.json",
+                dir.display()
+            );
+        }
+    }
+    Ok(0)
+}

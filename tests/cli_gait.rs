@@ -1,0 +1,175 @@
+//! `hzd-ndob gait design|analyze` and `hzd-ndob simulate`, and the shipped gaits.
+
+use serde_json::Value;
+use std::process::{Command, Output};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hzd-ndob"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn ok_json(args: &[&str]) -> Value {
+    let o = run(args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+fn read_gait(name: &str) -> toml::Table {
+    let text = std::fs::read_to_string(format!(
+        "{}/models/gaits/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    text.parse().unwrap()
+}
+
+/// Each shipped gait is reproduced by the command recorded in its `[design]` table.
+#[test]
+fn shipped_gaits_are_reproducible_by_their_commands() {
+    for name in ["rabbit", "rabbit-efficient", "three-link"] {
+        let shipped = read_gait(name);
+        let cmd = shipped["design"]["command"].as_str().unwrap().to_string();
+        let args: Vec<&str> = cmd.split_whitespace().skip(1).collect();
+        let out =
+            std::env::temp_dir().join(format!("hzd-ndob-test-{name}-{}.toml", std::process::id()));
+        let mut full = args.clone();
+        full.extend(["--out", out.to_str().unwrap()]);
+        let o = run(&full);
+        assert!(
+            o.status.success(),
+            "{cmd}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let again: toml::Table = std::fs::read_to_string(&out).unwrap().parse().unwrap();
+        let a = shipped["gait"]["alpha"].as_array().unwrap();
+        let b = again["gait"]["alpha"].as_array().unwrap();
+        for (ra, rb) in a.iter().zip(b) {
+            for (x, y) in ra.as_array().unwrap().iter().zip(rb.as_array().unwrap()) {
+                assert!(
+                    (x.as_float().unwrap() - y.as_float().unwrap()).abs() < 1e-6,
+                    "{name}: {x} vs {y}"
+                );
+            }
+        }
+        let _ = std::fs::remove_file(out);
+    }
+}
+
+#[test]
+fn shipped_rabbit_gaits_meet_the_issue_requirements() {
+    for (name, min_push) in [("rabbit", 10.0), ("rabbit-efficient", 0.0)] {
+        let v = ok_json(&["gait", "analyze", name, "--json"]);
+        assert!(v["invariance_defect"].as_f64().unwrap() <= 1e-9);
+        assert!(
+            v["violations"].as_array().unwrap().is_empty(),
+            "{name}: {}",
+            v["violations"]
+        );
+        let m = &v["metrics"];
+        for p in m["peak_torque"].as_array().unwrap() {
+            assert!(p.as_f64().unwrap() <= 150.0);
+        }
+        assert!(m["min_normal_force"].as_f64().unwrap() > 0.0);
+        assert!(m["max_friction_ratio"].as_f64().unwrap() <= 0.7);
+        let d2 = v["delta2_zero"].as_f64().unwrap();
+        assert!(d2 > 0.0 && d2 < 1.0);
+        for e in v["full_order_poincare_eigenvalues"].as_array().unwrap() {
+            let (re, im) = (e[0].as_f64().unwrap(), e[1].as_f64().unwrap());
+            assert!(re.hypot(im) < 1.0, "{name}: eigenvalue {re}+{im}i");
+        }
+        let speed = v["speed"].as_f64().unwrap();
+        assert!((speed / 0.75 - 1.0).abs() < 0.05, "{name}: {speed}");
+        assert!(v["sustained_push_backward_N"].as_f64().unwrap() >= min_push);
+    }
+}
+
+#[test]
+fn simulate_writes_its_outputs_and_matches_the_prediction() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-sim-{}", std::process::id()));
+    let o = run(&[
+        "simulate",
+        "--gait",
+        "rabbit",
+        "--duration",
+        "5",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["run"]["fell"], false);
+    let predicted = summary["predicted_speed"].as_f64().unwrap();
+    let speed = summary["run"]["average_speed"].as_f64().unwrap();
+    assert!(
+        (speed / predicted - 1.0).abs() < 5e-3,
+        "{speed} vs {predicted}"
+    );
+    let ts = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    assert_eq!(ts.lines().count(), 1 + 1001, "200 Hz for 5 s, both ends");
+    assert!(ts
+        .lines()
+        .next()
+        .unwrap()
+        .starts_with("t,step,theta,theta_dot,q_stance_pivot"));
+    let imp = std::fs::read_to_string(dir.join("impacts.csv")).unwrap();
+    assert_eq!(
+        imp.lines().count() - 1,
+        summary["run"]["steps"].as_u64().unwrap() as usize
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn gait_and_simulation_errors_are_explained() {
+    let e = |args: &[&str], needle: &str| {
+        let o = run(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"));
+    };
+    e(
+        &["simulate", "--model", "three-link", "--gait", "rabbit"],
+        "model 'rabbit', not 'three-link'",
+    );
+    e(
+        &["simulate", "--gait", "no-such-gait.toml"],
+        "no-such-gait.toml",
+    );
+    e(
+        &["simulate", "--duration", "-1"],
+        "--duration -1 must be a positive number",
+    );
+    e(
+        &["gait", "design", "--speed", "0"],
+        "--speed 0 must be a positive number",
+    );
+    // A hand-edited gait that is not invariant.
+    let text = std::fs::read_to_string(format!(
+        "{}/models/gaits/rabbit.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let mut t: toml::Table = text.parse().unwrap();
+    let a = t["gait"]["alpha"][1][1].as_float().unwrap();
+    t["gait"].as_table_mut().unwrap()["alpha"]
+        .as_array_mut()
+        .unwrap()[1]
+        .as_array_mut()
+        .unwrap()[1] = (a + 0.05).into();
+    let p = std::env::temp_dir().join(format!("hzd-ndob-bad-{}.toml", std::process::id()));
+    std::fs::write(&p, toml::to_string(&t).unwrap()).unwrap();
+    e(
+        &["gait", "analyze", p.to_str().unwrap()],
+        "not hybrid invariant",
+    );
+    let _ = std::fs::remove_file(p);
+}

@@ -217,3 +217,17 @@ fn three_link_gait_walks_in_the_zero_dynamics() {
     let zd = analyze(&t, &g, 0.0).unwrap();
     assert!(zd.delta2 > 0.0 && zd.delta2 < 1.0, "δ² = {}", zd.delta2);
 }
+
+#[test]
+fn a_phase_range_that_leaves_the_workspace_is_an_error() {
+    let (m, g) = gait();
+    // Stretch the step so far that the robot would lie on the ground.
+    let mut wide = g.clone();
+    wide.theta_minus = 2.5;
+    wide.set_phase_coefficients();
+    let e = analyze(&m, &wide, 0.0).unwrap_err().to_string();
+    assert!(
+        e.contains("leaves the workspace") && e.contains("below the ground"),
+        "{e}"
+    );
+}

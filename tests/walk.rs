@@ -115,3 +115,24 @@ fn too_slow_a_start_stops_walking_with_a_reason() {
     assert!(why.contains("stopped walking"), "{why}");
     assert!(r.fall_time.unwrap() < 5.0);
 }
+
+#[test]
+fn slipping_is_detected_and_named() {
+    let (_, g, zd) = setup();
+    let mut spec = hzd_ndob::model::builtin::spec("rabbit").unwrap().unwrap();
+    spec.mu = 0.05;
+    let icy: Model<5> = Model::from_spec(&spec).unwrap();
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let r = simulate(
+        &icy,
+        &g,
+        &ctrl,
+        &zd.impact.q_plus,
+        &(zd.impact.qd_plus * zd.theta_dot_minus),
+        &tight(2.0),
+        zd.step_time,
+    );
+    assert!(r.fell);
+    let why = r.fall_reason.unwrap();
+    assert!(why.contains("slipped") && why.contains("μ = 0.05"), "{why}");
+}

@@ -2,49 +2,85 @@
 
 use crate::model::VecN;
 
-/// Binomial coefficient as f64 (degrees here are small).
-fn binom(n: usize, k: usize) -> f64 {
-    let mut c = 1.0;
-    for i in 0..k {
-        c = c * (n - i) as f64 / (i + 1) as f64;
-    }
-    c
-}
+/// Largest supported Bézier degree.
+pub const MAX_DEGREE: usize = 15;
 
 /// `b(s) = Σ_k a_k C(M,k) s^k (1−s)^(M−k)` and its first two derivatives in s.
-/// `coeffs` has M+1 entries (M ≥ 2). Allocation-free.
+/// `coeffs` has M+1 entries (2 ≤ M ≤ [`MAX_DEGREE`]). Allocation-free.
 pub fn eval<const N: usize>(coeffs: &[VecN<N>], s: f64) -> (VecN<N>, VecN<N>, VecN<N>) {
     let m = coeffs.len() - 1;
-    debug_assert!(m >= 2);
+    assert!(
+        (2..=MAX_DEGREE).contains(&m),
+        "Bézier degree {m} outside 2..={MAX_DEGREE}"
+    );
+    // Powers s^k and (1−s)^k, k = 0..=m.
+    let mut sp = [1.0; MAX_DEGREE + 1];
+    let mut tp = [1.0; MAX_DEGREE + 1];
+    let t = 1.0 - s;
+    for k in 1..=m {
+        sp[k] = sp[k - 1] * s;
+        tp[k] = tp[k - 1] * t;
+    }
+    // Binomial rows of degree m−2, m−1, m by Pascal's rule.
+    let mut c = [0.0; MAX_DEGREE + 1];
+    c[0] = 1.0;
+    let mut rows = [[0.0; MAX_DEGREE + 1]; 3];
+    for n in 1..=m {
+        for k in (1..=n).rev() {
+            c[k] += c[k - 1];
+        }
+        if n + 2 >= m {
+            rows[n + 2 - m] = c;
+        }
+    }
+    if m == 2 {
+        rows[0] = [0.0; MAX_DEGREE + 1];
+        rows[0][0] = 1.0;
+    }
+    let bern = |row: &[f64; MAX_DEGREE + 1], n: usize, k: usize| row[k] * sp[k] * tp[n - k];
     let mut b = VecN::<N>::zeros();
     let mut d1 = VecN::<N>::zeros();
     let mut d2 = VecN::<N>::zeros();
-    // Value: Bernstein basis of degree m.
     for (k, a) in coeffs.iter().enumerate() {
-        b += a * bernstein(m, k, s);
+        b += a * bern(&rows[2], m, k);
     }
-    // First derivative: m Σ (a_{k+1} − a_k) B_{k}^{m−1}.
+    let mf = m as f64;
     for k in 0..m {
-        d1 += (coeffs[k + 1] - coeffs[k]) * (m as f64 * bernstein(m - 1, k, s));
+        d1 += (coeffs[k + 1] - coeffs[k]) * (mf * bern(&rows[1], m - 1, k));
     }
-    // Second derivative: m (m−1) Σ (a_{k+2} − 2a_{k+1} + a_k) B_k^{m−2}.
     for k in 0..m - 1 {
         d2 += (coeffs[k + 2] - 2.0 * coeffs[k + 1] + coeffs[k])
-            * ((m * (m - 1)) as f64 * bernstein(m - 2, k, s));
+            * (mf * (mf - 1.0) * bern(&rows[0], m - 2, k));
     }
     (b, d1, d2)
 }
 
 /// Bernstein basis polynomial `C(n,k) s^k (1−s)^(n−k)`.
-#[inline]
 pub fn bernstein(n: usize, k: usize, s: f64) -> f64 {
-    binom(n, k) * s.powi(k as i32) * (1.0 - s).powi((n - k) as i32)
+    let mut c = 1.0;
+    for i in 0..k {
+        c = c * (n - i) as f64 / (i + 1) as f64;
+    }
+    c * s.powi(k as i32) * (1.0 - s).powi((n - k) as i32)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use nalgebra::Vector2;
+
+    #[test]
+    fn matches_the_bernstein_definition() {
+        for m in 2..=8 {
+            let c: Vec<VecN<1>> = (0..=m)
+                .map(|k| VecN::<1>::new((k as f64 * 1.3).sin()))
+                .collect();
+            for s in [0.0, 0.2, 0.55, 1.0] {
+                let direct: f64 = (0..=m).map(|k| c[k][0] * bernstein(m, k, s)).sum();
+                assert!((eval(&c, s).0[0] - direct).abs() < 1e-14, "degree {m}");
+            }
+        }
+    }
 
     #[test]
     fn endpoints_and_derivatives() {

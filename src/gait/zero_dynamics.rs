@@ -98,6 +98,7 @@ pub fn analyze_on_grid<const N: usize>(
     let mut f = vec![0.0; n_pts]; // λ κ2
     for (i, &th) in theta.iter().enumerate() {
         let (q, sigma, _) = gait.surface(th);
+        check_workspace(model, &mut data, &q, th)?;
         let m = *crba(model, &mut data, &q);
         let g = *gravity(model, &mut data, &q);
         let l = m.row(0).dot(&sigma.transpose());
@@ -164,6 +165,35 @@ pub fn analyze_on_grid<const N: usize>(
         theta_dot_plus: thd_p,
         impact,
     })
+}
+
+/// Every frame but the feet above the ground, the hip above the stance foot.
+fn check_workspace<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    q: &VecN<N>,
+    theta: f64,
+) -> Result<(), GaitError> {
+    forward_kinematics(model, data, q);
+    for (i, f) in model.frames.iter().enumerate() {
+        if i == model.swing_foot || (f.body == 0 && f.offset.norm() == 0.0) {
+            continue;
+        }
+        let p = frame_position(model, data, i);
+        if p[1] < 0.0 {
+            return Err(GaitError::Workspace {
+                theta,
+                reason: format!("'{}' is {:.3} m below the ground", f.name, -p[1]),
+            });
+        }
+    }
+    if q.iter().any(|x| !x.is_finite()) {
+        return Err(GaitError::Workspace {
+            theta,
+            reason: "non-finite configuration".into(),
+        });
+    }
+    Ok(())
 }
 
 /// Cumulative integral of `f` over the uniform grid `x` (odd length): Simpson on each panel,

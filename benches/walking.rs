@@ -1,0 +1,82 @@
+//! Benchmarks of gait design and hybrid simulation: `cargo bench --bench walking`.
+
+use divan::black_box;
+use hzd_ndob::control::Controller;
+use hzd_ndob::gait::design::{design, DesignSettings};
+use hzd_ndob::gait::start::rabbit_start;
+use hzd_ndob::gait::{analyze, builtin, Gait, GaitFile};
+use hzd_ndob::model::*;
+use hzd_ndob::sim::walker::{simulate, SimSettings};
+
+fn main() {
+    divan::main();
+}
+
+fn rabbit() -> Model<5> {
+    match AnyModel::load("rabbit").unwrap() {
+        AnyModel::N5(m) => m,
+        _ => unreachable!(),
+    }
+}
+
+fn shipped(m: &Model<5>) -> Gait<5> {
+    GaitFile::parse(builtin::gait_text("rabbit").unwrap(), "rabbit")
+        .unwrap()
+        .to_gait(m, "rabbit")
+        .unwrap()
+}
+
+/// Energy-optimal RABBIT gait at 0.75 m/s from the built-in starting gait.
+#[divan::bench(sample_count = 5)]
+fn design_rabbit_efficient() {
+    let m = rabbit();
+    let start = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    black_box(design(&m, &start, &DesignSettings::default()).unwrap());
+}
+
+/// Push-aware design (periodic orbit under a sustained 10 N backward hip push).
+#[divan::bench(sample_count = 5)]
+fn design_rabbit_push_aware() {
+    let m = rabbit();
+    let start = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let s = DesignSettings {
+        min_sustained_push: Some(10.0),
+        ..DesignSettings::default()
+    };
+    black_box(design(&m, &start, &s).unwrap());
+}
+
+fn walk(rate: f64) {
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let s = SimSettings {
+        duration: 10.0,
+        output_rate: rate,
+        ..SimSettings::default()
+    };
+    let r = simulate(
+        &m,
+        &g,
+        &ctrl,
+        &zd.impact.q_plus,
+        &(zd.impact.qd_plus * zd.theta_dot_minus),
+        &s,
+        zd.step_time,
+    );
+    assert!(!r.fell);
+    black_box(r);
+}
+
+/// 10 s of walking on the shipped gait, rtol 1e-8, no recording.
+#[divan::bench(sample_count = 20)]
+fn walk_10s() {
+    walk(0.0);
+}
+
+/// The same with the 200 Hz time series recorded.
+#[divan::bench(sample_count = 20)]
+fn walk_10s_recorded() {
+    walk(200.0);
+}

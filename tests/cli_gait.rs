@@ -30,7 +30,8 @@ fn read_gait(name: &str) -> toml::Table {
     text.parse().unwrap()
 }
 
-/// Each shipped gait is reproduced by the command recorded in its `[design]` table.
+/// Each shipped gait is reproduced by the command recorded in its `[design]` table (to 1e-4
+/// rad: the optimiser may stop at a slightly different iterate of the same optimum).
 #[test]
 fn shipped_gaits_are_reproducible_by_their_commands() {
     for name in ["rabbit", "rabbit-efficient", "three-link"] {

@@ -8,8 +8,10 @@
 
 pub mod analysis;
 pub mod control;
+pub mod disturbance;
 pub mod gait;
 pub mod linalg;
 pub mod model;
+pub mod observer;
 pub mod output;
 pub mod sim;

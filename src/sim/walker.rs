@@ -4,9 +4,39 @@
 
 use super::ode::{DenseStep, Dopri5, Event, OdeError, Outcome, Tolerances};
 use crate::control::{nominal, ControlTerms, Controller};
+use crate::disturbance::{relocate, Attachment, Disturbance};
 use crate::gait::Gait;
 use crate::model::*;
+use crate::observer::{JumpMap, Ndob};
 use nalgebra::Vector2;
+use std::cell::Cell;
+
+/// How the nominal controller is complemented.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Compensation {
+    /// The nominal HZD controller alone.
+    None,
+    /// `u = u_n − Π_d d̂` with the NDOB's estimate (eq. 25).
+    Ndob(Ndob),
+    /// `u = u_n − Π_d d` with the true disturbance: the best any observer could do.
+    Ideal,
+}
+
+/// The closed loop beyond the nominal controller: compensation and disturbance.
+#[derive(Debug, Clone)]
+pub struct LoopConfig<const N: usize> {
+    pub compensation: Compensation,
+    pub disturbance: Option<Disturbance<N>>,
+}
+
+impl<const N: usize> Default for LoopConfig<N> {
+    fn default() -> Self {
+        LoopConfig {
+            compensation: Compensation::None,
+            disturbance: None,
+        }
+    }
+}
 
 /// Simulation settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -58,6 +88,11 @@ pub struct Sample<const N: usize> {
     pub grf: Vector2<f64>,
     /// Hip position in the world, x from the start.
     pub hip: Vector2<f64>,
+    /// True generalised disturbance d, the estimate d̂ (zero without an observer), and the
+    /// applied force (world frame) of a force disturbance.
+    pub d: VecN<N>,
+    pub dhat: VecN<N>,
+    pub force: Vector2<f64>,
 }
 
 /// One impact.
@@ -74,6 +109,11 @@ pub struct ImpactRecord<const N: usize> {
     pub step_length: f64,
     pub step_time: f64,
     pub theta_dot_minus: f64,
+    /// d and d̂ just before and just after the impact (after relabelling).
+    pub d_minus: VecN<N>,
+    pub d_plus: VecN<N>,
+    pub dhat_minus: VecN<N>,
+    pub dhat_plus: VecN<N>,
 }
 
 /// The outcome of a simulation.
@@ -108,29 +148,80 @@ impl<const N: usize> Event for SwingFoot<'_, N> {
     }
 }
 
-fn split<const N: usize>(x: &[f64]) -> (VecN<N>, VecN<N>) {
-    (
-        VecN::<N>::from_column_slice(&x[..N]),
-        VecN::<N>::from_column_slice(&x[N..2 * N]),
-    )
+/// Everything the closed loop computes at one state.
+#[derive(Debug, Clone, Copy)]
+pub struct LoopEval<const N: usize> {
+    pub qdd: VecN<N>,
+    pub zdot: VecN<N>,
+    /// Applied torques (first N−1 entries).
+    pub u: VecN<N>,
+    pub d: VecN<N>,
+    pub dhat: VecN<N>,
+    pub terms: ControlTerms<N>,
 }
 
-/// Closed-loop accelerations and the controller terms at a state.
-fn closed_loop<const N: usize>(
+/// The closed loop at `(t, q, q̇, z)`: nominal control, compensation, disturbance, dynamics.
+#[allow(clippy::too_many_arguments)]
+pub fn closed_loop_eval<const N: usize>(
     ctrl: &Controller,
     model: &Model<N>,
     data: &mut Data<N>,
     gait: &Gait<N>,
+    cfg: &LoopConfig<N>,
+    attach: &Attachment,
+    t: f64,
     q: &VecN<N>,
     qd: &VecN<N>,
-) -> Result<(VecN<N>, ControlTerms<N>), String> {
-    let c = nominal(ctrl, model, data, gait, q, qd).map_err(|e| e.to_string())?;
-    let tau = ControlTerms::<N>::actuate(&c.u);
-    Ok((c.m_inv * (tau - c.h), c))
+    z: &VecN<N>,
+) -> Result<LoopEval<N>, String> {
+    let plain = Controller {
+        saturate: false,
+        ..ctrl.clone()
+    };
+    let c = nominal(&plain, model, data, gait, q, qd).map_err(|e| e.to_string())?;
+    // `nominal` left the kinematics of q in `data`.
+    let d = match &cfg.disturbance {
+        Some(dist) => dist.generalised(model, data, attach, t),
+        None => VecN::<N>::zeros(),
+    };
+    let (dhat, comp) = match cfg.compensation {
+        Compensation::None => (VecN::<N>::zeros(), None),
+        Compensation::Ndob(o) => {
+            let e = o.estimate(z, qd);
+            (e, Some(e))
+        }
+        Compensation::Ideal => (VecN::<N>::zeros(), Some(d)),
+    };
+    let mut u = c.u;
+    if let Some(w) = comp {
+        let pi = c.projection().map_err(|e| e.to_string())?;
+        u -= pi * w;
+        u[N - 1] = 0.0;
+    }
+    if ctrl.saturate {
+        for i in 0..N - 1 {
+            let lim = model.torque_limit[i];
+            u[i] = u[i].clamp(-lim, lim);
+        }
+    }
+    let bu = ControlTerms::<N>::actuate(&u);
+    let qdd = c.m_inv * (bu + d - c.h);
+    let zdot = match cfg.compensation {
+        Compensation::Ndob(o) => o.rate(&c.m_inv, &c.h, &bu, &dhat),
+        _ => VecN::<N>::zeros(),
+    };
+    Ok(LoopEval {
+        qdd,
+        zdot,
+        u,
+        d,
+        dhat,
+        terms: c,
+    })
 }
 
-/// Simulate walking from `(q0, q̇0)` at the start of a step. `nominal_step_time` (from the
-/// zero dynamics) sets the stop-walking timeout.
+/// Simulate walking from `(q0, q̇0)` at the start of a step with the nominal controller.
+/// `nominal_step_time` (from the zero dynamics) sets the stop-walking timeout.
 pub fn simulate<const N: usize>(
     model: &Model<N>,
     gait: &Gait<N>,
@@ -140,10 +231,50 @@ pub fn simulate<const N: usize>(
     settings: &SimSettings,
     nominal_step_time: f64,
 ) -> SimResult<N> {
-    let mut x = vec![0.0; 2 * N];
+    simulate_loop(
+        model,
+        gait,
+        ctrl,
+        &LoopConfig::default(),
+        q0,
+        qd0,
+        settings,
+        nominal_step_time,
+    )
+}
+
+/// Simulate walking with a compensation (NDOB, ideal) and a disturbance. The observer starts at
+/// `z(0) = −p(q̇(0))` so that `d̂(0) = 0`.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_loop<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    ctrl: &Controller,
+    cfg: &LoopConfig<N>,
+    q0: &VecN<N>,
+    qd0: &VecN<N>,
+    settings: &SimSettings,
+    nominal_step_time: f64,
+) -> SimResult<N> {
+    let ndob = match cfg.compensation {
+        Compensation::Ndob(o) => Some(o),
+        _ => None,
+    };
+    let dim = if ndob.is_some() { 3 * N } else { 2 * N };
+    let mut x = vec![0.0; dim];
     x[..N].copy_from_slice(q0.as_slice());
-    x[N..].copy_from_slice(qd0.as_slice());
-    let mut ode = Dopri5::new(2 * N, settings.tol);
+    x[N..2 * N].copy_from_slice(qd0.as_slice());
+    if let Some(o) = ndob {
+        x[2 * N..].copy_from_slice(o.initial_state(qd0).as_slice());
+    }
+    let attach = Cell::new(match &cfg.disturbance {
+        Some(d) => d.attachment(model),
+        None => Attachment {
+            body: 0,
+            offset: Vector2::zeros(),
+        },
+    });
+    let mut ode = Dopri5::new(dim, settings.tol);
     let mut rhs_data = Data::new(model);
     let mut obs_data = Data::new(model);
     let mut event = SwingFoot {
@@ -176,13 +307,37 @@ pub fn simulate<const N: usize>(
     if !dt_out.is_finite() {
         next_out = f64::INFINITY;
     }
-    let mut buf = vec![0.0; 2 * N];
+    let mut buf = vec![0.0; dim];
+    let unpack = |x: &[f64]| -> (VecN<N>, VecN<N>, VecN<N>) {
+        let q = VecN::<N>::from_column_slice(&x[..N]);
+        let qd = VecN::<N>::from_column_slice(&x[N..2 * N]);
+        let z = if x.len() == 3 * N {
+            VecN::<N>::from_column_slice(&x[2 * N..])
+        } else {
+            VecN::<N>::zeros()
+        };
+        (q, qd, z)
+    };
 
-    let mut rhs = |_t: f64, x: &[f64], dx: &mut [f64]| -> Result<(), String> {
-        let (q, qd) = split::<N>(x);
-        let (qdd, _) = closed_loop(ctrl, model, &mut rhs_data, gait, &q, &qd)?;
+    let mut rhs = |t: f64, x: &[f64], dx: &mut [f64]| -> Result<(), String> {
+        let (q, qd, z) = unpack(x);
+        let e = closed_loop_eval(
+            ctrl,
+            model,
+            &mut rhs_data,
+            gait,
+            cfg,
+            &attach.get(),
+            t,
+            &q,
+            &qd,
+            &z,
+        )?;
         dx[..N].copy_from_slice(qd.as_slice());
-        dx[N..].copy_from_slice(qdd.as_slice());
+        dx[N..2 * N].copy_from_slice(e.qdd.as_slice());
+        if dx.len() == 3 * N {
+            dx[2 * N..].copy_from_slice(e.zdot.as_slice());
+        }
         Ok(())
     };
 
@@ -190,13 +345,30 @@ pub fn simulate<const N: usize>(
         let mut reason: Option<(f64, String)> = None;
         let cur_step = step;
         let cur_foot = foot_x;
+        let at = attach.get();
         let mut observer = |s: &DenseStep| -> bool {
             // Record at the fixed output rate.
             while next_out <= s.t1 + 1e-12 && next_out <= settings.duration + 1e-12 {
                 s.eval(next_out.min(s.t1), &mut buf);
-                let (q, qd) = split::<N>(&buf);
-                if let Ok((qdd, c)) = closed_loop(ctrl, model, &mut obs_data, gait, &q, &qd) {
-                    let grf = stance_force(model, &mut obs_data, &q, &qd, &qdd);
+                let (q, qd, z) = unpack(&buf);
+                if let Ok(e) = closed_loop_eval(
+                    ctrl,
+                    model,
+                    &mut obs_data,
+                    gait,
+                    cfg,
+                    &at,
+                    next_out,
+                    &q,
+                    &qd,
+                    &z,
+                ) {
+                    let force = cfg
+                        .disturbance
+                        .as_ref()
+                        .map(|d| d.force(next_out))
+                        .unwrap_or_default();
+                    let grf = stance_force(model, &mut obs_data, &q, &qd, &e.qdd) - force;
                     forward_kinematics(model, &mut obs_data, &q);
                     let hip = frame_position(model, &obs_data, model.hip);
                     samples.push(Sample {
@@ -204,29 +376,34 @@ pub fn simulate<const N: usize>(
                         step: cur_step,
                         q,
                         qd,
-                        u: c.u,
-                        y: c.outputs.y,
-                        y_dot: c.outputs.y_dot,
-                        theta: c.outputs.theta,
-                        theta_dot: c.outputs.theta_dot,
+                        u: e.u,
+                        y: e.terms.outputs.y,
+                        y_dot: e.terms.outputs.y_dot,
+                        theta: e.terms.outputs.theta,
+                        theta_dot: e.terms.outputs.theta_dot,
                         grf,
                         hip: Vector2::new(cur_foot + hip[0] - hip_x0, hip[1]),
+                        d: e.d,
+                        dhat: e.dhat,
+                        force,
                     });
                 }
                 next_out += dt_out;
             }
             // Fall checks at the end of every accepted step.
-            let (q, qd) = {
-                s.eval(s.t1, &mut buf);
-                split::<N>(&buf)
-            };
+            s.eval(s.t1, &mut buf);
+            let (q, qd, z) = unpack(&buf);
             match check_state(
                 model,
                 &mut obs_data,
                 gait,
                 ctrl,
+                cfg,
+                &at,
+                s.t1,
                 &q,
                 &qd,
+                &z,
                 settings,
                 hip_stand,
             ) {
@@ -274,12 +451,12 @@ pub fn simulate<const N: usize>(
             Ok((te, outcome)) => {
                 t = te;
                 if let Some(r) = reason {
+                    t = r.0;
                     fall = Some(r);
-                    t = fall.as_ref().unwrap().0;
                     break;
                 }
                 if let Outcome::Event { .. } = outcome {
-                    let (q, qd) = split::<N>(&x);
+                    let (q, qd, z) = unpack(&x);
                     let foot = swing_foot(model, &mut obs_data, &q);
                     let s = gait.phase(gait.theta(&q));
                     if foot[0] <= 0.0 || s < 0.5 {
@@ -293,6 +470,18 @@ pub fn simulate<const N: usize>(
                         ));
                         break;
                     }
+                    let before = closed_loop_eval(
+                        ctrl,
+                        model,
+                        &mut obs_data,
+                        gait,
+                        cfg,
+                        &attach.get(),
+                        te,
+                        &q,
+                        &qd,
+                        &z,
+                    );
                     match impact_map(model, &mut obs_data, &q, &qd) {
                         Err(e) => {
                             fall = Some((te, format!("numerical failure in the impact map: {e}")));
@@ -306,6 +495,48 @@ pub fn simulate<const N: usize>(
                                 ));
                                 break;
                             }
+                            // The observer's jump and the disturbance's new point of application.
+                            let new_attach =
+                                relocate(model, &mut obs_data, &attach.get(), &q, &r.q_plus);
+                            let z_plus = match ndob {
+                                None => VecN::<N>::zeros(),
+                                Some(o) => match o.jump {
+                                    JumpMap::Paper => o.jump_paper(&z, &qd, &r.qd_plus),
+                                    JumpMap::Continuous => z,
+                                    JumpMap::ForceReestimate => {
+                                        let dhat = o.estimate(&z, &qd);
+                                        let restart = reestimate(
+                                            model,
+                                            &mut obs_data,
+                                            &attach.get(),
+                                            &new_attach,
+                                            &q,
+                                            &r.q_plus,
+                                            &dhat,
+                                        );
+                                        restart - o.p(&r.qd_plus)
+                                    }
+                                },
+                            };
+                            attach.set(new_attach);
+                            let after = closed_loop_eval(
+                                ctrl,
+                                model,
+                                &mut obs_data,
+                                gait,
+                                cfg,
+                                &new_attach,
+                                te,
+                                &r.q_plus,
+                                &r.qd_plus,
+                                &z_plus,
+                            );
+                            let (d_minus, dhat_minus) = before
+                                .map(|e| (e.d, e.dhat))
+                                .unwrap_or((VecN::<N>::zeros(), VecN::<N>::zeros()));
+                            let (d_plus, dhat_plus) = after
+                                .map(|e| (e.d, e.dhat))
+                                .unwrap_or((VecN::<N>::zeros(), VecN::<N>::zeros()));
                             impacts.push(ImpactRecord {
                                 t: te,
                                 step,
@@ -317,10 +548,17 @@ pub fn simulate<const N: usize>(
                                 step_length: foot[0],
                                 step_time: te - step_start,
                                 theta_dot_minus: gait.theta(&qd),
+                                d_minus,
+                                d_plus,
+                                dhat_minus,
+                                dhat_plus,
                             });
                             foot_x += foot[0];
                             x[..N].copy_from_slice(r.q_plus.as_slice());
-                            x[N..].copy_from_slice(r.qd_plus.as_slice());
+                            x[N..2 * N].copy_from_slice(r.qd_plus.as_slice());
+                            if dim == 3 * N {
+                                x[2 * N..].copy_from_slice(z_plus.as_slice());
+                            }
                             step += 1;
                             step_start = te;
                             if settings.stop_after_steps.is_some_and(|n| step >= n) {
@@ -332,12 +570,11 @@ pub fn simulate<const N: usize>(
             }
         }
     }
+    let (final_q, final_qd, _) = unpack(&x);
     let distance = {
-        let (q, _) = split::<N>(&x);
-        forward_kinematics(model, &mut obs_data, &q);
+        forward_kinematics(model, &mut obs_data, &final_q);
         foot_x + frame_position(model, &obs_data, model.hip)[0] - hip_x0
     };
-    let (final_q, final_qd) = split::<N>(&x);
     SimResult {
         final_q,
         final_qd,
@@ -354,6 +591,35 @@ pub fn simulate<const N: usize>(
     }
 }
 
+/// The force-re-estimating jump: `F̂ = argmin ‖Jₚᵀ(q⁻) F − d̂⁻‖`, restart at `Jₚᵀ(q⁺) F̂`.
+fn reestimate<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    old: &Attachment,
+    new: &Attachment,
+    q_minus: &VecN<N>,
+    q_plus: &VecN<N>,
+    dhat: &VecN<N>,
+) -> VecN<N> {
+    let point = |data: &Data<N>, a: &Attachment| {
+        let cs = data.cs[a.body];
+        data.origin[a.body]
+            + Vector2::new(
+                cs[0] * a.offset[0] - cs[1] * a.offset[1],
+                cs[1] * a.offset[0] + cs[0] * a.offset[1],
+            )
+    };
+    forward_kinematics(model, data, q_minus);
+    let j = point_jacobian(model, data, old.body, &point(data, old));
+    let jjt = j * j.transpose();
+    let f = match jjt.try_inverse() {
+        Some(inv) => inv * (j * dhat),
+        None => Vector2::zeros(),
+    };
+    forward_kinematics(model, data, q_plus);
+    point_jacobian(model, data, new.body, &point(data, new)).transpose() * f
+}
+
 /// The fall rules at one state; `Some(reason)` if the robot has fallen.
 #[allow(clippy::too_many_arguments)]
 fn check_state<const N: usize>(
@@ -361,16 +627,25 @@ fn check_state<const N: usize>(
     data: &mut Data<N>,
     gait: &Gait<N>,
     ctrl: &Controller,
+    cfg: &LoopConfig<N>,
+    attach: &Attachment,
+    t: f64,
     q: &VecN<N>,
     qd: &VecN<N>,
+    z: &VecN<N>,
     settings: &SimSettings,
     hip_stand: f64,
 ) -> Option<String> {
-    let (qdd, _) = match closed_loop(ctrl, model, data, gait, q, qd) {
+    let e = match closed_loop_eval(ctrl, model, data, gait, cfg, attach, t, q, qd, z) {
         Ok(v) => v,
         Err(e) => return Some(format!("controller failure: {e}")),
     };
-    let grf = stance_force(model, data, q, qd, &qdd);
+    let force = cfg
+        .disturbance
+        .as_ref()
+        .map(|d| d.force(t))
+        .unwrap_or_default();
+    let grf = stance_force(model, data, q, qd, &e.qdd) - force;
     forward_kinematics(model, data, q);
     let hip = frame_position(model, data, model.hip);
     if hip[1] < settings.hip_min_fraction * hip_stand {

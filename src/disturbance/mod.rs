@@ -1,0 +1,348 @@
+//! Disturbances: time profiles, forces on body points mapped to joints by `d = Jᵀ(q) F`, and
+//! generalised-force disturbances.
+
+use crate::model::{forward_kinematics, frame_position, point_jacobian, Data, Model, VecN};
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Invalid disturbance settings.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum DisturbanceError {
+    #[error("unknown frame '{name}' for the push; frames are: {available}")]
+    UnknownFrame { name: String, available: String },
+    #[error("the profile jumps at t = {0} s, mid-step: the NDOB's assumption DH1 allows jumps only at impacts (use a ramp)")]
+    JumpsMidStep(f64),
+    #[error("invalid profile: {0}")]
+    Profile(String),
+    #[error("generalised disturbance has {got} entries; the model has {n} joints")]
+    Size { got: usize, n: usize },
+}
+
+/// A scalar time profile (multiplies a force direction or a generalised-force vector).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Profile {
+    /// 0 until `start`, linear to `magnitude` at `full`, held to `hold_end`, linear to 0 at `end`.
+    Trapezoid {
+        start: f64,
+        full: f64,
+        hold_end: f64,
+        end: f64,
+        magnitude: f64,
+    },
+    /// 0 until `start`, linear to `magnitude` at `end`, then held.
+    Ramp {
+        start: f64,
+        end: f64,
+        magnitude: f64,
+    },
+    /// `magnitude` from `time` on (a jump).
+    Step { time: f64, magnitude: f64 },
+    /// `magnitude` on `[start, end)` (two jumps).
+    Pulse {
+        start: f64,
+        end: f64,
+        magnitude: f64,
+    },
+    /// `amplitude · sin(2π frequency (t − start) + phase)` from `start` on.
+    Sinusoid {
+        amplitude: f64,
+        frequency: f64,
+        phase: f64,
+        start: f64,
+    },
+    /// The sum of several profiles.
+    Sum { parts: Vec<Profile> },
+}
+
+impl Profile {
+    /// The paper's push: 0 → `magnitude` from 2 s to 3 s, held to 6 s, back to 0 at 7 s.
+    pub fn paper_push(magnitude: f64) -> Self {
+        Profile::Trapezoid {
+            start: 2.0,
+            full: 3.0,
+            hold_end: 6.0,
+            end: 7.0,
+            magnitude,
+        }
+    }
+
+    /// Value at time t.
+    pub fn value(&self, t: f64) -> f64 {
+        match self {
+            Profile::Trapezoid {
+                start,
+                full,
+                hold_end,
+                end,
+                magnitude,
+            } => {
+                if t <= *start || t >= *end {
+                    0.0
+                } else if t < *full {
+                    magnitude * (t - start) / (full - start)
+                } else if t <= *hold_end {
+                    *magnitude
+                } else {
+                    magnitude * (end - t) / (end - hold_end)
+                }
+            }
+            Profile::Ramp {
+                start,
+                end,
+                magnitude,
+            } => {
+                if t <= *start {
+                    0.0
+                } else if t >= *end {
+                    *magnitude
+                } else {
+                    magnitude * (t - start) / (end - start)
+                }
+            }
+            Profile::Step { time, magnitude } => {
+                if t >= *time {
+                    *magnitude
+                } else {
+                    0.0
+                }
+            }
+            Profile::Pulse {
+                start,
+                end,
+                magnitude,
+            } => {
+                if t >= *start && t < *end {
+                    *magnitude
+                } else {
+                    0.0
+                }
+            }
+            Profile::Sinusoid {
+                amplitude,
+                frequency,
+                phase,
+                start,
+            } => {
+                if t < *start {
+                    0.0
+                } else {
+                    amplitude * (std::f64::consts::TAU * frequency * (t - start) + phase).sin()
+                }
+            }
+            Profile::Sum { parts } => parts.iter().map(|p| p.value(t)).sum(),
+        }
+    }
+
+    /// Times where the profile jumps.
+    pub fn jumps(&self) -> Vec<f64> {
+        match self {
+            Profile::Step { time, magnitude } if *magnitude != 0.0 => vec![*time],
+            Profile::Pulse {
+                start,
+                end,
+                magnitude,
+            } if *magnitude != 0.0 => vec![*start, *end],
+            Profile::Sinusoid {
+                amplitude,
+                phase,
+                start,
+                ..
+            } if amplitude * phase.sin() != 0.0 => vec![*start],
+            Profile::Sum { parts } => parts.iter().flat_map(|p| p.jumps()).collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Check the numbers (finite, ordered times).
+    pub fn validate(&self) -> Result<(), DisturbanceError> {
+        let bad = |s: String| Err(DisturbanceError::Profile(s));
+        let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        match self {
+            Profile::Trapezoid {
+                start,
+                full,
+                hold_end,
+                end,
+                magnitude,
+            } => {
+                if !all_finite(&[*start, *full, *hold_end, *end, *magnitude]) {
+                    return bad("trapezoid: every number must be finite".into());
+                }
+                if !(start < full && full <= hold_end && hold_end < end) {
+                    return bad(format!("trapezoid times must satisfy start < full ≤ hold_end < end, got {start}, {full}, {hold_end}, {end}"));
+                }
+            }
+            Profile::Ramp {
+                start,
+                end,
+                magnitude,
+            }
+            | Profile::Pulse {
+                start,
+                end,
+                magnitude,
+            } => {
+                if !all_finite(&[*start, *end, *magnitude]) || start >= end {
+                    return bad(format!(
+                        "start {start} must be before end {end}, all finite"
+                    ));
+                }
+            }
+            Profile::Step { time, magnitude } => {
+                if !all_finite(&[*time, *magnitude]) {
+                    return bad("step: every number must be finite".into());
+                }
+            }
+            Profile::Sinusoid {
+                amplitude,
+                frequency,
+                phase,
+                start,
+            } => {
+                if !all_finite(&[*amplitude, *frequency, *phase, *start]) || *frequency < 0.0 {
+                    return bad("sinusoid: finite numbers, frequency ≥ 0".into());
+                }
+            }
+            Profile::Sum { parts } => {
+                for p in parts {
+                    p.validate()?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Where a disturbance acts.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Disturbance<const N: usize> {
+    /// A force `direction · profile(t)` (world frame, N) on a body point (a frame of the model).
+    Force {
+        frame: usize,
+        direction: Vector2<f64>,
+        profile: Profile,
+    },
+    /// A generalised force `vector · profile(t)` on the joints.
+    Generalised { vector: VecN<N>, profile: Profile },
+}
+
+/// The body point a force acts on; relocated at each leg swap so that it stays on the same
+/// physical point of the robot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Attachment {
+    pub body: usize,
+    pub offset: Vector2<f64>,
+}
+
+impl<const N: usize> Disturbance<N> {
+    /// A horizontal force on a named frame (the paper: the hip).
+    pub fn horizontal_force(
+        model: &Model<N>,
+        frame: &str,
+        profile: Profile,
+    ) -> Result<Self, DisturbanceError> {
+        let f = model
+            .frame_id(frame)
+            .ok_or_else(|| DisturbanceError::UnknownFrame {
+                name: frame.to_string(),
+                available: model.frame_list(),
+            })?;
+        profile.validate()?;
+        Ok(Disturbance::Force {
+            frame: f,
+            direction: Vector2::new(1.0, 0.0),
+            profile,
+        })
+    }
+
+    pub fn profile(&self) -> &Profile {
+        match self {
+            Disturbance::Force { profile, .. } | Disturbance::Generalised { profile, .. } => {
+                profile
+            }
+        }
+    }
+
+    /// The initial attachment (for forces).
+    pub fn attachment(&self, model: &Model<N>) -> Attachment {
+        match self {
+            Disturbance::Force { frame, .. } => Attachment {
+                body: model.frames[*frame].body,
+                offset: model.frames[*frame].offset,
+            },
+            Disturbance::Generalised { .. } => Attachment {
+                body: 0,
+                offset: Vector2::zeros(),
+            },
+        }
+    }
+
+    /// The force (world frame) at time t, zero for generalised disturbances.
+    pub fn force(&self, t: f64) -> Vector2<f64> {
+        match self {
+            Disturbance::Force {
+                direction, profile, ..
+            } => direction * profile.value(t),
+            Disturbance::Generalised { .. } => Vector2::zeros(),
+        }
+    }
+
+    /// Generalised disturbance `d(t, q)`; `data` must hold the kinematics of q.
+    pub fn generalised(
+        &self,
+        model: &Model<N>,
+        data: &Data<N>,
+        at: &Attachment,
+        t: f64,
+    ) -> VecN<N> {
+        match self {
+            Disturbance::Force {
+                direction, profile, ..
+            } => {
+                let f = direction * profile.value(t);
+                if f == Vector2::zeros() {
+                    return VecN::<N>::zeros();
+                }
+                let b = at.body;
+                let cs = data.cs[b];
+                let p = data.origin[b]
+                    + Vector2::new(
+                        cs[0] * at.offset[0] - cs[1] * at.offset[1],
+                        cs[1] * at.offset[0] + cs[0] * at.offset[1],
+                    );
+                point_jacobian(model, data, b, &p).transpose() * f
+            }
+            Disturbance::Generalised { vector, profile } => vector * profile.value(t),
+        }
+    }
+}
+
+/// Relocate a body point across the leg swap: `q_minus` before, `q_plus` after relabelling.
+pub fn relocate<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    at: &Attachment,
+    q_minus: &VecN<N>,
+    q_plus: &VecN<N>,
+) -> Attachment {
+    forward_kinematics(model, data, q_minus);
+    let foot = frame_position(model, data, model.swing_foot);
+    let cs = data.cs[at.body];
+    let p = data.origin[at.body]
+        + Vector2::new(
+            cs[0] * at.offset[0] - cs[1] * at.offset[1],
+            cs[1] * at.offset[0] + cs[0] * at.offset[1],
+        )
+        - foot;
+    // New body b' is physically old body mirror[b']; the mirror map is an involution.
+    let nb = model.mirror[at.body];
+    forward_kinematics(model, data, q_plus);
+    let r = p - data.origin[nb];
+    let cs = data.cs[nb];
+    Attachment {
+        body: nb,
+        offset: Vector2::new(cs[0] * r[0] + cs[1] * r[1], -cs[1] * r[0] + cs[0] * r[1]),
+    }
+}

@@ -174,3 +174,57 @@ fn gait_and_simulation_errors_are_explained() {
     );
     let _ = std::fs::remove_file(p);
 }
+
+#[test]
+fn reproduce_writes_the_figures_csvs_and_summary() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-repro-{}", std::process::id()));
+    let o = run(&["reproduce", "--out", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("nominal, push") && text.contains("identities"),
+        "{text}"
+    );
+    for f in [
+        "fig5.png",
+        "fig5.svg",
+        "fig6.png",
+        "fig6.svg",
+        "nominal_no_push.csv",
+        "nominal_push.csv",
+        "ndob_push.csv",
+        "ndob_no_push.csv",
+        "summary.json",
+    ] {
+        let meta = std::fs::metadata(dir.join(f)).unwrap_or_else(|_| panic!("{f} missing"));
+        assert!(meta.len() > 1000, "{f} is too small");
+    }
+    let png = std::fs::read(dir.join("fig5.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let svg = std::fs::read_to_string(dir.join("fig6.svg")).unwrap();
+    assert!(
+        svg.contains("<svg") && svg.contains("stops walking"),
+        "the fall is marked"
+    );
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let runs = s["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 4);
+    assert_eq!(runs[1]["fell"], true);
+    assert_eq!(runs[2]["fell"], false);
+    for k in [
+        "fell",
+        "fall_time",
+        "fall_reason",
+        "steps",
+        "distance",
+        "average_speed",
+        "peak_torque_norm",
+        "rms_output_norm",
+        "rms_ed_during_push",
+    ] {
+        assert!(runs[0].get(k).is_some(), "{k}");
+    }
+    assert!(s["identities"]["dhat_jump"].as_f64().unwrap() < 1e-9);
+    let _ = std::fs::remove_dir_all(dir);
+}

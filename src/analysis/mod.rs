@@ -1,3 +1,4 @@
 //! Analysis of simulated walking: the full-order Poincaré map of the closed loop.
 
+pub mod paper;
 pub mod poincare;

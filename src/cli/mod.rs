@@ -2,6 +2,7 @@
 
 mod gait_cmd;
 mod model_cmd;
+mod reproduce_cmd;
 mod sim_cmd;
 
 use clap::{Parser, Subcommand};
@@ -31,6 +32,8 @@ enum Command {
     },
     /// Simulate undisturbed walking from the gait's periodic orbit.
     Simulate(sim_cmd::SimArgs),
+    /// Reproduce the paper's push-recovery experiment (Section VI) and write its figures.
+    Reproduce(reproduce_cmd::ReproduceArgs),
 }
 
 /// A gait file by built-in name or path: the parsed file and the name to report.
@@ -49,6 +52,7 @@ pub fn run() -> i32 {
         Command::Model { command } => model_cmd::run(command),
         Command::Gait { command } => gait_cmd::run(command),
         Command::Simulate(a) => sim_cmd::run(a),
+        Command::Reproduce(a) => reproduce_cmd::run(a),
     };
     match result {
         Ok(code) => code,

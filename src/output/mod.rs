@@ -1,5 +1,7 @@
 //! Writing results: CSV time series and impact logs, JSON summaries.
 
+pub mod plots;
+
 use crate::sim::walker::SimResult;
 use serde::Serialize;
 use std::io::Write;
@@ -38,7 +40,7 @@ fn create(path: &Path) -> std::io::Result<std::io::BufWriter<std::fs::File>> {
 }
 
 /// The time series at the fixed output rate: `t, step, theta, theta_dot, q_*, qd_*, u_*, y_*,
-/// yd_*, grf_t, grf_n, hip_x, hip_z` (joint names in the column headers).
+/// yd_*, grf_t, grf_n, hip_x, hip_z, d_*, dhat_*, force_x, force_z` (joint names in the headers).
 pub fn write_timeseries<const N: usize>(
     path: &Path,
     joints: &[String],
@@ -57,6 +59,9 @@ pub fn write_timeseries<const N: usize>(
     head.extend((1..N).map(|i| format!("y_{i}")));
     head.extend((1..N).map(|i| format!("yd_{i}")));
     head.extend(["grf_t", "grf_n", "hip_x", "hip_z"].map(String::from));
+    head.extend(joints.iter().map(|j| format!("d_{j}")));
+    head.extend(joints.iter().map(|j| format!("dhat_{j}")));
+    head.extend(["force_x", "force_z"].map(String::from));
     writeln!(f, "{}", head.join(","))?;
     for s in &r.samples {
         let mut row = vec![

@@ -29,6 +29,21 @@ pub struct LoopConfig<const N: usize> {
     pub disturbance: Option<Disturbance<N>>,
 }
 
+impl<const N: usize> LoopConfig<N> {
+    /// DH1: with an observer, the disturbance may jump only at impacts.
+    pub fn validate(&self) -> Result<(), crate::disturbance::DisturbanceError> {
+        if let Some(d) = &self.disturbance {
+            d.profile().validate()?;
+            if matches!(self.compensation, Compensation::Ndob(_)) {
+                if let Some(t) = d.profile().jumps().first() {
+                    return Err(crate::disturbance::DisturbanceError::JumpsMidStep(*t));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 impl<const N: usize> Default for LoopConfig<N> {
     fn default() -> Self {
         LoopConfig {

@@ -1,0 +1,215 @@
+//! Section VI of the paper: RABBIT on its periodic orbit, a horizontal push at the hip
+//! (trapezoid 0 → F from 2 s to 3 s, held to 6 s, back to 0 at 7 s), nominal and NDOB control.
+
+use crate::control::Controller;
+use crate::disturbance::{Disturbance, DisturbanceError, Profile};
+use crate::gait::{analyze, Gait, GaitError};
+use crate::model::{Data, Model, VecN};
+use crate::observer::{nu2_over_gait, JumpMap, Ndob, ObserverError};
+use crate::sim::walker::{
+    closed_loop_eval, simulate_loop, Compensation, LoopConfig, SimResult, SimSettings,
+};
+use serde::Serialize;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum ExperimentError {
+    #[error(transparent)]
+    Gait(#[from] GaitError),
+    #[error(transparent)]
+    Observer(#[from] ObserverError),
+    #[error(transparent)]
+    Disturbance(#[from] DisturbanceError),
+    #[error("{0}")]
+    Setting(String),
+}
+
+/// Settings of the experiment.
+#[derive(Debug, Clone, Serialize)]
+pub struct PaperSettings {
+    pub duration: f64,
+    /// Push magnitude (N; negative = backward).
+    pub push: f64,
+    pub eps_c: f64,
+    pub eps: f64,
+    pub jump: JumpMap,
+    pub output_rate: f64,
+}
+
+impl Default for PaperSettings {
+    fn default() -> Self {
+        PaperSettings {
+            duration: 15.0,
+            push: -10.0,
+            eps_c: 0.1,
+            eps: 0.1,
+            jump: JumpMap::Paper,
+            output_rate: 200.0,
+        }
+    }
+}
+
+/// Per-run statistics for `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunStats {
+    pub name: String,
+    pub fell: bool,
+    pub fall_time: Option<f64>,
+    pub fall_reason: Option<String>,
+    pub steps: usize,
+    pub distance: f64,
+    pub average_speed: f64,
+    pub peak_torque_norm: f64,
+    pub rms_output_norm: f64,
+    /// RMS ‖e_d‖ = ‖d̂ − d‖ while the push acts (2–7 s); for runs without an observer d̂ = 0.
+    pub rms_ed_during_push: f64,
+    pub rhs_evaluations: usize,
+}
+
+/// Residuals of the paper's identities on the NDOB runs.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct Identities {
+    /// max ‖d̂⁺ − d̂⁻‖ over impacts with the jump map (30).
+    pub dhat_jump: f64,
+    /// max ‖e_d⁺ − (e_d⁻ − Δd)‖ over impacts, Δd = d⁺ − d⁻ (eq. 31 with e_d = d̂ − d).
+    pub ed_jump: f64,
+    /// max over samples of ‖ÿ + Kp y + Kd ẏ + ∂h/∂q M⁻¹ e_d‖ / scale (eq. 26).
+    pub output_error_dynamics: f64,
+}
+
+/// One run of the experiment.
+pub struct PaperRun<const N: usize> {
+    pub stats: RunStats,
+    pub result: SimResult<N>,
+}
+
+fn stats<const N: usize>(name: &str, r: &SimResult<N>) -> RunStats {
+    let n = r.samples.len().max(1) as f64;
+    let push: Vec<f64> = r
+        .samples
+        .iter()
+        .filter(|s| s.t >= 2.0 && s.t <= 7.0)
+        .map(|s| (s.dhat - s.d).norm_squared())
+        .collect();
+    RunStats {
+        name: name.to_string(),
+        fell: r.fell,
+        fall_time: r.fall_time,
+        fall_reason: r.fall_reason.clone(),
+        steps: r.steps,
+        distance: r.distance,
+        average_speed: r.average_speed,
+        peak_torque_norm: r.samples.iter().map(|s| s.u.norm()).fold(0.0, f64::max),
+        rms_output_norm: (r.samples.iter().map(|s| s.y.norm_squared()).sum::<f64>() / n).sqrt(),
+        rms_ed_during_push: if push.is_empty() {
+            0.0
+        } else {
+            (push.iter().sum::<f64>() / push.len() as f64).sqrt()
+        },
+        rhs_evaluations: r.rhs_evaluations,
+    }
+}
+
+/// Residual of the output error dynamics (26) at every recorded sample of a run.
+pub fn output_error_residual<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    ctrl: &Controller,
+    cfg: &LoopConfig<N>,
+    r: &SimResult<N>,
+    ndob: &Ndob,
+) -> f64 {
+    let mut data = Data::new(model);
+    let mut worst: f64 = 0.0;
+    let attach0 = cfg.disturbance.as_ref().map(|d| d.attachment(model));
+    for s in &r.samples {
+        // The observer state from the recorded estimate: z = d̂ − p(q̇).
+        let z = s.dhat - ndob.p(&s.qd);
+        // The point of application after as many leg swaps as steps (the hip: unchanged).
+        let at = attach0.unwrap_or(crate::disturbance::Attachment {
+            body: 0,
+            offset: nalgebra::Vector2::zeros(),
+        });
+        let Ok(e) = closed_loop_eval(ctrl, model, &mut data, gait, cfg, &at, s.t, &s.q, &s.qd, &z)
+        else {
+            continue;
+        };
+        let o = &e.terms.outputs;
+        let ydd = o.dy_dq * e.qdd + o.drift;
+        let ed = e.dhat - e.d;
+        let disturbance_term = o.dy_dq * e.terms.m_inv * ed;
+        let rhs = -(o.y * ctrl.kp + o.y_dot * ctrl.kd) - disturbance_term;
+        let scale = 1.0
+            + ydd
+                .amax()
+                .max((o.y * ctrl.kp).amax())
+                .max((o.y_dot * ctrl.kd).amax())
+                .max(disturbance_term.amax());
+        let mut res = ydd - rhs;
+        res[N - 1] = 0.0;
+        worst = worst.max(res.amax() / scale);
+    }
+    worst
+}
+
+/// Run the four runs: nominal without push, nominal with push, NDOB with push, NDOB without.
+pub fn run_paper<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    s: &PaperSettings,
+) -> Result<(Vec<PaperRun<N>>, Identities, Ndob), ExperimentError> {
+    let zd = analyze(model, gait, 0.0)?;
+    if !zd.exists {
+        return Err(ExperimentError::Setting(
+            "the gait has no periodic orbit to start from".into(),
+        ));
+    }
+    let ctrl = Controller::from_time_constant(s.eps_c)
+        .map_err(|e| ExperimentError::Setting(e.to_string()))?;
+    let ndob = Ndob::new(s.eps, nu2_over_gait(model, gait), s.jump)?;
+    let push =
+        Disturbance::horizontal_force(model, "hip", Profile::paper_push(s.push)).or_else(|_| {
+            let hip = &model.frames[model.hip].name;
+            Disturbance::horizontal_force(model, hip, Profile::paper_push(s.push))
+        })?;
+    let settings = SimSettings {
+        duration: s.duration,
+        output_rate: s.output_rate,
+        ..SimSettings::default()
+    };
+    let q0 = zd.impact.q_plus;
+    let qd0: VecN<N> = zd.impact.qd_plus * zd.theta_dot_minus;
+    let runs = [
+        ("nominal, no push", Compensation::None, None),
+        ("nominal, push", Compensation::None, Some(push.clone())),
+        ("NDOB, push", Compensation::Ndob(ndob), Some(push.clone())),
+        ("NDOB, no push", Compensation::Ndob(ndob), None),
+    ];
+    let mut out = Vec::new();
+    let mut ids = Identities::default();
+    for (name, comp, dist) in runs {
+        let cfg = LoopConfig {
+            compensation: comp,
+            disturbance: dist,
+        };
+        cfg.validate()?;
+        let r = simulate_loop(model, gait, &ctrl, &cfg, &q0, &qd0, &settings, zd.step_time);
+        if let Compensation::Ndob(o) = comp {
+            for i in &r.impacts {
+                ids.dhat_jump = ids.dhat_jump.max((i.dhat_plus - i.dhat_minus).norm());
+                let (e_minus, e_plus) = (i.dhat_minus - i.d_minus, i.dhat_plus - i.d_plus);
+                ids.ed_jump = ids
+                    .ed_jump
+                    .max((e_plus - (e_minus - (i.d_plus - i.d_minus))).norm());
+            }
+            ids.output_error_dynamics = ids
+                .output_error_dynamics
+                .max(output_error_residual(model, gait, &ctrl, &cfg, &r, &o));
+        }
+        out.push(PaperRun {
+            stats: stats(name, &r),
+            result: r,
+        });
+    }
+    Ok((out, ids, ndob))
+}

@@ -1,0 +1,239 @@
+//! `hzd-ndob reproduce`: the paper's push-recovery experiment (Section VI) on RABBIT.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use hzd_ndob::analysis::paper::{run_paper, PaperSettings};
+use hzd_ndob::model::AnyModel;
+use hzd_ndob::observer::JumpMap;
+use hzd_ndob::output::plots::{write_figure, Panel, Series};
+use hzd_ndob::output::{write_impacts, write_json, write_timeseries};
+use plotters::style::RGBColor;
+use serde_json::json;
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Jump {
+    /// The paper's map (29): d̂⁺ = d̂⁻.
+    Paper,
+    /// z continuous.
+    Continuous,
+    /// Re-estimate the hip force and restart in the new coordinates.
+    Force,
+}
+
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+pub struct ReproduceArgs {
+    /// Output directory.
+    #[arg(long, default_value = "out/reproduce")]
+    out: PathBuf,
+    /// Gait (built-in name or file); the default is the push-aware RABBIT gait.
+    #[arg(long, default_value = "rabbit")]
+    gait: String,
+    /// Push magnitude, N (negative pushes backward).
+    #[arg(long, default_value_t = -10.0)]
+    push: f64,
+    /// Observer ε.
+    #[arg(long, default_value_t = 0.1)]
+    eps: f64,
+    /// Controller time constant ε_c, s.
+    #[arg(long, default_value_t = 0.1)]
+    eps_c: f64,
+    /// Observer jump map at impacts.
+    #[arg(long, value_enum, default_value_t = Jump::Paper)]
+    jump: Jump,
+}
+
+const GREEN: RGBColor = RGBColor(0, 150, 60);
+const BLACK: RGBColor = RGBColor(0, 0, 0);
+const BLUE: RGBColor = RGBColor(30, 80, 200);
+
+pub fn run(a: ReproduceArgs) -> Result<i32> {
+    if !(a.eps.is_finite() && a.eps > 0.0) {
+        bail!("--eps {} must be positive", a.eps);
+    }
+    let (file, path) = super::load_gait_file(&a.gait)?;
+    let AnyModel::N5(model) = AnyModel::load(&file.gait.model)? else {
+        bail!(
+            "reproduce runs the paper's five-link RABBIT experiment; gait {path} is for '{}'",
+            file.gait.model
+        );
+    };
+    let gait = file.to_gait(&model, &path)?;
+    let settings = PaperSettings {
+        push: a.push,
+        eps: a.eps,
+        eps_c: a.eps_c,
+        jump: match a.jump {
+            Jump::Paper => JumpMap::Paper,
+            Jump::Continuous => JumpMap::Continuous,
+            Jump::Force => JumpMap::ForceReestimate,
+        },
+        ..PaperSettings::default()
+    };
+    let t0 = std::time::Instant::now();
+    let (runs, ids, ndob) = run_paper(&model, &gait, &settings)?;
+    let compute = t0.elapsed().as_secs_f64();
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let files = [
+        "nominal_no_push",
+        "nominal_push",
+        "ndob_push",
+        "ndob_no_push",
+    ];
+    for (run, f) in runs.iter().zip(files) {
+        write_timeseries(
+            &a.out.join(format!("{f}.csv")),
+            &model.joint_names,
+            &run.result,
+        )
+        .with_context(|| format!("writing {f}.csv"))?;
+        write_impacts(
+            &a.out.join(format!("{f}_impacts.csv")),
+            &model.joint_names,
+            &run.result,
+        )
+        .with_context(|| format!("writing {f}_impacts.csv"))?;
+    }
+    let summary = json!({
+        "model": model.name,
+        "gait": path,
+        "settings": settings,
+        "nu2": ndob.nu2,
+        "runs": runs.iter().map(|r| &r.stats).collect::<Vec<_>>(),
+        "identities": ids,
+        "compute_seconds": compute,
+    });
+    write_json(&a.out.join("summary.json"), &summary).context("writing summary.json")?;
+
+    // Fig. 5: the NDOB run with the push.
+    let r = &runs[2].result;
+    let series =
+        |f: &dyn Fn(&hzd_ndob::sim::walker::Sample<5>) -> f64, label: &str, color| Series {
+            label: label.to_string(),
+            color,
+            points: r.samples.iter().map(|s| (s.t, f(s))).collect(),
+        };
+    let panel = |title: &str, y: &str, s: Series| Panel {
+        title: title.into(),
+        x_label: "t (s)".into(),
+        y_label: y.into(),
+        series: vec![s],
+        shade: Some((2.0, 7.0)),
+        marks: Vec::new(),
+    };
+    let fig5 = [
+        panel(
+            "(a) motor torques",
+            "‖u‖ (N·m)",
+            series(&|s| s.u.norm(), "NDOB, push", BLACK),
+        ),
+        panel(
+            "(b) output tracking error",
+            "‖y‖ (rad)",
+            series(&|s| s.y.norm(), "NDOB, push", BLACK),
+        ),
+        panel(
+            "(c) disturbance tracking error",
+            "‖e_d‖",
+            series(&|s| (s.dhat - s.d).norm(), "NDOB, push", BLACK),
+        ),
+    ];
+    write_figure(&a.out.join("fig5"), &fig5, (3, 1), (900, 1000))
+        .map_err(|e| anyhow::anyhow!(e))?;
+    // Fig. 6: projected phase portraits θ vs θ̇.
+    // Curves break at impacts (the jump is not a trajectory).
+    let phase = |i: usize, label: &str, color| {
+        let mut points = Vec::new();
+        let mut step = 0;
+        for s in &runs[i].result.samples {
+            if s.step != step {
+                points.push((f64::NAN, f64::NAN));
+                step = s.step;
+            }
+            points.push((s.theta, s.theta_dot));
+        }
+        Series {
+            label: label.to_string(),
+            color,
+            points,
+        }
+    };
+    let fall_mark = |i: usize| -> Vec<(f64, f64, String)> {
+        let r = &runs[i].result;
+        match (r.fall_time, r.samples.last()) {
+            (Some(t), Some(s)) => vec![(
+                s.theta,
+                s.theta_dot,
+                format!("   stops walking at {t:.2} s"),
+            )],
+            _ => Vec::new(),
+        }
+    };
+    let fig6 = [
+        Panel {
+            title: "(a) nominal, no push vs NDOB, push".into(),
+            x_label: "θ (rad)".into(),
+            y_label: "θ̇ (rad/s)".into(),
+            series: vec![
+                phase(2, "NDOB, push", BLACK),
+                phase(0, "nominal, no push", GREEN),
+            ],
+            shade: None,
+            marks: fall_mark(2),
+        },
+        Panel {
+            title: "(b) nominal, no push vs nominal, push".into(),
+            x_label: "θ (rad)".into(),
+            y_label: "θ̇ (rad/s)".into(),
+            series: vec![
+                phase(1, "nominal, push", BLUE),
+                phase(0, "nominal, no push", GREEN),
+            ],
+            shade: None,
+            marks: fall_mark(1),
+        },
+    ];
+    write_figure(&a.out.join("fig6"), &fig6, (1, 2), (1400, 600))
+        .map_err(|e| anyhow::anyhow!(e))?;
+
+    println!(
+        "RABBIT, gait {path}, push {} N at the hip (2→3 s ramp, held to 6 s, 0 at 7 s), ε = {}, ε_c = {} s, ν2 = {:.2}",
+        a.push, a.eps, a.eps_c, ndob.nu2
+    );
+    println!(
+        "{:<18} {:>6} {:>9} {:>6} {:>9} {:>9} {:>10} {:>10} {:>11}",
+        "run", "fell", "fall t s", "steps", "dist m", "v m/s", "peak‖u‖", "RMS‖y‖", "RMS‖e_d‖ push"
+    );
+    for r in &runs {
+        let s = &r.stats;
+        println!(
+            "{:<18} {:>6} {:>9} {:>6} {:>9.3} {:>9.4} {:>10.2} {:>10.2e} {:>11.3}",
+            s.name,
+            if s.fell { "yes" } else { "no" },
+            s.fall_time
+                .map(|t| format!("{t:.3}"))
+                .unwrap_or_else(|| "-".into()),
+            s.steps,
+            s.distance,
+            s.average_speed,
+            s.peak_torque_norm,
+            s.rms_output_norm,
+            s.rms_ed_during_push
+        );
+    }
+    for r in &runs {
+        if let Some(why) = &r.stats.fall_reason {
+            println!("  {}: {why}", r.stats.name);
+        }
+    }
+    println!(
+        "identities: max‖d̂⁺ − d̂⁻‖ = {:.2e}, max‖e_d⁺ − (e_d⁻ − Δd)‖ = {:.2e}, output error dynamics (26) residual {:.2e}",
+        ids.dhat_jump, ids.ed_jump, ids.output_error_dynamics
+    );
+    println!(
+        "computed in {compute:.2} s; wrote {}/{{fig5,fig6}}.{{png,svg}}, *.csv, summary.json",
+        a.out.display()
+    );
+    Ok(0)
+}

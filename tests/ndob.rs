@@ -1,0 +1,194 @@
+//! The hybrid NDOB and the paper's experiment: the result, and the paper's identities on
+//! simulated trajectories.
+
+mod common;
+use common::*;
+use hzd_ndob::analysis::paper::{run_paper, PaperSettings};
+use hzd_ndob::control::Controller;
+use hzd_ndob::disturbance::*;
+use hzd_ndob::gait::*;
+use hzd_ndob::model::*;
+use hzd_ndob::observer::*;
+use hzd_ndob::sim::walker::*;
+
+fn shipped(m: &Model<5>) -> Gait<5> {
+    GaitFile::parse(
+        hzd_ndob::gait::builtin::gait_text("rabbit").unwrap(),
+        "rabbit",
+    )
+    .unwrap()
+    .to_gait(m, "rabbit")
+    .unwrap()
+}
+
+#[test]
+fn the_paper_result_on_the_shipped_gait() {
+    let m = rabbit();
+    let g = shipped(&m);
+    let (runs, ids, _) = run_paper(&m, &g, &PaperSettings::default()).unwrap();
+    let [a, b, c, d] = [
+        &runs[0].stats,
+        &runs[1].stats,
+        &runs[2].stats,
+        &runs[3].stats,
+    ];
+    assert!(!a.fell && !d.fell, "without the push neither falls");
+    assert!(
+        b.fell,
+        "the nominal controller stops walking under the push"
+    );
+    assert!(
+        b.fall_reason.as_ref().unwrap().contains("stopped walking"),
+        "{:?}",
+        b.fall_reason
+    );
+    let tf = b.fall_time.unwrap();
+    assert!(tf > 3.0 && tf < 7.5, "fall at {tf}");
+    assert!(
+        !c.fell,
+        "the NDOB controller walks to the end: {:?}",
+        c.fall_reason
+    );
+    assert!(c.rms_ed_during_push < 0.2 * b.rms_ed_during_push);
+    // The paper's identities on the simulated trajectories.
+    assert!(ids.dhat_jump < 1e-9, "d̂⁺ = d̂⁻: {}", ids.dhat_jump);
+    assert!(ids.ed_jump < 1e-9, "e_d⁺ = e_d⁻ − Δd: {}", ids.ed_jump);
+    assert!(
+        ids.output_error_dynamics < 1e-6,
+        "(26): {}",
+        ids.output_error_dynamics
+    );
+    // The true disturbance does jump at impacts under a smooth push (the pivot changes).
+    let jumps: f64 = runs[2]
+        .result
+        .impacts
+        .iter()
+        .map(|i| (i.d_plus - i.d_minus).norm())
+        .fold(0.0, f64::max);
+    assert!(jumps > 0.05, "{jumps}");
+}
+
+#[test]
+fn without_disturbance_the_ndob_run_equals_the_nominal_run() {
+    let m = rabbit();
+    let g = shipped(&m);
+    let (runs, _, _) = run_paper(
+        &m,
+        &g,
+        &PaperSettings {
+            duration: 5.0,
+            ..PaperSettings::default()
+        },
+    )
+    .unwrap();
+    let (a, d) = (&runs[0].result, &runs[3].result);
+    assert_eq!(a.samples.len(), d.samples.len());
+    let (mut dq, mut du, mut dh): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    for (x, y) in a.samples.iter().zip(&d.samples) {
+        dq = dq.max((x.q - y.q).amax());
+        du = du.max((x.u - y.u).amax());
+        dh = dh.max(y.dhat.amax());
+    }
+    println!("max |Δq| {dq:e}, |Δu| {du:e}, |d̂| {dh:e}");
+    // Equal up to the integrator's tolerance (rtol 1e-8; the observer changes the step sequence).
+    assert!(
+        dq < 1e-7 && du < 1e-4 && dh < 1e-4,
+        "Δq {dq:e}, Δu {du:e}, d̂ {dh:e}"
+    );
+}
+
+#[test]
+fn swing_phase_estimate_dynamics() {
+    // d/dt d̂ = −L(q) e_d with L = X⁻¹M⁻¹ and e_d = d̂ − d (eqs. 18–19), at states along a pushed run.
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
+    let push = Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap();
+    let cfg = LoopConfig {
+        compensation: Compensation::Ndob(o),
+        disturbance: Some(push.clone()),
+    };
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let s = SimSettings {
+        duration: 4.0,
+        output_rate: 20.0,
+        ..SimSettings::default()
+    };
+    let r = simulate_loop(
+        &m,
+        &g,
+        &ctrl,
+        &cfg,
+        &zd.impact.q_plus,
+        &(zd.impact.qd_plus * zd.theta_dot_minus),
+        &s,
+        zd.step_time,
+    );
+    assert!(!r.fell);
+    let mut data = Data::new(&m);
+    let at = push.attachment(&m);
+    for smp in r.samples.iter().filter(|x| x.t > 2.2) {
+        let z = smp.dhat - o.p(&smp.qd);
+        let e = closed_loop_eval(
+            &ctrl, &m, &mut data, &g, &cfg, &at, smp.t, &smp.q, &smp.qd, &z,
+        )
+        .unwrap();
+        let dhat_rate = e.zdot + e.qdd / o.x();
+        let expect = -(e.terms.m_inv * (e.dhat - e.d)) / o.x();
+        assert!(
+            (dhat_rate - expect).amax() < 1e-6 * (1.0 + expect.amax()),
+            "t = {}",
+            smp.t
+        );
+        // ‖e_d‖ decays at least at rate 1/ε where d is constant (eq. 20): −e·L e ≤ −‖e‖²/ε.
+        let ed = e.dhat - e.d;
+        let quad = ed.dot(&(e.terms.m_inv * ed)) / o.x();
+        assert!(
+            quad >= ed.norm_squared() / o.eps * (1.0 - 1e-9),
+            "{quad} vs {}",
+            ed.norm_squared() / o.eps
+        );
+    }
+}
+
+#[test]
+fn invalid_observer_settings_are_refused() {
+    let m = rabbit();
+    let g = shipped(&m);
+    let e = Ndob::new(0.0, 30.0, JumpMap::Paper)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("ε = 0 must be positive"), "{e}");
+    let e = Disturbance::horizontal_force(&m, "pelvis", Profile::paper_push(-10.0))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("unknown frame 'pelvis'") && e.contains("hip"),
+        "{e}"
+    );
+    let step = Disturbance::horizontal_force(
+        &m,
+        "hip",
+        Profile::Step {
+            time: 2.2,
+            magnitude: -5.0,
+        },
+    )
+    .unwrap();
+    let cfg = LoopConfig {
+        compensation: Compensation::Ndob(Ndob::new(0.1, 30.0, JumpMap::Paper).unwrap()),
+        disturbance: Some(step),
+    };
+    let e = cfg.validate().unwrap_err().to_string();
+    assert!(e.contains("jumps at t = 2.2") && e.contains("DH1"), "{e}");
+    let bad = Profile::Trapezoid {
+        start: 3.0,
+        full: 2.0,
+        hold_end: 6.0,
+        end: 7.0,
+        magnitude: 1.0,
+    };
+    assert!(Disturbance::horizontal_force(&m, "hip", bad).is_err());
+    let _ = g;
+}

@@ -2,3 +2,4 @@
 
 pub mod paper;
 pub mod poincare;
+pub mod tolerance;

@@ -34,6 +34,8 @@ enum Command {
     Simulate(sim_cmd::SimArgs),
     /// Reproduce the paper's push-recovery experiment (Section VI) and write its figures.
     Reproduce(reproduce_cmd::ReproduceArgs),
+    /// Largest push each controller survives (nominal, NDOB, ideal) for several ε_c.
+    PushTolerance(reproduce_cmd::ToleranceArgs),
 }
 
 /// A gait file by built-in name or path: the parsed file and the name to report.
@@ -53,6 +55,7 @@ pub fn run() -> i32 {
         Command::Gait { command } => gait_cmd::run(command),
         Command::Simulate(a) => sim_cmd::run(a),
         Command::Reproduce(a) => reproduce_cmd::run(a),
+        Command::PushTolerance(a) => reproduce_cmd::tolerance(a),
     };
     match result {
         Ok(code) => code,

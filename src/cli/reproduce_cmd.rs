@@ -237,3 +237,87 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
     );
     Ok(0)
 }
+
+#[derive(Args)]
+pub struct ToleranceArgs {
+    /// Gaits (built-in names or files), comma separated.
+    #[arg(long, default_value = "rabbit,rabbit-efficient")]
+    gaits: String,
+    /// Controller time constants ε_c, comma separated.
+    #[arg(long, default_value = "0.05,0.1,0.2")]
+    eps_c: String,
+    /// Bisection tolerance, N.
+    #[arg(long, default_value_t = 0.1)]
+    tol: f64,
+    /// Search bound, N.
+    #[arg(long, default_value_t = 60.0)]
+    max: f64,
+    /// Also write the table as JSON here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
+    use hzd_ndob::analysis::tolerance::tolerance_table;
+    let eps: Vec<f64> = a
+        .eps_c
+        .split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .map_err(|_| anyhow::anyhow!("--eps-c: '{x}' is not a number"))
+        })
+        .collect::<Result<_>>()?;
+    if eps.iter().any(|e| !(e.is_finite() && *e > 0.0)) {
+        bail!("--eps-c: every time constant must be positive");
+    }
+    if !(a.tol > 0.0 && a.max > a.tol) {
+        bail!("--tol must be positive and below --max");
+    }
+    let t0 = std::time::Instant::now();
+    let mut all = Vec::new();
+    println!("largest trapezoid hip push survived (2→3 s, held to 6 s, 0 at 7 s; 15 s runs), bisection to {} N:", a.tol);
+    println!(
+        "{:<20} {:>6} {:<8} {:>10} {:>10} {:>5}",
+        "gait", "ε_c", "scheme", "backward", "forward", "runs"
+    );
+    for g in a.gaits.split(',') {
+        let (file, path) = super::load_gait_file(g.trim())?;
+        let AnyModel::N5(model) = AnyModel::load(&file.gait.model)? else {
+            bail!(
+                "push-tolerance runs on RABBIT gaits; {path} is for '{}'",
+                file.gait.model
+            );
+        };
+        let gait = file.to_gait(&model, &path)?;
+        let rows = tolerance_table(&model, &gait, &eps, a.tol, a.max)?;
+        for r in &rows {
+            let cap = |v: f64| {
+                if v >= a.max {
+                    format!("≥ {}", a.max)
+                } else {
+                    format!("{v:.1} N")
+                }
+            };
+            println!(
+                "{:<20} {:>6} {:<8} {:>10} {:>10} {:>5}",
+                g.trim(),
+                r.eps_c,
+                format!("{:?}", r.scheme).to_lowercase(),
+                cap(r.backward),
+                cap(r.forward),
+                r.runs
+            );
+        }
+        all.push(json!({"gait": path, "rows": rows}));
+    }
+    println!("computed in {:.1} s", t0.elapsed().as_secs_f64());
+    if let Some(out) = &a.out {
+        write_json(
+            out,
+            &json!({"tolerance": a.tol, "max": a.max, "tables": all}),
+        )
+        .with_context(|| format!("writing {}", out.display()))?;
+    }
+    Ok(0)
+}

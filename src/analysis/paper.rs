@@ -213,3 +213,87 @@ pub fn run_paper<const N: usize>(
     }
     Ok((out, ids, ndob))
 }
+
+/// How well a jump map keeps the estimate after impacts (NDOB run with the push).
+#[derive(Debug, Clone, Serialize)]
+pub struct JumpMapStats {
+    pub jump: JumpMap,
+    pub fell: bool,
+    pub fall_time: Option<f64>,
+    pub fall_reason: Option<String>,
+    /// RMS ‖e_d‖ over the 50 ms after every impact while the push acts (2–7 s).
+    pub rms_ed_after_impacts: f64,
+    /// Largest ‖e_d‖ just after an impact during the push.
+    pub max_ed_at_impact: f64,
+}
+
+/// Run the NDOB with the push under each jump map.
+pub fn compare_jump_maps<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    s: &PaperSettings,
+) -> Result<Vec<JumpMapStats>, ExperimentError> {
+    let zd = analyze(model, gait, 0.0)?;
+    let ctrl = Controller::from_time_constant(s.eps_c)
+        .map_err(|e| ExperimentError::Setting(e.to_string()))?;
+    let nu2 = nu2_over_gait(model, gait);
+    let hip = model.frames[model.hip].name.clone();
+    let push = Disturbance::horizontal_force(model, &hip, Profile::paper_push(s.push))?;
+    let settings = SimSettings {
+        duration: s.duration,
+        output_rate: 1000.0,
+        ..SimSettings::default()
+    };
+    let mut out = Vec::new();
+    for jump in [
+        JumpMap::Paper,
+        JumpMap::Continuous,
+        JumpMap::ForceReestimate,
+    ] {
+        let cfg = LoopConfig {
+            compensation: Compensation::Ndob(Ndob::new(s.eps, nu2, jump)?),
+            disturbance: Some(push.clone()),
+        };
+        let r = simulate_loop(
+            model,
+            gait,
+            &ctrl,
+            &cfg,
+            &zd.impact.q_plus,
+            &(zd.impact.qd_plus * zd.theta_dot_minus),
+            &settings,
+            zd.step_time,
+        );
+        let during: Vec<f64> = r
+            .impacts
+            .iter()
+            .filter(|i| i.t > 2.0 && i.t < 7.0)
+            .map(|i| i.t)
+            .collect();
+        let window: Vec<f64> = r
+            .samples
+            .iter()
+            .filter(|x| during.iter().any(|&ti| x.t >= ti && x.t < ti + 0.05))
+            .map(|x| (x.dhat - x.d).norm_squared())
+            .collect();
+        let at_impact = r
+            .impacts
+            .iter()
+            .filter(|i| i.t > 2.0 && i.t < 7.0)
+            .map(|i| (i.dhat_plus - i.d_plus).norm())
+            .fold(0.0, f64::max);
+        out.push(JumpMapStats {
+            jump,
+            fell: r.fell,
+            fall_time: r.fall_time,
+            fall_reason: r.fall_reason.clone(),
+            rms_ed_after_impacts: if window.is_empty() {
+                f64::NAN
+            } else {
+                (window.iter().sum::<f64>() / window.len() as f64).sqrt()
+            },
+            max_ed_at_impact: at_impact,
+        });
+    }
+    Ok(out)
+}

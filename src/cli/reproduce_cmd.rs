@@ -73,6 +73,7 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
     };
     let t0 = std::time::Instant::now();
     let (runs, ids, ndob) = run_paper(&model, &gait, &settings)?;
+    let jumps = hzd_ndob::analysis::paper::compare_jump_maps(&model, &gait, &settings)?;
     let compute = t0.elapsed().as_secs_f64();
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let files = [
@@ -102,6 +103,7 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         "nu2": ndob.nu2,
         "runs": runs.iter().map(|r| &r.stats).collect::<Vec<_>>(),
         "identities": ids,
+        "jump_maps": jumps,
         "compute_seconds": compute,
     });
     write_json(&a.out.join("summary.json"), &summary).context("writing summary.json")?;
@@ -231,6 +233,19 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         "identities: max‖d̂⁺ − d̂⁻‖ = {:.2e}, max‖e_d⁺ − (e_d⁻ − Δd)‖ = {:.2e}, output error dynamics (26) residual {:.2e}",
         ids.dhat_jump, ids.ed_jump, ids.output_error_dynamics
     );
+    println!("jump maps (NDOB, push): ‖e_d‖ just after impacts during the push, RMS over the 50 ms after them");
+    for j in &jumps {
+        println!(
+            "  {:<18} max {:>8.3}  RMS {:>8.3}  {}",
+            format!("{:?}", j.jump),
+            j.max_ed_at_impact,
+            j.rms_ed_after_impacts,
+            match (j.fall_time, &j.fall_reason) {
+                (Some(t), Some(w)) => format!("fell at {t:.3} s: {w}"),
+                _ => "walked on".to_string(),
+            }
+        );
+    }
     println!(
         "computed in {compute:.2} s; wrote {}/{{fig5,fig6}}.{{png,svg}}, *.csv, summary.json",
         a.out.display()

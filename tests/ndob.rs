@@ -192,3 +192,26 @@ fn invalid_observer_settings_are_refused() {
     assert!(Disturbance::horizontal_force(&m, "hip", bad).is_err());
     let _ = g;
 }
+
+#[test]
+fn sustained_push_limit_of_the_zero_dynamics_holds_in_simulation() {
+    // With the NDOB the posture stays on Z, so the largest constant hip push with a periodic
+    // orbit of the (pushed) zero dynamics is the largest the robot survives.
+    let m = rabbit();
+    let g = shipped(&m);
+    let limit = hzd_ndob::gait::design::sustained_push_limit(&m, &g, -1.0, 0.01).unwrap();
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
+    let run = |f: f64| {
+        let push = Disturbance::horizontal_force(&m, "hip", Profile::Ramp { start: 0.5, end: 2.5, magnitude: -f }).unwrap();
+        let cfg = LoopConfig { compensation: Compensation::Ndob(o), disturbance: Some(push) };
+        let s = SimSettings { duration: 30.0, output_rate: 0.0, ..SimSettings::default() };
+        simulate_loop(&m, &g, &ctrl, &cfg, &zd.impact.q_plus, &(zd.impact.qd_plus * zd.theta_dot_minus), &s, zd.step_time)
+    };
+    let below = run(0.95 * limit);
+    assert!(!below.fell, "{} N: {:?}", 0.95 * limit, below.fall_reason);
+    let above = run(1.05 * limit);
+    assert!(above.fell, "{} N survived", 1.05 * limit);
+    assert!(above.fall_reason.unwrap().contains("stopped walking"));
+}

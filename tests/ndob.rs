@@ -204,14 +204,144 @@ fn sustained_push_limit_of_the_zero_dynamics_holds_in_simulation() {
     let ctrl = Controller::from_time_constant(0.1).unwrap();
     let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
     let run = |f: f64| {
-        let push = Disturbance::horizontal_force(&m, "hip", Profile::Ramp { start: 0.5, end: 2.5, magnitude: -f }).unwrap();
-        let cfg = LoopConfig { compensation: Compensation::Ndob(o), disturbance: Some(push) };
-        let s = SimSettings { duration: 30.0, output_rate: 0.0, ..SimSettings::default() };
-        simulate_loop(&m, &g, &ctrl, &cfg, &zd.impact.q_plus, &(zd.impact.qd_plus * zd.theta_dot_minus), &s, zd.step_time)
+        let push = Disturbance::horizontal_force(
+            &m,
+            "hip",
+            Profile::Ramp {
+                start: 0.5,
+                end: 2.5,
+                magnitude: -f,
+            },
+        )
+        .unwrap();
+        let cfg = LoopConfig {
+            compensation: Compensation::Ndob(o),
+            disturbance: Some(push),
+        };
+        let s = SimSettings {
+            duration: 30.0,
+            output_rate: 0.0,
+            ..SimSettings::default()
+        };
+        simulate_loop(
+            &m,
+            &g,
+            &ctrl,
+            &cfg,
+            &zd.impact.q_plus,
+            &(zd.impact.qd_plus * zd.theta_dot_minus),
+            &s,
+            zd.step_time,
+        )
     };
     let below = run(0.95 * limit);
     assert!(!below.fell, "{} N: {:?}", 0.95 * limit, below.fall_reason);
     let above = run(1.05 * limit);
     assert!(above.fell, "{} N survived", 1.05 * limit);
     assert!(above.fall_reason.unwrap().contains("stopped walking"));
+}
+
+#[test]
+fn constant_actuated_disturbance_is_rejected_completely() {
+    // Proposition 6: a constant disturbance with no tangential component (here d = B c, on the
+    // actuated joints only) leaves the zero dynamics alone; with the NDOB the outputs and e_d
+    // converge to zero, while the nominal controller keeps a steady output error.
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
+    let d = Disturbance::Generalised {
+        vector: VecN::<5>::from_column_slice(&[0.0, 2.0, -1.5, 1.0, 0.8]),
+        profile: Profile::Ramp {
+            start: 0.5,
+            end: 1.5,
+            magnitude: 1.0,
+        },
+    };
+    let s = SimSettings {
+        duration: 10.0,
+        output_rate: 50.0,
+        ..SimSettings::default()
+    };
+    let go = |comp| {
+        let cfg = LoopConfig {
+            compensation: comp,
+            disturbance: Some(d.clone()),
+        };
+        simulate_loop(
+            &m,
+            &g,
+            &ctrl,
+            &cfg,
+            &zd.impact.q_plus,
+            &(zd.impact.qd_plus * zd.theta_dot_minus),
+            &s,
+            zd.step_time,
+        )
+    };
+    let with = go(Compensation::Ndob(o));
+    let without = go(Compensation::None);
+    assert!(!with.fell && !without.fell);
+    let late = |r: &SimResult<5>, f: &dyn Fn(&Sample<5>) -> f64| {
+        r.samples
+            .iter()
+            .filter(|x| x.t > 8.0)
+            .map(f)
+            .fold(0.0, f64::max)
+    };
+    let y_ndob = late(&with, &|x| x.y.amax());
+    let e_ndob = late(&with, &|x| (x.dhat - x.d).amax());
+    let y_nom = late(&without, &|x| x.y.amax());
+    assert!(
+        y_ndob < 1e-6 && e_ndob < 1e-3,
+        "NDOB: y {y_ndob:e}, e_d {e_ndob:e}"
+    );
+    assert!(
+        y_nom > 1e-3,
+        "the nominal controller alone keeps an output error: {y_nom:e}"
+    );
+    // Without a tangential component the walk is the undisturbed one.
+    let step = with.impacts.last().unwrap().step_time;
+    assert!(
+        (step / zd.step_time - 1.0).abs() < 1e-3,
+        "{step} vs {}",
+        zd.step_time
+    );
+}
+
+#[test]
+fn lemma_1_decomposition_and_the_tangential_component() {
+    // v = B v∩ + M v∥ with v∥ ∈ Ker ∂h/∂q (= span σ on Z); the tangential part α of d enters
+    // the zero dynamics as ζ(ξ1) α with ζ = λ = γ0 σ (Proposition 4): ξ̇2 = κ2 + d_pivot.
+    let m = rabbit();
+    let g = shipped(&m);
+    let mut data = Data::new(&m);
+    let mut r = rng(11);
+    for k in 0..=10 {
+        let th = g.theta_plus + (g.theta_minus - g.theta_plus) * k as f64 / 10.0;
+        let (q, sigma, _) = g.surface(th);
+        let o = g.outputs(&q, &sigma);
+        assert!((o.dy_dq * sigma).amax() < 1e-12, "σ spans Ker ∂h/∂q");
+        let mm = *crba(&m, &mut data, &q);
+        let lambda = mm.row(0).dot(&sigma.transpose());
+        for _ in 0..5 {
+            let v = random_vec::<5>(&mut r, 10.0);
+            // Solve [B, Mσ] [v∩; α] = v.
+            let mut a = MatN::<5>::zeros();
+            for i in 1..5 {
+                a[(i, i - 1)] = 1.0;
+            }
+            a.set_column(4, &(mm * sigma));
+            let sol = hzd_ndob::linalg::Lu::new(&a).unwrap().solve(&v);
+            let alpha = sol[4];
+            let mut recon = mm * sigma * alpha;
+            for i in 1..5 {
+                recon[i] += sol[i - 1];
+            }
+            assert!((recon - v).amax() < 1e-10);
+            // The tangential component is fixed by the unactuated row: α = v_pivot / λ.
+            assert!((alpha - v[0] / lambda).abs() < 1e-10 * (1.0 + alpha.abs()));
+        }
+    }
 }

@@ -60,8 +60,8 @@ fn walk(rate: f64) {
         &m,
         &g,
         &ctrl,
-        &zd.impact.q_plus,
-        &(zd.impact.qd_plus * zd.theta_dot_minus),
+        &zd.orbit_start().0,
+        &zd.orbit_start().1,
         &s,
         zd.step_time,
     );

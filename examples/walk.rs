@@ -37,8 +37,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &m,
         &r.gait,
         &ctrl,
-        &zd.impact.q_plus,
-        &(zd.impact.qd_plus * zd.theta_dot_minus),
+        &zd.orbit_start().0,
+        &zd.orbit_start().1,
         &SimSettings::default(),
         zd.step_time,
     );

@@ -120,8 +120,8 @@ fn swing_phase_estimate_dynamics() {
         &g,
         &ctrl,
         &cfg,
-        &zd.impact.q_plus,
-        &(zd.impact.qd_plus * zd.theta_dot_minus),
+        &zd.orbit_start().0,
+        &zd.orbit_start().1,
         &s,
         zd.step_time,
     );
@@ -228,8 +228,8 @@ fn sustained_push_limit_of_the_zero_dynamics_holds_in_simulation() {
             &g,
             &ctrl,
             &cfg,
-            &zd.impact.q_plus,
-            &(zd.impact.qd_plus * zd.theta_dot_minus),
+            &zd.orbit_start().0,
+            &zd.orbit_start().1,
             &s,
             zd.step_time,
         )
@@ -274,8 +274,8 @@ fn constant_actuated_disturbance_is_rejected_completely() {
             &g,
             &ctrl,
             &cfg,
-            &zd.impact.q_plus,
-            &(zd.impact.qd_plus * zd.theta_dot_minus),
+            &zd.orbit_start().0,
+            &zd.orbit_start().1,
             &s,
             zd.step_time,
         )

@@ -127,8 +127,8 @@ fn slipping_is_detected_and_named() {
         &icy,
         &g,
         &ctrl,
-        &zd.impact.q_plus,
-        &(zd.impact.qd_plus * zd.theta_dot_minus),
+        &zd.orbit_start().0,
+        &zd.orbit_start().1,
         &tight(2.0),
         zd.step_time,
     );

@@ -259,8 +259,8 @@ pub fn compare_jump_maps<const N: usize>(
             gait,
             &ctrl,
             &cfg,
-            &zd.impact.q_plus,
-            &(zd.impact.qd_plus * zd.theta_dot_minus),
+            &zd.orbit_start().0,
+            &zd.orbit_start().1,
             &settings,
             zd.step_time,
         );

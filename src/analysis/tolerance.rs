@@ -70,8 +70,8 @@ pub fn survives<const N: usize>(
         gait,
         &ctrl,
         &cfg,
-        &zd.impact.q_plus,
-        &(zd.impact.qd_plus * zd.theta_dot_minus),
+        &zd.orbit_start().0,
+        &zd.orbit_start().1,
         &s,
         zd.step_time,
     );

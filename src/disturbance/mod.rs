@@ -236,6 +236,18 @@ pub struct Attachment {
     pub offset: Vector2<f64>,
 }
 
+impl Attachment {
+    /// World position of the point (after forward kinematics into `data`).
+    pub fn position<const N: usize>(&self, data: &Data<N>) -> Vector2<f64> {
+        let cs = data.cs[self.body];
+        data.origin[self.body]
+            + Vector2::new(
+                cs[0] * self.offset[0] - cs[1] * self.offset[1],
+                cs[1] * self.offset[0] + cs[0] * self.offset[1],
+            )
+    }
+}
+
 impl<const N: usize> Disturbance<N> {
     /// A horizontal force on a named frame (the paper: the hip).
     pub fn horizontal_force(

@@ -212,6 +212,14 @@ fn cumulative(x: &[f64], f: &[f64]) -> Vec<f64> {
 }
 
 impl<const N: usize> ZeroDynamics<N> {
+    /// The post-impact state on the periodic orbit `(q⁺, q̇⁺)`: where walking starts.
+    pub fn orbit_start(&self) -> (VecN<N>, VecN<N>) {
+        (
+            self.impact.q_plus,
+            self.impact.qd_plus * self.theta_dot_minus,
+        )
+    }
+
     /// The orbit sampled at every grid point: time, θ̇, state, torques, ground force, clearance.
     /// Empty if no orbit exists.
     pub fn orbit(&self, model: &Model<N>, gait: &Gait<N>) -> Vec<OrbitSample<N>> {

@@ -616,23 +616,15 @@ fn reestimate<const N: usize>(
     q_plus: &VecN<N>,
     dhat: &VecN<N>,
 ) -> VecN<N> {
-    let point = |data: &Data<N>, a: &Attachment| {
-        let cs = data.cs[a.body];
-        data.origin[a.body]
-            + Vector2::new(
-                cs[0] * a.offset[0] - cs[1] * a.offset[1],
-                cs[1] * a.offset[0] + cs[0] * a.offset[1],
-            )
-    };
     forward_kinematics(model, data, q_minus);
-    let j = point_jacobian(model, data, old.body, &point(data, old));
+    let j = point_jacobian(model, data, old.body, &old.position(data));
     let jjt = j * j.transpose();
     let f = match jjt.try_inverse() {
         Some(inv) => inv * (j * dhat),
         None => Vector2::zeros(),
     };
     forward_kinematics(model, data, q_plus);
-    point_jacobian(model, data, new.body, &point(data, new)).transpose() * f
+    point_jacobian(model, data, new.body, &new.position(data)).transpose() * f
 }
 
 /// The fall rules at one state; `Some(reason)` if the robot has fallen.

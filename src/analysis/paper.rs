@@ -187,14 +187,27 @@ pub fn run_paper<const N: usize>(
     ];
     let mut out = Vec::new();
     let mut ids = Identities::default();
-    for (name, comp, dist) in runs {
-        let cfg = LoopConfig {
-            compensation: comp,
-            disturbance: dist,
-        };
+    let cfgs: Vec<(&str, LoopConfig<N>)> = runs
+        .into_iter()
+        .map(|(name, compensation, disturbance)| {
+            (
+                name,
+                LoopConfig {
+                    compensation,
+                    disturbance,
+                },
+            )
+        })
+        .collect();
+    for (_, cfg) in &cfgs {
         cfg.validate()?;
-        let r = simulate_loop(model, gait, &ctrl, &cfg, &q0, &qd0, &settings, zd.step_time);
-        if let Compensation::Ndob(o) = comp {
+    }
+    // The runs are independent: simulate them on all cores.
+    let results = par_map(&cfgs, |(_, cfg)| {
+        simulate_loop(model, gait, &ctrl, cfg, &q0, &qd0, &settings, zd.step_time)
+    });
+    for ((name, cfg), r) in cfgs.iter().zip(results) {
+        if let Compensation::Ndob(o) = cfg.compensation {
             for i in &r.impacts {
                 ids.dhat_jump = ids.dhat_jump.max((i.dhat_plus - i.dhat_minus).norm());
                 let (e_minus, e_plus) = (i.dhat_minus - i.d_minus, i.dhat_plus - i.d_plus);
@@ -204,7 +217,7 @@ pub fn run_paper<const N: usize>(
             }
             ids.output_error_dynamics = ids
                 .output_error_dynamics
-                .max(output_error_residual(model, gait, &ctrl, &cfg, &r, &o));
+                .max(output_error_residual(model, gait, &ctrl, cfg, &r, &o));
         }
         out.push(PaperRun {
             stats: stats(name, &r),
@@ -245,25 +258,23 @@ pub fn compare_jump_maps<const N: usize>(
         ..SimSettings::default()
     };
     let mut out = Vec::new();
-    for jump in [
+    let jumps = [
         JumpMap::Paper,
         JumpMap::Continuous,
         JumpMap::ForceReestimate,
-    ] {
-        let cfg = LoopConfig {
+    ];
+    let mut cfgs = Vec::new();
+    for jump in jumps {
+        cfgs.push(LoopConfig {
             compensation: Compensation::Ndob(Ndob::new(s.eps, nu2, jump)?),
             disturbance: Some(push.clone()),
-        };
-        let r = simulate_loop(
-            model,
-            gait,
-            &ctrl,
-            &cfg,
-            &zd.orbit_start().0,
-            &zd.orbit_start().1,
-            &settings,
-            zd.step_time,
-        );
+        });
+    }
+    let (q0, qd0) = zd.orbit_start();
+    let results = par_map(&cfgs, |cfg| {
+        simulate_loop(model, gait, &ctrl, cfg, &q0, &qd0, &settings, zd.step_time)
+    });
+    for (jump, r) in jumps.into_iter().zip(results) {
         let during: Vec<f64> = r
             .impacts
             .iter()
@@ -296,4 +307,34 @@ pub fn compare_jump_maps<const N: usize>(
         });
     }
     Ok(out)
+}
+
+/// Map `f` over `items` on all available cores (std threads), keeping the order.
+pub fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let threads = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+        .min(items.len())
+        .max(1);
+    let f = &f;
+    std::thread::scope(|sc| {
+        let handles: Vec<_> = (0..threads)
+            .map(|k| {
+                sc.spawn(move || {
+                    items
+                        .iter()
+                        .enumerate()
+                        .filter(|(i, _)| i % threads == k)
+                        .map(|(i, x)| (i, f(x)))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        let mut all: Vec<(usize, R)> = handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("worker thread"))
+            .collect();
+        all.sort_by_key(|(i, _)| *i);
+        all.into_iter().map(|(_, r)| r).collect()
+    })
 }

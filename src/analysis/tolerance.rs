@@ -122,33 +122,8 @@ pub fn tolerance_table<const N: usize>(
             }
         }
     }
-    let threads = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
-        .min(jobs.len())
-        .max(1);
-    let results: Vec<Result<(f64, usize), ExperimentError>> = std::thread::scope(|sc| {
-        let chunks: Vec<_> = (0..threads)
-            .map(|k| {
-                let mine: Vec<_> = jobs
-                    .iter()
-                    .enumerate()
-                    .filter(|(i, _)| i % threads == k)
-                    .map(|(i, j)| (i, *j))
-                    .collect();
-                sc.spawn(move || {
-                    mine.into_iter()
-                        .map(|(i, (e, s, d))| (i, push_limit(model, gait, e, s, d, tol, max)))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        let mut all: Vec<_> = chunks
-            .into_iter()
-            .flat_map(|h| h.join().expect("worker thread"))
-            .collect();
-        all.sort_by_key(|(i, _)| *i);
-        all.into_iter().map(|(_, r)| r).collect()
+    let results = super::paper::par_map(&jobs, |&(e, s, d)| {
+        push_limit(model, gait, e, s, d, tol, max)
     });
     let mut rows = Vec::new();
     for (k, pair) in results.chunks(2).enumerate() {

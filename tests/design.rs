@@ -2,7 +2,7 @@
 
 mod common;
 use common::*;
-use hzd_ndob::analysis::poincare::analyze_poincare;
+use hzd_ndob::analysis::poincare::{analyze_poincare, orbit_state};
 use hzd_ndob::control::Controller;
 use hzd_ndob::gait::design::*;
 use hzd_ndob::gait::start::rabbit_start;
@@ -60,13 +60,7 @@ fn full_order_poincare_map_is_stable_and_tends_to_the_restricted_map() {
     let m = rabbit();
     let g = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
     let zd = analyze(&m, &g, 0.0).unwrap();
-    let x0: Vec<f64> = zd
-        .impact
-        .q_plus
-        .iter()
-        .chain((zd.impact.qd_plus * zd.theta_dot_minus).iter())
-        .copied()
-        .collect();
+    let x0 = orbit_state(&zd);
     let slow = analyze_poincare(
         &m,
         &g,

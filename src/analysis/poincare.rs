@@ -7,7 +7,7 @@
 //! δ²_zero (the restricted map).
 
 use crate::control::Controller;
-use crate::gait::Gait;
+use crate::gait::{Gait, ZeroDynamics};
 use crate::model::{Model, VecN};
 use crate::sim::ode::Tolerances;
 use crate::sim::walker::{simulate, SimSettings};
@@ -33,6 +33,13 @@ impl PoincareAnalysis {
             .map(|e| e.norm())
             .unwrap_or(f64::NAN)
     }
+}
+
+/// The post-impact state `[q⁺; q̇⁺]` of the zero-dynamics orbit: the closed loop's fixed
+/// point when the outputs are zero, and the Newton start.
+pub fn orbit_state<const N: usize>(zd: &ZeroDynamics<N>) -> Vec<f64> {
+    let (q, qd) = zd.orbit_start();
+    q.iter().chain(qd.iter()).copied().collect()
 }
 
 /// One step of the closed loop from a post-impact state to the next post-impact state.

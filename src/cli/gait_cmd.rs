@@ -2,7 +2,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
-use hzd_ndob::analysis::poincare::analyze_poincare;
+use hzd_ndob::analysis::poincare::{analyze_poincare, orbit_state};
 use hzd_ndob::control::Controller;
 use hzd_ndob::gait::design::{check, design, sustained_push_limit, DesignSettings};
 use hzd_ndob::gait::start::{rabbit_start, three_link_start};
@@ -215,13 +215,7 @@ fn analyze_cmd<const N: usize>(
         None
     } else {
         let ctrl = Controller::from_time_constant(a.eps_c)?;
-        let x0: Vec<f64> = zd
-            .impact
-            .q_plus
-            .iter()
-            .chain((zd.impact.qd_plus * zd.theta_dot_minus).iter())
-            .copied()
-            .collect();
+        let x0 = orbit_state(&zd);
         Some(
             analyze_poincare(m, &gait, &ctrl, &x0, zd.step_time)
                 .map_err(|e| anyhow::anyhow!("full-order Poincaré map: {e}"))?,

@@ -80,3 +80,32 @@ fn walk_10s() {
 fn walk_10s_recorded() {
     walk(200.0);
 }
+
+/// One 15 s NDOB push-recovery run (the paper's push, ε = 0.1), no recording.
+#[divan::bench(sample_count = 10)]
+fn ndob_push_run_15s() {
+    use hzd_ndob::disturbance::{Disturbance, Profile};
+    use hzd_ndob::observer::{nu2_over_gait, JumpMap, Ndob};
+    use hzd_ndob::sim::walker::{simulate_loop, Compensation, LoopConfig};
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let cfg = LoopConfig {
+        compensation: Compensation::Ndob(
+            Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap(),
+        ),
+        disturbance: Some(
+            Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap(),
+        ),
+    };
+    let s = SimSettings {
+        duration: 15.0,
+        output_rate: 0.0,
+        ..SimSettings::default()
+    };
+    let (q0, qd0) = zd.orbit_start();
+    let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time);
+    assert!(!r.fell);
+    black_box(r);
+}

@@ -60,6 +60,9 @@ pub struct ControlTerms<const N: usize> {
     pub lf2h: VecN<N>,
     /// Nominal torques `u_n` (first N−1 entries; the last is 0).
     pub u: VecN<N>,
+    /// `∂h/∂q M⁻¹` and the factorised decoupling matrix.
+    pub jw: MatN<N>,
+    pub lu: Lu<N>,
 }
 
 impl<const N: usize> ControlTerms<N> {
@@ -69,15 +72,21 @@ impl<const N: usize> ControlTerms<N> {
     }
 
     /// `Π_d = A⁻¹ ∂h/∂q M⁻¹` (eq. 22), rows 0..N−2 (last row 0).
-    pub fn projection(&self) -> Result<MatN<N>, ControlError> {
-        let lu = Lu::new(&self.a).ok_or(ControlError::Decoupling {
-            theta: self.outputs.theta,
-        })?;
-        let mut p = lu.solve_mat(&(self.outputs.dy_dq * self.m_inv));
+    pub fn projection(&self) -> MatN<N> {
+        let mut p = self.lu.solve_mat(&self.jw);
         for j in 0..N {
             p[(N - 1, j)] = 0.0;
         }
-        Ok(p)
+        p
+    }
+
+    /// `Π_d w` without forming Π_d (one solve).
+    pub fn project(&self, w: &VecN<N>) -> VecN<N> {
+        let mut v = self.jw * w;
+        v[N - 1] = 0.0;
+        let mut p = self.lu.solve(&v);
+        p[N - 1] = 0.0;
+        p
     }
 }
 
@@ -127,5 +136,7 @@ pub fn nominal<const N: usize>(
         a,
         lf2h,
         u,
+        jw,
+        lu,
     })
 }

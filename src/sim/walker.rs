@@ -209,9 +209,7 @@ pub fn closed_loop_eval<const N: usize>(
     };
     let mut u = c.u;
     if let Some(w) = comp {
-        let pi = c.projection().map_err(|e| e.to_string())?;
-        u -= pi * w;
-        u[N - 1] = 0.0;
+        u -= c.project(&w);
     }
     if ctrl.saturate {
         for i in 0..N - 1 {

@@ -40,6 +40,11 @@ pub trait Event {
     fn accept(&mut self, _t: f64, _x: &[f64]) -> bool {
         true
     }
+    /// Crossings closer together than this (s) may be merged: each step is sampled at
+    /// `min(8, ⌈h / resolution⌉)` points. 0 (the default) samples every step at 8 points.
+    fn resolution(&self) -> f64 {
+        0.0
+    }
 }
 
 /// Integrator settings.
@@ -393,7 +398,13 @@ impl Dopri5 {
 
     /// First accepted crossing of the event in the dense step `[t0, t1]`, or None.
     fn locate<V: Event + ?Sized>(&mut self, ev: &mut V, t0: f64, t1: f64, g0: f64) -> Option<f64> {
-        const SAMPLES: usize = 8;
+        const MAX_SAMPLES: usize = 8;
+        let res = ev.resolution();
+        let samples = if res > 0.0 {
+            (((t1 - t0) / res).ceil() as usize).clamp(1, MAX_SAMPLES)
+        } else {
+            MAX_SAMPLES
+        };
         let dir = ev.direction();
         let crosses = |a: f64, b: f64| match dir {
             Direction::Falling => a > 0.0 && b <= 0.0,
@@ -404,8 +415,8 @@ impl Dopri5 {
         let mut ta = t0;
         let mut ga = g0;
         let mut found = None;
-        for s in 1..=SAMPLES {
-            let tb = t0 + (t1 - t0) * s as f64 / SAMPLES as f64;
+        for s in 1..=samples {
+            let tb = t0 + (t1 - t0) * s as f64 / samples as f64;
             dense_eval(&self.rc, t0, t1, tb, &mut probe);
             let gb = ev.value(tb, &probe);
             if crosses(ga, gb) {

@@ -161,6 +161,10 @@ impl<const N: usize> Event for SwingFoot<'_, N> {
         let q = VecN::<N>::from_column_slice(&x[..N]);
         swing_foot(self.model, &mut self.data, &q)[1]
     }
+    /// Two touch-downs less than 2 ms apart are not a walking motion: sample steps at 2 ms.
+    fn resolution(&self) -> f64 {
+        2e-3
+    }
 }
 
 /// Everything the closed loop computes at one state.

@@ -136,3 +136,38 @@ fn slipping_is_detected_and_named() {
     let why = r.fall_reason.unwrap();
     assert!(why.contains("slipped") && why.contains("μ = 0.05"), "{why}");
 }
+
+#[test]
+fn shipped_gaits_walk_sixty_seconds_on_their_orbits() {
+    let m = rabbit();
+    for name in ["rabbit", "rabbit-efficient"] {
+        let g = GaitFile::parse(hzd_ndob::gait::builtin::gait_text(name).unwrap(), name)
+            .unwrap()
+            .to_gait(&m, name)
+            .unwrap();
+        let zd = analyze(&m, &g, 0.0).unwrap();
+        let ctrl = Controller::from_time_constant(0.1).unwrap();
+        let (q0, qd0) = zd.orbit_start();
+        let r = simulate(&m, &g, &ctrl, &q0, &qd0, &tight(60.0), zd.step_time);
+        assert!(!r.fell, "{name}: {:?}", r.fall_reason);
+        for i in &r.impacts {
+            assert!(
+                (i.q_minus - zd.impact.q_minus).amax() < 1e-6,
+                "{name} step {}",
+                i.step
+            );
+            assert!(
+                (i.step_time / zd.step_time - 1.0).abs() < 1e-4,
+                "{name}: {} vs {}",
+                i.step_time,
+                zd.step_time
+            );
+        }
+        assert!(
+            (r.average_speed / zd.speed - 1.0).abs() < 2e-3,
+            "{name}: {} vs {}",
+            r.average_speed,
+            zd.speed
+        );
+    }
+}

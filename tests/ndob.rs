@@ -32,22 +32,26 @@ fn the_paper_result_on_the_shipped_gait() {
         &runs[2].stats,
         &runs[3].stats,
     ];
-    assert!(!a.fell && !d.fell, "without the push neither falls");
+    assert!(!a.run.fell && !d.run.fell, "without the push neither falls");
     assert!(
-        b.fell,
+        b.run.fell,
         "the nominal controller stops walking under the push"
     );
     assert!(
-        b.fall_reason.as_ref().unwrap().contains("stopped walking"),
+        b.run
+            .fall_reason
+            .as_ref()
+            .unwrap()
+            .contains("stopped walking"),
         "{:?}",
-        b.fall_reason
+        b.run.fall_reason
     );
-    let tf = b.fall_time.unwrap();
+    let tf = b.run.fall_time.unwrap();
     assert!(tf > 3.0 && tf < 7.5, "fall at {tf}");
     assert!(
-        !c.fell,
+        !c.run.fell,
         "the NDOB controller walks to the end: {:?}",
-        c.fall_reason
+        c.run.fall_reason
     );
     assert!(c.rms_ed_during_push < 0.2 * b.rms_ed_during_push);
     // The paper's identities on the simulated trajectories.

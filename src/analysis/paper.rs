@@ -6,6 +6,7 @@ use crate::disturbance::{Disturbance, DisturbanceError, Profile};
 use crate::gait::{analyze, Gait, GaitError};
 use crate::model::{Data, Model, VecN};
 use crate::observer::{nu2_over_gait, JumpMap, Ndob, ObserverError};
+use crate::output::RunSummary;
 use crate::sim::walker::{
     closed_loop_eval, simulate_loop, Compensation, LoopConfig, SimResult, SimSettings,
 };
@@ -49,21 +50,16 @@ impl Default for PaperSettings {
     }
 }
 
-/// Per-run statistics for `summary.json`.
+/// Per-run statistics for `summary.json`: the run summary plus the experiment's metrics.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunStats {
     pub name: String,
-    pub fell: bool,
-    pub fall_time: Option<f64>,
-    pub fall_reason: Option<String>,
-    pub steps: usize,
-    pub distance: f64,
-    pub average_speed: f64,
+    #[serde(flatten)]
+    pub run: RunSummary,
     pub peak_torque_norm: f64,
     pub rms_output_norm: f64,
     /// RMS ‖e_d‖ = ‖d̂ − d‖ while the push acts (2–7 s); for runs without an observer d̂ = 0.
     pub rms_ed_during_push: f64,
-    pub rhs_evaluations: usize,
 }
 
 /// Residuals of the paper's identities on the NDOB runs.
@@ -93,12 +89,7 @@ fn stats<const N: usize>(name: &str, r: &SimResult<N>) -> RunStats {
         .collect();
     RunStats {
         name: name.to_string(),
-        fell: r.fell,
-        fall_time: r.fall_time,
-        fall_reason: r.fall_reason.clone(),
-        steps: r.steps,
-        distance: r.distance,
-        average_speed: r.average_speed,
+        run: RunSummary::of(r),
         peak_torque_norm: r.samples.iter().map(|s| s.u.norm()).fold(0.0, f64::max),
         rms_output_norm: (r.samples.iter().map(|s| s.y.norm_squared()).sum::<f64>() / n).sqrt(),
         rms_ed_during_push: if push.is_empty() {
@@ -106,7 +97,6 @@ fn stats<const N: usize>(name: &str, r: &SimResult<N>) -> RunStats {
         } else {
             (push.iter().sum::<f64>() / push.len() as f64).sqrt()
         },
-        rhs_evaluations: r.rhs_evaluations,
     }
 }
 

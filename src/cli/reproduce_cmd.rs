@@ -212,20 +212,21 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         println!(
             "{:<18} {:>6} {:>9} {:>6} {:>9.3} {:>9.4} {:>10.2} {:>10.2e} {:>11.3}",
             s.name,
-            if s.fell { "yes" } else { "no" },
-            s.fall_time
+            if s.run.fell { "yes" } else { "no" },
+            s.run
+                .fall_time
                 .map(|t| format!("{t:.3}"))
                 .unwrap_or_else(|| "-".into()),
-            s.steps,
-            s.distance,
-            s.average_speed,
+            s.run.steps,
+            s.run.distance,
+            s.run.average_speed,
             s.peak_torque_norm,
             s.rms_output_norm,
             s.rms_ed_during_push
         );
     }
     for r in &runs {
-        if let Some(why) = &r.stats.fall_reason {
+        if let Some(why) = &r.stats.run.fall_reason {
             println!("  {}: {why}", r.stats.name);
         }
     }

@@ -175,17 +175,14 @@ fn check_workspace<const N: usize>(
     theta: f64,
 ) -> Result<(), GaitError> {
     forward_kinematics(model, data, q);
-    for (i, f) in model.frames.iter().enumerate() {
-        if i == model.swing_foot || (f.body == 0 && f.offset.norm() == 0.0) {
-            continue;
-        }
-        let p = frame_position(model, data, i);
-        if p[1] < 0.0 {
-            return Err(GaitError::Workspace {
-                theta,
-                reason: format!("'{}' is {:.3} m below the ground", f.name, -p[1]),
-            });
-        }
+    if let Some((i, depth)) = frame_below_ground(model, data, 0.0) {
+        return Err(GaitError::Workspace {
+            theta,
+            reason: format!(
+                "'{}' is {:.3} m below the ground",
+                model.frames[i].name, depth
+            ),
+        });
     }
     if q.iter().any(|x| !x.is_finite()) {
         return Err(GaitError::Workspace {

@@ -591,3 +591,19 @@ pub fn swing_foot<const N: usize>(
     forward_kinematics(model, data, q);
     frame_position(model, data, model.swing_foot)
 }
+
+/// The first frame other than the feet (the swing foot and the stance-foot contact) lying more
+/// than `tol` below the ground, with its depth (after kinematics).
+pub fn frame_below_ground<const N: usize>(
+    model: &Model<N>,
+    data: &Data<N>,
+    tol: f64,
+) -> Option<(usize, f64)> {
+    model.frames.iter().enumerate().find_map(|(i, f)| {
+        if i == model.swing_foot || (f.body == 0 && f.offset.norm() == 0.0) {
+            return None;
+        }
+        let z = frame_position(model, data, i)[1];
+        (z < -tol).then_some((i, -z))
+    })
+}

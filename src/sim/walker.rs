@@ -664,14 +664,11 @@ fn check_state<const N: usize>(
             settings.hip_min_fraction * hip_stand
         ));
     }
-    for (i, f) in model.frames.iter().enumerate() {
-        if i == model.swing_foot || (f.body == 0 && f.offset.norm() == 0.0) {
-            continue;
-        }
-        let p = frame_position(model, data, i);
-        if p[1] < -1e-6 {
-            return Some(format!("'{}' is {:.3} m below the ground", f.name, -p[1]));
-        }
+    if let Some((i, depth)) = frame_below_ground(model, data, 1e-6) {
+        return Some(format!(
+            "'{}' is {:.3} m below the ground",
+            model.frames[i].name, depth
+        ));
     }
     if let Some(ti) = model.torso {
         // The torso frame's z axis points along the torso (upright at q = 0).

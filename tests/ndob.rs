@@ -94,9 +94,11 @@ fn without_disturbance_the_ndob_run_equals_the_nominal_run() {
         dh = dh.max(y.dhat.amax());
     }
     println!("max |Δq| {dq:e}, |Δu| {du:e}, |d̂| {dh:e}");
-    // Equal up to the integrator's tolerance (rtol 1e-8; the observer changes the step sequence).
+    // The estimate stays zero to rounding, and the robot's motion is the same up to the two
+    // integrators' global errors (DOPRI5 without the observer, ARK5(4) with it; at rtol 1e-8
+    // the ARK's is ~1.6e-7 rad after 5 s, measured against rtol 1e-12).
     assert!(
-        dq < 1e-7 && du < 1e-4 && dh < 1e-4,
+        dq < 5e-7 && du < 1e-4 && dh < 1e-10,
         "Δq {dq:e}, Δu {du:e}, d̂ {dh:e}"
     );
 }
@@ -133,9 +135,8 @@ fn swing_phase_estimate_dynamics() {
     let mut data = Data::new(&m);
     let at = push.attachment(&m);
     for smp in r.samples.iter().filter(|x| x.t > 2.2) {
-        let z = smp.dhat - o.p(&smp.qd);
         let e = closed_loop_eval(
-            &ctrl, &m, &mut data, &g, &cfg, &at, smp.t, &smp.q, &smp.qd, &z,
+            &ctrl, &m, &mut data, &g, &cfg, &at, smp.t, &smp.q, &smp.qd, &smp.dhat,
         )
         .unwrap();
         let dhat_rate = e.zdot + e.qdd / o.x();
@@ -348,4 +349,60 @@ fn lemma_1_decomposition_and_the_tangential_component() {
             assert!((alpha - v[0] / lambda).abs() < 1e-10 * (1.0 + alpha.abs()));
         }
     }
+}
+
+#[test]
+fn disturbance_rate_matches_finite_differences() {
+    // ḋ = J̇ᵀF + JᵀḞ against a central difference of d(t, q) along (1, q̇), for forces on body
+    // points (torso top, swing foot, hip) with a sinusoid-plus-ramp profile, and for a
+    // generalised disturbance.
+    let m = rabbit();
+    let profile = Profile::Sum {
+        parts: vec![
+            Profile::Ramp {
+                start: 0.0,
+                end: 2.0,
+                magnitude: -7.0,
+            },
+            Profile::Sinusoid {
+                amplitude: 3.0,
+                frequency: 1.3,
+                phase: 0.4,
+                start: 0.0,
+            },
+        ],
+    };
+    let mut dists: Vec<Disturbance<5>> = ["torso_top", "swing_foot", "hip"]
+        .iter()
+        .map(|name| Disturbance::Force {
+            frame: m.frame_id(name).unwrap(),
+            direction: nalgebra::Vector2::new(0.6, -0.8),
+            profile: profile.clone(),
+        })
+        .collect();
+    dists.push(Disturbance::Generalised {
+        vector: VecN::<5>::from_column_slice(&[0.5, -1.0, 2.0, 0.0, 1.5]),
+        profile,
+    });
+    let mut data = Data::new(&m);
+    let mut worst: f64 = 0.0;
+    for k in 0..20 {
+        let x = k as f64;
+        let q = VecN::<5>::from_fn(|i, _| 0.3 * (0.7 * x + i as f64).sin());
+        let qd = VecN::<5>::from_fn(|i, _| 1.5 * (1.1 * x - i as f64).cos());
+        let t = 0.05 + 0.09 * x;
+        for dist in &dists {
+            let at = dist.attachment(&m);
+            forward_kinematics(&m, &mut data, &q);
+            let rate = dist.generalised_rate(&m, &data, &at, t, &qd);
+            let dt = 1e-6;
+            forward_kinematics(&m, &mut data, &(q + qd * dt));
+            let up = dist.generalised(&m, &data, &at, t + dt);
+            forward_kinematics(&m, &mut data, &(q - qd * dt));
+            let down = dist.generalised(&m, &data, &at, t - dt);
+            let fd = (up - down) / (2.0 * dt);
+            worst = worst.max((rate - fd).amax() / (1.0 + fd.amax()));
+        }
+    }
+    assert!(worst < 1e-7, "relative error {worst:e}");
 }

@@ -107,21 +107,19 @@ pub fn output_error_residual<const N: usize>(
     ctrl: &Controller,
     cfg: &LoopConfig<N>,
     r: &SimResult<N>,
-    ndob: &Ndob,
 ) -> f64 {
     let mut data = Data::new(model);
     let mut worst: f64 = 0.0;
     let attach0 = cfg.disturbance.as_ref().map(|d| d.attachment(model));
     for s in &r.samples {
-        // The observer state from the recorded estimate: z = d̂ − p(q̇).
-        let z = s.dhat - ndob.p(&s.qd);
         // The point of application after as many leg swaps as steps (the hip: unchanged).
         let at = attach0.unwrap_or(crate::disturbance::Attachment {
             body: 0,
             offset: nalgebra::Vector2::zeros(),
         });
-        let Ok(e) = closed_loop_eval(ctrl, model, &mut data, gait, cfg, &at, s.t, &s.q, &s.qd, &z)
-        else {
+        let Ok(e) = closed_loop_eval(
+            ctrl, model, &mut data, gait, cfg, &at, s.t, &s.q, &s.qd, &s.dhat,
+        ) else {
             continue;
         };
         let o = &e.terms.outputs;
@@ -197,7 +195,7 @@ pub fn run_paper<const N: usize>(
         simulate_loop(model, gait, &ctrl, cfg, &q0, &qd0, &settings, zd.step_time)
     });
     for ((name, cfg), r) in cfgs.iter().zip(results) {
-        if let Compensation::Ndob(o) = cfg.compensation {
+        if let Compensation::Ndob(_) = cfg.compensation {
             for i in &r.impacts {
                 ids.dhat_jump = ids.dhat_jump.max((i.dhat_plus - i.dhat_minus).norm());
                 let (e_minus, e_plus) = (i.dhat_minus - i.d_minus, i.dhat_plus - i.d_plus);
@@ -207,7 +205,7 @@ pub fn run_paper<const N: usize>(
             }
             ids.output_error_dynamics = ids
                 .output_error_dynamics
-                .max(output_error_residual(model, gait, &ctrl, cfg, &r, &o));
+                .max(output_error_residual(model, gait, &ctrl, cfg, &r));
         }
         out.push(PaperRun {
             stats: stats(name, &r),

@@ -1,6 +1,7 @@
 //! Disturbances: time profiles, forces on body points mapped to joints by `d = Jᵀ(q) F`, and
 //! generalised-force disturbances.
 
+use crate::model::perp;
 use crate::model::{forward_kinematics, frame_position, point_jacobian, Data, Model, VecN};
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
@@ -132,6 +133,55 @@ impl Profile {
                 }
             }
             Profile::Sum { parts } => parts.iter().map(|p| p.value(t)).sum(),
+        }
+    }
+
+    /// Time derivative at t (right-sided at kinks; jumps contribute nothing).
+    pub fn rate(&self, t: f64) -> f64 {
+        match self {
+            Profile::Trapezoid {
+                start,
+                full,
+                hold_end,
+                end,
+                magnitude,
+            } => {
+                if t < *start || t >= *end {
+                    0.0
+                } else if t < *full {
+                    magnitude / (full - start)
+                } else if t < *hold_end {
+                    0.0
+                } else {
+                    -magnitude / (end - hold_end)
+                }
+            }
+            Profile::Ramp {
+                start,
+                end,
+                magnitude,
+            } => {
+                if t >= *start && t < *end {
+                    magnitude / (end - start)
+                } else {
+                    0.0
+                }
+            }
+            Profile::Step { .. } | Profile::Pulse { .. } => 0.0,
+            Profile::Sinusoid {
+                amplitude,
+                frequency,
+                phase,
+                start,
+            } => {
+                if t < *start {
+                    0.0
+                } else {
+                    let w = std::f64::consts::TAU * frequency;
+                    amplitude * w * (w * (t - start) + phase).cos()
+                }
+            }
+            Profile::Sum { parts } => parts.iter().map(|p| p.rate(t)).sum(),
         }
     }
 
@@ -327,6 +377,52 @@ impl<const N: usize> Disturbance<N> {
                 point_jacobian(model, data, b, &p).transpose() * f
             }
             Disturbance::Generalised { vector, profile } => vector * profile.value(t),
+        }
+    }
+}
+
+impl<const N: usize> Disturbance<N> {
+    /// `ḋ(t, q, q̇) = J̇ᵀ F + Jᵀ Ḟ` (force) or `vector · profile'(t)`; `data` must hold the
+    /// kinematics of q. For a planar chain column k of J is `s_k (p − o_k)^⊥`, so column k of J̇
+    /// is `s_k (ṗ − ȯ_k)^⊥`.
+    pub fn generalised_rate(
+        &self,
+        model: &Model<N>,
+        data: &Data<N>,
+        at: &Attachment,
+        t: f64,
+        qd: &VecN<N>,
+    ) -> VecN<N> {
+        match self {
+            Disturbance::Force {
+                direction, profile, ..
+            } => {
+                let (f, fd) = (direction * profile.value(t), direction * profile.rate(t));
+                if f == Vector2::zeros() && fd == Vector2::zeros() {
+                    return VecN::<N>::zeros();
+                }
+                let b = at.body;
+                let p = at.position(data);
+                let j = point_jacobian(model, data, b, &p);
+                let pd = j * qd;
+                let mut out = j.transpose() * fd;
+                for k in 0..N {
+                    if !model.ancestor[b][k] {
+                        continue;
+                    }
+                    // Velocity of joint k's origin.
+                    let ok = data.origin[k];
+                    let mut vk = Vector2::zeros();
+                    for i in 0..N {
+                        if model.ancestor[k][i] {
+                            vk += perp(ok - data.origin[i]) * (model.sign[i] * qd[i]);
+                        }
+                    }
+                    out[k] += model.sign[k] * perp(pd - vk).dot(&f);
+                }
+                out
+            }
+            Disturbance::Generalised { vector, profile } => vector * profile.rate(t),
         }
     }
 }

@@ -60,7 +60,7 @@ fn cross_force(v: &Vector3<f64>, f: &Vector3<f64>) -> Vector3<f64> {
 
 /// `n × r` for the plane normal n: a quarter turn counter-clockwise.
 #[inline(always)]
-fn perp(r: Vector2<f64>) -> Vector2<f64> {
+pub(crate) fn perp(r: Vector2<f64>) -> Vector2<f64> {
     Vector2::new(-r[1], r[0])
 }
 

@@ -80,6 +80,23 @@ impl Ndob {
         m_inv * (h - bu - dhat) / self.x()
     }
 
+    /// The estimate after an impact for the [`JumpMap::Paper`] and [`JumpMap::Continuous`] maps,
+    /// applied to `z = d̂ − p(q̇)` as the paper writes them: `d̂⁺ = z⁺ + p(q̇⁺)`.
+    /// ([`JumpMap::ForceReestimate`] needs the kinematics: see the simulator.)
+    pub fn jump<const N: usize>(
+        &self,
+        dhat_minus: &VecN<N>,
+        qd_minus: &VecN<N>,
+        qd_plus: &VecN<N>,
+    ) -> VecN<N> {
+        let z_minus = dhat_minus - self.p(qd_minus);
+        let z_plus = match self.jump {
+            JumpMap::Paper => self.jump_paper(&z_minus, qd_minus, qd_plus),
+            JumpMap::Continuous | JumpMap::ForceReestimate => z_minus,
+        };
+        self.estimate(&z_plus, qd_plus)
+    }
+
     /// The paper's jump (29): `z⁺ = z⁻ − X⁻¹(q̇⁺ − q̇⁻)` with `q̇⁺` relabelled.
     pub fn jump_paper<const N: usize>(
         &self,

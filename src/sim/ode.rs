@@ -85,14 +85,67 @@ pub struct DenseStep<'a> {
     /// End of the part of the step that was kept (the event time if one fired).
     pub t1: f64,
     /// End of the integration step the interpolant spans.
-    t_full: f64,
-    rc: &'a [Vec<f64>; 5],
+    pub(crate) t_full: f64,
+    pub(crate) interp: Interp<'a>,
+}
+
+/// The continuous extension of one step.
+#[derive(Clone, Copy)]
+pub(crate) enum Interp<'a> {
+    /// Dormand–Prince's 4th-order extension (Shampine's coefficients).
+    Dopri(&'a [Vec<f64>; 5]),
+    /// Cubic Hermite through the end points and their derivatives (3rd order). For a
+    /// second-order system (`nq > 0`: `x = [q; q̇; …]` with `q' = q̇`) the positions are quintic
+    /// Hermite in `q, q̇, q̈` at both ends (5th order). (The velocities stay cubic: the
+    /// quintic's derivative needs `(q1 − q0)/h`, which rounding spoils on tiny steps.)
+    Hermite {
+        x0: &'a [f64],
+        f0: &'a [f64],
+        x1: &'a [f64],
+        f1: &'a [f64],
+        nq: usize,
+    },
+}
+
+impl Interp<'_> {
+    pub(crate) fn eval(&self, t0: f64, t1: f64, t: f64, out: &mut [f64]) {
+        match self {
+            Interp::Dopri(rc) => dense_eval(rc, t0, t1, t, out),
+            Interp::Hermite { x0, f0, x1, f1, nq } => {
+                let h = t1 - t0;
+                let s = if h != 0.0 { (t - t0) / h } else { 1.0 };
+                let (s2, s3) = (s * s, s * s * s);
+                let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
+                let h10 = (s3 - 2.0 * s2 + s) * h;
+                let h01 = -2.0 * s3 + 3.0 * s2;
+                let h11 = (s3 - s2) * h;
+                for i in *nq..out.len() {
+                    out[i] = h00 * x0[i] + h10 * f0[i] + h01 * x1[i] + h11 * f1[i];
+                }
+                if *nq > 0 {
+                    let (s4, s5) = (s3 * s, s3 * s2);
+                    let p0 = 1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5;
+                    let p1 = (s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5) * h;
+                    let p2 = 0.5 * (s2 - 3.0 * s3 + 3.0 * s4 - s5) * h * h;
+                    let p3 = 10.0 * s3 - 15.0 * s4 + 6.0 * s5;
+                    let p4 = (-4.0 * s3 + 7.0 * s4 - 3.0 * s5) * h;
+                    let p5 = 0.5 * (s3 - 2.0 * s4 + s5) * h * h;
+                    for i in 0..*nq {
+                        let v = nq + i;
+                        let (q0, v0, a0) = (x0[i], x0[v], f0[v]);
+                        let (q1, v1, a1) = (x1[i], x1[v], f1[v]);
+                        out[i] = p0 * q0 + p1 * v0 + p2 * a0 + p3 * q1 + p4 * v1 + p5 * a1;
+                    }
+                }
+            }
+        }
+    }
 }
 
 impl DenseStep<'_> {
-    /// The state at `t` in `[t0, t1]` (4th-order continuous extension).
+    /// The state at `t` in `[t0, t1]` from the step's continuous extension.
     pub fn eval(&self, t: f64, out: &mut [f64]) {
-        dense_eval(self.rc, self.t0, self.t_full, t, out);
+        self.interp.eval(self.t0, self.t_full, t, out);
     }
 }
 
@@ -329,7 +382,7 @@ impl Dopri5 {
             self.build_dense(x, h);
             let t1 = if last { t_end } else { t + h };
             if let Some(ev) = event.as_deref_mut() {
-                if let Some(te) = self.locate(ev, t, t1, g0) {
+                if let Some(te) = locate(ev, &Interp::Dopri(&self.rc), t, t1, g0, &mut self.probe) {
                     // Land exactly on the event with a fresh step (5th-order state).
                     let he = te - t;
                     if he > 0.0 {
@@ -341,7 +394,7 @@ impl Dopri5 {
                         t0: t,
                         t1: te,
                         t_full: t1,
-                        rc: &self.rc,
+                        interp: Interp::Dopri(&self.rc),
                     };
                     observer(&step);
                     x.copy_from_slice(&self.y1);
@@ -356,7 +409,7 @@ impl Dopri5 {
                 t0: t,
                 t1,
                 t_full: t1,
-                rc: &self.rc,
+                interp: Interp::Dopri(&self.rc),
             };
             let keep_going = observer(&step);
             x.copy_from_slice(&self.y1);
@@ -395,72 +448,77 @@ impl Dopri5 {
         };
         h.clamp(1e-8, self.tol.h_max)
     }
+}
 
-    /// First accepted crossing of the event in the dense step `[t0, t1]`, or None.
-    fn locate<V: Event + ?Sized>(&mut self, ev: &mut V, t0: f64, t1: f64, g0: f64) -> Option<f64> {
-        const MAX_SAMPLES: usize = 8;
-        let res = ev.resolution();
-        let samples = if res > 0.0 {
-            (((t1 - t0) / res).ceil() as usize).clamp(1, MAX_SAMPLES)
-        } else {
-            MAX_SAMPLES
-        };
-        let dir = ev.direction();
-        let crosses = |a: f64, b: f64| match dir {
-            Direction::Falling => a > 0.0 && b <= 0.0,
-            Direction::Rising => a < 0.0 && b >= 0.0,
-            Direction::Either => (a > 0.0 && b <= 0.0) || (a < 0.0 && b >= 0.0),
-        };
-        let mut probe = std::mem::take(&mut self.probe);
-        let mut ta = t0;
-        let mut ga = g0;
-        let mut found = None;
-        for s in 1..=samples {
-            let tb = t0 + (t1 - t0) * s as f64 / samples as f64;
-            dense_eval(&self.rc, t0, t1, tb, &mut probe);
-            let gb = ev.value(tb, &probe);
-            if crosses(ga, gb) {
-                // Illinois regula falsi on the dense output.
-                let (mut a, mut fa, mut b, mut fb) = (ta, ga, tb, gb);
-                let mut side = 0i8;
-                for _ in 0..100 {
-                    let c = if fb != fa {
-                        (a * fb - b * fa) / (fb - fa)
-                    } else {
-                        0.5 * (a + b)
-                    };
-                    let c = if c > a && c < b { c } else { 0.5 * (a + b) };
-                    dense_eval(&self.rc, t0, t1, c, &mut probe);
-                    let fc = ev.value(c, &probe);
-                    if crosses(fa, fc) || fc == 0.0 {
-                        b = c;
-                        fb = fc;
-                        if side == -1 {
-                            fa *= 0.5;
-                        }
-                        side = -1;
-                    } else {
-                        a = c;
-                        fa = fc;
-                        if side == 1 {
-                            fb *= 0.5;
-                        }
-                        side = 1;
+/// First accepted crossing of the event in the dense step `[t0, t1]`, or None.
+pub(crate) fn locate<V: Event + ?Sized>(
+    ev: &mut V,
+    interp: &Interp,
+    t0: f64,
+    t1: f64,
+    g0: f64,
+    probe: &mut [f64],
+) -> Option<f64> {
+    const MAX_SAMPLES: usize = 8;
+    let res = ev.resolution();
+    let samples = if res > 0.0 {
+        (((t1 - t0) / res).ceil() as usize).clamp(1, MAX_SAMPLES)
+    } else {
+        MAX_SAMPLES
+    };
+    let dir = ev.direction();
+    let crosses = |a: f64, b: f64| match dir {
+        Direction::Falling => a > 0.0 && b <= 0.0,
+        Direction::Rising => a < 0.0 && b >= 0.0,
+        Direction::Either => (a > 0.0 && b <= 0.0) || (a < 0.0 && b >= 0.0),
+    };
+    let mut ta = t0;
+    let mut ga = g0;
+    let mut found = None;
+    for s in 1..=samples {
+        let tb = t0 + (t1 - t0) * s as f64 / samples as f64;
+        interp.eval(t0, t1, tb, probe);
+        let gb = ev.value(tb, probe);
+        if crosses(ga, gb) {
+            // Illinois regula falsi on the dense output.
+            let (mut a, mut fa, mut b, mut fb) = (ta, ga, tb, gb);
+            let mut side = 0i8;
+            for _ in 0..100 {
+                let c = if fb != fa {
+                    (a * fb - b * fa) / (fb - fa)
+                } else {
+                    0.5 * (a + b)
+                };
+                let c = if c > a && c < b { c } else { 0.5 * (a + b) };
+                interp.eval(t0, t1, c, probe);
+                let fc = ev.value(c, probe);
+                if crosses(fa, fc) || fc == 0.0 {
+                    b = c;
+                    fb = fc;
+                    if side == -1 {
+                        fa *= 0.5;
                     }
-                    if b - a <= 1e-14 * (1.0 + b.abs()) {
-                        break;
+                    side = -1;
+                } else {
+                    a = c;
+                    fa = fc;
+                    if side == 1 {
+                        fb *= 0.5;
                     }
+                    side = 1;
                 }
-                dense_eval(&self.rc, t0, t1, b, &mut probe);
-                if ev.accept(b, &probe) {
-                    found = Some(b);
+                if b - a <= 1e-14 * (1.0 + b.abs()) {
                     break;
                 }
             }
-            ta = tb;
-            ga = gb;
+            interp.eval(t0, t1, b, probe);
+            if ev.accept(b, probe) {
+                found = Some(b);
+                break;
+            }
         }
-        self.probe = probe;
-        found
+        ta = tb;
+        ga = gb;
     }
+    found
 }

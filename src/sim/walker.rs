@@ -1,7 +1,15 @@
-//! The hybrid simulation of a walking biped: swing phases integrated with DOPRI5, impacts
-//! located on the switching surface (eq. 5), the impact map and leg swap (eq. 6) applied, and
-//! falls detected and explained.
+//! The hybrid simulation of a walking biped: swing phases integrated with DOPRI5 (or, with the
+//! stiff disturbance observer, the implicit–explicit ARK5(4)), impacts located on the switching
+//! surface (eq. 5), the impact map and leg swap (eq. 6) applied, and falls detected and explained.
+//!
+//! With an NDOB the state is `(q, q̇, ẽ)` where `ẽ = d̂ − d(t, q)` is the estimation error:
+//! the observer (eqs. 16–17) is integrated in these coordinates, an exact change of variables
+//! `z = ẽ + d − X⁻¹q̇`, in which its rate is `ż + X⁻¹q̈ − ḋ` and its fast part is the linear
+//! decay `−L(q) ẽ` (eq. 19) that the ARK treats implicitly. The observer's equations are not
+//! changed: the simulator knows the true `d` because it applies it. The jump maps are applied
+//! to `z` as the paper writes them.
 
+use super::ark::{Ark548, SplitSystem};
 use super::ode::{DenseStep, Dopri5, Event, OdeError, Outcome, Tolerances};
 use crate::control::{nominal, ControlTerms, Controller};
 use crate::disturbance::{relocate, Attachment, Disturbance};
@@ -171,7 +179,10 @@ impl<const N: usize> Event for SwingFoot<'_, N> {
 #[derive(Debug, Clone, Copy)]
 pub struct LoopEval<const N: usize> {
     pub qdd: VecN<N>,
+    /// The observer's rate (16), `ż = X⁻¹M⁻¹(h − Bu − d̂)` (zero without an observer).
     pub zdot: VecN<N>,
+    /// The estimate's rate `d/dt d̂ = ż + X⁻¹q̈` (zero without an observer).
+    pub dhat_dot: VecN<N>,
     /// Applied torques (first N−1 entries).
     pub u: VecN<N>,
     pub d: VecN<N>,
@@ -179,7 +190,8 @@ pub struct LoopEval<const N: usize> {
     pub terms: ControlTerms<N>,
 }
 
-/// The closed loop at `(t, q, q̇, z)`: nominal control, compensation, disturbance, dynamics.
+/// The closed loop at `(t, q, q̇, d̂)`: nominal control, compensation, disturbance, dynamics.
+/// `dhat` is the observer's estimate (ignored without an observer).
 #[allow(clippy::too_many_arguments)]
 pub fn closed_loop_eval<const N: usize>(
     ctrl: &Controller,
@@ -191,7 +203,41 @@ pub fn closed_loop_eval<const N: usize>(
     t: f64,
     q: &VecN<N>,
     qd: &VecN<N>,
-    z: &VecN<N>,
+    dhat: &VecN<N>,
+) -> Result<LoopEval<N>, String> {
+    eval_loop(
+        ctrl,
+        model,
+        data,
+        gait,
+        cfg,
+        attach,
+        t,
+        q,
+        qd,
+        Observed::Estimate(*dhat),
+    )
+}
+
+/// The observer's part of the state: the estimate itself, or its error `d̂ − d`.
+#[derive(Debug, Clone, Copy)]
+enum Observed<const N: usize> {
+    Estimate(VecN<N>),
+    Error(VecN<N>),
+}
+
+#[allow(clippy::too_many_arguments)]
+fn eval_loop<const N: usize>(
+    ctrl: &Controller,
+    model: &Model<N>,
+    data: &mut Data<N>,
+    gait: &Gait<N>,
+    cfg: &LoopConfig<N>,
+    attach: &Attachment,
+    t: f64,
+    q: &VecN<N>,
+    qd: &VecN<N>,
+    observed: Observed<N>,
 ) -> Result<LoopEval<N>, String> {
     let plain = Controller {
         saturate: false,
@@ -205,8 +251,11 @@ pub fn closed_loop_eval<const N: usize>(
     };
     let (dhat, comp) = match cfg.compensation {
         Compensation::None => (VecN::<N>::zeros(), None),
-        Compensation::Ndob(o) => {
-            let e = o.estimate(z, qd);
+        Compensation::Ndob(_) => {
+            let e = match observed {
+                Observed::Estimate(v) => v,
+                Observed::Error(v) => v + d,
+            };
             (e, Some(e))
         }
         Compensation::Ideal => (VecN::<N>::zeros(), Some(d)),
@@ -223,13 +272,17 @@ pub fn closed_loop_eval<const N: usize>(
     }
     let bu = ControlTerms::<N>::actuate(&u);
     let qdd = c.m_inv * (bu + d - c.h);
-    let zdot = match cfg.compensation {
-        Compensation::Ndob(o) => o.rate(&c.m_inv, &c.h, &bu, &dhat),
-        _ => VecN::<N>::zeros(),
+    let (zdot, dhat_dot) = match cfg.compensation {
+        Compensation::Ndob(o) => {
+            let zdot = o.rate(&c.m_inv, &c.h, &bu, &dhat);
+            (zdot, zdot + qdd / o.x())
+        }
+        _ => (VecN::<N>::zeros(), VecN::<N>::zeros()),
     };
     Ok(LoopEval {
         qdd,
         zdot,
+        dhat_dot,
         u,
         d,
         dhat,
@@ -261,7 +314,7 @@ pub fn simulate<const N: usize>(
 }
 
 /// Simulate walking with a compensation (NDOB, ideal) and a disturbance. The observer starts at
-/// `z(0) = −p(q̇(0))` so that `d̂(0) = 0`.
+/// `z(0) = −p(q̇(0))`, i.e. `d̂(0) = 0`.
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_loop<const N: usize>(
     model: &Model<N>,
@@ -281,9 +334,6 @@ pub fn simulate_loop<const N: usize>(
     let mut x = vec![0.0; dim];
     x[..N].copy_from_slice(q0.as_slice());
     x[N..2 * N].copy_from_slice(qd0.as_slice());
-    if let Some(o) = ndob {
-        x[2 * N..].copy_from_slice(o.initial_state(qd0).as_slice());
-    }
     let attach = Cell::new(match &cfg.disturbance {
         Some(d) => d.attachment(model),
         None => Attachment {
@@ -291,8 +341,13 @@ pub fn simulate_loop<const N: usize>(
             offset: Vector2::zeros(),
         },
     });
-    let mut ode = Dopri5::new(dim, settings.tol);
-    let mut rhs_data = Data::new(model);
+    let mut stepper = if ndob.is_some() {
+        let mut a = Ark548::new(dim, settings.tol);
+        a.second_order = N;
+        Stepper::Ark(a)
+    } else {
+        Stepper::Dopri(Dopri5::new(dim, settings.tol))
+    };
     let mut obs_data = Data::new(model);
     let mut event = SwingFoot {
         model,
@@ -325,37 +380,14 @@ pub fn simulate_loop<const N: usize>(
         next_out = f64::INFINITY;
     }
     let mut buf = vec![0.0; dim];
-    let unpack = |x: &[f64]| -> (VecN<N>, VecN<N>, VecN<N>) {
-        let q = VecN::<N>::from_column_slice(&x[..N]);
-        let qd = VecN::<N>::from_column_slice(&x[N..2 * N]);
-        let z = if x.len() == 3 * N {
-            VecN::<N>::from_column_slice(&x[2 * N..])
-        } else {
-            VecN::<N>::zeros()
-        };
-        (q, qd, z)
-    };
-
-    let mut rhs = |t: f64, x: &[f64], dx: &mut [f64]| -> Result<(), String> {
-        let (q, qd, z) = unpack(x);
-        let e = closed_loop_eval(
-            ctrl,
-            model,
-            &mut rhs_data,
-            gait,
-            cfg,
-            &attach.get(),
-            t,
-            &q,
-            &qd,
-            &z,
-        )?;
-        dx[..N].copy_from_slice(qd.as_slice());
-        dx[N..2 * N].copy_from_slice(e.qdd.as_slice());
-        if dx.len() == 3 * N {
-            dx[2 * N..].copy_from_slice(e.zdot.as_slice());
-        }
-        Ok(())
+    let unpack = unpack::<N>;
+    let mut rhs = LoopRhs {
+        ctrl,
+        model,
+        data: Data::new(model),
+        gait,
+        cfg,
+        attach: &attach,
     };
 
     while t < settings.duration && fall.is_none() {
@@ -367,8 +399,8 @@ pub fn simulate_loop<const N: usize>(
             // Record at the fixed output rate.
             while next_out <= s.t1 + 1e-12 && next_out <= settings.duration + 1e-12 {
                 s.eval(next_out.min(s.t1), &mut buf);
-                let (q, qd, z) = unpack(&buf);
-                if let Ok(e) = closed_loop_eval(
+                let (q, qd, dhat) = unpack(&buf);
+                if let Ok(e) = eval_loop(
                     ctrl,
                     model,
                     &mut obs_data,
@@ -378,7 +410,7 @@ pub fn simulate_loop<const N: usize>(
                     next_out,
                     &q,
                     &qd,
-                    &z,
+                    Observed::Error(dhat),
                 ) {
                     let force = cfg
                         .disturbance
@@ -409,7 +441,7 @@ pub fn simulate_loop<const N: usize>(
             }
             // Fall checks at the end of every accepted step.
             s.eval(s.t1, &mut buf);
-            let (q, qd, z) = unpack(&buf);
+            let (q, qd, dhat) = unpack(&buf);
             match check_state(
                 model,
                 &mut obs_data,
@@ -420,7 +452,7 @@ pub fn simulate_loop<const N: usize>(
                 s.t1,
                 &q,
                 &qd,
-                &z,
+                &dhat,
                 settings,
                 hip_stand,
             ) {
@@ -446,14 +478,24 @@ pub fn simulate_loop<const N: usize>(
                 }
             }
         };
-        let res = ode.integrate(
-            &mut rhs,
-            t,
-            &mut x,
-            settings.duration,
-            Some(&mut event),
-            &mut observer,
-        );
+        let res = match &mut stepper {
+            Stepper::Dopri(ode) => ode.integrate(
+                &mut |t: f64, x: &[f64], dx: &mut [f64]| rhs.eval(t, x, dx, None),
+                t,
+                &mut x,
+                settings.duration,
+                Some(&mut event),
+                &mut observer,
+            ),
+            Stepper::Ark(ode) => ode.integrate(
+                &mut rhs,
+                t,
+                &mut x,
+                settings.duration,
+                Some(&mut event),
+                &mut observer,
+            ),
+        };
         match res {
             Err(e) => {
                 let te = match &e {
@@ -473,7 +515,7 @@ pub fn simulate_loop<const N: usize>(
                     break;
                 }
                 if let Outcome::Event { .. } = outcome {
-                    let (q, qd, z) = unpack(&x);
+                    let (q, qd, err_minus) = unpack(&x);
                     let foot = swing_foot(model, &mut obs_data, &q);
                     let s = gait.phase(gait.theta(&q));
                     if foot[0] <= 0.0 || s < 0.5 {
@@ -487,7 +529,7 @@ pub fn simulate_loop<const N: usize>(
                         ));
                         break;
                     }
-                    let before = closed_loop_eval(
+                    let before = eval_loop(
                         ctrl,
                         model,
                         &mut obs_data,
@@ -497,8 +539,15 @@ pub fn simulate_loop<const N: usize>(
                         te,
                         &q,
                         &qd,
-                        &z,
+                        Observed::Error(err_minus),
                     );
+                    let (d_minus, dhat_minus) = match before {
+                        Ok(e) => (e.d, e.dhat),
+                        Err(e) => {
+                            fall = Some((te, format!("controller failure at impact: {e}")));
+                            break;
+                        }
+                    };
                     match impact_map(model, &mut obs_data, &q, &qd) {
                         Err(e) => {
                             fall = Some((te, format!("numerical failure in the impact map: {e}")));
@@ -515,24 +564,21 @@ pub fn simulate_loop<const N: usize>(
                             // The observer's jump and the disturbance's new point of application.
                             let new_attach =
                                 relocate(model, &mut obs_data, &attach.get(), &q, &r.q_plus);
-                            let z_plus = match ndob {
+                            let dhat_plus = match ndob {
                                 None => VecN::<N>::zeros(),
                                 Some(o) => match o.jump {
-                                    JumpMap::Paper => o.jump_paper(&z, &qd, &r.qd_plus),
-                                    JumpMap::Continuous => z,
-                                    JumpMap::ForceReestimate => {
-                                        let dhat = o.estimate(&z, &qd);
-                                        let restart = reestimate(
-                                            model,
-                                            &mut obs_data,
-                                            &attach.get(),
-                                            &new_attach,
-                                            &q,
-                                            &r.q_plus,
-                                            &dhat,
-                                        );
-                                        restart - o.p(&r.qd_plus)
+                                    JumpMap::Paper | JumpMap::Continuous => {
+                                        o.jump(&dhat_minus, &qd, &r.qd_plus)
                                     }
+                                    JumpMap::ForceReestimate => reestimate(
+                                        model,
+                                        &mut obs_data,
+                                        &attach.get(),
+                                        &new_attach,
+                                        &q,
+                                        &r.q_plus,
+                                        &dhat_minus,
+                                    ),
                                 },
                             };
                             attach.set(new_attach);
@@ -546,14 +592,16 @@ pub fn simulate_loop<const N: usize>(
                                 te,
                                 &r.q_plus,
                                 &r.qd_plus,
-                                &z_plus,
+                                &dhat_plus,
                             );
-                            let (d_minus, dhat_minus) = before
-                                .map(|e| (e.d, e.dhat))
-                                .unwrap_or((VecN::<N>::zeros(), VecN::<N>::zeros()));
-                            let (d_plus, dhat_plus) = after
-                                .map(|e| (e.d, e.dhat))
-                                .unwrap_or((VecN::<N>::zeros(), VecN::<N>::zeros()));
+                            let d_plus = match after {
+                                Ok(e) => e.d,
+                                Err(e) => {
+                                    fall =
+                                        Some((te, format!("controller failure after impact: {e}")));
+                                    break;
+                                }
+                            };
                             impacts.push(ImpactRecord {
                                 t: te,
                                 step,
@@ -574,7 +622,7 @@ pub fn simulate_loop<const N: usize>(
                             x[..N].copy_from_slice(r.q_plus.as_slice());
                             x[N..2 * N].copy_from_slice(r.qd_plus.as_slice());
                             if dim == 3 * N {
-                                x[2 * N..].copy_from_slice(z_plus.as_slice());
+                                x[2 * N..].copy_from_slice((dhat_plus - d_plus).as_slice());
                             }
                             step += 1;
                             step_start = te;
@@ -604,7 +652,110 @@ pub fn simulate_loop<const N: usize>(
         steps: step,
         distance,
         average_speed: if t > 0.0 { distance / t } else { 0.0 },
-        rhs_evaluations: ode.evaluations,
+        rhs_evaluations: match &stepper {
+            Stepper::Dopri(o) => o.evaluations,
+            Stepper::Ark(o) => o.evaluations,
+        },
+    }
+}
+
+fn unpack<const N: usize>(x: &[f64]) -> (VecN<N>, VecN<N>, VecN<N>) {
+    let q = VecN::<N>::from_column_slice(&x[..N]);
+    let qd = VecN::<N>::from_column_slice(&x[N..2 * N]);
+    let dhat = if x.len() == 3 * N {
+        VecN::<N>::from_column_slice(&x[2 * N..])
+    } else {
+        VecN::<N>::zeros()
+    };
+    (q, qd, dhat)
+}
+
+/// DOPRI5 for the robot alone; the implicit–explicit ARK when the stiff observer is on.
+/// (One per simulation: the size difference of the variants does not matter.)
+#[allow(clippy::large_enum_variant)]
+enum Stepper {
+    Dopri(Dopri5),
+    Ark(Ark548),
+}
+
+/// The closed-loop right-hand side in `(q, q̇, ẽ = d̂ − d)`, split for the ARK: the observer's
+/// fast part `f_I = −L(q) ẽ` (zero on q, q̇), everything else explicit.
+struct LoopRhs<'a, const N: usize> {
+    ctrl: &'a Controller,
+    model: &'a Model<N>,
+    data: Data<N>,
+    gait: &'a Gait<N>,
+    cfg: &'a LoopConfig<N>,
+    attach: &'a Cell<Attachment>,
+}
+
+impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
+    fn eval(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        dx: &mut [f64],
+        f_stiff: Option<&mut [f64]>,
+    ) -> Result<(), String> {
+        let (q, qd, err) = unpack::<N>(x);
+        let e = eval_loop(
+            self.ctrl,
+            self.model,
+            &mut self.data,
+            self.gait,
+            self.cfg,
+            &self.attach.get(),
+            t,
+            &q,
+            &qd,
+            Observed::Error(err),
+        )?;
+        dx[..N].copy_from_slice(qd.as_slice());
+        dx[N..2 * N].copy_from_slice(e.qdd.as_slice());
+        if dx.len() == 3 * N {
+            // d/dt (d̂ − d) with `data` still holding the kinematics of q.
+            let d_dot = match &self.cfg.disturbance {
+                Some(dist) => {
+                    dist.generalised_rate(self.model, &self.data, &self.attach.get(), t, &qd)
+                }
+                None => VecN::<N>::zeros(),
+            };
+            dx[2 * N..].copy_from_slice((e.dhat_dot - d_dot).as_slice());
+        }
+        if let Some(fs) = f_stiff {
+            fs[..2 * N].fill(0.0);
+            if let Compensation::Ndob(o) = self.cfg.compensation {
+                let fi = -(e.terms.m_inv * err) / o.x();
+                fs[2 * N..].copy_from_slice(fi.as_slice());
+            }
+        }
+        Ok(())
+    }
+
+    /// The observer's components are held to the accuracy of the velocities they act on:
+    /// `X ẽ_k` (velocity units) to `atol + rtol · |q̇_k|`, the accuracy that integrating the
+    /// paper's `z ≈ −X⁻¹q̇` to the velocity tolerance gives.
+    fn error_scale(&self, tol: &Tolerances, x0: &[f64], x1: &[f64], k: usize) -> f64 {
+        match self.cfg.compensation {
+            Compensation::Ndob(o) if k >= 2 * N => {
+                let v = k - N;
+                (tol.atol + tol.rtol * x0[v].abs().max(x1[v].abs())) / o.x()
+            }
+            _ => tol.atol + tol.rtol * x0[k].abs().max(x1[k].abs()),
+        }
+    }
+
+    /// `v = r − (c/x) M⁻¹ v`, i.e. `(M + (c/x) I) v = M r`.
+    fn solve_stage(&mut self, _t: f64, c: f64, x: &mut [f64]) -> Result<(), String> {
+        let Compensation::Ndob(o) = self.cfg.compensation else {
+            return Ok(());
+        };
+        let (q, _, r) = unpack::<N>(x);
+        let m = *crba(self.model, &mut self.data, &q);
+        let a = m + MatN::<N>::identity() * (c / o.x());
+        let v = spd_solve(&a, &(m * r)).map_err(|e| e.to_string())?;
+        x[2 * N..].copy_from_slice(v.as_slice());
+        Ok(())
     }
 }
 
@@ -641,11 +792,22 @@ fn check_state<const N: usize>(
     t: f64,
     q: &VecN<N>,
     qd: &VecN<N>,
-    z: &VecN<N>,
+    dhat: &VecN<N>,
     settings: &SimSettings,
     hip_stand: f64,
 ) -> Option<String> {
-    let e = match closed_loop_eval(ctrl, model, data, gait, cfg, attach, t, q, qd, z) {
+    let e = match eval_loop(
+        ctrl,
+        model,
+        data,
+        gait,
+        cfg,
+        attach,
+        t,
+        q,
+        qd,
+        Observed::Error(*dhat),
+    ) {
         Ok(v) => v,
         Err(e) => return Some(format!("controller failure: {e}")),
     };

@@ -84,6 +84,16 @@ fn walk_10s_recorded() {
 /// One 15 s NDOB push-recovery run (the paper's push, ε = 0.1), no recording.
 #[divan::bench(sample_count = 10)]
 fn ndob_push_run_15s() {
+    ndob_push_run(hzd_ndob::sim::walker::Integrator::Auto);
+}
+
+/// The same run with explicit DOPRI5 (held to ~1 ms steps by the observer's fast decay).
+#[divan::bench(sample_count = 10)]
+fn ndob_push_run_15s_dopri5() {
+    ndob_push_run(hzd_ndob::sim::walker::Integrator::Dopri5);
+}
+
+fn ndob_push_run(integrator: hzd_ndob::sim::walker::Integrator) {
     use hzd_ndob::disturbance::{Disturbance, Profile};
     use hzd_ndob::observer::{nu2_over_gait, JumpMap, Ndob};
     use hzd_ndob::sim::walker::{simulate_loop, Compensation, LoopConfig};
@@ -102,6 +112,7 @@ fn ndob_push_run_15s() {
     let s = SimSettings {
         duration: 15.0,
         output_rate: 0.0,
+        integrator,
         ..SimSettings::default()
     };
     let (q0, qd0) = zd.orbit_start();

@@ -406,3 +406,47 @@ fn disturbance_rate_matches_finite_differences() {
     }
     assert!(worst < 1e-7, "relative error {worst:e}");
 }
+
+#[test]
+fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
+    // The default (implicit–explicit ARK) against DOPRI5 (explicit, stability-limited steps,
+    // measured 1.5e-9 rad from a 1e-11 reference) on 8 s of the paper's push with the NDOB.
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let cfg = LoopConfig {
+        compensation: Compensation::Ndob(
+            Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap(),
+        ),
+        disturbance: Some(
+            Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap(),
+        ),
+    };
+    let (q0, qd0) = zd.orbit_start();
+    let run = |integrator| {
+        let s = SimSettings {
+            duration: 8.0,
+            output_rate: 100.0,
+            integrator,
+            ..SimSettings::default()
+        };
+        simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time)
+    };
+    let (a, b) = (run(Integrator::Auto), run(Integrator::Dopri5));
+    assert!(!a.fell && !b.fell);
+    assert_eq!(a.impacts.len(), b.impacts.len());
+    assert_eq!(a.samples.len(), b.samples.len());
+    let (mut dq, mut dd): (f64, f64) = (0.0, 0.0);
+    for (x, y) in a.samples.iter().zip(&b.samples) {
+        dq = dq.max((x.q - y.q).amax());
+        dd = dd.max((x.dhat - y.dhat).amax());
+    }
+    println!("max |Δq| {dq:e} rad, |Δd̂| {dd:e} N·m");
+    // Measured 5.4e-7 rad and 4.8e-5 N·m (see OBSERVER_ERROR_WEIGHT).
+    assert!(dq < 2e-6 && dd < 2e-4, "Δq {dq:e}, Δd̂ {dd:e}");
+    for (x, y) in a.impacts.iter().zip(&b.impacts) {
+        assert!((x.t - y.t).abs() < 1e-6, "impact at {} vs {}", x.t, y.t);
+    }
+    assert!(a.rhs_evaluations * 2 < b.rhs_evaluations);
+}

@@ -5,6 +5,22 @@ use crate::model::VecN;
 /// Largest supported Bézier degree.
 pub const MAX_DEGREE: usize = 15;
 
+/// Binomial coefficients `C(n, k)` for `n ≤ MAX_DEGREE` (Pascal's rule, at compile time).
+const BINOMIAL: [[f64; MAX_DEGREE + 1]; MAX_DEGREE + 1] = {
+    let mut t = [[0.0; MAX_DEGREE + 1]; MAX_DEGREE + 1];
+    let mut n = 0;
+    while n <= MAX_DEGREE {
+        t[n][0] = 1.0;
+        let mut k = 1;
+        while k <= n {
+            t[n][k] = t[n - 1][k - 1] + if k < n { t[n - 1][k] } else { 0.0 };
+            k += 1;
+        }
+        n += 1;
+    }
+    t
+};
+
 /// `b(s) = Σ_k a_k C(M,k) s^k (1−s)^(M−k)` and its first two derivatives in s.
 /// `coeffs` has M+1 entries (2 ≤ M ≤ [`MAX_DEGREE`]). Allocation-free.
 pub fn eval<const N: usize>(coeffs: &[VecN<N>], s: f64) -> (VecN<N>, VecN<N>, VecN<N>) {
@@ -21,36 +37,21 @@ pub fn eval<const N: usize>(coeffs: &[VecN<N>], s: f64) -> (VecN<N>, VecN<N>, Ve
         sp[k] = sp[k - 1] * s;
         tp[k] = tp[k - 1] * t;
     }
-    // Binomial rows of degree m−2, m−1, m by Pascal's rule.
-    let mut c = [0.0; MAX_DEGREE + 1];
-    c[0] = 1.0;
-    let mut rows = [[0.0; MAX_DEGREE + 1]; 3];
-    for n in 1..=m {
-        for k in (1..=n).rev() {
-            c[k] += c[k - 1];
-        }
-        if n + 2 >= m {
-            rows[n + 2 - m] = c;
-        }
-    }
-    if m == 2 {
-        rows[0] = [0.0; MAX_DEGREE + 1];
-        rows[0][0] = 1.0;
-    }
+    let rows = [&BINOMIAL[m - 2], &BINOMIAL[m - 1], &BINOMIAL[m]];
     let bern = |row: &[f64; MAX_DEGREE + 1], n: usize, k: usize| row[k] * sp[k] * tp[n - k];
     let mut b = VecN::<N>::zeros();
     let mut d1 = VecN::<N>::zeros();
     let mut d2 = VecN::<N>::zeros();
     for (k, a) in coeffs.iter().enumerate() {
-        b += a * bern(&rows[2], m, k);
+        b += a * bern(rows[2], m, k);
     }
     let mf = m as f64;
     for k in 0..m {
-        d1 += (coeffs[k + 1] - coeffs[k]) * (mf * bern(&rows[1], m - 1, k));
+        d1 += (coeffs[k + 1] - coeffs[k]) * (mf * bern(rows[1], m - 1, k));
     }
     for k in 0..m - 1 {
         d2 += (coeffs[k + 2] - 2.0 * coeffs[k + 1] + coeffs[k])
-            * (mf * (mf - 1.0) * bern(&rows[0], m - 2, k));
+            * (mf * (mf - 1.0) * bern(rows[0], m - 2, k));
     }
     (b, d1, d2)
 }

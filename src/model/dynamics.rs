@@ -291,7 +291,7 @@ pub fn gravity<'a, const N: usize>(
 
 /// In-place Cholesky `M = L Lᵀ` into `data.chol` (lower triangle).
 #[inline(always)]
-fn cholesky_in_place<const N: usize>(a: &MatN<N>, l: &mut MatN<N>) -> bool {
+pub(crate) fn cholesky_in_place<const N: usize>(a: &MatN<N>, l: &mut MatN<N>) -> bool {
     for j in 0..N {
         let mut d = a[(j, j)];
         for k in 0..j {
@@ -316,7 +316,7 @@ fn cholesky_in_place<const N: usize>(a: &MatN<N>, l: &mut MatN<N>) -> bool {
 }
 
 #[inline(always)]
-fn cholesky_solve<const N: usize>(l: &MatN<N>, b: &mut VecN<N>) {
+pub(crate) fn cholesky_solve<const N: usize>(l: &MatN<N>, b: &mut VecN<N>) {
     for i in 0..N {
         let mut s = b[i];
         for k in 0..i {

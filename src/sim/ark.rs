@@ -2,11 +2,11 @@
 //! Kennedy & Carpenter's ARK5(4)8L[2]SA (Appl. Numer. Math. 44, 2003), with an adaptive step,
 //! Hermite dense output (quintic in the positions of a second-order system) and the same event location as [`Dopri5`](super::ode::Dopri5).
 //!
-//! The system is split `x' = f_E(t, x) + f_I(t, x)` where the stiff part is linear in a block of
-//! "fast" components with coefficients that depend only on the others:
-//! `f_I = [0; J(t, x_slow) x_fast + a(t, x_slow)]`. The explicit 8-stage method integrates `f_E`, the
-//! L-stable, stiffly accurate ESDIRK integrates `f_I`; every implicit stage is then one *linear*
-//! solve, which the system provides ([`SplitSystem::solve_stage`]).
+//! The system is split `x' = f_E(t, x) + f_I(x)` where the stiff part is affine in a block of
+//! "fast" components, `f_I = [0; J x_fast + a]`, with `J`, `a` fixed over a step. The explicit
+//! 8-stage method integrates `f_E`, the L-stable, stiffly accurate ESDIRK integrates `f_I`; every
+//! implicit stage is then one *linear* solve, which the system provides
+//! ([`SplitSystem::solve_stage`]).
 //! This is how the disturbance observer's fast estimation error (rates up to ~3000 s⁻¹ for
 //! RABBIT) is integrated with steps sized by the robot's motion.
 
@@ -16,12 +16,14 @@ use super::ode::{locate, DenseStep, Event, Interp, OdeError, Outcome, Tolerances
 
 /// A system split into a non-stiff part and a stiff part affine in its fast components.
 ///
-/// `f_I(t, x) = [0; J(t, x_s) x_f + a(t, x_s)]` where `x_s` are the slow components and `x_f` the
-/// fast ones. Everything large that depends on the slow components belongs in `a`, not in the
-/// explicit part: the explicit method must see only moderate derivatives.
+/// `f_I(x) = [0; J x_f + a]` where `x_f` are the fast components; `J` and `a` may depend on
+/// the state where the step starts, and are then fixed for the whole step (a W-method-like
+/// "frozen" stiff part; what changes within the step is left to the explicit part, which must see
+/// only moderate derivatives).
 pub trait SplitSystem {
-    /// The full right-hand side `f = f_E + f_I` at `(t, x)`, and, when asked, the stiff part
-    /// `f_I(t, x)` alone (zero on the slow components).
+    /// The full right-hand side `f = f_E + f_I` at `(t, x)`. When `f_stiff` is given, `(t, x)`
+    /// is the start of the next steps: fix `J` and `a` there and return `f_I(x)` (zero on the
+    /// slow components).
     fn eval(
         &mut self,
         t: f64,
@@ -30,7 +32,7 @@ pub trait SplitSystem {
         f_stiff: Option<&mut [f64]>,
     ) -> Result<(), String>;
     /// An implicit stage: replace the fast components `r` of `x` by the solution `v` of
-    /// `v = r + c (J v + a)`, with `J`, `a` at `t` and the slow components of `x` (unchanged).
+    /// `v = r + c (J v + a)` with the fixed `J`, `a`; leave the slow components unchanged.
     fn solve_stage(&mut self, t: f64, c: f64, x: &mut [f64]) -> Result<(), String>;
     /// The error scale of component `k` over a step from `x0` to `x1`: a local error of this
     /// size is exactly acceptable. The default is `atol + rtol · max(|x0_k|, |x1_k|)`.
@@ -292,12 +294,12 @@ impl Ark548 {
         let n = self.n;
         let hg = h * GAMMA;
         for i in 1..S {
-            for k in 0..n {
-                let mut acc = 0.0;
-                for j in 0..i {
-                    acc += AE[i][j] * self.fe[j][k] + AI[i][j] * self.fi[j][k];
+            self.z.copy_from_slice(x0);
+            for j in 0..i {
+                let (ae, ai) = (h * AE[i][j], h * AI[i][j]);
+                for k in 0..n {
+                    self.z[k] += ae * self.fe[j][k] + ai * self.fi[j][k];
                 }
-                self.z[k] = x0[k] + h * acc;
             }
             let ti = t + C[i] * h;
             let (lo, hi) = self.fe.split_at_mut(i);
@@ -581,6 +583,10 @@ impl Ark548 {
             self.x1.copy_from_slice(x0);
             return Ok(());
         }
+        // Fix the stiff part at the step start again (the step end was fixed since).
+        sys.eval(t, x0, &mut self.fe[0], Some(&mut self.fi0))
+            .map_err(|e| rhs_err(t, e))?;
+        self.evaluations += 1;
         for k in 0..self.n {
             self.fi[0][k] = self.fi0[k];
             self.fe[0][k] = f0[k] - self.fi0[k];

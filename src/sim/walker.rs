@@ -77,6 +77,27 @@ pub struct SimSettings {
     pub torso_limit: f64,
     /// Stop after this many impacts (e.g. 1 for a Poincaré map).
     pub stop_after_steps: Option<usize>,
+    /// Which integrator steps the swing phases.
+    pub integrator: Integrator,
+}
+
+/// With the ARK, the observer's local error `X ẽ` (velocity units) is held to this fraction of
+/// the velocities' tolerance. Measured on the paper's push (8 s, rtol 1e-8, against DOPRI5 at
+/// 1e-11): 1 gives 1.4e-5 rad in q with 14.0k evaluations, 0.1 gives 5.4e-7 rad with 18.7k, 0.01
+/// 5.3e-8 rad with 30.2k; DOPRI5 at 1e-8 gives 1.5e-9 rad with 53.1k.
+pub const OBSERVER_ERROR_WEIGHT: f64 = 0.1;
+
+/// The swing-phase integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Integrator {
+    /// DOPRI5 without an observer, the implicit–explicit ARK5(4) with one (its fast decay,
+    /// up to ~3000 s⁻¹ for RABBIT at ε = 0.1, would hold DOPRI5 to ~1 ms steps).
+    #[default]
+    Auto,
+    /// Explicit Dormand–Prince 5(4) for everything.
+    Dopri5,
+    /// Kennedy–Carpenter ARK5(4)8L[2]SA, the observer's decay implicit.
+    Ark548,
 }
 
 impl Default for SimSettings {
@@ -89,6 +110,7 @@ impl Default for SimSettings {
             hip_min_fraction: 0.5,
             torso_limit: 1.0,
             stop_after_steps: None,
+            integrator: Integrator::Auto,
         }
     }
 }
@@ -227,6 +249,7 @@ enum Observed<const N: usize> {
 }
 
 #[allow(clippy::too_many_arguments)]
+#[inline]
 fn eval_loop<const N: usize>(
     ctrl: &Controller,
     model: &Model<N>,
@@ -341,7 +364,12 @@ pub fn simulate_loop<const N: usize>(
             offset: Vector2::zeros(),
         },
     });
-    let mut stepper = if ndob.is_some() {
+    let use_ark = match settings.integrator {
+        Integrator::Auto => ndob.is_some(),
+        Integrator::Dopri5 => false,
+        Integrator::Ark548 => true,
+    };
+    let mut stepper = if use_ark {
         let mut a = Ark548::new(dim, settings.tol);
         a.second_order = N;
         Stepper::Ark(a)
@@ -388,6 +416,8 @@ pub fn simulate_loop<const N: usize>(
         gait,
         cfg,
         attach: &attach,
+        m_frozen: MatN::<N>::identity(),
+        factor: None,
     };
 
     while t < settings.duration && fall.is_none() {
@@ -687,6 +717,10 @@ struct LoopRhs<'a, const N: usize> {
     gait: &'a Gait<N>,
     cfg: &'a LoopConfig<N>,
     attach: &'a Cell<Attachment>,
+    /// `M(q)` where the current step starts (`f_I = −X⁻¹M⁻¹ ẽ` is frozen there), and the
+    /// Cholesky factor of `M + (c/x) I` for the last stage coefficient `c`.
+    m_frozen: MatN<N>,
+    factor: Option<(f64, MatN<N>)>,
 }
 
 impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
@@ -728,32 +762,46 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
                 let fi = -(e.terms.m_inv * err) / o.x();
                 fs[2 * N..].copy_from_slice(fi.as_slice());
             }
+            self.m_frozen = e.terms.m;
+            self.factor = None;
         }
         Ok(())
     }
 
     /// The observer's components are held to the accuracy of the velocities they act on:
-    /// `X ẽ_k` (velocity units) to `atol + rtol · |q̇_k|`, the accuracy that integrating the
-    /// paper's `z ≈ −X⁻¹q̇` to the velocity tolerance gives.
+    /// `X ẽ_k` (velocity units) to [`OBSERVER_ERROR_WEIGHT`] `· (atol + rtol · |q̇_k|)`.
     fn error_scale(&self, tol: &Tolerances, x0: &[f64], x1: &[f64], k: usize) -> f64 {
         match self.cfg.compensation {
             Compensation::Ndob(o) if k >= 2 * N => {
                 let v = k - N;
-                (tol.atol + tol.rtol * x0[v].abs().max(x1[v].abs())) / o.x()
+                OBSERVER_ERROR_WEIGHT * (tol.atol + tol.rtol * x0[v].abs().max(x1[v].abs())) / o.x()
             }
             _ => tol.atol + tol.rtol * x0[k].abs().max(x1[k].abs()),
         }
     }
 
-    /// `v = r − (c/x) M⁻¹ v`, i.e. `(M + (c/x) I) v = M r`.
+    /// `v = r − (c/x) M⁻¹ v` with M frozen at the step start, i.e. `(M + (c/x) I) v = M r`
+    /// (one Cholesky factor per step size, reused by all of the step's stages).
     fn solve_stage(&mut self, _t: f64, c: f64, x: &mut [f64]) -> Result<(), String> {
         let Compensation::Ndob(o) = self.cfg.compensation else {
             return Ok(());
         };
-        let (q, _, r) = unpack::<N>(x);
-        let m = *crba(self.model, &mut self.data, &q);
-        let a = m + MatN::<N>::identity() * (c / o.x());
-        let v = spd_solve(&a, &(m * r)).map_err(|e| e.to_string())?;
+        let m = self.m_frozen;
+        let l = match self.factor {
+            Some((cc, l)) if cc == c => l,
+            _ => {
+                let a = m + MatN::<N>::identity() * (c / o.x());
+                let mut l = MatN::<N>::zeros();
+                if !cholesky_in_place(&a, &mut l) {
+                    return Err("the mass matrix is not positive definite".into());
+                }
+                self.factor = Some((c, l));
+                l
+            }
+        };
+        let (_, _, r) = unpack::<N>(x);
+        let mut v = m * r;
+        cholesky_solve(&l, &mut v);
         x[2 * N..].copy_from_slice(v.as_slice());
         Ok(())
     }

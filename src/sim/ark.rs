@@ -12,7 +12,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the tableau
 
-use super::ode::{locate, DenseStep, Event, Interp, OdeError, Outcome, Tolerances};
+use super::ode::{locate, DenseStep, Event, Interp, OdeError, Outcome, StepControl, Tolerances};
 
 /// A system split into a non-stiff part and a stiff part affine in its fast components.
 ///
@@ -394,7 +394,7 @@ impl Ark548 {
         };
         self.x0.copy_from_slice(x);
         let mut steps = 0usize;
-        let mut fac_old: f64 = 1e-4;
+        let mut control = StepControl::new();
         while t < t_end {
             steps += 1;
             if steps > self.tol.max_steps {
@@ -409,30 +409,11 @@ impl Ark548 {
             let x0 = std::mem::take(&mut self.x0);
             let err = self.trial(sys, t, &x0, h);
             self.x0 = x0;
-            let err = err?;
-            if !err.is_finite() {
-                if h <= self.tol.h_min {
-                    return Err(OdeError::NonFinite { t });
-                }
-                self.h = h * 0.1;
+            let Some(h_next) = control.judge(err?, h, t, &self.tol, &mut self.h)? else {
                 self.rejected += 1;
                 continue;
-            }
-            if err > 1.0 {
-                self.rejected += 1;
-                self.h = h * (0.9 * err.powf(-0.2)).max(0.2);
-                if self.h < self.tol.h_min {
-                    return Err(OdeError::StepTooSmall {
-                        t,
-                        h_min: self.tol.h_min,
-                    });
-                }
-                continue;
-            }
+            };
             self.accepted += 1;
-            let fac = (err.powf(0.17) / fac_old.powf(0.04) / 0.9).clamp(0.1, 5.0);
-            fac_old = err.max(1e-4);
-            let h_next = h / fac;
             let t1 = if last { t_end } else { t + h };
             // f at the step end: for the Hermite dense output and the next step's first stage.
             std::mem::swap(&mut self.x1, &mut self.xe);

@@ -47,6 +47,50 @@ pub trait Event {
     }
 }
 
+/// Step-size control shared by the integrators: rejection with a safety factor, and for
+/// accepted steps Hairer's PI controller (β = 0.04) for a 5(4) pair.
+pub(crate) struct StepControl {
+    fac_old: f64,
+}
+
+impl StepControl {
+    pub(crate) fn new() -> Self {
+        StepControl { fac_old: 1e-4 }
+    }
+
+    /// Judge a trial step of size `h` at `t` with scaled error `err`: `Some(h_next)` if it is
+    /// accepted, `None` (and `h` set to the retry size) if not.
+    pub(crate) fn judge(
+        &mut self,
+        err: f64,
+        h: f64,
+        t: f64,
+        tol: &Tolerances,
+        h_store: &mut f64,
+    ) -> Result<Option<f64>, OdeError> {
+        if !err.is_finite() {
+            if h <= tol.h_min {
+                return Err(OdeError::NonFinite { t });
+            }
+            *h_store = h * 0.1;
+            return Ok(None);
+        }
+        if err > 1.0 {
+            *h_store = h * (0.9 * err.powf(-0.2)).max(0.2);
+            if *h_store < tol.h_min {
+                return Err(OdeError::StepTooSmall {
+                    t,
+                    h_min: tol.h_min,
+                });
+            }
+            return Ok(None);
+        }
+        let fac = (err.powf(0.17) / self.fac_old.powf(0.04) / 0.9).clamp(0.1, 5.0);
+        self.fac_old = err.max(1e-4);
+        Ok(Some(h / fac))
+    }
+}
+
 /// Integrator settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tolerances {
@@ -342,7 +386,7 @@ impl Dopri5 {
             None => 0.0,
         };
         let mut steps = 0usize;
-        let mut fac_old: f64 = 1e-4;
+        let mut control = StepControl::new();
         while t < t_end {
             steps += 1;
             if steps > self.tol.max_steps {
@@ -355,30 +399,11 @@ impl Dopri5 {
             }
             self.trial(f, t, x, h)?;
             let err = self.err_norm(x, h);
-            if !err.is_finite() {
-                if h <= self.tol.h_min {
-                    return Err(OdeError::NonFinite { t });
-                }
-                self.h = h * 0.1;
+            let Some(h_next) = control.judge(err, h, t, &self.tol, &mut self.h)? else {
                 self.rejected += 1;
                 continue;
-            }
-            if err > 1.0 {
-                self.rejected += 1;
-                self.h = h * (0.9 * err.powf(-0.2)).max(0.2);
-                if self.h < self.tol.h_min {
-                    return Err(OdeError::StepTooSmall {
-                        t,
-                        h_min: self.tol.h_min,
-                    });
-                }
-                continue;
-            }
-            // Accepted: PI step-size control (Hairer's β = 0.04).
+            };
             self.accepted += 1;
-            let fac = (err.powf(0.17) / fac_old.powf(0.04) / 0.9).clamp(0.1, 5.0);
-            fac_old = err.max(1e-4);
-            let h_next = h / fac;
             self.build_dense(x, h);
             let t1 = if last { t_end } else { t + h };
             if let Some(ev) = event.as_deref_mut() {

@@ -409,6 +409,7 @@ pub fn simulate_loop<const N: usize>(
     }
     let mut buf = vec![0.0; dim];
     let unpack = unpack::<N>;
+    let last_eval: LastEval<N> = Cell::new(None);
     let mut rhs = LoopRhs {
         ctrl,
         model,
@@ -418,6 +419,7 @@ pub fn simulate_loop<const N: usize>(
         attach: &attach,
         m_frozen: MatN::<N>::identity(),
         factor: None,
+        last: &last_eval,
     };
 
     while t < settings.duration && fall.is_none() {
@@ -469,10 +471,16 @@ pub fn simulate_loop<const N: usize>(
                 }
                 next_out += dt_out;
             }
-            // Fall checks at the end of every accepted step.
+            // Fall checks at the end of every accepted step (reusing the integrator's evaluation
+            // there when it is of exactly this state).
             s.eval(s.t1, &mut buf);
             let (q, qd, dhat) = unpack(&buf);
+            let pre = match last_eval.get() {
+                Some((tc, st, e)) if tc == s.t1 && st == [q, qd, dhat] => Some(e),
+                _ => None,
+            };
             match check_state(
+                pre,
                 model,
                 &mut obs_data,
                 gait,
@@ -721,7 +729,12 @@ struct LoopRhs<'a, const N: usize> {
     /// Cholesky factor of `M + (c/x) I` for the last stage coefficient `c`.
     m_frozen: MatN<N>,
     factor: Option<(f64, MatN<N>)>,
+    /// The last evaluation, shared with the fall checks.
+    last: &'a LastEval<N>,
 }
+
+/// The last closed-loop evaluation: time, `[q, q̇, ẽ]`, result.
+type LastEval<const N: usize> = Cell<Option<(f64, [VecN<N>; 3], LoopEval<N>)>>;
 
 impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
     fn eval(
@@ -744,6 +757,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
             &qd,
             Observed::Error(err),
         )?;
+        self.last.set(Some((t, [q, qd, err], e)));
         dx[..N].copy_from_slice(qd.as_slice());
         dx[N..2 * N].copy_from_slice(e.qdd.as_slice());
         if dx.len() == 3 * N {
@@ -831,6 +845,7 @@ fn reestimate<const N: usize>(
 /// The fall rules at one state; `Some(reason)` if the robot has fallen.
 #[allow(clippy::too_many_arguments)]
 fn check_state<const N: usize>(
+    pre: Option<LoopEval<N>>,
     model: &Model<N>,
     data: &mut Data<N>,
     gait: &Gait<N>,
@@ -844,18 +859,20 @@ fn check_state<const N: usize>(
     settings: &SimSettings,
     hip_stand: f64,
 ) -> Option<String> {
-    let e = match eval_loop(
-        ctrl,
-        model,
-        data,
-        gait,
-        cfg,
-        attach,
-        t,
-        q,
-        qd,
-        Observed::Error(*dhat),
-    ) {
+    let e = match pre.map(Ok).unwrap_or_else(|| {
+        eval_loop(
+            ctrl,
+            model,
+            data,
+            gait,
+            cfg,
+            attach,
+            t,
+            q,
+            qd,
+            Observed::Error(*dhat),
+        )
+    }) {
         Ok(v) => v,
         Err(e) => return Some(format!("controller failure: {e}")),
     };

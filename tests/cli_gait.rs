@@ -226,5 +226,41 @@ fn reproduce_writes_the_figures_csvs_and_summary() {
         assert!(runs[0].get(k).is_some(), "{k}");
     }
     assert!(s["identities"]["dhat_jump"].as_f64().unwrap() < 1e-9);
+    assert_eq!(s["settings"]["integrator"], "auto");
     let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn reproduce_with_dopri5_gives_the_same_result() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-repro-dp-{}", std::process::id()));
+    let o = run(&[
+        "reproduce",
+        "--integrator",
+        "dopri5",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["settings"]["integrator"], "dopri5");
+    let runs = s["runs"].as_array().unwrap();
+    assert_eq!(runs[1]["fell"], true);
+    assert_eq!(runs[2]["fell"], false);
+    // The same steps and fall time as the default run (ARK for the NDOB runs) prints.
+    assert_eq!(runs[2]["steps"], 28);
+    let fall = runs[1]["fall_time"].as_f64().unwrap();
+    assert!((fall - 4.836).abs() < 1e-3, "{fall}");
+    let _ = std::fs::remove_dir_all(&dir);
+    let o = run(&[
+        "reproduce",
+        "--integrator",
+        "rk4",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("rk4") && err.contains("dopri5"), "{err}");
+    assert!(!dir.exists(), "nothing written for an invalid setting");
 }

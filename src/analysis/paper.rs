@@ -8,7 +8,7 @@ use crate::model::{Data, Model, VecN};
 use crate::observer::{nu2_over_gait, JumpMap, Ndob, ObserverError};
 use crate::output::RunSummary;
 use crate::sim::walker::{
-    closed_loop_eval, simulate_loop, Compensation, LoopConfig, SimResult, SimSettings,
+    closed_loop_eval, simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings,
 };
 use serde::Serialize;
 use thiserror::Error;
@@ -35,6 +35,8 @@ pub struct PaperSettings {
     pub eps: f64,
     pub jump: JumpMap,
     pub output_rate: f64,
+    /// The swing-phase integrator (the default: DOPRI5 without the observer, ARK with it).
+    pub integrator: Integrator,
 }
 
 impl Default for PaperSettings {
@@ -46,6 +48,7 @@ impl Default for PaperSettings {
             eps: 0.1,
             jump: JumpMap::Paper,
             output_rate: 200.0,
+            integrator: Integrator::Auto,
         }
     }
 }
@@ -163,6 +166,7 @@ pub fn run_paper<const N: usize>(
     let settings = SimSettings {
         duration: s.duration,
         output_rate: s.output_rate,
+        integrator: s.integrator,
         ..SimSettings::default()
     };
     let q0 = zd.impact.q_plus;
@@ -243,6 +247,7 @@ pub fn compare_jump_maps<const N: usize>(
     let settings = SimSettings {
         duration: s.duration,
         output_rate: 1000.0,
+        integrator: s.integrator,
         ..SimSettings::default()
     };
     let mut out = Vec::new();

@@ -7,6 +7,7 @@ use hzd_ndob::model::AnyModel;
 use hzd_ndob::observer::JumpMap;
 use hzd_ndob::output::plots::{write_figure, Panel, Series};
 use hzd_ndob::output::{write_impacts, write_json, write_timeseries};
+use hzd_ndob::sim::walker::Integrator;
 use plotters::style::RGBColor;
 use serde_json::json;
 use std::path::PathBuf;
@@ -42,6 +43,17 @@ pub struct ReproduceArgs {
     /// Observer jump map at impacts.
     #[arg(long, value_enum, default_value_t = Jump::Paper)]
     jump: Jump,
+    /// Swing-phase integrator: auto (DOPRI5 without the observer, the implicit–explicit ARK
+    /// with it), or one of them for every run.
+    #[arg(long, value_enum, default_value_t = IntegratorArg::Auto)]
+    integrator: IntegratorArg,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum IntegratorArg {
+    Auto,
+    Dopri5,
+    Ark,
 }
 
 const GREEN: RGBColor = RGBColor(0, 150, 60);
@@ -68,6 +80,11 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
             Jump::Paper => JumpMap::Paper,
             Jump::Continuous => JumpMap::Continuous,
             Jump::Force => JumpMap::ForceReestimate,
+        },
+        integrator: match a.integrator {
+            IntegratorArg::Auto => Integrator::Auto,
+            IntegratorArg::Dopri5 => Integrator::Dopri5,
+            IntegratorArg::Ark => Integrator::Ark548,
         },
         ..PaperSettings::default()
     };

@@ -88,7 +88,8 @@ pub struct SimSettings {
 pub const OBSERVER_ERROR_WEIGHT: f64 = 0.1;
 
 /// The swing-phase integrator.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Integrator {
     /// DOPRI5 without an observer, the implicit–explicit ARK5(4) with one (its fast decay,
     /// up to ~3000 s⁻¹ for RABBIT at ε = 0.1, would hold DOPRI5 to ~1 ms steps).

@@ -15,15 +15,22 @@ pub struct Lu<const N: usize> {
 impl<const N: usize> Lu<N> {
     /// Factorise; `None` if a pivot is exactly zero or not finite.
     pub fn new(a: &MatN<N>) -> Option<Self> {
-        let mut lu = *a;
+        // Row-major working copy: the elimination runs along rows.
+        let mut m = [[0.0; N]; N];
+        let mut scale: f64 = 0.0;
+        for (i, row) in m.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = a[(i, j)];
+                scale = scale.max(v.abs());
+            }
+        }
         let mut perm: [usize; N] = std::array::from_fn(|i| i);
-        let scale = a.amax();
         let mut min_pivot = f64::INFINITY;
         for k in 0..N {
             let mut p = k;
-            let mut best = lu[(k, k)].abs();
-            for i in k + 1..N {
-                let v = lu[(i, k)].abs();
+            let mut best = m[k][k].abs();
+            for (i, row) in m.iter().enumerate().skip(k + 1) {
+                let v = row[k].abs();
                 if v > best {
                     best = v;
                     p = i;
@@ -34,20 +41,20 @@ impl<const N: usize> Lu<N> {
             }
             min_pivot = min_pivot.min(best);
             if p != k {
-                lu.swap_rows(k, p);
+                m.swap(k, p);
                 perm.swap(k, p);
             }
-            let d = lu[(k, k)];
-            for i in k + 1..N {
-                let f = lu[(i, k)] / d;
-                lu[(i, k)] = f;
+            let pivot_row = m[k];
+            for row in m.iter_mut().skip(k + 1) {
+                let f = row[k] / pivot_row[k];
+                row[k] = f;
                 for j in k + 1..N {
-                    lu[(i, j)] -= f * lu[(k, j)];
+                    row[j] -= f * pivot_row[j];
                 }
             }
         }
         Some(Lu {
-            lu,
+            lu: MatN::<N>::from_fn(|i, j| m[i][j]),
             perm,
             min_pivot_ratio: if scale > 0.0 { min_pivot / scale } else { 0.0 },
         })

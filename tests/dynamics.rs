@@ -372,3 +372,24 @@ fn rotor_inertia_adds_to_actuated_diagonal() {
     let m = *crba(&geared, &mut d2, &q);
     assert_relative_eq!(ke, 0.5 * qd.dot(&(m * qd)), max_relative = 1e-12);
 }
+
+#[test]
+fn spd_inverse_and_solve_of_the_mass_matrix() {
+    let m = rabbit();
+    let mut data = Data::new(&m);
+    for k in 0..10 {
+        let q = VecN::<5>::from_fn(|i, _| 0.4 * (1.3 * k as f64 + 0.7 * i as f64).sin());
+        let mm = *crba(&m, &mut data, &q);
+        let inv = spd_inverse(&mm).unwrap();
+        assert_eq!(inv, inv.transpose(), "symmetric by construction");
+        let err = (inv * mm - MatN::<5>::identity()).amax();
+        assert!(err < 1e-12, "{err:e}");
+        let b = VecN::<5>::from_fn(|i, _| i as f64 - 1.7);
+        let x = spd_solve(&mm, &b).unwrap();
+        assert!((mm * x - b).amax() < 1e-12);
+        assert!((inv * b - x).amax() < 1e-12);
+    }
+    let mut bad = MatN::<5>::identity();
+    bad[(3, 3)] = -1.0;
+    assert!(spd_inverse(&bad).is_err() && spd_solve(&bad, &VecN::<5>::zeros()).is_err());
+}

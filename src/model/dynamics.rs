@@ -352,11 +352,28 @@ pub fn spd_inverse<const N: usize>(a: &MatN<N>) -> Result<MatN<N>, DynamicsError
     if !cholesky_in_place(a, &mut l) {
         return Err(DynamicsError::NotPositiveDefinite);
     }
-    let mut inv = MatN::<N>::identity();
+    // W = L⁻¹ (lower triangular) by forward substitution, then A⁻¹ = Wᵀ W (symmetric).
+    let mut w = [[0.0; N]; N];
     for j in 0..N {
-        let mut col = inv.column(j).into_owned();
-        cholesky_solve(&l, &mut col);
-        inv.set_column(j, &col);
+        w[j][j] = 1.0 / l[(j, j)];
+        for i in j + 1..N {
+            let mut s = 0.0;
+            for k in j..i {
+                s -= l[(i, k)] * w[k][j];
+            }
+            w[i][j] = s / l[(i, i)];
+        }
+    }
+    let mut inv = MatN::<N>::zeros();
+    for i in 0..N {
+        for j in 0..=i {
+            let mut s = 0.0;
+            for row in w.iter().skip(i) {
+                s += row[i] * row[j];
+            }
+            inv[(i, j)] = s;
+            inv[(j, i)] = s;
+        }
     }
     Ok(inv)
 }

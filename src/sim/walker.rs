@@ -730,7 +730,7 @@ struct LoopRhs<'a, const N: usize> {
     /// Cholesky factor of `M + (c/x) I` for the last stage coefficient `c`.
     m_frozen: MatN<N>,
     factor: Option<(f64, MatN<N>)>,
-    /// The last evaluation, shared with the fall checks.
+    /// The last evaluation with `f_stiff` (the ARK's step ends), shared with the fall checks.
     last: &'a LastEval<N>,
 }
 
@@ -758,7 +758,6 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
             &qd,
             Observed::Error(err),
         )?;
-        self.last.set(Some((t, [q, qd, err], e)));
         dx[..N].copy_from_slice(qd.as_slice());
         dx[N..2 * N].copy_from_slice(e.qdd.as_slice());
         if dx.len() == 3 * N {
@@ -779,6 +778,8 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
             }
             self.m_frozen = e.terms.m;
             self.factor = None;
+            // A step end: the fall checks will look at this state.
+            self.last.set(Some((t, [q, qd, err], e)));
         }
         Ok(())
     }

@@ -226,10 +226,11 @@ pub struct JumpMapStats {
     pub fell: bool,
     pub fall_time: Option<f64>,
     pub fall_reason: Option<String>,
-    /// RMS ‖e_d‖ over the 50 ms after every impact while the push acts (2–7 s).
-    pub rms_ed_after_impacts: f64,
-    /// Largest ‖e_d‖ just after an impact during the push.
-    pub max_ed_at_impact: f64,
+    /// RMS ‖e_d‖ over the 50 ms after every impact while the push acts (2–7 s); `None` if
+    /// the run had no impact then (it fell before).
+    pub rms_ed_after_impacts: Option<f64>,
+    /// Largest ‖e_d‖ just after an impact during the push (`None` likewise).
+    pub max_ed_at_impact: Option<f64>,
 }
 
 /// Run the NDOB with the push under each jump map.
@@ -285,16 +286,16 @@ pub fn compare_jump_maps<const N: usize>(
             .iter()
             .filter(|i| i.t > 2.0 && i.t < 7.0)
             .map(|i| (i.dhat_plus - i.d_plus).norm())
-            .fold(0.0, f64::max);
+            .reduce(f64::max);
         out.push(JumpMapStats {
             jump,
             fell: r.fell,
             fall_time: r.fall_time,
             fall_reason: r.fall_reason.clone(),
             rms_ed_after_impacts: if window.is_empty() {
-                f64::NAN
+                None
             } else {
-                (window.iter().sum::<f64>() / window.len() as f64).sqrt()
+                Some((window.iter().sum::<f64>() / window.len() as f64).sqrt())
             },
             max_ed_at_impact: at_impact,
         });

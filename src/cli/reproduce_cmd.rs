@@ -253,11 +253,13 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
     );
     println!("jump maps (NDOB, push): ‖e_d‖ just after impacts during the push, RMS over the 50 ms after them");
     for j in &jumps {
+        let stats = match (j.max_ed_at_impact, j.rms_ed_after_impacts) {
+            (Some(m), Some(r)) => format!("max {m:>8.3}  RMS {r:>8.3}"),
+            _ => format!("{:<27}", "no impact during the push"),
+        };
         println!(
-            "  {:<18} max {:>8.3}  RMS {:>8.3}  {}",
+            "  {:<18} {stats}  {}",
             format!("{:?}", j.jump),
-            j.max_ed_at_impact,
-            j.rms_ed_after_impacts,
             match (j.fall_time, &j.fall_reason) {
                 (Some(t), Some(w)) => format!("fell at {t:.3} s: {w}"),
                 _ => "walked on".to_string(),

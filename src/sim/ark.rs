@@ -302,9 +302,7 @@ impl Ark548 {
                 }
             }
             let ti = t + C[i] * h;
-            let (lo, hi) = self.fe.split_at_mut(i);
-            let _ = lo;
-            let fe_i = &mut hi[0];
+            let fe_i = &mut self.fe[i];
             // x_i = z + hγ f_I(x_i): the stiff solve, done in the x1 buffer.
             self.x1.copy_from_slice(&self.z);
             sys.solve_stage(ti, hg, &mut self.x1)

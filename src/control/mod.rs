@@ -91,7 +91,7 @@ impl<const N: usize> ControlTerms<N> {
 }
 
 /// Evaluate the nominal controller at `(q, q̇)`; fills `data` with M and h.
-#[inline]
+#[inline(always)]
 pub fn nominal<const N: usize>(
     ctrl: &Controller,
     model: &Model<N>,

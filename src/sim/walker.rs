@@ -250,7 +250,7 @@ enum Observed<const N: usize> {
 }
 
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn eval_loop<const N: usize>(
     ctrl: &Controller,
     model: &Model<N>,

@@ -296,9 +296,12 @@ impl Ark548 {
         for i in 1..S {
             self.z.copy_from_slice(x0);
             for j in 0..i {
+                if AE[i][j] == 0.0 && AI[i][j] == 0.0 {
+                    continue;
+                }
                 let (ae, ai) = (h * AE[i][j], h * AI[i][j]);
-                for k in 0..n {
-                    self.z[k] += ae * self.fe[j][k] + ai * self.fi[j][k];
+                for (z, (fe, fi)) in self.z.iter_mut().zip(self.fe[j].iter().zip(&self.fi[j])) {
+                    *z += ae * fe + ai * fi;
                 }
             }
             let ti = t + C[i] * h;
@@ -308,26 +311,29 @@ impl Ark548 {
             sys.solve_stage(ti, hg, &mut self.x1)
                 .map_err(|e| rhs_err(ti, e))?;
             self.solves += 1;
-            for k in 0..n {
-                self.fi[i][k] = (self.x1[k] - self.z[k]) / hg;
+            let inv_hg = 1.0 / hg;
+            for (fi, (x, z)) in self.fi[i].iter_mut().zip(self.x1.iter().zip(&self.z)) {
+                *fi = (x - z) * inv_hg;
             }
             sys.eval(ti, &self.x1, fe_i, None)
                 .map_err(|e| rhs_err(ti, e))?;
             self.evaluations += 1;
-            for k in 0..n {
-                fe_i[k] -= self.fi[i][k];
+            for (fe, fi) in fe_i.iter_mut().zip(&self.fi[i]) {
+                *fe -= fi;
             }
         }
-        for k in 0..n {
-            let mut acc = 0.0;
-            let mut err = 0.0;
-            for i in 0..S {
-                let f = self.fe[i][k] + self.fi[i][k];
-                acc += B[i] * f;
-                err += (B[i] - BHAT[i]) * f;
+        self.x1.copy_from_slice(x0);
+        self.z.fill(0.0);
+        for i in 0..S {
+            let (b, e) = (h * B[i], h * (B[i] - BHAT[i]));
+            if b == 0.0 && e == 0.0 {
+                continue;
             }
-            self.x1[k] = x0[k] + h * acc;
-            self.z[k] = h * err;
+            for (k, (fe, fi)) in self.fe[i].iter().zip(&self.fi[i]).enumerate() {
+                let f = fe + fi;
+                self.x1[k] += b * f;
+                self.z[k] += e * f;
+            }
         }
         let mut s = 0.0;
         for k in 0..n {

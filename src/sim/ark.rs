@@ -12,7 +12,9 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the tableau
 
-use super::ode::{locate, DenseStep, Event, Interp, OdeError, Outcome, StepControl, Tolerances};
+use super::ode::{
+    initial_step, locate, DenseStep, Event, Interp, OdeError, Outcome, StepControl, Tolerances,
+};
 
 /// A system split into a non-stiff part and a stiff part affine in its fast components.
 ///
@@ -390,7 +392,7 @@ impl Ark548 {
         let mut t = t0;
         self.eval_end(sys, t, x)?;
         if self.h <= 0.0 {
-            self.h = self.initial_step(x).min(self.tol.h_max);
+            self.h = initial_step(&self.tol, x, &self.f1);
         }
         let mut g0 = match event.as_deref_mut() {
             Some(ev) => ev.value(t, x),
@@ -578,22 +580,5 @@ impl Ark548 {
         }
         self.trial(sys, t, x0, he)?;
         Ok(())
-    }
-
-    fn initial_step(&self, x: &[f64]) -> f64 {
-        let mut d0 = 0.0;
-        let mut d1 = 0.0;
-        for i in 0..self.n {
-            let sc = self.tol.atol + self.tol.rtol * x[i].abs();
-            d0 += (x[i] / sc).powi(2);
-            d1 += (self.f1[i] / sc).powi(2);
-        }
-        let (d0, d1) = ((d0 / self.n as f64).sqrt(), (d1 / self.n as f64).sqrt());
-        let h = if d0 < 1e-5 || d1 < 1e-5 {
-            1e-6
-        } else {
-            0.01 * d0 / d1
-        };
-        h.clamp(1e-8, self.tol.h_max)
     }
 }

@@ -379,7 +379,7 @@ impl Dopri5 {
         })?;
         self.evaluations += 1;
         if self.h <= 0.0 {
-            self.h = self.initial_step(x).min(self.tol.h_max);
+            self.h = initial_step(&self.tol, x, &self.k[0]);
         }
         let mut g0 = match event.as_deref_mut() {
             Some(ev) => ev.value(t, x),
@@ -456,23 +456,24 @@ impl Dopri5 {
         }
         Ok((t, Outcome::Done))
     }
+}
 
-    fn initial_step(&self, x: &[f64]) -> f64 {
-        let mut d0 = 0.0;
-        let mut d1 = 0.0;
-        for i in 0..self.n {
-            let sc = self.tol.atol + self.tol.rtol * x[i].abs();
-            d0 += (x[i] / sc).powi(2);
-            d1 += (self.k[0][i] / sc).powi(2);
-        }
-        let (d0, d1) = ((d0 / self.n as f64).sqrt(), (d1 / self.n as f64).sqrt());
-        let h = if d0 < 1e-5 || d1 < 1e-5 {
-            1e-6
-        } else {
-            0.01 * d0 / d1
-        };
-        h.clamp(1e-8, self.tol.h_max)
+/// A first step size from the state and its derivative (Hairer's simple estimate).
+pub(crate) fn initial_step(tol: &Tolerances, x: &[f64], f: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let (mut d0, mut d1) = (0.0, 0.0);
+    for (xi, fi) in x.iter().zip(f) {
+        let sc = tol.atol + tol.rtol * xi.abs();
+        d0 += (xi / sc).powi(2);
+        d1 += (fi / sc).powi(2);
     }
+    let (d0, d1) = ((d0 / n).sqrt(), (d1 / n).sqrt());
+    let h = if d0 < 1e-5 || d1 < 1e-5 {
+        1e-6
+    } else {
+        0.01 * d0 / d1
+    };
+    h.clamp(1e-8, tol.h_max)
 }
 
 /// First accepted crossing of the event in the dense step `[t0, t1]`, or None.

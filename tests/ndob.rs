@@ -450,3 +450,36 @@ fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
     }
     assert!(a.rhs_evaluations * 2 < b.rhs_evaluations);
 }
+
+#[test]
+fn the_estimate_starts_at_zero_under_a_disturbance_present_at_t0() {
+    // d̂(0) = 0 (z(0) = −p(q̇(0))) even when d(0) ≠ 0; e_d(0) = −d(0).
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let cfg = LoopConfig {
+        compensation: Compensation::Ndob(
+            Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap(),
+        ),
+        disturbance: Some(Disturbance::Generalised {
+            vector: VecN::<5>::from_column_slice(&[0.0, 2.0, -1.0, 0.5, 0.0]),
+            profile: Profile::Ramp {
+                start: -1.0,
+                end: 100.0,
+                magnitude: 101.0,
+            },
+        }),
+    };
+    let s = SimSettings {
+        duration: 0.05,
+        output_rate: 1000.0,
+        ..SimSettings::default()
+    };
+    let (q0, qd0) = zd.orbit_start();
+    let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time);
+    let first = &r.samples[0];
+    assert_eq!(first.t, 0.0);
+    assert!(first.d.amax() > 1.0, "{}", first.d);
+    assert!(first.dhat.amax() < 1e-12, "d̂(0) = {}", first.dhat);
+}

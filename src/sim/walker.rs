@@ -365,6 +365,13 @@ pub fn simulate_loop<const N: usize>(
             offset: Vector2::zeros(),
         },
     });
+    // d̂(0) = 0, i.e. the estimation error starts at ẽ(0) = −d(0, q0).
+    if let (Some(_), Some(dist)) = (ndob, &cfg.disturbance) {
+        let mut d = Data::new(model);
+        forward_kinematics(model, &mut d, q0);
+        let d0 = dist.generalised(model, &d, &attach.get(), 0.0);
+        x[2 * N..].copy_from_slice((-d0).as_slice());
+    }
     let use_ark = match settings.integrator {
         Integrator::Auto => ndob.is_some(),
         Integrator::Dopri5 => false,

@@ -367,14 +367,7 @@ impl<const N: usize> Disturbance<N> {
                 if f == Vector2::zeros() {
                     return VecN::<N>::zeros();
                 }
-                let b = at.body;
-                let cs = data.cs[b];
-                let p = data.origin[b]
-                    + Vector2::new(
-                        cs[0] * at.offset[0] - cs[1] * at.offset[1],
-                        cs[1] * at.offset[0] + cs[0] * at.offset[1],
-                    );
-                point_jacobian(model, data, b, &p).transpose() * f
+                point_jacobian(model, data, at.body, &at.position(data)).transpose() * f
             }
             Disturbance::Generalised { vector, profile } => vector * profile.value(t),
         }
@@ -437,13 +430,7 @@ pub fn relocate<const N: usize>(
 ) -> Attachment {
     forward_kinematics(model, data, q_minus);
     let foot = frame_position(model, data, model.swing_foot);
-    let cs = data.cs[at.body];
-    let p = data.origin[at.body]
-        + Vector2::new(
-            cs[0] * at.offset[0] - cs[1] * at.offset[1],
-            cs[1] * at.offset[0] + cs[0] * at.offset[1],
-        )
-        - foot;
+    let p = at.position(data) - foot;
     // New body b' is physically old body mirror[b']; the mirror map is an involution.
     let nb = model.mirror[at.body];
     forward_kinematics(model, data, q_plus);

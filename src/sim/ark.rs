@@ -191,16 +191,7 @@ const AI: [[f64; S]; S] = [
 ];
 
 /// 5th-order weights, shared by both parts (the ESDIRK is stiffly accurate: `b` is its last row).
-const B: [f64; S] = [
-    -872700587467.0 / 9133579230613.0,
-    0.0,
-    0.0,
-    22348218063261.0 / 9555858737531.0,
-    -1143369518992.0 / 8141816002931.0,
-    -39379526789629.0 / 19018526304540.0,
-    32727382324388.0 / 42900044865799.0,
-    GAMMA,
-];
+const B: [f64; S] = AI[S - 1];
 
 /// Embedded 4th-order weights.
 const BHAT: [f64; S] = [

@@ -6,75 +6,109 @@ use crate::model::{MatN, VecN};
 /// An LU factorisation `P A = L U` of an N×N matrix.
 #[derive(Debug, Clone, Copy)]
 pub struct Lu<const N: usize> {
-    lu: MatN<N>,
+    /// Row-major: L below the diagonal (unit diagonal implied), U on and above it.
+    lu: [[f64; N]; N],
+    /// `1 / U_kk`.
+    inv_pivot: [f64; N],
     perm: [usize; N],
     /// Smallest |pivot| relative to the largest |entry| of A: a conditioning hint.
     pub min_pivot_ratio: f64,
 }
 
 impl<const N: usize> Lu<N> {
+    /// The factorisation of the identity.
+    pub fn identity() -> Self {
+        Lu {
+            lu: std::array::from_fn(|i| std::array::from_fn(|j| if i == j { 1.0 } else { 0.0 })),
+            inv_pivot: [1.0; N],
+            perm: std::array::from_fn(|i| i),
+            min_pivot_ratio: 1.0,
+        }
+    }
+
     /// Factorise; `None` if a pivot is exactly zero or not finite.
     pub fn new(a: &MatN<N>) -> Option<Self> {
+        let mut lu = Lu::identity();
+        lu.factor(a).then_some(lu)
+    }
+
+    /// Factorise `a` into `self` (no copies); `false` if a pivot is exactly zero or not
+    /// finite (then `self` is unusable).
+    // Index loops on purpose: they compile to tighter code than the iterator forms here
+    // (callgrind: −30 % instructions in this function).
+    #[allow(clippy::needless_range_loop)]
+    pub fn factor(&mut self, a: &MatN<N>) -> bool {
         // Row-major working copy: the elimination runs along rows.
-        let mut m = [[0.0; N]; N];
+        let m = &mut self.lu;
         let mut scale: f64 = 0.0;
-        for (i, row) in m.iter_mut().enumerate() {
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = a[(i, j)];
-                scale = scale.max(v.abs());
+        for i in 0..N {
+            for j in 0..N {
+                let v = a[(i, j)];
+                m[i][j] = v;
+                let av = v.abs();
+                if av > scale {
+                    scale = av;
+                }
             }
+            self.perm[i] = i;
         }
-        let mut perm: [usize; N] = std::array::from_fn(|i| i);
         let mut min_pivot = f64::INFINITY;
         for k in 0..N {
             let mut p = k;
             let mut best = m[k][k].abs();
-            for (i, row) in m.iter().enumerate().skip(k + 1) {
-                let v = row[k].abs();
+            for i in k + 1..N {
+                let v = m[i][k].abs();
                 if v > best {
                     best = v;
                     p = i;
                 }
             }
-            if best == 0.0 || !best.is_finite() {
-                return None;
+            // `!(best > 0)` also catches NaN.
+            if !(best > 0.0 && best.is_finite()) {
+                return false;
             }
-            min_pivot = min_pivot.min(best);
+            if best < min_pivot {
+                min_pivot = best;
+            }
             if p != k {
                 m.swap(k, p);
-                perm.swap(k, p);
+                self.perm.swap(k, p);
             }
-            let pivot_row = m[k];
-            for row in m.iter_mut().skip(k + 1) {
-                let f = row[k] / pivot_row[k];
-                row[k] = f;
-                for j in k + 1..N {
-                    row[j] -= f * pivot_row[j];
+            let r = 1.0 / m[k][k];
+            self.inv_pivot[k] = r;
+            for i in k + 1..N {
+                let f = m[i][k] * r;
+                m[i][k] = f;
+                if f != 0.0 {
+                    for j in k + 1..N {
+                        m[i][j] -= f * m[k][j];
+                    }
                 }
             }
         }
-        Some(Lu {
-            lu: MatN::<N>::from_fn(|i, j| m[i][j]),
-            perm,
-            min_pivot_ratio: if scale > 0.0 { min_pivot / scale } else { 0.0 },
-        })
+        self.min_pivot_ratio = if scale > 0.0 { min_pivot / scale } else { 0.0 };
+        true
     }
 
     /// Solve `A x = b`.
+    #[allow(clippy::needless_range_loop)]
     pub fn solve(&self, b: &VecN<N>) -> VecN<N> {
-        let mut x = VecN::<N>::from_fn(|i, _| b[self.perm[i]]);
+        let mut x = [0.0; N];
         for i in 0..N {
+            let mut s = b[self.perm[i]];
             for k in 0..i {
-                x[i] -= self.lu[(i, k)] * x[k];
+                s -= self.lu[i][k] * x[k];
             }
+            x[i] = s;
         }
         for i in (0..N).rev() {
+            let mut s = x[i];
             for k in i + 1..N {
-                x[i] -= self.lu[(i, k)] * x[k];
+                s -= self.lu[i][k] * x[k];
             }
-            x[i] /= self.lu[(i, i)];
+            x[i] = s * self.inv_pivot[i];
         }
-        x
+        VecN::<N>::from_column_slice(&x)
     }
 
     /// Solve `A X = B` column by column.

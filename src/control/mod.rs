@@ -66,6 +66,21 @@ pub struct ControlTerms<const N: usize> {
 }
 
 impl<const N: usize> ControlTerms<N> {
+    /// All zeros: a buffer for [`nominal_into`].
+    pub fn zeroed() -> Self {
+        ControlTerms {
+            outputs: Outputs::zeroed(),
+            m: MatN::<N>::zeros(),
+            h: VecN::<N>::zeros(),
+            m_inv: MatN::<N>::zeros(),
+            a: MatN::<N>::zeros(),
+            lf2h: VecN::<N>::zeros(),
+            u: VecN::<N>::zeros(),
+            jw: MatN::<N>::zeros(),
+            lu: Lu::identity(),
+        }
+    }
+
     /// Generalised force `B u` of torques `u` (first N−1 entries).
     pub fn actuate(u: &VecN<N>) -> VecN<N> {
         VecN::<N>::from_fn(|i, _| if i == 0 { 0.0 } else { u[i - 1] })
@@ -91,7 +106,6 @@ impl<const N: usize> ControlTerms<N> {
 }
 
 /// Evaluate the nominal controller at `(q, q̇)`; fills `data` with M and h.
-#[inline(always)]
 pub fn nominal<const N: usize>(
     ctrl: &Controller,
     model: &Model<N>,
@@ -100,28 +114,47 @@ pub fn nominal<const N: usize>(
     q: &VecN<N>,
     qd: &VecN<N>,
 ) -> Result<ControlTerms<N>, ControlError> {
+    let mut out = ControlTerms::zeroed();
+    nominal_into(ctrl, model, data, gait, q, qd, &mut out)?;
+    Ok(out)
+}
+
+/// [`nominal`] into a reused `out` (the simulator's hot path: nothing is moved or allocated).
+#[inline(always)]
+pub fn nominal_into<const N: usize>(
+    ctrl: &Controller,
+    model: &Model<N>,
+    data: &mut Data<N>,
+    gait: &Gait<N>,
+    q: &VecN<N>,
+    qd: &VecN<N>,
+    out: &mut ControlTerms<N>,
+) -> Result<(), ControlError> {
     mass_and_nonlinear_effects(model, data, q, qd);
-    let (m, h) = (data.m, data.h);
-    let m_inv = spd_inverse(&m).map_err(|_| ControlError::MassMatrix)?;
-    let o = gait.outputs(q, qd);
-    let jw = o.dy_dq * m_inv;
+    out.m = data.m;
+    out.h = data.h;
+    out.m_inv = spd_inverse(&out.m).map_err(|_| ControlError::MassMatrix)?;
+    gait.outputs_into(q, qd, &mut out.outputs);
+    let o = &out.outputs;
+    out.jw = o.dy_dq * out.m_inv;
     // A = ∂h/∂q M⁻¹ B: column j of B is e_{j+1}.
-    let mut a = MatN::<N>::zeros();
+    let a = &mut out.a;
     for i in 0..N - 1 {
         for j in 0..N - 1 {
-            a[(i, j)] = jw[(i, j + 1)];
+            a[(i, j)] = out.jw[(i, j + 1)];
         }
+        a[(i, N - 1)] = 0.0;
+        a[(N - 1, i)] = 0.0;
     }
     a[(N - 1, N - 1)] = 1.0;
-    let mut lf2h = o.drift - jw * h;
-    lf2h[N - 1] = 0.0;
-    let mut v = -(o.y * ctrl.kp + o.y_dot * ctrl.kd) - lf2h;
+    out.lf2h = o.drift - out.jw * out.h;
+    out.lf2h[N - 1] = 0.0;
+    let mut v = -(o.y * ctrl.kp + o.y_dot * ctrl.kd) - out.lf2h;
     v[N - 1] = 0.0;
-    let lu = match Lu::new(&a) {
-        Some(lu) if lu.min_pivot_ratio > 1e-10 => lu,
-        _ => return Err(ControlError::Decoupling { theta: o.theta }),
-    };
-    let mut u = lu.solve(&v);
+    if !(out.lu.factor(&out.a) && out.lu.min_pivot_ratio > 1e-10) {
+        return Err(ControlError::Decoupling { theta: o.theta });
+    }
+    let mut u = out.lu.solve(&v);
     u[N - 1] = 0.0;
     if ctrl.saturate {
         for i in 0..N - 1 {
@@ -129,15 +162,6 @@ pub fn nominal<const N: usize>(
             u[i] = u[i].clamp(-lim, lim);
         }
     }
-    Ok(ControlTerms {
-        outputs: o,
-        m,
-        h,
-        m_inv,
-        a,
-        lf2h,
-        u,
-        jw,
-        lu,
-    })
+    out.u = u;
+    Ok(())
 }

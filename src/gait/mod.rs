@@ -77,6 +77,21 @@ pub struct Outputs<const N: usize> {
     pub drift: VecN<N>,
 }
 
+impl<const N: usize> Outputs<N> {
+    /// All zeros: a buffer for [`Gait::outputs_into`].
+    pub fn zeroed() -> Self {
+        Outputs {
+            theta: 0.0,
+            theta_dot: 0.0,
+            s: 0.0,
+            y: VecN::<N>::zeros(),
+            y_dot: VecN::<N>::zeros(),
+            dy_dq: MatN::<N>::zeros(),
+            drift: VecN::<N>::zeros(),
+        }
+    }
+}
+
 impl<const N: usize> Gait<N> {
     /// Build from `H0` ((N−1)×N rows), `c0`, Bézier coefficients `alpha` ((N−1) rows of M+1) and θ±.
     pub fn new(
@@ -201,32 +216,32 @@ impl<const N: usize> Gait<N> {
 
     /// Outputs and their derivatives at a state (exact, no finite differences).
     pub fn outputs(&self, q: &VecN<N>, qd: &VecN<N>) -> Outputs<N> {
+        let mut o = Outputs::zeroed();
+        self.outputs_into(q, qd, &mut o);
+        o
+    }
+
+    /// [`Gait::outputs`] into a reused `o`.
+    #[inline(always)]
+    pub fn outputs_into(&self, q: &VecN<N>, qd: &VecN<N>, o: &mut Outputs<N>) {
         let theta = self.theta(q);
         let theta_dot = self.theta(qd);
         let (b, d1, d2) = self.desired(theta);
-        let y = self.t * q - b;
+        o.theta = theta;
+        o.theta_dot = theta_dot;
+        o.s = self.phase(theta);
+        o.y = self.t * q - b;
+        o.y[N - 1] = 0.0;
         let c0 = self.t.row(N - 1);
-        let mut dy_dq = self.t;
-        for i in 0..N - 1 {
-            for j in 0..N {
-                dy_dq[(i, j)] -= d1[i] * c0[j];
-            }
-        }
+        let dy_dq = &mut o.dy_dq;
         for j in 0..N {
+            for i in 0..N - 1 {
+                dy_dq[(i, j)] = self.t[(i, j)] - d1[i] * c0[j];
+            }
             dy_dq[(N - 1, j)] = 0.0;
         }
-        let mut drift = -d2 * (theta_dot * theta_dot);
-        drift[N - 1] = 0.0;
-        let mut y = y;
-        y[N - 1] = 0.0;
-        Outputs {
-            theta,
-            theta_dot,
-            s: self.phase(theta),
-            y,
-            y_dot: dy_dq * qd,
-            dy_dq,
-            drift,
-        }
+        o.drift = -d2 * (theta_dot * theta_dot);
+        o.drift[N - 1] = 0.0;
+        o.y_dot = o.dy_dq * qd;
     }
 }

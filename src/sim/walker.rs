@@ -11,7 +11,7 @@
 
 use super::ark::{Ark548, SplitSystem};
 use super::ode::{DenseStep, Dopri5, Event, OdeError, Outcome, Tolerances};
-use crate::control::{nominal, ControlTerms, Controller};
+use crate::control::{nominal_into, ControlTerms, Controller};
 use crate::disturbance::{relocate, Attachment, Disturbance};
 use crate::gait::Gait;
 use crate::model::*;
@@ -213,6 +213,21 @@ pub struct LoopEval<const N: usize> {
     pub terms: ControlTerms<N>,
 }
 
+impl<const N: usize> LoopEval<N> {
+    /// All zeros: a buffer to evaluate into.
+    pub fn zeroed() -> Self {
+        LoopEval {
+            qdd: VecN::<N>::zeros(),
+            zdot: VecN::<N>::zeros(),
+            dhat_dot: VecN::<N>::zeros(),
+            u: VecN::<N>::zeros(),
+            d: VecN::<N>::zeros(),
+            dhat: VecN::<N>::zeros(),
+            terms: ControlTerms::zeroed(),
+        }
+    }
+}
+
 /// The closed loop at `(t, q, q̇, d̂)`: nominal control, compensation, disturbance, dynamics.
 /// `dhat` is the observer's estimate (ignored without an observer).
 #[allow(clippy::too_many_arguments)]
@@ -250,7 +265,6 @@ enum Observed<const N: usize> {
 }
 
 #[allow(clippy::too_many_arguments)]
-#[inline(always)]
 fn eval_loop<const N: usize>(
     ctrl: &Controller,
     model: &Model<N>,
@@ -263,12 +277,36 @@ fn eval_loop<const N: usize>(
     qd: &VecN<N>,
     observed: Observed<N>,
 ) -> Result<LoopEval<N>, String> {
+    let mut out = LoopEval::zeroed();
+    eval_loop_into(
+        ctrl, model, data, gait, cfg, attach, t, q, qd, observed, &mut out,
+    )?;
+    Ok(out)
+}
+
+/// The closed loop into a reused `out` (the integrator's hot path).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn eval_loop_into<const N: usize>(
+    ctrl: &Controller,
+    model: &Model<N>,
+    data: &mut Data<N>,
+    gait: &Gait<N>,
+    cfg: &LoopConfig<N>,
+    attach: &Attachment,
+    t: f64,
+    q: &VecN<N>,
+    qd: &VecN<N>,
+    observed: Observed<N>,
+    out: &mut LoopEval<N>,
+) -> Result<(), String> {
     let plain = Controller {
         saturate: false,
         ..ctrl.clone()
     };
-    let c = nominal(&plain, model, data, gait, q, qd).map_err(|e| e.to_string())?;
-    // `nominal` left the kinematics of q in `data`.
+    nominal_into(&plain, model, data, gait, q, qd, &mut out.terms).map_err(|e| e.to_string())?;
+    let c = &out.terms;
+    // `nominal_into` left the kinematics of q in `data`.
     let d = match &cfg.disturbance {
         Some(dist) => dist.generalised(model, data, attach, t),
         None => VecN::<N>::zeros(),
@@ -303,15 +341,13 @@ fn eval_loop<const N: usize>(
         }
         _ => (VecN::<N>::zeros(), VecN::<N>::zeros()),
     };
-    Ok(LoopEval {
-        qdd,
-        zdot,
-        dhat_dot,
-        u,
-        d,
-        dhat,
-        terms: c,
-    })
+    out.qdd = qdd;
+    out.zdot = zdot;
+    out.dhat_dot = dhat_dot;
+    out.u = u;
+    out.d = d;
+    out.dhat = dhat;
+    Ok(())
 }
 
 /// Simulate walking from `(q0, q̇0)` at the start of a step with the nominal controller.
@@ -428,6 +464,7 @@ pub fn simulate_loop<const N: usize>(
         m_frozen: MatN::<N>::identity(),
         factor: None,
         last: &last_eval,
+        scratch: LoopEval::zeroed(),
     };
 
     while t < settings.duration && fall.is_none() {
@@ -739,6 +776,7 @@ struct LoopRhs<'a, const N: usize> {
     factor: Option<(f64, MatN<N>)>,
     /// The last evaluation with `f_stiff` (the ARK's step ends), shared with the fall checks.
     last: &'a LastEval<N>,
+    scratch: LoopEval<N>,
 }
 
 /// The last closed-loop evaluation: time, `[q, q̇, ẽ]`, result.
@@ -753,7 +791,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         f_stiff: Option<&mut [f64]>,
     ) -> Result<(), String> {
         let (q, qd, err) = unpack::<N>(x);
-        let e = eval_loop(
+        eval_loop_into(
             self.ctrl,
             self.model,
             &mut self.data,
@@ -764,7 +802,9 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
             &q,
             &qd,
             Observed::Error(err),
+            &mut self.scratch,
         )?;
+        let e = &self.scratch;
         dx[..N].copy_from_slice(qd.as_slice());
         dx[N..2 * N].copy_from_slice(e.qdd.as_slice());
         if dx.len() == 3 * N {
@@ -786,7 +826,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
             self.m_frozen = e.terms.m;
             self.factor = None;
             // A step end: the fall checks will look at this state.
-            self.last.set(Some((t, [q, qd, err], e)));
+            self.last.set(Some((t, [q, qd, err], *e)));
         }
         Ok(())
     }

@@ -46,7 +46,7 @@ fn design_rabbit_push_aware() {
     black_box(design(&m, &start, &s).unwrap());
 }
 
-fn walk(rate: f64) {
+fn walk(bencher: divan::Bencher, rate: f64) {
     let m = rabbit();
     let g = shipped(&m);
     let zd = analyze(&m, &g, 0.0).unwrap();
@@ -56,44 +56,40 @@ fn walk(rate: f64) {
         output_rate: rate,
         ..SimSettings::default()
     };
-    let r = simulate(
-        &m,
-        &g,
-        &ctrl,
-        &zd.orbit_start().0,
-        &zd.orbit_start().1,
-        &s,
-        zd.step_time,
-    );
-    assert!(!r.fell);
-    black_box(r);
+    let (q0, qd0) = zd.orbit_start();
+    bencher.bench_local(|| {
+        let r = simulate(&m, &g, &ctrl, &q0, &qd0, &s, zd.step_time);
+        assert!(!r.fell);
+        black_box(r)
+    });
 }
 
-/// 10 s of walking on the shipped gait, rtol 1e-8, no recording.
+/// 10 s of walking on the shipped gait, rtol 1e-8, no recording (setup outside the timing).
 #[divan::bench(sample_count = 20)]
-fn walk_10s() {
-    walk(0.0);
+fn walk_10s(bencher: divan::Bencher) {
+    walk(bencher, 0.0);
 }
 
 /// The same with the 200 Hz time series recorded.
 #[divan::bench(sample_count = 20)]
-fn walk_10s_recorded() {
-    walk(200.0);
+fn walk_10s_recorded(bencher: divan::Bencher) {
+    walk(bencher, 200.0);
 }
 
-/// One 15 s NDOB push-recovery run (the paper's push, ε = 0.1), no recording.
+/// One 15 s NDOB push-recovery run (the paper's push, ε = 0.1), no recording. The model, gait
+/// and zero-dynamics analysis are prepared once, outside the timing (≈ 1.5 ms).
 #[divan::bench(sample_count = 10)]
-fn ndob_push_run_15s() {
-    ndob_push_run(hzd_ndob::sim::walker::Integrator::Auto);
+fn ndob_push_run_15s(bencher: divan::Bencher) {
+    ndob_push_run(bencher, hzd_ndob::sim::walker::Integrator::Auto);
 }
 
 /// The same run with explicit DOPRI5 (held to ~1 ms steps by the observer's fast decay).
 #[divan::bench(sample_count = 10)]
-fn ndob_push_run_15s_dopri5() {
-    ndob_push_run(hzd_ndob::sim::walker::Integrator::Dopri5);
+fn ndob_push_run_15s_dopri5(bencher: divan::Bencher) {
+    ndob_push_run(bencher, hzd_ndob::sim::walker::Integrator::Dopri5);
 }
 
-fn ndob_push_run(integrator: hzd_ndob::sim::walker::Integrator) {
+fn ndob_push_run(bencher: divan::Bencher, integrator: hzd_ndob::sim::walker::Integrator) {
     use hzd_ndob::disturbance::{Disturbance, Profile};
     use hzd_ndob::observer::{nu2_over_gait, JumpMap, Ndob};
     use hzd_ndob::sim::walker::{simulate_loop, Compensation, LoopConfig};
@@ -116,7 +112,9 @@ fn ndob_push_run(integrator: hzd_ndob::sim::walker::Integrator) {
         ..SimSettings::default()
     };
     let (q0, qd0) = zd.orbit_start();
-    let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time);
-    assert!(!r.fell);
-    black_box(r);
+    bencher.bench_local(|| {
+        let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time);
+        assert!(!r.fell);
+        black_box(r)
+    });
 }

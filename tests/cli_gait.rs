@@ -115,11 +115,14 @@ fn simulate_writes_its_outputs_and_matches_the_prediction() {
     );
     let ts = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
     assert_eq!(ts.lines().count(), 1 + 1001, "200 Hz for 5 s, both ends");
-    assert!(ts
-        .lines()
-        .next()
-        .unwrap()
-        .starts_with("t,step,theta,theta_dot,q_stance_pivot"));
+    let head = ts.lines().next().unwrap();
+    assert!(head.starts_with("t,step,theta,theta_dot,q_stance_pivot"));
+    assert!(head.ends_with("ed_swing_knee,force_x,force_z"), "{head}");
+    let columns = head.split(',').count();
+    for (i, line) in ts.lines().enumerate().skip(1) {
+        assert_eq!(line.split(',').count(), columns, "row {i}: {line}");
+        assert!(line.split(',').all(|v| !v.is_empty() && !v.contains("NaN")));
+    }
     let imp = std::fs::read_to_string(dir.join("impacts.csv")).unwrap();
     assert_eq!(
         imp.lines().count() - 1,

@@ -40,7 +40,8 @@ fn create(path: &Path) -> std::io::Result<std::io::BufWriter<std::fs::File>> {
 }
 
 /// The time series at the fixed output rate: `t, step, theta, theta_dot, q_*, qd_*, u_*, y_*,
-/// yd_*, grf_t, grf_n, hip_x, hip_z, d_*, dhat_*, force_x, force_z` (joint names in the headers).
+/// yd_*, grf_t, grf_n, hip_x, hip_z, d_*, dhat_*, ed_*, force_x, force_z` (joint names in the
+/// headers; `ed = d̂ − d`, the observer's error, 0 without an observer).
 pub fn write_timeseries<const N: usize>(
     path: &Path,
     joints: &[String],
@@ -61,6 +62,7 @@ pub fn write_timeseries<const N: usize>(
     head.extend(["grf_t", "grf_n", "hip_x", "hip_z"].map(String::from));
     head.extend(joints.iter().map(|j| format!("d_{j}")));
     head.extend(joints.iter().map(|j| format!("dhat_{j}")));
+    head.extend(joints.iter().map(|j| format!("ed_{j}")));
     head.extend(["force_x", "force_z"].map(String::from));
     writeln!(f, "{}", head.join(","))?;
     for s in &r.samples {
@@ -80,6 +82,15 @@ pub fn write_timeseries<const N: usize>(
                 .iter()
                 .map(|v| format!("{v:.6}")),
         );
+        let ed = s.dhat - s.d;
+        row.extend(
+            s.d.iter()
+                .chain(s.dhat.iter())
+                .chain(ed.iter())
+                .chain(s.force.iter())
+                .map(|v| format!("{v:.6e}")),
+        );
+        debug_assert_eq!(row.len(), head.len());
         writeln!(f, "{}", row.join(","))?;
     }
     f.flush()

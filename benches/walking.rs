@@ -101,9 +101,9 @@ fn ndob_push_run(bencher: divan::Bencher, integrator: hzd_ndob::sim::walker::Int
         compensation: Compensation::Ndob(
             Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap(),
         ),
-        disturbance: Some(
+        disturbances: vec![
             Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap(),
-        ),
+        ],
     };
     let s = SimSettings {
         duration: 15.0,

@@ -25,7 +25,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ] {
         let cfg = LoopConfig {
             compensation,
-            disturbance: Some(push.clone()),
+            disturbances: vec![push.clone()],
         };
         cfg.validate()?;
         let settings = SimSettings {

@@ -113,7 +113,7 @@ fn swing_phase_estimate_dynamics() {
     let push = Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap();
     let cfg = LoopConfig {
         compensation: Compensation::Ndob(o),
-        disturbance: Some(push.clone()),
+        disturbances: vec![push.clone()],
     };
     let ctrl = Controller::from_time_constant(0.1).unwrap();
     let s = SimSettings {
@@ -133,7 +133,7 @@ fn swing_phase_estimate_dynamics() {
     );
     assert!(!r.fell);
     let mut data = Data::new(&m);
-    let at = push.attachment(&m);
+    let at = [push.start(&m)];
     for smp in r.samples.iter().filter(|x| x.t > 2.2) {
         let e = closed_loop_eval(
             &ctrl, &m, &mut data, &g, &cfg, &at, smp.t, &smp.q, &smp.qd, &smp.dhat,
@@ -183,7 +183,7 @@ fn invalid_observer_settings_are_refused() {
     .unwrap();
     let cfg = LoopConfig {
         compensation: Compensation::Ndob(Ndob::new(0.1, 30.0, JumpMap::Paper).unwrap()),
-        disturbance: Some(step),
+        disturbances: vec![step],
     };
     let e = cfg.validate().unwrap_err().to_string();
     assert!(e.contains("jumps at t = 2.2") && e.contains("DH1"), "{e}");
@@ -221,7 +221,7 @@ fn sustained_push_limit_of_the_zero_dynamics_holds_in_simulation() {
         .unwrap();
         let cfg = LoopConfig {
             compensation: Compensation::Ndob(o),
-            disturbance: Some(push),
+            disturbances: vec![push],
         };
         let s = SimSettings {
             duration: 30.0,
@@ -263,6 +263,7 @@ fn constant_actuated_disturbance_is_rejected_completely() {
             end: 1.5,
             magnitude: 1.0,
         },
+        onset: Onset::Time,
     };
     let s = SimSettings {
         duration: 10.0,
@@ -272,7 +273,7 @@ fn constant_actuated_disturbance_is_rejected_completely() {
     let go = |comp| {
         let cfg = LoopConfig {
             compensation: comp,
-            disturbance: Some(d.clone()),
+            disturbances: vec![d.clone()],
         };
         simulate_loop(
             &m,
@@ -378,11 +379,13 @@ fn disturbance_rate_matches_finite_differences() {
             frame: m.frame_id(name).unwrap(),
             direction: nalgebra::Vector2::new(0.6, -0.8),
             profile: profile.clone(),
+            onset: Onset::Time,
         })
         .collect();
     dists.push(Disturbance::Generalised {
         vector: VecN::<5>::from_column_slice(&[0.5, -1.0, 2.0, 0.0, 1.5]),
         profile,
+        onset: Onset::Time,
     });
     let mut data = Data::new(&m);
     let mut worst: f64 = 0.0;
@@ -419,9 +422,9 @@ fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
         compensation: Compensation::Ndob(
             Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap(),
         ),
-        disturbance: Some(
+        disturbances: vec![
             Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap(),
-        ),
+        ],
     };
     let (q0, qd0) = zd.orbit_start();
     let run = |integrator| {
@@ -462,14 +465,15 @@ fn the_estimate_starts_at_zero_under_a_disturbance_present_at_t0() {
         compensation: Compensation::Ndob(
             Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap(),
         ),
-        disturbance: Some(Disturbance::Generalised {
+        disturbances: vec![Disturbance::Generalised {
             vector: VecN::<5>::from_column_slice(&[0.0, 2.0, -1.0, 0.5, 0.0]),
             profile: Profile::Ramp {
                 start: -1.0,
                 end: 100.0,
                 magnitude: 101.0,
             },
-        }),
+            onset: Onset::Time,
+        }],
     };
     let s = SimSettings {
         duration: 0.05,
@@ -482,4 +486,154 @@ fn the_estimate_starts_at_zero_under_a_disturbance_present_at_t0() {
     assert_eq!(first.t, 0.0);
     assert!(first.d.amax() > 1.0, "{}", first.d);
     assert!(first.dhat.amax() < 1e-12, "d̂(0) = {}", first.dhat);
+}
+
+/// Two pushes on the same point act as one with the summed profile.
+#[test]
+fn disturbances_add_up() {
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
+    let a = Profile::paper_push(-4.0);
+    let b = Profile::Ramp {
+        start: 1.0,
+        end: 2.5,
+        magnitude: -3.0,
+    };
+    let s = SimSettings {
+        duration: 4.0,
+        output_rate: 0.0,
+        ..SimSettings::default()
+    };
+    let (q0, qd0) = zd.orbit_start();
+    let run = |dists: Vec<Disturbance<5>>| {
+        let cfg = LoopConfig {
+            compensation: Compensation::Ndob(o),
+            disturbances: dists,
+        };
+        cfg.validate().unwrap();
+        simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time)
+    };
+    let two = run(vec![
+        Disturbance::horizontal_force(&m, "hip", a.clone()).unwrap(),
+        Disturbance::horizontal_force(&m, "hip", b.clone()).unwrap(),
+    ]);
+    let one = run(vec![Disturbance::horizontal_force(
+        &m,
+        "hip",
+        Profile::Sum { parts: vec![a, b] },
+    )
+    .unwrap()]);
+    assert_eq!(two.steps, one.steps);
+    assert!(two.steps >= 6);
+    assert!(
+        (two.final_q - one.final_q).amax() < 1e-7,
+        "{}",
+        (two.final_q - one.final_q).amax()
+    );
+    assert_eq!(two.onsets, vec![Some(0.0), Some(0.0)]);
+}
+
+/// A push timed by step and phase starts when that step reaches that phase (and not before);
+/// one timed from phase 0 starts at the impact that begins its step.
+#[test]
+fn phase_timed_pushes_start_at_their_step_and_phase() {
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
+    let pulse = Profile::Trapezoid {
+        start: 0.0,
+        full: 0.05,
+        hold_end: 0.15,
+        end: 0.2,
+        magnitude: -15.0,
+    };
+    let hip = m.frame_id("hip").unwrap();
+    let push = |onset| Disturbance::Force {
+        frame: hip,
+        direction: nalgebra::Vector2::new(1.0, 0.0),
+        profile: pulse.clone(),
+        onset,
+    };
+    let cfg = LoopConfig {
+        compensation: Compensation::Ndob(o),
+        disturbances: vec![
+            push(Onset::Phase {
+                step: 3,
+                phase: 0.4,
+            }),
+            push(Onset::Phase {
+                step: 5,
+                phase: 0.0,
+            }),
+            push(Onset::Phase {
+                step: 1000,
+                phase: 0.5,
+            }),
+        ],
+    };
+    cfg.validate().unwrap();
+    let s = SimSettings {
+        duration: 4.0,
+        output_rate: 1000.0,
+        ..SimSettings::default()
+    };
+    let (q0, qd0) = zd.orbit_start();
+    let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time);
+    assert!(!r.fell, "{:?}", r.fall_reason);
+    let t3 = r.onsets[0].expect("step 3 reached phase 0.4");
+    // Step 3 runs from the 2nd impact to the 3rd.
+    assert!(t3 > r.impacts[1].t && t3 < r.impacts[2].t);
+    let t5 = r.onsets[1].expect("step 5 started");
+    assert!(
+        (t5 - r.impacts[3].t).abs() < 1e-12,
+        "{t5} vs {}",
+        r.impacts[3].t
+    );
+    assert_eq!(r.onsets[2], None);
+    // The phase at the onset, from the dense output around it.
+    let near: Vec<_> = r
+        .samples
+        .iter()
+        .filter(|x| (x.t - t3).abs() < 2e-3)
+        .collect();
+    for x in &near {
+        let s = g.phase(x.theta);
+        assert!((s - 0.4) * (x.t - t3) >= -1e-9, "phase {s} at t = {}", x.t);
+    }
+    // No force before the first onset, the pulse's shape after it.
+    for x in &r.samples {
+        let tl = x.t - t3;
+        let expect = if x.t < t5 || x.t > t5 + 0.2 {
+            pulse.value(tl)
+        } else {
+            pulse.value(tl) + pulse.value(x.t - t5)
+        };
+        assert!(
+            (x.force[0] - expect).abs() < 1e-9,
+            "t {}: {} vs {expect}",
+            x.t,
+            x.force[0]
+        );
+    }
+    // With an observer a phase-timed jump is allowed only at phase 0 (an impact).
+    let step = |phase| LoopConfig::<5> {
+        compensation: Compensation::Ndob(o),
+        disturbances: vec![Disturbance::Force {
+            frame: hip,
+            direction: nalgebra::Vector2::new(1.0, 0.0),
+            profile: Profile::Step {
+                time: 0.0,
+                magnitude: -2.0,
+            },
+            onset: Onset::Phase { step: 2, phase },
+        }],
+    };
+    assert!(step(0.0).validate().is_ok());
+    let e = step(0.3).validate().unwrap_err().to_string();
+    assert!(e.contains("DH1"), "{e}");
 }

@@ -113,15 +113,12 @@ pub fn output_error_residual<const N: usize>(
 ) -> f64 {
     let mut data = Data::new(model);
     let mut worst: f64 = 0.0;
-    let attach0 = cfg.disturbance.as_ref().map(|d| d.attachment(model));
+    // The points of application at the start: right for the hip, which the leg swap does not
+    // move (the check is for the paper's push, timed in simulation time).
+    let active: Vec<_> = cfg.disturbances.iter().map(|d| d.start(model)).collect();
     for s in &r.samples {
-        // The point of application after as many leg swaps as steps (the hip: unchanged).
-        let at = attach0.unwrap_or(crate::disturbance::Attachment {
-            body: 0,
-            offset: nalgebra::Vector2::zeros(),
-        });
         let Ok(e) = closed_loop_eval(
-            ctrl, model, &mut data, gait, cfg, &at, s.t, &s.q, &s.qd, &s.dhat,
+            ctrl, model, &mut data, gait, cfg, &active, s.t, &s.q, &s.qd, &s.dhat,
         ) else {
             continue;
         };
@@ -181,15 +178,7 @@ pub fn run_paper<const N: usize>(
     let mut ids = Identities::default();
     let cfgs: Vec<(&str, LoopConfig<N>)> = runs
         .into_iter()
-        .map(|(name, compensation, disturbance)| {
-            (
-                name,
-                LoopConfig {
-                    compensation,
-                    disturbance,
-                },
-            )
-        })
+        .map(|(name, compensation, disturbance)| (name, LoopConfig::new(compensation, disturbance)))
         .collect();
     for (_, cfg) in &cfgs {
         cfg.validate()?;
@@ -261,7 +250,7 @@ pub fn compare_jump_maps<const N: usize>(
     for jump in jumps {
         cfgs.push(LoopConfig {
             compensation: Compensation::Ndob(Ndob::new(s.eps, nu2, jump)?),
-            disturbance: Some(push.clone()),
+            disturbances: vec![push.clone()],
         });
     }
     let (q0, qd0) = zd.orbit_start();

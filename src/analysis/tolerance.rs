@@ -54,11 +54,11 @@ pub fn survives<const N: usize>(
     let hip = model.frames[model.hip].name.clone();
     let cfg = LoopConfig {
         compensation,
-        disturbance: Some(Disturbance::horizontal_force(
+        disturbances: vec![Disturbance::horizontal_force(
             model,
             &hip,
             Profile::paper_push(force),
-        )?),
+        )?],
     };
     let s = SimSettings {
         duration: 15.0,

@@ -265,6 +265,17 @@ impl Profile {
     }
 }
 
+/// When a disturbance's profile clock starts.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Onset {
+    /// The profile's times are simulation times.
+    #[default]
+    Time,
+    /// The profile's times count from the instant step `step` (1 = the run's first step)
+    /// reaches the normalised gait phase `phase` ∈ [0, 1) (0: at the impact that starts it).
+    Phase { step: usize, phase: f64 },
+}
+
 /// Where a disturbance acts.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Disturbance<const N: usize> {
@@ -273,9 +284,77 @@ pub enum Disturbance<const N: usize> {
         frame: usize,
         direction: Vector2<f64>,
         profile: Profile,
+        onset: Onset,
     },
     /// A generalised force `vector · profile(t)` on the joints.
-    Generalised { vector: VecN<N>, profile: Profile },
+    Generalised {
+        vector: VecN<N>,
+        profile: Profile,
+        onset: Onset,
+    },
+}
+
+/// A disturbance's state during a run: the body point it acts on now, and the simulation time
+/// its profile's clock started (`None`: not yet, it is zero).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Active {
+    pub at: Attachment,
+    pub t_on: Option<f64>,
+}
+
+impl Active {
+    /// The profile's time at simulation time t (`None` before the onset).
+    pub fn local_time(&self, t: f64) -> Option<f64> {
+        self.t_on.map(|t0| t - t0)
+    }
+}
+
+/// The sum of the disturbances `d(t, q)`; `data` must hold the kinematics of q.
+pub fn total<const N: usize>(
+    dists: &[Disturbance<N>],
+    active: &[Active],
+    model: &Model<N>,
+    data: &Data<N>,
+    t: f64,
+) -> VecN<N> {
+    let mut d = VecN::<N>::zeros();
+    for (dist, a) in dists.iter().zip(active) {
+        if let Some(tl) = a.local_time(t) {
+            d += dist.generalised(model, data, &a.at, tl);
+        }
+    }
+    d
+}
+
+/// The sum of the disturbances' rates `ḋ(t, q, q̇)`; `data` must hold the kinematics of q.
+pub fn total_rate<const N: usize>(
+    dists: &[Disturbance<N>],
+    active: &[Active],
+    model: &Model<N>,
+    data: &Data<N>,
+    t: f64,
+    qd: &VecN<N>,
+) -> VecN<N> {
+    let mut d = VecN::<N>::zeros();
+    for (dist, a) in dists.iter().zip(active) {
+        if let Some(tl) = a.local_time(t) {
+            d += dist.generalised_rate(model, data, &a.at, tl, qd);
+        }
+    }
+    d
+}
+
+/// The sum of the external forces (world frame) at simulation time t.
+pub fn total_force<const N: usize>(
+    dists: &[Disturbance<N>],
+    active: &[Active],
+    t: f64,
+) -> Vector2<f64> {
+    dists
+        .iter()
+        .zip(active)
+        .filter_map(|(d, a)| a.local_time(t).map(|tl| d.force(tl)))
+        .sum()
 }
 
 /// The body point a force acts on; relocated at each leg swap so that it stays on the same
@@ -316,6 +395,7 @@ impl<const N: usize> Disturbance<N> {
             frame: f,
             direction: Vector2::new(1.0, 0.0),
             profile,
+            onset: Onset::Time,
         })
     }
 
@@ -324,6 +404,23 @@ impl<const N: usize> Disturbance<N> {
             Disturbance::Force { profile, .. } | Disturbance::Generalised { profile, .. } => {
                 profile
             }
+        }
+    }
+
+    pub fn onset(&self) -> Onset {
+        match self {
+            Disturbance::Force { onset, .. } | Disturbance::Generalised { onset, .. } => *onset,
+        }
+    }
+
+    /// Its state at the start of a run.
+    pub fn start(&self, model: &Model<N>) -> Active {
+        Active {
+            at: self.attachment(model),
+            t_on: match self.onset() {
+                Onset::Time => Some(0.0),
+                Onset::Phase { .. } => None,
+            },
         }
     }
 
@@ -369,7 +466,9 @@ impl<const N: usize> Disturbance<N> {
                 }
                 point_jacobian(model, data, at.body, &at.position(data)).transpose() * f
             }
-            Disturbance::Generalised { vector, profile } => vector * profile.value(t),
+            Disturbance::Generalised {
+                vector, profile, ..
+            } => vector * profile.value(t),
         }
     }
 }
@@ -415,7 +514,9 @@ impl<const N: usize> Disturbance<N> {
                 }
                 out
             }
-            Disturbance::Generalised { vector, profile } => vector * profile.rate(t),
+            Disturbance::Generalised {
+                vector, profile, ..
+            } => vector * profile.rate(t),
         }
     }
 }

@@ -12,12 +12,15 @@
 use super::ark::{Ark548, SplitSystem};
 use super::ode::{DenseStep, Dopri5, Event, OdeError, Outcome, Tolerances};
 use crate::control::{nominal_into, ControlTerms, Controller};
-use crate::disturbance::{relocate, Attachment, Disturbance};
+use crate::disturbance::{
+    relocate, total, total_force, total_rate, Active, Attachment, Disturbance, DisturbanceError,
+    Onset,
+};
 use crate::gait::Gait;
 use crate::model::*;
 use crate::observer::{JumpMap, Ndob};
 use nalgebra::Vector2;
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 
 /// How the nominal controller is complemented.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,22 +33,62 @@ pub enum Compensation {
     Ideal,
 }
 
-/// The closed loop beyond the nominal controller: compensation and disturbance.
+/// The closed loop beyond the nominal controller: compensation and disturbances (summed).
 #[derive(Debug, Clone)]
 pub struct LoopConfig<const N: usize> {
     pub compensation: Compensation,
-    pub disturbance: Option<Disturbance<N>>,
+    pub disturbances: Vec<Disturbance<N>>,
 }
 
 impl<const N: usize> LoopConfig<N> {
-    /// DH1: with an observer, the disturbance may jump only at impacts.
-    pub fn validate(&self) -> Result<(), crate::disturbance::DisturbanceError> {
-        if let Some(d) = &self.disturbance {
-            d.profile().validate()?;
-            if matches!(self.compensation, Compensation::Ndob(_)) {
-                if let Some(t) = d.profile().jumps().first() {
-                    return Err(crate::disturbance::DisturbanceError::JumpsMidStep(*t));
+    /// One disturbance (or none).
+    pub fn new(compensation: Compensation, disturbance: Option<Disturbance<N>>) -> Self {
+        LoopConfig {
+            compensation,
+            disturbances: disturbance.into_iter().collect(),
+        }
+    }
+
+    /// Check the profiles, and DH1: with an observer a disturbance may jump only at impacts
+    /// (a phase-timed one may start with a jump when its phase is 0, i.e. at an impact).
+    pub fn validate(&self) -> Result<(), DisturbanceError> {
+        let ndob = matches!(self.compensation, Compensation::Ndob(_));
+        for d in &self.disturbances {
+            let p = d.profile();
+            p.validate()?;
+            if let Onset::Phase { step, phase } = d.onset() {
+                if step == 0 || !(0.0..1.0).contains(&phase) {
+                    return Err(DisturbanceError::Profile(format!(
+                        "onset step {step} phase {phase}: steps count from 1, the phase is in [0, 1)"
+                    )));
                 }
+            }
+            if !ndob {
+                continue;
+            }
+            let at_impact = matches!(d.onset(), Onset::Phase { phase, .. } if phase == 0.0);
+            let mid_step_jump = match d.onset() {
+                Onset::Time => p.jumps().first().copied(),
+                Onset::Phase { .. } => p
+                    .jumps()
+                    .into_iter()
+                    .find(|&t| !(at_impact && t == 0.0))
+                    .or_else(|| (!at_impact && p.value(0.0) != 0.0).then_some(0.0)),
+            };
+            if let Some(t) = mid_step_jump {
+                return Err(DisturbanceError::JumpsMidStep(t));
+            }
+        }
+        if let Compensation::Ndob(o) = self.compensation {
+            if o.jump == JumpMap::ForceReestimate
+                && !self
+                    .disturbances
+                    .iter()
+                    .any(|d| matches!(d, Disturbance::Force { .. }))
+            {
+                return Err(DisturbanceError::Profile(
+                    "the force-re-estimating jump map needs a force disturbance (its point of application)".into(),
+                ));
             }
         }
         Ok(())
@@ -56,7 +99,7 @@ impl<const N: usize> Default for LoopConfig<N> {
     fn default() -> Self {
         LoopConfig {
             compensation: Compensation::None,
-            disturbance: None,
+            disturbances: Vec::new(),
         }
     }
 }
@@ -177,20 +220,38 @@ pub struct SimResult<const N: usize> {
     pub distance: f64,
     pub average_speed: f64,
     pub rhs_evaluations: usize,
+    /// When each disturbance's profile clock started (`None`: its onset was never reached).
+    pub onsets: Vec<Option<f64>>,
     /// State at the end: after the last impact's relabelling if the run stopped on an impact.
     pub final_q: VecN<N>,
     pub final_qd: VecN<N>,
 }
 
+/// The switching surface (swing-foot height), or, while a phase-timed disturbance waits for
+/// its onset, the earlier of touch-down and `θ` reaching `onset_theta` (`min` of the two).
 struct SwingFoot<'a, const N: usize> {
     model: &'a Model<N>,
+    gait: &'a Gait<N>,
     data: Data<N>,
+    onset_theta: Option<f64>,
+}
+
+impl<const N: usize> SwingFoot<'_, N> {
+    /// `(swing-foot height, θ_onset − θ)` at a state.
+    fn parts(&mut self, x: &[f64]) -> (f64, f64) {
+        let q = VecN::<N>::from_column_slice(&x[..N]);
+        let h = swing_foot(self.model, &mut self.data, &q)[1];
+        let g = self
+            .onset_theta
+            .map_or(f64::INFINITY, |th| th - self.gait.theta(&q));
+        (h, g)
+    }
 }
 
 impl<const N: usize> Event for SwingFoot<'_, N> {
     fn value(&mut self, _t: f64, x: &[f64]) -> f64 {
-        let q = VecN::<N>::from_column_slice(&x[..N]);
-        swing_foot(self.model, &mut self.data, &q)[1]
+        let (h, g) = self.parts(x);
+        h.min(g)
     }
     /// Two touch-downs less than 2 ms apart are not a walking motion: sample steps at 2 ms.
     fn resolution(&self) -> f64 {
@@ -237,7 +298,7 @@ pub fn closed_loop_eval<const N: usize>(
     data: &mut Data<N>,
     gait: &Gait<N>,
     cfg: &LoopConfig<N>,
-    attach: &Attachment,
+    active: &[Active],
     t: f64,
     q: &VecN<N>,
     qd: &VecN<N>,
@@ -249,7 +310,7 @@ pub fn closed_loop_eval<const N: usize>(
         data,
         gait,
         cfg,
-        attach,
+        active,
         t,
         q,
         qd,
@@ -271,7 +332,7 @@ fn eval_loop<const N: usize>(
     data: &mut Data<N>,
     gait: &Gait<N>,
     cfg: &LoopConfig<N>,
-    attach: &Attachment,
+    active: &[Active],
     t: f64,
     q: &VecN<N>,
     qd: &VecN<N>,
@@ -279,7 +340,7 @@ fn eval_loop<const N: usize>(
 ) -> Result<LoopEval<N>, String> {
     let mut out = LoopEval::zeroed();
     eval_loop_into(
-        ctrl, model, data, gait, cfg, attach, t, q, qd, observed, &mut out,
+        ctrl, model, data, gait, cfg, active, t, q, qd, observed, &mut out,
     )?;
     Ok(out)
 }
@@ -293,7 +354,7 @@ fn eval_loop_into<const N: usize>(
     data: &mut Data<N>,
     gait: &Gait<N>,
     cfg: &LoopConfig<N>,
-    attach: &Attachment,
+    active: &[Active],
     t: f64,
     q: &VecN<N>,
     qd: &VecN<N>,
@@ -307,10 +368,7 @@ fn eval_loop_into<const N: usize>(
     nominal_into(&plain, model, data, gait, q, qd, &mut out.terms).map_err(|e| e.to_string())?;
     let c = &out.terms;
     // `nominal_into` left the kinematics of q in `data`.
-    let d = match &cfg.disturbance {
-        Some(dist) => dist.generalised(model, data, attach, t),
-        None => VecN::<N>::zeros(),
-    };
+    let d = total(&cfg.disturbances, active, model, data, t);
     let (dhat, comp) = match cfg.compensation {
         Compensation::None => (VecN::<N>::zeros(), None),
         Compensation::Ndob(_) => {
@@ -394,18 +452,30 @@ pub fn simulate_loop<const N: usize>(
     let mut x = vec![0.0; dim];
     x[..N].copy_from_slice(q0.as_slice());
     x[N..2 * N].copy_from_slice(qd0.as_slice());
-    let attach = Cell::new(match &cfg.disturbance {
-        Some(d) => d.attachment(model),
-        None => Attachment {
-            body: 0,
-            offset: Vector2::zeros(),
-        },
-    });
+    // Each disturbance's point of application and clock; those timed from phase 0 of step 1
+    // start now.
+    let active = RefCell::new(
+        cfg.disturbances
+            .iter()
+            .map(|d| {
+                let mut a = d.start(model);
+                if d.onset()
+                    == (Onset::Phase {
+                        step: 1,
+                        phase: 0.0,
+                    })
+                {
+                    a.t_on = Some(0.0);
+                }
+                a
+            })
+            .collect::<Vec<Active>>(),
+    );
     // d̂(0) = 0, i.e. the estimation error starts at ẽ(0) = −d(0, q0).
-    if let (Some(_), Some(dist)) = (ndob, &cfg.disturbance) {
+    if ndob.is_some() {
         let mut d = Data::new(model);
         forward_kinematics(model, &mut d, q0);
-        let d0 = dist.generalised(model, &d, &attach.get(), 0.0);
+        let d0 = total(&cfg.disturbances, &active.borrow(), model, &d, 0.0);
         x[2 * N..].copy_from_slice((-d0).as_slice());
     }
     let use_ark = match settings.integrator {
@@ -423,7 +493,9 @@ pub fn simulate_loop<const N: usize>(
     let mut obs_data = Data::new(model);
     let mut event = SwingFoot {
         model,
+        gait,
         data: Data::new(model),
+        onset_theta: None,
     };
     let hip_stand = {
         let mut d = Data::new(model);
@@ -460,7 +532,7 @@ pub fn simulate_loop<const N: usize>(
         data: Data::new(model),
         gait,
         cfg,
-        attach: &attach,
+        active: &active,
         m_frozen: MatN::<N>::identity(),
         factor: None,
         last: &last_eval,
@@ -471,7 +543,22 @@ pub fn simulate_loop<const N: usize>(
         let mut reason: Option<(f64, String)> = None;
         let cur_step = step;
         let cur_foot = foot_x;
-        let at = attach.get();
+        // The earliest pending phase-timed onset of this step (phase 0 ones start at impacts).
+        event.onset_theta = cfg
+            .disturbances
+            .iter()
+            .zip(active.borrow().iter())
+            .filter_map(|(d, a)| match d.onset() {
+                Onset::Phase { step: k, phase }
+                    if a.t_on.is_none() && k == step + 1 && phase > 0.0 =>
+                {
+                    Some(gait.theta_plus + phase * (gait.theta_minus - gait.theta_plus))
+                }
+                _ => None,
+            })
+            .reduce(f64::min);
+        let act = active.borrow().clone();
+        let at = &act[..];
         let mut observer = |s: &DenseStep| -> bool {
             // Record at the fixed output rate.
             while next_out <= s.t1 + 1e-12 && next_out <= settings.duration + 1e-12 {
@@ -483,17 +570,13 @@ pub fn simulate_loop<const N: usize>(
                     &mut obs_data,
                     gait,
                     cfg,
-                    &at,
+                    at,
                     next_out,
                     &q,
                     &qd,
                     Observed::Error(dhat),
                 ) {
-                    let force = cfg
-                        .disturbance
-                        .as_ref()
-                        .map(|d| d.force(next_out))
-                        .unwrap_or_default();
+                    let force = total_force(&cfg.disturbances, at, next_out);
                     let grf = stance_force(model, &mut obs_data, &q, &qd, &e.qdd) - force;
                     forward_kinematics(model, &mut obs_data, &q);
                     let hip = frame_position(model, &obs_data, model.hip);
@@ -531,7 +614,7 @@ pub fn simulate_loop<const N: usize>(
                 gait,
                 ctrl,
                 cfg,
-                &at,
+                at,
                 s.t1,
                 &q,
                 &qd,
@@ -599,6 +682,22 @@ pub fn simulate_loop<const N: usize>(
                 }
                 if let Outcome::Event { .. } = outcome {
                     let (q, qd, err_minus) = unpack(&x);
+                    let (height, to_onset) = event.parts(&x);
+                    if to_onset <= height {
+                        // A phase-timed disturbance starts here (its profile is 0 at its start
+                        // with an observer, so ẽ is continuous); the step goes on.
+                        let th = gait.theta(&q);
+                        for (d, a) in cfg.disturbances.iter().zip(active.borrow_mut().iter_mut()) {
+                            if let Onset::Phase { step: k, phase } = d.onset() {
+                                let target =
+                                    gait.theta_plus + phase * (gait.theta_minus - gait.theta_plus);
+                                if a.t_on.is_none() && k == step + 1 && target <= th + 1e-9 {
+                                    a.t_on = Some(te);
+                                }
+                            }
+                        }
+                        continue;
+                    }
                     let foot = swing_foot(model, &mut obs_data, &q);
                     let s = gait.phase(gait.theta(&q));
                     if foot[0] <= 0.0 || s < 0.5 {
@@ -618,7 +717,7 @@ pub fn simulate_loop<const N: usize>(
                         &mut obs_data,
                         gait,
                         cfg,
-                        &attach.get(),
+                        at,
                         te,
                         &q,
                         &qd,
@@ -644,34 +743,57 @@ pub fn simulate_loop<const N: usize>(
                                 ));
                                 break;
                             }
-                            // The observer's jump and the disturbance's new point of application.
-                            let new_attach =
-                                relocate(model, &mut obs_data, &attach.get(), &q, &r.q_plus);
+                            // The disturbances' new points of application (and the clocks of
+                            // those timed from phase 0 of the step that starts now), and the
+                            // observer's jump.
+                            let mut new_active = act.clone();
+                            for (d, a) in cfg.disturbances.iter().zip(new_active.iter_mut()) {
+                                if let Disturbance::Force { .. } = d {
+                                    a.at = relocate(model, &mut obs_data, &a.at, &q, &r.q_plus);
+                                }
+                                if a.t_on.is_none()
+                                    && d.onset()
+                                        == (Onset::Phase {
+                                            step: step + 2,
+                                            phase: 0.0,
+                                        })
+                                {
+                                    a.t_on = Some(te);
+                                }
+                            }
+                            let first_force = cfg
+                                .disturbances
+                                .iter()
+                                .position(|d| matches!(d, Disturbance::Force { .. }));
                             let dhat_plus = match ndob {
                                 None => VecN::<N>::zeros(),
                                 Some(o) => match o.jump {
                                     JumpMap::Paper | JumpMap::Continuous => {
                                         o.jump(&dhat_minus, &qd, &r.qd_plus)
                                     }
-                                    JumpMap::ForceReestimate => reestimate(
-                                        model,
-                                        &mut obs_data,
-                                        &attach.get(),
-                                        &new_attach,
-                                        &q,
-                                        &r.q_plus,
-                                        &dhat_minus,
-                                    ),
+                                    JumpMap::ForceReestimate => match first_force {
+                                        Some(i) => reestimate(
+                                            model,
+                                            &mut obs_data,
+                                            &act[i].at,
+                                            &new_active[i].at,
+                                            &q,
+                                            &r.q_plus,
+                                            &dhat_minus,
+                                        ),
+                                        // (validated away: there is no point to estimate at)
+                                        None => o.jump(&dhat_minus, &qd, &r.qd_plus),
+                                    },
                                 },
                             };
-                            attach.set(new_attach);
+                            *active.borrow_mut() = new_active;
                             let after = closed_loop_eval(
                                 ctrl,
                                 model,
                                 &mut obs_data,
                                 gait,
                                 cfg,
-                                &new_attach,
+                                &active.borrow(),
                                 te,
                                 &r.q_plus,
                                 &r.qd_plus,
@@ -723,6 +845,7 @@ pub fn simulate_loop<const N: usize>(
         forward_kinematics(model, &mut obs_data, &final_q);
         foot_x + frame_position(model, &obs_data, model.hip)[0] - hip_x0
     };
+    let onsets = active.borrow().iter().map(|a| a.t_on).collect();
     SimResult {
         final_q,
         final_qd,
@@ -735,6 +858,7 @@ pub fn simulate_loop<const N: usize>(
         steps: step,
         distance,
         average_speed: if t > 0.0 { distance / t } else { 0.0 },
+        onsets,
         rhs_evaluations: match &stepper {
             Stepper::Dopri(o) => o.evaluations,
             Stepper::Ark(o) => o.evaluations,
@@ -769,7 +893,7 @@ struct LoopRhs<'a, const N: usize> {
     data: Data<N>,
     gait: &'a Gait<N>,
     cfg: &'a LoopConfig<N>,
-    attach: &'a Cell<Attachment>,
+    active: &'a RefCell<Vec<Active>>,
     /// `M(q)` where the current step starts (`f_I = −X⁻¹M⁻¹ ẽ` is frozen there), and the
     /// Cholesky factor of `M + (c/x) I` for the last stage coefficient `c`.
     m_frozen: MatN<N>,
@@ -791,13 +915,14 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         f_stiff: Option<&mut [f64]>,
     ) -> Result<(), String> {
         let (q, qd, err) = unpack::<N>(x);
+        let active = self.active.borrow();
         eval_loop_into(
             self.ctrl,
             self.model,
             &mut self.data,
             self.gait,
             self.cfg,
-            &self.attach.get(),
+            &active,
             t,
             &q,
             &qd,
@@ -809,12 +934,14 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         dx[N..2 * N].copy_from_slice(e.qdd.as_slice());
         if dx.len() == 3 * N {
             // d/dt (d̂ − d) with `data` still holding the kinematics of q.
-            let d_dot = match &self.cfg.disturbance {
-                Some(dist) => {
-                    dist.generalised_rate(self.model, &self.data, &self.attach.get(), t, &qd)
-                }
-                None => VecN::<N>::zeros(),
-            };
+            let d_dot = total_rate(
+                &self.cfg.disturbances,
+                &active,
+                self.model,
+                &self.data,
+                t,
+                &qd,
+            );
             dx[2 * N..].copy_from_slice((e.dhat_dot - d_dot).as_slice());
         }
         if let Some(fs) = f_stiff {
@@ -900,7 +1027,7 @@ fn check_state<const N: usize>(
     gait: &Gait<N>,
     ctrl: &Controller,
     cfg: &LoopConfig<N>,
-    attach: &Attachment,
+    active: &[Active],
     t: f64,
     q: &VecN<N>,
     qd: &VecN<N>,
@@ -915,7 +1042,7 @@ fn check_state<const N: usize>(
             data,
             gait,
             cfg,
-            attach,
+            active,
             t,
             q,
             qd,
@@ -925,11 +1052,7 @@ fn check_state<const N: usize>(
         Ok(v) => v,
         Err(e) => return Some(format!("controller failure: {e}")),
     };
-    let force = cfg
-        .disturbance
-        .as_ref()
-        .map(|d| d.force(t))
-        .unwrap_or_default();
+    let force = total_force(&cfg.disturbances, active, t);
     let grf = stance_force(model, data, q, qd, &e.qdd) - force;
     forward_kinematics(model, data, q);
     let hip = frame_position(model, data, model.hip);

@@ -14,4 +14,5 @@ pub mod linalg;
 pub mod model;
 pub mod observer;
 pub mod output;
+pub mod scenario;
 pub mod sim;

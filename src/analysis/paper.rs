@@ -61,7 +61,8 @@ pub struct RunStats {
     pub run: RunSummary,
     pub peak_torque_norm: f64,
     pub rms_output_norm: f64,
-    /// RMS ‖e_d‖ = ‖d̂ − d‖ while the push acts (2–7 s); for runs without an observer d̂ = 0.
+    /// RMS ‖e_d‖ = ‖d̂ − d‖ while the push acts (2–7 s for the paper's); for runs without an
+    /// observer d̂ = 0.
     pub rms_ed_during_push: f64,
 }
 
@@ -83,23 +84,31 @@ pub struct PaperRun<const N: usize> {
 }
 
 fn stats<const N: usize>(name: &str, r: &SimResult<N>) -> RunStats {
-    let n = r.samples.len().max(1) as f64;
-    let push: Vec<f64> = r
-        .samples
-        .iter()
-        .filter(|s| s.t >= 2.0 && s.t <= 7.0)
-        .map(|s| (s.dhat - s.d).norm_squared())
-        .collect();
-    RunStats {
-        name: name.to_string(),
-        run: RunSummary::of(r),
-        peak_torque_norm: r.samples.iter().map(|s| s.u.norm()).fold(0.0, f64::max),
-        rms_output_norm: (r.samples.iter().map(|s| s.y.norm_squared()).sum::<f64>() / n).sqrt(),
-        rms_ed_during_push: if push.is_empty() {
-            0.0
-        } else {
-            (push.iter().sum::<f64>() / push.len() as f64).sqrt()
-        },
+    RunStats::of(name, r, (2.0, 7.0))
+}
+
+impl RunStats {
+    /// The statistics of a run; `rms_ed_during_push` over the time window `push`.
+    pub fn of<const N: usize>(name: &str, r: &SimResult<N>, push: (f64, f64)) -> Self {
+        let n = r.samples.len().max(1) as f64;
+        let window = push;
+        let push: Vec<f64> = r
+            .samples
+            .iter()
+            .filter(|s| s.t >= window.0 && s.t <= window.1)
+            .map(|s| (s.dhat - s.d).norm_squared())
+            .collect();
+        RunStats {
+            name: name.to_string(),
+            run: RunSummary::of(r),
+            peak_torque_norm: r.samples.iter().map(|s| s.u.norm()).fold(0.0, f64::max),
+            rms_output_norm: (r.samples.iter().map(|s| s.y.norm_squared()).sum::<f64>() / n).sqrt(),
+            rms_ed_during_push: if push.is_empty() {
+                0.0
+            } else {
+                (push.iter().sum::<f64>() / push.len() as f64).sqrt()
+            },
+        }
     }
 }
 

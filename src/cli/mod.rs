@@ -3,6 +3,7 @@
 mod gait_cmd;
 mod model_cmd;
 mod reproduce_cmd;
+mod run_cmd;
 mod sim_cmd;
 
 use clap::{Parser, Subcommand};
@@ -30,6 +31,8 @@ enum Command {
         #[command(subcommand)]
         command: gait_cmd::GaitCommand,
     },
+    /// Run a scenario file: robot, gait, controller, observer, disturbances, outputs.
+    Run(run_cmd::RunArgs),
     /// Simulate undisturbed walking from the gait's periodic orbit.
     Simulate(sim_cmd::SimArgs),
     /// Reproduce the paper's push-recovery experiment (Section VI) and write its figures.
@@ -53,6 +56,7 @@ pub fn run() -> i32 {
     let result = match cli.command {
         Command::Model { command } => model_cmd::run(command),
         Command::Gait { command } => gait_cmd::run(command),
+        Command::Run(a) => run_cmd::run(a),
         Command::Simulate(a) => sim_cmd::run(a),
         Command::Reproduce(a) => reproduce_cmd::run(a),
         Command::PushTolerance(a) => reproduce_cmd::tolerance(a),

@@ -185,6 +185,25 @@ impl Profile {
         }
     }
 
+    /// The interval outside which the profile is zero (`end` may be infinite).
+    pub fn support(&self) -> (f64, f64) {
+        match self {
+            Profile::Trapezoid { start, end, .. } | Profile::Pulse { start, end, .. } => {
+                (*start, *end)
+            }
+            Profile::Ramp { start, .. } | Profile::Sinusoid { start, .. } => {
+                (*start, f64::INFINITY)
+            }
+            Profile::Step { time, .. } => (*time, f64::INFINITY),
+            Profile::Sum { parts } => parts
+                .iter()
+                .map(|p| p.support())
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |a, b| {
+                    (a.0.min(b.0), a.1.max(b.1))
+                }),
+        }
+    }
+
     /// Times where the profile jumps.
     pub fn jumps(&self) -> Vec<f64> {
         match self {

@@ -166,3 +166,138 @@ pub fn write_figure(
     .map_err(|e| format!("{}: {e}", svg.display()))?;
     Ok(())
 }
+
+/// Distinguishable line colours (Tableau 10).
+pub const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// The figures of one run, each as `<name>.png` + `<name>.svg` in `dir`: `joint_angles`,
+/// `torques`, `outputs`, `disturbance` (d against d̂ per joint), `phase_portrait` (θ, θ̇; curves
+/// break at impacts) and `ground_reaction`. `shade`: the interval the disturbances act in.
+/// Returns the names written.
+pub fn write_run_figures<const N: usize>(
+    dir: &Path,
+    joints: &[String],
+    r: &crate::sim::walker::SimResult<N>,
+    shade: Option<(f64, f64)>,
+) -> Result<Vec<String>, String> {
+    use crate::sim::walker::Sample;
+    let series = |label: String, color: RGBColor, f: &dyn Fn(&Sample<N>) -> f64| Series {
+        label,
+        color,
+        points: r.samples.iter().map(|s| (s.t, f(s))).collect(),
+    };
+    let fall: Vec<(f64, f64, String)> = Vec::new();
+    let panel = |title: &str, y: &str, series: Vec<Series>| Panel {
+        title: title.into(),
+        x_label: "t (s)".into(),
+        y_label: y.into(),
+        series,
+        shade,
+        marks: fall.clone(),
+    };
+    let per_joint = |title: &str, y: &str, from: usize, f: &dyn Fn(&Sample<N>, usize) -> f64| {
+        panel(
+            title,
+            y,
+            (from..N)
+                .map(|i| series(joints[i].clone(), PALETTE[i % PALETTE.len()], &|s| f(s, i)))
+                .collect(),
+        )
+    };
+    let mut written = Vec::new();
+    let mut put = |name: &str, panels: &[Panel], layout, size| -> Result<(), String> {
+        write_figure(&dir.join(name), panels, layout, size)?;
+        written.push(name.to_string());
+        Ok(())
+    };
+    put(
+        "joint_angles",
+        &[per_joint("joint angles", "q (rad)", 0, &|s, i| s.q[i])],
+        (1, 1),
+        (1000, 500),
+    )?;
+    put(
+        "torques",
+        &[per_joint("motor torques", "u (N·m)", 1, &|s, i| {
+            s.u[i - 1]
+        })],
+        (1, 1),
+        (1000, 500),
+    )?;
+    let outputs = Panel {
+        series: (0..N - 1)
+            .map(|i| {
+                series(format!("y{}", i + 1), PALETTE[i % PALETTE.len()], &|s| {
+                    s.y[i]
+                })
+            })
+            .collect(),
+        ..panel("virtual-constraint outputs", "y (rad)", Vec::new())
+    };
+    put("outputs", &[outputs], (1, 1), (1000, 500))?;
+    let dist: Vec<Panel> = (0..N)
+        .map(|i| Panel {
+            series: vec![
+                series("d".into(), BLACK, &|s| s.d[i]),
+                series("d̂".into(), PALETTE[3], &|s| s.dhat[i]),
+            ],
+            ..panel(&joints[i], "N·m", Vec::new())
+        })
+        .collect();
+    put("disturbance", &dist, (N, 1), (1000, 220 * N as u32))?;
+    let mut points = Vec::new();
+    let mut step = usize::MAX;
+    for s in &r.samples {
+        if s.step != step && step != usize::MAX {
+            points.push((f64::NAN, f64::NAN));
+        }
+        step = s.step;
+        points.push((s.theta, s.theta_dot));
+    }
+    let marks = match (r.fall_time, r.samples.last()) {
+        (Some(t), Some(s)) => vec![(s.theta, s.theta_dot, format!("   fell at {t:.2} s"))],
+        _ => Vec::new(),
+    };
+    put(
+        "phase_portrait",
+        &[Panel {
+            title: "phase portrait".into(),
+            x_label: "θ (rad)".into(),
+            y_label: "θ̇ (rad/s)".into(),
+            series: vec![Series {
+                label: "θ, θ̇".into(),
+                color: BLACK,
+                points,
+            }],
+            shade: None,
+            marks,
+        }],
+        (1, 1),
+        (800, 600),
+    )?;
+    put(
+        "ground_reaction",
+        &[panel(
+            "stance ground reaction",
+            "N",
+            vec![
+                series("tangential".into(), PALETTE[0], &|s| s.grf[0]),
+                series("normal".into(), PALETTE[1], &|s| s.grf[1]),
+            ],
+        )],
+        (1, 1),
+        (1000, 500),
+    )?;
+    Ok(written)
+}

@@ -131,7 +131,7 @@ pub struct SimSettings {
 pub const OBSERVER_ERROR_WEIGHT: f64 = 0.1;
 
 /// The swing-phase integrator.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Integrator {
     /// DOPRI5 without an observer, the implicit–explicit ARK5(4) with one (its fast decay,

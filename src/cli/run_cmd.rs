@@ -1,0 +1,98 @@
+//! `hzd-ndob run <scenario.toml>`: one scenario, checked completely before anything is written.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use hzd_ndob::model::Model;
+use hzd_ndob::output::plots::write_run_figures;
+use hzd_ndob::output::{write_impacts, write_json, write_timeseries};
+use hzd_ndob::scenario::Scenario;
+use hzd_ndob::with_model;
+use serde_json::json;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct RunArgs {
+    /// The scenario file (see examples/scenarios/).
+    scenario: String,
+    /// Output directory (default: out/<scenario name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: RunArgs) -> Result<i32> {
+    // Every check happens here, before the output directory is touched.
+    let sc = Scenario::read(&a.scenario)?;
+    let model = sc.load_model()?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(sc.name()));
+    with_model!(&model, m => go(m, &sc, &out, &a))
+}
+
+fn go<const N: usize>(m: &Model<N>, sc: &Scenario, out: &PathBuf, a: &RunArgs) -> Result<i32> {
+    let t0 = std::time::Instant::now();
+    let run = sc.run(m)?;
+    let compute = t0.elapsed().as_secs_f64();
+    let r = &run.result;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    write_timeseries(&out.join("timeseries.csv"), &m.joint_names, r)
+        .context("writing timeseries.csv")?;
+    write_impacts(&out.join("impacts.csv"), &m.joint_names, r).context("writing impacts.csv")?;
+    let figures = if sc.file.output.plots {
+        write_run_figures(out, &m.joint_names, r, run.push_window)
+            .map_err(|e| anyhow::anyhow!("writing the figures: {e}"))?
+    } else {
+        Vec::new()
+    };
+    let summary = json!({
+        "scenario": sc.name(),
+        "file": sc.path,
+        "model": m.name,
+        "gait": run.built.gait_path,
+        "predicted_speed": run.built.predicted_speed,
+        "run": run.stats,
+        "push_window": run.push_window,
+        "disturbance_onsets": r.onsets,
+        "settings": sc.file,
+        "compute_seconds": compute,
+    });
+    write_json(&out.join("summary.json"), &summary).context("writing summary.json")?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+        return Ok(0);
+    }
+    let s = &run.stats;
+    println!(
+        "{}: {} on {}: {} steps, {:.3} m in {:.3} s ({:.4} m/s), peak ‖u‖ {:.2} N·m, RMS ‖y‖ {:.2e}, RMS ‖e_d‖ during the disturbance {:.3}",
+        sc.name(),
+        m.name,
+        run.built.gait_path,
+        r.steps,
+        r.distance,
+        r.t_end,
+        r.average_speed,
+        s.peak_torque_norm,
+        s.rms_output_norm,
+        s.rms_ed_during_push
+    );
+    match (&r.fall_reason, r.fall_time) {
+        (Some(why), Some(t)) => println!("  FELL at {t:.3} s: {why}"),
+        _ => println!("  walked to the end"),
+    }
+    println!(
+        "  {} right-hand-side evaluations, computed in {:.1} ms; wrote {}/{{timeseries,impacts}}.csv, summary.json{}",
+        r.rhs_evaluations,
+        compute * 1e3,
+        out.display(),
+        if figures.is_empty() {
+            String::new()
+        } else {
+            format!(", {{{}}}.{{png,svg}}", figures.join(","))
+        }
+    );
+    Ok(0)
+}

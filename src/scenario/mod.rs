@@ -1,0 +1,916 @@
+//! Scenario files (TOML): one simulated experiment — robot, gait, controller, observer,
+//! disturbances, initial condition, integrator and outputs — checked completely before
+//! anything runs. Errors name the file, line, column and key, and say what is allowed.
+//!
+//! ```toml
+//! name = "paper-ndob-push"
+//! duration = 15.0
+//! [model]
+//! name = "rabbit"                  # built-in name or a model description file
+//! [gait]
+//! file = "rabbit"                  # built-in gait name or a gait file
+//! [controller]
+//! eps_c = 0.1
+//! [observer]
+//! kind = "hybrid"                  # none | standard | hybrid | ideal
+//! eps = 0.1
+//! jump = "paper"                   # hybrid only: paper | force_reestimate
+//! [[disturbance]]
+//! kind = "force"
+//! frame = "hip"
+//! direction = [1.0, 0.0]
+//! profile = { kind = "trapezoid", start = 2.0, full = 3.0, hold_end = 6.0, end = 7.0, magnitude = -10.0 }
+//! ```
+//!
+//! See `examples/scenarios/` for every field, commented.
+
+use crate::analysis::paper::RunStats;
+use crate::control::Controller;
+use crate::disturbance::{Disturbance, Onset, Profile};
+use crate::gait::{analyze, Gait, GaitFile};
+use crate::model::{AnyModel, Model, VecN};
+use crate::observer::{nu2_over_gait, JumpMap, Ndob};
+use crate::sim::ode::Tolerances;
+use crate::sim::walker::{
+    simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings,
+};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// A scenario that cannot be read, or cannot be run as written.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ScenarioError {
+    /// A problem at a place in the file (line and column 1-based; 0 when unknown).
+    #[error("{path}:{line}:{column}: {key}: {message}")]
+    At {
+        path: String,
+        line: usize,
+        column: usize,
+        key: String,
+        message: String,
+    },
+    #[error("{path}: {message}")]
+    File { path: String, message: String },
+}
+
+fn default_duration() -> f64 {
+    15.0
+}
+
+/// The whole file.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Used in reports and as the default output directory name.
+    pub name: Option<String>,
+    pub description: Option<String>,
+    /// Simulated time, s.
+    #[serde(default = "default_duration")]
+    pub duration: f64,
+    pub model: ModelSection,
+    pub gait: GaitSection,
+    #[serde(default)]
+    pub controller: ControllerSection,
+    #[serde(default)]
+    pub observer: ObserverSection,
+    #[serde(default, rename = "disturbance")]
+    pub disturbances: Vec<DisturbanceSection>,
+    #[serde(default)]
+    pub initial: InitialSection,
+    #[serde(default)]
+    pub integrator: IntegratorSection,
+    #[serde(default)]
+    pub output: OutputSection,
+}
+
+/// `[model]`: a built-in model name or a model description file.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSection {
+    pub name: String,
+}
+
+/// `[gait]`: a built-in gait name or a gait file.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GaitSection {
+    pub file: String,
+}
+
+/// `[controller]`: the nominal HZD controller.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSection {
+    /// Output error time constant ε_c, s (Kp = 1/ε_c², Kd = 2/ε_c).
+    pub eps_c: f64,
+    /// Clamp torques to the model's limits.
+    pub saturate: bool,
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        ControllerSection {
+            eps_c: 0.1,
+            saturate: false,
+        }
+    }
+}
+
+/// Which compensation runs beside the nominal controller.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ObserverKind {
+    /// The nominal controller alone.
+    #[default]
+    None,
+    /// The standard NDOB (eqs. 16–17), its state continuous through impacts.
+    Standard,
+    /// The hybrid NDOB: the standard one with a jump map at impacts (eq. 29 by default).
+    Hybrid,
+    /// Compensation with the true disturbance (`u = u_n − Π_d d`): the best any observer does.
+    Ideal,
+}
+
+/// The hybrid NDOB's jump map.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum JumpKind {
+    /// Eq. (29): `d̂⁺ = d̂⁻`.
+    #[default]
+    Paper,
+    /// Estimate the force at the disturbance's point and restart the observer from it.
+    ForceReestimate,
+}
+
+/// `[observer]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObserverSection {
+    pub kind: ObserverKind,
+    /// ε of `X = (ε/ν2) I`.
+    pub eps: f64,
+    /// Only for `kind = "hybrid"`.
+    pub jump: Option<JumpKind>,
+}
+
+impl Default for ObserverSection {
+    fn default() -> Self {
+        ObserverSection {
+            kind: ObserverKind::None,
+            eps: 0.1,
+            jump: None,
+        }
+    }
+}
+
+/// What a disturbance acts on.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(rename_all = "snake_case")]
+pub enum DisturbanceKind {
+    /// A force on a frame of the model, `d = Jᵀ(q) F`.
+    Force,
+    /// A generalised force on the joints.
+    Generalised,
+}
+
+/// `onset = { step = k, phase = s }`: the profile's times count from step k's phase s.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OnsetSection {
+    pub step: usize,
+    pub phase: f64,
+}
+
+/// One `[[disturbance]]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceSection {
+    pub kind: DisturbanceKind,
+    /// Force: the frame it acts on.
+    pub frame: Option<String>,
+    /// Force: its world direction (scaled by the profile; default `[1, 0]`, horizontal).
+    pub direction: Option<[f64; 2]>,
+    /// Generalised: one entry per joint.
+    pub vector: Option<Vec<f64>>,
+    pub profile: Profile,
+    /// Absent: the profile's times are simulation times.
+    pub onset: Option<OnsetSection>,
+}
+
+/// How the run starts.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialKind {
+    /// On the gait's periodic orbit, just after an impact.
+    #[default]
+    Orbit,
+    /// The orbit's start, with `speed_factor` on the velocities and offsets `dq`, `dqd`.
+    Perturbed,
+    /// `q` and `qd` as given.
+    Explicit,
+}
+
+/// `[initial]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct InitialSection {
+    pub kind: InitialKind,
+    pub speed_factor: Option<f64>,
+    pub dq: Option<Vec<f64>>,
+    pub dqd: Option<Vec<f64>>,
+    pub q: Option<Vec<f64>>,
+    pub qd: Option<Vec<f64>>,
+}
+
+/// `[integrator]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct IntegratorSection {
+    pub method: Integrator,
+    pub rtol: f64,
+    pub atol: f64,
+}
+
+impl Default for IntegratorSection {
+    fn default() -> Self {
+        let t = Tolerances::default();
+        IntegratorSection {
+            method: Integrator::Auto,
+            rtol: t.rtol,
+            atol: t.atol,
+        }
+    }
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSection {
+    /// Rate of the time series, Hz.
+    pub rate: f64,
+    /// Write the figures (PNG + SVG).
+    pub plots: bool,
+}
+
+impl Default for OutputSection {
+    fn default() -> Self {
+        OutputSection {
+            rate: 200.0,
+            plots: true,
+        }
+    }
+}
+
+/// A read and checked scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub file: ScenarioFile,
+    /// Where it came from (for messages).
+    pub path: String,
+    text: String,
+}
+
+/// A key path inside the file, for messages: `disturbance[1].profile.magnitude`.
+#[derive(Debug, Clone, PartialEq)]
+enum Seg {
+    Key(&'static str),
+    Index(usize),
+}
+
+fn key_string(path: &[Seg]) -> String {
+    let mut s = String::new();
+    for p in path {
+        match p {
+            Seg::Key(k) => {
+                if !s.is_empty() {
+                    s.push('.');
+                }
+                s.push_str(k);
+            }
+            Seg::Index(i) => s.push_str(&format!("[{i}]")),
+        }
+    }
+    s
+}
+
+/// 1-based line and column of a byte offset.
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before
+        .rfind('\n')
+        .map_or(before.len(), |i| before.len() - i - 1)
+        + 1;
+    (line, col)
+}
+
+/// The dotted key path of the innermost item whose span contains byte `offset`.
+fn key_path_at(text: &str, offset: usize) -> Option<String> {
+    let doc = toml_edit::ImDocument::parse(text).ok()?;
+    fn inside(span: Option<std::ops::Range<usize>>, o: usize) -> bool {
+        span.is_some_and(|s| s.start <= o && o < s.end.max(s.start + 1))
+    }
+    fn step(
+        name: String,
+        child: &toml_edit::Item,
+        key_span: Option<std::ops::Range<usize>>,
+        o: usize,
+        path: &mut String,
+    ) -> bool {
+        if inside(child.span(), o) || inside(key_span, o) {
+            path.push_str(&name);
+            walk(child, o, path);
+            true
+        } else {
+            false
+        }
+    }
+    fn walk(item: &toml_edit::Item, o: usize, path: &mut String) {
+        match item {
+            toml_edit::Item::Table(t) => {
+                let sep = if path.is_empty() { "" } else { "." };
+                for (k, v) in t.iter() {
+                    let ks = t.key(k).and_then(|k| k.span());
+                    if step(format!("{sep}{k}"), v, ks, o, path) {
+                        return;
+                    }
+                }
+            }
+            toml_edit::Item::ArrayOfTables(a) => {
+                for (i, t) in a.iter().enumerate() {
+                    if inside(t.span(), o) {
+                        path.push_str(&format!("[{i}]"));
+                        for (k, v) in t.iter() {
+                            let ks = t.key(k).and_then(|k| k.span());
+                            if step(format!(".{k}"), v, ks, o, path) {
+                                return;
+                            }
+                        }
+                        return;
+                    }
+                }
+            }
+            toml_edit::Item::Value(toml_edit::Value::InlineTable(t)) => {
+                for (k, v) in t.iter() {
+                    if inside(v.span(), o) {
+                        path.push_str(&format!(".{k}"));
+                        return;
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut path = String::new();
+    walk(doc.as_item(), offset, &mut path);
+    Some(path)
+}
+
+impl Scenario {
+    /// Parse and check a scenario; `path` names it in messages and anchors its relative paths.
+    pub fn parse(text: &str, path: &str) -> Result<Self, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| {
+            let offset = e.span().map(|s| s.start);
+            let (line, column) = offset.map_or((0, 0), |o| line_col(text, o));
+            let message = e.message().trim().replace('\n', " ");
+            // The key path of the innermost value at the error, plus the unknown key if any.
+            let mut key = offset
+                .and_then(|o| key_path_at(text, o))
+                .unwrap_or_default();
+            if let Some(unknown) = message
+                .strip_prefix("unknown field `")
+                .and_then(|r| r.split('`').next())
+            {
+                if !key.ends_with(unknown) {
+                    key = if key.is_empty() {
+                        unknown.to_string()
+                    } else {
+                        format!("{key}.{unknown}")
+                    };
+                }
+            }
+            ScenarioError::At {
+                path: path.to_string(),
+                line,
+                column,
+                key: if key.is_empty() {
+                    "(top level)".into()
+                } else {
+                    key
+                },
+                message,
+            }
+        })?;
+        let sc = Scenario {
+            file,
+            path: path.to_string(),
+            text: text.to_string(),
+        };
+        sc.check_values()?;
+        // Everything that needs the model: frames, sizes, the gait, the closed loop.
+        let model = sc.load_model()?;
+        crate::with_model!(&model, m => sc.build(m).map(|_| ()))?;
+        Ok(sc)
+    }
+
+    /// Read a scenario file.
+    pub fn read(path: &str) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::File {
+            path: path.to_string(),
+            message: e.to_string(),
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// The name for reports: `name`, else the file stem.
+    pub fn name(&self) -> String {
+        self.file.name.clone().unwrap_or_else(|| {
+            std::path::Path::new(&self.path)
+                .file_stem()
+                .map_or("scenario".into(), |s| s.to_string_lossy().into_owned())
+        })
+    }
+
+    fn error(&self, path: &[Seg], message: impl Into<String>) -> ScenarioError {
+        let (line, column) = self.locate(path);
+        ScenarioError::At {
+            path: self.path.clone(),
+            line,
+            column,
+            key: key_string(path),
+            message: message.into(),
+        }
+    }
+
+    /// Line and column of the deepest part of `path` present in the file.
+    fn locate(&self, path: &[Seg]) -> (usize, usize) {
+        let Ok(doc) = toml_edit::ImDocument::parse(self.text.as_str()) else {
+            return (0, 0);
+        };
+        let mut item = doc.as_item();
+        let mut best = None;
+        for seg in path {
+            let next = match seg {
+                Seg::Key(k) => item.get(*k),
+                Seg::Index(i) => item.get(*i),
+            };
+            match next {
+                Some(n) => {
+                    item = n;
+                    if let Some(sp) = item.span() {
+                        best = Some(sp.start);
+                    } else if let Some(sp) = item
+                        .as_table_like()
+                        .and_then(|_| item.as_table().and_then(|t| t.span()))
+                    {
+                        best = Some(sp.start);
+                    }
+                }
+                None => break,
+            }
+        }
+        best.map_or((0, 0), |o| line_col(&self.text, o))
+    }
+
+    /// Range checks that need no model.
+    fn check_values(&self) -> Result<(), ScenarioError> {
+        use Seg::*;
+        let f = &self.file;
+        let positive = |path: &[Seg], v: f64, what: &str| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(self.error(
+                    path,
+                    format!("{v} is not allowed: {what} must be a positive number"),
+                ))
+            }
+        };
+        positive(&[Key("duration")], f.duration, "the simulated time (s)")?;
+        positive(
+            &[Key("controller"), Key("eps_c")],
+            f.controller.eps_c,
+            "the controller time constant ε_c (s)",
+        )?;
+        if f.observer.kind != ObserverKind::None && f.observer.kind != ObserverKind::Ideal {
+            positive(
+                &[Key("observer"), Key("eps")],
+                f.observer.eps,
+                "the observer's ε",
+            )?;
+        }
+        if f.observer.jump.is_some() && f.observer.kind != ObserverKind::Hybrid {
+            return Err(self.error(
+                &[Key("observer"), Key("jump")],
+                "a jump map is only for kind = \"hybrid\" (the standard NDOB has none)",
+            ));
+        }
+        let it = &f.integrator;
+        if !(it.rtol.is_finite() && it.rtol > 0.0 && it.rtol < 1e-2) {
+            return Err(self.error(
+                &[Key("integrator"), Key("rtol")],
+                format!(
+                    "{} is not allowed: the relative tolerance must be in (0, 0.01)",
+                    it.rtol
+                ),
+            ));
+        }
+        positive(
+            &[Key("integrator"), Key("atol")],
+            it.atol,
+            "the absolute tolerance",
+        )?;
+        if !(f.output.rate.is_finite() && f.output.rate >= 0.0) {
+            return Err(self.error(
+                &[Key("output"), Key("rate")],
+                format!(
+                    "{} is not allowed: the output rate (Hz) must be ≥ 0 (0: no time series)",
+                    f.output.rate
+                ),
+            ));
+        }
+        for (i, d) in f.disturbances.iter().enumerate() {
+            let here = |k: &'static str| vec![Key("disturbance"), Index(i), Key(k)];
+            if let Err(e) = d.profile.validate() {
+                return Err(self.error(&here("profile"), e.to_string()));
+            }
+            if let Some(o) = &d.onset {
+                if o.step == 0 {
+                    return Err(self.error(
+                        &[Key("disturbance"), Index(i), Key("onset"), Key("step")],
+                        "steps count from 1 (the run's first step)",
+                    ));
+                }
+                if !(o.phase.is_finite() && (0.0..1.0).contains(&o.phase)) {
+                    return Err(self.error(
+                        &[Key("disturbance"), Index(i), Key("onset"), Key("phase")],
+                        format!("{} is not allowed: the gait phase is in [0, 1)", o.phase),
+                    ));
+                }
+            }
+            match d.kind {
+                DisturbanceKind::Force => {
+                    if d.frame.is_none() {
+                        return Err(self.error(
+                            &here("kind"),
+                            "a force needs `frame = \"…\"` (the frame it acts on)",
+                        ));
+                    }
+                    if d.vector.is_some() {
+                        return Err(self.error(&here("vector"), "`vector` is for kind = \"generalised\"; a force has `frame` and `direction`"));
+                    }
+                    if let Some(dir) = d.direction {
+                        if !(dir.iter().all(|v| v.is_finite()) && dir[0].hypot(dir[1]) > 0.0) {
+                            return Err(self.error(
+                                &here("direction"),
+                                "the direction must be a finite, non-zero [x, z] vector",
+                            ));
+                        }
+                    }
+                }
+                DisturbanceKind::Generalised => {
+                    if d.frame.is_some() || d.direction.is_some() {
+                        return Err(self.error(
+                            &here(if d.frame.is_some() { "frame" } else { "direction" }),
+                            "`frame` and `direction` are for kind = \"force\"; a generalised disturbance has `vector`",
+                        ));
+                    }
+                    match &d.vector {
+                        None => {
+                            return Err(self.error(&here("kind"), "a generalised disturbance needs `vector = [...]` (one entry per joint)"))
+                        }
+                        Some(v) if v.iter().any(|x| !x.is_finite()) => {
+                            return Err(self.error(&here("vector"), "every entry must be finite"))
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+        let ini = &f.initial;
+        let only = |names: &[(&'static str, bool)], kind: &str| -> Result<(), ScenarioError> {
+            for (n, present) in names {
+                if *present {
+                    return Err(self.error(
+                        &[Key("initial"), Key(n)],
+                        format!("`{n}` is not used with kind = \"{kind}\""),
+                    ));
+                }
+            }
+            Ok(())
+        };
+        match ini.kind {
+            InitialKind::Orbit => only(
+                &[
+                    ("speed_factor", ini.speed_factor.is_some()),
+                    ("dq", ini.dq.is_some()),
+                    ("dqd", ini.dqd.is_some()),
+                    ("q", ini.q.is_some()),
+                    ("qd", ini.qd.is_some()),
+                ],
+                "orbit",
+            )?,
+            InitialKind::Perturbed => {
+                only(
+                    &[("q", ini.q.is_some()), ("qd", ini.qd.is_some())],
+                    "perturbed",
+                )?;
+                if let Some(v) = ini.speed_factor {
+                    positive(
+                        &[Key("initial"), Key("speed_factor")],
+                        v,
+                        "the speed factor",
+                    )?;
+                }
+            }
+            InitialKind::Explicit => {
+                only(
+                    &[
+                        ("speed_factor", ini.speed_factor.is_some()),
+                        ("dq", ini.dq.is_some()),
+                        ("dqd", ini.dqd.is_some()),
+                    ],
+                    "explicit",
+                )?;
+                for (n, v) in [("q", &ini.q), ("qd", &ini.qd)] {
+                    if v.is_none() {
+                        return Err(self.error(
+                            &[Key("initial"), Key("kind")],
+                            format!("kind = \"explicit\" needs `{n} = [...]`"),
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A path in the file, relative to the scenario's directory unless absolute or built in.
+    fn resolve(&self, name: &str, builtin: bool) -> String {
+        if builtin || std::path::Path::new(name).is_absolute() {
+            return name.to_string();
+        }
+        match std::path::Path::new(&self.path).parent() {
+            Some(dir) if !dir.as_os_str().is_empty() => {
+                let p = dir.join(name);
+                if p.exists() {
+                    return p.to_string_lossy().into_owned();
+                }
+                name.to_string()
+            }
+            _ => name.to_string(),
+        }
+    }
+
+    /// The model the scenario names.
+    pub fn load_model(&self) -> Result<AnyModel, ScenarioError> {
+        let name = &self.file.model.name;
+        let builtin = crate::model::builtin::spec(name).is_some();
+        AnyModel::load(&self.resolve(name, builtin))
+            .map_err(|e| self.error(&[Seg::Key("model"), Seg::Key("name")], e.to_string()))
+    }
+
+    fn gait<const N: usize>(&self, m: &Model<N>) -> Result<(Gait<N>, String), ScenarioError> {
+        use Seg::*;
+        let name = &self.file.gait.file;
+        let at = [Key("gait"), Key("file")];
+        let (file, path) = match crate::gait::builtin::gait_text(name) {
+            Some(text) => {
+                let path = format!("<built-in>/models/gaits/{name}.toml");
+                (GaitFile::parse(text, &path), path)
+            }
+            None => {
+                let p = self.resolve(name, false);
+                (GaitFile::read(&p), p)
+            }
+        };
+        let file = file.map_err(|e| self.error(&at, e.to_string()))?;
+        let g = file
+            .to_gait(m, &path)
+            .map_err(|e| self.error(&at, e.to_string()))?;
+        Ok((g, path))
+    }
+
+    /// Build everything the run needs for model `m` (which must be [`Scenario::load_model`]'s).
+    pub fn build<const N: usize>(&self, m: &Model<N>) -> Result<Built<N>, ScenarioError> {
+        use Seg::*;
+        let f = &self.file;
+        let (gait, gait_path) = self.gait(m)?;
+        let zd = analyze(m, &gait, 0.0)
+            .map_err(|e| self.error(&[Key("gait"), Key("file")], e.to_string()))?;
+        let mut ctrl = Controller::from_time_constant(f.controller.eps_c)
+            .map_err(|e| self.error(&[Key("controller"), Key("eps_c")], e.to_string()))?;
+        ctrl.saturate = f.controller.saturate;
+        let nu2 = nu2_over_gait(m, &gait);
+        let ndob = |jump| {
+            Ndob::new(f.observer.eps, nu2, jump)
+                .map_err(|e| self.error(&[Key("observer"), Key("eps")], e.to_string()))
+        };
+        let compensation = match f.observer.kind {
+            ObserverKind::None => Compensation::None,
+            ObserverKind::Ideal => Compensation::Ideal,
+            ObserverKind::Standard => Compensation::Ndob(ndob(JumpMap::Continuous)?),
+            ObserverKind::Hybrid => {
+                Compensation::Ndob(ndob(match f.observer.jump.unwrap_or_default() {
+                    JumpKind::Paper => JumpMap::Paper,
+                    JumpKind::ForceReestimate => JumpMap::ForceReestimate,
+                })?)
+            }
+        };
+        let mut disturbances = Vec::new();
+        for (i, d) in f.disturbances.iter().enumerate() {
+            let here = |k: &'static str| vec![Key("disturbance"), Index(i), Key(k)];
+            let onset = match d.onset {
+                None => Onset::Time,
+                Some(o) => Onset::Phase {
+                    step: o.step,
+                    phase: o.phase,
+                },
+            };
+            disturbances.push(match d.kind {
+                DisturbanceKind::Force => {
+                    let name = d.frame.as_deref().unwrap_or_default();
+                    let frame = m.frame_id(name).ok_or_else(|| {
+                        self.error(
+                            &here("frame"),
+                            format!(
+                                "'{name}' is not a frame of {}; frames are: {}",
+                                m.name,
+                                m.frame_list()
+                            ),
+                        )
+                    })?;
+                    let dir = d.direction.unwrap_or([1.0, 0.0]);
+                    Disturbance::Force {
+                        frame,
+                        direction: nalgebra::Vector2::new(dir[0], dir[1]),
+                        profile: d.profile.clone(),
+                        onset,
+                    }
+                }
+                DisturbanceKind::Generalised => {
+                    let v = d.vector.as_deref().unwrap_or_default();
+                    if v.len() != N {
+                        return Err(self.error(
+                            &here("vector"),
+                            format!(
+                                "{} entries given; {} has {N} joints ({})",
+                                v.len(),
+                                m.name,
+                                m.joint_names.join(", ")
+                            ),
+                        ));
+                    }
+                    Disturbance::Generalised {
+                        vector: VecN::<N>::from_column_slice(v),
+                        profile: d.profile.clone(),
+                        onset,
+                    }
+                }
+            });
+        }
+        let cfg = LoopConfig {
+            compensation,
+            disturbances,
+        };
+        if let Err(e) = cfg.validate() {
+            let at = if f.disturbances.is_empty() {
+                vec![Key("observer"), Key("jump")]
+            } else {
+                vec![Key("disturbance")]
+            };
+            return Err(self.error(&at, e.to_string()));
+        }
+        let ini = &f.initial;
+        let vec_of =
+            |k: &'static str, v: &Option<Vec<f64>>| -> Result<Option<VecN<N>>, ScenarioError> {
+                match v {
+                    None => Ok(None),
+                    Some(v) if v.len() != N || v.iter().any(|x| !x.is_finite()) => Err(self.error(
+                        &[Key("initial"), Key(k)],
+                        format!(
+                            "needs {N} finite numbers ({}), got {}",
+                            m.joint_names.join(", "),
+                            v.len()
+                        ),
+                    )),
+                    Some(v) => Ok(Some(VecN::<N>::from_column_slice(v))),
+                }
+            };
+        let needs_orbit = ini.kind != InitialKind::Explicit;
+        if needs_orbit && !zd.exists {
+            return Err(self.error(
+                &[Key("initial"), Key("kind")],
+                format!("gait {gait_path} has no periodic orbit (δ² = {:.4}): there is no walking state to start from; give kind = \"explicit\"", zd.delta2),
+            ));
+        }
+        let (q0, qd0) = match ini.kind {
+            InitialKind::Orbit => zd.orbit_start(),
+            InitialKind::Perturbed => {
+                let (q, qd) = zd.orbit_start();
+                let k = ini.speed_factor.unwrap_or(1.0);
+                (
+                    q + vec_of("dq", &ini.dq)?.unwrap_or_else(VecN::<N>::zeros),
+                    qd * k + vec_of("dqd", &ini.dqd)?.unwrap_or_else(VecN::<N>::zeros),
+                )
+            }
+            InitialKind::Explicit => (
+                vec_of("q", &ini.q)?.unwrap_or_else(VecN::<N>::zeros),
+                vec_of("qd", &ini.qd)?.unwrap_or_else(VecN::<N>::zeros),
+            ),
+        };
+        let settings = SimSettings {
+            duration: f.duration,
+            tol: Tolerances {
+                rtol: f.integrator.rtol,
+                atol: f.integrator.atol,
+                ..Tolerances::default()
+            },
+            output_rate: f.output.rate,
+            integrator: f.integrator.method,
+            ..SimSettings::default()
+        };
+        Ok(Built {
+            gait,
+            gait_path,
+            ctrl,
+            cfg,
+            q0,
+            qd0,
+            settings,
+            step_time: if zd.exists {
+                zd.step_time
+            } else {
+                f64::INFINITY
+            },
+            predicted_speed: zd.exists.then_some(zd.speed),
+        })
+    }
+
+    /// Build and simulate on model `m` (which must be [`Scenario::load_model`]'s).
+    pub fn run<const N: usize>(&self, m: &Model<N>) -> Result<ScenarioRun<N>, ScenarioError> {
+        let b = self.build(m)?;
+        let r = simulate_loop(
+            m,
+            &b.gait,
+            &b.ctrl,
+            &b.cfg,
+            &b.q0,
+            &b.qd0,
+            &b.settings,
+            b.step_time,
+        );
+        let window = push_window(&b.cfg, &r);
+        let stats = RunStats::of(
+            &self.name(),
+            &r,
+            window.unwrap_or((f64::INFINITY, f64::INFINITY)),
+        );
+        Ok(ScenarioRun {
+            built: b,
+            stats,
+            push_window: window,
+            result: r,
+        })
+    }
+}
+
+/// The time interval in which any disturbance is non-zero (clipped to the run), if any.
+pub fn push_window<const N: usize>(cfg: &LoopConfig<N>, r: &SimResult<N>) -> Option<(f64, f64)> {
+    let mut w: Option<(f64, f64)> = None;
+    for (d, t_on) in cfg.disturbances.iter().zip(&r.onsets) {
+        let Some(t0) = t_on else { continue };
+        let (a, b) = d.profile().support();
+        let (a, b) = ((t0 + a).max(0.0), (t0 + b).min(r.t_end));
+        if a < b {
+            w = Some(w.map_or((a, b), |(x, y)| (x.min(a), y.max(b))));
+        }
+    }
+    w
+}
+
+/// A scenario's parts, ready to simulate.
+#[derive(Debug, Clone)]
+pub struct Built<const N: usize> {
+    pub gait: Gait<N>,
+    pub gait_path: String,
+    pub ctrl: Controller,
+    pub cfg: LoopConfig<N>,
+    pub q0: VecN<N>,
+    pub qd0: VecN<N>,
+    pub settings: SimSettings,
+    /// The gait's step time (the stop-walking timeout's scale).
+    pub step_time: f64,
+    pub predicted_speed: Option<f64>,
+}
+
+/// A simulated scenario.
+#[derive(Debug, Clone)]
+pub struct ScenarioRun<const N: usize> {
+    pub built: Built<N>,
+    /// The same statistics `hzd-ndob reproduce` reports.
+    pub stats: RunStats,
+    /// When the disturbances act (`rms_ed_during_push` is over this window).
+    pub push_window: Option<(f64, f64)>,
+    pub result: SimResult<N>,
+}

@@ -1,0 +1,275 @@
+//! Scenario files: validation messages (file, line, key, what is allowed), nothing written for
+//! an invalid scenario, every example runs, and the paper's experiment as a scenario gives the
+//! same summary as `hzd-ndob reproduce`.
+
+use hzd_ndob::scenario::{Scenario, ScenarioError};
+use serde_json::Value;
+use std::process::{Command, Output};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hzd-ndob"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn example(name: &str) -> String {
+    std::fs::read_to_string(format!(
+        "{}/examples/scenarios/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+}
+
+/// Parse `text` (the paper's NDOB scenario with one edit) and return the error's parts.
+fn error_of(text: &str) -> (usize, String, String) {
+    match Scenario::parse(text, "s.toml") {
+        Err(ScenarioError::At {
+            path,
+            line,
+            key,
+            message,
+            ..
+        }) => {
+            assert_eq!(path, "s.toml");
+            (line, key, message)
+        }
+        other => panic!("expected a located error, got {other:?}"),
+    }
+}
+
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).unwrap() + 1
+}
+
+#[test]
+fn validation_names_the_line_the_key_and_what_is_allowed() {
+    let base = example("paper-ndob-push");
+    let edit = |from: &str, to: &str| {
+        assert!(base.contains(from), "{from}");
+        base.replacen(from, to, 1)
+    };
+    // A typo in a key.
+    let t = edit("eps_c = 0.1", "eps_cc = 0.1");
+    let (line, key, msg) = error_of(&t);
+    assert_eq!(line, line_of(&t, "eps_cc"));
+    assert!(key.contains("eps_cc"), "{key}");
+    assert!(
+        msg.contains("unknown field") && msg.contains("eps_c"),
+        "{msg}"
+    );
+    // A typo in a profile key (inside an inline table).
+    let t = edit("hold_end = 6.0", "hold_ned = 6.0");
+    let (line, _, msg) = error_of(&t);
+    assert_eq!(line, line_of(&t, "hold_ned"));
+    assert!(
+        msg.contains("hold_ned") && msg.contains("hold_end"),
+        "{msg}"
+    );
+    // A wrong type.
+    let t = edit("duration = 15.0", "duration = \"long\"");
+    let (line, _, msg) = error_of(&t);
+    assert_eq!(line, line_of(&t, "duration"));
+    assert!(msg.contains("invalid type"), "{msg}");
+    // An unknown choice lists the allowed ones.
+    let t = edit("kind = \"hybrid\"", "kind = \"hybird\"");
+    let (line, _, msg) = error_of(&t);
+    assert_eq!(line, line_of(&t, "hybird"));
+    assert!(msg.contains("standard") && msg.contains("ideal"), "{msg}");
+    // Out-of-range values, located at their key.
+    for (from, to, needle, key, says) in [
+        (
+            "eps = 0.1 ",
+            "eps = -0.1 ",
+            "eps = -0.1",
+            "observer.eps",
+            "positive",
+        ),
+        (
+            "duration = 15.0",
+            "duration = 0.0",
+            "duration = 0.0",
+            "duration",
+            "positive",
+        ),
+        (
+            "rtol = 1e-8",
+            "rtol = 2.0",
+            "rtol = 2.0",
+            "integrator.rtol",
+            "(0, 0.01)",
+        ),
+        (
+            "rate = 200.0",
+            "rate = -5.0",
+            "rate = -5.0",
+            "output.rate",
+            "≥ 0",
+        ),
+        (
+            "frame = \"hip\"",
+            "frame = \"hips\"",
+            "frame = \"hips\"",
+            "disturbance[0].frame",
+            "frames are",
+        ),
+        (
+            "start = 2.0, full = 3.0",
+            "start = 4.0, full = 3.0",
+            "start = 4.0",
+            "disturbance[0].profile",
+            "start < full",
+        ),
+        (
+            "[model]\nname = \"rabbit\"",
+            "[model]\nname = \"robbit\"",
+            "robbit",
+            "model.name",
+            "robbit",
+        ),
+        (
+            "file = \"rabbit\"",
+            "file = \"no-such-gait.toml\"",
+            "no-such-gait",
+            "gait.file",
+            "no-such-gait",
+        ),
+    ] {
+        let t = edit(from, to);
+        let (line, k, msg) = error_of(&t);
+        assert_eq!(k, key, "{to}: {msg}");
+        assert_eq!(line, line_of(&t, needle), "{to}: {k}: {msg}");
+        assert!(msg.contains(says), "{to}: {msg}");
+    }
+    // A jump mid-step with the observer (DH1), and a jump map for the standard NDOB.
+    let t = edit(
+        "profile = { kind = \"trapezoid\"",
+        "profile = { kind = \"step\", time = 2.5, magnitude = -3.0 }\n# was: { kind = \"trapezoid\"",
+    );
+    let (_, key, msg) = error_of(&t);
+    assert_eq!(key, "disturbance");
+    assert!(msg.contains("DH1"), "{msg}");
+    let t = edit("kind = \"hybrid\"", "kind = \"standard\"");
+    let (line, key, msg) = error_of(&t);
+    assert_eq!(
+        (key.as_str(), line),
+        ("observer.jump", line_of(&t, "jump = "))
+    );
+    assert!(msg.contains("hybrid"), "{msg}");
+    // The error as the user sees it: one line, file:line:column: key: message.
+    let e = Scenario::parse(&edit("eps_c = 0.1", "eps_c = -1.0"), "dir/x.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("dir/x.toml:"), "{e}");
+    assert!(e.contains(": controller.eps_c: -1 is not allowed"), "{e}");
+}
+
+#[test]
+fn an_invalid_scenario_writes_nothing() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-bad-{}", std::process::id()));
+    let file = std::env::temp_dir().join(format!("hzd-ndob-bad-{}.toml", std::process::id()));
+    std::fs::write(
+        &file,
+        example("paper-ndob-push").replace("frame = \"hip\"", "frame = \"elbow\""),
+    )
+    .unwrap();
+    let o = run(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("disturbance[0].frame") && err.contains("'elbow'"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"));
+    assert!(
+        !dir.exists(),
+        "nothing may be written for an invalid scenario"
+    );
+    let _ = std::fs::remove_file(file);
+}
+
+#[test]
+fn every_example_scenario_runs_and_writes_its_outputs() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenarios");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        n += 1;
+        let out = std::env::temp_dir().join(format!(
+            "hzd-ndob-ex-{}-{}",
+            p.file_stem().unwrap().to_string_lossy(),
+            std::process::id()
+        ));
+        let o = run(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(
+            o.status.success(),
+            "{}: {}",
+            p.display(),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        for f in ["timeseries.csv", "impacts.csv", "summary.json"] {
+            assert!(out.join(f).exists(), "{}: {f}", p.display());
+        }
+        let s: Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert!(s["run"]["steps"].as_u64().is_some());
+        let _ = std::fs::remove_dir_all(out);
+    }
+    assert!(n >= 5, "{n} example scenarios");
+}
+
+#[test]
+fn the_paper_scenarios_give_reproduce_s_summary() {
+    let out = std::env::temp_dir().join(format!("hzd-ndob-rep-{}", std::process::id()));
+    let o = run(&["reproduce", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rep: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let runs = rep["runs"].as_array().unwrap();
+    for (file, row) in [
+        ("paper-ndob-push", "NDOB, push"),
+        ("paper-nominal-push", "nominal, push"),
+    ] {
+        let want = runs.iter().find(|r| r["name"] == row).unwrap();
+        let sc_out = out.join(file);
+        let o = run(&[
+            "run",
+            &format!("examples/scenarios/{file}.toml"),
+            "--out",
+            sc_out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let got: Value =
+            serde_json::from_str(&std::fs::read_to_string(sc_out.join("summary.json")).unwrap())
+                .unwrap();
+        let got = &got["run"];
+        for k in ["fell", "steps", "fall_reason", "rhs_evaluations"] {
+            assert_eq!(got[k], want[k], "{file}: {k}");
+        }
+        for k in [
+            "distance",
+            "average_speed",
+            "peak_torque_norm",
+            "rms_output_norm",
+            "rms_ed_during_push",
+            "simulated_time",
+        ] {
+            let (a, b) = (got[k].as_f64().unwrap(), want[k].as_f64().unwrap());
+            assert!(
+                (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
+                "{file}: {k} {a} vs {b}"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(out);
+}

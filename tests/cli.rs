@@ -1,18 +1,10 @@
 //! The `hzd-ndob model` command line: JSON contents, batch mode, error handling.
 
+mod common;
+use common::{bin, run};
 use serde_json::Value;
 use std::io::Write;
-use std::process::{Command, Output, Stdio};
-
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_hzd-ndob"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap()
-}
+use std::process::{Output, Stdio};
 
 fn run_stdin(args: &[&str], input: &str) -> Output {
     let mut child = bin()

@@ -1,15 +1,8 @@
 //! `hzd-ndob gait design|analyze` and `hzd-ndob simulate`, and the shipped gaits.
 
+mod common;
+use common::run;
 use serde_json::Value;
-use std::process::{Command, Output};
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hzd-ndob"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 fn ok_json(args: &[&str]) -> Value {
     let o = run(args);

@@ -2,17 +2,10 @@
 //! an invalid scenario, every example runs, and the paper's experiment as a scenario gives the
 //! same summary as `hzd-ndob reproduce`.
 
+mod common;
+use common::run;
 use hzd_ndob::scenario::{Scenario, ScenarioError};
 use serde_json::Value;
-use std::process::{Command, Output};
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hzd-ndob"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 fn example(name: &str) -> String {
     std::fs::read_to_string(format!(

@@ -1,4 +1,5 @@
-//! Shared test helpers: the built-in models, seeded random states, an RK4 integrator.
+//! Shared test helpers: the built-in models, seeded random states, an RK4 integrator, the
+//! command-line binary.
 #![allow(dead_code)]
 
 use hzd_ndob::model::*;
@@ -59,4 +60,16 @@ pub fn energy<const N: usize>(
     qd: &VecN<N>,
 ) -> f64 {
     kinetic_energy(model, data, q, qd) + potential_energy(model, data, q)
+}
+
+/// The `hzd-ndob` binary, to be run in the crate's directory.
+pub fn bin() -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_hzd-ndob"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+/// Run `hzd-ndob args…` to completion.
+pub fn run(args: &[&str]) -> std::process::Output {
+    bin().args(args).output().unwrap()
 }

@@ -46,6 +46,18 @@ impl Controller {
     }
 }
 
+impl Controller {
+    /// Clamp torques `u` (first N−1 entries) to the model's limits if `saturate` is set.
+    pub fn clamp<const N: usize>(&self, model: &Model<N>, u: &mut VecN<N>) {
+        if self.saturate {
+            for i in 0..N - 1 {
+                let lim = model.torque_limit[i];
+                u[i] = u[i].clamp(-lim, lim);
+            }
+        }
+    }
+}
+
 /// Everything one controller evaluation computes at a state.
 #[derive(Debug, Clone, Copy)]
 pub struct ControlTerms<const N: usize> {
@@ -119,9 +131,25 @@ pub fn nominal<const N: usize>(
     Ok(out)
 }
 
-/// [`nominal`] into a reused `out` (the simulator's hot path: nothing is moved or allocated).
-#[inline(always)]
+/// [`nominal`] into a reused `out` (nothing is moved or allocated).
 pub fn nominal_into<const N: usize>(
+    ctrl: &Controller,
+    model: &Model<N>,
+    data: &mut Data<N>,
+    gait: &Gait<N>,
+    q: &VecN<N>,
+    qd: &VecN<N>,
+    out: &mut ControlTerms<N>,
+) -> Result<(), ControlError> {
+    unsaturated_into(ctrl, model, data, gait, q, qd, out)?;
+    ctrl.clamp(model, &mut out.u);
+    Ok(())
+}
+
+/// [`nominal_into`] without the torque limits (the simulator's hot path: it adds the
+/// compensation first and clamps the sum).
+#[inline(always)]
+pub fn unsaturated_into<const N: usize>(
     ctrl: &Controller,
     model: &Model<N>,
     data: &mut Data<N>,
@@ -154,14 +182,7 @@ pub fn nominal_into<const N: usize>(
     if !(out.lu.factor(&out.a) && out.lu.min_pivot_ratio > 1e-10) {
         return Err(ControlError::Decoupling { theta: o.theta });
     }
-    let mut u = out.lu.solve(&v);
-    u[N - 1] = 0.0;
-    if ctrl.saturate {
-        for i in 0..N - 1 {
-            let lim = model.torque_limit[i];
-            u[i] = u[i].clamp(-lim, lim);
-        }
-    }
-    out.u = u;
+    out.u = out.lu.solve(&v);
+    out.u[N - 1] = 0.0;
     Ok(())
 }

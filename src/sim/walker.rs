@@ -11,7 +11,7 @@
 
 use super::ark::{Ark548, SplitSystem};
 use super::ode::{DenseStep, Dopri5, Event, OdeError, Outcome, Tolerances};
-use crate::control::{nominal_into, ControlTerms, Controller};
+use crate::control::{unsaturated_into, ControlTerms, Controller};
 use crate::disturbance::{
     relocate, total, total_force, total_rate, Active, Attachment, Disturbance, DisturbanceError,
     Onset,
@@ -361,13 +361,9 @@ fn eval_loop_into<const N: usize>(
     observed: Observed<N>,
     out: &mut LoopEval<N>,
 ) -> Result<(), String> {
-    let plain = Controller {
-        saturate: false,
-        ..ctrl.clone()
-    };
-    nominal_into(&plain, model, data, gait, q, qd, &mut out.terms).map_err(|e| e.to_string())?;
+    unsaturated_into(ctrl, model, data, gait, q, qd, &mut out.terms).map_err(|e| e.to_string())?;
     let c = &out.terms;
-    // `nominal_into` left the kinematics of q in `data`.
+    // `unsaturated_into` left the kinematics of q in `data`.
     let d = total(&cfg.disturbances, active, model, data, t);
     let (dhat, comp) = match cfg.compensation {
         Compensation::None => (VecN::<N>::zeros(), None),
@@ -384,12 +380,7 @@ fn eval_loop_into<const N: usize>(
     if let Some(w) = comp {
         u -= c.project(&w);
     }
-    if ctrl.saturate {
-        for i in 0..N - 1 {
-            let lim = model.torque_limit[i];
-            u[i] = u[i].clamp(-lim, lim);
-        }
-    }
+    ctrl.clamp(model, &mut u);
     let bu = ControlTerms::<N>::actuate(&u);
     let qdd = c.m_inv * (bu + d - c.h);
     let (zdot, dhat_dot) = match cfg.compensation {

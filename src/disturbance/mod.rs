@@ -432,14 +432,23 @@ impl<const N: usize> Disturbance<N> {
         }
     }
 
-    /// Its state at the start of a run.
+    /// Its state at the start of a run (which starts step 1 at phase 0).
     pub fn start(&self, model: &Model<N>) -> Active {
         Active {
             at: self.attachment(model),
             t_on: match self.onset() {
                 Onset::Time => Some(0.0),
-                Onset::Phase { .. } => None,
+                Onset::Phase { step, phase } => (step == 1 && phase == 0.0).then_some(0.0),
             },
+        }
+    }
+
+    /// The gait phase at which this disturbance, in state `a`, is due to start during step
+    /// `step` (1-based), if it is still waiting for an onset in that step.
+    pub fn pending_phase(&self, a: &Active, step: usize) -> Option<f64> {
+        match self.onset() {
+            Onset::Phase { step: k, phase } if a.t_on.is_none() && k == step => Some(phase),
+            _ => None,
         }
     }
 

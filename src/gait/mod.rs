@@ -196,6 +196,11 @@ impl<const N: usize> Gait<N> {
         (theta - self.theta_plus) / self.delta_theta()
     }
 
+    /// θ at normalised phase s (the inverse of [`Gait::phase`]).
+    pub fn theta_at_phase(&self, s: f64) -> f64 {
+        self.theta_plus + s * self.delta_theta()
+    }
+
     /// `[h_d; θ]` and its first two θ-derivatives at phase θ.
     pub fn desired(&self, theta: f64) -> (VecN<N>, VecN<N>, VecN<N>) {
         let dt = self.delta_theta();

@@ -443,23 +443,11 @@ pub fn simulate_loop<const N: usize>(
     let mut x = vec![0.0; dim];
     x[..N].copy_from_slice(q0.as_slice());
     x[N..2 * N].copy_from_slice(qd0.as_slice());
-    // Each disturbance's point of application and clock; those timed from phase 0 of step 1
-    // start now.
+    // Each disturbance's point of application and clock.
     let active = RefCell::new(
         cfg.disturbances
             .iter()
-            .map(|d| {
-                let mut a = d.start(model);
-                if d.onset()
-                    == (Onset::Phase {
-                        step: 1,
-                        phase: 0.0,
-                    })
-                {
-                    a.t_on = Some(0.0);
-                }
-                a
-            })
+            .map(|d| d.start(model))
             .collect::<Vec<Active>>(),
     );
     // d̂(0) = 0, i.e. the estimation error starts at ẽ(0) = −d(0, q0).
@@ -539,14 +527,9 @@ pub fn simulate_loop<const N: usize>(
             .disturbances
             .iter()
             .zip(active.borrow().iter())
-            .filter_map(|(d, a)| match d.onset() {
-                Onset::Phase { step: k, phase }
-                    if a.t_on.is_none() && k == step + 1 && phase > 0.0 =>
-                {
-                    Some(gait.theta_plus + phase * (gait.theta_minus - gait.theta_plus))
-                }
-                _ => None,
-            })
+            .filter_map(|(d, a)| d.pending_phase(a, step + 1))
+            .filter(|&s| s > 0.0)
+            .map(|s| gait.theta_at_phase(s))
             .reduce(f64::min);
         let act = active.borrow().clone();
         let at = &act[..];
@@ -679,12 +662,10 @@ pub fn simulate_loop<const N: usize>(
                         // with an observer, so ẽ is continuous); the step goes on.
                         let th = gait.theta(&q);
                         for (d, a) in cfg.disturbances.iter().zip(active.borrow_mut().iter_mut()) {
-                            if let Onset::Phase { step: k, phase } = d.onset() {
-                                let target =
-                                    gait.theta_plus + phase * (gait.theta_minus - gait.theta_plus);
-                                if a.t_on.is_none() && k == step + 1 && target <= th + 1e-9 {
-                                    a.t_on = Some(te);
-                                }
+                            if d.pending_phase(a, step + 1)
+                                .is_some_and(|s| gait.theta_at_phase(s) <= th + 1e-9)
+                            {
+                                a.t_on = Some(te);
                             }
                         }
                         continue;
@@ -742,13 +723,7 @@ pub fn simulate_loop<const N: usize>(
                                 if let Disturbance::Force { .. } = d {
                                     a.at = relocate(model, &mut obs_data, &a.at, &q, &r.q_plus);
                                 }
-                                if a.t_on.is_none()
-                                    && d.onset()
-                                        == (Onset::Phase {
-                                            step: step + 2,
-                                            phase: 0.0,
-                                        })
-                                {
+                                if d.pending_phase(a, step + 2) == Some(0.0) {
                                     a.t_on = Some(te);
                                 }
                             }

@@ -29,8 +29,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     "#;
     // Every check happens here: a typo would be an error naming its line and key.
     let sc = Scenario::parse(text, "<example>")?;
-    let model = sc.load_model()?;
-    with_model!(&model, m => {
+    with_model!(sc.model(), m => {
         let run = sc.run(m)?;
         let r = &run.result;
         println!(

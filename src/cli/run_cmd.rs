@@ -25,12 +25,12 @@ pub struct RunArgs {
 pub fn run(a: RunArgs) -> Result<i32> {
     // Every check happens here, before the output directory is touched.
     let sc = Scenario::read(&a.scenario)?;
-    let model = sc.load_model()?;
+    let model = sc.model();
     let out = a
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(sc.name()));
-    with_model!(&model, m => go(m, &sc, &out, &a))
+    with_model!(model, m => go(m, &sc, &out, &a))
 }
 
 fn go<const N: usize>(m: &Model<N>, sc: &Scenario, out: &PathBuf, a: &RunArgs) -> Result<i32> {

@@ -16,15 +16,25 @@ pub const THREE_LINK_TOML: &str = include_str!("../../models/three_link.toml");
 /// Names of the built-in models.
 pub const NAMES: [&str; 2] = ["rabbit", "three-link"];
 
+/// The sources of a built-in model: URDF, description, file stem.
+fn sources(name: &str) -> Option<(&'static str, &'static str, &'static str)> {
+    match name {
+        "rabbit" => Some((RABBIT_URDF, RABBIT_TOML, "rabbit")),
+        "three-link" | "three_link" | "threelink" => {
+            Some((THREE_LINK_URDF, THREE_LINK_TOML, "three_link"))
+        }
+        _ => None,
+    }
+}
+
+/// Whether `name` names a built-in model (without building it).
+pub fn is_builtin(name: &str) -> bool {
+    sources(name).is_some()
+}
+
 /// The spec of a built-in model, or `None` if `name` is not built in.
 pub fn spec(name: &str) -> Option<Result<ModelSpec, ModelError>> {
-    let (urdf, toml, file) = match name {
-        "rabbit" => (RABBIT_URDF, RABBIT_TOML, "rabbit"),
-        "three-link" | "three_link" | "threelink" => {
-            (THREE_LINK_URDF, THREE_LINK_TOML, "three_link")
-        }
-        _ => return None,
-    };
+    let (urdf, toml, file) = sources(name)?;
     Some(
         Description::from_toml(toml, &format!("<built-in>/models/{file}.toml"))
             .and_then(|d| build_spec(urdf, &format!("<built-in>/models/{file}.urdf"), &d)),

@@ -197,14 +197,13 @@ pub fn write_run_figures<const N: usize>(
         color,
         points: r.samples.iter().map(|s| (s.t, f(s))).collect(),
     };
-    let fall: Vec<(f64, f64, String)> = Vec::new();
     let panel = |title: &str, y: &str, series: Vec<Series>| Panel {
         title: title.into(),
         x_label: "t (s)".into(),
         y_label: y.into(),
         series,
         shade,
-        marks: fall.clone(),
+        marks: Vec::new(),
     };
     let per_joint = |title: &str, y: &str, from: usize, f: &dyn Fn(&Sample<N>, usize) -> f64| {
         panel(

@@ -268,6 +268,8 @@ pub struct Scenario {
     /// Where it came from (for messages).
     pub path: String,
     text: String,
+    /// The model it names, loaded once (`Some` for every parsed scenario).
+    model: Option<AnyModel>,
 }
 
 /// A key path inside the file, for messages: `disturbance[1].profile.magnitude`.
@@ -401,15 +403,17 @@ impl Scenario {
                 message,
             }
         })?;
-        let sc = Scenario {
+        let mut sc = Scenario {
             file,
             path: path.to_string(),
             text: text.to_string(),
+            model: None,
         };
         sc.check_values()?;
         // Everything that needs the model: frames, sizes, the gait, the closed loop.
         let model = sc.load_model()?;
         crate::with_model!(&model, m => sc.build(m).map(|_| ()))?;
+        sc.model = Some(model);
         Ok(sc)
     }
 
@@ -458,11 +462,6 @@ impl Scenario {
                 Some(n) => {
                     item = n;
                     if let Some(sp) = item.span() {
-                        best = Some(sp.start);
-                    } else if let Some(sp) = item
-                        .as_table_like()
-                        .and_then(|_| item.as_table().and_then(|t| t.span()))
-                    {
                         best = Some(sp.start);
                     }
                 }
@@ -662,10 +661,17 @@ impl Scenario {
         }
     }
 
-    /// The model the scenario names.
-    pub fn load_model(&self) -> Result<AnyModel, ScenarioError> {
+    /// The model the scenario names (loaded when it was parsed).
+    pub fn model(&self) -> &AnyModel {
+        // Only `parse` makes a `Scenario`, and it sets the model.
+        self.model
+            .as_ref()
+            .expect("a parsed scenario has its model")
+    }
+
+    fn load_model(&self) -> Result<AnyModel, ScenarioError> {
         let name = &self.file.model.name;
-        let builtin = crate::model::builtin::spec(name).is_some();
+        let builtin = crate::model::builtin::is_builtin(name);
         AnyModel::load(&self.resolve(name, builtin))
             .map_err(|e| self.error(&[Seg::Key("model"), Seg::Key("name")], e.to_string()))
     }
@@ -691,7 +697,7 @@ impl Scenario {
         Ok((g, path))
     }
 
-    /// Build everything the run needs for model `m` (which must be [`Scenario::load_model`]'s).
+    /// Build everything the run needs for model `m` (which must be [`Scenario::model`]).
     pub fn build<const N: usize>(&self, m: &Model<N>) -> Result<Built<N>, ScenarioError> {
         use Seg::*;
         let f = &self.file;
@@ -847,7 +853,7 @@ impl Scenario {
         })
     }
 
-    /// Build and simulate on model `m` (which must be [`Scenario::load_model`]'s).
+    /// Build and simulate on model `m` (which must be [`Scenario::model`]).
     pub fn run<const N: usize>(&self, m: &Model<N>) -> Result<ScenarioRun<N>, ScenarioError> {
         let b = self.build(m)?;
         let r = simulate_loop(

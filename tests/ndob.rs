@@ -21,6 +21,30 @@ fn shipped(m: &Model<5>) -> Gait<5> {
     .unwrap()
 }
 
+/// RABBIT on the shipped gait: its zero dynamics, the ε_c = 0.1 controller and the paper's
+/// NDOB (ε = 0.1, jump map (29)).
+struct Rig {
+    m: Model<5>,
+    g: Gait<5>,
+    zd: ZeroDynamics<5>,
+    ctrl: Controller,
+    ndob: Ndob,
+}
+
+fn rig() -> Rig {
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let ndob = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
+    Rig {
+        m,
+        g,
+        zd,
+        ctrl: Controller::from_time_constant(0.1).unwrap(),
+        ndob,
+    }
+}
+
 #[test]
 fn the_paper_result_on_the_shipped_gait() {
     let m = rabbit();
@@ -202,12 +226,14 @@ fn invalid_observer_settings_are_refused() {
 fn sustained_push_limit_of_the_zero_dynamics_holds_in_simulation() {
     // With the NDOB the posture stays on Z, so the largest constant hip push with a periodic
     // orbit of the (pushed) zero dynamics is the largest the robot survives.
-    let m = rabbit();
-    let g = shipped(&m);
+    let Rig {
+        m,
+        g,
+        zd,
+        ctrl,
+        ndob: o,
+    } = rig();
     let limit = hzd_ndob::gait::design::sustained_push_limit(&m, &g, -1.0, 0.01).unwrap();
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let ctrl = Controller::from_time_constant(0.1).unwrap();
-    let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
     let run = |f: f64| {
         let push = Disturbance::horizontal_force(
             &m,
@@ -251,11 +277,13 @@ fn constant_actuated_disturbance_is_rejected_completely() {
     // Proposition 6: a constant disturbance with no tangential component (here d = B c, on the
     // actuated joints only) leaves the zero dynamics alone; with the NDOB the outputs and e_d
     // converge to zero, while the nominal controller keeps a steady output error.
-    let m = rabbit();
-    let g = shipped(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let ctrl = Controller::from_time_constant(0.1).unwrap();
-    let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
+    let Rig {
+        m,
+        g,
+        zd,
+        ctrl,
+        ndob: o,
+    } = rig();
     let d = Disturbance::Generalised {
         vector: VecN::<5>::from_column_slice(&[0.0, 2.0, -1.5, 1.0, 0.8]),
         profile: Profile::Ramp {
@@ -414,14 +442,15 @@ fn disturbance_rate_matches_finite_differences() {
 fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
     // The default (implicit–explicit ARK) against DOPRI5 (explicit, stability-limited steps,
     // measured 1.5e-9 rad from a 1e-11 reference) on 8 s of the paper's push with the NDOB.
-    let m = rabbit();
-    let g = shipped(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let Rig {
+        m,
+        g,
+        zd,
+        ctrl,
+        ndob,
+    } = rig();
     let cfg = LoopConfig {
-        compensation: Compensation::Ndob(
-            Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap(),
-        ),
+        compensation: Compensation::Ndob(ndob),
         disturbances: vec![
             Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap(),
         ],
@@ -457,14 +486,15 @@ fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
 #[test]
 fn the_estimate_starts_at_zero_under_a_disturbance_present_at_t0() {
     // d̂(0) = 0 (z(0) = −p(q̇(0))) even when d(0) ≠ 0; e_d(0) = −d(0).
-    let m = rabbit();
-    let g = shipped(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let Rig {
+        m,
+        g,
+        zd,
+        ctrl,
+        ndob,
+    } = rig();
     let cfg = LoopConfig {
-        compensation: Compensation::Ndob(
-            Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap(),
-        ),
+        compensation: Compensation::Ndob(ndob),
         disturbances: vec![Disturbance::Generalised {
             vector: VecN::<5>::from_column_slice(&[0.0, 2.0, -1.0, 0.5, 0.0]),
             profile: Profile::Ramp {
@@ -491,11 +521,13 @@ fn the_estimate_starts_at_zero_under_a_disturbance_present_at_t0() {
 /// Two pushes on the same point act as one with the summed profile.
 #[test]
 fn disturbances_add_up() {
-    let m = rabbit();
-    let g = shipped(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let ctrl = Controller::from_time_constant(0.1).unwrap();
-    let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
+    let Rig {
+        m,
+        g,
+        zd,
+        ctrl,
+        ndob: o,
+    } = rig();
     let a = Profile::paper_push(-4.0);
     let b = Profile::Ramp {
         start: 1.0,
@@ -540,11 +572,13 @@ fn disturbances_add_up() {
 /// one timed from phase 0 starts at the impact that begins its step.
 #[test]
 fn phase_timed_pushes_start_at_their_step_and_phase() {
-    let m = rabbit();
-    let g = shipped(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let ctrl = Controller::from_time_constant(0.1).unwrap();
-    let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
+    let Rig {
+        m,
+        g,
+        zd,
+        ctrl,
+        ndob: o,
+    } = rig();
     let pulse = Profile::Trapezoid {
         start: 0.0,
         full: 0.05,

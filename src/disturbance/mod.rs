@@ -329,6 +329,7 @@ impl Active {
 }
 
 /// The sum of the disturbances `d(t, q)`; `data` must hold the kinematics of q.
+#[inline]
 pub fn total<const N: usize>(
     dists: &[Disturbance<N>],
     active: &[Active],
@@ -346,6 +347,7 @@ pub fn total<const N: usize>(
 }
 
 /// The sum of the disturbances' rates `ḋ(t, q, q̇)`; `data` must hold the kinematics of q.
+#[inline]
 pub fn total_rate<const N: usize>(
     dists: &[Disturbance<N>],
     active: &[Active],

@@ -304,18 +304,13 @@ pub fn closed_loop_eval<const N: usize>(
     qd: &VecN<N>,
     dhat: &VecN<N>,
 ) -> Result<LoopEval<N>, String> {
-    eval_loop(
+    ClosedLoop {
         ctrl,
         model,
-        data,
         gait,
         cfg,
-        active,
-        t,
-        q,
-        qd,
-        Observed::Estimate(*dhat),
-    )
+    }
+    .eval(data, active, t, q, qd, Observed::Estimate(*dhat))
 }
 
 /// The observer's part of the state: the estimate itself, or its error `d̂ − d`.
@@ -325,78 +320,88 @@ enum Observed<const N: usize> {
     Error(VecN<N>),
 }
 
-#[allow(clippy::too_many_arguments)]
-fn eval_loop<const N: usize>(
-    ctrl: &Controller,
-    model: &Model<N>,
-    data: &mut Data<N>,
-    gait: &Gait<N>,
-    cfg: &LoopConfig<N>,
-    active: &[Active],
-    t: f64,
-    q: &VecN<N>,
-    qd: &VecN<N>,
-    observed: Observed<N>,
-) -> Result<LoopEval<N>, String> {
-    let mut out = LoopEval::zeroed();
-    eval_loop_into(
-        ctrl, model, data, gait, cfg, active, t, q, qd, observed, &mut out,
-    )?;
-    Ok(out)
+/// The fixed parts of a closed loop: controller, model, gait, compensation and disturbances.
+#[derive(Clone, Copy)]
+struct ClosedLoop<'a, const N: usize> {
+    ctrl: &'a Controller,
+    model: &'a Model<N>,
+    gait: &'a Gait<N>,
+    cfg: &'a LoopConfig<N>,
 }
 
-/// The closed loop into a reused `out` (the integrator's hot path).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn eval_loop_into<const N: usize>(
-    ctrl: &Controller,
-    model: &Model<N>,
-    data: &mut Data<N>,
-    gait: &Gait<N>,
-    cfg: &LoopConfig<N>,
-    active: &[Active],
-    t: f64,
-    q: &VecN<N>,
-    qd: &VecN<N>,
-    observed: Observed<N>,
-    out: &mut LoopEval<N>,
-) -> Result<(), String> {
-    unsaturated_into(ctrl, model, data, gait, q, qd, &mut out.terms).map_err(|e| e.to_string())?;
-    let c = &out.terms;
-    // `unsaturated_into` left the kinematics of q in `data`.
-    let d = total(&cfg.disturbances, active, model, data, t);
-    let (dhat, comp) = match cfg.compensation {
-        Compensation::None => (VecN::<N>::zeros(), None),
-        Compensation::Ndob(_) => {
-            let e = match observed {
-                Observed::Estimate(v) => v,
-                Observed::Error(v) => v + d,
-            };
-            (e, Some(e))
-        }
-        Compensation::Ideal => (VecN::<N>::zeros(), Some(d)),
-    };
-    let mut u = c.u;
-    if let Some(w) = comp {
-        u -= c.project(&w);
+impl<const N: usize> ClosedLoop<'_, N> {
+    /// [`ClosedLoop::eval_into`] into a new buffer.
+    fn eval(
+        &self,
+        data: &mut Data<N>,
+        active: &[Active],
+        t: f64,
+        q: &VecN<N>,
+        qd: &VecN<N>,
+        observed: Observed<N>,
+    ) -> Result<LoopEval<N>, String> {
+        let mut out = LoopEval::zeroed();
+        self.eval_into(data, active, t, q, qd, observed, &mut out)?;
+        Ok(out)
     }
-    ctrl.clamp(model, &mut u);
-    let bu = ControlTerms::<N>::actuate(&u);
-    let qdd = c.m_inv * (bu + d - c.h);
-    let (zdot, dhat_dot) = match cfg.compensation {
-        Compensation::Ndob(o) => {
-            let zdot = o.rate(&c.m_inv, &c.h, &bu, &dhat);
-            (zdot, zdot + qdd / o.x())
+
+    /// The closed loop into a reused `out` (the integrator's hot path).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn eval_into(
+        &self,
+        data: &mut Data<N>,
+        active: &[Active],
+        t: f64,
+        q: &VecN<N>,
+        qd: &VecN<N>,
+        observed: Observed<N>,
+        out: &mut LoopEval<N>,
+    ) -> Result<(), String> {
+        let ClosedLoop {
+            ctrl,
+            model,
+            gait,
+            cfg,
+        } = *self;
+        unsaturated_into(ctrl, model, data, gait, q, qd, &mut out.terms)
+            .map_err(|e| e.to_string())?;
+        let c = &out.terms;
+        // `unsaturated_into` left the kinematics of q in `data`.
+        let d = total(&cfg.disturbances, active, model, data, t);
+        let (dhat, comp) = match cfg.compensation {
+            Compensation::None => (VecN::<N>::zeros(), None),
+            Compensation::Ndob(_) => {
+                let e = match observed {
+                    Observed::Estimate(v) => v,
+                    Observed::Error(v) => v + d,
+                };
+                (e, Some(e))
+            }
+            Compensation::Ideal => (VecN::<N>::zeros(), Some(d)),
+        };
+        let mut u = c.u;
+        if let Some(w) = comp {
+            u -= c.project(&w);
         }
-        _ => (VecN::<N>::zeros(), VecN::<N>::zeros()),
-    };
-    out.qdd = qdd;
-    out.zdot = zdot;
-    out.dhat_dot = dhat_dot;
-    out.u = u;
-    out.d = d;
-    out.dhat = dhat;
-    Ok(())
+        ctrl.clamp(model, &mut u);
+        let bu = ControlTerms::<N>::actuate(&u);
+        let qdd = c.m_inv * (bu + d - c.h);
+        let (zdot, dhat_dot) = match cfg.compensation {
+            Compensation::Ndob(o) => {
+                let zdot = o.rate(&c.m_inv, &c.h, &bu, &dhat);
+                (zdot, zdot + qdd / o.x())
+            }
+            _ => (VecN::<N>::zeros(), VecN::<N>::zeros()),
+        };
+        out.qdd = qdd;
+        out.zdot = zdot;
+        out.dhat_dot = dhat_dot;
+        out.u = u;
+        out.d = d;
+        out.dhat = dhat;
+        Ok(())
+    }
 }
 
 /// Simulate walking from `(q0, q̇0)` at the start of a step with the nominal controller.
@@ -505,12 +510,15 @@ pub fn simulate_loop<const N: usize>(
     let mut buf = vec![0.0; dim];
     let unpack = unpack::<N>;
     let last_eval: LastEval<N> = Cell::new(None);
-    let mut rhs = LoopRhs {
+    let lp = ClosedLoop {
         ctrl,
         model,
-        data: Data::new(model),
         gait,
         cfg,
+    };
+    let mut rhs = LoopRhs {
+        lp,
+        data: Data::new(model),
         active: &active,
         m_frozen: MatN::<N>::identity(),
         factor: None,
@@ -538,18 +546,8 @@ pub fn simulate_loop<const N: usize>(
             while next_out <= s.t1 + 1e-12 && next_out <= settings.duration + 1e-12 {
                 s.eval(next_out.min(s.t1), &mut buf);
                 let (q, qd, dhat) = unpack(&buf);
-                if let Ok(e) = eval_loop(
-                    ctrl,
-                    model,
-                    &mut obs_data,
-                    gait,
-                    cfg,
-                    at,
-                    next_out,
-                    &q,
-                    &qd,
-                    Observed::Error(dhat),
-                ) {
+                if let Ok(e) = lp.eval(&mut obs_data, at, next_out, &q, &qd, Observed::Error(dhat))
+                {
                     let force = total_force(&cfg.disturbances, at, next_out);
                     let grf = stance_force(model, &mut obs_data, &q, &qd, &e.qdd) - force;
                     forward_kinematics(model, &mut obs_data, &q);
@@ -583,11 +581,8 @@ pub fn simulate_loop<const N: usize>(
             };
             match check_state(
                 pre,
-                model,
+                &lp,
                 &mut obs_data,
-                gait,
-                ctrl,
-                cfg,
                 at,
                 s.t1,
                 &q,
@@ -683,18 +678,8 @@ pub fn simulate_loop<const N: usize>(
                         ));
                         break;
                     }
-                    let before = eval_loop(
-                        ctrl,
-                        model,
-                        &mut obs_data,
-                        gait,
-                        cfg,
-                        at,
-                        te,
-                        &q,
-                        &qd,
-                        Observed::Error(err_minus),
-                    );
+                    let before =
+                        lp.eval(&mut obs_data, at, te, &q, &qd, Observed::Error(err_minus));
                     let (d_minus, dhat_minus) = match before {
                         Ok(e) => (e.d, e.dhat),
                         Err(e) => {
@@ -854,11 +839,8 @@ enum Stepper {
 /// The closed-loop right-hand side in `(q, q̇, ẽ = d̂ − d)`, split for the ARK: the observer's
 /// fast part `f_I = −L(q) ẽ` (zero on q, q̇), everything else explicit.
 struct LoopRhs<'a, const N: usize> {
-    ctrl: &'a Controller,
-    model: &'a Model<N>,
+    lp: ClosedLoop<'a, N>,
     data: Data<N>,
-    gait: &'a Gait<N>,
-    cfg: &'a LoopConfig<N>,
     active: &'a RefCell<Vec<Active>>,
     /// `M(q)` where the current step starts (`f_I = −X⁻¹M⁻¹ ẽ` is frozen there), and the
     /// Cholesky factor of `M + (c/x) I` for the last stage coefficient `c`.
@@ -882,12 +864,8 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
     ) -> Result<(), String> {
         let (q, qd, err) = unpack::<N>(x);
         let active = self.active.borrow();
-        eval_loop_into(
-            self.ctrl,
-            self.model,
+        self.lp.eval_into(
             &mut self.data,
-            self.gait,
-            self.cfg,
             &active,
             t,
             &q,
@@ -901,9 +879,9 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         if dx.len() == 3 * N {
             // d/dt (d̂ − d) with `data` still holding the kinematics of q.
             let d_dot = total_rate(
-                &self.cfg.disturbances,
+                &self.lp.cfg.disturbances,
                 &active,
-                self.model,
+                self.lp.model,
                 &self.data,
                 t,
                 &qd,
@@ -912,7 +890,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         }
         if let Some(fs) = f_stiff {
             fs[..2 * N].fill(0.0);
-            if let Compensation::Ndob(o) = self.cfg.compensation {
+            if let Compensation::Ndob(o) = self.lp.cfg.compensation {
                 let fi = -(e.terms.m_inv * err) / o.x();
                 fs[2 * N..].copy_from_slice(fi.as_slice());
             }
@@ -927,7 +905,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
     /// The observer's components are held to the accuracy of the velocities they act on:
     /// `X ẽ_k` (velocity units) to [`OBSERVER_ERROR_WEIGHT`] `· (atol + rtol · |q̇_k|)`.
     fn error_scale(&self, tol: &Tolerances, x0: &[f64], x1: &[f64], k: usize) -> f64 {
-        match self.cfg.compensation {
+        match self.lp.cfg.compensation {
             Compensation::Ndob(o) if k >= 2 * N => {
                 let v = k - N;
                 OBSERVER_ERROR_WEIGHT * (tol.atol + tol.rtol * x0[v].abs().max(x1[v].abs())) / o.x()
@@ -939,7 +917,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
     /// `v = r − (c/x) M⁻¹ v` with M frozen at the step start, i.e. `(M + (c/x) I) v = M r`
     /// (one Cholesky factor per step size, reused by all of the step's stages).
     fn solve_stage(&mut self, _t: f64, c: f64, x: &mut [f64]) -> Result<(), String> {
-        let Compensation::Ndob(o) = self.cfg.compensation else {
+        let Compensation::Ndob(o) = self.lp.cfg.compensation else {
             return Ok(());
         };
         let m = self.m_frozen;
@@ -988,11 +966,8 @@ fn reestimate<const N: usize>(
 #[allow(clippy::too_many_arguments)]
 fn check_state<const N: usize>(
     pre: Option<LoopEval<N>>,
-    model: &Model<N>,
+    lp: &ClosedLoop<N>,
     data: &mut Data<N>,
-    gait: &Gait<N>,
-    ctrl: &Controller,
-    cfg: &LoopConfig<N>,
     active: &[Active],
     t: f64,
     q: &VecN<N>,
@@ -1001,20 +976,13 @@ fn check_state<const N: usize>(
     settings: &SimSettings,
     hip_stand: f64,
 ) -> Option<String> {
-    let e = match pre.map(Ok).unwrap_or_else(|| {
-        eval_loop(
-            ctrl,
-            model,
-            data,
-            gait,
-            cfg,
-            active,
-            t,
-            q,
-            qd,
-            Observed::Error(*dhat),
-        )
-    }) {
+    let ClosedLoop {
+        model, gait, cfg, ..
+    } = *lp;
+    let e = match pre
+        .map(Ok)
+        .unwrap_or_else(|| lp.eval(data, active, t, q, qd, Observed::Error(*dhat)))
+    {
         Ok(v) => v,
         Err(e) => return Some(format!("controller failure: {e}")),
     };

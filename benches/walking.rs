@@ -98,6 +98,8 @@ fn ndob_push_run(bencher: divan::Bencher, integrator: hzd_ndob::sim::walker::Int
     let zd = analyze(&m, &g, 0.0).unwrap();
     let ctrl = Controller::from_time_constant(0.1).unwrap();
     let cfg = LoopConfig {
+        plant: None,
+        noise: None,
         compensation: Compensation::Ndob(
             Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap(),
         ),

@@ -24,6 +24,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("NDOB", Compensation::Ndob(ndob)),
     ] {
         let cfg = LoopConfig {
+            plant: None,
+            noise: None,
             compensation,
             disturbances: vec![push.clone()],
         };

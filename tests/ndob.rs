@@ -136,6 +136,8 @@ fn swing_phase_estimate_dynamics() {
     let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
     let push = Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap();
     let cfg = LoopConfig {
+        plant: None,
+        noise: None,
         compensation: Compensation::Ndob(o),
         disturbances: vec![push.clone()],
     };
@@ -206,6 +208,8 @@ fn invalid_observer_settings_are_refused() {
     )
     .unwrap();
     let cfg = LoopConfig {
+        plant: None,
+        noise: None,
         compensation: Compensation::Ndob(Ndob::new(0.1, 30.0, JumpMap::Paper).unwrap()),
         disturbances: vec![step],
     };
@@ -246,6 +250,8 @@ fn sustained_push_limit_of_the_zero_dynamics_holds_in_simulation() {
         )
         .unwrap();
         let cfg = LoopConfig {
+            plant: None,
+            noise: None,
             compensation: Compensation::Ndob(o),
             disturbances: vec![push],
         };
@@ -300,6 +306,8 @@ fn constant_actuated_disturbance_is_rejected_completely() {
     };
     let go = |comp| {
         let cfg = LoopConfig {
+            plant: None,
+            noise: None,
             compensation: comp,
             disturbances: vec![d.clone()],
         };
@@ -450,6 +458,8 @@ fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
         ndob,
     } = rig();
     let cfg = LoopConfig {
+        plant: None,
+        noise: None,
         compensation: Compensation::Ndob(ndob),
         disturbances: vec![
             Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap(),
@@ -494,6 +504,8 @@ fn the_estimate_starts_at_zero_under_a_disturbance_present_at_t0() {
         ndob,
     } = rig();
     let cfg = LoopConfig {
+        plant: None,
+        noise: None,
         compensation: Compensation::Ndob(ndob),
         disturbances: vec![Disturbance::Generalised {
             vector: VecN::<5>::from_column_slice(&[0.0, 2.0, -1.0, 0.5, 0.0]),
@@ -542,6 +554,8 @@ fn disturbances_add_up() {
     let (q0, qd0) = zd.orbit_start();
     let run = |dists: Vec<Disturbance<5>>| {
         let cfg = LoopConfig {
+            plant: None,
+            noise: None,
             compensation: Compensation::Ndob(o),
             disturbances: dists,
         };
@@ -594,6 +608,8 @@ fn phase_timed_pushes_start_at_their_step_and_phase() {
         onset,
     };
     let cfg = LoopConfig {
+        plant: None,
+        noise: None,
         compensation: Compensation::Ndob(o),
         disturbances: vec![
             push(Onset::Phase {
@@ -656,6 +672,8 @@ fn phase_timed_pushes_start_at_their_step_and_phase() {
     }
     // With an observer a phase-timed jump is allowed only at phase 0 (an impact).
     let step = |phase| LoopConfig::<5> {
+        plant: None,
+        noise: None,
         compensation: Compensation::Ndob(o),
         disturbances: vec![Disturbance::Force {
             frame: hip,

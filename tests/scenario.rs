@@ -135,6 +135,57 @@ fn validation_names_the_line_the_key_and_what_is_allowed() {
         assert_eq!(line, line_of(&t, needle), "{to}: {k}: {msg}");
         assert!(msg.contains(says), "{to}: {msg}");
     }
+    // Model mismatch and sensor noise.
+    let mm = |entry: &str| edit("[initial]", &format!("[[mismatch]]\n{entry}\n\n[initial]"));
+    for (text, needle, key, says) in [
+        (
+            mm("link = \"head\"\nmass = 1.2"),
+            "link = \"head\"",
+            "mismatch[0].link",
+            "links are: stance_tibia",
+        ),
+        (
+            mm("link = \"stance_femur\"\nmass = 1.2"),
+            "link = \"stance_femur\"",
+            "mismatch[0].link",
+            "scale them alike",
+        ),
+        (
+            mm("link = \"torso\"\nmass = -1.0"),
+            "mass = -1.0",
+            "mismatch[0].mass",
+            "≥ 0",
+        ),
+        (
+            mm("link = \"torso\"\nlenght = 1.1"),
+            "lenght",
+            "mismatch[0].lenght",
+            "length",
+        ),
+        (
+            edit(
+                "[initial]",
+                "[noise]\nqd_std = [0.01, 0.01]\nseed = 1\n\n[initial]",
+            ),
+            "qd_std = [",
+            "noise.qd_std",
+            "5 of them",
+        ),
+        (
+            edit(
+                "[initial]",
+                "[noise]\nq_std = 0.001\nrate = 0.0\nseed = 1\n\n[initial]",
+            ),
+            "rate = 0.0",
+            "noise.rate",
+            "positive",
+        ),
+    ] {
+        let (line, k, msg) = error_of(&text);
+        assert_eq!(k, key, "{msg}");
+        assert_eq!(line, line_of(&text, needle), "{k}: {msg}");
+        assert!(msg.contains(says), "{k}: {msg}");
+    }
     // A jump mid-step with the observer (DH1), and a jump map for the standard NDOB.
     let t = edit(
         "profile = { kind = \"trapezoid\"",

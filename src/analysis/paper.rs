@@ -258,6 +258,8 @@ pub fn compare_jump_maps<const N: usize>(
     let mut cfgs = Vec::new();
     for jump in jumps {
         cfgs.push(LoopConfig {
+            plant: None,
+            noise: None,
             compensation: Compensation::Ndob(Ndob::new(s.eps, nu2, jump)?),
             disturbances: vec![push.clone()],
         });

@@ -53,6 +53,8 @@ pub fn survives<const N: usize>(
     };
     let hip = model.frames[model.hip].name.clone();
     let cfg = LoopConfig {
+        plant: None,
+        noise: None,
         compensation,
         disturbances: vec![Disturbance::horizontal_force(
             model,

@@ -18,6 +18,8 @@ pub enum DisturbanceError {
     Profile(String),
     #[error("generalised disturbance has {got} entries; the model has {n} joints")]
     Size { got: usize, n: usize },
+    #[error("sensor noise: {0}")]
+    Noise(String),
 }
 
 /// A scalar time profile (multiplies a force direction or a generalised-force vector).

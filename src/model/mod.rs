@@ -73,6 +73,24 @@ pub struct Model<const N: usize> {
     pub relabel_offset: VecN<N>,
 }
 
+/// Factors on one link's parameters (1 = as modelled): see [`Model::with_scaled_link`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkScale {
+    pub mass: f64,
+    pub inertia: f64,
+    pub length: f64,
+}
+
+impl Default for LinkScale {
+    fn default() -> Self {
+        LinkScale {
+            mass: 1.0,
+            inertia: 1.0,
+            length: 1.0,
+        }
+    }
+}
+
 /// Sentinel parent of the pivot body.
 pub const ROOT: usize = usize::MAX;
 
@@ -182,6 +200,51 @@ impl<const N: usize> Model<N> {
     pub fn actuation(&self, u: &[f64]) -> VecN<N> {
         assert_eq!(u.len(), N - 1, "one torque per actuated joint");
         VecN::<N>::from_fn(|i, _| if i == 0 { 0.0 } else { u[i - 1] })
+    }
+
+    /// This model with link `body`'s parameters scaled: mass × `s.mass`, inertia about the
+    /// centre of mass × `s.inertia`, and its geometry × `s.length` (centre of mass, the joints
+    /// of its child links and the frames on it). A plant that differs from the controller's
+    /// model ("model mismatch") is made this way.
+    pub fn with_scaled_link(&self, body: usize, s: &LinkScale) -> Result<Self, ModelError> {
+        let name = self.link_names.get(body).cloned().unwrap_or_default();
+        for (what, v) in [
+            ("mass", s.mass),
+            ("inertia", s.inertia),
+            ("length", s.length),
+        ] {
+            let ok = if what == "length" { v > 0.0 } else { v >= 0.0 };
+            if !(v.is_finite() && ok) {
+                return Err(ModelError::Invalid(format!(
+                    "link '{name}': the {what} factor {v} must be a finite number {}",
+                    if what == "length" { "> 0" } else { "≥ 0" }
+                )));
+            }
+        }
+        if body >= N {
+            return Err(ModelError::Invalid(format!(
+                "{} has no body {body} (it has {N})",
+                self.name
+            )));
+        }
+        let mut m = self.clone();
+        m.mass[body] *= s.mass;
+        m.inertia[body] *= s.inertia;
+        m.com[body] *= s.length;
+        for j in 0..N {
+            if m.parent[j] == body {
+                m.offset[j] *= s.length;
+            }
+        }
+        for f in m.frames.iter_mut().filter(|f| f.body == body) {
+            f.offset *= s.length;
+        }
+        m.total_mass = m.mass.iter().sum();
+        if m.total_mass <= 0.0 {
+            return Err(ModelError::NonPositiveMass(m.total_mass));
+        }
+        m.check_mass_matrix()?;
+        Ok(m)
     }
 
     /// Index of a frame by name.

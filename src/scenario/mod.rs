@@ -28,8 +28,9 @@ use crate::analysis::paper::RunStats;
 use crate::control::Controller;
 use crate::disturbance::{Disturbance, Onset, Profile};
 use crate::gait::{analyze, Gait, GaitFile};
-use crate::model::{AnyModel, Model, VecN};
+use crate::model::{AnyModel, LinkScale, Model, VecN};
 use crate::observer::{nu2_over_gait, JumpMap, Ndob};
+use crate::sim::noise::SensorNoise;
 use crate::sim::ode::Tolerances;
 use crate::sim::walker::{
     simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings,
@@ -75,6 +76,11 @@ pub struct ScenarioFile {
     pub observer: ObserverSection,
     #[serde(default, rename = "disturbance")]
     pub disturbances: Vec<DisturbanceSection>,
+    /// Factors by which the simulated robot differs from the controller's model.
+    #[serde(default)]
+    pub mismatch: Vec<MismatchSection>,
+    /// Noise on the measured joint positions and velocities.
+    pub noise: Option<NoiseSection>,
     #[serde(default)]
     pub initial: InitialSection,
     #[serde(default)]
@@ -195,6 +201,66 @@ pub struct DisturbanceSection {
     pub profile: Profile,
     /// Absent: the profile's times are simulation times.
     pub onset: Option<OnsetSection>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// One `[[mismatch]]`: the plant's link `link` (or `"all"` links) has its mass, inertia and
+/// length multiplied by these factors; the controller and observer keep the model's values.
+/// Several entries on the same link multiply.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MismatchSection {
+    pub link: String,
+    #[serde(default = "one")]
+    pub mass: f64,
+    #[serde(default = "one")]
+    pub inertia: f64,
+    #[serde(default = "one")]
+    pub length: f64,
+}
+
+/// One number for every joint, or one per joint.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum PerJoint {
+    All(f64),
+    Each(Vec<f64>),
+}
+
+impl PerJoint {
+    fn values<const N: usize>(&self) -> Option<VecN<N>> {
+        match self {
+            PerJoint::All(v) => Some(VecN::<N>::repeat(*v)),
+            PerJoint::Each(v) if v.len() == N => Some(VecN::<N>::from_column_slice(v)),
+            PerJoint::Each(_) => None,
+        }
+    }
+}
+
+fn default_noise_rate() -> f64 {
+    1000.0
+}
+
+/// `[noise]`: Gaussian sensor noise, sampled at `rate` and interpolated linearly.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseSection {
+    /// Standard deviation on q, rad.
+    #[serde(default = "zero_per_joint")]
+    pub q_std: PerJoint,
+    /// Standard deviation on q̇, rad/s.
+    #[serde(default = "zero_per_joint")]
+    pub qd_std: PerJoint,
+    #[serde(default = "default_noise_rate")]
+    pub rate: f64,
+    pub seed: u64,
+}
+
+fn zero_per_joint() -> PerJoint {
+    PerJoint::All(0.0)
 }
 
 /// How the run starts.
@@ -697,6 +763,87 @@ impl Scenario {
         Ok((g, path))
     }
 
+    /// The simulated robot when `[[mismatch]]` makes it differ from `m`.
+    fn plant<const N: usize>(&self, m: &Model<N>) -> Result<Option<Model<N>>, ScenarioError> {
+        use Seg::*;
+        let f = &self.file;
+        if f.mismatch.is_empty() {
+            return Ok(None);
+        }
+        let mut scale = [LinkScale::default(); N];
+        for (i, s) in f.mismatch.iter().enumerate() {
+            let at = |k: &'static str| vec![Key("mismatch"), Index(i), Key(k)];
+            for (k, v) in [
+                ("mass", s.mass),
+                ("inertia", s.inertia),
+                ("length", s.length),
+            ] {
+                let ok = if k == "length" { v > 0.0 } else { v >= 0.0 };
+                if !(v.is_finite() && ok) {
+                    return Err(self.error(
+                        &at(k),
+                        format!(
+                            "{v} is not allowed: the {k} factor must be {} (1 = as modelled)",
+                            if k == "length" { "> 0" } else { "≥ 0" }
+                        ),
+                    ));
+                }
+            }
+            let bodies: Vec<usize> = if s.link == "all" {
+                (0..N).collect()
+            } else {
+                match m.link_names.iter().position(|l| *l == s.link) {
+                    Some(b) => vec![b],
+                    None => {
+                        return Err(self.error(
+                            &at("link"),
+                            format!(
+                                "'{}' is not a link of {}; links are: {} (or \"all\")",
+                                s.link,
+                                m.name,
+                                m.link_names.join(", ")
+                            ),
+                        ))
+                    }
+                }
+            };
+            for b in bodies {
+                scale[b].mass *= s.mass;
+                scale[b].inertia *= s.inertia;
+                scale[b].length *= s.length;
+            }
+        }
+        // The model is labelled by role (stance/swing leg), and the legs swap roles at every
+        // impact: a leg link must be scaled like its mirror, or the plant would change legs.
+        for b in 0..N {
+            let o = m.mirror[b];
+            if scale[b] != scale[o] {
+                let i = f
+                    .mismatch
+                    .iter()
+                    .position(|s| s.link == m.link_names[b] || s.link == m.link_names[o])
+                    .unwrap_or(0);
+                return Err(self.error(
+                    &[Key("mismatch"), Index(i), Key("link")],
+                    format!(
+                        "'{}' and '{}' are the same physical links in turn (the legs swap roles at every impact): scale them alike (a robot with unequal legs is not supported)",
+                        m.link_names[b], m.link_names[o]
+                    ),
+                ));
+            }
+        }
+        let mut plant = m.clone();
+        for (b, s) in scale.iter().enumerate() {
+            if *s != LinkScale::default() {
+                plant = plant.with_scaled_link(b, s).map_err(|e| {
+                    self.error(&[Key("mismatch")], format!("the scaled plant: {e}"))
+                })?;
+            }
+        }
+        plant.name = format!("{} (mismatched plant)", m.name);
+        Ok(Some(plant))
+    }
+
     /// Build everything the run needs for model `m` (which must be [`Scenario::model`]).
     pub fn build<const N: usize>(&self, m: &Model<N>) -> Result<Built<N>, ScenarioError> {
         use Seg::*;
@@ -775,9 +922,39 @@ impl Scenario {
                 }
             });
         }
+        let plant = self.plant(m)?;
+        let noise = match &f.noise {
+            None => None,
+            Some(n) => {
+                let at = |k: &'static str| [Key("noise"), Key(k)];
+                let vals = |k: &'static str, v: &PerJoint| {
+                    v.values::<N>()
+                        .filter(|x| x.iter().all(|e| e.is_finite() && *e >= 0.0))
+                        .ok_or_else(|| {
+                            self.error(
+                                &at(k),
+                                format!(
+                                    "give one standard deviation ≥ 0 for every joint, or {N} of them ({})",
+                                    m.joint_names.join(", ")
+                                ),
+                            )
+                        })
+                };
+                let nz = SensorNoise {
+                    q_std: vals("q_std", &n.q_std)?,
+                    qd_std: vals("qd_std", &n.qd_std)?,
+                    rate: n.rate,
+                    seed: n.seed,
+                };
+                nz.validate().map_err(|e| self.error(&at("rate"), e))?;
+                Some(nz)
+            }
+        };
         let cfg = LoopConfig {
             compensation,
             disturbances,
+            plant,
+            noise,
         };
         if let Err(e) = cfg.validate() {
             let at = if f.disturbances.is_empty() {

@@ -10,6 +10,7 @@
 //! to `z` as the paper writes them.
 
 use super::ark::{Ark548, SplitSystem};
+use super::noise::SensorNoise;
 use super::ode::{DenseStep, Dopri5, Event, OdeError, Outcome, Tolerances};
 use crate::control::{unsaturated_into, ControlTerms, Controller};
 use crate::disturbance::{
@@ -33,11 +34,19 @@ pub enum Compensation {
     Ideal,
 }
 
-/// The closed loop beyond the nominal controller: compensation and disturbances (summed).
+/// The closed loop beyond the nominal controller: compensation, disturbances (summed), and
+/// what makes the real robot differ from what the controller knows.
 #[derive(Debug, Clone)]
 pub struct LoopConfig<const N: usize> {
     pub compensation: Compensation,
     pub disturbances: Vec<Disturbance<N>>,
+    /// The simulated robot when it differs from the controller's model (model mismatch, e.g.
+    /// from [`Model::with_scaled_link`]); `None`: the controller's model is exact. The plant
+    /// moves, touches the ground and receives the disturbances; the controller and the
+    /// observer compute with their own model.
+    pub plant: Option<Model<N>>,
+    /// Noise on the measured `q`, `q̇` that the controller and observer see.
+    pub noise: Option<SensorNoise<N>>,
 }
 
 impl<const N: usize> LoopConfig<N> {
@@ -46,6 +55,8 @@ impl<const N: usize> LoopConfig<N> {
         LoopConfig {
             compensation,
             disturbances: disturbance.into_iter().collect(),
+            plant: None,
+            noise: None,
         }
     }
 
@@ -91,7 +102,15 @@ impl<const N: usize> LoopConfig<N> {
                 ));
             }
         }
+        if let Some(n) = &self.noise {
+            n.validate().map_err(DisturbanceError::Noise)?;
+        }
         Ok(())
+    }
+
+    /// The simulated robot: [`LoopConfig::plant`], else the controller's `model`.
+    pub fn plant_or<'a>(&'a self, model: &'a Model<N>) -> &'a Model<N> {
+        self.plant.as_ref().unwrap_or(model)
     }
 }
 
@@ -100,6 +119,8 @@ impl<const N: usize> Default for LoopConfig<N> {
         LoopConfig {
             compensation: Compensation::None,
             disturbances: Vec::new(),
+            plant: None,
+            noise: None,
         }
     }
 }
@@ -364,17 +385,37 @@ impl<const N: usize> ClosedLoop<'_, N> {
             gait,
             cfg,
         } = *self;
-        unsaturated_into(ctrl, model, data, gait, q, qd, &mut out.terms)
+        // What the controller and the observer see: the state, or the state plus sensor noise.
+        let noise = cfg.noise.as_ref().map(|n| n.at(t));
+        let (qm, qdm) = match noise {
+            Some((nq, nqd)) => (q + nq, qd + nqd),
+            None => (*q, *qd),
+        };
+        unsaturated_into(ctrl, model, data, gait, &qm, &qdm, &mut out.terms)
             .map_err(|e| e.to_string())?;
         let c = &out.terms;
-        // `unsaturated_into` left the kinematics of q in `data`.
-        let d = total(&cfg.disturbances, active, model, data, t);
+        // The plant's dynamics at the true state: the controller's terms when they are the
+        // same (no mismatch, no noise; `data` then holds the kinematics of q), else its own.
+        let separate = cfg.plant.is_some() || noise.is_some();
+        let (plant_m_inv, plant_h) = if separate {
+            let plant = cfg.plant_or(model);
+            mass_and_nonlinear_effects(plant, data, q, qd);
+            let m_inv = spd_inverse(&data.m).map_err(|e| format!("the plant's {e}"))?;
+            (m_inv, data.h)
+        } else {
+            (c.m_inv, c.h)
+        };
+        let d = total(&cfg.disturbances, active, cfg.plant_or(model), data, t);
         let (dhat, comp) = match cfg.compensation {
             Compensation::None => (VecN::<N>::zeros(), None),
-            Compensation::Ndob(_) => {
+            Compensation::Ndob(o) => {
                 let e = match observed {
                     Observed::Estimate(v) => v,
-                    Observed::Error(v) => v + d,
+                    // d̂ = z + X⁻¹q̇ is measured: its noise is X⁻¹ n_q̇.
+                    Observed::Error(v) => match noise {
+                        Some((_, nqd)) => v + d + nqd / o.x(),
+                        None => v + d,
+                    },
                 };
                 (e, Some(e))
             }
@@ -386,9 +427,10 @@ impl<const N: usize> ClosedLoop<'_, N> {
         }
         ctrl.clamp(model, &mut u);
         let bu = ControlTerms::<N>::actuate(&u);
-        let qdd = c.m_inv * (bu + d - c.h);
+        let qdd = plant_m_inv * (bu + d - plant_h);
         let (zdot, dhat_dot) = match cfg.compensation {
             Compensation::Ndob(o) => {
+                // (16) with the controller's model at the measured state.
                 let zdot = o.rate(&c.m_inv, &c.h, &bu, &dhat);
                 (zdot, zdot + qdd / o.x())
             }
@@ -440,6 +482,8 @@ pub fn simulate_loop<const N: usize>(
     settings: &SimSettings,
     nominal_step_time: f64,
 ) -> SimResult<N> {
+    // The robot that moves (the controller's model unless the plant is mismatched).
+    let plant = cfg.plant_or(model);
     let ndob = match cfg.compensation {
         Compensation::Ndob(o) => Some(o),
         _ => None,
@@ -452,14 +496,14 @@ pub fn simulate_loop<const N: usize>(
     let active = RefCell::new(
         cfg.disturbances
             .iter()
-            .map(|d| d.start(model))
+            .map(|d| d.start(plant))
             .collect::<Vec<Active>>(),
     );
     // d̂(0) = 0, i.e. the estimation error starts at ẽ(0) = −d(0, q0).
     if ndob.is_some() {
         let mut d = Data::new(model);
-        forward_kinematics(model, &mut d, q0);
-        let d0 = total(&cfg.disturbances, &active.borrow(), model, &d, 0.0);
+        forward_kinematics(plant, &mut d, q0);
+        let d0 = total(&cfg.disturbances, &active.borrow(), plant, &d, 0.0);
         x[2 * N..].copy_from_slice((-d0).as_slice());
     }
     let use_ark = match settings.integrator {
@@ -476,15 +520,15 @@ pub fn simulate_loop<const N: usize>(
     };
     let mut obs_data = Data::new(model);
     let mut event = SwingFoot {
-        model,
+        model: plant,
         gait,
         data: Data::new(model),
         onset_theta: None,
     };
     let hip_stand = {
         let mut d = Data::new(model);
-        forward_kinematics(model, &mut d, &VecN::<N>::zeros());
-        frame_position(model, &d, model.hip)[1]
+        forward_kinematics(plant, &mut d, &VecN::<N>::zeros());
+        frame_position(plant, &d, plant.hip)[1]
     };
     let mut t = 0.0;
     let mut step = 0usize;
@@ -492,8 +536,8 @@ pub fn simulate_loop<const N: usize>(
     let mut foot_x = 0.0;
     let hip_x0 = {
         let mut d = Data::new(model);
-        forward_kinematics(model, &mut d, q0);
-        frame_position(model, &d, model.hip)[0]
+        forward_kinematics(plant, &mut d, q0);
+        frame_position(plant, &d, plant.hip)[0]
     };
     let mut samples = Vec::new();
     let mut impacts = Vec::new();
@@ -549,9 +593,9 @@ pub fn simulate_loop<const N: usize>(
                 if let Ok(e) = lp.eval(&mut obs_data, at, next_out, &q, &qd, Observed::Error(dhat))
                 {
                     let force = total_force(&cfg.disturbances, at, next_out);
-                    let grf = stance_force(model, &mut obs_data, &q, &qd, &e.qdd) - force;
-                    forward_kinematics(model, &mut obs_data, &q);
-                    let hip = frame_position(model, &obs_data, model.hip);
+                    let grf = stance_force(plant, &mut obs_data, &q, &qd, &e.qdd) - force;
+                    forward_kinematics(plant, &mut obs_data, &q);
+                    let hip = frame_position(plant, &obs_data, plant.hip);
                     samples.push(Sample {
                         t: next_out,
                         step: cur_step,
@@ -613,23 +657,22 @@ pub fn simulate_loop<const N: usize>(
                 }
             }
         };
+        // With sensor noise, no step crosses a noise sample (where its slope changes).
+        let t_stop = cfg.noise.as_ref().map_or(settings.duration, |n| {
+            n.next_sample_after(t).min(settings.duration)
+        });
         let res = match &mut stepper {
             Stepper::Dopri(ode) => ode.integrate(
                 &mut |t: f64, x: &[f64], dx: &mut [f64]| rhs.eval(t, x, dx, None),
                 t,
                 &mut x,
-                settings.duration,
+                t_stop,
                 Some(&mut event),
                 &mut observer,
             ),
-            Stepper::Ark(ode) => ode.integrate(
-                &mut rhs,
-                t,
-                &mut x,
-                settings.duration,
-                Some(&mut event),
-                &mut observer,
-            ),
+            Stepper::Ark(ode) => {
+                ode.integrate(&mut rhs, t, &mut x, t_stop, Some(&mut event), &mut observer)
+            }
         };
         match res {
             Err(e) => {
@@ -665,7 +708,7 @@ pub fn simulate_loop<const N: usize>(
                         }
                         continue;
                     }
-                    let foot = swing_foot(model, &mut obs_data, &q);
+                    let foot = swing_foot(plant, &mut obs_data, &q);
                     let s = gait.phase(gait.theta(&q));
                     if foot[0] <= 0.0 || s < 0.5 {
                         fall = Some((
@@ -687,7 +730,7 @@ pub fn simulate_loop<const N: usize>(
                             break;
                         }
                     };
-                    match impact_map(model, &mut obs_data, &q, &qd) {
+                    match impact_map(plant, &mut obs_data, &q, &qd) {
                         Err(e) => {
                             fall = Some((te, format!("numerical failure in the impact map: {e}")));
                         }
@@ -706,7 +749,7 @@ pub fn simulate_loop<const N: usize>(
                             let mut new_active = act.clone();
                             for (d, a) in cfg.disturbances.iter().zip(new_active.iter_mut()) {
                                 if let Disturbance::Force { .. } = d {
-                                    a.at = relocate(model, &mut obs_data, &a.at, &q, &r.q_plus);
+                                    a.at = relocate(plant, &mut obs_data, &a.at, &q, &r.q_plus);
                                 }
                                 if d.pending_phase(a, step + 2) == Some(0.0) {
                                     a.t_on = Some(te);
@@ -793,8 +836,8 @@ pub fn simulate_loop<const N: usize>(
     }
     let (final_q, final_qd, _) = unpack(&x);
     let distance = {
-        forward_kinematics(model, &mut obs_data, &final_q);
-        foot_x + frame_position(model, &obs_data, model.hip)[0] - hip_x0
+        forward_kinematics(plant, &mut obs_data, &final_q);
+        foot_x + frame_position(plant, &obs_data, plant.hip)[0] - hip_x0
     };
     let onsets = active.borrow().iter().map(|a| a.t_on).collect();
     SimResult {
@@ -979,6 +1022,7 @@ fn check_state<const N: usize>(
     let ClosedLoop {
         model, gait, cfg, ..
     } = *lp;
+    let model = cfg.plant_or(model);
     let e = match pre
         .map(Ok)
         .unwrap_or_else(|| lp.eval(data, active, t, q, qd, Observed::Error(*dhat)))

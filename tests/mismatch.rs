@@ -1,0 +1,260 @@
+//! Model mismatch (the plant differs from the controller's model) and sensor noise.
+
+mod common;
+use common::*;
+use hzd_ndob::control::Controller;
+use hzd_ndob::disturbance::*;
+use hzd_ndob::gait::*;
+use hzd_ndob::model::*;
+use hzd_ndob::observer::*;
+use hzd_ndob::sim::noise::SensorNoise;
+use hzd_ndob::sim::walker::*;
+
+fn shipped(m: &Model<5>) -> Gait<5> {
+    GaitFile::parse(
+        hzd_ndob::gait::builtin::gait_text("rabbit").unwrap(),
+        "rabbit",
+    )
+    .unwrap()
+    .to_gait(m, "rabbit")
+    .unwrap()
+}
+
+fn link(m: &Model<5>, name: &str) -> usize {
+    m.link_names.iter().position(|l| l == name).unwrap()
+}
+
+#[test]
+fn scaled_links_change_the_dynamics_as_physics_says() {
+    let m = rabbit();
+    let torso = link(&m, "torso");
+    let mut data = Data::new(&m);
+    let mut r = rng(11);
+    let scaled = |k: f64| {
+        m.with_scaled_link(
+            torso,
+            &LinkScale {
+                mass: k,
+                ..LinkScale::default()
+            },
+        )
+        .unwrap()
+    };
+    let (m0, m2) = (scaled(0.0), scaled(2.0));
+    assert_eq!(scaled(1.0), m);
+    assert!((m2.total_mass - m.total_mass - m.mass[torso]).abs() < 1e-12);
+    for _ in 0..5 {
+        let q = random_vec::<5>(&mut r, 1.0);
+        // M and G are linear in one link's mass when its centre of mass stays put.
+        let ma = *crba(&m, &mut data, &q);
+        let m_0 = *crba(&m0, &mut data, &q);
+        let m_2 = *crba(&m2, &mut data, &q);
+        assert!((m_2 - 2.0 * ma + m_0).amax() < 1e-12 * ma.amax());
+        assert!((m_2 - ma).amax() > 1e-3, "the torso's mass shows in M");
+        let ga = *gravity(&m, &mut data, &q);
+        let g0 = *gravity(&m0, &mut data, &q);
+        let g2 = *gravity(&m2, &mut data, &q);
+        assert!((g2 - 2.0 * ga + g0).amax() < 1e-12 * ga.amax());
+    }
+    // A robot λ times larger (every length × λ, inertias × λ²): M × λ², G × λ.
+    let lam = 1.3;
+    let mut big = m.clone();
+    for b in 0..5 {
+        big = big
+            .with_scaled_link(
+                b,
+                &LinkScale {
+                    mass: 1.0,
+                    inertia: lam * lam,
+                    length: lam,
+                },
+            )
+            .unwrap();
+    }
+    for _ in 0..5 {
+        let q = random_vec::<5>(&mut r, 1.0);
+        let ma = *crba(&m, &mut data, &q);
+        let mb = *crba(&big, &mut data, &q);
+        assert!((mb - lam * lam * ma).amax() < 1e-12 * mb.amax());
+        let ga = *gravity(&m, &mut data, &q);
+        let gb = *gravity(&big, &mut data, &q);
+        assert!((gb - lam * ga).amax() < 1e-12 * gb.amax());
+    }
+    let bad = m.with_scaled_link(
+        torso,
+        &LinkScale {
+            length: 0.0,
+            ..LinkScale::default()
+        },
+    );
+    assert!(bad.unwrap_err().to_string().contains("length factor"));
+}
+
+struct Setup {
+    m: Model<5>,
+    g: Gait<5>,
+    q0: VecN<5>,
+    qd0: VecN<5>,
+    step_time: f64,
+    ctrl: Controller,
+    ndob: Ndob,
+}
+
+fn setup() -> Setup {
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let ndob = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
+    Setup {
+        m,
+        g,
+        q0,
+        qd0,
+        step_time: zd.step_time,
+        ctrl: Controller::from_time_constant(0.1).unwrap(),
+        ndob,
+    }
+}
+
+fn run(s: &Setup, cfg: &LoopConfig<5>, duration: f64) -> SimResult<5> {
+    cfg.validate().unwrap();
+    let settings = SimSettings {
+        duration,
+        ..SimSettings::default()
+    };
+    simulate_loop(
+        &s.m,
+        &s.g,
+        &s.ctrl,
+        cfg,
+        &s.q0,
+        &s.qd0,
+        &settings,
+        s.step_time,
+    )
+}
+
+fn rms_y(r: &SimResult<5>) -> f64 {
+    (r.samples.iter().map(|x| x.y.norm_squared()).sum::<f64>() / r.samples.len() as f64).sqrt()
+}
+
+#[test]
+fn an_exact_plant_or_silent_sensors_change_nothing() {
+    let s = setup();
+    let push = Disturbance::horizontal_force(&s.m, "hip", Profile::paper_push(-10.0)).unwrap();
+    let base = LoopConfig::new(Compensation::Ndob(s.ndob), Some(push));
+    let a = run(&s, &base, 4.0);
+    // The plant evaluated on its own path, with the same parameters.
+    let b = run(
+        &s,
+        &LoopConfig {
+            plant: Some(s.m.clone()),
+            ..base.clone()
+        },
+        4.0,
+    );
+    assert_eq!(a.steps, b.steps);
+    assert!(
+        (a.final_q - b.final_q).amax() < 1e-12,
+        "{}",
+        (a.final_q - b.final_q).amax()
+    );
+    // Zero noise: the steps now end on every sample (1 kHz), the trajectory is the same to the
+    // integration tolerance.
+    let c = run(
+        &s,
+        &LoopConfig {
+            noise: Some(SensorNoise {
+                q_std: VecN::<5>::zeros(),
+                qd_std: VecN::<5>::zeros(),
+                rate: 1000.0,
+                seed: 3,
+            }),
+            ..base.clone()
+        },
+        4.0,
+    );
+    assert_eq!(a.steps, c.steps);
+    assert!(
+        (a.final_q - c.final_q).amax() < 1e-6,
+        "{}",
+        (a.final_q - c.final_q).amax()
+    );
+}
+
+#[test]
+fn the_observer_absorbs_a_heavier_torso() {
+    let s = setup();
+    let torso = link(&s.m, "torso");
+    let plant =
+        s.m.with_scaled_link(
+            torso,
+            &LinkScale {
+                mass: 1.2,
+                ..LinkScale::default()
+            },
+        )
+        .unwrap();
+    let nominal = run(
+        &s,
+        &LoopConfig {
+            plant: Some(plant.clone()),
+            ..LoopConfig::default()
+        },
+        6.0,
+    );
+    let ndob = run(
+        &s,
+        &LoopConfig {
+            plant: Some(plant),
+            ..LoopConfig::new(Compensation::Ndob(s.ndob), None)
+        },
+        6.0,
+    );
+    let exact = run(&s, &LoopConfig::default(), 6.0);
+    assert!(
+        !nominal.fell && !ndob.fell,
+        "{:?} {:?}",
+        nominal.fall_reason,
+        ndob.fall_reason
+    );
+    let (yn, yo, ye) = (rms_y(&nominal), rms_y(&ndob), rms_y(&exact));
+    // On the orbit with the exact model the outputs stay at zero; the mismatch makes them
+    // move, and the observer takes most of that away.
+    assert!(ye < 1e-4, "{ye}");
+    assert!(yn > 1e-2, "{yn}");
+    assert!(yo < 0.4 * yn, "NDOB {yo} vs nominal {yn}");
+    // The estimate is the lumped disturbance: with no external push, d̂ is what the model
+    // error costs, and it is not small.
+    let peak = ndob
+        .samples
+        .iter()
+        .map(|x| x.dhat.amax())
+        .fold(0.0, f64::max);
+    assert!(peak > 1.0, "{peak}");
+}
+
+#[test]
+fn noise_is_reproducible_by_seed_and_reaches_the_outputs() {
+    let s = setup();
+    let noise = |seed| SensorNoise {
+        q_std: VecN::<5>::repeat(2e-4),
+        qd_std: VecN::<5>::repeat(2e-3),
+        rate: 1000.0,
+        seed,
+    };
+    let cfg = |seed| LoopConfig {
+        noise: Some(noise(seed)),
+        ..LoopConfig::default()
+    };
+    let a = run(&s, &cfg(1), 1.5);
+    let b = run(&s, &cfg(1), 1.5);
+    let c = run(&s, &cfg(2), 1.5);
+    assert!(!a.fell);
+    assert_eq!(a.final_q, b.final_q);
+    assert!((a.final_q - c.final_q).amax() > 1e-7);
+    // The controller acts on measured positions: its outputs move by about the noise.
+    let y = rms_y(&a);
+    assert!(y > 1e-5 && y < 1e-2, "{y}");
+}

@@ -16,3 +16,4 @@ pub mod observer;
 pub mod output;
 pub mod scenario;
 pub mod sim;
+pub mod sweep;

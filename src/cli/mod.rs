@@ -5,6 +5,7 @@ mod model_cmd;
 mod reproduce_cmd;
 mod run_cmd;
 mod sim_cmd;
+mod sweep_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -33,6 +34,10 @@ enum Command {
     },
     /// Run a scenario file: robot, gait, controller, observer, disturbances, outputs.
     Run(run_cmd::RunArgs),
+    /// Run a sweep file: one scenario many times over a grid or random samples, in parallel.
+    Sweep(sweep_cmd::SweepArgs),
+    /// Merge the tables of a sweep's shards (`sweep --shard i/n`) into one, with its maps.
+    MergeShards(sweep_cmd::MergeArgs),
     /// Simulate undisturbed walking from the gait's periodic orbit.
     Simulate(sim_cmd::SimArgs),
     /// Reproduce the paper's push-recovery experiment (Section VI) and write its figures.
@@ -57,6 +62,8 @@ pub fn run() -> i32 {
         Command::Model { command } => model_cmd::run(command),
         Command::Gait { command } => gait_cmd::run(command),
         Command::Run(a) => run_cmd::run(a),
+        Command::Sweep(a) => sweep_cmd::sweep(a),
+        Command::MergeShards(a) => sweep_cmd::merge_shards(a),
         Command::Simulate(a) => sim_cmd::run(a),
         Command::Reproduce(a) => reproduce_cmd::run(a),
         Command::PushTolerance(a) => reproduce_cmd::tolerance(a),

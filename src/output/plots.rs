@@ -300,3 +300,136 @@ pub fn write_run_figures<const N: usize>(
     )?;
     Ok(written)
 }
+
+/// One panel of a survival map: the fraction of runs that walked to the end at each point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurvivalPanel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    /// `(x, y, fraction walked)`.
+    pub cells: Vec<(f64, f64, f64)>,
+    /// Cells of a grid (drawn as tiles), else scattered samples (drawn as dots).
+    pub grid: bool,
+}
+
+/// Red (none walked) through yellow to green (all walked).
+fn survival_color(f: f64) -> RGBColor {
+    let f = f.clamp(0.0, 1.0);
+    let (a, b, t) = if f < 0.5 {
+        ((215.0, 48.0, 39.0), (254.0, 224.0, 139.0), f / 0.5)
+    } else {
+        ((254.0, 224.0, 139.0), (26.0, 152.0, 80.0), (f - 0.5) / 0.5)
+    };
+    let mix = |x: f64, y: f64| (x + (y - x) * t).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// Tile edges for sorted distinct grid values: midway between neighbours.
+fn edges(v: &[f64]) -> Vec<f64> {
+    if v.len() == 1 {
+        return vec![v[0] - 0.5, v[0] + 0.5];
+    }
+    let mut e = vec![v[0] - (v[1] - v[0]) / 2.0];
+    for w in v.windows(2) {
+        e.push((w[0] + w[1]) / 2.0);
+    }
+    let n = v.len();
+    e.push(v[n - 1] + (v[n - 1] - v[n - 2]) / 2.0);
+    e
+}
+
+fn distinct(mut v: Vec<f64>) -> Vec<f64> {
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
+}
+
+fn draw_survival<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    panels: &[SurvivalPanel],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (main, legend) = root.split_horizontally(root.dim_in_pixel().0.saturating_sub(90));
+    let areas = main.split_evenly((1, panels.len().max(1)));
+    let s = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    for (area, p) in areas.iter().zip(panels) {
+        let xs = distinct(p.cells.iter().map(|c| c.0).collect());
+        let ys = distinct(p.cells.iter().map(|c| c.1).collect());
+        if xs.is_empty() {
+            continue;
+        }
+        let (xe, ye) = (edges(&xs), edges(&ys));
+        let (x0, x1) = (xe[0].min(xe[xe.len() - 1]), xe[0].max(xe[xe.len() - 1]));
+        let (y0, y1) = (ye[0].min(ye[ye.len() - 1]), ye[0].max(ye[ye.len() - 1]));
+        let mut chart = ChartBuilder::on(area)
+            .caption(&p.title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(s)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(p.x_label.as_str())
+            .y_desc(p.y_label.as_str())
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(s)?;
+        if p.grid {
+            let at = |v: &[f64], x: f64| v.iter().position(|&a| a == x).unwrap_or(0);
+            chart
+                .draw_series(p.cells.iter().map(|&(x, y, f)| {
+                    let (i, j) = (at(&xs, x), at(&ys, y));
+                    Rectangle::new(
+                        [(xe[i], ye[j]), (xe[i + 1], ye[j + 1])],
+                        survival_color(f).filled(),
+                    )
+                }))
+                .map_err(s)?;
+        } else {
+            chart
+                .draw_series(
+                    p.cells
+                        .iter()
+                        .map(|&(x, y, f)| Circle::new((x, y), 4, survival_color(f).filled())),
+                )
+                .map_err(s)?;
+        }
+    }
+    // Colour key.
+    let key = legend.margin(40, 40, 10, 30);
+    let (w, h) = key.dim_in_pixel();
+    for k in 0..h {
+        let f = 1.0 - k as f64 / h.max(1) as f64;
+        key.draw(&Rectangle::new(
+            [(0, k as i32), (18, k as i32 + 1)],
+            survival_color(f).filled(),
+        ))
+        .map_err(s)?;
+    }
+    let font = ("sans-serif", 13).into_font();
+    for (f, label) in [(1.0, "all walk"), (0.5, "half"), (0.0, "none walk")] {
+        let y = ((1.0 - f) * (h as f64 - 1.0)) as i32;
+        key.draw(&Text::new(label, (22.min(w as i32), y - 6), font.clone()))
+            .map_err(s)?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// Write a survival map as `<base>.png` + `<base>.svg`, the panels side by side.
+pub fn write_survival_map(base: &Path, panels: &[SurvivalPanel]) -> Result<(), String> {
+    register_font();
+    let size = (480 * panels.len().max(1) as u32 + 90, 460);
+    let png = base.with_extension("png");
+    let svg = base.with_extension("svg");
+    draw_survival(BitMapBackend::new(&png, size).into_drawing_area(), panels)
+        .map_err(|e| format!("{}: {e}", png.display()))?;
+    draw_survival(SVGBackend::new(&svg, size).into_drawing_area(), panels)
+        .map_err(|e| format!("{}: {e}", svg.display()))?;
+    Ok(())
+}

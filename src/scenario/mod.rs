@@ -327,6 +327,25 @@ impl Default for OutputSection {
     }
 }
 
+/// Models loaded once and shared by many scenarios (by built-in name or resolved path).
+#[derive(Debug, Default)]
+pub struct ModelCache {
+    models: std::sync::Mutex<std::collections::HashMap<String, AnyModel>>,
+}
+
+impl ModelCache {
+    /// The model `name` (a built-in name or a path), loaded on first use.
+    pub fn get(&self, name: &str) -> Result<AnyModel, crate::model::ModelError> {
+        let mut m = self.models.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(model) = m.get(name) {
+            return Ok(model.clone());
+        }
+        let model = AnyModel::load(name)?;
+        m.insert(name.to_string(), model.clone());
+        Ok(model)
+    }
+}
+
 /// A read and checked scenario.
 #[derive(Debug, Clone)]
 pub struct Scenario {
@@ -362,7 +381,7 @@ fn key_string(path: &[Seg]) -> String {
 }
 
 /// 1-based line and column of a byte offset.
-fn line_col(text: &str, offset: usize) -> (usize, usize) {
+pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
     let line = before.matches('\n').count() + 1;
     let col = before
@@ -373,7 +392,7 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
 }
 
 /// The dotted key path of the innermost item whose span contains byte `offset`.
-fn key_path_at(text: &str, offset: usize) -> Option<String> {
+pub(crate) fn key_path_at(text: &str, offset: usize) -> Option<String> {
     let doc = toml_edit::ImDocument::parse(text).ok()?;
     fn inside(span: Option<std::ops::Range<usize>>, o: usize) -> bool {
         span.is_some_and(|s| s.start <= o && o < s.end.max(s.start + 1))
@@ -437,6 +456,12 @@ fn key_path_at(text: &str, offset: usize) -> Option<String> {
 impl Scenario {
     /// Parse and check a scenario; `path` names it in messages and anchors its relative paths.
     pub fn parse(text: &str, path: &str) -> Result<Self, ScenarioError> {
+        Self::parse_with(text, path, &ModelCache::default())
+    }
+
+    /// [`Scenario::parse`], taking models already loaded from `models` (many scenarios on
+    /// one robot, as in a sweep, load it once).
+    pub fn parse_with(text: &str, path: &str, models: &ModelCache) -> Result<Self, ScenarioError> {
         let file: ScenarioFile = toml::from_str(text).map_err(|e| {
             let offset = e.span().map(|s| s.start);
             let (line, column) = offset.map_or((0, 0), |o| line_col(text, o));
@@ -477,7 +502,7 @@ impl Scenario {
         };
         sc.check_values()?;
         // Everything that needs the model: frames, sizes, the gait, the closed loop.
-        let model = sc.load_model()?;
+        let model = sc.load_model(models)?;
         crate::with_model!(&model, m => sc.build(m).map(|_| ()))?;
         sc.model = Some(model);
         Ok(sc)
@@ -735,10 +760,11 @@ impl Scenario {
             .expect("a parsed scenario has its model")
     }
 
-    fn load_model(&self) -> Result<AnyModel, ScenarioError> {
+    fn load_model(&self, models: &ModelCache) -> Result<AnyModel, ScenarioError> {
         let name = &self.file.model.name;
         let builtin = crate::model::builtin::is_builtin(name);
-        AnyModel::load(&self.resolve(name, builtin))
+        models
+            .get(&self.resolve(name, builtin))
             .map_err(|e| self.error(&[Seg::Key("model"), Seg::Key("name")], e.to_string()))
     }
 

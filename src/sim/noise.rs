@@ -35,6 +35,13 @@ fn unit(bits: u64) -> f64 {
     ((bits >> 11) as f64 + 0.5) / (1u64 << 53) as f64
 }
 
+/// One uniform sample in (0, 1) for `(seed, channel, k)`: the same counter-based generator.
+pub fn uniform(seed: u64, channel: u64, k: u64) -> f64 {
+    unit(mix(
+        seed ^ mix(channel.wrapping_mul(0xA24B_AED4_963E_E407) ^ k)
+    ))
+}
+
 /// One standard normal sample for `(seed, channel, k)` (Box–Muller on two mixed counters).
 pub fn gaussian(seed: u64, channel: u64, k: i64) -> f64 {
     let base = mix(seed ^ mix(channel.wrapping_mul(0xD1B5_4A32_D192_ED03) ^ k as u64));

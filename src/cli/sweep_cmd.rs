@@ -1,0 +1,168 @@
+//! `hzd-ndob sweep <sweep.toml>` and `hzd-ndob merge-shards <sweep.toml> <shard.csv>...`.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use hzd_ndob::output::plots::write_survival_map;
+use hzd_ndob::output::write_json;
+use hzd_ndob::sweep::{merge, Shard, ShardInfo, Sweep, SweepTable};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+#[derive(Args)]
+pub struct SweepArgs {
+    /// The sweep file (see examples/sweeps/).
+    sweep: String,
+    /// Output directory (default: out/<sweep name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run only slice i of n (1 ≤ i ≤ n), e.g. from a cluster array job; merge the slices'
+    /// tables with `merge-shards`.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Args)]
+pub struct MergeArgs {
+    /// The sweep file the shards ran.
+    sweep: String,
+    /// The shards' tables (runs.shard-I-of-N.csv; their .json beside them).
+    #[arg(required = true)]
+    shards: Vec<PathBuf>,
+    /// Output directory (default: out/<sweep name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn out_dir(sw: &Sweep, out: &Option<PathBuf>) -> PathBuf {
+    out.clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(sw.name()))
+}
+
+/// The table, `sweep.json` and the survival map of a complete sweep.
+fn finish(sw: &Sweep, table: &SweepTable, out: &Path, seconds: Option<f64>) -> Result<()> {
+    table
+        .write_csv(&out.join("runs.csv"))
+        .map_err(anyhow::Error::msg)?;
+    let fell = table.columns.iter().position(|c| c == "fell");
+    let walked = table
+        .rows
+        .iter()
+        .filter(|r| fell.is_some_and(|i| r[i] == "false"))
+        .count();
+    let errors = table
+        .rows
+        .iter()
+        .filter(|r| !r.last().is_none_or(|e| e.is_empty()))
+        .count();
+    let mut wrote = vec!["runs.csv".to_string(), "sweep.json".into()];
+    let panels = sw.survival_panels(table);
+    if let Some(p) = &panels {
+        write_survival_map(&out.join("survival"), p)
+            .map_err(|e| anyhow::anyhow!("writing the survival map: {e}"))?;
+        wrote.push("survival.{png,svg}".into());
+    }
+    write_json(
+        &out.join("sweep.json"),
+        &json!({
+            "sweep": sw.name(),
+            "file": sw.path,
+            "scenario": sw.base.path,
+            "runs": table.rows.len(),
+            "walked": walked,
+            "could_not_run": errors,
+            "panels": panels.iter().flatten().map(|p| &p.title).collect::<Vec<_>>(),
+            "compute_seconds": seconds,
+            "settings": sw.file,
+        }),
+    )
+    .context("writing sweep.json")?;
+    println!(
+        "{}: {} runs, {walked} walked to the end{}",
+        sw.name(),
+        table.rows.len(),
+        if errors > 0 {
+            format!(", {errors} could not run (see the `error` column)")
+        } else {
+            String::new()
+        }
+    );
+    for p in panels.iter().flatten() {
+        println!("  {}", p.title);
+    }
+    println!("  wrote {}/{{{}}}", out.display(), wrote.join(", "));
+    Ok(())
+}
+
+pub fn sweep(a: SweepArgs) -> Result<i32> {
+    // Every check (the sweep, its scenario, every axis value) before anything is written.
+    let sw = Sweep::read(&a.sweep)?;
+    let shard = match &a.shard {
+        Some(s) => Shard::parse(s).map_err(anyhow::Error::msg)?,
+        None => Shard::ALL,
+    };
+    if a.threads == Some(0) {
+        anyhow::bail!("--threads must be at least 1");
+    }
+    let out = out_dir(&sw, &a.out);
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let n = shard.range(sw.len()).len();
+    // The bar draws only on a terminal.
+    let bar = ProgressBar::with_draw_target(Some(n as u64), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} (eta {eta})")
+            .map_err(anyhow::Error::msg)?,
+    );
+    let t0 = std::time::Instant::now();
+    let table = sw.run(shard, a.threads, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let seconds = t0.elapsed().as_secs_f64();
+    if shard == Shard::ALL {
+        finish(&sw, &table, &out, Some(seconds))?;
+        println!("  {n} runs in {seconds:.1} s");
+    } else {
+        let stem = format!("runs.shard-{}-of-{}", shard.index, shard.count);
+        let csv = out.join(format!("{stem}.csv"));
+        table.write_csv(&csv).map_err(anyhow::Error::msg)?;
+        write_json(&out.join(format!("{stem}.json")), &sw.shard_info(shard))
+            .context("writing the shard's record")?;
+        println!(
+            "{}: shard {}/{}: runs {}..{} of {} in {seconds:.1} s; wrote {} (merge with `hzd-ndob merge-shards {} <all shard csv files>`)",
+            sw.name(),
+            shard.index,
+            shard.count,
+            shard.range(sw.len()).start,
+            shard.range(sw.len()).end,
+            sw.len(),
+            csv.display(),
+            a.sweep
+        );
+    }
+    Ok(0)
+}
+
+pub fn merge_shards(a: MergeArgs) -> Result<i32> {
+    let sw = Sweep::read(&a.sweep)?;
+    let mut parts = Vec::new();
+    for p in &a.shards {
+        let table = SweepTable::read_csv(p).map_err(anyhow::Error::msg)?;
+        let info_path = p.with_extension("json");
+        let info: ShardInfo =
+            serde_json::from_str(&std::fs::read_to_string(&info_path).with_context(|| {
+                format!(
+                    "reading {} (written beside each shard's table)",
+                    info_path.display()
+                )
+            })?)
+            .with_context(|| format!("{}: not a shard record", info_path.display()))?;
+        parts.push((info, table));
+    }
+    let table = merge(&sw, &parts)?;
+    let out = out_dir(&sw, &a.out);
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    finish(&sw, &table, &out, None)?;
+    Ok(0)
+}

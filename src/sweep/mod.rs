@@ -1,0 +1,993 @@
+//! Sweeps: one scenario run many times with some of its fields varied — on a grid, or at
+//! seeded random samples — in parallel, into one table (one row per run) and survival maps.
+//!
+//! ```toml
+//! name = "push-magnitude-duration"
+//! scenario = "../scenarios/paper-ndob-push.toml"   # the base scenario, relative to this file
+//!
+//! [[axis]]
+//! key = "observer.kind"                            # any scenario field, by its key path
+//! values = ["none", "hybrid"]
+//!
+//! [[axis]]
+//! name = "magnitude_N"
+//! key = "disturbance[0].profile.magnitude"
+//! from = -1.0
+//! to = -20.0
+//! n = 20                                           # a grid: n values from `from` to `to`
+//!
+//! [[axis]]
+//! name = "hold_s"                                  # one parameter, several fields:
+//! from = 0.0                                       # each gets offset + scale · value
+//! to = 4.5
+//! n = 10
+//! set = [ { key = "disturbance[0].profile.hold_end", offset = 3.0 },
+//!         { key = "disturbance[0].profile.end", offset = 4.0 } ]
+//!
+//! [heatmap]
+//! x = "hold_s"
+//! y = "magnitude_N"
+//! facet = "observer.kind"                          # side-by-side panels
+//! ```
+//!
+//! With `[sample] n = 200, seed = 1`, the axes given as ranges (`from`, `to`, no `n`) are
+//! sampled uniformly instead, 200 draws, each crossed with every combination of the list axes
+//! (so the controllers meet the same pushes). Every run is a pure function of the sweep file,
+//! its scenario and its run index: the table does not depend on the number of threads, and
+//! `--shard i/n` computes a contiguous slice of it that [`merge`] puts back together.
+
+use crate::output::plots::SurvivalPanel;
+use crate::scenario::{line_col, ModelCache, Scenario, ScenarioError};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use thiserror::Error;
+
+/// A sweep that cannot be read or run as written, or shards that do not fit together.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SweepError {
+    /// A problem at a place in the sweep file (line and column 1-based; 0 when unknown).
+    #[error("{path}:{line}:{column}: {key}: {message}")]
+    At {
+        path: String,
+        line: usize,
+        column: usize,
+        key: String,
+        message: String,
+    },
+    #[error("{path}: {message}")]
+    File { path: String, message: String },
+    /// The base scenario itself is invalid.
+    #[error("{0}")]
+    Scenario(ScenarioError),
+    #[error("{0}")]
+    Merge(String),
+}
+
+/// `[[axis]]`: one swept parameter.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AxisSection {
+    /// The column name in the table (default: the key).
+    pub name: Option<String>,
+    /// The scenario field it sets (or use `set` for several).
+    pub key: Option<String>,
+    pub set: Option<Vec<SetSection>>,
+    /// Explicit values (numbers, strings or booleans).
+    pub values: Option<Vec<toml::Value>>,
+    /// A range: `n` values on a grid, or (with `[sample]`) uniform draws.
+    pub from: Option<f64>,
+    pub to: Option<f64>,
+    pub n: Option<usize>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// One field an axis sets: `offset + scale · value`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SetSection {
+    pub key: String,
+    #[serde(default = "one")]
+    pub scale: f64,
+    #[serde(default)]
+    pub offset: f64,
+}
+
+/// `[sample]`: seeded uniform draws for the range axes.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SampleSection {
+    pub n: usize,
+    pub seed: u64,
+}
+
+/// `[heatmap]`: which axes the survival map shows.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HeatmapSection {
+    pub x: String,
+    pub y: String,
+    /// One panel per value of this axis (e.g. `observer.kind`).
+    pub facet: Option<String>,
+}
+
+/// The whole sweep file.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SweepFile {
+    pub name: Option<String>,
+    pub description: Option<String>,
+    /// The base scenario file, relative to the sweep file.
+    pub scenario: String,
+    #[serde(rename = "axis")]
+    pub axes: Vec<AxisSection>,
+    pub sample: Option<SampleSection>,
+    pub heatmap: Option<HeatmapSection>,
+}
+
+/// How an axis gets its value for a run.
+#[derive(Debug, Clone, PartialEq)]
+enum Values {
+    List(Vec<toml::Value>),
+    /// Uniform draws in `[from, to]` (sample mode).
+    Draw {
+        from: f64,
+        to: f64,
+    },
+}
+
+/// A checked axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Axis {
+    pub name: String,
+    targets: Vec<SetSection>,
+    values: Values,
+}
+
+/// A contiguous slice of a sweep's runs: shard `index` (1-based) of `count`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole sweep.
+    pub const ALL: Shard = Shard { index: 1, count: 1 };
+
+    /// Parse `i/n` (1 ≤ i ≤ n).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let bad = || format!("--shard '{s}': give i/n with 1 ≤ i ≤ n, e.g. 3/8");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (i, n): (usize, usize) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if n == 0 || i == 0 || i > n {
+            return Err(bad());
+        }
+        Ok(Shard { index: i, count: n })
+    }
+
+    /// The run indices of this shard among `total`.
+    pub fn range(&self, total: usize) -> std::ops::Range<usize> {
+        let a = (self.index - 1) * total / self.count;
+        let b = self.index * total / self.count;
+        a..b
+    }
+}
+
+/// A read and checked sweep.
+#[derive(Debug)]
+pub struct Sweep {
+    pub file: SweepFile,
+    pub path: String,
+    text: String,
+    pub axes: Vec<Axis>,
+    /// The base scenario (checked) and its text.
+    pub base: Scenario,
+    base_text: toml::Table,
+    models: ModelCache,
+    /// One entry per run: the value of every axis.
+    plan: Vec<Vec<toml::Value>>,
+}
+
+/// The table of a sweep: a header and one row per run, all as text.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SweepTable {
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+/// The result columns after the run index and the axes.
+pub const RESULT_COLUMNS: [&str; 11] = [
+    "fell",
+    "fall_time",
+    "fall_reason",
+    "steps",
+    "distance",
+    "average_speed",
+    "peak_torque_norm",
+    "rms_output_norm",
+    "rms_ed_during_push",
+    "rhs_evaluations",
+    "error",
+];
+
+/// A scenario key path: `disturbance[0].profile.magnitude`.
+fn parse_key(key: &str) -> Result<Vec<KeySeg>, String> {
+    let mut out = Vec::new();
+    for part in key.split('.') {
+        let (name, mut rest) = match part.find('[') {
+            Some(i) => (&part[..i], &part[i..]),
+            None => (part, ""),
+        };
+        if name.is_empty() {
+            return Err(format!(
+                "'{key}' is not a key path (like `disturbance[0].profile.magnitude`)"
+            ));
+        }
+        out.push(KeySeg::Key(name.to_string()));
+        while !rest.is_empty() {
+            let close = rest
+                .find(']')
+                .filter(|_| rest.starts_with('['))
+                .ok_or_else(|| format!("'{key}': an index is written [0]"))?;
+            let i: usize = rest[1..close]
+                .parse()
+                .map_err(|_| format!("'{key}': '{}' is not an index", &rest[1..close]))?;
+            out.push(KeySeg::Index(i));
+            rest = &rest[close + 1..];
+        }
+    }
+    Ok(out)
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum KeySeg {
+    Key(String),
+    Index(usize),
+}
+
+/// Set `key` in a TOML tree, creating missing tables on the way.
+fn set_key(root: &mut toml::Table, key: &str, v: toml::Value) -> Result<(), String> {
+    let segs = parse_key(key)?;
+    let mut cur = root;
+    let mut i = 0;
+    loop {
+        let KeySeg::Key(k) = &segs[i] else {
+            unreachable!("a key path starts with a key")
+        };
+        let last_key = i + 1 == segs.len();
+        if last_key {
+            cur.insert(k.clone(), v);
+            return Ok(());
+        }
+        let entry = cur
+            .entry(k.clone())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let mut item = entry;
+        i += 1;
+        while let Some(KeySeg::Index(ix)) = segs.get(i) {
+            let arr = item
+                .as_array_mut()
+                .ok_or_else(|| format!("'{key}': `{k}` is not a list"))?;
+            let len = arr.len();
+            item = arr
+                .get_mut(*ix)
+                .ok_or_else(|| format!("'{key}': `{k}` has {len} entries, there is no [{ix}]"))?;
+            i += 1;
+            if i == segs.len() {
+                *item = v;
+                return Ok(());
+            }
+        }
+        cur = item
+            .as_table_mut()
+            .ok_or_else(|| format!("'{key}': `{k}` is a value, not a table"))?;
+    }
+}
+
+/// FNV-1a, to tell whether shards come from the same sweep.
+fn fingerprint(parts: &[&str]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for p in parts {
+        for b in p.bytes().chain(std::iter::once(0)) {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
+}
+
+/// A value as a table cell: strings bare, numbers as Rust prints them (shortest round trip).
+fn cell(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+fn num(x: f64) -> String {
+    format!("{x}")
+}
+
+impl Sweep {
+    /// Read and check a sweep file, its base scenario, and every axis value.
+    pub fn read(path: &str) -> Result<Self, SweepError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SweepError::File {
+            path: path.to_string(),
+            message: e.to_string(),
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse and check; `path` names the file and anchors the scenario path.
+    pub fn parse(text: &str, path: &str) -> Result<Self, SweepError> {
+        let file: SweepFile = toml::from_str(text).map_err(|e| {
+            let offset = e.span().map(|s| s.start);
+            let (line, column) = offset.map_or((0, 0), |o| line_col(text, o));
+            let key = offset
+                .and_then(|o| crate::scenario::key_path_at(text, o))
+                .filter(|k| !k.is_empty())
+                .unwrap_or_else(|| "(top level)".into());
+            SweepError::At {
+                path: path.to_string(),
+                line,
+                column,
+                key,
+                message: e.message().trim().replace('\n', " "),
+            }
+        })?;
+        let at = |key: String, message: String| {
+            let (line, column) = locate(text, &key);
+            SweepError::At {
+                path: path.to_string(),
+                line,
+                column,
+                key,
+                message,
+            }
+        };
+        let dir = std::path::Path::new(path)
+            .parent()
+            .unwrap_or(std::path::Path::new(""));
+        let scenario_path = dir.join(&file.scenario).to_string_lossy().into_owned();
+        let base_src = std::fs::read_to_string(&scenario_path).map_err(|e| {
+            at(
+                "scenario".into(),
+                format!("cannot read {scenario_path}: {e}"),
+            )
+        })?;
+        let models = ModelCache::default();
+        let base = Scenario::parse_with(&base_src, &scenario_path, &models)
+            .map_err(SweepError::Scenario)?;
+        let base_text: toml::Table = toml::from_str(&base_src)
+            .map_err(|e| at("scenario".into(), e.message().to_string()))?;
+        if file.axes.is_empty() {
+            return Err(at(
+                "axis".into(),
+                "a sweep needs at least one [[axis]]".into(),
+            ));
+        }
+        let sample = file.sample.as_ref();
+        if let Some(s) = sample {
+            if s.n == 0 {
+                return Err(at("sample.n".into(), "draw at least one sample".into()));
+            }
+        }
+        let mut axes = Vec::new();
+        for (i, a) in file.axes.iter().enumerate() {
+            let here = |k: &str| format!("axis[{i}].{k}");
+            let targets = match (&a.key, &a.set) {
+                (Some(k), None) => vec![SetSection {
+                    key: k.clone(),
+                    scale: 1.0,
+                    offset: 0.0,
+                }],
+                (None, Some(s)) if !s.is_empty() => s.clone(),
+                (Some(_), Some(_)) => {
+                    return Err(at(here("set"), "give `key` or `set`, not both".into()))
+                }
+                _ => {
+                    return Err(at(
+                        format!("axis[{i}]"),
+                        "an axis needs `key = \"…\"` (the scenario field) or `set = [{ key = \"…\", offset = …, scale = … }]`".into(),
+                    ))
+                }
+            };
+            for t in &targets {
+                parse_key(&t.key).map_err(|e| at(here("key"), e))?;
+            }
+            let name = a.name.clone().unwrap_or_else(|| targets[0].key.clone());
+            if axes.iter().any(|x: &Axis| x.name == name) || name == "run" {
+                return Err(at(
+                    here("name"),
+                    format!("'{name}' is used twice: give each axis its own `name`"),
+                ));
+            }
+            let values = match (&a.values, a.from, a.to, a.n) {
+                (Some(v), None, None, None) => {
+                    if v.is_empty() {
+                        return Err(at(here("values"), "give at least one value".into()));
+                    }
+                    Values::List(v.clone())
+                }
+                (None, Some(from), Some(to), n) => {
+                    if !(from.is_finite() && to.is_finite()) {
+                        return Err(at(here("from"), "the range must be finite".into()));
+                    }
+                    match (sample, n) {
+                        (None, Some(n)) if n >= 1 => Values::List(
+                            (0..n)
+                                .map(|k| {
+                                    let x = if n == 1 {
+                                        from
+                                    } else {
+                                        from + (to - from) * k as f64 / (n - 1) as f64
+                                    };
+                                    toml::Value::Float(x)
+                                })
+                                .collect(),
+                        ),
+                        (None, _) => {
+                            return Err(at(
+                                here("n"),
+                                "a grid axis needs `n` ≥ 1 values (or add [sample] to draw them at random)".into(),
+                            ))
+                        }
+                        (Some(_), None) => Values::Draw { from, to },
+                        (Some(_), Some(_)) => {
+                            return Err(at(
+                                here("n"),
+                                "with [sample] a range is drawn at random: `n` is [sample].n"
+                                    .into(),
+                            ))
+                        }
+                    }
+                }
+                _ => {
+                    return Err(at(
+                        format!("axis[{i}]"),
+                        "give `values = [...]` or a range `from`, `to` (and `n` for a grid)".into(),
+                    ))
+                }
+            };
+            let numeric = match &values {
+                Values::List(v) => v
+                    .iter()
+                    .all(|x| matches!(x, toml::Value::Float(_) | toml::Value::Integer(_))),
+                Values::Draw { .. } => true,
+            };
+            if !numeric && targets.iter().any(|t| t.scale != 1.0 || t.offset != 0.0) {
+                return Err(at(
+                    here("set"),
+                    "`scale` and `offset` need numeric values".into(),
+                ));
+            }
+            axes.push(Axis {
+                name,
+                targets,
+                values,
+            });
+        }
+        let mut sw = Sweep {
+            path: path.to_string(),
+            text: text.to_string(),
+            axes,
+            base,
+            base_text,
+            models,
+            plan: Vec::new(),
+            file,
+        };
+        sw.plan = sw.make_plan();
+        // Every axis value must make a valid scenario — applied alone to the base scenario,
+        // or else with the other axes at their first values: mistakes show here, before
+        // anything runs, at the axis that makes them.
+        for (i, a) in sw.axes.iter().enumerate() {
+            let probes: Vec<toml::Value> = match &a.values {
+                Values::List(v) => v.clone(),
+                Values::Draw { from, to } => {
+                    vec![toml::Value::Float(*from), toml::Value::Float(*to)]
+                }
+            };
+            for v in probes {
+                let alone: Vec<Option<toml::Value>> = (0..sw.axes.len())
+                    .map(|j| (j == i).then(|| v.clone()))
+                    .collect();
+                let mut vals: Vec<Option<toml::Value>> =
+                    sw.plan[0].iter().cloned().map(Some).collect();
+                vals[i] = Some(v.clone());
+                let key = if a.targets.len() == 1 && sw.file.axes[i].key.is_some() {
+                    format!("axis[{i}].key")
+                } else {
+                    format!("axis[{i}].set")
+                };
+                let Err(e) = sw.scenario_for(&alone) else {
+                    continue;
+                };
+                sw.scenario_for(&vals).map_err(|_| {
+                    at(
+                        key.clone(),
+                        format!("with {} = {}: {}", a.name, cell(&v), scenario_message(&e)),
+                    )
+                })?;
+            }
+        }
+        if let Some(h) = &sw.file.heatmap {
+            for (k, name) in [
+                ("x", Some(&h.x)),
+                ("y", Some(&h.y)),
+                ("facet", h.facet.as_ref()),
+            ] {
+                let Some(name) = name else { continue };
+                let Some(ax) = sw.axes.iter().find(|a| &a.name == name) else {
+                    return Err(at(
+                        format!("heatmap.{k}"),
+                        format!(
+                            "'{name}' is not an axis; axes are: {}",
+                            sw.axes
+                                .iter()
+                                .map(|a| a.name.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    ));
+                };
+                let numeric = match &ax.values {
+                    Values::List(v) => v
+                        .iter()
+                        .all(|x| matches!(x, toml::Value::Float(_) | toml::Value::Integer(_))),
+                    Values::Draw { .. } => true,
+                };
+                if k != "facet" && !numeric {
+                    return Err(at(
+                        format!("heatmap.{k}"),
+                        format!("'{name}' has non-numeric values: it can be the facet, not an axis of the map"),
+                    ));
+                }
+                if k == "facet" && matches!(ax.values, Values::Draw { .. }) {
+                    return Err(at(
+                        "heatmap.facet".into(),
+                        format!("'{name}' is drawn at random: a facet needs a list of values"),
+                    ));
+                }
+            }
+        }
+        Ok(sw)
+    }
+
+    /// The sweep's name: `name`, else the file stem.
+    pub fn name(&self) -> String {
+        self.file.name.clone().unwrap_or_else(|| {
+            std::path::Path::new(&self.path)
+                .file_stem()
+                .map_or("sweep".into(), |s| s.to_string_lossy().into_owned())
+        })
+    }
+
+    /// Number of runs.
+    pub fn len(&self) -> usize {
+        self.plan.len()
+    }
+
+    /// Whether the sweep has no runs (never, once checked).
+    pub fn is_empty(&self) -> bool {
+        self.plan.is_empty()
+    }
+
+    /// Identifies the sweep file and its base scenario (shards must agree on it).
+    pub fn fingerprint(&self) -> String {
+        fingerprint(&[
+            &self.text,
+            &toml::to_string(&self.base_text).unwrap_or_default(),
+        ])
+    }
+
+    /// The table's columns: run, the axes, then [`RESULT_COLUMNS`].
+    pub fn columns(&self) -> Vec<String> {
+        std::iter::once("run".to_string())
+            .chain(self.axes.iter().map(|a| a.name.clone()))
+            .chain(RESULT_COLUMNS.iter().map(|s| s.to_string()))
+            .collect()
+    }
+
+    /// The axis values of run `i`.
+    pub fn values(&self, i: usize) -> &[toml::Value] {
+        &self.plan[i]
+    }
+
+    fn make_plan(&self) -> Vec<Vec<toml::Value>> {
+        // The list axes as a grid (the first axis varies slowest), the draws innermost.
+        let mut plan: Vec<Vec<toml::Value>> = vec![Vec::new()];
+        for a in &self.axes {
+            if let Values::List(vals) = &a.values {
+                plan = plan
+                    .into_iter()
+                    .flat_map(|p| {
+                        vals.iter().map(move |v| {
+                            let mut q = p.clone();
+                            q.push(v.clone());
+                            q
+                        })
+                    })
+                    .collect();
+            } else {
+                plan.iter_mut()
+                    .for_each(|p| p.push(toml::Value::Float(f64::NAN)));
+            }
+        }
+        let Some(s) = &self.file.sample else {
+            return plan;
+        };
+        let mut out = Vec::with_capacity(plan.len() * s.n);
+        for p in &plan {
+            for k in 0..s.n {
+                let mut q = p.clone();
+                for (ai, a) in self.axes.iter().enumerate() {
+                    if let Values::Draw { from, to } = a.values {
+                        let u = crate::sim::noise::uniform(s.seed, ai as u64, k as u64);
+                        q[ai] = toml::Value::Float(from + (to - from) * u);
+                    }
+                }
+                out.push(q);
+            }
+        }
+        out
+    }
+
+    /// The scenario with the axes' values `vals` (`None`: the base's value), checked.
+    fn scenario_for(&self, vals: &[Option<toml::Value>]) -> Result<Scenario, ScenarioError> {
+        let mut t = self.base_text.clone();
+        for (a, v) in self.axes.iter().zip(vals) {
+            let Some(v) = v else { continue };
+            for target in &a.targets {
+                let v = if target.scale != 1.0 || target.offset != 0.0 {
+                    let x = v.as_float().or(v.as_integer().map(|i| i as f64));
+                    toml::Value::Float(target.offset + target.scale * x.unwrap_or(f64::NAN))
+                } else {
+                    v.clone()
+                };
+                set_key(&mut t, &target.key, v).map_err(|message| ScenarioError::At {
+                    path: self.base.path.clone(),
+                    line: 0,
+                    column: 0,
+                    key: target.key.clone(),
+                    message,
+                })?;
+            }
+        }
+        let text = toml::to_string(&t).map_err(|e| ScenarioError::File {
+            path: self.base.path.clone(),
+            message: e.to_string(),
+        })?;
+        Scenario::parse_with(&text, &self.base.path, &self.models)
+    }
+
+    /// Run `i`: its table row.
+    pub fn run_one(&self, i: usize) -> Vec<String> {
+        let vals = &self.plan[i];
+        let mut row: Vec<String> = std::iter::once(i.to_string())
+            .chain(vals.iter().map(cell))
+            .collect();
+        let vals: Vec<Option<toml::Value>> = vals.iter().cloned().map(Some).collect();
+        let result = self
+            .scenario_for(&vals)
+            .and_then(|sc| crate::with_model!(sc.model(), m => sc.run(m).map(|r| r.stats)));
+        match result {
+            Ok(s) => {
+                let r = &s.run;
+                row.extend([
+                    r.fell.to_string(),
+                    r.fall_time.map(num).unwrap_or_default(),
+                    r.fall_reason.clone().unwrap_or_default(),
+                    r.steps.to_string(),
+                    num(r.distance),
+                    num(r.average_speed),
+                    num(s.peak_torque_norm),
+                    num(s.rms_output_norm),
+                    num(s.rms_ed_during_push),
+                    r.rhs_evaluations.to_string(),
+                    String::new(),
+                ]);
+            }
+            Err(e) => {
+                row.extend(std::iter::repeat_n(String::new(), RESULT_COLUMNS.len() - 1));
+                row.push(scenario_message(&e));
+            }
+        }
+        row
+    }
+
+    /// Run a shard of the sweep on `threads` threads (`None`: all cores), calling `progress`
+    /// after each run. Rows come in run order whatever the threads.
+    pub fn run(
+        &self,
+        shard: Shard,
+        threads: Option<usize>,
+        progress: &(dyn Fn() + Sync),
+    ) -> Result<SweepTable, SweepError> {
+        use rayon::prelude::*;
+        let mut b = rayon::ThreadPoolBuilder::new();
+        if let Some(t) = threads {
+            b = b.num_threads(t);
+        }
+        let pool = b
+            .build()
+            .map_err(|e| SweepError::Merge(format!("cannot start the worker threads: {e}")))?;
+        let rows = pool.install(|| {
+            shard
+                .range(self.len())
+                .into_par_iter()
+                .map(|i| {
+                    let r = self.run_one(i);
+                    progress();
+                    r
+                })
+                .collect()
+        });
+        Ok(SweepTable {
+            columns: self.columns(),
+            rows,
+        })
+    }
+
+    /// Survival panels for the `[heatmap]` (one per facet value), from a table of this sweep.
+    pub fn survival_panels(&self, table: &SweepTable) -> Option<Vec<SurvivalPanel>> {
+        let h = self.file.heatmap.as_ref()?;
+        let col = |n: &str| table.columns.iter().position(|c| c == n);
+        let (xi, yi) = (col(&h.x)?, col(&h.y)?);
+        let fi = h.facet.as_ref().and_then(|f| col(f));
+        let fell = col("fell")?;
+        let grid = self.file.sample.is_none();
+        // Facets in the order of their axis values.
+        let mut facets: Vec<String> = Vec::new();
+        for r in &table.rows {
+            let f = fi.map(|i| r[i].clone()).unwrap_or_default();
+            if !facets.contains(&f) {
+                facets.push(f);
+            }
+        }
+        let mut panels = Vec::new();
+        for f in facets {
+            let rows: Vec<&Vec<String>> = table
+                .rows
+                .iter()
+                .filter(|r| fi.is_none_or(|i| r[i] == f))
+                .collect();
+            // (x, y) → (walked, runs)
+            let mut cells: BTreeMap<(u64, u64), (f64, f64, usize, usize)> = BTreeMap::new();
+            let (mut walked, mut total) = (0, 0);
+            for r in &rows {
+                let (Ok(x), Ok(y)) = (r[xi].parse::<f64>(), r[yi].parse::<f64>()) else {
+                    continue;
+                };
+                if r[fell].is_empty() {
+                    continue; // a run that could not start (its `error` says why)
+                }
+                let ok = r[fell] == "false";
+                let e = cells
+                    .entry((x.to_bits(), y.to_bits()))
+                    .or_insert((x, y, 0, 0));
+                e.2 += ok as usize;
+                e.3 += 1;
+                walked += ok as usize;
+                total += 1;
+            }
+            let title = match &h.facet {
+                Some(name) => format!("{name} = {f}: {walked}/{total} walk"),
+                None => format!("{walked}/{total} walk"),
+            };
+            panels.push(SurvivalPanel {
+                title,
+                x_label: h.x.clone(),
+                y_label: h.y.clone(),
+                cells: cells
+                    .values()
+                    .map(|&(x, y, w, n)| (x, y, w as f64 / n as f64))
+                    .collect(),
+                grid,
+            });
+        }
+        Some(panels)
+    }
+}
+
+/// A scenario error without the generated file's place (a run's scenario is not a file).
+fn scenario_message(e: &ScenarioError) -> String {
+    match e {
+        ScenarioError::At { key, message, .. } => format!("{key}: {message}"),
+        ScenarioError::File { message, .. } => message.clone(),
+    }
+}
+
+/// Line and column of the deepest part of a key path like `axis[1].key` in the sweep file.
+fn locate(text: &str, key: &str) -> (usize, usize) {
+    let Ok(doc) = toml_edit::ImDocument::parse(text) else {
+        return (0, 0);
+    };
+    let Ok(segs) = parse_key(key) else {
+        return (0, 0);
+    };
+    let mut item = doc.as_item();
+    let mut best = None;
+    for s in &segs {
+        let next = match s {
+            KeySeg::Key(k) => item.get(k.as_str()),
+            KeySeg::Index(i) => item.get(*i),
+        };
+        match next {
+            Some(n) => {
+                item = n;
+                if let Some(sp) = item.span() {
+                    best = Some(sp.start);
+                }
+            }
+            None => break,
+        }
+    }
+    best.map_or((0, 0), |o| line_col(text, o))
+}
+
+impl SweepTable {
+    /// Write as CSV (fields quoted where needed).
+    pub fn write_csv(&self, path: &std::path::Path) -> Result<(), String> {
+        let mut w = csv::Writer::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let err = |e: csv::Error| format!("{}: {e}", path.display());
+        w.write_record(&self.columns).map_err(err)?;
+        for r in &self.rows {
+            w.write_record(r).map_err(err)?;
+        }
+        w.flush().map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Read a CSV written by [`SweepTable::write_csv`].
+    pub fn read_csv(path: &std::path::Path) -> Result<Self, String> {
+        let mut r = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let columns = r
+            .headers()
+            .map_err(|e| format!("{}: {e}", path.display()))?
+            .iter()
+            .map(String::from)
+            .collect();
+        let mut rows = Vec::new();
+        for rec in r.records() {
+            let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+            rows.push(rec.iter().map(String::from).collect());
+        }
+        Ok(SweepTable { columns, rows })
+    }
+}
+
+/// What a shard wrote beside its table, so that [`merge`] can check the pieces fit.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ShardInfo {
+    pub sweep: String,
+    pub fingerprint: String,
+    pub total_runs: usize,
+    pub shard: usize,
+    pub shards: usize,
+}
+
+impl Sweep {
+    /// The record a shard's table is written with.
+    pub fn shard_info(&self, shard: Shard) -> ShardInfo {
+        ShardInfo {
+            sweep: self.name(),
+            fingerprint: self.fingerprint(),
+            total_runs: self.len(),
+            shard: shard.index,
+            shards: shard.count,
+        }
+    }
+}
+
+/// Put shards' tables back together: they must come from this sweep (same fingerprint and
+/// columns) and cover every run exactly once. Rows come out in run order.
+pub fn merge(sweep: &Sweep, parts: &[(ShardInfo, SweepTable)]) -> Result<SweepTable, SweepError> {
+    let fp = sweep.fingerprint();
+    let columns = sweep.columns();
+    let mut rows: Vec<Option<Vec<String>>> = vec![None; sweep.len()];
+    for (info, t) in parts {
+        if info.fingerprint != fp {
+            return Err(SweepError::Merge(format!(
+                "shard {}/{} is from a different sweep or scenario (fingerprint {} ≠ {fp}): rerun it with the current files",
+                info.shard, info.shards, info.fingerprint
+            )));
+        }
+        if t.columns != columns {
+            return Err(SweepError::Merge(format!(
+                "shard {}/{} has columns {:?}, expected {:?}",
+                info.shard, info.shards, t.columns, columns
+            )));
+        }
+        for r in &t.rows {
+            let i: usize = r
+                .first()
+                .and_then(|s| s.parse().ok())
+                .filter(|&i| i < rows.len())
+                .ok_or_else(|| {
+                    SweepError::Merge(format!(
+                        "shard {}/{}: a row has no valid run index: {:?}",
+                        info.shard,
+                        info.shards,
+                        r.first()
+                    ))
+                })?;
+            if rows[i].is_some() {
+                return Err(SweepError::Merge(format!(
+                    "run {i} appears twice (shard {}/{} overlaps another)",
+                    info.shard, info.shards
+                )));
+            }
+            rows[i] = Some(r.clone());
+        }
+    }
+    let missing: Vec<usize> = rows
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.is_none())
+        .map(|(i, _)| i)
+        .collect();
+    if !missing.is_empty() {
+        return Err(SweepError::Merge(format!(
+            "{} of {} runs are missing (first: run {}): is a shard left out?",
+            missing.len(),
+            sweep.len(),
+            missing[0]
+        )));
+    }
+    Ok(SweepTable {
+        columns,
+        rows: rows.into_iter().flatten().collect(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn key_paths_set_nested_fields() {
+        let mut t: toml::Table =
+            toml::from_str("[[disturbance]]\nprofile = { kind = \"step\", magnitude = 1.0 }\n")
+                .unwrap();
+        set_key(
+            &mut t,
+            "disturbance[0].profile.magnitude",
+            toml::Value::Float(-3.0),
+        )
+        .unwrap();
+        set_key(&mut t, "observer.eps", toml::Value::Float(0.2)).unwrap();
+        assert_eq!(
+            t["disturbance"][0]["profile"]["magnitude"].as_float(),
+            Some(-3.0)
+        );
+        assert_eq!(t["observer"]["eps"].as_float(), Some(0.2));
+        let e = set_key(&mut t, "disturbance[2].profile", toml::Value::Float(0.0)).unwrap_err();
+        assert!(e.contains("has 1 entries"), "{e}");
+        let e = set_key(&mut t, "observer.eps.x", toml::Value::Float(0.0)).unwrap_err();
+        assert!(e.contains("not a table"), "{e}");
+        assert!(parse_key("a..b").is_err() && parse_key("a[x]").is_err());
+    }
+
+    #[test]
+    fn shards_tile_the_runs() {
+        for total in [0, 1, 7, 400, 1001] {
+            for n in 1..6 {
+                let mut next = 0;
+                for i in 1..=n {
+                    let r = Shard { index: i, count: n }.range(total);
+                    assert_eq!(r.start, next);
+                    next = r.end;
+                }
+                assert_eq!(next, total);
+            }
+        }
+        assert!(Shard::parse("0/3").is_err() && Shard::parse("4/3").is_err());
+        assert_eq!(Shard::parse("2/3"), Ok(Shard { index: 2, count: 3 }));
+    }
+}

@@ -1,0 +1,299 @@
+//! Sweeps: determinism (threads), shards and their merge, sampling, and checked input.
+
+mod common;
+use hzd_ndob::sweep::{merge, Shard, Sweep, SweepError, SweepTable};
+
+fn scenario_path() -> String {
+    format!(
+        "{}/examples/scenarios/paper-nominal-push.toml",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+/// A small sweep: two controllers × three push magnitudes, 3.5 s runs.
+fn small(extra: &str) -> String {
+    format!(
+        r#"name = "small"
+scenario = "{}"
+{extra}
+
+[[axis]]
+key = "duration"
+values = [3.5]
+
+[[axis]]
+key = "observer.kind"
+values = ["none", "hybrid"]
+
+[[axis]]
+name = "push_N"
+key = "disturbance[0].profile.magnitude"
+from = -5.0
+to = -45.0
+n = 3
+
+[[axis]]
+name = "hold_s"
+values = [0.5]
+set = [{{ key = "disturbance[0].profile.hold_end", offset = 3.0 }}, {{ key = "disturbance[0].profile.end", offset = 4.0 }}]
+"#,
+        scenario_path()
+    )
+}
+
+fn parse(text: &str) -> Result<Sweep, SweepError> {
+    Sweep::parse(text, "sweeps/small.toml")
+}
+
+fn col(t: &SweepTable, name: &str) -> usize {
+    t.columns.iter().position(|c| c == name).unwrap()
+}
+
+#[test]
+fn a_sweep_is_the_same_on_one_thread_or_two_and_in_shards() {
+    let sw = parse(&small("")).unwrap();
+    assert_eq!(sw.len(), 6);
+    let one = sw.run(Shard::ALL, Some(1), &|| {}).unwrap();
+    let two = sw.run(Shard::ALL, Some(2), &|| {}).unwrap();
+    assert_eq!(one, two, "the table does not depend on the thread count");
+    assert_eq!(one.rows.len(), 6);
+    // The runs really ran, and really differ: the -45 N push stops the nominal controller.
+    let (fell, push, kind) = (
+        col(&one, "fell"),
+        col(&one, "push_N"),
+        col(&one, "observer.kind"),
+    );
+    for r in &one.rows {
+        assert!(r[fell] == "true" || r[fell] == "false", "{r:?}");
+        assert!(r.last().unwrap().is_empty(), "no errors: {r:?}");
+    }
+    let nominal_hard = one
+        .rows
+        .iter()
+        .find(|r| r[kind] == "none" && r[push] == "-45.0")
+        .unwrap();
+    assert_eq!(nominal_hard[fell], "true", "{nominal_hard:?}");
+    let easy = one
+        .rows
+        .iter()
+        .find(|r| r[kind] == "hybrid" && r[push] == "-5.0")
+        .unwrap();
+    assert_eq!(easy[fell], "false", "{easy:?}");
+    // Three shards, merged (in any order), are the whole sweep.
+    let parts: Vec<_> = [3, 1, 2]
+        .into_iter()
+        .map(|i| {
+            let s = Shard { index: i, count: 3 };
+            (sw.shard_info(s), sw.run(s, Some(1), &|| {}).unwrap())
+        })
+        .collect();
+    assert_eq!(merge(&sw, &parts).unwrap(), one);
+    // A missing, a repeated, or a foreign shard is refused.
+    let e = merge(&sw, &parts[..2]).unwrap_err().to_string();
+    assert!(e.contains("missing"), "{e}");
+    let mut dup = parts.clone();
+    dup.push(parts[0].clone());
+    let e = merge(&sw, &dup).unwrap_err().to_string();
+    assert!(e.contains("twice"), "{e}");
+    let other = parse(&small("description = \"changed\"")).unwrap();
+    let e = merge(&other, &parts).unwrap_err().to_string();
+    assert!(e.contains("different sweep"), "{e}");
+    // The table survives a CSV round trip (fall reasons contain commas).
+    let path = std::env::temp_dir().join(format!("hzd-ndob-sweep-{}.csv", std::process::id()));
+    one.write_csv(&path).unwrap();
+    assert_eq!(SweepTable::read_csv(&path).unwrap(), one);
+    std::fs::remove_file(&path).ok();
+}
+
+#[test]
+fn random_samples_are_seeded_in_range_and_shared_by_the_controllers() {
+    let text = |seed: u64| {
+        small(&format!("[sample]\nn = 4\nseed = {seed}\n"))
+            .replace("n = 3\n", "")
+            .replace("from = -5.0", "from = -2.0")
+            .replace("to = -45.0", "to = -8.0")
+    };
+    let a = parse(&text(1)).unwrap();
+    let b = parse(&text(1)).unwrap();
+    let c = parse(&text(2)).unwrap();
+    assert_eq!(a.len(), 2 * 4);
+    let draws = |s: &Sweep| -> Vec<f64> {
+        (0..s.len())
+            .map(|i| s.values(i)[2].as_float().unwrap())
+            .collect()
+    };
+    let (da, db, dc) = (draws(&a), draws(&b), draws(&c));
+    assert_eq!(da, db);
+    assert_ne!(da, dc);
+    assert!(da.iter().all(|&x| (-8.0..=-2.0).contains(&x)), "{da:?}");
+    // The nominal and the NDOB runs meet the same four pushes.
+    assert_eq!(da[..4], da[4..]);
+    let distinct = da[..4].windows(2).all(|w| w[0] != w[1]);
+    assert!(distinct, "{da:?}");
+}
+
+fn error_of(text: &str) -> (usize, String, String) {
+    match parse(text) {
+        Err(SweepError::At {
+            line, key, message, ..
+        }) => (line, key, message),
+        other => panic!("expected a located error, got {other:?}"),
+    }
+}
+
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).unwrap() + 1
+}
+
+#[test]
+fn sweep_mistakes_name_the_line_the_key_and_what_is_wrong() {
+    let base = small("");
+    for (from, to, needle, key, says) in [
+        (
+            "key = \"observer.kind\"",
+            "key = \"observer.knd\"",
+            "observer.knd",
+            "axis[1].key",
+            "unknown field `knd`",
+        ),
+        (
+            "values = [\"none\", \"hybrid\"]",
+            "values = [\"none\", \"hybird\"]",
+            "observer.kind",
+            "axis[1].key",
+            "hybird",
+        ),
+        ("n = 3", "n = 0", "n = 0", "axis[2].n", "n"),
+        (
+            "key = \"disturbance[0].profile.magnitude\"",
+            "key = \"disturbance[3].profile.magnitude\"",
+            "disturbance[3]",
+            "axis[2].key",
+            "has 1 entries",
+        ),
+        (
+            "[[axis]]\nkey = \"duration\"",
+            "[[axis]]\nkee = \"duration\"",
+            "kee = ",
+            "axis[0].kee",
+            "unknown field",
+        ),
+    ] {
+        let t = base.replacen(from, to, 1);
+        assert_ne!(t, base, "{from}");
+        let (line, k, msg) = error_of(&t);
+        assert_eq!(k, key, "{to}: {msg}");
+        assert_eq!(line, line_of(&t, needle), "{to}: {k}: {msg}");
+        assert!(msg.contains(says), "{to}: {msg}");
+    }
+    // A name used twice: at the second.
+    let t = base.replace("name = \"hold_s\"", "name = \"push_N\"");
+    let (line, k, msg) = error_of(&t);
+    let lines: Vec<&str> = t.lines().collect();
+    let last = lines
+        .iter()
+        .rposition(|l| l.contains("name = \"push_N\""))
+        .unwrap()
+        + 1;
+    assert_eq!((k.as_str(), line), ("axis[3].name", last));
+    assert!(msg.contains("used twice"), "{msg}");
+    // Both a list and a range: the error is at the axis's table.
+    let t = base.replace("values = [0.5]", "values = [0.5]\nfrom = 1.0\nto = 2.0");
+    let (line, k, msg) = error_of(&t);
+    assert_eq!(
+        (k.as_str(), line),
+        ("axis[3]", line_of(&t, "name = \"hold_s\"") - 1)
+    );
+    assert!(msg.contains("give `values"), "{msg}");
+    let t = small("[heatmap]\nx = \"hold_s\"\ny = \"push\"\n");
+    let (line, k, msg) = error_of(&t);
+    assert_eq!(
+        (k.as_str(), line),
+        ("heatmap.y", line_of(&t, "y = \"push\""))
+    );
+    assert!(
+        msg.contains("axes are: duration, observer.kind, push_N, hold_s"),
+        "{msg}"
+    );
+    let t = small("[heatmap]\nx = \"observer.kind\"\ny = \"push_N\"\n");
+    assert!(error_of(&t).2.contains("non-numeric"));
+    // The base scenario's own mistakes keep their file and line.
+    let e = Sweep::parse(
+        &small("").replace("paper-nominal-push", "no-such"),
+        "s.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("scenario") && e.contains("no-such"), "{e}");
+}
+
+#[test]
+fn the_command_writes_the_table_and_map_and_nothing_when_invalid() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-sweep-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("small.toml");
+    std::fs::write(
+        &file,
+        small("[heatmap]\nx = \"hold_s\"\ny = \"push_N\"\nfacet = \"observer.kind\"\n"),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = common::run(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("6 runs"), "{stdout}");
+    for f in ["runs.csv", "sweep.json", "survival.png", "survival.svg"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    // Shards through the command line, merged.
+    let sharded = dir.join("sharded");
+    let mut csvs = Vec::new();
+    for i in 1..=2 {
+        let s = format!("{i}/2");
+        let o = common::run(&[
+            "sweep",
+            file.to_str().unwrap(),
+            "--out",
+            sharded.to_str().unwrap(),
+            "--shard",
+            &s,
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        csvs.push(sharded.join(format!("runs.shard-{i}-of-2.csv")));
+    }
+    let merged = dir.join("merged");
+    let mut args = vec!["merge-shards", file.to_str().unwrap()];
+    args.extend(csvs.iter().map(|p| p.to_str().unwrap()));
+    args.extend(["--out", merged.to_str().unwrap()]);
+    let o = common::run(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read(merged.join("runs.csv")).unwrap(),
+        std::fs::read(out.join("runs.csv")).unwrap()
+    );
+    // An invalid sweep: one line, exit code 2, nothing written.
+    std::fs::write(
+        &file,
+        small("").replace("observer.kind\"", "observer.knd\""),
+    )
+    .unwrap();
+    let bad = dir.join("bad");
+    let o = common::run(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("axis[1].key") && err.contains("knd"), "{err}");
+    assert!(!bad.exists());
+    let o = common::run(&["sweep", "x.toml", "--shard", "3/2"]);
+    assert_eq!(o.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).ok();
+}

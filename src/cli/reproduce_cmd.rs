@@ -5,6 +5,7 @@ use clap::{Args, ValueEnum};
 use hzd_ndob::analysis::paper::{run_paper, PaperSettings};
 use hzd_ndob::model::AnyModel;
 use hzd_ndob::observer::JumpMap;
+use hzd_ndob::output::animation::{frames, write_html};
 use hzd_ndob::output::plots::{write_figure, Panel, Series};
 use hzd_ndob::output::{write_impacts, write_json, write_timeseries};
 use hzd_ndob::sim::walker::Integrator;
@@ -113,6 +114,22 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         )
         .with_context(|| format!("writing {f}_impacts.csv"))?;
     }
+    // The NDOB run with the push, animated.
+    let ndob_push = &runs[2];
+    let push = hzd_ndob::disturbance::Disturbance::horizontal_force(
+        &model,
+        "hip",
+        hzd_ndob::disturbance::Profile::paper_push(settings.push),
+    )?;
+    let anim = frames(
+        &model,
+        &ndob_push.result,
+        Some(push.attachment(&model)),
+        true,
+        30.0,
+        "Section VI: RABBIT, NDOB (ε = 0.1), the paper's push at the hip",
+    );
+    write_html(&a.out.join("animation.html"), &anim).context("writing animation.html")?;
     let summary = json!({
         "model": model.name,
         "gait": path,
@@ -267,7 +284,7 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         );
     }
     println!(
-        "computed in {compute:.2} s; wrote {}/{{fig5,fig6}}.{{png,svg}}, *.csv, summary.json",
+        "computed in {compute:.2} s; wrote {}/{{fig5,fig6}}.{{png,svg}}, animation.html, *.csv, summary.json",
         a.out.display()
     );
     Ok(0)

@@ -3,9 +3,11 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use hzd_ndob::model::Model;
+use hzd_ndob::output::animation::{frames, push_point, write_gif, write_html};
 use hzd_ndob::output::plots::write_run_figures;
 use hzd_ndob::output::{write_impacts, write_json, write_timeseries};
-use hzd_ndob::scenario::Scenario;
+use hzd_ndob::scenario::{AnimationKind, Scenario};
+use hzd_ndob::sim::walker::Compensation;
 use hzd_ndob::with_model;
 use serde_json::json;
 use std::path::PathBuf;
@@ -48,6 +50,30 @@ fn go<const N: usize>(m: &Model<N>, sc: &Scenario, out: &PathBuf, a: &RunArgs) -
     } else {
         Vec::new()
     };
+    let mut written = vec!["{timeseries,impacts}.csv", "summary.json"];
+    let anim = sc.file.output.animation;
+    if anim != AnimationKind::None {
+        let plant = run.built.cfg.plant_or(m);
+        let observer = !matches!(run.built.cfg.compensation, Compensation::None);
+        // 20 frames per second: GIF delays are whole centiseconds.
+        let f = frames(
+            plant,
+            r,
+            push_point(&run.built.cfg, plant),
+            observer,
+            20.0,
+            &format!("{} — {} on {}", sc.name(), m.name, run.built.gait_path),
+        );
+        if matches!(anim, AnimationKind::Html | AnimationKind::Both) {
+            write_html(&out.join("animation.html"), &f).context("writing animation.html")?;
+            written.push("animation.html");
+        }
+        if matches!(anim, AnimationKind::Gif | AnimationKind::Both) {
+            write_gif(&out.join("animation.gif"), &f, (720, 360))
+                .map_err(|e| anyhow::anyhow!("writing animation.gif: {e}"))?;
+            written.push("animation.gif");
+        }
+    }
     let summary = json!({
         "scenario": sc.name(),
         "file": sc.path,
@@ -84,10 +110,11 @@ fn go<const N: usize>(m: &Model<N>, sc: &Scenario, out: &PathBuf, a: &RunArgs) -
         _ => println!("  walked to the end"),
     }
     println!(
-        "  {} right-hand-side evaluations, computed in {:.1} ms; wrote {}/{{timeseries,impacts}}.csv, summary.json{}",
+        "  {} right-hand-side evaluations, computed in {:.1} ms; wrote {}/{}{}",
         r.rhs_evaluations,
         compute * 1e3,
         out.display(),
+        written.join(", "),
         if figures.is_empty() {
             String::new()
         } else {

@@ -56,6 +56,40 @@ fn range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     ((xr.0, xr.1.max(xr.0 + 1e-9)), (yr.0 - pad, yr.1 + pad))
 }
 
+/// At most ~2 points per pixel column: each run of consecutive points that shares a column
+/// keeps its first, lowest, highest and last point (in order), so the drawn line is the same at
+/// the figure's resolution; short series pass unchanged.
+fn decimate(points: &[(f64, f64)], columns: usize) -> std::borrow::Cow<'_, [(f64, f64)]> {
+    let n = points.len();
+    let buckets = columns.max(1);
+    if n <= 4 * buckets {
+        return std::borrow::Cow::Borrowed(points);
+    }
+    let per = n.div_ceil(buckets);
+    let mut out = Vec::with_capacity(4 * buckets);
+    for chunk in points.chunks(per) {
+        let (mut lo, mut hi) = (0, 0);
+        for (i, p) in chunk.iter().enumerate() {
+            if p.1 < chunk[lo].1 {
+                lo = i;
+            }
+            if p.1 > chunk[hi].1 {
+                hi = i;
+            }
+        }
+        let mut keep = [0, lo.min(hi), lo.max(hi), chunk.len() - 1];
+        keep.sort_unstable();
+        let mut last = usize::MAX;
+        for i in keep {
+            if i != last {
+                out.push(chunk[i]);
+                last = i;
+            }
+        }
+    }
+    std::borrow::Cow::Owned(out)
+}
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     panels: &[Panel],
@@ -104,7 +138,9 @@ where
                 .points
                 .split(|p| !(p.0.is_finite() && p.1.is_finite()))
                 .filter(|seg| !seg.is_empty());
+            let columns = area.dim_in_pixel().0 as usize;
             for (k, seg) in segments.enumerate() {
+                let seg = decimate(seg, columns);
                 let drawn = chart
                     .draw_series(LineSeries::new(seg.iter().copied(), color.stroke_width(2)))
                     .map_err(|e| e.to_string())?;
@@ -142,6 +178,19 @@ where
     root.present().map_err(|e| e.to_string())
 }
 
+/// An RGB buffer as a PNG file (fast compression).
+fn write_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<(), String> {
+    let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Fast);
+    enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+    let mut w = enc.write_header().map_err(|e| e.to_string())?;
+    w.write_image_data(rgb).map_err(|e| e.to_string())?;
+    w.finish().map_err(|e| e.to_string())
+}
+
 /// Write `<base>.png` and `<base>.svg` with the panels laid out as `(rows, columns)`.
 pub fn write_figure(
     base: &Path,
@@ -152,12 +201,16 @@ pub fn write_figure(
     register_font();
     let png = base.with_extension("png");
     let svg = base.with_extension("svg");
+    // Drawn into memory and encoded with fast compression (plotters' own PNG writer uses the
+    // default level, which took most of the figures' time).
+    let mut buf = vec![255u8; size.0 as usize * size.1 as usize * 3];
     draw(
-        BitMapBackend::new(&png, size).into_drawing_area(),
+        BitMapBackend::with_buffer(&mut buf, size).into_drawing_area(),
         panels,
         layout,
     )
     .map_err(|e| format!("{}: {e}", png.display()))?;
+    write_png(&png, &buf, size).map_err(|e| format!("{}: {e}", png.display()))?;
     draw(
         SVGBackend::new(&svg, size).into_drawing_area(),
         panels,
@@ -214,10 +267,11 @@ pub fn write_run_figures<const N: usize>(
                 .collect(),
         )
     };
-    let mut written = Vec::new();
-    let mut put = |name: &str, panels: &[Panel], layout, size| -> Result<(), String> {
-        write_figure(&dir.join(name), panels, layout, size)?;
-        written.push(name.to_string());
+    // The figures are independent: collected here, drawn in parallel at the end.
+    type Figure = (&'static str, Vec<Panel>, (usize, usize), (u32, u32));
+    let mut figures: Vec<Figure> = Vec::new();
+    let mut put = |name: &'static str, panels: &[Panel], layout, size| -> Result<(), String> {
+        figures.push((name, panels.to_vec(), layout, size));
         Ok(())
     };
     put(
@@ -298,7 +352,13 @@ pub fn write_run_figures<const N: usize>(
         (1, 1),
         (1000, 500),
     )?;
-    Ok(written)
+    use rayon::prelude::*;
+    figures
+        .par_iter()
+        .map(|(name, panels, layout, size)| {
+            write_figure(&dir.join(name), panels, *layout, *size).map(|_| name.to_string())
+        })
+        .collect()
 }
 
 /// One panel of a survival map: the fraction of runs that walked to the end at each point.
@@ -432,4 +492,35 @@ pub fn write_survival_map(base: &Path, panels: &[SurvivalPanel]) -> Result<(), S
     draw_survival(SVGBackend::new(&svg, size).into_drawing_area(), panels)
         .map_err(|e| format!("{}: {e}", svg.display()))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decimation_keeps_each_column_s_extremes_in_order() {
+        let pts: Vec<(f64, f64)> = (0..10_000)
+            .map(|i| (i as f64, ((i * 7919) % 1000) as f64))
+            .collect();
+        assert_eq!(
+            decimate(&pts[..300], 100).len(),
+            300,
+            "short series pass unchanged"
+        );
+        let d = decimate(&pts, 500);
+        assert!(d.len() <= 4 * 500 && d.len() > 500);
+        assert_eq!((d[0], d[d.len() - 1]), (pts[0], pts[9999]));
+        assert!(d.windows(2).all(|w| w[0].0 < w[1].0), "in order");
+        for chunk in pts.chunks(20) {
+            let (lo, hi) = chunk
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+            let kept: Vec<_> = d
+                .iter()
+                .filter(|p| p.0 >= chunk[0].0 && p.0 <= chunk[chunk.len() - 1].0)
+                .collect();
+            assert!(kept.iter().any(|p| p.1 == lo) && kept.iter().any(|p| p.1 == hi));
+        }
+    }
 }

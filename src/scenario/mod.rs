@@ -316,6 +316,22 @@ pub struct OutputSection {
     pub rate: f64,
     /// Write the figures (PNG + SVG).
     pub plots: bool,
+    /// The animation of the run (the stick figure, the push and its estimate).
+    pub animation: AnimationKind,
+}
+
+/// Which animations a run writes.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AnimationKind {
+    None,
+    /// `animation.html`: a self-contained page with a player (cheap to write).
+    #[default]
+    Html,
+    /// `animation.gif` (about a second to encode for 15 s).
+    Gif,
+    /// Both.
+    Both,
 }
 
 impl Default for OutputSection {
@@ -323,6 +339,7 @@ impl Default for OutputSection {
         OutputSection {
             rate: 200.0,
             plots: true,
+            animation: AnimationKind::Html,
         }
     }
 }

@@ -297,3 +297,39 @@ fn the_command_writes_the_table_and_map_and_nothing_when_invalid() {
     assert_eq!(o.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn every_example_sweep_checks_and_runs_a_slice() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/sweeps");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_none_or(|x| x != "toml") {
+            continue;
+        }
+        let sw = Sweep::read(p.to_str().unwrap()).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            sw.file.heatmap.is_some(),
+            "{}: the examples draw a map",
+            p.display()
+        );
+        // A slice from the middle (both controllers' runs lie elsewhere; these must run clean).
+        let t = sw
+            .run(
+                Shard {
+                    index: 20,
+                    count: 40,
+                },
+                None,
+                &|| {},
+            )
+            .unwrap();
+        assert!(!t.rows.is_empty());
+        let err = col(&t, "error");
+        for r in &t.rows {
+            assert!(r[err].is_empty(), "{}: {:?}", p.display(), r);
+        }
+        n += 1;
+    }
+    assert!(n >= 2);
+}

@@ -265,6 +265,11 @@ fn set_key(root: &mut toml::Table, key: &str, v: toml::Value) -> Result<(), Stri
             cur.insert(k.clone(), v);
             return Ok(());
         }
+        if !cur.contains_key(k) && matches!(segs.get(i + 1), Some(KeySeg::Index(_))) {
+            return Err(format!(
+                "'{key}': the base scenario has no `{k}` list; give it the entry to vary (e.g. [[{k}]])"
+            ));
+        }
         let entry = cur
             .entry(k.clone())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
@@ -969,6 +974,8 @@ mod tests {
         assert_eq!(t["observer"]["eps"].as_float(), Some(0.2));
         let e = set_key(&mut t, "disturbance[2].profile", toml::Value::Float(0.0)).unwrap_err();
         assert!(e.contains("has 1 entries"), "{e}");
+        let e = set_key(&mut t, "mismatch[0].mass", toml::Value::Float(1.2)).unwrap_err();
+        assert!(e.contains("no `mismatch` list"), "{e}");
         let e = set_key(&mut t, "observer.eps.x", toml::Value::Float(0.0)).unwrap_err();
         assert!(e.contains("not a table"), "{e}");
         assert!(parse_key("a..b").is_err() && parse_key("a[x]").is_err());

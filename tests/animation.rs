@@ -12,10 +12,7 @@ use hzd_ndob::sim::walker::*;
 
 fn ndob_push_run() -> (Model<5>, Frames, SimResult<5>) {
     let m = rabbit();
-    let g = GaitFile::parse(gait_text(), "rabbit")
-        .unwrap()
-        .to_gait(&m, "rabbit")
-        .unwrap();
+    let g = shipped_gait(&m);
     let zd = analyze(&m, &g, 0.0).unwrap();
     let (q0, qd0) = zd.orbit_start();
     let push = Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap();
@@ -29,10 +26,6 @@ fn ndob_push_run() -> (Model<5>, Frames, SimResult<5>) {
     let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &settings, zd.step_time);
     let f = frames(&m, &r, push_point(&cfg, &m), true, 20.0, "test");
     (m, f, r)
-}
-
-fn gait_text() -> &'static str {
-    hzd_ndob::gait::builtin::gait_text("rabbit").unwrap()
 }
 
 #[test]

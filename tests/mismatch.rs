@@ -10,16 +10,6 @@ use hzd_ndob::observer::*;
 use hzd_ndob::sim::noise::SensorNoise;
 use hzd_ndob::sim::walker::*;
 
-fn shipped(m: &Model<5>) -> Gait<5> {
-    GaitFile::parse(
-        hzd_ndob::gait::builtin::gait_text("rabbit").unwrap(),
-        "rabbit",
-    )
-    .unwrap()
-    .to_gait(m, "rabbit")
-    .unwrap()
-}
-
 fn link(m: &Model<5>, name: &str) -> usize {
     m.link_names.iter().position(|l| l == name).unwrap()
 }
@@ -102,7 +92,7 @@ struct Setup {
 
 fn setup() -> Setup {
     let m = rabbit();
-    let g = shipped(&m);
+    let g = shipped_gait(&m);
     let zd = analyze(&m, &g, 0.0).unwrap();
     let (q0, qd0) = zd.orbit_start();
     let ndob = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();

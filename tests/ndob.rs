@@ -11,16 +11,6 @@ use hzd_ndob::model::*;
 use hzd_ndob::observer::*;
 use hzd_ndob::sim::walker::*;
 
-fn shipped(m: &Model<5>) -> Gait<5> {
-    GaitFile::parse(
-        hzd_ndob::gait::builtin::gait_text("rabbit").unwrap(),
-        "rabbit",
-    )
-    .unwrap()
-    .to_gait(m, "rabbit")
-    .unwrap()
-}
-
 /// RABBIT on the shipped gait: its zero dynamics, the ε_c = 0.1 controller and the paper's
 /// NDOB (ε = 0.1, jump map (29)).
 struct Rig {
@@ -33,7 +23,7 @@ struct Rig {
 
 fn rig() -> Rig {
     let m = rabbit();
-    let g = shipped(&m);
+    let g = shipped_gait(&m);
     let zd = analyze(&m, &g, 0.0).unwrap();
     let ndob = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
     Rig {
@@ -48,7 +38,7 @@ fn rig() -> Rig {
 #[test]
 fn the_paper_result_on_the_shipped_gait() {
     let m = rabbit();
-    let g = shipped(&m);
+    let g = shipped_gait(&m);
     let (runs, ids, _) = run_paper(&m, &g, &PaperSettings::default()).unwrap();
     let [a, b, c, d] = [
         &runs[0].stats,
@@ -99,7 +89,7 @@ fn the_paper_result_on_the_shipped_gait() {
 #[test]
 fn without_disturbance_the_ndob_run_equals_the_nominal_run() {
     let m = rabbit();
-    let g = shipped(&m);
+    let g = shipped_gait(&m);
     let (runs, _, _) = run_paper(
         &m,
         &g,
@@ -131,7 +121,7 @@ fn without_disturbance_the_ndob_run_equals_the_nominal_run() {
 fn swing_phase_estimate_dynamics() {
     // d/dt d̂ = −L(q) e_d with L = X⁻¹M⁻¹ and e_d = d̂ − d (eqs. 18–19), at states along a pushed run.
     let m = rabbit();
-    let g = shipped(&m);
+    let g = shipped_gait(&m);
     let zd = analyze(&m, &g, 0.0).unwrap();
     let o = Ndob::new(0.1, nu2_over_gait(&m, &g), JumpMap::Paper).unwrap();
     let push = Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap();
@@ -186,7 +176,7 @@ fn swing_phase_estimate_dynamics() {
 #[test]
 fn invalid_observer_settings_are_refused() {
     let m = rabbit();
-    let g = shipped(&m);
+    let g = shipped_gait(&m);
     let e = Ndob::new(0.0, 30.0, JumpMap::Paper)
         .unwrap_err()
         .to_string();
@@ -357,7 +347,7 @@ fn lemma_1_decomposition_and_the_tangential_component() {
     // v = B v∩ + M v∥ with v∥ ∈ Ker ∂h/∂q (= span σ on Z); the tangential part α of d enters
     // the zero dynamics as ζ(ξ1) α with ζ = λ = γ0 σ (Proposition 4): ξ̇2 = κ2 + d_pivot.
     let m = rabbit();
-    let g = shipped(&m);
+    let g = shipped_gait(&m);
     let mut data = Data::new(&m);
     let mut r = rng(11);
     for k in 0..=10 {

@@ -203,7 +203,8 @@ pub struct DisturbanceSection {
     pub onset: Option<OnsetSection>,
 }
 
-fn one() -> f64 {
+/// serde default for factors.
+pub(crate) fn one() -> f64 {
     1.0
 }
 

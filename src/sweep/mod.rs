@@ -80,16 +80,12 @@ pub struct AxisSection {
     pub n: Option<usize>,
 }
 
-fn one() -> f64 {
-    1.0
-}
-
 /// One field an axis sets: `offset + scale · value`.
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SetSection {
     pub key: String,
-    #[serde(default = "one")]
+    #[serde(default = "crate::scenario::one")]
     pub scale: f64,
     #[serde(default)]
     pub offset: f64,

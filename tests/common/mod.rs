@@ -13,6 +13,17 @@ pub fn rabbit() -> Model<5> {
     }
 }
 
+/// The shipped push-aware RABBIT gait (`models/gaits/rabbit.toml`).
+pub fn shipped_gait(m: &Model<5>) -> hzd_ndob::gait::Gait<5> {
+    hzd_ndob::gait::GaitFile::parse(
+        hzd_ndob::gait::builtin::gait_text("rabbit").unwrap(),
+        "rabbit",
+    )
+    .unwrap()
+    .to_gait(m, "rabbit")
+    .unwrap()
+}
+
 pub fn three_link() -> Model<3> {
     match AnyModel::load("three-link").expect("built-in three-link loads") {
         AnyModel::N3(m) => m,

@@ -130,6 +130,11 @@ fn random_samples_are_seeded_in_range_and_shared_by_the_controllers() {
     assert_eq!(da[..4], da[4..]);
     let distinct = da[..4].windows(2).all(|w| w[0] != w[1]);
     assert!(distinct, "{da:?}");
+    // The same seed gives the same table on one thread or two.
+    let t1 = a.run(Shard::ALL, Some(1), &|| {}).unwrap();
+    let t2 = b.run(Shard::ALL, Some(2), &|| {}).unwrap();
+    assert_eq!(t1, t2);
+    assert_ne!(t1, c.run(Shard::ALL, Some(2), &|| {}).unwrap());
 }
 
 fn error_of(text: &str) -> (usize, String, String) {

@@ -1,5 +1,5 @@
 //! Additive (implicit–explicit) Runge–Kutta integration for systems with a stiff linear part:
-//! Kennedy & Carpenter's ARK5(4)8L[2]SA (Appl. Numer. Math. 44, 2003), with an adaptive step,
+//! Kennedy & Carpenter's ARK5(4)8L\[2\]SA (Appl. Numer. Math. 44, 2003), with an adaptive step,
 //! Hermite dense output (quintic in the positions of a second-order system) and the same event location as [`Dopri5`](super::ode::Dopri5).
 //!
 //! The system is split `x' = f_E(t, x) + f_I(x)` where the stiff part is affine in a block of

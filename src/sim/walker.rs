@@ -161,7 +161,7 @@ pub enum Integrator {
     Auto,
     /// Explicit Dormand–Prince 5(4) for everything.
     Dopri5,
-    /// Kennedy–Carpenter ARK5(4)8L[2]SA, the observer's decay implicit.
+    /// Kennedy–Carpenter ARK5(4)8L\[2\]SA, the observer's decay implicit.
     Ark548,
 }
 

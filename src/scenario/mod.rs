@@ -375,11 +375,63 @@ pub struct Scenario {
     model: Option<AnyModel>,
 }
 
-/// A key path inside the file, for messages: `disturbance[1].profile.magnitude`.
+/// A key path inside a TOML file, for messages: `disturbance[1].profile.magnitude`.
 #[derive(Debug, Clone, PartialEq)]
-enum Seg {
-    Key(&'static str),
+pub(crate) enum Seg<'a> {
+    Key(&'a str),
     Index(usize),
+}
+
+/// Line and column of the deepest part of `path` present in `text` ((0, 0) if none).
+pub(crate) fn locate_in(text: &str, path: &[Seg]) -> (usize, usize) {
+    let Ok(doc) = toml_edit::ImDocument::parse(text) else {
+        return (0, 0);
+    };
+    let mut item = doc.as_item();
+    let mut best = None;
+    for seg in path {
+        let next = match seg {
+            Seg::Key(k) => item.get(*k),
+            Seg::Index(i) => item.get(*i),
+        };
+        match next {
+            Some(n) => {
+                item = n;
+                if let Some(sp) = item.span() {
+                    best = Some(sp.start);
+                }
+            }
+            None => break,
+        }
+    }
+    best.map_or((0, 0), |o| line_col(text, o))
+}
+
+/// Where a TOML syntax or type error is: `(line, column, key path, message)`. The key is the
+/// innermost value at the error, plus the unknown key if the error names one.
+pub(crate) fn toml_error_place(text: &str, e: &toml::de::Error) -> (usize, usize, String, String) {
+    let offset = e.span().map(|s| s.start);
+    let (line, column) = offset.map_or((0, 0), |o| line_col(text, o));
+    let message = e.message().trim().replace('\n', " ");
+    let mut key = offset
+        .and_then(|o| key_path_at(text, o))
+        .unwrap_or_default();
+    if let Some(unknown) = message
+        .strip_prefix("unknown field `")
+        .and_then(|r| r.split('`').next())
+    {
+        if !key.ends_with(unknown) {
+            key = if key.is_empty() {
+                unknown.to_string()
+            } else {
+                format!("{key}.{unknown}")
+            };
+        }
+    }
+    if key.is_empty() {
+        key = "(top level)".into();
+    }
+    (line, column, key, message)
 }
 
 fn key_string(path: &[Seg]) -> String {
@@ -410,7 +462,7 @@ pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
 }
 
 /// The dotted key path of the innermost item whose span contains byte `offset`.
-pub(crate) fn key_path_at(text: &str, offset: usize) -> Option<String> {
+fn key_path_at(text: &str, offset: usize) -> Option<String> {
     let doc = toml_edit::ImDocument::parse(text).ok()?;
     fn inside(span: Option<std::ops::Range<usize>>, o: usize) -> bool {
         span.is_some_and(|s| s.start <= o && o < s.end.max(s.start + 1))
@@ -481,34 +533,12 @@ impl Scenario {
     /// one robot, as in a sweep, load it once).
     pub fn parse_with(text: &str, path: &str, models: &ModelCache) -> Result<Self, ScenarioError> {
         let file: ScenarioFile = toml::from_str(text).map_err(|e| {
-            let offset = e.span().map(|s| s.start);
-            let (line, column) = offset.map_or((0, 0), |o| line_col(text, o));
-            let message = e.message().trim().replace('\n', " ");
-            // The key path of the innermost value at the error, plus the unknown key if any.
-            let mut key = offset
-                .and_then(|o| key_path_at(text, o))
-                .unwrap_or_default();
-            if let Some(unknown) = message
-                .strip_prefix("unknown field `")
-                .and_then(|r| r.split('`').next())
-            {
-                if !key.ends_with(unknown) {
-                    key = if key.is_empty() {
-                        unknown.to_string()
-                    } else {
-                        format!("{key}.{unknown}")
-                    };
-                }
-            }
+            let (line, column, key, message) = toml_error_place(text, &e);
             ScenarioError::At {
                 path: path.to_string(),
                 line,
                 column,
-                key: if key.is_empty() {
-                    "(top level)".into()
-                } else {
-                    key
-                },
+                key,
                 message,
             }
         })?;
@@ -545,7 +575,7 @@ impl Scenario {
     }
 
     fn error(&self, path: &[Seg], message: impl Into<String>) -> ScenarioError {
-        let (line, column) = self.locate(path);
+        let (line, column) = locate_in(&self.text, path);
         ScenarioError::At {
             path: self.path.clone(),
             line,
@@ -553,31 +583,6 @@ impl Scenario {
             key: key_string(path),
             message: message.into(),
         }
-    }
-
-    /// Line and column of the deepest part of `path` present in the file.
-    fn locate(&self, path: &[Seg]) -> (usize, usize) {
-        let Ok(doc) = toml_edit::ImDocument::parse(self.text.as_str()) else {
-            return (0, 0);
-        };
-        let mut item = doc.as_item();
-        let mut best = None;
-        for seg in path {
-            let next = match seg {
-                Seg::Key(k) => item.get(*k),
-                Seg::Index(i) => item.get(*i),
-            };
-            match next {
-                Some(n) => {
-                    item = n;
-                    if let Some(sp) = item.span() {
-                        best = Some(sp.start);
-                    }
-                }
-                None => break,
-            }
-        }
-        best.map_or((0, 0), |o| line_col(&self.text, o))
     }
 
     /// Range checks that need no model.

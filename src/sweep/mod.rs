@@ -37,7 +37,7 @@
 //! `--shard i/n` computes a contiguous slice of it that [`merge`] puts back together.
 
 use crate::output::plots::SurvivalPanel;
-use crate::scenario::{line_col, ModelCache, Scenario, ScenarioError};
+use crate::scenario::{locate_in, toml_error_place, ModelCache, Scenario, ScenarioError, Seg};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use thiserror::Error;
@@ -328,18 +328,13 @@ impl Sweep {
     /// Parse and check; `path` names the file and anchors the scenario path.
     pub fn parse(text: &str, path: &str) -> Result<Self, SweepError> {
         let file: SweepFile = toml::from_str(text).map_err(|e| {
-            let offset = e.span().map(|s| s.start);
-            let (line, column) = offset.map_or((0, 0), |o| line_col(text, o));
-            let key = offset
-                .and_then(|o| crate::scenario::key_path_at(text, o))
-                .filter(|k| !k.is_empty())
-                .unwrap_or_else(|| "(top level)".into());
+            let (line, column, key, message) = toml_error_place(text, &e);
             SweepError::At {
                 path: path.to_string(),
                 line,
                 column,
                 key,
-                message: e.message().trim().replace('\n', " "),
+                message,
             }
         })?;
         let at = |key: String, message: String| {
@@ -807,30 +802,17 @@ fn scenario_message(e: &ScenarioError) -> String {
 
 /// Line and column of the deepest part of a key path like `axis[1].key` in the sweep file.
 fn locate(text: &str, key: &str) -> (usize, usize) {
-    let Ok(doc) = toml_edit::ImDocument::parse(text) else {
-        return (0, 0);
-    };
     let Ok(segs) = parse_key(key) else {
         return (0, 0);
     };
-    let mut item = doc.as_item();
-    let mut best = None;
-    for s in &segs {
-        let next = match s {
-            KeySeg::Key(k) => item.get(k.as_str()),
-            KeySeg::Index(i) => item.get(*i),
-        };
-        match next {
-            Some(n) => {
-                item = n;
-                if let Some(sp) = item.span() {
-                    best = Some(sp.start);
-                }
-            }
-            None => break,
-        }
-    }
-    best.map_or((0, 0), |o| line_col(text, o))
+    let path: Vec<Seg> = segs
+        .iter()
+        .map(|s| match s {
+            KeySeg::Key(k) => Seg::Key(k.as_str()),
+            KeySeg::Index(i) => Seg::Index(*i),
+        })
+        .collect();
+    locate_in(text, &path)
 }
 
 impl SweepTable {

@@ -114,17 +114,11 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         )
         .with_context(|| format!("writing {f}_impacts.csv"))?;
     }
-    // The NDOB run with the push, animated.
-    let ndob_push = &runs[2];
-    let push = hzd_ndob::disturbance::Disturbance::horizontal_force(
-        &model,
-        "hip",
-        hzd_ndob::disturbance::Profile::paper_push(settings.push),
-    )?;
+    // The NDOB run with the push, animated (the arrows default to the hip, where it acts).
     let anim = frames(
         &model,
-        &ndob_push.result,
-        Some(push.attachment(&model)),
+        &runs[2].result,
+        None,
         true,
         30.0,
         "Section VI: RABBIT, NDOB (ε = 0.1), the paper's push at the hip",

@@ -81,6 +81,23 @@ pub struct LinkScale {
     pub length: f64,
 }
 
+impl LinkScale {
+    /// The first factor out of range, as `(name, value, rule)`: mass and inertia must be
+    /// finite and ≥ 0, length finite and > 0.
+    pub fn invalid_factor(&self) -> Option<(&'static str, f64, &'static str)> {
+        [
+            ("mass", self.mass, "≥ 0"),
+            ("inertia", self.inertia, "≥ 0"),
+            ("length", self.length, "> 0"),
+        ]
+        .into_iter()
+        .find(|&(what, v, _)| {
+            let ok = if what == "length" { v > 0.0 } else { v >= 0.0 };
+            !(v.is_finite() && ok)
+        })
+    }
+}
+
 impl Default for LinkScale {
     fn default() -> Self {
         LinkScale {
@@ -208,18 +225,10 @@ impl<const N: usize> Model<N> {
     /// model ("model mismatch") is made this way.
     pub fn with_scaled_link(&self, body: usize, s: &LinkScale) -> Result<Self, ModelError> {
         let name = self.link_names.get(body).cloned().unwrap_or_default();
-        for (what, v) in [
-            ("mass", s.mass),
-            ("inertia", s.inertia),
-            ("length", s.length),
-        ] {
-            let ok = if what == "length" { v > 0.0 } else { v >= 0.0 };
-            if !(v.is_finite() && ok) {
-                return Err(ModelError::Invalid(format!(
-                    "link '{name}': the {what} factor {v} must be a finite number {}",
-                    if what == "length" { "> 0" } else { "≥ 0" }
-                )));
-            }
+        if let Some((what, v, rule)) = s.invalid_factor() {
+            return Err(ModelError::Invalid(format!(
+                "link '{name}': the {what} factor {v} must be a finite number {rule}"
+            )));
         }
         if body >= N {
             return Err(ModelError::Invalid(format!(

@@ -822,21 +822,16 @@ impl Scenario {
         let mut scale = [LinkScale::default(); N];
         for (i, s) in f.mismatch.iter().enumerate() {
             let at = |k: &'static str| vec![Key("mismatch"), Index(i), Key(k)];
-            for (k, v) in [
-                ("mass", s.mass),
-                ("inertia", s.inertia),
-                ("length", s.length),
-            ] {
-                let ok = if k == "length" { v > 0.0 } else { v >= 0.0 };
-                if !(v.is_finite() && ok) {
-                    return Err(self.error(
-                        &at(k),
-                        format!(
-                            "{v} is not allowed: the {k} factor must be {} (1 = as modelled)",
-                            if k == "length" { "> 0" } else { "≥ 0" }
-                        ),
-                    ));
-                }
+            let factors = LinkScale {
+                mass: s.mass,
+                inertia: s.inertia,
+                length: s.length,
+            };
+            if let Some((k, v, rule)) = factors.invalid_factor() {
+                return Err(self.error(
+                    &at(k),
+                    format!("{v} is not allowed: the {k} factor must be {rule} (1 = as modelled)"),
+                ));
             }
             let bodies: Vec<usize> = if s.link == "all" {
                 (0..N).collect()

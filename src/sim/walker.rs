@@ -781,17 +781,13 @@ pub fn simulate_loop<const N: usize>(
                                 },
                             };
                             *active.borrow_mut() = new_active;
-                            let after = closed_loop_eval(
-                                ctrl,
-                                model,
+                            let after = lp.eval(
                                 &mut obs_data,
-                                gait,
-                                cfg,
                                 &active.borrow(),
                                 te,
                                 &r.q_plus,
                                 &r.qd_plus,
-                                &dhat_plus,
+                                Observed::Estimate(dhat_plus),
                             );
                             let d_plus = match after {
                                 Ok(e) => e.d,

@@ -134,6 +134,18 @@ enum Values {
     },
 }
 
+impl Values {
+    /// Every value is a number (draws always are).
+    fn is_numeric(&self) -> bool {
+        match self {
+            Values::List(v) => v
+                .iter()
+                .all(|x| matches!(x, toml::Value::Float(_) | toml::Value::Integer(_))),
+            Values::Draw { .. } => true,
+        }
+    }
+}
+
 /// A checked axis.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
@@ -451,13 +463,7 @@ impl Sweep {
                     ))
                 }
             };
-            let numeric = match &values {
-                Values::List(v) => v
-                    .iter()
-                    .all(|x| matches!(x, toml::Value::Float(_) | toml::Value::Integer(_))),
-                Values::Draw { .. } => true,
-            };
-            if !numeric && targets.iter().any(|t| t.scale != 1.0 || t.offset != 0.0) {
+            if !values.is_numeric() && targets.iter().any(|t| t.scale != 1.0 || t.offset != 0.0) {
                 return Err(at(
                     here("set"),
                     "`scale` and `offset` need numeric values".into(),
@@ -533,13 +539,7 @@ impl Sweep {
                         ),
                     ));
                 };
-                let numeric = match &ax.values {
-                    Values::List(v) => v
-                        .iter()
-                        .all(|x| matches!(x, toml::Value::Float(_) | toml::Value::Integer(_))),
-                    Values::Draw { .. } => true,
-                };
-                if k != "facet" && !numeric {
+                if k != "facet" && !ax.values.is_numeric() {
                     return Err(at(
                         format!("heatmap.{k}"),
                         format!("'{name}' has non-numeric values: it can be the facet, not an axis of the map"),

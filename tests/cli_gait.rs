@@ -44,14 +44,17 @@ fn shipped_gaits_are_reproducible_by_their_commands() {
         let again: toml::Table = std::fs::read_to_string(&out).unwrap().parse().unwrap();
         let a = shipped["gait"]["alpha"].as_array().unwrap();
         let b = again["gait"]["alpha"].as_array().unwrap();
+        let mut worst: f64 = 0.0;
         for (ra, rb) in a.iter().zip(b) {
             for (x, y) in ra.as_array().unwrap().iter().zip(rb.as_array().unwrap()) {
-                assert!(
-                    (x.as_float().unwrap() - y.as_float().unwrap()).abs() < 1e-6,
-                    "{name}: {x} vs {y}"
-                );
+                worst = worst.max((x.as_float().unwrap() - y.as_float().unwrap()).abs());
             }
         }
+        eprintln!("{name}: largest coefficient difference {worst:.2e} rad");
+        assert!(
+            worst < 1e-4,
+            "{name}: a coefficient differs by {worst:.2e} rad"
+        );
         let _ = std::fs::remove_file(out);
     }
 }

@@ -5,53 +5,58 @@ use crate::model::VecN;
 /// Largest supported Bézier degree.
 pub const MAX_DEGREE: usize = 15;
 
-/// Binomial coefficients `C(n, k)` for `n ≤ MAX_DEGREE` (Pascal's rule, at compile time).
-const BINOMIAL: [[f64; MAX_DEGREE + 1]; MAX_DEGREE + 1] = {
-    let mut t = [[0.0; MAX_DEGREE + 1]; MAX_DEGREE + 1];
-    let mut n = 0;
-    while n <= MAX_DEGREE {
-        t[n][0] = 1.0;
-        let mut k = 1;
-        while k <= n {
-            t[n][k] = t[n - 1][k - 1] + if k < n { t[n - 1][k] } else { 0.0 };
-            k += 1;
-        }
-        n += 1;
-    }
-    t
-};
-
 /// `b(s) = Σ_k a_k C(M,k) s^k (1−s)^(M−k)` and its first two derivatives in s.
 /// `coeffs` has M+1 entries (2 ≤ M ≤ [`MAX_DEGREE`]). Allocation-free.
+///
+/// The Bernstein bases of degrees M−2, M−1 and M come from one de Casteljau-style recurrence
+/// `B_{n+1,k} = (1−s) B_{n,k} + s B_{n,k−1}`; the derivatives are then weighted sums of the
+/// coefficients, `b' = Σ a_k M (B_{M−1,k−1} − B_{M−1,k})` and likewise for `b''`, so the
+/// coefficients are read once.
 pub fn eval<const N: usize>(coeffs: &[VecN<N>], s: f64) -> (VecN<N>, VecN<N>, VecN<N>) {
     let m = coeffs.len() - 1;
     assert!(
         (2..=MAX_DEGREE).contains(&m),
         "Bézier degree {m} outside 2..={MAX_DEGREE}"
     );
-    // Powers s^k and (1−s)^k, k = 0..=m.
-    let mut sp = [1.0; MAX_DEGREE + 1];
-    let mut tp = [1.0; MAX_DEGREE + 1];
     let t = 1.0 - s;
-    for k in 1..=m {
-        sp[k] = sp[k - 1] * s;
-        tp[k] = tp[k - 1] * t;
+    // Degree m−2 basis in `b2`, then m−1 in `b1`, then m in `b0` (index k, zero outside 0..=n).
+    let mut b2 = [0.0; MAX_DEGREE + 1];
+    b2[0] = 1.0;
+    for n in 0..m - 2 {
+        for k in (1..=n + 1).rev() {
+            b2[k] = t * b2[k] + s * b2[k - 1];
+        }
+        b2[0] *= t;
     }
-    let rows = [&BINOMIAL[m - 2], &BINOMIAL[m - 1], &BINOMIAL[m]];
-    let bern = |row: &[f64; MAX_DEGREE + 1], n: usize, k: usize| row[k] * sp[k] * tp[n - k];
+    let raise = |from: &[f64; MAX_DEGREE + 1], n: usize| {
+        let mut to = [0.0; MAX_DEGREE + 1];
+        to[0] = t * from[0];
+        for k in 1..=n {
+            to[k] = t * from[k] + s * from[k - 1];
+        }
+        to
+    };
+    let b1 = raise(&b2, m - 1);
+    let b0 = raise(&b1, m);
+    let mf = m as f64;
+    let c2 = mf * (mf - 1.0);
+    let at = |b: &[f64; MAX_DEGREE + 1], k: isize| {
+        if k >= 0 {
+            b[k as usize]
+        } else {
+            0.0
+        }
+    };
     let mut b = VecN::<N>::zeros();
     let mut d1 = VecN::<N>::zeros();
     let mut d2 = VecN::<N>::zeros();
     for (k, a) in coeffs.iter().enumerate() {
-        b += a * bern(rows[2], m, k);
-    }
-    let mf = m as f64;
-    for k in 0..m {
-        d1 += (coeffs[k + 1] - coeffs[k]) * (mf * bern(rows[1], m - 1, k));
-    }
-    for k in 0..m - 1 {
-        d2 += (coeffs[k + 2] - 2.0 * coeffs[k + 1] + coeffs[k])
-            * (mf * (mf - 1.0) * bern(rows[0], m - 2, k));
+        let ki = k as isize;
+        let w1 = mf * (at(&b1, ki - 1) - at(&b1, ki));
+        let w2 = c2 * (at(&b2, ki - 2) - 2.0 * at(&b2, ki - 1) + at(&b2, ki));
+        b += a * b0[k];
+        d1 += a * w1;
+        d2 += a * w2;
     }
     (b, d1, d2)
 }
@@ -79,6 +84,40 @@ mod tests {
             for s in [0.0, 0.2, 0.55, 1.0] {
                 let direct: f64 = (0..=m).map(|k| c[k][0] * bernstein(m, k, s)).sum();
                 assert!((eval(&c, s).0[0] - direct).abs() < 1e-14, "degree {m}");
+            }
+        }
+    }
+
+    #[test]
+    fn derivatives_match_the_hodographs() {
+        // b' is the degree M−1 Bézier of M Δa_k, b'' the degree M−2 one of M(M−1) Δ²a_k.
+        for m in 2..=9 {
+            let c: Vec<VecN<1>> = (0..=m)
+                .map(|k| VecN::<1>::new((k as f64 * 0.7 + 0.2).cos()))
+                .collect();
+            let mf = m as f64;
+            for s in [0.0, 0.13, 0.5, 0.91, 1.0] {
+                let d1: f64 = (0..m)
+                    .map(|k| mf * (c[k + 1][0] - c[k][0]) * bernstein(m - 1, k, s))
+                    .sum();
+                let d2: f64 = (0..m - 1)
+                    .map(|k| {
+                        mf * (mf - 1.0)
+                            * (c[k + 2][0] - 2.0 * c[k + 1][0] + c[k][0])
+                            * bernstein(m - 2, k, s)
+                    })
+                    .sum();
+                let (_, e1, e2) = eval(&c, s);
+                assert!(
+                    (e1[0] - d1).abs() < 1e-12,
+                    "degree {m}, s {s}: {} vs {d1}",
+                    e1[0]
+                );
+                assert!(
+                    (e2[0] - d2).abs() < 1e-11,
+                    "degree {m}, s {s}: {} vs {d2}",
+                    e2[0]
+                );
             }
         }
     }

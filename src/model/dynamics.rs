@@ -585,7 +585,7 @@ pub fn potential_energy<const N: usize>(model: &Model<N>, data: &mut Data<N>, q:
 
 /// Ground reaction force `[F_x, F_z]` on the stance foot during single support for the
 /// motion `(q, q̇, q̈)`, with no external force (`m (a_com + g e_z)`); subtract any external
-/// force acting on the robot.
+/// force acting on the robot. Leaves the kinematics of `q` in `data`.
 pub fn stance_force<const N: usize>(
     model: &Model<N>,
     data: &mut Data<N>,

@@ -13,7 +13,8 @@
 #![allow(clippy::needless_range_loop)] // index loops read like the tableau
 
 use super::ode::{
-    initial_step, locate, DenseStep, Event, Interp, OdeError, Outcome, StepControl, Tolerances,
+    event_probe, initial_step, locate, DenseStep, Event, Interp, OdeError, Outcome, StepControl,
+    Tolerances,
 };
 
 /// A system split into a non-stiff part and a stiff part affine in its fast components.
@@ -511,12 +512,11 @@ impl Ark548 {
         let slope = {
             let d = 1e-7 * (t1 - t).max(1e-12);
             let (a, b) = ((te - d).max(t), (te + d).min(t1));
-            let mut probe = std::mem::take(&mut self.probe);
-            interp.eval(t, t1, a, &mut probe);
-            let ga = ev.value(a, &probe);
-            interp.eval(t, t1, b, &mut probe);
-            let gb = ev.value(b, &probe);
-            self.probe = probe;
+            let probe = event_probe(ev, &mut self.probe);
+            interp.eval(t, t1, a, probe);
+            let ga = ev.value(a, probe);
+            interp.eval(t, t1, b, probe);
+            let gb = ev.value(b, probe);
             if b > a {
                 (gb - ga) / (b - a)
             } else {

@@ -45,6 +45,19 @@ pub trait Event {
     fn resolution(&self) -> f64 {
         0.0
     }
+    /// How many leading components of the state [`Event::value`] and [`Event::accept`] read:
+    /// event location then interpolates only those. 0 (the default): all of them.
+    fn reads(&self) -> usize {
+        0
+    }
+}
+
+/// The part of `probe` an event reads (see [`Event::reads`]).
+pub(crate) fn event_probe<'a, V: Event + ?Sized>(ev: &V, probe: &'a mut [f64]) -> &'a mut [f64] {
+    match ev.reads() {
+        k if k > 0 && k < probe.len() => &mut probe[..k],
+        _ => probe,
+    }
 }
 
 /// Step-size control shared by the integrators: rejection with a safety factor, and for
@@ -486,6 +499,7 @@ pub(crate) fn locate<V: Event + ?Sized>(
     probe: &mut [f64],
 ) -> Option<f64> {
     const MAX_SAMPLES: usize = 8;
+    let probe = event_probe(ev, probe);
     let res = ev.resolution();
     let samples = if res > 0.0 {
         (((t1 - t0) / res).ceil() as usize).clamp(1, MAX_SAMPLES)

@@ -278,6 +278,10 @@ impl<const N: usize> Event for SwingFoot<'_, N> {
     fn resolution(&self) -> f64 {
         2e-3
     }
+    /// Only the positions.
+    fn reads(&self) -> usize {
+        N
+    }
 }
 
 /// Everything the closed loop computes at one state.
@@ -594,7 +598,6 @@ pub fn simulate_loop<const N: usize>(
                 {
                     let force = total_force(&cfg.disturbances, at, next_out);
                     let grf = stance_force(plant, &mut obs_data, &q, &qd, &e.qdd) - force;
-                    forward_kinematics(plant, &mut obs_data, &q);
                     let hip = frame_position(plant, &obs_data, plant.hip);
                     samples.push(Sample {
                         t: next_out,
@@ -1027,8 +1030,8 @@ fn check_state<const N: usize>(
         Err(e) => return Some(format!("controller failure: {e}")),
     };
     let force = total_force(&cfg.disturbances, active, t);
+    // (`stance_force` leaves the kinematics of q in `data`.)
     let grf = stance_force(model, data, q, qd, &e.qdd) - force;
-    forward_kinematics(model, data, q);
     let hip = frame_position(model, data, model.hip);
     if hip[1] < settings.hip_min_fraction * hip_stand {
         return Some(format!(

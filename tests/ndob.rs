@@ -439,7 +439,7 @@ fn disturbance_rate_matches_finite_differences() {
 #[test]
 fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
     // The default (implicit–explicit ARK) against DOPRI5 (explicit, stability-limited steps,
-    // measured 1.5e-9 rad from a 1e-11 reference) on 8 s of the paper's push with the NDOB.
+    // measured 3.0e-9 rad from a 1e-11 reference) on 8 s of the paper's push with the NDOB.
     let Rig {
         m,
         g,
@@ -475,8 +475,8 @@ fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
         dd = dd.max((x.dhat - y.dhat).amax());
     }
     println!("max |Δq| {dq:e} rad, |Δd̂| {dd:e} N·m");
-    // Measured 5.4e-7 rad and 4.8e-5 N·m (see OBSERVER_ERROR_WEIGHT).
-    assert!(dq < 2e-6 && dd < 2e-4, "Δq {dq:e}, Δd̂ {dd:e}");
+    // Measured 1.9e-7 rad and 4.9e-5 N·m (see OBSERVER_ERROR_WEIGHT).
+    assert!(dq < 1e-6 && dd < 2e-4, "Δq {dq:e}, Δd̂ {dd:e}");
     for (x, y) in a.impacts.iter().zip(&b.impacts) {
         assert!((x.t - y.t).abs() < 1e-6, "impact at {} vs {}", x.t, y.t);
     }
@@ -678,4 +678,49 @@ fn phase_timed_pushes_start_at_their_step_and_phase() {
     assert!(step(0.0).validate().is_ok());
     let e = step(0.3).validate().unwrap_err().to_string();
     assert!(e.contains("DH1"), "{e}");
+}
+
+/// The integrators stop at the corners of the profiles (in simulation time, from each
+/// disturbance's onset) instead of stepping across them.
+#[test]
+fn profile_breakpoints_are_the_corners() {
+    let push = Profile::paper_push(-10.0);
+    let mut t = -1.0;
+    let mut seen = Vec::new();
+    while let Some(b) = push.next_breakpoint(t) {
+        seen.push(b);
+        t = b;
+    }
+    assert_eq!(seen, vec![2.0, 3.0, 6.0, 7.0]);
+    let sum = Profile::Sum {
+        parts: vec![
+            Profile::Ramp {
+                start: 0.5,
+                end: 2.5,
+                magnitude: 1.0,
+            },
+            Profile::Sinusoid {
+                amplitude: 1.0,
+                frequency: 2.0,
+                phase: 0.0,
+                start: 1.0,
+            },
+        ],
+    };
+    assert_eq!(sum.next_breakpoint(0.0), Some(0.5));
+    assert_eq!(sum.next_breakpoint(0.5), Some(1.0));
+    assert_eq!(sum.next_breakpoint(1.0), Some(2.5));
+    assert_eq!(sum.next_breakpoint(2.5), None);
+    let m = rabbit();
+    let d = vec![Disturbance::horizontal_force(&m, "hip", push).unwrap()];
+    let mut a = vec![d[0].start(&m)];
+    assert_eq!(next_breakpoint(&d, &a, 0.0), Some(2.0));
+    // At a breakpoint (to within 1 ns), the next one.
+    assert_eq!(next_breakpoint(&d, &a, 3.0 - 1e-10), Some(6.0));
+    // Clocks started later shift the corners; a disturbance not started has none.
+    a[0].t_on = Some(1.25);
+    assert_eq!(next_breakpoint(&d, &a, 3.0), Some(3.25));
+    assert_eq!(next_breakpoint(&d, &a, 3.25), Some(4.25));
+    a[0].t_on = None;
+    assert_eq!(next_breakpoint(&d, &a, 0.0), None);
 }

@@ -71,6 +71,31 @@ impl Profile {
         }
     }
 
+    /// The first time after `t` where the profile or its slope changes abruptly (a corner of
+    /// a trapezoid or ramp, a jump, a sinusoid's start), if any. The integrators stop there
+    /// rather than step across it.
+    pub fn next_breakpoint(&self, t: f64) -> Option<f64> {
+        let first_after = |times: &[f64]| times.iter().copied().filter(|&b| b > t).reduce(f64::min);
+        match self {
+            Profile::Trapezoid {
+                start,
+                full,
+                hold_end,
+                end,
+                ..
+            } => first_after(&[*start, *full, *hold_end, *end]),
+            Profile::Ramp { start, end, .. } | Profile::Pulse { start, end, .. } => {
+                first_after(&[*start, *end])
+            }
+            Profile::Step { time, .. } => first_after(&[*time]),
+            Profile::Sinusoid { start, .. } => first_after(&[*start]),
+            Profile::Sum { parts } => parts
+                .iter()
+                .filter_map(|p| p.next_breakpoint(t))
+                .reduce(f64::min),
+        }
+    }
+
     /// Value at time t.
     pub fn value(&self, t: f64) -> f64 {
         match self {
@@ -365,6 +390,23 @@ pub fn total_rate<const N: usize>(
         }
     }
     d
+}
+
+/// The first profile breakpoint ([`Profile::next_breakpoint`]) of the started disturbances
+/// later than simulation time `t` (by more than 1 ns, so that a stop at a breakpoint moves on).
+pub fn next_breakpoint<const N: usize>(
+    dists: &[Disturbance<N>],
+    active: &[Active],
+    t: f64,
+) -> Option<f64> {
+    dists
+        .iter()
+        .zip(active)
+        .filter_map(|(d, a)| {
+            let t0 = a.t_on?;
+            d.profile().next_breakpoint(t - t0 + 1e-9).map(|b| t0 + b)
+        })
+        .reduce(f64::min)
 }
 
 /// The sum of the external forces (world frame) at simulation time t.

@@ -14,8 +14,8 @@ use super::noise::SensorNoise;
 use super::ode::{DenseStep, Dopri5, Event, OdeError, Outcome, Tolerances};
 use crate::control::{unsaturated_into, ControlTerms, Controller};
 use crate::disturbance::{
-    relocate, total, total_force, total_rate, Active, Attachment, Disturbance, DisturbanceError,
-    Onset,
+    next_breakpoint, relocate, total, total_force, total_rate, Active, Attachment, Disturbance,
+    DisturbanceError, Onset,
 };
 use crate::gait::Gait;
 use crate::model::*;
@@ -147,8 +147,9 @@ pub struct SimSettings {
 
 /// With the ARK, the observer's local error `X ẽ` (velocity units) is held to this fraction of
 /// the velocities' tolerance. Measured on the paper's push (8 s, rtol 1e-8, against DOPRI5 at
-/// 1e-11): 1 gives 1.4e-5 rad in q with 14.0k evaluations, 0.1 gives 5.4e-7 rad with 18.7k, 0.01
-/// 5.3e-8 rad with 30.2k; DOPRI5 at 1e-8 gives 1.5e-9 rad with 53.1k.
+/// 1e-11; steps stop at the push's corners): 1 gives 3.1e-7 rad in q and 2.1e-4 N·m in d̂ with
+/// 13.3k evaluations, 0.1 gives 2.0e-7 rad and 4.9e-5 N·m with 17.9k, 0.01 1.3e-7 rad and
+/// 9.0e-6 N·m with 29.1k; DOPRI5 at 1e-8 gives 3.0e-9 rad with 52.2k.
 pub const OBSERVER_ERROR_WEIGHT: f64 = 0.1;
 
 /// The swing-phase integrator.
@@ -572,6 +573,7 @@ pub fn simulate_loop<const N: usize>(
         factor: None,
         last: &last_eval,
         scratch: LoopEval::zeroed(),
+        segment_end: f64::INFINITY,
     };
 
     while t < settings.duration && fall.is_none() {
@@ -660,10 +662,16 @@ pub fn simulate_loop<const N: usize>(
                 }
             }
         };
-        // With sensor noise, no step crosses a noise sample (where its slope changes).
-        let t_stop = cfg.noise.as_ref().map_or(settings.duration, |n| {
-            n.next_sample_after(t).min(settings.duration)
-        });
+        // No step crosses a corner of a disturbance profile or, with sensor noise, a noise
+        // sample (where the slope of the measurement changes): the integrators would otherwise
+        // shrink their steps by orders of magnitude to get across.
+        let t_stop = cfg
+            .noise
+            .as_ref()
+            .map_or(settings.duration, |n| n.next_sample_after(t))
+            .min(next_breakpoint(&cfg.disturbances, at, t).unwrap_or(f64::INFINITY))
+            .min(settings.duration);
+        rhs.segment_end = t_stop;
         let res = match &mut stepper {
             Stepper::Dopri(ode) => ode.integrate(
                 &mut |t: f64, x: &[f64], dx: &mut [f64]| rhs.eval(t, x, dx, None),
@@ -891,6 +899,10 @@ struct LoopRhs<'a, const N: usize> {
     /// The last evaluation with `f_stiff` (the ARK's step ends), shared with the fall checks.
     last: &'a LastEval<N>,
     scratch: LoopEval<N>,
+    /// The end of the current integration segment (a profile breakpoint, a noise sample or the
+    /// end of the run): the disturbances are evaluated there as their limit from the left, so
+    /// that the steps ending there see the slope of the piece they integrate.
+    segment_end: f64,
 }
 
 /// The last closed-loop evaluation: time, `[q, q̇, ẽ]`, result.
@@ -906,6 +918,12 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
     ) -> Result<(), String> {
         let (q, qd, err) = unpack::<N>(x);
         let active = self.active.borrow();
+        // (the float just below: the profiles' pieces are closed on the left)
+        let t = if t >= self.segment_end && self.segment_end > 0.0 && self.segment_end.is_finite() {
+            f64::from_bits(self.segment_end.to_bits() - 1)
+        } else {
+            t
+        };
         self.lp.eval_into(
             &mut self.data,
             &active,

@@ -18,42 +18,50 @@ pub fn eval<const N: usize>(coeffs: &[VecN<N>], s: f64) -> (VecN<N>, VecN<N>, Ve
         (2..=MAX_DEGREE).contains(&m),
         "Bézier degree {m} outside 2..={MAX_DEGREE}"
     );
-    let t = 1.0 - s;
-    // Degree m−2 basis in `b2`, then m−1 in `b1`, then m in `b0` (index k, zero outside 0..=n).
-    let mut b2 = [0.0; MAX_DEGREE + 1];
-    b2[0] = 1.0;
-    for n in 0..m - 2 {
-        for k in (1..=n + 1).rev() {
-            b2[k] = t * b2[k] + s * b2[k - 1];
-        }
-        b2[0] *= t;
+    // The common degrees with a constant M, so that every loop unrolls.
+    match m {
+        3 => eval_degree(coeffs, s, 3),
+        4 => eval_degree(coeffs, s, 4),
+        5 => eval_degree(coeffs, s, 5),
+        6 => eval_degree(coeffs, s, 6),
+        7 => eval_degree(coeffs, s, 7),
+        _ => eval_degree(coeffs, s, m),
     }
-    let raise = |from: &[f64; MAX_DEGREE + 1], n: usize| {
-        let mut to = [0.0; MAX_DEGREE + 1];
-        to[0] = t * from[0];
-        for k in 1..=n {
-            to[k] = t * from[k] + s * from[k - 1];
+}
+
+#[inline(always)]
+fn eval_degree<const N: usize>(
+    coeffs: &[VecN<N>],
+    s: f64,
+    m: usize,
+) -> (VecN<N>, VecN<N>, VecN<N>) {
+    const L: usize = MAX_DEGREE + 3;
+    let t = 1.0 - s;
+    // b2[k + 2] = B_{m−2,k}, b1[k + 1] = B_{m−1,k}, b0[k] = B_{m,k}, zero elsewhere: the
+    // shifts make the k − 1 and k − 2 neighbours of the derivative weights plain reads.
+    let mut b2 = [0.0; L];
+    b2[2] = 1.0;
+    for n in 0..m - 2 {
+        for k in (0..=n + 1).rev() {
+            b2[k + 2] = t * b2[k + 2] + s * b2[k + 1];
         }
-        to
-    };
-    let b1 = raise(&b2, m - 1);
-    let b0 = raise(&b1, m);
+    }
+    let mut b1 = [0.0; L];
+    for k in 0..m {
+        b1[k + 1] = t * b2[k + 2] + s * b2[k + 1];
+    }
+    let mut b0 = [0.0; L];
+    for k in 0..=m {
+        b0[k] = t * b1[k + 1] + s * b1[k];
+    }
     let mf = m as f64;
     let c2 = mf * (mf - 1.0);
-    let at = |b: &[f64; MAX_DEGREE + 1], k: isize| {
-        if k >= 0 {
-            b[k as usize]
-        } else {
-            0.0
-        }
-    };
     let mut b = VecN::<N>::zeros();
     let mut d1 = VecN::<N>::zeros();
     let mut d2 = VecN::<N>::zeros();
-    for (k, a) in coeffs.iter().enumerate() {
-        let ki = k as isize;
-        let w1 = mf * (at(&b1, ki - 1) - at(&b1, ki));
-        let w2 = c2 * (at(&b2, ki - 2) - 2.0 * at(&b2, ki - 1) + at(&b2, ki));
+    for (k, a) in coeffs.iter().enumerate().take(m + 1) {
+        let w1 = mf * (b1[k] - b1[k + 1]);
+        let w2 = c2 * (b2[k] - 2.0 * b2[k + 1] + b2[k + 2]);
         b += a * b0[k];
         d1 += a * w1;
         d2 += a * w2;

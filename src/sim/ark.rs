@@ -243,6 +243,10 @@ pub struct Ark548 {
     /// For a second-order system `x = [q; q̇; …]` (`q' = q̇`), the number of positions: the
     /// dense output is then quintic in q. 0 (the default): cubic Hermite throughout.
     pub second_order: usize,
+    /// The first of the fast components: [`SplitSystem::eval`] returns `f_I = 0` and
+    /// [`SplitSystem::solve_stage`] leaves the state unchanged before it. 0 (the default):
+    /// any component may be fast.
+    pub fast: usize,
 }
 
 fn rhs_err(t: f64, reason: String) -> OdeError {
@@ -273,6 +277,7 @@ impl Ark548 {
             accepted: 0,
             rejected: 0,
             second_order: 0,
+            fast: 0,
         }
     }
 
@@ -286,16 +291,23 @@ impl Ark548 {
         h: f64,
     ) -> Result<f64, OdeError> {
         let n = self.n;
+        // f_I vanishes on the components before `fast` (the system's contract), so the
+        // implicit stages are combined and differenced on the fast block only.
+        let fast = self.fast.min(n);
         let hg = h * GAMMA;
         for i in 1..S {
             self.z.copy_from_slice(x0);
             for j in 0..i {
-                if AE[i][j] == 0.0 && AI[i][j] == 0.0 {
-                    continue;
-                }
                 let (ae, ai) = (h * AE[i][j], h * AI[i][j]);
-                for (z, (fe, fi)) in self.z.iter_mut().zip(self.fe[j].iter().zip(&self.fi[j])) {
-                    *z += ae * fe + ai * fi;
+                if ae != 0.0 {
+                    for (z, fe) in self.z.iter_mut().zip(&self.fe[j]) {
+                        *z += ae * fe;
+                    }
+                }
+                if ai != 0.0 {
+                    for (z, fi) in self.z[fast..].iter_mut().zip(&self.fi[j][fast..]) {
+                        *z += ai * fi;
+                    }
                 }
             }
             let ti = t + C[i] * h;
@@ -306,13 +318,16 @@ impl Ark548 {
                 .map_err(|e| rhs_err(ti, e))?;
             self.solves += 1;
             let inv_hg = 1.0 / hg;
-            for (fi, (x, z)) in self.fi[i].iter_mut().zip(self.x1.iter().zip(&self.z)) {
+            for (fi, (x, z)) in self.fi[i][fast..]
+                .iter_mut()
+                .zip(self.x1[fast..].iter().zip(&self.z[fast..]))
+            {
                 *fi = (x - z) * inv_hg;
             }
             sys.eval(ti, &self.x1, fe_i, None)
                 .map_err(|e| rhs_err(ti, e))?;
             self.evaluations += 1;
-            for (fe, fi) in fe_i.iter_mut().zip(&self.fi[i]) {
+            for (fe, fi) in fe_i[fast..].iter_mut().zip(&self.fi[i][fast..]) {
                 *fe -= fi;
             }
         }
@@ -412,6 +427,7 @@ impl Ark548 {
                 continue;
             };
             self.accepted += 1;
+            let mut g_end = None;
             let t1 = if last { t_end } else { t + h };
             // f at the step end: for the Hermite dense output and the next step's first stage.
             std::mem::swap(&mut self.x1, &mut self.xe);
@@ -434,7 +450,10 @@ impl Ark548 {
                     nq: self.second_order,
                 };
                 let mut probe = std::mem::take(&mut self.probe);
-                let found = locate(ev, &interp, t, t1, g0, &mut probe);
+                let (found, g1) = locate(ev, &interp, t, t1, g0, &mut probe);
+                // The quintic/cubic Hermite is exactly `xe` at t1, so `g1` is the event's
+                // value at the step end: the next step's start.
+                g_end = Some(g1);
                 self.probe = probe;
                 let landed = found.map(|te| self.land(sys, ev, &interp, t, t1, &x0, &f0, te));
                 if let Some(Ok(te)) = landed {
@@ -480,7 +499,7 @@ impl Ark548 {
             std::mem::swap(&mut self.x0, &mut self.xe);
             t = t1;
             if let Some(ev) = event.as_deref_mut() {
-                g0 = ev.value(t, x);
+                g0 = g_end.unwrap_or_else(|| ev.value(t, x));
             }
             if !last {
                 self.h = h_next;

@@ -420,7 +420,9 @@ impl Dopri5 {
             self.build_dense(x, h);
             let t1 = if last { t_end } else { t + h };
             if let Some(ev) = event.as_deref_mut() {
-                if let Some(te) = locate(ev, &Interp::Dopri(&self.rc), t, t1, g0, &mut self.probe) {
+                if let (Some(te), _) =
+                    locate(ev, &Interp::Dopri(&self.rc), t, t1, g0, &mut self.probe)
+                {
                     // Land exactly on the event with a fresh step (5th-order state).
                     let he = te - t;
                     if he > 0.0 {
@@ -489,7 +491,8 @@ pub(crate) fn initial_step(tol: &Tolerances, x: &[f64], f: &[f64]) -> f64 {
     h.clamp(1e-8, tol.h_max)
 }
 
-/// First accepted crossing of the event in the dense step `[t0, t1]`, or None.
+/// First accepted crossing of the event in the dense step `[t0, t1]`, or None; and, when there
+/// is none, the event's value on the interpolant at `t1` (the last sample).
 pub(crate) fn locate<V: Event + ?Sized>(
     ev: &mut V,
     interp: &Interp,
@@ -497,7 +500,7 @@ pub(crate) fn locate<V: Event + ?Sized>(
     t1: f64,
     g0: f64,
     probe: &mut [f64],
-) -> Option<f64> {
+) -> (Option<f64>, f64) {
     const MAX_SAMPLES: usize = 8;
     let probe = event_probe(ev, probe);
     let res = ev.resolution();
@@ -516,7 +519,11 @@ pub(crate) fn locate<V: Event + ?Sized>(
     let mut ga = g0;
     let mut found = None;
     for s in 1..=samples {
-        let tb = t0 + (t1 - t0) * s as f64 / samples as f64;
+        let tb = if s == samples {
+            t1
+        } else {
+            t0 + (t1 - t0) * s as f64 / samples as f64
+        };
         interp.eval(t0, t1, tb, probe);
         let gb = ev.value(tb, probe);
         if crosses(ga, gb) {
@@ -560,5 +567,5 @@ pub(crate) fn locate<V: Event + ?Sized>(
         ta = tb;
         ga = gb;
     }
-    found
+    (found, ga)
 }

@@ -519,6 +519,8 @@ pub fn simulate_loop<const N: usize>(
     let mut stepper = if use_ark {
         let mut a = Ark548::new(dim, settings.tol);
         a.second_order = N;
+        // The observer's error is the fast block.
+        a.fast = 2 * N;
         Stepper::Ark(a)
     } else {
         Stepper::Dopri(Dopri5::new(dim, settings.tol))

@@ -475,7 +475,7 @@ fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
         dd = dd.max((x.dhat - y.dhat).amax());
     }
     println!("max |Δq| {dq:e} rad, |Δd̂| {dd:e} N·m");
-    // Measured 1.9e-7 rad and 4.9e-5 N·m (see OBSERVER_ERROR_WEIGHT).
+    // Measured 2.0e-7 rad and 5.3e-5 N·m (see OBSERVER_ERROR_WEIGHT).
     assert!(dq < 1e-6 && dd < 2e-4, "Δq {dq:e}, Δd̂ {dd:e}");
     for (x, y) in a.impacts.iter().zip(&b.impacts) {
         assert!((x.t - y.t).abs() < 1e-6, "impact at {} vs {}", x.t, y.t);

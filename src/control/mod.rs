@@ -159,6 +159,19 @@ pub fn unsaturated_into<const N: usize>(
     out: &mut ControlTerms<N>,
 ) -> Result<(), ControlError> {
     mass_and_nonlinear_effects(model, data, q, qd);
+    unsaturated_after_dynamics(ctrl, data, gait, q, qd, out)
+}
+
+/// [`unsaturated_into`] with `data` already holding `M(q)` and `h(q, q̇)`.
+#[inline(always)]
+pub fn unsaturated_after_dynamics<const N: usize>(
+    ctrl: &Controller,
+    data: &Data<N>,
+    gait: &Gait<N>,
+    q: &VecN<N>,
+    qd: &VecN<N>,
+    out: &mut ControlTerms<N>,
+) -> Result<(), ControlError> {
     out.m = data.m;
     out.h = data.h;
     out.m_inv = spd_inverse(&out.m).map_err(|_| ControlError::MassMatrix)?;

@@ -346,6 +346,17 @@ pub fn mass_and_nonlinear_effects<const N: usize>(
     data.h = data.tau;
 }
 
+/// `h(q, q̇)` into `data.h` when `data` already holds the kinematics of q (e.g. after
+/// [`crba`]): [`mass_and_nonlinear_effects`] without its first two passes.
+pub fn nonlinear_effects_after_kinematics<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    qd: &VecN<N>,
+) {
+    rnea_after_kinematics(model, data, qd, None, true);
+    data.h = data.tau;
+}
+
 /// Inverse of a symmetric positive definite matrix (Cholesky), allocation-free.
 pub fn spd_inverse<const N: usize>(a: &MatN<N>) -> Result<MatN<N>, DynamicsError> {
     let mut l = MatN::<N>::zeros();

@@ -2,10 +2,12 @@
 //! Kennedy & Carpenter's ARK5(4)8L\[2\]SA (Appl. Numer. Math. 44, 2003), with an adaptive step,
 //! Hermite dense output (quintic in the positions of a second-order system) and the same event location as [`Dopri5`](super::ode::Dopri5).
 //!
-//! The system is split `x' = f_E(t, x) + f_I(x)` where the stiff part is affine in a block of
-//! "fast" components, `f_I = [0; J x_fast + a]`, with `J`, `a` fixed over a step. The explicit
-//! 8-stage method integrates `f_E`, the L-stable, stiffly accurate ESDIRK integrates `f_I`; every
-//! implicit stage is then one *linear* solve, which the system provides
+//! The system is split `x' = f_E(t, x) + f_I(t, x)` where the stiff part is zero on the "slow"
+//! components and affine in the "fast" ones, `f_I = [0; J(t, x_slow) x_fast + a(t, x_slow)]`.
+//! The explicit 8-stage method integrates `f_E`, the L-stable, stiffly accurate ESDIRK
+//! integrates `f_I`. Since `f_I` does not move the slow components, a stage's slow components
+//! are explicit and final before its implicit solve, so `J` and `a` are taken at the stage
+//! itself and every implicit stage is one *linear* solve, which the system provides
 //! ([`SplitSystem::solve_stage`]).
 //! This is how the disturbance observer's fast estimation error (rates up to ~3000 s⁻¹ for
 //! RABBIT) is integrated with steps sized by the robot's motion.
@@ -19,14 +21,11 @@ use super::ode::{
 
 /// A system split into a non-stiff part and a stiff part affine in its fast components.
 ///
-/// `f_I(x) = [0; J x_f + a]` where `x_f` are the fast components; `J` and `a` may depend on
-/// the state where the step starts, and are then fixed for the whole step (a W-method-like
-/// "frozen" stiff part; what changes within the step is left to the explicit part, which must see
-/// only moderate derivatives).
+/// `f_I(t, x) = [0; J x_f + a]` where `x_f` are the fast components and `J`, `a` may depend on
+/// `t` and the slow components (which `f_I` leaves alone).
 pub trait SplitSystem {
-    /// The full right-hand side `f = f_E + f_I` at `(t, x)`. When `f_stiff` is given, `(t, x)`
-    /// is the start of the next steps: fix `J` and `a` there and return `f_I(x)` (zero on the
-    /// slow components).
+    /// The full right-hand side `f = f_E + f_I` at `(t, x)`; when `f_stiff` is given, also
+    /// `f_I(t, x)` into it (zero on the slow components). `f_stiff` is asked for at step ends.
     fn eval(
         &mut self,
         t: f64,
@@ -35,7 +34,8 @@ pub trait SplitSystem {
         f_stiff: Option<&mut [f64]>,
     ) -> Result<(), String>;
     /// An implicit stage: replace the fast components `r` of `x` by the solution `v` of
-    /// `v = r + c (J v + a)` with the fixed `J`, `a`; leave the slow components unchanged.
+    /// `v = r + c (J v + a)` with `J`, `a` at `t` and the slow components of `x`, which stay
+    /// unchanged. The stage's [`SplitSystem::eval`] at the same `(t, x)` follows.
     fn solve_stage(&mut self, t: f64, c: f64, x: &mut [f64]) -> Result<(), String>;
     /// The error scale of component `k` over a step from `x0` to `x1`: a local error of this
     /// size is exactly acceptable. The default is `atol + rtol · max(|x0_k|, |x1_k|)`.
@@ -580,10 +580,7 @@ impl Ark548 {
             self.x1.copy_from_slice(x0);
             return Ok(());
         }
-        // Fix the stiff part at the step start again (the step end was fixed since).
-        sys.eval(t, x0, &mut self.fe[0], Some(&mut self.fi0))
-            .map_err(|e| rhs_err(t, e))?;
-        self.evaluations += 1;
+        // The first stage again: `f0` and `f_I` at the step start (`fi0`, kept since).
         for k in 0..self.n {
             self.fi[0][k] = self.fi0[k];
             self.fe[0][k] = f0[k] - self.fi0[k];

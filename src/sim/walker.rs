@@ -12,7 +12,7 @@
 use super::ark::{Ark548, SplitSystem};
 use super::noise::SensorNoise;
 use super::ode::{DenseStep, Dopri5, Event, OdeError, Outcome, Tolerances};
-use crate::control::{unsaturated_into, ControlTerms, Controller};
+use crate::control::{unsaturated_after_dynamics, unsaturated_into, ControlTerms, Controller};
 use crate::disturbance::{
     next_breakpoint, relocate, total, total_force, total_rate, Active, Attachment, Disturbance,
     DisturbanceError, Onset,
@@ -147,9 +147,10 @@ pub struct SimSettings {
 
 /// With the ARK, the observer's local error `X ẽ` (velocity units) is held to this fraction of
 /// the velocities' tolerance. Measured on the paper's push (8 s, rtol 1e-8, against DOPRI5 at
-/// 1e-11; steps stop at the push's corners): 1 gives 3.1e-7 rad in q and 2.1e-4 N·m in d̂ with
-/// 13.3k evaluations, 0.1 gives 2.0e-7 rad and 4.9e-5 N·m with 17.9k, 0.01 1.3e-7 rad and
-/// 9.0e-6 N·m with 29.1k; DOPRI5 at 1e-8 gives 3.0e-9 rad with 52.2k.
+/// 1e-11): 1 gives 3.1e-7 rad in q and 2.1e-4 N·m in d̂ with 12.3k evaluations, 0.1 gives
+/// 2.1e-7 rad and 5.3e-5 N·m with 14.3k, 0.01 1.4e-7 rad and 9.9e-6 N·m with 21.2k; DOPRI5 at
+/// 1e-8 gives 3.0e-9 rad with 52.2k. (Tighter rtol at weight 1 lands on the same accuracy-cost
+/// curve: the weight only trades accuracy in d̂ against accuracy in q.)
 pub const OBSERVER_ERROR_WEIGHT: f64 = 0.1;
 
 /// The swing-phase integrator.
@@ -367,7 +368,7 @@ impl<const N: usize> ClosedLoop<'_, N> {
         observed: Observed<N>,
     ) -> Result<LoopEval<N>, String> {
         let mut out = LoopEval::zeroed();
-        self.eval_into(data, active, t, q, qd, observed, &mut out)?;
+        self.eval_into(data, active, t, q, qd, observed, false, &mut out)?;
         Ok(out)
     }
 
@@ -382,6 +383,7 @@ impl<const N: usize> ClosedLoop<'_, N> {
         q: &VecN<N>,
         qd: &VecN<N>,
         observed: Observed<N>,
+        prepared: bool,
         out: &mut LoopEval<N>,
     ) -> Result<(), String> {
         let ClosedLoop {
@@ -396,8 +398,14 @@ impl<const N: usize> ClosedLoop<'_, N> {
             Some((nq, nqd)) => (q + nq, qd + nqd),
             None => (*q, *qd),
         };
-        unsaturated_into(ctrl, model, data, gait, &qm, &qdm, &mut out.terms)
-            .map_err(|e| e.to_string())?;
+        if prepared {
+            // `data` holds the kinematics and M of the measured q (an implicit stage's solve).
+            nonlinear_effects_after_kinematics(model, data, &qdm);
+            unsaturated_after_dynamics(ctrl, data, gait, &qm, &qdm, &mut out.terms)
+        } else {
+            unsaturated_into(ctrl, model, data, gait, &qm, &qdm, &mut out.terms)
+        }
+        .map_err(|e| e.to_string())?;
         let c = &out.terms;
         // The plant's dynamics at the true state: the controller's terms when they are the
         // same (no mismatch, no noise; `data` then holds the kinematics of q), else its own.
@@ -571,8 +579,7 @@ pub fn simulate_loop<const N: usize>(
         lp,
         data: Data::new(model),
         active: &active,
-        m_frozen: MatN::<N>::identity(),
-        factor: None,
+        prepared: None,
         last: &last_eval,
         scratch: LoopEval::zeroed(),
         segment_end: f64::INFINITY,
@@ -894,10 +901,9 @@ struct LoopRhs<'a, const N: usize> {
     lp: ClosedLoop<'a, N>,
     data: Data<N>,
     active: &'a RefCell<Vec<Active>>,
-    /// `M(q)` where the current step starts (`f_I = −X⁻¹M⁻¹ ẽ` is frozen there), and the
-    /// Cholesky factor of `M + (c/x) I` for the last stage coefficient `c`.
-    m_frozen: MatN<N>,
-    factor: Option<(f64, MatN<N>)>,
+    /// `(t, q)` of the implicit stage just solved, whose kinematics and `M` (of the measured
+    /// q) `data` then holds for the stage's evaluation.
+    prepared: Option<(f64, VecN<N>)>,
     /// The last evaluation with `f_stiff` (the ARK's step ends), shared with the fall checks.
     last: &'a LastEval<N>,
     scratch: LoopEval<N>,
@@ -905,6 +911,19 @@ struct LoopRhs<'a, const N: usize> {
     /// end of the run): the disturbances are evaluated there as their limit from the left, so
     /// that the steps ending there see the slope of the piece they integrate.
     segment_end: f64,
+}
+
+impl<const N: usize> LoopRhs<'_, N> {
+    /// The time the closed loop is evaluated at: at the segment's end, the float just below it
+    /// (the profiles' pieces are closed on the left).
+    fn clock(&self, t: f64) -> f64 {
+        let end = self.segment_end;
+        if t >= end && end > 0.0 && end.is_finite() {
+            f64::from_bits(end.to_bits() - 1)
+        } else {
+            t
+        }
+    }
 }
 
 /// The last closed-loop evaluation: time, `[q, q̇, ẽ]`, result.
@@ -920,12 +939,8 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
     ) -> Result<(), String> {
         let (q, qd, err) = unpack::<N>(x);
         let active = self.active.borrow();
-        // (the float just below: the profiles' pieces are closed on the left)
-        let t = if t >= self.segment_end && self.segment_end > 0.0 && self.segment_end.is_finite() {
-            f64::from_bits(self.segment_end.to_bits() - 1)
-        } else {
-            t
-        };
+        let t = self.clock(t);
+        let prepared = self.prepared.take() == Some((t, q));
         self.lp.eval_into(
             &mut self.data,
             &active,
@@ -933,6 +948,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
             &q,
             &qd,
             Observed::Error(err),
+            prepared,
             &mut self.scratch,
         )?;
         let e = &self.scratch;
@@ -956,8 +972,6 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
                 let fi = -(e.terms.m_inv * err) / o.x();
                 fs[2 * N..].copy_from_slice(fi.as_slice());
             }
-            self.m_frozen = e.terms.m;
-            self.factor = None;
             // A step end: the fall checks will look at this state.
             self.last.set(Some((t, [q, qd, err], *e)));
         }
@@ -976,26 +990,26 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         }
     }
 
-    /// `v = r − (c/x) M⁻¹ v` with M frozen at the step start, i.e. `(M + (c/x) I) v = M r`
-    /// (one Cholesky factor per step size, reused by all of the step's stages).
-    fn solve_stage(&mut self, _t: f64, c: f64, x: &mut [f64]) -> Result<(), String> {
+    /// `v = r − (c/x) M⁻¹(q) v`, i.e. `(M + (c/x) I) v = M r`, with M at the stage's own q
+    /// (final already: f_I is zero on q) as the observer sees it. The kinematics and M stay
+    /// in `data` for the stage's evaluation.
+    fn solve_stage(&mut self, t: f64, c: f64, x: &mut [f64]) -> Result<(), String> {
         let Compensation::Ndob(o) = self.lp.cfg.compensation else {
             return Ok(());
         };
-        let m = self.m_frozen;
-        let l = match self.factor {
-            Some((cc, l)) if cc == c => l,
-            _ => {
-                let a = m + MatN::<N>::identity() * (c / o.x());
-                let mut l = MatN::<N>::zeros();
-                if !cholesky_in_place(&a, &mut l) {
-                    return Err("the mass matrix is not positive definite".into());
-                }
-                self.factor = Some((c, l));
-                l
-            }
+        let t = self.clock(t);
+        let (q, _, r) = unpack::<N>(x);
+        let qm = match &self.lp.cfg.noise {
+            Some(n) => q + n.at(t).0,
+            None => q,
         };
-        let (_, _, r) = unpack::<N>(x);
+        let m = *crba(self.lp.model, &mut self.data, &qm);
+        self.prepared = Some((t, q));
+        let a = m + MatN::<N>::identity() * (c / o.x());
+        let mut l = MatN::<N>::zeros();
+        if !cholesky_in_place(&a, &mut l) {
+            return Err("the mass matrix is not positive definite".into());
+        }
         let mut v = m * r;
         cholesky_solve(&l, &mut v);
         x[2 * N..].copy_from_slice(v.as_slice());

@@ -94,18 +94,23 @@ fn tableaus_satisfy_the_order_conditions() {
 }
 
 /// A slow oscillator driving a fast linear relaxation: `q'' = −w² q + k y`,
-/// `y' = −λ (y − sin q)`, with the stiff part `−λ y` implicit.
+/// `y' = −λ(q) (y − sin q)` with `λ(q) = λ (1 + vary · q²)` (a rate that moves with the slow
+/// state, as the observer's `X⁻¹M⁻¹(q)`), the stiff part `−λ(q) (y − sin q)` implicit.
 struct Relax {
     w: f64,
     k: f64,
     lambda: f64,
+    vary: f64,
 }
 
 impl Relax {
+    fn rate(&self, q: f64) -> f64 {
+        self.lambda * (1.0 + self.vary * q * q)
+    }
     fn full(&self, x: &[f64], f: &mut [f64]) {
         f[0] = x[1];
         f[1] = -self.w * self.w * x[0] + self.k * x[2];
-        f[2] = -self.lambda * (x[2] - x[0].sin());
+        f[2] = -self.rate(x[0]) * (x[2] - x[0].sin());
     }
 }
 
@@ -121,12 +126,13 @@ impl SplitSystem for Relax {
         if let Some(fs) = f_stiff {
             fs[0] = 0.0;
             fs[1] = 0.0;
-            fs[2] = -self.lambda * (x[2] - x[0].sin());
+            fs[2] = -self.rate(x[0]) * (x[2] - x[0].sin());
         }
         Ok(())
     }
     fn solve_stage(&mut self, _t: f64, c: f64, x: &mut [f64]) -> Result<(), String> {
-        x[2] = (x[2] + c * self.lambda * x[0].sin()) / (1.0 + c * self.lambda);
+        let l = self.rate(x[0]);
+        x[2] = (x[2] + c * l * x[0].sin()) / (1.0 + c * l);
         Ok(())
     }
 }
@@ -198,6 +204,7 @@ fn fifth_order_on_a_split_problem() {
         w: 2.0,
         k: 1.0,
         lambda: 5.0,
+        vary: 0.0,
     };
     let exact = reference(&sys, 2.0);
     let e1 = fixed_step_error(&mut sys, 0.1, &exact, 2.0);
@@ -210,12 +217,72 @@ fn fifth_order_on_a_split_problem() {
 }
 
 #[test]
+fn fifth_order_with_a_stiff_rate_that_moves_with_the_slow_state() {
+    // The implicit stages take λ(q) at their own q, so the order is that of the constant case.
+    let mut sys = Relax {
+        w: 2.0,
+        k: 1.0,
+        lambda: 5.0,
+        vary: 0.8,
+    };
+    let exact = reference(&sys, 2.0);
+    let e1 = fixed_step_error(&mut sys, 0.1, &exact, 2.0);
+    let e2 = fixed_step_error(&mut sys, 0.05, &exact, 2.0);
+    let order = (e1 / e2).log2();
+    assert!(
+        order > 4.6 && order < 5.6,
+        "observed order {order} ({e1:e}, {e2:e})"
+    );
+    // Stiff (λ from 1e4 to 1.8e4 along the motion), adaptive, with only y declared fast: as
+    // accurate, and in about as many steps, as with the rate held at 1e4.
+    let adaptive = |vary: f64| {
+        let mut sys = Relax {
+            w: 2.0,
+            k: 1.0,
+            lambda: 1e4,
+            vary,
+        };
+        let exact = reference(&sys, 3.0);
+        let mut ode = Ark548::new(
+            3,
+            Tolerances {
+                rtol: 1e-9,
+                atol: 1e-11,
+                ..Tolerances::default()
+            },
+        );
+        ode.fast = 2;
+        let mut x = vec![1.0, 0.0, 0.0];
+        ode.integrate(
+            &mut sys,
+            0.0,
+            &mut x,
+            3.0,
+            None::<&mut Never>,
+            &mut |_: &DenseStep| true,
+        )
+        .unwrap();
+        let err = (0..3).map(|i| (x[i] - exact[i]).abs()).fold(0.0, f64::max);
+        (err, ode.accepted + ode.rejected)
+    };
+    let (err_fixed, steps_fixed) = adaptive(0.0);
+    let (err, steps) = adaptive(0.8);
+    println!("rate fixed: {err_fixed:e} in {steps_fixed} steps; moving: {err:e} in {steps}");
+    assert!(err < 1e-8 && err_fixed < 1e-8, "{err:e}, {err_fixed:e}");
+    assert!(
+        steps * 4 < steps_fixed * 5,
+        "{steps} vs {steps_fixed} steps"
+    );
+}
+
+#[test]
 fn stiff_part_does_not_limit_the_step() {
     // λ = 1e5: an explicit method is stable only for h < 3.3e-5 s; the ARK is not limited.
     let sys0 = Relax {
         w: 2.0,
         k: 1.0,
         lambda: 1e5,
+        vary: 0.0,
     };
     let exact = reference(&sys0, 3.0);
     let tol = Tolerances {
@@ -281,6 +348,7 @@ fn event_run(second_order: usize, rtol: f64) -> (f64, f64, f64, f64) {
         w,
         k: 0.0,
         lambda: 1e4,
+        vary: 0.0,
     };
     let mut ode = Ark548::new(
         3,

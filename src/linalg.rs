@@ -46,7 +46,11 @@ impl<const N: usize> Lu<N> {
             for j in 0..N {
                 let v = a[(i, j)];
                 m[i][j] = v;
-                scale = scale.max(v.abs());
+                // (not `f64::max`: this compiles to one `maxsd`, NaN left out as there)
+                let av = v.abs();
+                if av > scale {
+                    scale = av;
+                }
             }
             self.perm[i] = i;
         }
@@ -67,7 +71,9 @@ impl<const N: usize> Lu<N> {
             if !(best > 0.0 && best.is_finite()) {
                 return false;
             }
-            min_pivot = min_pivot.min(best);
+            if best < min_pivot {
+                min_pivot = best;
+            }
             if p != k {
                 m.swap(k, p);
                 self.perm.swap(k, p);

@@ -393,3 +393,31 @@ fn spd_inverse_and_solve_of_the_mass_matrix() {
     bad[(3, 3)] = -1.0;
     assert!(spd_inverse(&bad).is_err() && spd_solve(&bad, &VecN::<5>::zeros()).is_err());
 }
+
+fn check_positions<const N: usize>(model: &Model<N>, seed: u64) {
+    let mut r = rng(seed);
+    let (mut full, mut light) = (Data::new(model), Data::new(model));
+    for _ in 0..100 {
+        let q = random_vec::<N>(&mut r, std::f64::consts::PI);
+        forward_kinematics(model, &mut full, &q);
+        forward_positions(model, &mut light, &q);
+        for f in 0..model.frames.len() {
+            assert_eq!(
+                frame_position(model, &full, f),
+                frame_position(model, &light, f)
+            );
+            assert_eq!(frame_angle(model, &full, f), frame_angle(model, &light, f));
+        }
+        assert_eq!(
+            swing_foot(model, &mut light, &q),
+            frame_position(model, &full, model.swing_foot)
+        );
+    }
+}
+
+/// The positions-only pass (the event's hot path) gives exactly the full pass's frames.
+#[test]
+fn positions_only_kinematics_match_the_full_pass() {
+    check_positions(&rabbit(), 5);
+    check_positions(&three_link(), 6);
+}

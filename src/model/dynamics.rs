@@ -160,6 +160,24 @@ pub fn forward_kinematics<const N: usize>(model: &Model<N>, data: &mut Data<N>, 
     }
 }
 
+/// The positions part of [`forward_kinematics`] only (`angle`, `cs`, `origin`): enough for
+/// [`frame_position`] and [`frame_angle`], not for dynamics.
+pub fn forward_positions<const N: usize>(model: &Model<N>, data: &mut Data<N>, q: &VecN<N>) {
+    for i in 0..N {
+        let p = model.parent[i];
+        let (pa, po, pcs) = if p == ROOT {
+            (0.0, Vector2::zeros(), Vector2::new(1.0, 0.0))
+        } else {
+            (data.angle[p], data.origin[p], data.cs[p])
+        };
+        let a = pa + model.angle0[i] + model.sign[i] * q[i];
+        let (s, c) = super::trig::sin_cos(a);
+        data.angle[i] = a;
+        data.cs[i] = Vector2::new(c, s);
+        data.origin[i] = po + rotate(&pcs, &model.offset[i]);
+    }
+}
+
 #[inline(always)]
 fn composite_inertias<const N: usize>(model: &Model<N>, data: &mut Data<N>) {
     data.composite = data.body_inertia;
@@ -610,13 +628,14 @@ pub fn stance_force<const N: usize>(
 }
 
 /// Swing-foot position `[p_h, p_v]` (horizontal position and height above the stance foot;
-/// the switching surface is `p_v = 0, p_h > 0`, eq. 5).
+/// the switching surface is `p_v = 0, p_h > 0`, eq. 5). Leaves only positions in `data`
+/// ([`forward_positions`]).
 pub fn swing_foot<const N: usize>(
     model: &Model<N>,
     data: &mut Data<N>,
     q: &VecN<N>,
 ) -> Vector2<f64> {
-    forward_kinematics(model, data, q);
+    forward_positions(model, data, q);
     frame_position(model, data, model.swing_foot)
 }
 

@@ -173,16 +173,49 @@ impl Event for Never {
 
 /// Fixed steps of size h (tolerance so loose every step is accepted at h_max).
 fn fixed_step_error(sys: &mut Relax, h: f64, exact: &[f64], t_end: f64) -> f64 {
-    let mut ode = Ark548::new(
-        3,
-        Tolerances {
-            rtol: 1e6,
-            atol: 1e6,
-            h_max: h,
-            ..Tolerances::default()
-        },
+    let tol = Tolerances {
+        rtol: 1e6,
+        atol: 1e6,
+        h_max: h,
+        ..Tolerances::default()
+    };
+    let (x, ode) = ark_run(sys, t_end, tol, 0, h);
+    assert_eq!(ode.rejected, 0);
+    (0..3).map(|i| (x[i] - exact[i]).abs()).fold(0.0, f64::max)
+}
+
+/// The order observed with fixed steps 0.1 and 0.05 over 2 s, mildly stiff (λ = 5) so that
+/// the implicit part matters but the asymptotic regime is reachable.
+fn assert_fifth_order(vary: f64) {
+    let mut sys = Relax {
+        w: 2.0,
+        k: 1.0,
+        lambda: 5.0,
+        vary,
+    };
+    let exact = reference(&sys, 2.0);
+    let e1 = fixed_step_error(&mut sys, 0.1, &exact, 2.0);
+    let e2 = fixed_step_error(&mut sys, 0.05, &exact, 2.0);
+    let order = (e1 / e2).log2();
+    assert!(
+        order > 4.6 && order < 5.6,
+        "observed order {order} ({e1:e}, {e2:e})"
     );
-    ode.h = h;
+}
+
+/// An ARK run of `sys` from (1, 0, 0) to `t_end` with the components from `fast` on declared
+/// fast and a first step `h0` (0: chosen by the integrator): the final state and the integrator
+/// (for its counts).
+fn ark_run(
+    sys: &mut Relax,
+    t_end: f64,
+    tol: Tolerances,
+    fast: usize,
+    h0: f64,
+) -> (Vec<f64>, Ark548) {
+    let mut ode = Ark548::new(3, tol);
+    ode.fast = fast;
+    ode.h = h0;
     let mut x = vec![1.0, 0.0, 0.0];
     ode.integrate(
         sys,
@@ -193,46 +226,18 @@ fn fixed_step_error(sys: &mut Relax, h: f64, exact: &[f64], t_end: f64) -> f64 {
         &mut |_: &DenseStep| true,
     )
     .unwrap();
-    assert_eq!(ode.rejected, 0);
-    (0..3).map(|i| (x[i] - exact[i]).abs()).fold(0.0, f64::max)
+    (x, ode)
 }
 
 #[test]
 fn fifth_order_on_a_split_problem() {
-    // Mildly stiff so the implicit part matters but the asymptotic regime is reachable.
-    let mut sys = Relax {
-        w: 2.0,
-        k: 1.0,
-        lambda: 5.0,
-        vary: 0.0,
-    };
-    let exact = reference(&sys, 2.0);
-    let e1 = fixed_step_error(&mut sys, 0.1, &exact, 2.0);
-    let e2 = fixed_step_error(&mut sys, 0.05, &exact, 2.0);
-    let order = (e1 / e2).log2();
-    assert!(
-        order > 4.6 && order < 5.6,
-        "observed order {order} ({e1:e}, {e2:e})"
-    );
+    assert_fifth_order(0.0);
 }
 
 #[test]
 fn fifth_order_with_a_stiff_rate_that_moves_with_the_slow_state() {
     // The implicit stages take λ(q) at their own q, so the order is that of the constant case.
-    let mut sys = Relax {
-        w: 2.0,
-        k: 1.0,
-        lambda: 5.0,
-        vary: 0.8,
-    };
-    let exact = reference(&sys, 2.0);
-    let e1 = fixed_step_error(&mut sys, 0.1, &exact, 2.0);
-    let e2 = fixed_step_error(&mut sys, 0.05, &exact, 2.0);
-    let order = (e1 / e2).log2();
-    assert!(
-        order > 4.6 && order < 5.6,
-        "observed order {order} ({e1:e}, {e2:e})"
-    );
+    assert_fifth_order(0.8);
     // Stiff (λ from 1e4 to 1.8e4 along the motion), adaptive, with only y declared fast: as
     // accurate, and in about as many steps, as with the rate held at 1e4.
     let adaptive = |vary: f64| {
@@ -243,25 +248,12 @@ fn fifth_order_with_a_stiff_rate_that_moves_with_the_slow_state() {
             vary,
         };
         let exact = reference(&sys, 3.0);
-        let mut ode = Ark548::new(
-            3,
-            Tolerances {
-                rtol: 1e-9,
-                atol: 1e-11,
-                ..Tolerances::default()
-            },
-        );
-        ode.fast = 2;
-        let mut x = vec![1.0, 0.0, 0.0];
-        ode.integrate(
-            &mut sys,
-            0.0,
-            &mut x,
-            3.0,
-            None::<&mut Never>,
-            &mut |_: &DenseStep| true,
-        )
-        .unwrap();
+        let tol = Tolerances {
+            rtol: 1e-9,
+            atol: 1e-11,
+            ..Tolerances::default()
+        };
+        let (x, ode) = ark_run(&mut sys, 3.0, tol, 2, 0.0);
         let err = (0..3).map(|i| (x[i] - exact[i]).abs()).fold(0.0, f64::max);
         (err, ode.accepted + ode.rejected)
     };
@@ -291,17 +283,7 @@ fn stiff_part_does_not_limit_the_step() {
         ..Tolerances::default()
     };
     let mut sys = sys0;
-    let mut ode = Ark548::new(3, tol);
-    let mut x = vec![1.0, 0.0, 0.0];
-    ode.integrate(
-        &mut sys,
-        0.0,
-        &mut x,
-        3.0,
-        None::<&mut Never>,
-        &mut |_: &DenseStep| true,
-    )
-    .unwrap();
+    let (x, ode) = ark_run(&mut sys, 3.0, tol, 0, 0.0);
     let err_slow = (x[0] - exact[0]).abs().max((x[1] - exact[1]).abs());
     let err_fast = (x[2] - exact[2]).abs();
     assert!(

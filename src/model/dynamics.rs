@@ -134,20 +134,8 @@ fn rotate(cs: &Vector2<f64>, v: &Vector2<f64>) -> Vector2<f64> {
 #[inline(always)]
 pub fn forward_kinematics<const N: usize>(model: &Model<N>, data: &mut Data<N>, q: &VecN<N>) {
     for i in 0..N {
-        let p = model.parent[i];
-        let (pa, po, pcs) = if p == ROOT {
-            (0.0, Vector2::zeros(), Vector2::new(1.0, 0.0))
-        } else {
-            (data.angle[p], data.origin[p], data.cs[p])
-        };
-        let a = pa + model.angle0[i] + model.sign[i] * q[i];
-        let (s, c) = super::trig::sin_cos(a);
-        let cs = Vector2::new(c, s);
-        let o = po + rotate(&pcs, &model.offset[i]);
+        let (cs, o) = place_body(model, data, q, i);
         let com = o + rotate(&cs, &model.com[i]);
-        data.angle[i] = a;
-        data.cs[i] = cs;
-        data.origin[i] = o;
         data.com[i] = com;
         data.s[i] = model.sign[i] * Vector3::new(1.0, o[1], -o[0]);
         let m = model.mass[i];
@@ -164,18 +152,33 @@ pub fn forward_kinematics<const N: usize>(model: &Model<N>, data: &mut Data<N>, 
 /// [`frame_position`] and [`frame_angle`], not for dynamics.
 pub fn forward_positions<const N: usize>(model: &Model<N>, data: &mut Data<N>, q: &VecN<N>) {
     for i in 0..N {
-        let p = model.parent[i];
-        let (pa, po, pcs) = if p == ROOT {
-            (0.0, Vector2::zeros(), Vector2::new(1.0, 0.0))
-        } else {
-            (data.angle[p], data.origin[p], data.cs[p])
-        };
-        let a = pa + model.angle0[i] + model.sign[i] * q[i];
-        let (s, c) = super::trig::sin_cos(a);
-        data.angle[i] = a;
-        data.cs[i] = Vector2::new(c, s);
-        data.origin[i] = po + rotate(&pcs, &model.offset[i]);
+        place_body(model, data, q, i);
     }
+}
+
+/// Body i's world angle, `(cos, sin)` and joint origin from its parent's (into `data`, and
+/// returned): one step of the kinematics passes.
+#[inline(always)]
+fn place_body<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    q: &VecN<N>,
+    i: usize,
+) -> (Vector2<f64>, Vector2<f64>) {
+    let p = model.parent[i];
+    let (pa, po, pcs) = if p == ROOT {
+        (0.0, Vector2::zeros(), Vector2::new(1.0, 0.0))
+    } else {
+        (data.angle[p], data.origin[p], data.cs[p])
+    };
+    let a = pa + model.angle0[i] + model.sign[i] * q[i];
+    let (s, c) = super::trig::sin_cos(a);
+    let cs = Vector2::new(c, s);
+    let o = po + rotate(&pcs, &model.offset[i]);
+    data.angle[i] = a;
+    data.cs[i] = cs;
+    data.origin[i] = o;
+    (cs, o)
 }
 
 #[inline(always)]

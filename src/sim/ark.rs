@@ -296,24 +296,25 @@ impl Ark548 {
         let fast = self.fast.min(n);
         let hg = h * GAMMA;
         for i in 1..S {
-            self.z.copy_from_slice(x0);
+            // The explicit combination z, built in the x1 buffer (its fast block kept in `z`).
+            self.x1.copy_from_slice(x0);
             for j in 0..i {
                 let (ae, ai) = (h * AE[i][j], h * AI[i][j]);
                 if ae != 0.0 {
-                    for (z, fe) in self.z.iter_mut().zip(&self.fe[j]) {
+                    for (z, fe) in self.x1.iter_mut().zip(&self.fe[j]) {
                         *z += ae * fe;
                     }
                 }
                 if ai != 0.0 {
-                    for (z, fi) in self.z[fast..].iter_mut().zip(&self.fi[j][fast..]) {
+                    for (z, fi) in self.x1[fast..].iter_mut().zip(&self.fi[j][fast..]) {
                         *z += ai * fi;
                     }
                 }
             }
             let ti = t + C[i] * h;
             let fe_i = &mut self.fe[i];
-            // x_i = z + hγ f_I(x_i): the stiff solve, done in the x1 buffer.
-            self.x1.copy_from_slice(&self.z);
+            // x_i = z + hγ f_I(x_i): the stiff solve, in place.
+            self.z[fast..].copy_from_slice(&self.x1[fast..]);
             sys.solve_stage(ti, hg, &mut self.x1)
                 .map_err(|e| rhs_err(ti, e))?;
             self.solves += 1;

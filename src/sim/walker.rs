@@ -368,7 +368,7 @@ impl<const N: usize> ClosedLoop<'_, N> {
         observed: Observed<N>,
     ) -> Result<LoopEval<N>, String> {
         let mut out = LoopEval::zeroed();
-        self.eval_into(data, active, t, q, qd, observed, false, &mut out)?;
+        self.eval_into(data, active, t, q, qd, observed, None, &mut out)?;
         Ok(out)
     }
 
@@ -383,7 +383,7 @@ impl<const N: usize> ClosedLoop<'_, N> {
         q: &VecN<N>,
         qd: &VecN<N>,
         observed: Observed<N>,
-        prepared: bool,
+        prepared: Option<&Prepared<N>>,
         out: &mut LoopEval<N>,
     ) -> Result<(), String> {
         let ClosedLoop {
@@ -392,13 +392,17 @@ impl<const N: usize> ClosedLoop<'_, N> {
             gait,
             cfg,
         } = *self;
-        // What the controller and the observer see: the state, or the state plus sensor noise.
-        let noise = cfg.noise.as_ref().map(|n| n.at(t));
+        // What the controller and the observer see: the state, or the state plus sensor noise
+        // (sampled once per stage: an implicit stage's solve already did).
+        let noise = match prepared {
+            Some(p) => p.noise,
+            None => cfg.noise.as_ref().map(|n| n.at(t)),
+        };
         let (qm, qdm) = match noise {
             Some((nq, nqd)) => (q + nq, qd + nqd),
             None => (*q, *qd),
         };
-        if prepared {
+        if prepared.is_some() {
             // `data` holds the kinematics and M of the measured q (an implicit stage's solve).
             nonlinear_effects_after_kinematics(model, data, &qdm);
             unsaturated_after_dynamics(ctrl, data, gait, &qm, &qdm, &mut out.terms)
@@ -901,9 +905,9 @@ struct LoopRhs<'a, const N: usize> {
     lp: ClosedLoop<'a, N>,
     data: Data<N>,
     active: &'a RefCell<Vec<Active>>,
-    /// `(t, q)` of the implicit stage just solved, whose kinematics and `M` (of the measured
-    /// q) `data` then holds for the stage's evaluation.
-    prepared: Option<(f64, VecN<N>)>,
+    /// The implicit stage just solved, whose kinematics and `M` (of the measured q) `data`
+    /// then holds for the stage's evaluation.
+    prepared: Option<Prepared<N>>,
     /// The last evaluation with `f_stiff` (the ARK's step ends), shared with the fall checks.
     last: &'a LastEval<N>,
     scratch: LoopEval<N>,
@@ -911,6 +915,15 @@ struct LoopRhs<'a, const N: usize> {
     /// end of the run): the disturbances are evaluated there as their limit from the left, so
     /// that the steps ending there see the slope of the piece they integrate.
     segment_end: f64,
+}
+
+/// What an implicit stage's solve leaves for the stage's evaluation: its time and q, and the
+/// sensor-noise sample it measured q with (`data` holds the kinematics and M of that q).
+#[derive(Debug, Clone, Copy)]
+struct Prepared<const N: usize> {
+    t: f64,
+    q: VecN<N>,
+    noise: Option<(VecN<N>, VecN<N>)>,
 }
 
 impl<const N: usize> LoopRhs<'_, N> {
@@ -940,7 +953,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         let (q, qd, err) = unpack::<N>(x);
         let active = self.active.borrow();
         let t = self.clock(t);
-        let prepared = self.prepared.take() == Some((t, q));
+        let prepared = self.prepared.take().filter(|p| p.t == t && p.q == q);
         self.lp.eval_into(
             &mut self.data,
             &active,
@@ -948,7 +961,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
             &q,
             &qd,
             Observed::Error(err),
-            prepared,
+            prepared.as_ref(),
             &mut self.scratch,
         )?;
         let e = &self.scratch;
@@ -999,12 +1012,13 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         };
         let t = self.clock(t);
         let (q, _, r) = unpack::<N>(x);
-        let qm = match &self.lp.cfg.noise {
-            Some(n) => q + n.at(t).0,
+        let noise = self.lp.cfg.noise.as_ref().map(|n| n.at(t));
+        let qm = match noise {
+            Some((nq, _)) => q + nq,
             None => q,
         };
         let m = *crba(self.lp.model, &mut self.data, &qm);
-        self.prepared = Some((t, q));
+        self.prepared = Some(Prepared { t, q, noise });
         let a = m + MatN::<N>::identity() * (c / o.x());
         let mut l = MatN::<N>::zeros();
         if !cholesky_in_place(&a, &mut l) {

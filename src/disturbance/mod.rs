@@ -365,12 +365,24 @@ pub fn total<const N: usize>(
     t: f64,
 ) -> VecN<N> {
     let mut d = VecN::<N>::zeros();
-    for (dist, a) in dists.iter().zip(active) {
-        if let Some(tl) = a.local_time(t) {
-            d += dist.generalised(model, data, &a.at, tl);
-        }
+    for (dist, a, tl) in started(dists, active, t) {
+        d += dist.generalised(model, data, &a.at, tl);
     }
     d
+}
+
+/// The disturbances whose clocks have started by simulation time t, each with its state and
+/// its profile's time.
+#[inline]
+fn started<'a, const N: usize>(
+    dists: &'a [Disturbance<N>],
+    active: &'a [Active],
+    t: f64,
+) -> impl Iterator<Item = (&'a Disturbance<N>, &'a Active, f64)> {
+    dists
+        .iter()
+        .zip(active)
+        .filter_map(move |(d, a)| a.local_time(t).map(|tl| (d, a, tl)))
 }
 
 /// The sum of the disturbances' rates `ḋ(t, q, q̇)`; `data` must hold the kinematics of q.
@@ -384,10 +396,8 @@ pub fn total_rate<const N: usize>(
     qd: &VecN<N>,
 ) -> VecN<N> {
     let mut d = VecN::<N>::zeros();
-    for (dist, a) in dists.iter().zip(active) {
-        if let Some(tl) = a.local_time(t) {
-            d += dist.generalised_rate(model, data, &a.at, tl, qd);
-        }
+    for (dist, a, tl) in started(dists, active, t) {
+        d += dist.generalised_rate(model, data, &a.at, tl, qd);
     }
     d
 }
@@ -399,13 +409,8 @@ pub fn next_breakpoint<const N: usize>(
     active: &[Active],
     t: f64,
 ) -> Option<f64> {
-    dists
-        .iter()
-        .zip(active)
-        .filter_map(|(d, a)| {
-            let t0 = a.t_on?;
-            d.profile().next_breakpoint(t - t0 + 1e-9).map(|b| t0 + b)
-        })
+    started(dists, active, t)
+        .filter_map(|(d, a, tl)| Some(a.t_on? + d.profile().next_breakpoint(tl + 1e-9)?))
         .reduce(f64::min)
 }
 
@@ -415,10 +420,8 @@ pub fn total_force<const N: usize>(
     active: &[Active],
     t: f64,
 ) -> Vector2<f64> {
-    dists
-        .iter()
-        .zip(active)
-        .filter_map(|(d, a)| a.local_time(t).map(|tl| d.force(tl)))
+    started(dists, active, t)
+        .map(|(d, _, tl)| d.force(tl))
         .sum()
 }
 

@@ -34,17 +34,36 @@ impl<const N: usize> Lu<N> {
 
     /// Factorise `a` into `self` (no copies); `false` if a pivot is exactly zero or not
     /// finite (then `self` is unusable).
-    // Every loop runs over the full 0..N with the triangle as a condition: the bounds are then
-    // constants, the compiler unrolls the whole elimination and the conditions vanish
-    // (callgrind: half the instructions of loops over k+1..N).
-    #[allow(clippy::needless_range_loop)]
     pub fn factor(&mut self, a: &MatN<N>) -> bool {
+        self.factor_leading(a, N)
+    }
+
+    /// [`Lu::factor`] of a matrix whose last row and column are those of the identity (a
+    /// decoupling matrix padded to N×N): only the leading (N−1)×(N−1) block is eliminated, and
+    /// only it is read.
+    pub fn factor_padded(&mut self, a: &MatN<N>) -> bool {
+        self.factor_leading(a, N - 1)
+    }
+
+    /// Factorise the leading n×n block of `a`, the rest taken as the identity. Every loop runs
+    /// over the full 0..N with the triangle and the block as conditions: the bounds are then
+    /// constants (n is one after inlining), the compiler unrolls the whole elimination and the
+    /// conditions vanish (callgrind: half the instructions of loops over k+1..n).
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    fn factor_leading(&mut self, a: &MatN<N>, n: usize) -> bool {
         // Row-major working copy: the elimination runs along rows.
         let m = &mut self.lu;
-        let mut scale: f64 = 0.0;
+        let mut scale: f64 = if n < N { 1.0 } else { 0.0 };
         for i in 0..N {
             for j in 0..N {
-                let v = a[(i, j)];
+                let v = if i < n && j < n {
+                    a[(i, j)]
+                } else if i == j {
+                    1.0
+                } else {
+                    0.0
+                };
                 m[i][j] = v;
                 // (not `f64::max`: this compiles to one `maxsd`, NaN left out as there)
                 let av = v.abs();
@@ -53,13 +72,17 @@ impl<const N: usize> Lu<N> {
                 }
             }
             self.perm[i] = i;
+            self.inv_pivot[i] = 1.0;
         }
-        let mut min_pivot = f64::INFINITY;
+        let mut min_pivot = if n < N { 1.0 } else { f64::INFINITY };
         for k in 0..N {
+            if k >= n {
+                break;
+            }
             let mut p = k;
             let mut best = m[k][k].abs();
             for i in 0..N {
-                if i > k {
+                if i > k && i < n {
                     let v = m[i][k].abs();
                     if v > best {
                         best = v;
@@ -81,11 +104,11 @@ impl<const N: usize> Lu<N> {
             let r = 1.0 / m[k][k];
             self.inv_pivot[k] = r;
             for i in 0..N {
-                if i > k {
+                if i > k && i < n {
                     let f = m[i][k] * r;
                     m[i][k] = f;
                     for j in 0..N {
-                        if j > k {
+                        if j > k && j < n {
                             m[i][j] -= f * m[k][j];
                         }
                     }
@@ -133,9 +156,64 @@ impl<const N: usize> Lu<N> {
     }
 }
 
+/// `A B` with the last row of the product set to zero (`A`'s last row is not read): the
+/// output maps' Jacobians carry a zero last row. Loops over constant bounds, so the compiler
+/// unrolls and vectorises them (callgrind: under half of nalgebra's generic product at N = 5).
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+pub fn mul_leading_rows<const N: usize>(a: &MatN<N>, b: &MatN<N>) -> MatN<N> {
+    let mut out = MatN::<N>::zeros();
+    for j in 0..N {
+        for k in 0..N {
+            let bkj = b[(k, j)];
+            for i in 0..N - 1 {
+                out[(i, j)] += a[(i, k)] * bkj;
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn leading_rows_product_is_the_product_without_its_last_row() {
+        let a = MatN::<5>::from_fn(|i, j| (i * 5 + j) as f64 * 0.37 - 3.1);
+        let b = MatN::<5>::from_fn(|i, j| ((i + 2 * j) % 7) as f64 - 2.5);
+        let mut want = a * b;
+        want.row_mut(4).fill(0.0);
+        let mut a_garbage = a;
+        a_garbage.row_mut(4).fill(f64::NAN);
+        assert!((mul_leading_rows(&a_garbage, &b) - want).amax() < 1e-12);
+    }
+
+    #[test]
+    fn padded_factorisation_reads_the_leading_block_only() {
+        let mut a = MatN::<5>::from_fn(|i, j| {
+            ((i * 7 + j * 3) % 5) as f64 - 1.5 + if i == j { 0.1 } else { 0.0 }
+        });
+        for i in 0..5 {
+            a[(4, i)] = if i == 4 { 1.0 } else { 0.0 };
+            a[(i, 4)] = a[(4, i)];
+        }
+        let full = Lu::new(&a).unwrap();
+        let mut garbage = a;
+        garbage.row_mut(4).fill(f64::NAN);
+        garbage.column_mut(4).fill(f64::NAN);
+        let mut padded = Lu::identity();
+        assert!(padded.factor_padded(&garbage));
+        let b = VecN::<5>::from_fn(|i, _| i as f64 - 1.5);
+        assert!((padded.solve(&b) - full.solve(&b)).amax() < 1e-12);
+        assert!((a * padded.solve(&b) - b).amax() < 1e-12);
+        assert_eq!(padded.min_pivot_ratio, full.min_pivot_ratio);
+        // A singular leading block is still refused.
+        let mut singular = a;
+        singular.row_mut(1).copy_from(&a.row(0));
+        singular[(1, 4)] = 0.0;
+        assert!(!padded.factor_padded(&singular));
+    }
 
     #[test]
     fn solves_and_rejects_singular() {

@@ -3,7 +3,7 @@
 //! projection `Π_d = A⁻¹ ∂h/∂q M⁻¹`, eq. 22).
 
 use crate::gait::{Gait, Outputs};
-use crate::linalg::Lu;
+use crate::linalg::{mul_leading_rows, Lu};
 use crate::model::{mass_and_nonlinear_effects, spd_inverse, Data, MatN, Model, VecN};
 use thiserror::Error;
 
@@ -177,7 +177,8 @@ pub fn unsaturated_after_dynamics<const N: usize>(
     out.m_inv = spd_inverse(&out.m).map_err(|_| ControlError::MassMatrix)?;
     gait.outputs_into(q, qd, &mut out.outputs);
     let o = &out.outputs;
-    out.jw = o.dy_dq * out.m_inv;
+    // (∂y/∂q's last row is zero.)
+    out.jw = mul_leading_rows(&o.dy_dq, &out.m_inv);
     // A = ∂h/∂q M⁻¹ B: column j of B is e_{j+1}.
     let a = &mut out.a;
     for i in 0..N - 1 {
@@ -192,7 +193,7 @@ pub fn unsaturated_after_dynamics<const N: usize>(
     out.lf2h[N - 1] = 0.0;
     let mut v = -(o.y * ctrl.kp + o.y_dot * ctrl.kd) - out.lf2h;
     v[N - 1] = 0.0;
-    if !(out.lu.factor(&out.a) && out.lu.min_pivot_ratio > 1e-10) {
+    if !(out.lu.factor_padded(&out.a) && out.lu.min_pivot_ratio > 1e-10) {
         return Err(ControlError::Decoupling { theta: o.theta });
     }
     out.u = out.lu.solve(&v);

@@ -168,6 +168,9 @@ impl Interp<'_> {
     pub(crate) fn eval(&self, t0: f64, t1: f64, t: f64, out: &mut [f64]) {
         match self {
             Interp::Dopri(rc) => dense_eval(rc, t0, t1, t, out),
+            // At the step's end the interpolant is the end state (exactly, as the formulas
+            // give it): copied, since the fall checks and the event ask for it every step.
+            Interp::Hermite { x1, .. } if t == t1 => out.copy_from_slice(&x1[..out.len()]),
             Interp::Hermite { x0, f0, x1, f1, nq } => {
                 let h = t1 - t0;
                 let s = if h != 0.0 { (t - t0) / h } else { 1.0 };
@@ -568,4 +571,40 @@ pub(crate) fn locate<V: Event + ?Sized>(
         ga = gb;
     }
     (found, ga)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hermite_ends_on_the_step_end_and_is_continuous_there() {
+        // x = [q; q̇; e] with a quintic q, a cubic q̇ and a cubic e.
+        let (x0, f0) = ([0.3, -1.2, 2.0], [-1.2, 4.5, -7.0]);
+        let (x1, f1) = ([0.25, 0.9, 1.1], [0.9, -3.3, 2.5]);
+        let interp = Interp::Hermite {
+            x0: &x0,
+            f0: &f0,
+            x1: &x1,
+            f1: &f1,
+            nq: 1,
+        };
+        let (t0, t1) = (0.5, 0.5 + 3e-3);
+        let mut end = [0.0; 3];
+        interp.eval(t0, t1, t1, &mut end);
+        assert_eq!(end, x1);
+        let mut start = [0.0; 3];
+        interp.eval(t0, t1, t0, &mut start);
+        assert_eq!(start, x0);
+        // Just before the end the formulas give the same state to rounding.
+        let mut near = [0.0; 3];
+        interp.eval(t0, t1, t1 - 1e-12, &mut near);
+        for (a, b) in near.iter().zip(&x1) {
+            assert!((a - b).abs() < 1e-10, "{a} vs {b}");
+        }
+        // Only the first components asked for.
+        let mut q_only = [0.0; 1];
+        interp.eval(t0, t1, t1, &mut q_only);
+        assert_eq!(q_only[0], x1[0]);
+    }
 }

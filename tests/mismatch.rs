@@ -248,3 +248,59 @@ fn noise_is_reproducible_by_seed_and_reaches_the_outputs() {
     let y = rms_y(&a);
     assert!(y > 1e-5 && y < 1e-2, "{y}");
 }
+
+/// The force-re-estimating jump map is the observer's: with a mismatched plant it estimates the
+/// force at the frame as the controller's model places it, not as the plant does.
+#[test]
+fn force_reestimation_uses_the_controllers_model_of_the_point() {
+    let s = setup();
+    let torso = link(&s.m, "torso");
+    // A longer torso moves the plant's torso-top frame away from the model's.
+    let plant =
+        s.m.with_scaled_link(
+            torso,
+            &LinkScale {
+                length: 1.1,
+                ..LinkScale::default()
+            },
+        )
+        .unwrap();
+    let top = s.m.frame_id("torso_top").unwrap();
+    assert!((plant.frames[top].offset - s.m.frames[top].offset).norm() > 0.05);
+    let cfg = LoopConfig {
+        plant: Some(plant),
+        noise: None,
+        compensation: Compensation::Ndob(
+            Ndob::new(0.1, s.ndob.nu2, JumpMap::ForceReestimate).unwrap(),
+        ),
+        disturbances: vec![Disturbance::horizontal_force(
+            &s.m,
+            "torso_top",
+            Profile::paper_push(-4.0),
+        )
+        .unwrap()],
+    };
+    let r = run(&s, &cfg, 8.0);
+    assert!(!r.fell, "{:?}", r.fall_reason);
+    let mut data = Data::new(&s.m);
+    let mut checked = 0;
+    for i in r.impacts.iter().filter(|i| i.t > 2.2 && i.t < 6.8) {
+        // F̂ by least squares on the model's Jacobian of the frame before the impact, and the
+        // estimate restarted on its Jacobian after it (the torso is its own mirror: same frame).
+        forward_kinematics(&s.m, &mut data, &i.q_minus);
+        let j = frame_jacobian(&s.m, &data, top);
+        let f = (j * j.transpose()).try_inverse().unwrap() * (j * i.dhat_minus);
+        forward_kinematics(&s.m, &mut data, &i.q_plus);
+        let want = frame_jacobian(&s.m, &data, top).transpose() * f;
+        assert!(
+            (i.dhat_plus - want).amax() < 1e-9 * (1.0 + want.amax()),
+            "impact at {:.3} s: d̂⁺ {:?}, expected {:?}",
+            i.t,
+            i.dhat_plus.as_slice(),
+            want.as_slice()
+        );
+        assert!(f[0] < -1.0, "a backward force is estimated: {f:?}");
+        checked += 1;
+    }
+    assert!(checked >= 3, "only {checked} impacts during the push");
+}

@@ -516,6 +516,14 @@ pub fn simulate_loop<const N: usize>(
             .map(|d| d.start(plant))
             .collect::<Vec<Active>>(),
     );
+    // Where the observer believes each force acts: the same frame on the controller's model
+    // (it differs from the plant's point when a mismatched link carries it), followed through
+    // the leg swaps with that model's kinematics. Read by the force-re-estimating jump map.
+    let mut observer_at: Vec<Attachment> = cfg
+        .disturbances
+        .iter()
+        .map(|d| d.attachment(model))
+        .collect();
     // d̂(0) = 0, i.e. the estimation error starts at ẽ(0) = −d(0, q0).
     if ndob.is_some() {
         let mut d = Data::new(model);
@@ -783,6 +791,17 @@ pub fn simulate_loop<const N: usize>(
                                 .disturbances
                                 .iter()
                                 .position(|d| matches!(d, Disturbance::Force { .. }));
+                            let new_observer_at: Vec<Attachment> = cfg
+                                .disturbances
+                                .iter()
+                                .zip(&observer_at)
+                                .map(|(d, a)| match d {
+                                    Disturbance::Force { .. } => {
+                                        relocate(model, &mut obs_data, a, &q, &r.q_plus)
+                                    }
+                                    _ => *a,
+                                })
+                                .collect();
                             let dhat_plus = match ndob {
                                 None => VecN::<N>::zeros(),
                                 Some(o) => match o.jump {
@@ -793,8 +812,8 @@ pub fn simulate_loop<const N: usize>(
                                         Some(i) => reestimate(
                                             model,
                                             &mut obs_data,
-                                            &act[i].at,
-                                            &new_active[i].at,
+                                            &observer_at[i],
+                                            &new_observer_at[i],
                                             &q,
                                             &r.q_plus,
                                             &dhat_minus,
@@ -805,6 +824,7 @@ pub fn simulate_loop<const N: usize>(
                                 },
                             };
                             *active.borrow_mut() = new_active;
+                            observer_at = new_observer_at;
                             let after = lp.eval(
                                 &mut obs_data,
                                 &active.borrow(),
@@ -1032,6 +1052,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
 }
 
 /// The force-re-estimating jump: `F̂ = argmin ‖Jₚᵀ(q⁻) F − d̂⁻‖`, restart at `Jₚᵀ(q⁺) F̂`.
+/// `model` and the attachments are the observer's (the controller's model), not the plant's.
 fn reestimate<const N: usize>(
     model: &Model<N>,
     data: &mut Data<N>,

@@ -724,3 +724,85 @@ fn profile_breakpoints_are_the_corners() {
     a[0].t_on = None;
     assert_eq!(next_breakpoint(&d, &a, 0.0), None);
 }
+
+/// (26) on a push the leg swaps carry from body to body (at the stance knee, which becomes the
+/// swing knee), timed by gait phase: the residual is taken on what the simulator applied.
+/// Torque saturation breaks (26), so the same run with tight limits shows a residual.
+#[test]
+fn output_error_dynamics_hold_for_a_phase_timed_push_on_a_swapped_leg() {
+    use hzd_ndob::analysis::paper::output_error_residual;
+    let Rig {
+        m,
+        g,
+        zd,
+        ctrl,
+        ndob: o,
+    } = rig();
+    let knee = m.frame_id("stance_femur").unwrap();
+    let cfg = LoopConfig {
+        plant: None,
+        noise: None,
+        compensation: Compensation::Ndob(o),
+        disturbances: vec![Disturbance::Force {
+            frame: knee,
+            direction: nalgebra::Vector2::new(1.0, 0.0),
+            profile: Profile::Trapezoid {
+                start: 0.0,
+                full: 0.3,
+                hold_end: 1.2,
+                end: 1.5,
+                magnitude: -6.0,
+            },
+            onset: Onset::Phase {
+                step: 2,
+                phase: 0.3,
+            },
+        }],
+    };
+    cfg.validate().unwrap();
+    let s = SimSettings {
+        duration: 3.5,
+        output_rate: 500.0,
+        ..SimSettings::default()
+    };
+    let (q0, qd0) = zd.orbit_start();
+    let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time);
+    assert!(!r.fell, "{:?}", r.fall_reason);
+    let t_on = r.onsets[0].unwrap();
+    let swaps = r
+        .impacts
+        .iter()
+        .filter(|i| i.t > t_on && i.t < t_on + 1.5)
+        .count();
+    assert!(swaps >= 2, "{swaps} leg swaps during the push");
+    let res = output_error_residual(&m, &g, &ctrl, &cfg, &r);
+    assert!(res < 1e-6, "residual of (26): {res:e}");
+    // The same push against torques clamped to ±5 N·m: (26) no longer holds.
+    let mut weak = m.clone();
+    weak.torque_limit = vec![5.0; 4];
+    let tight = Controller {
+        saturate: true,
+        ..ctrl.clone()
+    };
+    let r = simulate_loop(&weak, &g, &tight, &cfg, &q0, &qd0, &s, zd.step_time);
+    let res = output_error_residual(&weak, &g, &tight, &cfg, &r);
+    assert!(res > 1e-3, "saturated run's residual {res:e}");
+    // Nor on a plant whose torso is 20 % heavier than the controller's model.
+    let torso = m.link_names.iter().position(|l| l == "torso").unwrap();
+    let heavy = LoopConfig {
+        plant: Some(
+            m.with_scaled_link(
+                torso,
+                &LinkScale {
+                    mass: 1.2,
+                    ..LinkScale::default()
+                },
+            )
+            .unwrap(),
+        ),
+        ..cfg.clone()
+    };
+    let r = simulate_loop(&m, &g, &ctrl, &heavy, &q0, &qd0, &s, zd.step_time);
+    let res = output_error_residual(&m, &g, &ctrl, &heavy, &r);
+    assert!(res > 1e-3, "mismatched run's residual {res:e}");
+}

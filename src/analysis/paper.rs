@@ -1,14 +1,14 @@
 //! Section VI of the paper: RABBIT on its periodic orbit, a horizontal push at the hip
 //! (trapezoid 0 → F from 2 s to 3 s, held to 6 s, back to 0 at 7 s), nominal and NDOB control.
 
-use crate::control::Controller;
+use crate::control::{ControlTerms, Controller};
 use crate::disturbance::{Disturbance, DisturbanceError, Profile};
 use crate::gait::{analyze, Gait, GaitError};
-use crate::model::{Data, Model, VecN};
+use crate::model::{crba, mass_and_nonlinear_effects, spd_inverse, Data, Model, VecN};
 use crate::observer::{nu2_over_gait, JumpMap, Ndob, ObserverError};
 use crate::output::RunSummary;
 use crate::sim::walker::{
-    closed_loop_eval, simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings,
+    simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings,
 };
 use serde::Serialize;
 use thiserror::Error;
@@ -112,7 +112,12 @@ impl RunStats {
     }
 }
 
-/// Residual of the output error dynamics (26) at every recorded sample of a run.
+/// Residual of the output error dynamics (26), `ÿ = −Kp y − Kd ẏ − ∂h/∂q M⁻¹ e_d`, at every
+/// recorded sample of a run, relative to the terms' scale: `ÿ = ∂h/∂q q̈ + (d/dt ∂h/∂q) q̇` with
+/// `q̈` from the recorded torques and disturbance through the plant's dynamics (what moved the
+/// robot), `e_d = d̂ − d` as recorded, `M` the controller's model. Any disturbance (any point,
+/// timed by time or by phase) and any compensation; (26) holds for the NDOB on the exact model
+/// without torque saturation, so a mismatched plant or saturated torques show as a residual.
 pub fn output_error_residual<const N: usize>(
     model: &Model<N>,
     gait: &Gait<N>,
@@ -120,21 +125,21 @@ pub fn output_error_residual<const N: usize>(
     cfg: &LoopConfig<N>,
     r: &SimResult<N>,
 ) -> f64 {
+    let plant = cfg.plant_or(model);
     let mut data = Data::new(model);
     let mut worst: f64 = 0.0;
-    // The points of application at the start: right for the hip, which the leg swap does not
-    // move (the check is for the paper's push, timed in simulation time).
-    let active: Vec<_> = cfg.disturbances.iter().map(|d| d.start(model)).collect();
     for s in &r.samples {
-        let Ok(e) = closed_loop_eval(
-            ctrl, model, &mut data, gait, cfg, &active, s.t, &s.q, &s.qd, &s.dhat,
-        ) else {
+        mass_and_nonlinear_effects(plant, &mut data, &s.q, &s.qd);
+        let Ok(plant_m_inv) = spd_inverse(&data.m) else {
             continue;
         };
-        let o = &e.terms.outputs;
-        let ydd = o.dy_dq * e.qdd + o.drift;
-        let ed = e.dhat - e.d;
-        let disturbance_term = o.dy_dq * e.terms.m_inv * ed;
+        let qdd = plant_m_inv * (ControlTerms::<N>::actuate(&s.u) + s.d - data.h);
+        let Ok(m_inv) = spd_inverse(crba(model, &mut data, &s.q)) else {
+            continue;
+        };
+        let o = gait.outputs(&s.q, &s.qd);
+        let ydd = o.dy_dq * qdd + o.drift;
+        let disturbance_term = o.dy_dq * m_inv * (s.dhat - s.d);
         let rhs = -(o.y * ctrl.kp + o.y_dot * ctrl.kd) - disturbance_term;
         let scale = 1.0
             + ydd

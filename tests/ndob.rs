@@ -456,15 +456,17 @@ fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
         ],
     };
     let (q0, qd0) = zd.orbit_start();
-    let run = |integrator| {
+    let run_weighted = |integrator, observer_error_weight| {
         let s = SimSettings {
             duration: 8.0,
             output_rate: 100.0,
             integrator,
+            observer_error_weight,
             ..SimSettings::default()
         };
         simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time)
     };
+    let run = |integrator| run_weighted(integrator, OBSERVER_ERROR_WEIGHT);
     let (a, b) = (run(Integrator::Auto), run(Integrator::Dopri5));
     assert!(!a.fell && !b.fell);
     assert_eq!(a.impacts.len(), b.impacts.len());
@@ -481,6 +483,33 @@ fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
         assert!((x.t - y.t).abs() < 1e-6, "impact at {} vs {}", x.t, y.t);
     }
     assert!(a.rhs_evaluations * 2 < b.rhs_evaluations);
+    // The observer's error weight trades accuracy in d̂ for evaluations (measured here, against
+    // DOPRI5 at 1e-8: weight 1 1.6e-4 N·m with 12.3k evaluations, 0.01 9.9e-6 N·m with 21.2k).
+    let dhat_error = |r: &SimResult<5>| {
+        r.samples
+            .iter()
+            .zip(&b.samples)
+            .map(|(x, y)| (x.dhat - y.dhat).amax())
+            .fold(0.0, f64::max)
+    };
+    let (loose, tight) = (
+        run_weighted(Integrator::Auto, 1.0),
+        run_weighted(Integrator::Auto, 0.01),
+    );
+    assert!(!loose.fell && !tight.fell);
+    let (el, et) = (dhat_error(&loose), dhat_error(&tight));
+    println!(
+        "weight 1: {el:e} N·m, {} evaluations; 0.01: {et:e} N·m, {}",
+        loose.rhs_evaluations, tight.rhs_evaluations
+    );
+    assert!(et * 5.0 < el, "d̂ error {et:e} at 0.01 vs {el:e} at 1");
+    assert!(
+        loose.rhs_evaluations < a.rhs_evaluations && a.rhs_evaluations < tight.rhs_evaluations,
+        "{} / {} / {}",
+        loose.rhs_evaluations,
+        a.rhs_evaluations,
+        tight.rhs_evaluations
+    );
 }
 
 #[test]

@@ -94,6 +94,13 @@ fn validation_names_the_line_the_key_and_what_is_allowed() {
             "(0, 0.01)",
         ),
         (
+            "observer_error_weight = 0.1",
+            "observer_error_weight = 0.0",
+            "observer_error_weight = 0.0",
+            "integrator.observer_error_weight",
+            "positive",
+        ),
+        (
             "rate = 200.0",
             "rate = -5.0",
             "rate = -5.0",

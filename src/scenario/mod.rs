@@ -34,6 +34,7 @@ use crate::sim::noise::SensorNoise;
 use crate::sim::ode::Tolerances;
 use crate::sim::walker::{
     simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings,
+    OBSERVER_ERROR_WEIGHT,
 };
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -296,6 +297,8 @@ pub struct IntegratorSection {
     pub method: Integrator,
     pub rtol: f64,
     pub atol: f64,
+    /// With the ARK: the observer's error tolerance as a fraction of the velocities'.
+    pub observer_error_weight: f64,
 }
 
 impl Default for IntegratorSection {
@@ -305,6 +308,7 @@ impl Default for IntegratorSection {
             method: Integrator::Auto,
             rtol: t.rtol,
             atol: t.atol,
+            observer_error_weight: OBSERVER_ERROR_WEIGHT,
         }
     }
 }
@@ -632,6 +636,11 @@ impl Scenario {
             &[Key("integrator"), Key("atol")],
             it.atol,
             "the absolute tolerance",
+        )?;
+        positive(
+            &[Key("integrator"), Key("observer_error_weight")],
+            it.observer_error_weight,
+            "the observer's error weight",
         )?;
         if !(f.output.rate.is_finite() && f.output.rate >= 0.0) {
             return Err(self.error(
@@ -1055,6 +1064,7 @@ impl Scenario {
             },
             output_rate: f.output.rate,
             integrator: f.integrator.method,
+            observer_error_weight: f.integrator.observer_error_weight,
             ..SimSettings::default()
         };
         Ok(Built {

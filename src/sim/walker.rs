@@ -143,10 +143,14 @@ pub struct SimSettings {
     pub stop_after_steps: Option<usize>,
     /// Which integrator steps the swing phases.
     pub integrator: Integrator,
+    /// With the ARK, the observer's local error `X ẽ` is held to this fraction of the
+    /// velocities' tolerance ([`OBSERVER_ERROR_WEIGHT`] by default): smaller buys accuracy in
+    /// d̂ with evaluations, larger trades it for speed (DOPRI5 weighs all components alike).
+    pub observer_error_weight: f64,
 }
 
-/// With the ARK, the observer's local error `X ẽ` (velocity units) is held to this fraction of
-/// the velocities' tolerance. Measured on the paper's push (8 s, rtol 1e-8, against DOPRI5 at
+/// The default [`SimSettings::observer_error_weight`]: with the ARK, the observer's local error
+/// `X ẽ` (velocity units) is held to this fraction of the velocities' tolerance. Measured on the paper's push (8 s, rtol 1e-8, against DOPRI5 at
 /// 1e-11): 1 gives 3.1e-7 rad in q and 2.1e-4 N·m in d̂ with 12.3k evaluations, 0.1 gives
 /// 2.1e-7 rad and 5.3e-5 N·m with 14.3k, 0.01 1.4e-7 rad and 9.9e-6 N·m with 21.2k; DOPRI5 at
 /// 1e-8 gives 3.0e-9 rad with 52.2k. (Tighter rtol at weight 1 lands on the same accuracy-cost
@@ -178,6 +182,7 @@ impl Default for SimSettings {
             torso_limit: 1.0,
             stop_after_steps: None,
             integrator: Integrator::Auto,
+            observer_error_weight: OBSERVER_ERROR_WEIGHT,
         }
     }
 }
@@ -595,6 +600,7 @@ pub fn simulate_loop<const N: usize>(
         last: &last_eval,
         scratch: LoopEval::zeroed(),
         segment_end: f64::INFINITY,
+        observer_weight: settings.observer_error_weight,
     };
 
     while t < settings.duration && fall.is_none() {
@@ -935,6 +941,8 @@ struct LoopRhs<'a, const N: usize> {
     /// end of the run): the disturbances are evaluated there as their limit from the left, so
     /// that the steps ending there see the slope of the piece they integrate.
     segment_end: f64,
+    /// [`SimSettings::observer_error_weight`].
+    observer_weight: f64,
 }
 
 /// What an implicit stage's solve leaves for the stage's evaluation: its time and q, and the
@@ -1012,12 +1020,12 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
     }
 
     /// The observer's components are held to the accuracy of the velocities they act on:
-    /// `X ẽ_k` (velocity units) to [`OBSERVER_ERROR_WEIGHT`] `· (atol + rtol · |q̇_k|)`.
+    /// `X ẽ_k` (velocity units) to [`SimSettings::observer_error_weight`] `· (atol + rtol · |q̇_k|)`.
     fn error_scale(&self, tol: &Tolerances, x0: &[f64], x1: &[f64], k: usize) -> f64 {
         match self.lp.cfg.compensation {
             Compensation::Ndob(o) if k >= 2 * N => {
                 let v = k - N;
-                OBSERVER_ERROR_WEIGHT * (tol.atol + tol.rtol * x0[v].abs().max(x1[v].abs())) / o.x()
+                self.observer_weight * (tol.atol + tol.rtol * x0[v].abs().max(x1[v].abs())) / o.x()
             }
             _ => tol.atol + tol.rtol * x0[k].abs().max(x1[k].abs()),
         }

@@ -324,3 +324,26 @@ fn the_paper_scenarios_give_reproduce_s_summary() {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// The fields the sweeps treat as whole numbers really are: a fraction there is refused.
+#[test]
+fn the_integer_fields_take_whole_numbers_only() {
+    use hzd_ndob::scenario::INTEGER_FIELDS;
+    assert_eq!(
+        INTEGER_FIELDS,
+        &[
+            &["disturbance", "onset", "step"][..],
+            &["noise", "seed"][..]
+        ]
+    );
+    for (name, from, to) in [
+        ("mid-stance-kicks", "step = 4", "step = 4.5"),
+        ("sensor-noise", "seed = 7", "seed = 7.5"),
+    ] {
+        let base = example(name);
+        assert!(Scenario::parse(&base, "s.toml").is_ok(), "{name}");
+        assert!(base.contains(from), "{name}: {from}");
+        let (_, _, msg) = error_of(&base.replacen(from, to, 1));
+        assert!(msg.contains("invalid type"), "{name}: {msg}");
+    }
+}

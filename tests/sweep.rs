@@ -338,3 +338,65 @@ fn every_example_sweep_checks_and_runs_a_slice() {
     }
     assert!(n >= 2);
 }
+
+/// A sweep over a field that takes whole numbers (the step a push starts in): a range gives
+/// whole numbers, on a grid or drawn at random, and a grid that steps by fractions is refused.
+#[test]
+fn integer_fields_take_ranges() {
+    let sweep = |axis: &str, extra: &str| {
+        format!(
+            r#"name = "steps"
+scenario = "{}"
+{extra}
+
+[[axis]]
+key = "duration"
+values = [3.0]
+
+[[axis]]
+key = "disturbance[0].onset.phase"
+values = [0.5]
+
+[[axis]]
+name = "shape"
+values = [0.0]
+set = [{{ key = "disturbance[0].profile.start", offset = 0.0 }}, {{ key = "disturbance[0].profile.full", offset = 0.1 }}, {{ key = "disturbance[0].profile.hold_end", offset = 0.2 }}, {{ key = "disturbance[0].profile.end", offset = 0.3 }}]
+
+[[axis]]
+key = "disturbance[0].onset.step"
+{axis}
+"#,
+            scenario_path()
+        )
+    };
+    let grid = parse(&sweep("from = 2\nto = 4\nn = 3", "")).unwrap();
+    let steps: Vec<i64> = (0..grid.len())
+        .map(|i| grid.values(i)[3].as_integer().unwrap())
+        .collect();
+    assert_eq!(steps, [2, 3, 4]);
+    let t = grid.run(Shard::ALL, Some(2), &|| {}).unwrap();
+    let step = col(&t, "disturbance[0].onset.step");
+    let cells: Vec<&str> = t.rows.iter().map(|r| r[step].as_str()).collect();
+    assert_eq!(cells, ["2", "3", "4"]);
+    for r in &t.rows {
+        assert!(r.last().unwrap().is_empty(), "no errors: {r:?}");
+    }
+    // 2, 2.67, 3.33, 4: refused at the axis, before anything runs.
+    let text = sweep("from = 2\nto = 4\nn = 4", "");
+    let (line, key, msg) = error_of(&text);
+    assert_eq!(key, "axis[3].n");
+    assert_eq!(line, line_of(&text, "n = 4"));
+    assert!(msg.contains("whole numbers"), "{msg}");
+    // Random draws are whole numbers from the range, all of them in 25 draws.
+    let drawn = parse(&sweep("from = 2\nto = 5", "[sample]\nn = 25\nseed = 3\n")).unwrap();
+    let mut seen: Vec<i64> = (0..drawn.len())
+        .map(|i| drawn.values(i)[3].as_integer().unwrap())
+        .collect();
+    seen.sort();
+    seen.dedup();
+    assert_eq!(seen, [2, 3, 4, 5]);
+    let text = sweep("from = 2.2\nto = 2.8", "[sample]\nn = 5\nseed = 3\n");
+    let (_, key, msg) = error_of(&text);
+    assert_eq!(key, "axis[3].from");
+    assert!(msg.contains("there is none"), "{msg}");
+}

@@ -180,6 +180,11 @@ pub enum DisturbanceKind {
     Generalised,
 }
 
+/// The scenario fields that take whole numbers, as key paths without list indices (every other
+/// numeric field is a float): `disturbance[i].onset.step` and `noise.seed`. Sweeps use it to
+/// set them with whole numbers from a range.
+pub const INTEGER_FIELDS: &[&[&str]] = &[&["disturbance", "onset", "step"], &["noise", "seed"]];
+
 /// `onset = { step = k, phase = s }`: the profile's times count from step k's phase s.
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]

@@ -32,7 +32,9 @@
 //!
 //! With `[sample] n = 200, seed = 1`, the axes given as ranges (`from`, `to`, no `n`) are
 //! sampled uniformly instead, 200 draws, each crossed with every combination of the list axes
-//! (so the controllers meet the same pushes). Every run is a pure function of the sweep file,
+//! (so the controllers meet the same pushes). Fields that take whole numbers
+//! (`disturbance[i].onset.step`, `noise.seed`) get whole numbers from a range: a grid must step
+//! by whole numbers, and draws are uniform over the whole numbers from `from` to `to`. Every run is a pure function of the sweep file,
 //! its scenario and its run index: the table does not depend on the number of threads, and
 //! `--shard i/n` computes a contiguous slice of it that [`merge`] puts back together.
 
@@ -152,6 +154,10 @@ pub struct Axis {
     pub name: String,
     targets: Vec<SetSection>,
     values: Values,
+    /// Every field it sets takes whole numbers (a step count, a seed: one of
+    /// [`crate::scenario::INTEGER_FIELDS`], or an integer in the base scenario): its grid
+    /// values must be whole and its random draws are whole numbers.
+    integer: bool,
 }
 
 /// A contiguous slice of a sweep's runs: shard `index` (1-based) of `count`.
@@ -303,6 +309,33 @@ fn set_key(root: &mut toml::Table, key: &str, v: toml::Value) -> Result<(), Stri
     }
 }
 
+/// The value at `key` in a TOML tree, if it is there.
+fn get_key<'a>(root: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
+    let segs = parse_key(key).ok()?;
+    let mut cur: Option<&toml::Value> = None;
+    for seg in &segs {
+        cur = match (seg, cur) {
+            (KeySeg::Key(k), None) => root.get(k),
+            (KeySeg::Key(k), Some(v)) => v.as_table()?.get(k),
+            (KeySeg::Index(i), Some(v)) => v.as_array()?.get(*i),
+            (KeySeg::Index(_), None) => None,
+        };
+        cur?;
+    }
+    cur
+}
+
+/// A numeric axis value for a field that takes whole numbers: the integer it is, or why not.
+fn whole(key: &str, v: &toml::Value) -> Result<toml::Value, String> {
+    match v {
+        toml::Value::Float(x) if x.fract() == 0.0 && x.abs() < 9.0e15 => {
+            Ok(toml::Value::Integer(*x as i64))
+        }
+        toml::Value::Float(x) => Err(format!("'{key}' takes whole numbers; {x} is not one")),
+        other => Ok(other.clone()),
+    }
+}
+
 /// FNV-1a, to tell whether shards come from the same sweep.
 fn fingerprint(parts: &[&str]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -416,7 +449,7 @@ impl Sweep {
                     format!("'{name}' is used twice: give each axis its own `name`"),
                 ));
             }
-            let values = match (&a.values, a.from, a.to, a.n) {
+            let mut values = match (&a.values, a.from, a.to, a.n) {
                 (Some(v), None, None, None) => {
                     if v.is_empty() {
                         return Err(at(here("values"), "give at least one value".into()));
@@ -469,10 +502,46 @@ impl Sweep {
                     "`scale` and `offset` need numeric values".into(),
                 ));
             }
+            let integer = targets.iter().all(|t| {
+                let segs = parse_key(&t.key).unwrap_or_default();
+                let names: Vec<&str> = segs
+                    .iter()
+                    .filter_map(|s| match s {
+                        KeySeg::Key(k) => Some(k.as_str()),
+                        KeySeg::Index(_) => None,
+                    })
+                    .collect();
+                crate::scenario::INTEGER_FIELDS.contains(&names.as_slice())
+                    || matches!(get_key(&base_text, &t.key), Some(toml::Value::Integer(_)))
+            });
+            if let (true, Values::Draw { from, to }) = (integer, &values) {
+                if from.min(*to).ceil() > from.max(*to).floor() {
+                    return Err(at(
+                        here("from"),
+                        format!(
+                            "'{}' takes whole numbers; there is none from {from} to {to}",
+                            targets[0].key
+                        ),
+                    ));
+                }
+            }
+            if integer {
+                if let Values::List(v) = &mut values {
+                    for x in v.iter_mut() {
+                        *x = whole(&targets[0].key, x).map_err(|e| {
+                            at(
+                                here(if a.values.is_some() { "values" } else { "n" }),
+                                format!("{e}: choose `from`, `to` and `n` so that the grid steps by whole numbers, or list the values"),
+                            )
+                        })?;
+                    }
+                }
+            }
             axes.push(Axis {
                 name,
                 targets,
                 values,
+                integer,
             });
         }
         let mut sw = Sweep {
@@ -492,6 +561,11 @@ impl Sweep {
         for (i, a) in sw.axes.iter().enumerate() {
             let probes: Vec<toml::Value> = match &a.values {
                 Values::List(v) => v.clone(),
+                Values::Draw { from, to } if a.integer => {
+                    [from.min(*to).ceil(), from.max(*to).floor()]
+                        .map(|x| toml::Value::Integer(x as i64))
+                        .to_vec()
+                }
                 Values::Draw { from, to } => {
                     vec![toml::Value::Float(*from), toml::Value::Float(*to)]
                 }
@@ -626,7 +700,14 @@ impl Sweep {
                 for (ai, a) in self.axes.iter().enumerate() {
                     if let Values::Draw { from, to } = a.values {
                         let u = crate::sim::noise::uniform(s.seed, ai as u64, k as u64);
-                        q[ai] = toml::Value::Float(from + (to - from) * u);
+                        q[ai] = if a.integer {
+                            // Uniform over the whole numbers in [from, to].
+                            let (lo, hi) = (from.min(to).ceil(), from.max(to).floor());
+                            let n = hi - lo + 1.0;
+                            toml::Value::Integer((lo + (n * u).floor().min(n - 1.0)) as i64)
+                        } else {
+                            toml::Value::Float(from + (to - from) * u)
+                        };
                     }
                 }
                 out.push(q);
@@ -646,6 +727,17 @@ impl Sweep {
                     toml::Value::Float(target.offset + target.scale * x.unwrap_or(f64::NAN))
                 } else {
                     v.clone()
+                };
+                let v = if a.integer {
+                    whole(&target.key, &v).map_err(|message| ScenarioError::At {
+                        path: self.base.path.clone(),
+                        line: 0,
+                        column: 0,
+                        key: target.key.clone(),
+                        message,
+                    })?
+                } else {
+                    v
                 };
                 set_key(&mut t, &target.key, v).map_err(|message| ScenarioError::At {
                     path: self.base.path.clone(),

@@ -217,6 +217,14 @@ fn broken_files_say_where() {
     assert!(e.contains("test.toml") && e.contains("friction"), "{e}");
     let e = err(RABBIT_URDF, &edit(RABBIT_TOML, "mu = 0.7", "mu = -1.0"));
     assert!(e.contains("mu = -1"), "{e}");
+    let e = err(
+        RABBIT_URDF,
+        &format!("{RABBIT_TOML}\ntouchdown = \"heel\"\n"),
+    );
+    assert!(
+        e.contains("test.toml") && e.contains("heel") && e.contains("foot") && e.contains("phase"),
+        "{e}"
+    );
     let e = AnyModel::load("robbit").unwrap_err().to_string();
     assert!(
         e.contains("unknown model 'robbit'") && e.contains("rabbit"),

@@ -171,3 +171,47 @@ fn shipped_gaits_walk_sixty_seconds_on_their_orbits() {
         );
     }
 }
+
+/// The straight-legged three-link walker (touchdown = "phase": its swing leg passes through the
+/// ground mid-step) walks its shipped gait on the orbit, its steps ending at θ⁻ with the foot on
+/// the ground; started far from the constraint surface with a slow controller it reaches θ⁻
+/// with the foot off the ground, which is reported as a fall.
+#[test]
+fn the_three_link_walker_walks_its_orbit_with_a_phase_touchdown() {
+    let m = three_link();
+    assert_eq!(m.touchdown, Touchdown::Phase);
+    let g = GaitFile::parse(
+        hzd_ndob::gait::builtin::gait_text("three-link").unwrap(),
+        "tl",
+    )
+    .unwrap()
+    .to_gait(&m, "tl")
+    .unwrap();
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    assert!(zd.exists);
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let r = simulate(&m, &g, &ctrl, &q0, &qd0, &tight(30.0), zd.step_time);
+    assert!(!r.fell, "{:?}", r.fall_reason);
+    assert!(r.impacts.len() >= 60, "{} steps", r.impacts.len());
+    let mut data = Data::new(&m);
+    for i in &r.impacts {
+        assert!((g.theta(&i.q_minus) - g.theta_minus).abs() < 1e-9);
+        assert!(
+            (i.q_minus - zd.impact.q_minus).amax() < 1e-6,
+            "step {}",
+            i.step
+        );
+        assert!(swing_foot(&m, &mut data, &i.q_minus)[1].abs() < 1e-6);
+        assert!((i.step_time / zd.step_time - 1.0).abs() < 1e-4);
+    }
+    assert!((r.average_speed / zd.speed - 1.0).abs() < 2e-3);
+    // Far off the surface, with slow output dynamics: the foot is not on the ground at θ⁻.
+    let slow = Controller::from_time_constant(0.4).unwrap();
+    let mut q_off = q0;
+    q_off[2] += 0.25;
+    let r = simulate(&m, &g, &slow, &q_off, &qd0, &tight(5.0), zd.step_time);
+    assert!(r.fell);
+    let why = r.fall_reason.unwrap();
+    assert!(why.contains("reached θ⁻ with the swing foot"), "{why}");
+}

@@ -389,6 +389,7 @@ fn info<const N: usize>(m: &Model<N>, as_json: bool) {
         "hip_at_zero": [hip0[0], hip0[1]],
         "relabel_matrix": mat(&m.relabel_matrix),
         "relabel_offset": vecv(&m.relabel_offset),
+        "touchdown": touchdown_name(m.touchdown),
     });
     if as_json {
         println!("{}", serde_json::to_string_pretty(&v).expect("JSON"));
@@ -439,11 +440,26 @@ fn info<const N: usize>(m: &Model<N>, as_json: bool) {
         m.rotor_inertia
     );
     println!("frames: {}", m.frame_list());
+    println!(
+        "a step ends {}",
+        match m.touchdown {
+            Touchdown::Foot => "when the swing foot reaches the ground (touchdown = \"foot\")",
+            Touchdown::Phase =>
+                "when the phase reaches θ⁻, the swing leg passing through the ground (touchdown = \"phase\")",
+        }
+    );
     println!("\nleg swap at impact: q⁺ = R q⁻ + c");
     for i in 0..N {
         let r: String = (0..N)
             .map(|j| format!("{:>4}", m.relabel_matrix[(i, j)]))
             .collect();
         println!("  [{r} ]   c = {:>9.6}", m.relabel_offset[i]);
+    }
+}
+
+fn touchdown_name(t: Touchdown) -> &'static str {
+    match t {
+        Touchdown::Foot => "foot",
+        Touchdown::Phase => "phase",
     }
 }

@@ -16,7 +16,7 @@ mod trig;
 pub use dynamics::*;
 pub use error::ModelError;
 pub use impact::{impact_map, impact_matrix, relabel, ImpactResult};
-pub use spec::{Description, ModelSpec};
+pub use spec::{Description, ModelSpec, Touchdown, PHASE_TOUCHDOWN_TOLERANCE};
 
 use nalgebra::{SMatrix, SVector, Vector2};
 use std::path::Path;
@@ -71,6 +71,8 @@ pub struct Model<const N: usize> {
     /// Relabelling `q⁺ = R q⁻ + c`, `q̇⁺ = R q̇⁻`.
     pub relabel_matrix: MatN<N>,
     pub relabel_offset: VecN<N>,
+    /// What ends a step.
+    pub touchdown: Touchdown,
 }
 
 /// Factors on one link's parameters (1 = as modelled): see [`Model::with_scaled_link`].
@@ -164,6 +166,7 @@ impl<const N: usize> Model<N> {
             mirror: std::array::from_fn(|i| spec.mirror[i]),
             relabel_matrix: MatN::<N>::from_fn(|i, j| spec.relabel_matrix[i][j]),
             relabel_offset: VecN::<N>::from_fn(|i, _| spec.relabel_offset[i]),
+            touchdown: spec.touchdown,
         };
         model.check_mass_matrix()?;
         Ok(model)

@@ -71,7 +71,28 @@ pub struct Description {
     /// Gravitational acceleration (m/s², along −z), default 9.81.
     #[serde(default = "default_gravity")]
     pub gravity: f64,
+    /// What ends a step: the swing foot reaching the ground (the default) or the phase.
+    #[serde(default)]
+    pub touchdown: Touchdown,
 }
+
+/// What ends a step (the switching surface).
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Touchdown {
+    /// The swing foot's downward crossing of the ground, ahead of the stance foot and past
+    /// mid-step (eq. 5); a crossing elsewhere is a scuff, i.e. a fall.
+    #[default]
+    Foot,
+    /// The phase variable reaching θ⁻, for legs that cannot clear the ground mid-step (the
+    /// straight-legged three-link walker, whose swing leg is taken to pass through the ground,
+    /// as in the literature). The swing foot must then be at the ground: within
+    /// [`PHASE_TOUCHDOWN_TOLERANCE`] of it, else the step ends in a fall.
+    Phase,
+}
+
+/// How far (m) from the ground the swing foot may be when a phase touchdown ends the step.
+pub const PHASE_TOUCHDOWN_TOLERANCE: f64 = 0.01;
 
 fn default_mu() -> f64 {
     0.7
@@ -107,6 +128,7 @@ pub struct ModelSpec {
     /// Relabelling `q⁺ = R q⁻ + c`.
     pub relabel_matrix: Vec<Vec<f64>>,
     pub relabel_offset: Vec<f64>,
+    pub touchdown: Touchdown,
 }
 
 const AXIS_TOL: f64 = 1e-9;
@@ -569,6 +591,7 @@ pub fn build_spec(
         mirror: Vec::new(),
         relabel_matrix: Vec::new(),
         relabel_offset: Vec::new(),
+        touchdown: desc.touchdown,
     };
     let mirror = mirror_permutation(&spec, &desc.mirror)?;
     let (r, c) = relabelling(&spec, &mirror)?;

@@ -255,8 +255,9 @@ pub struct SimResult<const N: usize> {
     pub final_qd: VecN<N>,
 }
 
-/// The switching surface (swing-foot height), or, while a phase-timed disturbance waits for
-/// its onset, the earlier of touch-down and `θ` reaching `onset_theta` (`min` of the two).
+/// The switching surface (swing-foot height, or `θ⁻ − θ` for a model with a phase touchdown),
+/// or, while a phase-timed disturbance waits for its onset, the earlier of touch-down and `θ`
+/// reaching `onset_theta` (`min` of the two).
 struct SwingFoot<'a, const N: usize> {
     model: &'a Model<N>,
     gait: &'a Gait<N>,
@@ -265,10 +266,14 @@ struct SwingFoot<'a, const N: usize> {
 }
 
 impl<const N: usize> SwingFoot<'_, N> {
-    /// `(swing-foot height, θ_onset − θ)` at a state.
+    /// `(touch-down function, θ_onset − θ)` at a state: the swing-foot height, or with a phase
+    /// touchdown `θ⁻ − θ`.
     fn parts(&mut self, x: &[f64]) -> (f64, f64) {
         let q = VecN::<N>::from_column_slice(&x[..N]);
-        let h = swing_foot(self.model, &mut self.data, &q)[1];
+        let h = match self.model.touchdown {
+            Touchdown::Foot => swing_foot(self.model, &mut self.data, &q)[1],
+            Touchdown::Phase => self.gait.theta_minus - self.gait.theta(&q),
+        };
         let g = self
             .onset_theta
             .map_or(f64::INFINITY, |th| th - self.gait.theta(&q));
@@ -748,7 +753,20 @@ pub fn simulate_loop<const N: usize>(
                     }
                     let foot = swing_foot(plant, &mut obs_data, &q);
                     let s = gait.phase(gait.theta(&q));
-                    if foot[0] <= 0.0 || s < 0.5 {
+                    if plant.touchdown == Touchdown::Phase {
+                        if foot[1].abs() > PHASE_TOUCHDOWN_TOLERANCE {
+                            fall = Some((
+                                te,
+                                format!(
+                                    "the step reached θ⁻ with the swing foot {:.3} m {} the ground (a phase touchdown needs it within {} m)",
+                                    foot[1].abs(),
+                                    if foot[1] > 0.0 { "above" } else { "below" },
+                                    PHASE_TOUCHDOWN_TOLERANCE
+                                ),
+                            ));
+                            break;
+                        }
+                    } else if foot[0] <= 0.0 || s < 0.5 {
                         fall = Some((
                             te,
                             format!(

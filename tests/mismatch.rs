@@ -304,3 +304,56 @@ fn force_reestimation_uses_the_controllers_model_of_the_point() {
     }
     assert!(checked >= 3, "only {checked} impacts during the push");
 }
+
+/// With sensor noise the paper's jump map keeps the estimate the observer computes (from
+/// measured velocities) continuous through an impact, `d̂⁺ = d̂⁻` (30), and the run goes on from
+/// that estimate: the measurement noise of the impact instant is not counted twice.
+#[test]
+fn with_noise_the_jump_keeps_the_measured_estimate_continuous() {
+    let s = setup();
+    let noise = SensorNoise {
+        q_std: VecN::<5>::repeat(1e-4),
+        qd_std: VecN::<5>::repeat(2e-3),
+        rate: 200.0,
+        seed: 5,
+    };
+    let cfg = LoopConfig {
+        plant: None,
+        noise: Some(noise),
+        compensation: Compensation::Ndob(s.ndob),
+        disturbances: vec![],
+    };
+    cfg.validate().unwrap();
+    let settings = SimSettings {
+        duration: 2.0,
+        output_rate: 0.0,
+        stop_after_steps: Some(2),
+        ..SimSettings::default()
+    };
+    let r = simulate_loop(
+        &s.m,
+        &s.g,
+        &s.ctrl,
+        &cfg,
+        &s.q0,
+        &s.qd0,
+        &settings,
+        s.step_time,
+    );
+    assert_eq!(r.impacts.len(), 2, "{:?}", r.fall_reason);
+    for i in &r.impacts {
+        assert!((i.dhat_plus - i.dhat_minus).amax() < 1e-12 * (1.0 + i.dhat_minus.amax()));
+    }
+    // The run stopped right after the second impact: the estimate it holds is d̂⁺.
+    let last = r.impacts.last().unwrap();
+    let held = r.final_dhat.unwrap();
+    assert!(
+        (held - last.dhat_plus).amax() < 1e-9,
+        "held {:?}, d̂⁺ {:?}",
+        held.as_slice(),
+        last.dhat_plus.as_slice()
+    );
+    // (Counting the noise twice would be off by X⁻¹ n_q̇ there, which is not small.)
+    let (_, nqd) = noise.at(last.t);
+    assert!((nqd / s.ndob.x()).amax() > 0.05);
+}

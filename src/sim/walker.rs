@@ -253,6 +253,9 @@ pub struct SimResult<const N: usize> {
     /// State at the end: after the last impact's relabelling if the run stopped on an impact.
     pub final_q: VecN<N>,
     pub final_qd: VecN<N>,
+    /// The observer's estimate d̂ at the end, as the controller saw it (with the sensor noise
+    /// of that instant); `None` without an observer or where the loop cannot be evaluated.
+    pub final_dhat: Option<VecN<N>>,
 }
 
 /// The switching surface (swing-foot height, or `θ⁻ − θ` for a model with a phase touchdown),
@@ -815,36 +818,45 @@ pub fn simulate_loop<const N: usize>(
                                 .disturbances
                                 .iter()
                                 .position(|d| matches!(d, Disturbance::Force { .. }));
+                            // What the observer sees of the impact: the measured state before
+                            // it and the measured velocities after it (the same noise sample:
+                            // the impact is instantaneous). It applies the jump to those, so
+                            // the paper's map keeps the estimate it computes continuous,
+                            // `d̂⁺ = d̂⁻` (30), whatever its model's impact map would predict.
+                            let noise_now = cfg.noise.as_ref().map(|n| n.at(te));
+                            let (obs_q, obs_qd, obs_qd_plus) = match noise_now {
+                                Some((nq, nqd)) => (q + nq, qd + nqd, r.qd_plus + nqd),
+                                None => (q, qd, r.qd_plus),
+                            };
+                            let obs_q_plus = match noise_now {
+                                Some(_) => relabel(model, &obs_q),
+                                None => r.q_plus,
+                            };
                             let new_observer_at: Vec<Attachment> = cfg
                                 .disturbances
                                 .iter()
                                 .zip(&observer_at)
                                 .map(|(d, a)| match d {
                                     Disturbance::Force { .. } => {
-                                        relocate(model, &mut obs_data, a, &q, &r.q_plus)
+                                        relocate(model, &mut obs_data, a, &obs_q, &obs_q_plus)
                                     }
                                     _ => *a,
                                 })
                                 .collect();
                             let dhat_plus = match ndob {
                                 None => VecN::<N>::zeros(),
-                                Some(o) => match o.jump {
-                                    JumpMap::Paper | JumpMap::Continuous => {
-                                        o.jump(&dhat_minus, &qd, &r.qd_plus)
-                                    }
-                                    JumpMap::ForceReestimate => match first_force {
-                                        Some(i) => reestimate(
-                                            model,
-                                            &mut obs_data,
-                                            &observer_at[i],
-                                            &new_observer_at[i],
-                                            &q,
-                                            &r.q_plus,
-                                            &dhat_minus,
-                                        ),
-                                        // (validated away: there is no point to estimate at)
-                                        None => o.jump(&dhat_minus, &qd, &r.qd_plus),
-                                    },
+                                Some(o) => match (o.jump, first_force) {
+                                    (JumpMap::ForceReestimate, Some(i)) => reestimate(
+                                        model,
+                                        &mut obs_data,
+                                        &observer_at[i],
+                                        &new_observer_at[i],
+                                        &obs_q,
+                                        &obs_q_plus,
+                                        &dhat_minus,
+                                    ),
+                                    // (ForceReestimate without a force is validated away.)
+                                    _ => o.jump(&dhat_minus, &obs_qd, &obs_qd_plus),
                                 },
                             };
                             *active.borrow_mut() = new_active;
@@ -884,8 +896,14 @@ pub fn simulate_loop<const N: usize>(
                             foot_x += foot[0];
                             x[..N].copy_from_slice(r.q_plus.as_slice());
                             x[N..2 * N].copy_from_slice(r.qd_plus.as_slice());
-                            if dim == 3 * N {
-                                x[2 * N..].copy_from_slice((dhat_plus - d_plus).as_slice());
+                            if let Some(o) = ndob {
+                                // The state is the estimate's error without its measurement
+                                // noise X⁻¹ n_q̇ (which the evaluations add back).
+                                let e_plus = match noise_now {
+                                    Some((_, nqd)) => dhat_plus - d_plus - nqd / o.x(),
+                                    None => dhat_plus - d_plus,
+                                };
+                                x[2 * N..].copy_from_slice(e_plus.as_slice());
                             }
                             step += 1;
                             step_start = te;
@@ -898,7 +916,20 @@ pub fn simulate_loop<const N: usize>(
             }
         }
     }
-    let (final_q, final_qd, _) = unpack(&x);
+    let (final_q, final_qd, final_err) = unpack(&x);
+    // The estimate the observer holds at the end (measured, as the controller used it).
+    let final_dhat = ndob.and_then(|_| {
+        lp.eval(
+            &mut obs_data,
+            &active.borrow(),
+            t,
+            &final_q,
+            &final_qd,
+            Observed::Error(final_err),
+        )
+        .ok()
+        .map(|e| e.dhat)
+    });
     let distance = {
         forward_kinematics(plant, &mut obs_data, &final_q);
         foot_x + frame_position(plant, &obs_data, plant.hip)[0] - hip_x0
@@ -907,6 +938,7 @@ pub fn simulate_loop<const N: usize>(
     SimResult {
         final_q,
         final_qd,
+        final_dhat,
         samples,
         impacts,
         fell: fall.is_some(),

@@ -357,3 +357,55 @@ fn with_noise_the_jump_keeps_the_measured_estimate_continuous() {
     let (_, nqd) = noise.at(last.t);
     assert!((nqd / s.ndob.x()).amax() > 0.05);
 }
+
+/// The paper's (29) with the model's impact map: on the exact model it is the paper's map; on
+/// a heavier torso the estimate jumps at each impact by X⁻¹ times the model's error in the
+/// post-impact velocity, where the paper's map applied to measured velocities keeps it.
+#[test]
+fn the_model_predicted_jump_shows_the_impact_map_error() {
+    let s = setup();
+    let with = |jump, plant: Option<Model<5>>| LoopConfig {
+        plant,
+        noise: None,
+        compensation: Compensation::Ndob(Ndob::new(0.1, s.ndob.nu2, jump).unwrap()),
+        disturbances: vec![],
+    };
+    let exact = run(&s, &with(JumpMap::Paper, None), 3.0);
+    let predicted = run(&s, &with(JumpMap::PaperPredicted, None), 3.0);
+    assert!(!exact.fell && exact.impacts.len() >= 5);
+    assert_eq!(exact.final_q, predicted.final_q);
+    assert_eq!(exact.final_dhat, predicted.final_dhat);
+    let torso = link(&s.m, "torso");
+    let heavy =
+        s.m.with_scaled_link(
+            torso,
+            &LinkScale {
+                mass: 1.2,
+                ..LinkScale::default()
+            },
+        )
+        .unwrap();
+    let kept = run(&s, &with(JumpMap::Paper, Some(heavy.clone())), 3.0);
+    let jumped = run(&s, &with(JumpMap::PaperPredicted, Some(heavy)), 3.0);
+    assert!(!kept.fell && !jumped.fell, "{:?}", jumped.fall_reason);
+    for i in &kept.impacts {
+        assert!((i.dhat_plus - i.dhat_minus).amax() < 1e-9);
+    }
+    let mut data = Data::new(&s.m);
+    let mut largest: f64 = 0.0;
+    for i in &jumped.impacts {
+        let model_plus = impact_map(&s.m, &mut data, &i.q_minus, &i.qd_minus)
+            .unwrap()
+            .qd_plus;
+        let want = (i.qd_plus - model_plus) / s.ndob.x();
+        let got = i.dhat_plus - i.dhat_minus;
+        assert!(
+            (got - want).amax() < 1e-9 * (1.0 + want.amax()),
+            "{:?} vs {:?}",
+            got.as_slice(),
+            want.as_slice()
+        );
+        largest = largest.max(got.amax());
+    }
+    assert!(largest > 1.0, "the estimate jumps by {largest} N·m at most");
+}

@@ -27,6 +27,12 @@ pub enum JumpMap {
     /// Re-estimate the force at the known point of application: `F̂` from `d̂⁻ = Jₚᵀ(q⁻) F̂`
     /// (least squares), restart at `d̂⁺ = Jₚᵀ(q⁺) F̂`.
     ForceReestimate,
+    /// The paper's map (29) with `Δ_q̇(q⁻) q̇⁻` predicted by the controller's model from the
+    /// measured state, the estimate then formed with the measured `q̇⁺`: the same as
+    /// [`JumpMap::Paper`] on an exact model without noise, while with model error `d̂` jumps by
+    /// `X⁻¹(q̇⁺ − Δ_q̇(q⁻) q̇⁻)` at every impact. ([`JumpMap::Paper`] applies (29) to the
+    /// measured velocities, which keeps `d̂⁺ = d̂⁻` whatever the model.)
+    PaperPredicted,
 }
 
 /// Observer settings.
@@ -89,12 +95,27 @@ impl Ndob {
         qd_minus: &VecN<N>,
         qd_plus: &VecN<N>,
     ) -> VecN<N> {
+        self.jump_predicted(dhat_minus, qd_minus, qd_plus, qd_plus)
+    }
+
+    /// [`Ndob::jump`] with the post-impact velocity in (29) (`predicted_plus`, the model's
+    /// `Δ_q̇(q⁻) q̇⁻` for [`JumpMap::PaperPredicted`]) apart from the one the estimate is
+    /// formed with (`measured_plus`): `d̂⁺ = z⁺ + p(q̇⁺_measured)`.
+    pub fn jump_predicted<const N: usize>(
+        &self,
+        dhat_minus: &VecN<N>,
+        qd_minus: &VecN<N>,
+        predicted_plus: &VecN<N>,
+        measured_plus: &VecN<N>,
+    ) -> VecN<N> {
         let z_minus = dhat_minus - self.p(qd_minus);
         let z_plus = match self.jump {
-            JumpMap::Paper => self.jump_paper(&z_minus, qd_minus, qd_plus),
+            JumpMap::Paper | JumpMap::PaperPredicted => {
+                self.jump_paper(&z_minus, qd_minus, predicted_plus)
+            }
             JumpMap::Continuous | JumpMap::ForceReestimate => z_minus,
         };
-        self.estimate(&z_plus, qd_plus)
+        self.estimate(&z_plus, measured_plus)
     }
 
     /// The paper's jump (29): `z⁺ = z⁻ − X⁻¹(q̇⁺ − q̇⁻)` with `q̇⁺` relabelled.

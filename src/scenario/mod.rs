@@ -14,7 +14,7 @@
 //! [observer]
 //! kind = "hybrid"                  # none | standard | hybrid | ideal
 //! eps = 0.1
-//! jump = "paper"                   # hybrid only: paper | force_reestimate
+//! jump = "paper"                   # hybrid only: paper | force_reestimate | paper_predicted
 //! [[disturbance]]
 //! kind = "force"
 //! frame = "hip"
@@ -147,6 +147,9 @@ pub enum JumpKind {
     Paper,
     /// Estimate the force at the disturbance's point and restart the observer from it.
     ForceReestimate,
+    /// Eq. (29) with the post-impact velocity predicted by the controller's model (`d̂` jumps
+    /// by X⁻¹ × the prediction error when the plant differs).
+    PaperPredicted,
 }
 
 /// `[observer]`.
@@ -925,6 +928,7 @@ impl Scenario {
                 Compensation::Ndob(ndob(match f.observer.jump.unwrap_or_default() {
                     JumpKind::Paper => JumpMap::Paper,
                     JumpKind::ForceReestimate => JumpMap::ForceReestimate,
+                    JumpKind::PaperPredicted => JumpMap::PaperPredicted,
                 })?)
             }
         };

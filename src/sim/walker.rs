@@ -855,6 +855,23 @@ pub fn simulate_loop<const N: usize>(
                                         &obs_q_plus,
                                         &dhat_minus,
                                     ),
+                                    (JumpMap::PaperPredicted, _) => {
+                                        match impact_map(model, &mut obs_data, &obs_q, &obs_qd) {
+                                            Ok(p) => o.jump_predicted(
+                                                &dhat_minus,
+                                                &obs_qd,
+                                                &p.qd_plus,
+                                                &obs_qd_plus,
+                                            ),
+                                            Err(e) => {
+                                                fall = Some((
+                                                    te,
+                                                    format!("the observer's impact map failed at impact {}: {e}", step + 1),
+                                                ));
+                                                break;
+                                            }
+                                        }
+                                    }
                                     // (ForceReestimate without a force is validated away.)
                                     _ => o.jump(&dhat_minus, &obs_qd, &obs_qd_plus),
                                 },

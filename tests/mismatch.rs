@@ -14,6 +14,11 @@ fn link(m: &Model<5>, name: &str) -> usize {
     m.link_names.iter().position(|l| l == name).unwrap()
 }
 
+/// RABBIT with its torso scaled by `scale` (the plant of a mismatch test).
+fn scaled_torso(m: &Model<5>, scale: LinkScale) -> Model<5> {
+    m.with_scaled_link(link(m, "torso"), &scale).unwrap()
+}
+
 #[test]
 fn scaled_links_change_the_dynamics_as_physics_says() {
     let m = rabbit();
@@ -176,16 +181,13 @@ fn an_exact_plant_or_silent_sensors_change_nothing() {
 #[test]
 fn the_observer_absorbs_a_heavier_torso() {
     let s = setup();
-    let torso = link(&s.m, "torso");
-    let plant =
-        s.m.with_scaled_link(
-            torso,
-            &LinkScale {
-                mass: 1.2,
-                ..LinkScale::default()
-            },
-        )
-        .unwrap();
+    let plant = scaled_torso(
+        &s.m,
+        LinkScale {
+            mass: 1.2,
+            ..LinkScale::default()
+        },
+    );
     let nominal = run(
         &s,
         &LoopConfig {
@@ -254,17 +256,14 @@ fn noise_is_reproducible_by_seed_and_reaches_the_outputs() {
 #[test]
 fn force_reestimation_uses_the_controllers_model_of_the_point() {
     let s = setup();
-    let torso = link(&s.m, "torso");
     // A longer torso moves the plant's torso-top frame away from the model's.
-    let plant =
-        s.m.with_scaled_link(
-            torso,
-            &LinkScale {
-                length: 1.1,
-                ..LinkScale::default()
-            },
-        )
-        .unwrap();
+    let plant = scaled_torso(
+        &s.m,
+        LinkScale {
+            length: 1.1,
+            ..LinkScale::default()
+        },
+    );
     let top = s.m.frame_id("torso_top").unwrap();
     assert!((plant.frames[top].offset - s.m.frames[top].offset).norm() > 0.05);
     let cfg = LoopConfig {
@@ -375,16 +374,13 @@ fn the_model_predicted_jump_shows_the_impact_map_error() {
     assert!(!exact.fell && exact.impacts.len() >= 5);
     assert_eq!(exact.final_q, predicted.final_q);
     assert_eq!(exact.final_dhat, predicted.final_dhat);
-    let torso = link(&s.m, "torso");
-    let heavy =
-        s.m.with_scaled_link(
-            torso,
-            &LinkScale {
-                mass: 1.2,
-                ..LinkScale::default()
-            },
-        )
-        .unwrap();
+    let heavy = scaled_torso(
+        &s.m,
+        LinkScale {
+            mass: 1.2,
+            ..LinkScale::default()
+        },
+    );
     let kept = run(&s, &with(JumpMap::Paper, Some(heavy.clone())), 3.0);
     let jumped = run(&s, &with(JumpMap::PaperPredicted, Some(heavy)), 3.0);
     assert!(!kept.fell && !jumped.fell, "{:?}", jumped.fall_reason);

@@ -347,3 +347,26 @@ fn the_integer_fields_take_whole_numbers_only() {
         assert!(msg.contains("invalid type"), "{name}: {msg}");
     }
 }
+
+/// The paper's contrast on the three-link walker: under a −6 N hip push the NDOB walks on and
+/// the nominal controller stops walking.
+#[test]
+fn the_three_link_push_example_shows_the_papers_contrast() {
+    let text = example("three-link-push");
+    let path = format!(
+        "{}/examples/scenarios/three-link-push.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let summary = |text: &str| {
+        let sc = Scenario::parse(text, &path).unwrap();
+        hzd_ndob::with_model!(sc.model(), m => sc.run(m).map(|r| r.stats.run)).unwrap()
+    };
+    let ndob = summary(&text);
+    assert!(!ndob.fell, "{:?}", ndob.fall_reason);
+    let nominal = summary(&text.replacen("kind = \"hybrid\"", "kind = \"none\"", 1));
+    assert!(nominal.fell);
+    let why = nominal.fall_reason.unwrap();
+    assert!(why.contains("stopped walking"), "{why}");
+    let t = nominal.fall_time.unwrap();
+    assert!(t > 3.0 && t < 8.0, "stopped at {t} s");
+}

@@ -835,3 +835,43 @@ fn output_error_dynamics_hold_for_a_phase_timed_push_on_a_swapped_leg() {
     let res = output_error_residual(&m, &g, &ctrl, &heavy, &r);
     assert!(res > 1e-3, "mismatched run's residual {res:e}");
 }
+
+/// The push-tolerance bisection on the three-link walker: the limit it returns is survived and
+/// a push one tolerance stronger is not; the NDOB tolerates more than the nominal controller.
+/// The CLI prints and saves the table for any built-in model's gait.
+#[test]
+fn push_tolerance_brackets_the_limit() {
+    use hzd_ndob::analysis::tolerance::{push_limit, survives, Scheme};
+    let m = three_link();
+    let g = builtin_gait(&m, "three-link");
+    let tol = 0.1;
+    let (nominal, runs) = push_limit(&m, &g, 0.1, Scheme::Nominal, -1.0, tol, 20.0).unwrap();
+    assert!(
+        runs > 5 && nominal > 1.0 && nominal < 20.0,
+        "{nominal} N in {runs} runs"
+    );
+    assert!(survives(&m, &g, 0.1, Scheme::Nominal, -nominal).unwrap());
+    assert!(!survives(&m, &g, 0.1, Scheme::Nominal, -(nominal + tol)).unwrap());
+    let (ndob, _) = push_limit(&m, &g, 0.1, Scheme::Ndob, -1.0, tol, 20.0).unwrap();
+    assert!(ndob > nominal + 1.0, "NDOB {ndob} N vs nominal {nominal} N");
+    let out = std::env::temp_dir().join(format!("hzd-ndob-tol-{}.json", std::process::id()));
+    let o = run(&[
+        "push-tolerance",
+        "--gaits",
+        "three-link",
+        "--eps-c",
+        "0.1",
+        "--max",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let rows = v["tables"][0]["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    let row = rows.iter().find(|r| r["scheme"] == "nominal").unwrap();
+    assert!((row["backward"].as_f64().unwrap() - nominal).abs() < 1e-12);
+    std::fs::remove_file(&out).ok();
+}

@@ -180,13 +180,7 @@ fn shipped_gaits_walk_sixty_seconds_on_their_orbits() {
 fn the_three_link_walker_walks_its_orbit_with_a_phase_touchdown() {
     let m = three_link();
     assert_eq!(m.touchdown, Touchdown::Phase);
-    let g = GaitFile::parse(
-        hzd_ndob::gait::builtin::gait_text("three-link").unwrap(),
-        "tl",
-    )
-    .unwrap()
-    .to_gait(&m, "tl")
-    .unwrap();
+    let g = builtin_gait(&m, "three-link");
     let zd = analyze(&m, &g, 0.0).unwrap();
     assert!(zd.exists);
     let ctrl = Controller::from_time_constant(0.1).unwrap();

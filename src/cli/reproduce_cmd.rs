@@ -329,14 +329,11 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
     );
     for g in a.gaits.split(',') {
         let (file, path) = super::load_gait_file(g.trim())?;
-        let AnyModel::N5(model) = AnyModel::load(&file.gait.model)? else {
-            bail!(
-                "push-tolerance runs on RABBIT gaits; {path} is for '{}'",
-                file.gait.model
-            );
-        };
-        let gait = file.to_gait(&model, &path)?;
-        let rows = tolerance_table(&model, &gait, &eps, a.tol, a.max)?;
+        let model = AnyModel::load(&file.gait.model)?;
+        let rows = hzd_ndob::with_model!(&model, m => {
+            let gait = file.to_gait(m, &path)?;
+            tolerance_table(m, &gait, &eps, a.tol, a.max)?
+        });
         for r in &rows {
             let cap = |v: f64| {
                 if v >= a.max {

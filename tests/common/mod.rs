@@ -15,13 +15,15 @@ pub fn rabbit() -> Model<5> {
 
 /// The shipped push-aware RABBIT gait (`models/gaits/rabbit.toml`).
 pub fn shipped_gait(m: &Model<5>) -> hzd_ndob::gait::Gait<5> {
-    hzd_ndob::gait::GaitFile::parse(
-        hzd_ndob::gait::builtin::gait_text("rabbit").unwrap(),
-        "rabbit",
-    )
-    .unwrap()
-    .to_gait(m, "rabbit")
-    .unwrap()
+    builtin_gait(m, "rabbit")
+}
+
+/// A built-in gait by name for model `m`.
+pub fn builtin_gait<const N: usize>(m: &Model<N>, name: &str) -> hzd_ndob::gait::Gait<N> {
+    hzd_ndob::gait::GaitFile::parse(hzd_ndob::gait::builtin::gait_text(name).unwrap(), name)
+        .unwrap()
+        .to_gait(m, name)
+        .unwrap()
 }
 
 pub fn three_link() -> Model<3> {

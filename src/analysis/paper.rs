@@ -134,8 +134,13 @@ pub fn output_error_residual<const N: usize>(
             continue;
         };
         let qdd = plant_m_inv * (ControlTerms::<N>::actuate(&s.u) + s.d - data.h);
-        let Ok(m_inv) = spd_inverse(crba(model, &mut data, &s.q)) else {
-            continue;
+        let m_inv = if cfg.plant.is_none() {
+            plant_m_inv
+        } else {
+            let Ok(m_inv) = spd_inverse(crba(model, &mut data, &s.q)) else {
+                continue;
+            };
+            m_inv
         };
         let o = gait.outputs(&s.q, &s.qd);
         let ydd = o.dy_dq * qdd + o.drift;

@@ -389,7 +389,7 @@ fn info<const N: usize>(m: &Model<N>, as_json: bool) {
         "hip_at_zero": [hip0[0], hip0[1]],
         "relabel_matrix": mat(&m.relabel_matrix),
         "relabel_offset": vecv(&m.relabel_offset),
-        "touchdown": touchdown_name(m.touchdown),
+        "touchdown": m.touchdown,
     });
     if as_json {
         println!("{}", serde_json::to_string_pretty(&v).expect("JSON"));
@@ -454,12 +454,5 @@ fn info<const N: usize>(m: &Model<N>, as_json: bool) {
             .map(|j| format!("{:>4}", m.relabel_matrix[(i, j)]))
             .collect();
         println!("  [{r} ]   c = {:>9.6}", m.relabel_offset[i]);
-    }
-}
-
-fn touchdown_name(t: Touchdown) -> &'static str {
-    match t {
-        Touchdown::Foot => "foot",
-        Touchdown::Phase => "phase",
     }
 }

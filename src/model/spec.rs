@@ -3,7 +3,7 @@
 
 use super::error::ModelError;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::f64::consts::PI;
 use std::path::Path;
@@ -77,7 +77,7 @@ pub struct Description {
 }
 
 /// What ends a step (the switching surface).
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Touchdown {
     /// The swing foot's downward crossing of the ground, ahead of the stance foot and past

@@ -529,14 +529,17 @@ pub fn simulate_loop<const N: usize>(
             .map(|d| d.start(plant))
             .collect::<Vec<Active>>(),
     );
-    // Where the observer believes each force acts: the same frame on the controller's model
-    // (it differs from the plant's point when a mismatched link carries it), followed through
-    // the leg swaps with that model's kinematics. Read by the force-re-estimating jump map.
-    let mut observer_at: Vec<Attachment> = cfg
-        .disturbances
-        .iter()
-        .map(|d| d.attachment(model))
-        .collect();
+    // For the force-re-estimating jump map: where the observer believes the (first) force acts,
+    // the same frame on the controller's model (it differs from the plant's point when a
+    // mismatched link carries it), followed through the leg swaps with that model's kinematics.
+    let mut observer_at: Option<Attachment> = match ndob {
+        Some(o) if o.jump == JumpMap::ForceReestimate => cfg
+            .disturbances
+            .iter()
+            .find(|d| matches!(d, Disturbance::Force { .. }))
+            .map(|d| d.attachment(model)),
+        _ => None,
+    };
     // d̂(0) = 0, i.e. the estimation error starts at ẽ(0) = −d(0, q0).
     if ndob.is_some() {
         let mut d = Data::new(model);
@@ -814,47 +817,41 @@ pub fn simulate_loop<const N: usize>(
                                     a.t_on = Some(te);
                                 }
                             }
-                            let first_force = cfg
-                                .disturbances
-                                .iter()
-                                .position(|d| matches!(d, Disturbance::Force { .. }));
                             // What the observer sees of the impact: the measured state before
                             // it and the measured velocities after it (the same noise sample:
                             // the impact is instantaneous). It applies the jump to those, so
                             // the paper's map keeps the estimate it computes continuous,
                             // `d̂⁺ = d̂⁻` (30), whatever its model's impact map would predict.
                             let noise_now = cfg.noise.as_ref().map(|n| n.at(te));
-                            let (obs_q, obs_qd, obs_qd_plus) = match noise_now {
-                                Some((nq, nqd)) => (q + nq, qd + nqd, r.qd_plus + nqd),
-                                None => (q, qd, r.qd_plus),
+                            let (obs_q, obs_qd, obs_q_plus, obs_qd_plus) = match noise_now {
+                                Some((nq, nqd)) => {
+                                    let qm = q + nq;
+                                    (qm, qd + nqd, relabel(model, &qm), r.qd_plus + nqd)
+                                }
+                                None => (q, qd, r.q_plus, r.qd_plus),
                             };
-                            let obs_q_plus = match noise_now {
-                                Some(_) => relabel(model, &obs_q),
-                                None => r.q_plus,
-                            };
-                            let new_observer_at: Vec<Attachment> = cfg
-                                .disturbances
-                                .iter()
-                                .zip(&observer_at)
-                                .map(|(d, a)| match d {
-                                    Disturbance::Force { .. } => {
-                                        relocate(model, &mut obs_data, a, &obs_q, &obs_q_plus)
-                                    }
-                                    _ => *a,
-                                })
-                                .collect();
                             let dhat_plus = match ndob {
                                 None => VecN::<N>::zeros(),
-                                Some(o) => match (o.jump, first_force) {
-                                    (JumpMap::ForceReestimate, Some(i)) => reestimate(
-                                        model,
-                                        &mut obs_data,
-                                        &observer_at[i],
-                                        &new_observer_at[i],
-                                        &obs_q,
-                                        &obs_q_plus,
-                                        &dhat_minus,
-                                    ),
+                                Some(o) => match (o.jump, observer_at) {
+                                    (JumpMap::ForceReestimate, Some(old)) => {
+                                        let new = relocate(
+                                            model,
+                                            &mut obs_data,
+                                            &old,
+                                            &obs_q,
+                                            &obs_q_plus,
+                                        );
+                                        observer_at = Some(new);
+                                        reestimate(
+                                            model,
+                                            &mut obs_data,
+                                            &old,
+                                            &new,
+                                            &obs_q,
+                                            &obs_q_plus,
+                                            &dhat_minus,
+                                        )
+                                    }
                                     (JumpMap::PaperPredicted, _) => {
                                         match impact_map(model, &mut obs_data, &obs_q, &obs_qd) {
                                             Ok(p) => o.jump_predicted(
@@ -877,7 +874,6 @@ pub fn simulate_loop<const N: usize>(
                                 },
                             };
                             *active.borrow_mut() = new_active;
-                            observer_at = new_observer_at;
                             let after = lp.eval(
                                 &mut obs_data,
                                 &active.borrow(),

@@ -325,6 +325,12 @@ fn get_key<'a>(root: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
     cur
 }
 
+/// The smallest and largest whole numbers between `from` and `to` (either order), if any.
+fn whole_range(from: f64, to: f64) -> Option<(i64, i64)> {
+    let (lo, hi) = (from.min(to).ceil(), from.max(to).floor());
+    (lo <= hi).then_some((lo as i64, hi as i64))
+}
+
 /// A numeric axis value for a field that takes whole numbers: the integer it is, or why not.
 fn whole(key: &str, v: &toml::Value) -> Result<toml::Value, String> {
     match v {
@@ -515,7 +521,7 @@ impl Sweep {
                     || matches!(get_key(&base_text, &t.key), Some(toml::Value::Integer(_)))
             });
             if let (true, Values::Draw { from, to }) = (integer, &values) {
-                if from.min(*to).ceil() > from.max(*to).floor() {
+                if whole_range(*from, *to).is_none() {
                     return Err(at(
                         here("from"),
                         format!(
@@ -562,9 +568,8 @@ impl Sweep {
             let probes: Vec<toml::Value> = match &a.values {
                 Values::List(v) => v.clone(),
                 Values::Draw { from, to } if a.integer => {
-                    [from.min(*to).ceil(), from.max(*to).floor()]
-                        .map(|x| toml::Value::Integer(x as i64))
-                        .to_vec()
+                    let (lo, hi) = whole_range(*from, *to).expect("checked above");
+                    vec![toml::Value::Integer(lo), toml::Value::Integer(hi)]
                 }
                 Values::Draw { from, to } => {
                     vec![toml::Value::Float(*from), toml::Value::Float(*to)]
@@ -702,9 +707,9 @@ impl Sweep {
                         let u = crate::sim::noise::uniform(s.seed, ai as u64, k as u64);
                         q[ai] = if a.integer {
                             // Uniform over the whole numbers in [from, to].
-                            let (lo, hi) = (from.min(to).ceil(), from.max(to).floor());
-                            let n = hi - lo + 1.0;
-                            toml::Value::Integer((lo + (n * u).floor().min(n - 1.0)) as i64)
+                            let (lo, hi) = whole_range(from, to).expect("checked at parse");
+                            let n = (hi - lo + 1) as f64;
+                            toml::Value::Integer(lo + (n * u).floor().min(n - 1.0) as i64)
                         } else {
                             toml::Value::Float(from + (to - from) * u)
                         };
@@ -722,6 +727,13 @@ impl Sweep {
         for (a, v) in self.axes.iter().zip(vals) {
             let Some(v) = v else { continue };
             for target in &a.targets {
+                let at_key = |message| ScenarioError::At {
+                    path: self.base.path.clone(),
+                    line: 0,
+                    column: 0,
+                    key: target.key.clone(),
+                    message,
+                };
                 let v = if target.scale != 1.0 || target.offset != 0.0 {
                     let x = v.as_float().or(v.as_integer().map(|i| i as f64));
                     toml::Value::Float(target.offset + target.scale * x.unwrap_or(f64::NAN))
@@ -729,23 +741,11 @@ impl Sweep {
                     v.clone()
                 };
                 let v = if a.integer {
-                    whole(&target.key, &v).map_err(|message| ScenarioError::At {
-                        path: self.base.path.clone(),
-                        line: 0,
-                        column: 0,
-                        key: target.key.clone(),
-                        message,
-                    })?
+                    whole(&target.key, &v).map_err(at_key)?
                 } else {
                     v
                 };
-                set_key(&mut t, &target.key, v).map_err(|message| ScenarioError::At {
-                    path: self.base.path.clone(),
-                    line: 0,
-                    column: 0,
-                    key: target.key.clone(),
-                    message,
-                })?;
+                set_key(&mut t, &target.key, v).map_err(at_key)?;
             }
         }
         let text = toml::to_string(&t).map_err(|e| ScenarioError::File {

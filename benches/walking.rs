@@ -6,7 +6,7 @@ use hzd_ndob::gait::design::{design, DesignSettings};
 use hzd_ndob::gait::start::rabbit_start;
 use hzd_ndob::gait::{analyze, builtin, Gait, GaitFile};
 use hzd_ndob::model::*;
-use hzd_ndob::sim::walker::{simulate, SimSettings};
+use hzd_ndob::sim::{simulate, SimSettings};
 
 fn main() {
     divan::main();
@@ -80,19 +80,19 @@ fn walk_10s_recorded(bencher: divan::Bencher) {
 /// and zero-dynamics analysis are prepared once, outside the timing (≈ 1.5 ms).
 #[divan::bench(sample_count = 10)]
 fn ndob_push_run_15s(bencher: divan::Bencher) {
-    ndob_push_run(bencher, hzd_ndob::sim::walker::Integrator::Auto);
+    ndob_push_run(bencher, hzd_ndob::sim::Integrator::Auto);
 }
 
 /// The same run with explicit DOPRI5 (held to ~1 ms steps by the observer's fast decay).
 #[divan::bench(sample_count = 10)]
 fn ndob_push_run_15s_dopri5(bencher: divan::Bencher) {
-    ndob_push_run(bencher, hzd_ndob::sim::walker::Integrator::Dopri5);
+    ndob_push_run(bencher, hzd_ndob::sim::Integrator::Dopri5);
 }
 
-fn ndob_push_run(bencher: divan::Bencher, integrator: hzd_ndob::sim::walker::Integrator) {
+fn ndob_push_run(bencher: divan::Bencher, integrator: hzd_ndob::sim::Integrator) {
     use hzd_ndob::disturbance::{Disturbance, Profile};
     use hzd_ndob::observer::{nu2_over_gait, JumpMap, Ndob};
-    use hzd_ndob::sim::walker::{simulate_loop, Compensation, LoopConfig};
+    use hzd_ndob::sim::{simulate_loop, Compensation, LoopConfig};
     let m = rabbit();
     let g = shipped(&m);
     let zd = analyze(&m, &g, 0.0).unwrap();

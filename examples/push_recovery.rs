@@ -7,7 +7,7 @@ use hzd_ndob::disturbance::{Disturbance, Profile};
 use hzd_ndob::gait::{analyze, builtin, GaitFile};
 use hzd_ndob::model::AnyModel;
 use hzd_ndob::observer::{nu2_over_gait, JumpMap, Ndob};
-use hzd_ndob::sim::walker::{simulate_loop, Compensation, LoopConfig, SimSettings};
+use hzd_ndob::sim::{simulate_loop, Compensation, LoopConfig, SimSettings};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let AnyModel::N5(m) = AnyModel::load("rabbit")? else {

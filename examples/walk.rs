@@ -7,7 +7,7 @@ use hzd_ndob::gait::design::{design, DesignSettings};
 use hzd_ndob::gait::start::rabbit_start;
 use hzd_ndob::gait::{analyze, invariance_defect};
 use hzd_ndob::model::AnyModel;
-use hzd_ndob::sim::walker::{simulate, SimSettings};
+use hzd_ndob::sim::{simulate, SimSettings};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let AnyModel::N5(m) = AnyModel::load("rabbit")? else {

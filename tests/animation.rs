@@ -8,7 +8,7 @@ use hzd_ndob::gait::*;
 use hzd_ndob::model::*;
 use hzd_ndob::observer::*;
 use hzd_ndob::output::animation::{frames, push_point, write_gif, write_html, Frames};
-use hzd_ndob::sim::walker::*;
+use hzd_ndob::sim::*;
 
 fn ndob_push_run() -> (Model<5>, Frames, SimResult<5>) {
     let m = rabbit();

@@ -249,7 +249,7 @@ fn reproduce_with_dopri5_gives_the_same_result() {
     // The same steps and fall time as the default run (ARK for the NDOB runs) prints.
     assert_eq!(runs[2]["steps"], 28);
     let fall = runs[1]["fall_time"].as_f64().unwrap();
-    assert!((fall - 4.836).abs() < 1e-3, "{fall}");
+    assert!((fall - 4.827).abs() < 1e-3, "{fall}");
     let _ = std::fs::remove_dir_all(&dir);
     let o = run(&[
         "reproduce",

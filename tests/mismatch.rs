@@ -8,7 +8,7 @@ use hzd_ndob::gait::*;
 use hzd_ndob::model::*;
 use hzd_ndob::observer::*;
 use hzd_ndob::sim::noise::SensorNoise;
-use hzd_ndob::sim::walker::*;
+use hzd_ndob::sim::*;
 
 fn link(m: &Model<5>, name: &str) -> usize {
     m.link_names.iter().position(|l| l == name).unwrap()

@@ -9,7 +9,7 @@ use hzd_ndob::disturbance::*;
 use hzd_ndob::gait::*;
 use hzd_ndob::model::*;
 use hzd_ndob::observer::*;
-use hzd_ndob::sim::walker::*;
+use hzd_ndob::sim::*;
 
 /// RABBIT on the shipped gait: its zero dynamics, the ε_c = 0.1 controller and the paper's
 /// NDOB (ε = 0.1, jump map (29)).
@@ -149,7 +149,7 @@ fn swing_phase_estimate_dynamics() {
     );
     assert!(!r.fell);
     let mut data = Data::new(&m);
-    let at = [push.start(&m)];
+    let at = Disturbances::start(&cfg.disturbances, &m);
     for smp in r.samples.iter().filter(|x| x.t > 2.2) {
         let e = closed_loop_eval(
             &ctrl, &m, &mut data, &g, &cfg, &at, smp.t, &smp.q, &smp.qd, &smp.dhat,
@@ -743,15 +743,17 @@ fn profile_breakpoints_are_the_corners() {
     let m = rabbit();
     let d = vec![Disturbance::horizontal_force(&m, "hip", push).unwrap()];
     let mut a = vec![d[0].start(&m)];
-    assert_eq!(next_breakpoint(&d, &a, 0.0), Some(2.0));
+    let next_breakpoint =
+        |a: &[Active], t| Disturbances::with_states(&d, a.to_vec()).next_breakpoint(t);
+    assert_eq!(next_breakpoint(&a, 0.0), Some(2.0));
     // At a breakpoint (to within 1 ns), the next one.
-    assert_eq!(next_breakpoint(&d, &a, 3.0 - 1e-10), Some(6.0));
+    assert_eq!(next_breakpoint(&a, 3.0 - 1e-10), Some(6.0));
     // Clocks started later shift the corners; a disturbance not started has none.
     a[0].t_on = Some(1.25);
-    assert_eq!(next_breakpoint(&d, &a, 3.0), Some(3.25));
-    assert_eq!(next_breakpoint(&d, &a, 3.25), Some(4.25));
+    assert_eq!(next_breakpoint(&a, 3.0), Some(3.25));
+    assert_eq!(next_breakpoint(&a, 3.25), Some(4.25));
     a[0].t_on = None;
-    assert_eq!(next_breakpoint(&d, &a, 0.0), None);
+    assert_eq!(next_breakpoint(&a, 0.0), None);
 }
 
 /// (26) on a push the leg swaps carry from body to body (at the stance knee, which becomes the

@@ -7,7 +7,7 @@ use hzd_ndob::gait::start::rabbit_start;
 use hzd_ndob::gait::*;
 use hzd_ndob::model::*;
 use hzd_ndob::sim::ode::Tolerances;
-use hzd_ndob::sim::walker::*;
+use hzd_ndob::sim::*;
 
 fn setup() -> (Model<5>, Gait<5>, ZeroDynamics<5>) {
     let m = rabbit();

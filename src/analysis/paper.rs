@@ -7,9 +7,7 @@ use crate::gait::{analyze, Gait, GaitError};
 use crate::model::{crba, mass_and_nonlinear_effects, spd_inverse, Data, Model, VecN};
 use crate::observer::{nu2_over_gait, JumpMap, Ndob, ObserverError};
 use crate::output::RunSummary;
-use crate::sim::walker::{
-    simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings,
-};
+use crate::sim::{simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings};
 use serde::Serialize;
 use thiserror::Error;
 

@@ -10,7 +10,7 @@ use crate::control::Controller;
 use crate::gait::{Gait, ZeroDynamics};
 use crate::model::{Model, VecN};
 use crate::sim::ode::Tolerances;
-use crate::sim::walker::{simulate, SimSettings};
+use crate::sim::{simulate, SimSettings};
 use nalgebra::{Complex, DMatrix, DVector};
 
 /// Fixed point and linearisation of the full-order Poincaré map.

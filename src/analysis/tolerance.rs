@@ -7,7 +7,7 @@ use crate::disturbance::{Disturbance, Profile};
 use crate::gait::{analyze, Gait};
 use crate::model::Model;
 use crate::observer::{nu2_over_gait, JumpMap, Ndob};
-use crate::sim::walker::{simulate_loop, Compensation, LoopConfig, SimSettings};
+use crate::sim::{simulate_loop, Compensation, LoopConfig, SimSettings};
 use serde::Serialize;
 
 /// Which compensation a tolerance is computed for.

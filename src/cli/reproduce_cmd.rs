@@ -8,7 +8,7 @@ use hzd_ndob::observer::JumpMap;
 use hzd_ndob::output::animation::{frames, write_html};
 use hzd_ndob::output::plots::{write_figure, Panel, Series};
 use hzd_ndob::output::{write_impacts, write_json, write_timeseries};
-use hzd_ndob::sim::walker::Integrator;
+use hzd_ndob::sim::Integrator;
 use plotters::style::RGBColor;
 use serde_json::json;
 use std::path::PathBuf;
@@ -138,12 +138,11 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
 
     // Fig. 5: the NDOB run with the push.
     let r = &runs[2].result;
-    let series =
-        |f: &dyn Fn(&hzd_ndob::sim::walker::Sample<5>) -> f64, label: &str, color| Series {
-            label: label.to_string(),
-            color,
-            points: r.samples.iter().map(|s| (s.t, f(s))).collect(),
-        };
+    let series = |f: &dyn Fn(&hzd_ndob::sim::Sample<5>) -> f64, label: &str, color| Series {
+        label: label.to_string(),
+        color,
+        points: r.samples.iter().map(|s| (s.t, f(s))).collect(),
+    };
     let panel = |title: &str, y: &str, s: Series| Panel {
         title: title.into(),
         x_label: "t (s)".into(),

@@ -7,7 +7,7 @@ use hzd_ndob::output::animation::{frames, push_point, write_gif, write_html};
 use hzd_ndob::output::plots::write_run_figures;
 use hzd_ndob::output::{write_impacts, write_json, write_timeseries};
 use hzd_ndob::scenario::{AnimationKind, Scenario};
-use hzd_ndob::sim::walker::Compensation;
+use hzd_ndob::sim::Compensation;
 use hzd_ndob::with_model;
 use serde_json::json;
 use std::path::PathBuf;

@@ -7,7 +7,7 @@ use hzd_ndob::gait::analyze;
 use hzd_ndob::model::*;
 use hzd_ndob::output::{write_impacts, write_json, write_timeseries, RunSummary};
 use hzd_ndob::sim::ode::Tolerances;
-use hzd_ndob::sim::walker::{simulate, SimSettings};
+use hzd_ndob::sim::{simulate, SimSettings};
 use hzd_ndob::with_model;
 use serde_json::json;
 use std::path::PathBuf;

@@ -310,9 +310,10 @@ pub fn gravity<'a, const N: usize>(
     &data.g
 }
 
-/// In-place Cholesky `M = L Lᵀ` into `data.chol` (lower triangle).
+/// Cholesky factorisation `A = L Lᵀ` of a symmetric positive definite `A` into `l` (lower
+/// triangle); false if `A` is not positive definite.
 #[inline(always)]
-pub(crate) fn cholesky_in_place<const N: usize>(a: &MatN<N>, l: &mut MatN<N>) -> bool {
+pub fn cholesky_in_place<const N: usize>(a: &MatN<N>, l: &mut MatN<N>) -> bool {
     for j in 0..N {
         let mut d = a[(j, j)];
         for k in 0..j {
@@ -336,8 +337,9 @@ pub(crate) fn cholesky_in_place<const N: usize>(a: &MatN<N>, l: &mut MatN<N>) ->
     true
 }
 
+/// Solve `L Lᵀ x = b` in place with the factor of [`cholesky_in_place`].
 #[inline(always)]
-pub(crate) fn cholesky_solve<const N: usize>(l: &MatN<N>, b: &mut VecN<N>) {
+pub fn cholesky_solve<const N: usize>(l: &MatN<N>, b: &mut VecN<N>) {
     for i in 0..N {
         let mut s = b[i];
         for k in 0..i {

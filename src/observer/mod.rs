@@ -2,6 +2,16 @@
 //!
 //! `ż = −L z + L (C q̇ + G − B u − p)`, `d̂ = z + p`, `p = X⁻¹ q̇`, `L = X⁻¹ M⁻¹`,
 //! `X = (ε/ν2) I`. With `d̂ = z + p` this is `ż = X⁻¹ M⁻¹ (h − B u − d̂)`.
+//!
+//! [`Ndob`] holds the settings and the formulas; [`Observer`] is the component a simulation
+//! runs: its state, its flow (with the stiff part an implicit integrator treats implicitly) and
+//! its jump at an impact, whose maps live in [`jump`].
+
+mod flow;
+pub mod jump;
+
+pub use flow::Observer;
+pub use jump::{ImpactContext, JumpMap};
 
 use crate::gait::Gait;
 use crate::model::{crba, Data, MatN, Model, VecN};
@@ -14,25 +24,6 @@ pub enum ObserverError {
     Epsilon(f64),
     #[error("ν2 = {0} must be positive")]
     Nu2(f64),
-}
-
-/// What happens to the observer state at an impact.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum JumpMap {
-    /// The paper's map (29): `z⁺ = z⁻ − X⁻¹(Δ_q̇(q⁻) q̇⁻ − q̇⁻)`, so `d̂⁺ = d̂⁻`.
-    Paper,
-    /// No jump: `z⁺ = z⁻` (so `d̂` jumps by `X⁻¹(q̇⁺ − q̇⁻)`).
-    Continuous,
-    /// Re-estimate the force at the known point of application: `F̂` from `d̂⁻ = Jₚᵀ(q⁻) F̂`
-    /// (least squares), restart at `d̂⁺ = Jₚᵀ(q⁺) F̂`.
-    ForceReestimate,
-    /// The paper's map (29) with `Δ_q̇(q⁻) q̇⁻` predicted by the controller's model from the
-    /// measured state, the estimate then formed with the measured `q̇⁺`: the same as
-    /// [`JumpMap::Paper`] on an exact model without noise, while with model error `d̂` jumps by
-    /// `X⁻¹(q̇⁺ − Δ_q̇(q⁻) q̇⁻)` at every impact. ([`JumpMap::Paper`] applies (29) to the
-    /// measured velocities, which keeps `d̂⁺ = d̂⁻` whatever the model.)
-    PaperPredicted,
 }
 
 /// Observer settings.
@@ -84,48 +75,6 @@ impl Ndob {
         dhat: &VecN<N>,
     ) -> VecN<N> {
         m_inv * (h - bu - dhat) / self.x()
-    }
-
-    /// The estimate after an impact for the [`JumpMap::Paper`] and [`JumpMap::Continuous`] maps,
-    /// applied to `z = d̂ − p(q̇)` as the paper writes them: `d̂⁺ = z⁺ + p(q̇⁺)`.
-    /// ([`JumpMap::ForceReestimate`] needs the kinematics: see the simulator.)
-    pub fn jump<const N: usize>(
-        &self,
-        dhat_minus: &VecN<N>,
-        qd_minus: &VecN<N>,
-        qd_plus: &VecN<N>,
-    ) -> VecN<N> {
-        self.jump_predicted(dhat_minus, qd_minus, qd_plus, qd_plus)
-    }
-
-    /// [`Ndob::jump`] with the post-impact velocity in (29) (`predicted_plus`, the model's
-    /// `Δ_q̇(q⁻) q̇⁻` for [`JumpMap::PaperPredicted`]) apart from the one the estimate is
-    /// formed with (`measured_plus`): `d̂⁺ = z⁺ + p(q̇⁺_measured)`.
-    pub fn jump_predicted<const N: usize>(
-        &self,
-        dhat_minus: &VecN<N>,
-        qd_minus: &VecN<N>,
-        predicted_plus: &VecN<N>,
-        measured_plus: &VecN<N>,
-    ) -> VecN<N> {
-        let z_minus = dhat_minus - self.p(qd_minus);
-        let z_plus = match self.jump {
-            JumpMap::Paper | JumpMap::PaperPredicted => {
-                self.jump_paper(&z_minus, qd_minus, predicted_plus)
-            }
-            JumpMap::Continuous | JumpMap::ForceReestimate => z_minus,
-        };
-        self.estimate(&z_plus, measured_plus)
-    }
-
-    /// The paper's jump (29): `z⁺ = z⁻ − X⁻¹(q̇⁺ − q̇⁻)` with `q̇⁺` relabelled.
-    pub fn jump_paper<const N: usize>(
-        &self,
-        z: &VecN<N>,
-        qd_minus: &VecN<N>,
-        qd_plus: &VecN<N>,
-    ) -> VecN<N> {
-        z - (qd_plus - qd_minus) / self.x()
     }
 }
 

@@ -4,7 +4,7 @@
 
 use crate::disturbance::{Attachment, Disturbance};
 use crate::model::{forward_kinematics, point_jacobian, Data, Model, ROOT};
-use crate::sim::walker::{LoopConfig, SimResult};
+use crate::sim::{LoopConfig, SimResult};
 use nalgebra::Vector2;
 use serde::Serialize;
 use std::io::Write;

@@ -3,7 +3,7 @@
 pub mod animation;
 pub mod plots;
 
-use crate::sim::walker::SimResult;
+use crate::sim::SimResult;
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;

@@ -241,10 +241,10 @@ pub const PALETTE: [RGBColor; 10] = [
 pub fn write_run_figures<const N: usize>(
     dir: &Path,
     joints: &[String],
-    r: &crate::sim::walker::SimResult<N>,
+    r: &crate::sim::SimResult<N>,
     shade: Option<(f64, f64)>,
 ) -> Result<Vec<String>, String> {
-    use crate::sim::walker::Sample;
+    use crate::sim::Sample;
     let series = |label: String, color: RGBColor, f: &dyn Fn(&Sample<N>) -> f64| Series {
         label,
         color,

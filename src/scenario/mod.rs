@@ -32,7 +32,7 @@ use crate::model::{AnyModel, LinkScale, Model, VecN};
 use crate::observer::{nu2_over_gait, JumpMap, Ndob};
 use crate::sim::noise::SensorNoise;
 use crate::sim::ode::Tolerances;
-use crate::sim::walker::{
+use crate::sim::{
     simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings,
     OBSERVER_ERROR_WEIGHT,
 };

@@ -18,31 +18,8 @@ use super::ode::{
     event_probe, initial_step, locate, DenseStep, Event, Interp, OdeError, Outcome, StepControl,
     Tolerances,
 };
-
-/// A system split into a non-stiff part and a stiff part affine in its fast components.
-///
-/// `f_I(t, x) = [0; J x_f + a]` where `x_f` are the fast components and `J`, `a` may depend on
-/// `t` and the slow components (which `f_I` leaves alone).
-pub trait SplitSystem {
-    /// The full right-hand side `f = f_E + f_I` at `(t, x)`; when `f_stiff` is given, also
-    /// `f_I(t, x)` into it (zero on the slow components). `f_stiff` is asked for at step ends.
-    fn eval(
-        &mut self,
-        t: f64,
-        x: &[f64],
-        f: &mut [f64],
-        f_stiff: Option<&mut [f64]>,
-    ) -> Result<(), String>;
-    /// An implicit stage: replace the fast components `r` of `x` by the solution `v` of
-    /// `v = r + c (J v + a)` with `J`, `a` at `t` and the slow components of `x`, which stay
-    /// unchanged. The stage's [`SplitSystem::eval`] at the same `(t, x)` follows.
-    fn solve_stage(&mut self, t: f64, c: f64, x: &mut [f64]) -> Result<(), String>;
-    /// The error scale of component `k` over a step from `x0` to `x1`: a local error of this
-    /// size is exactly acceptable. The default is `atol + rtol · max(|x0_k|, |x1_k|)`.
-    fn error_scale(&self, tol: &Tolerances, x0: &[f64], x1: &[f64], k: usize) -> f64 {
-        tol.atol + tol.rtol * x0[k].abs().max(x1[k].abs())
-    }
-}
+pub use super::stepper::SplitSystem;
+use super::stepper::Stepper;
 
 const S: usize = 8;
 const GAMMA: f64 = 41.0 / 200.0;
@@ -387,13 +364,32 @@ impl Ark548 {
         t0: f64,
         x: &mut [f64],
         t_end: f64,
-        mut event: Option<&mut V>,
+        event: Option<&mut V>,
         observer: &mut O,
     ) -> Result<(f64, Outcome), OdeError>
     where
         Y: SplitSystem + ?Sized,
         V: Event + ?Sized,
         O: FnMut(&DenseStep) -> bool,
+    {
+        self.integrate_system(sys, t0, x, t_end, event, &mut |s, _| observer(s))
+    }
+}
+
+impl Stepper for Ark548 {
+    fn integrate_system<Y, V, O>(
+        &mut self,
+        sys: &mut Y,
+        t0: f64,
+        x: &mut [f64],
+        t_end: f64,
+        mut event: Option<&mut V>,
+        observer: &mut O,
+    ) -> Result<(f64, Outcome), OdeError>
+    where
+        Y: SplitSystem + ?Sized,
+        V: Event + ?Sized,
+        O: FnMut(&DenseStep, &mut Y) -> bool,
     {
         let n = self.n;
         assert_eq!(x.len(), n, "state dimension");
@@ -464,7 +460,7 @@ impl Ark548 {
                         t_full: t1,
                         interp,
                     };
-                    observer(&step);
+                    observer(&step, sys);
                     x.copy_from_slice(&self.x1);
                 }
                 (self.x0, self.f0, self.xe, self.f1) = (x0, f0, xe, f1);
@@ -492,7 +488,7 @@ impl Ark548 {
                     nq: self.second_order,
                 },
             };
-            let keep_going = observer(&step);
+            let keep_going = observer(&step, sys);
             x.copy_from_slice(&self.xe);
             if x.iter().any(|v| !v.is_finite()) {
                 return Err(OdeError::NonFinite { t: t1 });
@@ -512,6 +508,12 @@ impl Ark548 {
         Ok((t, Outcome::Done))
     }
 
+    fn evaluations(&self) -> usize {
+        self.evaluations
+    }
+}
+
+impl Ark548 {
     /// Step from `(t, x0)` exactly to the event located at `te` on the interpolant, then
     /// correct `te` by secant steps on the stepped state's event value. Leaves the state in `x1`.
     #[allow(clippy::too_many_arguments)]

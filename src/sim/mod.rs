@@ -1,6 +1,24 @@
-//! Simulation: the project's own DOPRI5 integrator with events, and the hybrid walker.
+//! Simulation: the project's own integrators behind one [`Stepper`] trait (DOPRI5 with events,
+//! and the implicit–explicit ARK5(4) for the stiff observer), and the hybrid walker.
+//!
+//! One concept a file: [`config`] what a run is asked to do, `closed_loop` the right-hand
+//! side, `touchdown` the switching surface and the jump, [`falls`] the located falls,
+//! [`record`] what a run records, `hybrid` the loop that orchestrates them.
 
 pub mod ark;
+mod closed_loop;
+pub mod config;
+pub mod falls;
+mod hybrid;
 pub mod noise;
 pub mod ode;
-pub mod walker;
+pub mod record;
+pub mod stepper;
+mod touchdown;
+
+pub use closed_loop::{closed_loop_eval, LoopEval};
+pub use config::{Compensation, Integrator, LoopConfig, SimSettings, OBSERVER_ERROR_WEIGHT};
+pub use falls::Fall;
+pub use hybrid::{simulate, simulate_loop};
+pub use record::{ImpactRecord, Sample, SimResult};
+pub use stepper::{SplitSystem, Stepper};

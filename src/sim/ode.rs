@@ -5,6 +5,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the tableau
 
+use super::stepper::{SplitSystem, Stepper};
 use thiserror::Error;
 
 /// Why an integration stopped early.
@@ -312,11 +313,13 @@ impl Dopri5 {
     }
 
     /// Take one trial step of size h from (t, y0) with k[0] = f(t, y0); fills y1 and k[1..7].
-    fn trial<F, E>(&mut self, f: &mut F, t: f64, y0: &[f64], h: f64) -> Result<(), OdeError>
-    where
-        F: FnMut(f64, &[f64], &mut [f64]) -> Result<(), E>,
-        E: std::fmt::Display,
-    {
+    fn trial<S: SplitSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        y0: &[f64],
+        h: f64,
+    ) -> Result<(), OdeError> {
         let n = self.n;
         let stages: [(f64, &[f64]); 6] = [
             (C2, &[A21]),
@@ -336,10 +339,11 @@ impl Dopri5 {
             }
             let (ks, rest) = self.k.split_at_mut(s + 1);
             let _ = ks;
-            f(t + c * h, &self.ytmp, &mut rest[0]).map_err(|e| OdeError::Rhs {
-                t: t + c * h,
-                reason: e.to_string(),
-            })?;
+            sys.eval(t + c * h, &self.ytmp, &mut rest[0], None)
+                .map_err(|reason| OdeError::Rhs {
+                    t: t + c * h,
+                    reason,
+                })?;
             self.evaluations += 1;
         }
         // The 7th stage was evaluated at y1 (FSAL).
@@ -367,14 +371,15 @@ impl Dopri5 {
 
     /// Integrate `x' = f(t, x)` from `t0` until `t_end` or the first accepted event crossing.
     /// `x` holds the initial state and receives the final one. `observer` sees every
-    /// accepted step (up to the event) with its dense output.
+    /// accepted step (up to the event) with its dense output; returning false stops the
+    /// integration at the end of that step.
     pub fn integrate<F, E, V, O>(
         &mut self,
         f: &mut F,
         t0: f64,
         x: &mut [f64],
         t_end: f64,
-        mut event: Option<&mut V>,
+        event: Option<&mut V>,
         observer: &mut O,
     ) -> Result<(f64, Outcome), OdeError>
     where
@@ -383,16 +388,57 @@ impl Dopri5 {
         V: Event + ?Sized,
         O: FnMut(&DenseStep) -> bool,
     {
+        let mut sys = FnSystem(f);
+        self.integrate_system(&mut sys, t0, x, t_end, event, &mut |s, _| observer(s))
+    }
+}
+
+/// A closure `f(t, x, dx)` as a [`SplitSystem`] with no stiff part.
+struct FnSystem<'f, F>(&'f mut F);
+
+impl<F, E> SplitSystem for FnSystem<'_, F>
+where
+    F: FnMut(f64, &[f64], &mut [f64]) -> Result<(), E>,
+    E: std::fmt::Display,
+{
+    fn eval(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        dx: &mut [f64],
+        _f_stiff: Option<&mut [f64]>,
+    ) -> Result<(), String> {
+        (self.0)(t, x, dx).map_err(|e| e.to_string())
+    }
+    fn solve_stage(&mut self, _t: f64, _c: f64, _x: &mut [f64]) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+impl Stepper for Dopri5 {
+    /// DOPRI5 integrates the whole right-hand side explicitly (the stiff part is not asked
+    /// for, and [`SplitSystem::solve_stage`] is never called).
+    fn integrate_system<S, V, O>(
+        &mut self,
+        sys: &mut S,
+        t0: f64,
+        x: &mut [f64],
+        t_end: f64,
+        mut event: Option<&mut V>,
+        observer: &mut O,
+    ) -> Result<(f64, Outcome), OdeError>
+    where
+        S: SplitSystem + ?Sized,
+        V: Event + ?Sized,
+        O: FnMut(&DenseStep, &mut S) -> bool,
+    {
         let n = self.n;
         assert_eq!(x.len(), n, "state dimension");
         let mut t = t0;
         let mut k0 = std::mem::take(&mut self.k[0]);
-        let r = f(t, x, &mut k0);
+        let r = sys.eval(t, x, &mut k0, None);
         self.k[0] = k0;
-        r.map_err(|e| OdeError::Rhs {
-            t,
-            reason: e.to_string(),
-        })?;
+        r.map_err(|reason| OdeError::Rhs { t, reason })?;
         self.evaluations += 1;
         if self.h <= 0.0 {
             self.h = initial_step(&self.tol, x, &self.k[0]);
@@ -413,7 +459,7 @@ impl Dopri5 {
             if last {
                 h = t_end - t;
             }
-            self.trial(f, t, x, h)?;
+            self.trial(sys, t, x, h)?;
             let err = self.err_norm(x, h);
             let Some(h_next) = control.judge(err, h, t, &self.tol, &mut self.h)? else {
                 self.rejected += 1;
@@ -429,7 +475,7 @@ impl Dopri5 {
                     // Land exactly on the event with a fresh step (5th-order state).
                     let he = te - t;
                     if he > 0.0 {
-                        self.trial(f, t, x, he)?;
+                        self.trial(sys, t, x, he)?;
                     } else {
                         self.y1.copy_from_slice(x);
                     }
@@ -439,7 +485,7 @@ impl Dopri5 {
                         t_full: t1,
                         interp: Interp::Dopri(&self.rc),
                     };
-                    observer(&step);
+                    observer(&step, sys);
                     x.copy_from_slice(&self.y1);
                     if x.iter().any(|v| !v.is_finite()) {
                         return Err(OdeError::NonFinite { t: te });
@@ -454,7 +500,7 @@ impl Dopri5 {
                 t_full: t1,
                 interp: Interp::Dopri(&self.rc),
             };
-            let keep_going = observer(&step);
+            let keep_going = observer(&step, sys);
             x.copy_from_slice(&self.y1);
             if x.iter().any(|v| !v.is_finite()) {
                 return Err(OdeError::NonFinite { t: t1 });
@@ -473,6 +519,10 @@ impl Dopri5 {
             }
         }
         Ok((t, Outcome::Done))
+    }
+
+    fn evaluations(&self) -> usize {
+        self.evaluations
     }
 }
 

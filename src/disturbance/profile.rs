@@ -1,0 +1,293 @@
+//! Scalar time profiles: the shapes a disturbance takes over time.
+
+use super::DisturbanceError;
+use serde::{Deserialize, Serialize};
+
+/// A scalar time profile (multiplies a force direction or a generalised-force vector).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Profile {
+    /// 0 until `start`, linear to `magnitude` at `full`, held to `hold_end`, linear to 0 at `end`.
+    Trapezoid {
+        start: f64,
+        full: f64,
+        hold_end: f64,
+        end: f64,
+        magnitude: f64,
+    },
+    /// 0 until `start`, linear to `magnitude` at `end`, then held.
+    Ramp {
+        start: f64,
+        end: f64,
+        magnitude: f64,
+    },
+    /// `magnitude` from `time` on (a jump).
+    Step { time: f64, magnitude: f64 },
+    /// `magnitude` on `[start, end)` (two jumps).
+    Pulse {
+        start: f64,
+        end: f64,
+        magnitude: f64,
+    },
+    /// `amplitude · sin(2π frequency (t − start) + phase)` from `start` on.
+    Sinusoid {
+        amplitude: f64,
+        frequency: f64,
+        phase: f64,
+        start: f64,
+    },
+    /// The sum of several profiles.
+    Sum { parts: Vec<Profile> },
+}
+
+impl Profile {
+    /// The paper's push: 0 → `magnitude` from 2 s to 3 s, held to 6 s, back to 0 at 7 s.
+    pub fn paper_push(magnitude: f64) -> Self {
+        Profile::Trapezoid {
+            start: 2.0,
+            full: 3.0,
+            hold_end: 6.0,
+            end: 7.0,
+            magnitude,
+        }
+    }
+
+    /// The first time after `t` where the profile or its slope changes abruptly (a corner of
+    /// a trapezoid or ramp, a jump, a sinusoid's start), if any. The integrators stop there
+    /// rather than step across it.
+    pub fn next_breakpoint(&self, t: f64) -> Option<f64> {
+        let first_after = |times: &[f64]| times.iter().copied().filter(|&b| b > t).reduce(f64::min);
+        match self {
+            Profile::Trapezoid {
+                start,
+                full,
+                hold_end,
+                end,
+                ..
+            } => first_after(&[*start, *full, *hold_end, *end]),
+            Profile::Ramp { start, end, .. } | Profile::Pulse { start, end, .. } => {
+                first_after(&[*start, *end])
+            }
+            Profile::Step { time, .. } => first_after(&[*time]),
+            Profile::Sinusoid { start, .. } => first_after(&[*start]),
+            Profile::Sum { parts } => parts
+                .iter()
+                .filter_map(|p| p.next_breakpoint(t))
+                .reduce(f64::min),
+        }
+    }
+
+    /// Value at time t.
+    pub fn value(&self, t: f64) -> f64 {
+        match self {
+            Profile::Trapezoid {
+                start,
+                full,
+                hold_end,
+                end,
+                magnitude,
+            } => {
+                if t <= *start || t >= *end {
+                    0.0
+                } else if t < *full {
+                    magnitude * (t - start) / (full - start)
+                } else if t <= *hold_end {
+                    *magnitude
+                } else {
+                    magnitude * (end - t) / (end - hold_end)
+                }
+            }
+            Profile::Ramp {
+                start,
+                end,
+                magnitude,
+            } => {
+                if t <= *start {
+                    0.0
+                } else if t >= *end {
+                    *magnitude
+                } else {
+                    magnitude * (t - start) / (end - start)
+                }
+            }
+            Profile::Step { time, magnitude } => {
+                if t >= *time {
+                    *magnitude
+                } else {
+                    0.0
+                }
+            }
+            Profile::Pulse {
+                start,
+                end,
+                magnitude,
+            } => {
+                if t >= *start && t < *end {
+                    *magnitude
+                } else {
+                    0.0
+                }
+            }
+            Profile::Sinusoid {
+                amplitude,
+                frequency,
+                phase,
+                start,
+            } => {
+                if t < *start {
+                    0.0
+                } else {
+                    amplitude * (std::f64::consts::TAU * frequency * (t - start) + phase).sin()
+                }
+            }
+            Profile::Sum { parts } => parts.iter().map(|p| p.value(t)).sum(),
+        }
+    }
+
+    /// Time derivative at t (right-sided at kinks; jumps contribute nothing).
+    pub fn rate(&self, t: f64) -> f64 {
+        match self {
+            Profile::Trapezoid {
+                start,
+                full,
+                hold_end,
+                end,
+                magnitude,
+            } => {
+                if t < *start || t >= *end {
+                    0.0
+                } else if t < *full {
+                    magnitude / (full - start)
+                } else if t < *hold_end {
+                    0.0
+                } else {
+                    -magnitude / (end - hold_end)
+                }
+            }
+            Profile::Ramp {
+                start,
+                end,
+                magnitude,
+            } => {
+                if t >= *start && t < *end {
+                    magnitude / (end - start)
+                } else {
+                    0.0
+                }
+            }
+            Profile::Step { .. } | Profile::Pulse { .. } => 0.0,
+            Profile::Sinusoid {
+                amplitude,
+                frequency,
+                phase,
+                start,
+            } => {
+                if t < *start {
+                    0.0
+                } else {
+                    let w = std::f64::consts::TAU * frequency;
+                    amplitude * w * (w * (t - start) + phase).cos()
+                }
+            }
+            Profile::Sum { parts } => parts.iter().map(|p| p.rate(t)).sum(),
+        }
+    }
+
+    /// The interval outside which the profile is zero (`end` may be infinite).
+    pub fn support(&self) -> (f64, f64) {
+        match self {
+            Profile::Trapezoid { start, end, .. } | Profile::Pulse { start, end, .. } => {
+                (*start, *end)
+            }
+            Profile::Ramp { start, .. } | Profile::Sinusoid { start, .. } => {
+                (*start, f64::INFINITY)
+            }
+            Profile::Step { time, .. } => (*time, f64::INFINITY),
+            Profile::Sum { parts } => parts
+                .iter()
+                .map(|p| p.support())
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |a, b| {
+                    (a.0.min(b.0), a.1.max(b.1))
+                }),
+        }
+    }
+
+    /// Times where the profile jumps.
+    pub fn jumps(&self) -> Vec<f64> {
+        match self {
+            Profile::Step { time, magnitude } if *magnitude != 0.0 => vec![*time],
+            Profile::Pulse {
+                start,
+                end,
+                magnitude,
+            } if *magnitude != 0.0 => vec![*start, *end],
+            Profile::Sinusoid {
+                amplitude,
+                phase,
+                start,
+                ..
+            } if amplitude * phase.sin() != 0.0 => vec![*start],
+            Profile::Sum { parts } => parts.iter().flat_map(|p| p.jumps()).collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Check the numbers (finite, ordered times).
+    pub fn validate(&self) -> Result<(), DisturbanceError> {
+        let bad = |s: String| Err(DisturbanceError::Profile(s));
+        let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        match self {
+            Profile::Trapezoid {
+                start,
+                full,
+                hold_end,
+                end,
+                magnitude,
+            } => {
+                if !all_finite(&[*start, *full, *hold_end, *end, *magnitude]) {
+                    return bad("trapezoid: every number must be finite".into());
+                }
+                if !(start < full && full <= hold_end && hold_end < end) {
+                    return bad(format!("trapezoid times must satisfy start < full ≤ hold_end < end, got {start}, {full}, {hold_end}, {end}"));
+                }
+            }
+            Profile::Ramp {
+                start,
+                end,
+                magnitude,
+            }
+            | Profile::Pulse {
+                start,
+                end,
+                magnitude,
+            } => {
+                if !all_finite(&[*start, *end, *magnitude]) || start >= end {
+                    return bad(format!(
+                        "start {start} must be before end {end}, all finite"
+                    ));
+                }
+            }
+            Profile::Step { time, magnitude } => {
+                if !all_finite(&[*time, *magnitude]) {
+                    return bad("step: every number must be finite".into());
+                }
+            }
+            Profile::Sinusoid {
+                amplitude,
+                frequency,
+                phase,
+                start,
+            } => {
+                if !all_finite(&[*amplitude, *frequency, *phase, *start]) || *frequency < 0.0 {
+                    return bad("sinusoid: finite numbers, frequency ≥ 0".into());
+                }
+            }
+            Profile::Sum { parts } => {
+                for p in parts {
+                    p.validate()?;
+                }
+            }
+        }
+        Ok(())
+    }
+}

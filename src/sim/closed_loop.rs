@@ -1,0 +1,359 @@
+//! The closed loop's right-hand side: nominal HZD control, compensation, disturbances, the
+//! plant's dynamics and the observer's flow, in the state `x = [q, q̇, ẽ]` (`ẽ = d̂ − d`, see
+//! [`Observer`]). [`LoopRhs`] is the [`SplitSystem`] the integrators step.
+
+use super::config::{Compensation, LoopConfig};
+use super::ode::Tolerances;
+use super::stepper::SplitSystem;
+use crate::control::{unsaturated_after_dynamics, unsaturated_into, ControlTerms, Controller};
+use crate::disturbance::Disturbances;
+use crate::gait::Gait;
+use crate::model::*;
+use crate::observer::Observer;
+
+/// Everything the closed loop computes at one state.
+#[derive(Debug, Clone, Copy)]
+pub struct LoopEval<const N: usize> {
+    pub qdd: VecN<N>,
+    /// The observer's rate (16), `ż = X⁻¹M⁻¹(h − Bu − d̂)` (zero without an observer).
+    pub zdot: VecN<N>,
+    /// The estimate's rate `d/dt d̂ = ż + X⁻¹q̈` (zero without an observer).
+    pub dhat_dot: VecN<N>,
+    /// Applied torques (first N−1 entries).
+    pub u: VecN<N>,
+    pub d: VecN<N>,
+    pub dhat: VecN<N>,
+    pub terms: ControlTerms<N>,
+}
+
+impl<const N: usize> LoopEval<N> {
+    /// All zeros: a buffer to evaluate into.
+    pub fn zeroed() -> Self {
+        LoopEval {
+            qdd: VecN::<N>::zeros(),
+            zdot: VecN::<N>::zeros(),
+            dhat_dot: VecN::<N>::zeros(),
+            u: VecN::<N>::zeros(),
+            d: VecN::<N>::zeros(),
+            dhat: VecN::<N>::zeros(),
+            terms: ControlTerms::zeroed(),
+        }
+    }
+}
+
+/// The closed loop at `(t, q, q̇, d̂)`: nominal control, compensation, disturbance, dynamics.
+/// `dhat` is the observer's estimate (ignored without an observer); `dist` the disturbances
+/// in their current state.
+#[allow(clippy::too_many_arguments)]
+pub fn closed_loop_eval<const N: usize>(
+    ctrl: &Controller,
+    model: &Model<N>,
+    data: &mut Data<N>,
+    gait: &Gait<N>,
+    cfg: &LoopConfig<N>,
+    dist: &Disturbances<N>,
+    t: f64,
+    q: &VecN<N>,
+    qd: &VecN<N>,
+    dhat: &VecN<N>,
+) -> Result<LoopEval<N>, String> {
+    ClosedLoop::new(ctrl, model, gait, cfg, dist.clone(), 1.0).eval(
+        data,
+        t,
+        q,
+        qd,
+        Observed::Estimate(*dhat),
+    )
+}
+
+/// The observer's part of the state: the estimate itself, or its error `d̂ − d`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Observed<const N: usize> {
+    Estimate(VecN<N>),
+    Error(VecN<N>),
+}
+
+/// The closed loop: controller, model, gait and configuration, with the components that carry
+/// state through a run — the disturbances and the observer.
+#[derive(Clone)]
+pub(crate) struct ClosedLoop<'a, const N: usize> {
+    pub ctrl: &'a Controller,
+    pub model: &'a Model<N>,
+    pub gait: &'a Gait<N>,
+    pub cfg: &'a LoopConfig<N>,
+    pub dist: Disturbances<'a, N>,
+    pub observer: Option<Observer<N>>,
+}
+
+impl<'a, const N: usize> ClosedLoop<'a, N> {
+    /// The loop of `cfg` at the start of a run (the observer's error weighted by
+    /// `observer_weight` in step-size control).
+    pub fn new(
+        ctrl: &'a Controller,
+        model: &'a Model<N>,
+        gait: &'a Gait<N>,
+        cfg: &'a LoopConfig<N>,
+        dist: Disturbances<'a, N>,
+        observer_weight: f64,
+    ) -> Self {
+        let observer = match cfg.compensation {
+            Compensation::Ndob(o) => {
+                Some(Observer::new(o, observer_weight, model, &cfg.disturbances))
+            }
+            _ => None,
+        };
+        ClosedLoop {
+            ctrl,
+            model,
+            gait,
+            cfg,
+            dist,
+            observer,
+        }
+    }
+
+    /// The robot that moves: the plant when it is mismatched, else the controller's model.
+    pub fn plant(&self) -> &'a Model<N> {
+        self.cfg.plant_or(self.model)
+    }
+
+    /// [`ClosedLoop::eval_into`] into a new buffer.
+    pub fn eval(
+        &self,
+        data: &mut Data<N>,
+        t: f64,
+        q: &VecN<N>,
+        qd: &VecN<N>,
+        observed: Observed<N>,
+    ) -> Result<LoopEval<N>, String> {
+        let mut out = LoopEval::zeroed();
+        self.eval_into(data, t, q, qd, observed, None, &mut out)?;
+        Ok(out)
+    }
+
+    /// The closed loop into a reused `out` (the integrator's hot path).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub fn eval_into(
+        &self,
+        data: &mut Data<N>,
+        t: f64,
+        q: &VecN<N>,
+        qd: &VecN<N>,
+        observed: Observed<N>,
+        prepared: Option<&Prepared<N>>,
+        out: &mut LoopEval<N>,
+    ) -> Result<(), String> {
+        let (ctrl, model, gait, cfg) = (self.ctrl, self.model, self.gait, self.cfg);
+        // What the controller and the observer see: the state, or the state plus sensor noise
+        // (sampled once per stage: an implicit stage's solve already did).
+        let noise = match prepared {
+            Some(p) => p.noise,
+            None => cfg.noise.as_ref().map(|n| n.at(t)),
+        };
+        let (qm, qdm) = match noise {
+            Some((nq, nqd)) => (q + nq, qd + nqd),
+            None => (*q, *qd),
+        };
+        if prepared.is_some() {
+            // `data` holds the kinematics and M of the measured q (an implicit stage's solve).
+            nonlinear_effects_after_kinematics(model, data, &qdm);
+            unsaturated_after_dynamics(ctrl, data, gait, &qm, &qdm, &mut out.terms)
+        } else {
+            unsaturated_into(ctrl, model, data, gait, &qm, &qdm, &mut out.terms)
+        }
+        .map_err(|e| e.to_string())?;
+        let c = &out.terms;
+        // The plant's dynamics at the true state: the controller's terms when they are the
+        // same (no mismatch, no noise; `data` then holds the kinematics of q), else its own.
+        let separate = cfg.plant.is_some() || noise.is_some();
+        let (plant_m_inv, plant_h) = if separate {
+            mass_and_nonlinear_effects(self.plant(), data, q, qd);
+            let m_inv = spd_inverse(&data.m).map_err(|e| format!("the plant's {e}"))?;
+            (m_inv, data.h)
+        } else {
+            (c.m_inv, c.h)
+        };
+        let d = self.dist.total(self.plant(), data, t);
+        let (dhat, comp) = match (cfg.compensation, &self.observer) {
+            (Compensation::Ndob(_), Some(o)) => {
+                let e = match observed {
+                    Observed::Estimate(v) => v,
+                    Observed::Error(v) => o.estimate(&v, &d, noise.as_ref().map(|n| &n.1)),
+                };
+                (e, Some(e))
+            }
+            (Compensation::Ideal, _) => (VecN::<N>::zeros(), Some(d)),
+            _ => (VecN::<N>::zeros(), None),
+        };
+        let mut u = c.u;
+        if let Some(w) = comp {
+            u -= c.project(&w);
+        }
+        ctrl.clamp(model, &mut u);
+        let bu = ControlTerms::<N>::actuate(&u);
+        let qdd = plant_m_inv * (bu + d - plant_h);
+        let (zdot, dhat_dot) = match &self.observer {
+            // (16) with the controller's model at the measured state.
+            Some(o) => o.rates(&c.m_inv, &c.h, &bu, &dhat, &qdd),
+            None => (VecN::<N>::zeros(), VecN::<N>::zeros()),
+        };
+        out.qdd = qdd;
+        out.zdot = zdot;
+        out.dhat_dot = dhat_dot;
+        out.u = u;
+        out.d = d;
+        out.dhat = dhat;
+        Ok(())
+    }
+}
+
+/// `(q, q̇, ẽ)` from a state `[q, q̇]` or `[q, q̇, ẽ]` (ẽ = 0 without an observer).
+pub(crate) fn unpack<const N: usize>(x: &[f64]) -> (VecN<N>, VecN<N>, VecN<N>) {
+    let q = VecN::<N>::from_column_slice(&x[..N]);
+    let qd = VecN::<N>::from_column_slice(&x[N..2 * N]);
+    let err = if x.len() == 3 * N {
+        VecN::<N>::from_column_slice(&x[2 * N..])
+    } else {
+        VecN::<N>::zeros()
+    };
+    (q, qd, err)
+}
+
+/// The closed-loop right-hand side in `(q, q̇, ẽ = d̂ − d)`, split for the ARK: the observer's
+/// fast part `f_I = −L(q) ẽ` (zero on q, q̇), everything else explicit.
+pub(crate) struct LoopRhs<'a, const N: usize> {
+    pub lp: ClosedLoop<'a, N>,
+    /// Scratch for the integrator's evaluations and for the monitor between steps.
+    pub data: Data<N>,
+    /// The implicit stage just solved, whose kinematics and `M` (of the measured q) `data`
+    /// then holds for the stage's evaluation.
+    prepared: Option<Prepared<N>>,
+    /// The last evaluation with `f_stiff` (the ARK's step ends), for the fall checks.
+    pub last: Option<(f64, [VecN<N>; 3], LoopEval<N>)>,
+    scratch: LoopEval<N>,
+    /// The end of the current integration segment (a profile breakpoint, a noise sample or the
+    /// end of the run): the disturbances are evaluated there as their limit from the left, so
+    /// that the steps ending there see the slope of the piece they integrate.
+    pub segment_end: f64,
+}
+
+/// What an implicit stage's solve leaves for the stage's evaluation: its time and q, and the
+/// sensor-noise sample it measured q with (`data` holds the kinematics and M of that q).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Prepared<const N: usize> {
+    t: f64,
+    q: VecN<N>,
+    noise: Option<(VecN<N>, VecN<N>)>,
+}
+
+impl<'a, const N: usize> LoopRhs<'a, N> {
+    pub fn new(lp: ClosedLoop<'a, N>) -> Self {
+        LoopRhs {
+            data: Data::new(lp.model),
+            lp,
+            prepared: None,
+            last: None,
+            scratch: LoopEval::zeroed(),
+            segment_end: f64::INFINITY,
+        }
+    }
+
+    /// The time the closed loop is evaluated at: at the segment's end, the float just below it
+    /// (the profiles' pieces are closed on the left).
+    fn clock(&self, t: f64) -> f64 {
+        let end = self.segment_end;
+        if t >= end && end > 0.0 && end.is_finite() {
+            f64::from_bits(end.to_bits() - 1)
+        } else {
+            t
+        }
+    }
+
+    /// The closed loop at a state `(q, q̇, ẽ)` of the run, into a new buffer (scratch `data`).
+    pub fn at(
+        &mut self,
+        t: f64,
+        q: &VecN<N>,
+        qd: &VecN<N>,
+        err: &VecN<N>,
+    ) -> Result<LoopEval<N>, String> {
+        // `data` will no longer hold a stage's kinematics.
+        self.prepared = None;
+        self.lp
+            .eval(&mut self.data, t, q, qd, Observed::Error(*err))
+    }
+}
+
+impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
+    fn eval(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        dx: &mut [f64],
+        f_stiff: Option<&mut [f64]>,
+    ) -> Result<(), String> {
+        let (q, qd, err) = unpack::<N>(x);
+        let t = self.clock(t);
+        let prepared = self.prepared.take().filter(|p| p.t == t && p.q == q);
+        self.lp.eval_into(
+            &mut self.data,
+            t,
+            &q,
+            &qd,
+            Observed::Error(err),
+            prepared.as_ref(),
+            &mut self.scratch,
+        )?;
+        let e = &self.scratch;
+        dx[..N].copy_from_slice(qd.as_slice());
+        dx[N..2 * N].copy_from_slice(e.qdd.as_slice());
+        if dx.len() == 3 * N {
+            // d/dt (d̂ − d) with `data` still holding the kinematics of q.
+            let d_dot = self.lp.dist.total_rate(self.lp.model, &self.data, t, &qd);
+            dx[2 * N..].copy_from_slice((e.dhat_dot - d_dot).as_slice());
+        }
+        if let Some(fs) = f_stiff {
+            fs[..2 * N].fill(0.0);
+            if let Some(o) = &self.lp.observer {
+                fs[2 * N..].copy_from_slice(o.stiff(&e.terms.m_inv, &err).as_slice());
+            }
+            // A step end: the fall checks will look at this state.
+            self.last = Some((t, [q, qd, err], *e));
+        }
+        Ok(())
+    }
+
+    /// The observer's components are held to the accuracy of the velocities they act on
+    /// ([`Observer::error_scale`]).
+    fn error_scale(&self, tol: &Tolerances, x0: &[f64], x1: &[f64], k: usize) -> f64 {
+        match &self.lp.observer {
+            Some(o) if k >= 2 * N => {
+                let v = k - N;
+                o.error_scale(tol.atol + tol.rtol * x0[v].abs().max(x1[v].abs()))
+            }
+            _ => tol.atol + tol.rtol * x0[k].abs().max(x1[k].abs()),
+        }
+    }
+
+    /// The observer's implicit stage ([`Observer::solve_stage`]) with M at the stage's own q
+    /// (final already: f_I is zero on q) as the observer sees it. The kinematics and M stay
+    /// in `data` for the stage's evaluation.
+    fn solve_stage(&mut self, t: f64, c: f64, x: &mut [f64]) -> Result<(), String> {
+        let Some(o) = self.lp.observer else {
+            return Ok(());
+        };
+        let t = self.clock(t);
+        let (q, _, r) = unpack::<N>(x);
+        let noise = self.lp.cfg.noise.as_ref().map(|n| n.at(t));
+        let qm = match noise {
+            Some((nq, _)) => q + nq,
+            None => q,
+        };
+        let m = *crba(self.lp.model, &mut self.data, &qm);
+        self.prepared = Some(Prepared { t, q, noise });
+        let v = o.solve_stage(&m, c, &r).map_err(|e| e.to_string())?;
+        x[2 * N..].copy_from_slice(v.as_slice());
+        Ok(())
+    }
+}

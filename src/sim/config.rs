@@ -1,0 +1,172 @@
+//! What a simulation is asked to do: the closed loop beyond the nominal controller
+//! ([`LoopConfig`]) and the numerical settings ([`SimSettings`]).
+
+use super::noise::SensorNoise;
+use super::ode::Tolerances;
+use crate::disturbance::{Disturbance, DisturbanceError, Onset};
+use crate::model::Model;
+use crate::observer::{JumpMap, Ndob};
+
+/// How the nominal controller is complemented.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Compensation {
+    /// The nominal HZD controller alone.
+    None,
+    /// `u = u_n − Π_d d̂` with the NDOB's estimate (eq. 25).
+    Ndob(Ndob),
+    /// `u = u_n − Π_d d` with the true disturbance: the best any observer could do.
+    Ideal,
+}
+
+/// The closed loop beyond the nominal controller: compensation, disturbances (summed), and
+/// what makes the real robot differ from what the controller knows.
+#[derive(Debug, Clone)]
+pub struct LoopConfig<const N: usize> {
+    pub compensation: Compensation,
+    pub disturbances: Vec<Disturbance<N>>,
+    /// The simulated robot when it differs from the controller's model (model mismatch, e.g.
+    /// from [`Model::with_scaled_link`]); `None`: the controller's model is exact. The plant
+    /// moves, touches the ground and receives the disturbances; the controller and the
+    /// observer compute with their own model.
+    pub plant: Option<Model<N>>,
+    /// Noise on the measured `q`, `q̇` that the controller and observer see.
+    pub noise: Option<SensorNoise<N>>,
+}
+
+impl<const N: usize> LoopConfig<N> {
+    /// One disturbance (or none).
+    pub fn new(compensation: Compensation, disturbance: Option<Disturbance<N>>) -> Self {
+        LoopConfig {
+            compensation,
+            disturbances: disturbance.into_iter().collect(),
+            plant: None,
+            noise: None,
+        }
+    }
+
+    /// Check the profiles, and DH1: with an observer a disturbance may jump only at impacts
+    /// (a phase-timed one may start with a jump when its phase is 0, i.e. at an impact).
+    pub fn validate(&self) -> Result<(), DisturbanceError> {
+        let ndob = matches!(self.compensation, Compensation::Ndob(_));
+        for d in &self.disturbances {
+            let p = d.profile();
+            p.validate()?;
+            if let Onset::Phase { step, phase } = d.onset() {
+                if step == 0 || !(0.0..1.0).contains(&phase) {
+                    return Err(DisturbanceError::Profile(format!(
+                        "onset step {step} phase {phase}: steps count from 1, the phase is in [0, 1)"
+                    )));
+                }
+            }
+            if !ndob {
+                continue;
+            }
+            let at_impact = matches!(d.onset(), Onset::Phase { phase, .. } if phase == 0.0);
+            let mid_step_jump = match d.onset() {
+                Onset::Time => p.jumps().first().copied(),
+                Onset::Phase { .. } => p
+                    .jumps()
+                    .into_iter()
+                    .find(|&t| !(at_impact && t == 0.0))
+                    .or_else(|| (!at_impact && p.value(0.0) != 0.0).then_some(0.0)),
+            };
+            if let Some(t) = mid_step_jump {
+                return Err(DisturbanceError::JumpsMidStep(t));
+            }
+        }
+        if let Compensation::Ndob(o) = self.compensation {
+            if o.jump == JumpMap::ForceReestimate
+                && !self
+                    .disturbances
+                    .iter()
+                    .any(|d| matches!(d, Disturbance::Force { .. }))
+            {
+                return Err(DisturbanceError::Profile(
+                    "the force-re-estimating jump map needs a force disturbance (its point of application)".into(),
+                ));
+            }
+        }
+        if let Some(n) = &self.noise {
+            n.validate().map_err(DisturbanceError::Noise)?;
+        }
+        Ok(())
+    }
+
+    /// The simulated robot: [`LoopConfig::plant`], else the controller's `model`.
+    pub fn plant_or<'a>(&'a self, model: &'a Model<N>) -> &'a Model<N> {
+        self.plant.as_ref().unwrap_or(model)
+    }
+}
+
+impl<const N: usize> Default for LoopConfig<N> {
+    fn default() -> Self {
+        LoopConfig {
+            compensation: Compensation::None,
+            disturbances: Vec::new(),
+            plant: None,
+            noise: None,
+        }
+    }
+}
+
+/// Simulation settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSettings {
+    /// Simulated time, s.
+    pub duration: f64,
+    pub tol: Tolerances,
+    /// Rate of the recorded time series, Hz (from the dense output).
+    pub output_rate: f64,
+    /// A step lasting longer than this many nominal step times means the robot stopped walking.
+    pub step_timeout_factor: f64,
+    /// The hip falling below this fraction of its standing height is a fall.
+    pub hip_min_fraction: f64,
+    /// Largest torso tilt from vertical, rad.
+    pub torso_limit: f64,
+    /// Stop after this many impacts (e.g. 1 for a Poincaré map).
+    pub stop_after_steps: Option<usize>,
+    /// Which integrator steps the swing phases.
+    pub integrator: Integrator,
+    /// With the ARK, the observer's local error `X ẽ` is held to this fraction of the
+    /// velocities' tolerance ([`OBSERVER_ERROR_WEIGHT`] by default): smaller buys accuracy in
+    /// d̂ with evaluations, larger trades it for speed (DOPRI5 weighs all components alike).
+    pub observer_error_weight: f64,
+}
+
+/// The default [`SimSettings::observer_error_weight`]: with the ARK, the observer's local error
+/// `X ẽ` (velocity units) is held to this fraction of the velocities' tolerance. Measured on the paper's push (8 s, rtol 1e-8, against DOPRI5 at
+/// 1e-11): 1 gives 3.1e-7 rad in q and 2.1e-4 N·m in d̂ with 12.3k evaluations, 0.1 gives
+/// 2.1e-7 rad and 5.3e-5 N·m with 14.3k, 0.01 1.4e-7 rad and 9.9e-6 N·m with 21.2k; DOPRI5 at
+/// 1e-8 gives 3.0e-9 rad with 52.2k. (Tighter rtol at weight 1 lands on the same accuracy-cost
+/// curve: the weight only trades accuracy in d̂ against accuracy in q.)
+pub const OBSERVER_ERROR_WEIGHT: f64 = 0.1;
+
+/// The swing-phase integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// DOPRI5 without an observer, the implicit–explicit ARK5(4) with one (its fast decay,
+    /// up to ~3000 s⁻¹ for RABBIT at ε = 0.1, would hold DOPRI5 to ~1 ms steps).
+    #[default]
+    Auto,
+    /// Explicit Dormand–Prince 5(4) for everything.
+    Dopri5,
+    /// Kennedy–Carpenter ARK5(4)8L\[2\]SA, the observer's decay implicit.
+    Ark548,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        SimSettings {
+            duration: 10.0,
+            tol: Tolerances::default(),
+            output_rate: 200.0,
+            step_timeout_factor: 3.0,
+            hip_min_fraction: 0.5,
+            torso_limit: 1.0,
+            stop_after_steps: None,
+            integrator: Integrator::Auto,
+            observer_error_weight: OBSERVER_ERROR_WEIGHT,
+        }
+    }
+}

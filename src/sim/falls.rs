@@ -1,0 +1,396 @@
+//! Falls: what ends a walk, in words and as data ([`Fall`]), and the rules that detect them.
+//!
+//! Every rule that is the sign change of a smooth function of the state — the phase rate
+//! θ̇ = 0, the friction ratio reaching μ, the normal force reaching 0, the hip's height, the
+//! torso's tilt, a frame reaching the ground — is located on the integrator's dense output as
+//! impacts are: the step in which a rule first holds is searched for the instant its margin
+//! crosses zero (bracketing, to 1e-12 s), and the fall and the state reported are those of that
+//! instant. The step timeout is a time and is located exactly.
+
+use super::closed_loop::{unpack, LoopEval, LoopRhs};
+use super::ode::DenseStep;
+use crate::model::*;
+use nalgebra::Vector2;
+use std::fmt;
+
+/// Why a walk ended. [`fmt::Display`] gives the explanation in words; [`Fall::kind`] a stable
+/// machine-readable name.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Fall {
+    /// The phase rate θ̇ reached zero: the robot stopped and would walk backwards.
+    StoppedWalking { theta_dot: f64 },
+    /// A step lasted longer than `factor` × the gait's step time.
+    Timeout {
+        step: usize,
+        lasted: f64,
+        factor: f64,
+        step_time: f64,
+    },
+    /// The stance foot's friction ratio |F_t|/F_n reached μ.
+    Slipped { ratio: f64, mu: f64 },
+    /// The stance foot's normal force reached zero.
+    LiftOff { normal_force: f64 },
+    /// The hip fell below its limit (a fraction of its standing height).
+    HipTooLow { height: f64, limit: f64 },
+    /// The torso tilted beyond its limit from vertical, rad.
+    TorsoTilt { tilt: f64, limit: f64 },
+    /// A frame other than the feet went below the ground.
+    BelowGround { frame: String, depth: f64 },
+    /// The swing foot touched the ground too early in the step (phase `s`), `distance` m
+    /// behind or ahead of the stance foot.
+    Scuff { s: f64, distance: f64, behind: bool },
+    /// With a phase touchdown, θ reached θ⁻ with the swing foot `height` m off the ground.
+    MissedTouchdown { height: f64, tolerance: f64 },
+    /// The impact is not physical (impulse outside the friction cone, pulling ground, …).
+    InvalidImpact { step: usize, problems: Vec<String> },
+    /// The controller or observer could not be evaluated (`when`: "", " at impact", …).
+    Controller { when: &'static str, reason: String },
+    /// The observer's model could not predict an impact (its impact map failed).
+    ObserverImpact { step: usize, reason: String },
+    /// The plant's impact map failed.
+    ImpactMap { reason: String },
+    /// The integration failed (non-finite state, step size underflow, …).
+    Numerical { reason: String },
+}
+
+impl Fall {
+    /// A stable machine-readable name (`summary.json`'s `fall_kind`, a sweep's column).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Fall::StoppedWalking { .. } => "stopped_walking",
+            Fall::Timeout { .. } => "timeout",
+            Fall::Slipped { .. } => "slipped",
+            Fall::LiftOff { .. } => "lift_off",
+            Fall::HipTooLow { .. } => "hip_too_low",
+            Fall::TorsoTilt { .. } => "torso_tilt",
+            Fall::BelowGround { .. } => "below_ground",
+            Fall::Scuff { .. } => "scuff",
+            Fall::MissedTouchdown { .. } => "missed_touchdown",
+            Fall::InvalidImpact { .. } => "invalid_impact",
+            Fall::Controller { .. } => "controller",
+            Fall::ObserverImpact { .. } => "observer_impact",
+            Fall::ImpactMap { .. } => "impact_map",
+            Fall::Numerical { .. } => "numerical",
+        }
+    }
+}
+
+impl fmt::Display for Fall {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Fall::StoppedWalking { theta_dot } => write!(
+                f,
+                "stopped walking: the phase rate θ̇ = {:.4} rad/s reversed",
+                // (Located where it crosses zero: no "-0.0000".)
+                if theta_dot.abs() < 5e-5 { 0.0 } else { *theta_dot }
+            ),
+            Fall::Timeout {
+                step,
+                lasted,
+                factor,
+                step_time,
+            } => write!(
+                f,
+                "stopped walking: step {step} has lasted {lasted:.3} s, over {factor} × the gait's step time {step_time:.3} s"
+            ),
+            Fall::Slipped { ratio, mu } => write!(
+                f,
+                "the stance foot slipped: friction ratio |F_t|/F_n = {ratio:.3} > μ = {mu}"
+            ),
+            Fall::LiftOff { normal_force } => write!(
+                f,
+                "the stance foot lifted off (normal force {normal_force:.2} N)"
+            ),
+            Fall::HipTooLow { height, limit } => write!(
+                f,
+                "hip too low: {height:.3} m above the stance foot (limit {limit:.3} m)"
+            ),
+            Fall::TorsoTilt { tilt, limit } => write!(
+                f,
+                "torso tilted {:.1}° from vertical (limit {:.1}°)",
+                tilt.to_degrees(),
+                limit.to_degrees()
+            ),
+            Fall::BelowGround { frame, depth } => {
+                write!(f, "'{frame}' is {depth:.3} m below the ground")
+            }
+            Fall::Scuff { s, distance, behind } => write!(
+                f,
+                "the swing foot scuffed the ground at s = {s:.3}, {distance:.3} m {} the stance foot",
+                if *behind { "behind" } else { "ahead of" }
+            ),
+            Fall::MissedTouchdown { height, tolerance } => write!(
+                f,
+                "the step reached θ⁻ with the swing foot {:.3} m {} the ground (a phase touchdown needs it within {tolerance} m)",
+                height.abs(),
+                if *height > 0.0 { "above" } else { "below" }
+            ),
+            Fall::InvalidImpact { step, problems } => {
+                write!(f, "impact {step}: {}", problems.join("; "))
+            }
+            Fall::Controller { when, reason } => write!(f, "controller failure{when}: {reason}"),
+            Fall::ObserverImpact { step, reason } => write!(
+                f,
+                "the observer's impact map failed at impact {step}: {reason}"
+            ),
+            Fall::ImpactMap { reason } => {
+                write!(f, "numerical failure in the impact map: {reason}")
+            }
+            Fall::Numerical { reason } => write!(f, "numerical failure: {reason}"),
+        }
+    }
+}
+
+/// A fall rule that is the sign change of a smooth function of the state, in the order they
+/// are checked (the first of several that hold at the same instant names the fall).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Rule {
+    HipTooLow,
+    BelowGround(usize),
+    TorsoTilt,
+    LiftOff,
+    Slipped,
+    StoppedWalking,
+}
+
+/// How deep below the ground a frame may go before it counts, m.
+const GROUND_TOLERANCE: f64 = 1e-6;
+
+/// What the rules read at one state: the closed loop, the stance ground reaction, and (in the
+/// workspace) the plant's kinematics of q.
+struct View {
+    grf: Vector2<f64>,
+    theta_dot: f64,
+}
+
+/// The fall rules of a run.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FallRules {
+    /// The hip's lowest allowed height, m.
+    pub hip_min: f64,
+    pub torso_limit: f64,
+    pub timeout_factor: f64,
+    pub step_time: f64,
+}
+
+impl FallRules {
+    /// The state at `t` (closed loop `pre` if already evaluated there): `Err` if the loop
+    /// cannot be evaluated. Leaves the plant's kinematics of q in `sys.data`.
+    fn view<const N: usize>(
+        &self,
+        sys: &mut LoopRhs<N>,
+        pre: Option<LoopEval<N>>,
+        t: f64,
+        x: &[f64],
+    ) -> Result<View, Fall> {
+        let (q, qd, err) = unpack::<N>(x);
+        let e = match pre {
+            Some(e) => e,
+            None => sys
+                .at(t, &q, &qd, &err)
+                .map_err(|reason| Fall::Controller { when: "", reason })?,
+        };
+        let force = sys.lp.dist.total_force(t);
+        let plant = sys.lp.plant();
+        // (`stance_force` leaves the kinematics of q in `data`.)
+        let grf = stance_force(plant, &mut sys.data, &q, &qd, &e.qdd) - force;
+        Ok(View {
+            grf,
+            theta_dot: sys.lp.gait.theta(&qd),
+        })
+    }
+
+    /// A rule's margin at a state: positive while the rule does not hold.
+    fn margin<const N: usize>(&self, rule: Rule, sys: &LoopRhs<N>, v: &View) -> f64 {
+        let plant = sys.lp.plant();
+        let data = &sys.data;
+        match rule {
+            Rule::HipTooLow => frame_position(plant, data, plant.hip)[1] - self.hip_min,
+            Rule::BelowGround(i) => frame_position(plant, data, i)[1] + GROUND_TOLERANCE,
+            Rule::TorsoTilt => match plant.torso {
+                Some(ti) => self.torso_limit - torso_tilt(plant, data, ti).abs(),
+                None => f64::INFINITY,
+            },
+            Rule::LiftOff => v.grf[1],
+            Rule::Slipped => plant.mu * v.grf[1] - v.grf[0].abs(),
+            Rule::StoppedWalking => v.theta_dot,
+        }
+    }
+
+    /// The rules that hold at a state, in order.
+    fn holding<const N: usize>(&self, sys: &LoopRhs<N>, v: &View) -> Vec<Rule> {
+        let plant = sys.lp.plant();
+        let mut out = Vec::new();
+        let mut push = |r: Rule, holds: bool| {
+            if holds {
+                out.push(r)
+            }
+        };
+        push(Rule::HipTooLow, self.margin(Rule::HipTooLow, sys, v) < 0.0);
+        for i in 0..plant.frames.len() {
+            let foot = i == plant.swing_foot
+                || (plant.frames[i].body == 0 && plant.frames[i].offset.norm() == 0.0);
+            if !foot {
+                push(
+                    Rule::BelowGround(i),
+                    self.margin(Rule::BelowGround(i), sys, v) < 0.0,
+                );
+            }
+        }
+        push(Rule::TorsoTilt, self.margin(Rule::TorsoTilt, sys, v) < 0.0);
+        push(Rule::LiftOff, v.grf[1] <= 0.0);
+        push(Rule::Slipped, self.margin(Rule::Slipped, sys, v) < 0.0);
+        push(Rule::StoppedWalking, v.theta_dot <= 0.0);
+        out
+    }
+
+    /// The fall a rule names, with the values at the state.
+    fn fall<const N: usize>(&self, rule: Rule, sys: &LoopRhs<N>, v: &View) -> Fall {
+        let plant = sys.lp.plant();
+        let data = &sys.data;
+        match rule {
+            Rule::HipTooLow => Fall::HipTooLow {
+                height: frame_position(plant, data, plant.hip)[1],
+                limit: self.hip_min,
+            },
+            Rule::BelowGround(i) => Fall::BelowGround {
+                frame: plant.frames[i].name.clone(),
+                depth: -frame_position(plant, data, i)[1],
+            },
+            Rule::TorsoTilt => Fall::TorsoTilt {
+                tilt: plant.torso.map_or(0.0, |ti| torso_tilt(plant, data, ti)),
+                limit: self.torso_limit,
+            },
+            Rule::LiftOff => Fall::LiftOff {
+                normal_force: v.grf[1],
+            },
+            Rule::Slipped => Fall::Slipped {
+                ratio: v.grf[0].abs() / v.grf[1],
+                mu: plant.mu,
+            },
+            Rule::StoppedWalking => Fall::StoppedWalking {
+                theta_dot: v.theta_dot,
+            },
+        }
+    }
+
+    /// Check an accepted step `[t0, t1]` of step `step` (1-based), begun at `step_start`.
+    /// `Some((t, fall, x))`: the robot fell at `t` in state `x`, located on the dense output.
+    pub fn check<const N: usize>(
+        &self,
+        sys: &mut LoopRhs<N>,
+        s: &DenseStep,
+        buf: &mut [f64],
+        step: usize,
+        step_start: f64,
+    ) -> Option<(f64, Fall, Vec<f64>)> {
+        s.eval(s.t1, buf);
+        let (q, qd, err) = unpack::<N>(buf);
+        // The integrator's evaluation at exactly this state, when it made one.
+        let pre = match sys.last {
+            Some((tc, st, e)) if tc == s.t1 && st == [q, qd, err] => Some(e),
+            _ => None,
+        };
+        let v = match self.view(sys, pre, s.t1, buf) {
+            Ok(v) => v,
+            Err(f) => return Some((s.t1, f, buf.to_vec())),
+        };
+        let holding = self.holding(sys, &v);
+        let t_timeout = step_start + self.timeout_factor * self.step_time;
+        if holding.is_empty() && s.t1 - step_start <= self.timeout_factor * self.step_time {
+            return None;
+        }
+        // The earliest crossing among the rules that hold at the step's end.
+        let mut first: Option<(f64, Option<Rule>)> = None;
+        for &rule in &holding {
+            let te = self.crossing(sys, s, buf, rule);
+            if first.is_none_or(|(tf, _)| te < tf) {
+                first = Some((te, Some(rule)));
+            }
+        }
+        if s.t1 - step_start > self.timeout_factor * self.step_time {
+            let te = t_timeout.max(s.t0);
+            if first.is_none_or(|(tf, _)| te < tf) {
+                first = Some((te, None));
+            }
+        }
+        let (te, rule) = first?;
+        s.eval(te, buf);
+        let fall = match self.view(sys, None, te, buf) {
+            Err(f) => f,
+            Ok(v) => match rule {
+                Some(r) => self.fall(r, sys, &v),
+                None => Fall::Timeout {
+                    step,
+                    lasted: te - step_start,
+                    factor: self.timeout_factor,
+                    step_time: self.step_time,
+                },
+            },
+        };
+        Some((te, fall, buf.to_vec()))
+    }
+
+    /// The instant in `[t0, t1]` where `rule`'s margin crosses zero (it holds at `t1`): the
+    /// end of a bracket narrowed to 1e-12 s by the Illinois method, at which the rule holds.
+    fn crossing<const N: usize>(
+        &self,
+        sys: &mut LoopRhs<N>,
+        s: &DenseStep,
+        buf: &mut [f64],
+        rule: Rule,
+    ) -> f64 {
+        let g = |t: f64, sys: &mut LoopRhs<N>, buf: &mut [f64]| -> f64 {
+            s.eval(t, buf);
+            match self.view(sys, None, t, buf) {
+                Ok(v) => self.margin(rule, sys, &v),
+                // Where the loop cannot be evaluated the robot has fallen.
+                Err(_) => -1.0,
+            }
+        };
+        let (mut a, mut b) = (s.t0, s.t1);
+        let mut ga = g(a, sys, buf);
+        if ga <= 0.0 {
+            return a;
+        }
+        let mut gb = g(b, sys, buf);
+        if gb > 0.0 {
+            // (Held at the end by a strict inequality the margin reads as zero.)
+            return b;
+        }
+        let mut side = 0;
+        for _ in 0..200 {
+            if b - a <= 1e-12 {
+                break;
+            }
+            let mut c = b - gb * (b - a) / (gb - ga);
+            if !(c > a && c < b) {
+                c = 0.5 * (a + b);
+            }
+            let gc = g(c, sys, buf);
+            if gc > 0.0 {
+                a = c;
+                ga = gc;
+                if side == -1 {
+                    gb *= 0.5;
+                }
+                side = -1;
+            } else {
+                b = c;
+                gb = gc;
+                if side == 1 {
+                    ga *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        b
+    }
+}
+
+/// The torso's tilt from vertical, wrapped to (−π, π] (its frame's z axis points along the
+/// torso, upright at q = 0).
+fn torso_tilt<const N: usize>(model: &Model<N>, data: &Data<N>, torso: usize) -> f64 {
+    let a = frame_angle(model, data, torso);
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}

@@ -1,0 +1,157 @@
+//! What a simulation records: the time series at a fixed rate from the dense output
+//! ([`Sample`]), the impacts ([`ImpactRecord`]) and the outcome ([`SimResult`]).
+
+use super::closed_loop::{unpack, LoopRhs};
+use super::falls::Fall;
+use super::ode::DenseStep;
+use crate::model::*;
+use nalgebra::Vector2;
+
+/// One recorded instant.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<const N: usize> {
+    pub t: f64,
+    pub step: usize,
+    pub q: VecN<N>,
+    pub qd: VecN<N>,
+    /// Torques (first N−1 entries).
+    pub u: VecN<N>,
+    /// Outputs and their rates (first N−1 entries).
+    pub y: VecN<N>,
+    pub y_dot: VecN<N>,
+    pub theta: f64,
+    pub theta_dot: f64,
+    /// Stance ground reaction `[F_t, F_n]`.
+    pub grf: Vector2<f64>,
+    /// Hip position in the world, x from the start.
+    pub hip: Vector2<f64>,
+    /// True generalised disturbance d, the estimate d̂ (zero without an observer), and the
+    /// applied force (world frame) of a force disturbance.
+    pub d: VecN<N>,
+    pub dhat: VecN<N>,
+    pub force: Vector2<f64>,
+}
+
+/// One impact.
+#[derive(Debug, Clone, Copy)]
+pub struct ImpactRecord<const N: usize> {
+    pub t: f64,
+    /// Index of the step that ended.
+    pub step: usize,
+    pub q_minus: VecN<N>,
+    pub qd_minus: VecN<N>,
+    pub q_plus: VecN<N>,
+    pub qd_plus: VecN<N>,
+    pub impulse: Vector2<f64>,
+    pub step_length: f64,
+    pub step_time: f64,
+    pub theta_dot_minus: f64,
+    /// d and d̂ just before and just after the impact (after relabelling).
+    pub d_minus: VecN<N>,
+    pub d_plus: VecN<N>,
+    pub dhat_minus: VecN<N>,
+    pub dhat_plus: VecN<N>,
+}
+
+/// The outcome of a simulation.
+#[derive(Debug, Clone)]
+pub struct SimResult<const N: usize> {
+    pub samples: Vec<Sample<N>>,
+    pub impacts: Vec<ImpactRecord<N>>,
+    pub fell: bool,
+    /// When the robot fell, located to 1e-9 s (see [`Fall`]).
+    pub fall_time: Option<f64>,
+    /// Why, in words (`fall`'s [`Display`](std::fmt::Display)).
+    pub fall_reason: Option<String>,
+    /// Why, as data.
+    pub fall: Option<Fall>,
+    /// Simulated time reached.
+    pub t_end: f64,
+    pub steps: usize,
+    /// Forward hip travel, m.
+    pub distance: f64,
+    pub average_speed: f64,
+    pub rhs_evaluations: usize,
+    /// When each disturbance's profile clock started (`None`: its onset was never reached).
+    pub onsets: Vec<Option<f64>>,
+    /// State at the end: after the last impact's relabelling if the run stopped on an impact,
+    /// at the located instant if it fell.
+    pub final_q: VecN<N>,
+    pub final_qd: VecN<N>,
+    /// The observer's estimate d̂ at the end, as the controller saw it (with the sensor noise
+    /// of that instant); `None` without an observer or where the loop cannot be evaluated.
+    pub final_dhat: Option<VecN<N>>,
+}
+
+/// Samples the run at a fixed rate from each accepted step's dense output.
+pub(crate) struct Recorder<const N: usize> {
+    next_out: f64,
+    dt_out: f64,
+    duration: f64,
+    /// The hip's starting x (world), subtracted from the recorded hip positions.
+    hip_x0: f64,
+    pub samples: Vec<Sample<N>>,
+}
+
+impl<const N: usize> Recorder<N> {
+    /// Every `1/rate` s from 0 to `duration` (nothing if `rate` is 0).
+    pub fn new(rate: f64, duration: f64, hip_x0: f64) -> Self {
+        let dt_out = if rate > 0.0 {
+            1.0 / rate
+        } else {
+            f64::INFINITY
+        };
+        Recorder {
+            next_out: if dt_out.is_finite() {
+                0.0
+            } else {
+                f64::INFINITY
+            },
+            dt_out,
+            duration,
+            hip_x0,
+            samples: Vec::new(),
+        }
+    }
+
+    /// Record the output instants of step `s` up to `t_max` (its end, or a fall in it), during
+    /// step `step` whose stance foot is `foot_x` m from the start.
+    pub fn record(
+        &mut self,
+        sys: &mut LoopRhs<N>,
+        s: &DenseStep,
+        t_max: f64,
+        buf: &mut [f64],
+        step: usize,
+        foot_x: f64,
+    ) {
+        while self.next_out <= t_max + 1e-12 && self.next_out <= self.duration + 1e-12 {
+            let t = self.next_out;
+            s.eval(t.min(t_max), buf);
+            let (q, qd, err) = unpack::<N>(buf);
+            if let Ok(e) = sys.at(t, &q, &qd, &err) {
+                let force = sys.lp.dist.total_force(t);
+                let plant = sys.lp.plant();
+                let grf = stance_force(plant, &mut sys.data, &q, &qd, &e.qdd) - force;
+                let hip = frame_position(plant, &sys.data, plant.hip);
+                self.samples.push(Sample {
+                    t,
+                    step,
+                    q,
+                    qd,
+                    u: e.u,
+                    y: e.terms.outputs.y,
+                    y_dot: e.terms.outputs.y_dot,
+                    theta: e.terms.outputs.theta,
+                    theta_dot: e.terms.outputs.theta_dot,
+                    grf,
+                    hip: Vector2::new(foot_x + hip[0] - self.hip_x0, hip[1]),
+                    d: e.d,
+                    dhat: e.dhat,
+                    force,
+                });
+            }
+            self.next_out += self.dt_out;
+        }
+    }
+}

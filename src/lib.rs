@@ -13,7 +13,10 @@ pub mod gait;
 pub mod linalg;
 pub mod model;
 pub mod observer;
+#[cfg(feature = "experiments")]
 pub mod output;
+#[cfg(feature = "experiments")]
 pub mod scenario;
 pub mod sim;
+#[cfg(feature = "experiments")]
 pub mod sweep;

@@ -8,6 +8,7 @@ use crate::model::{crba, mass_and_nonlinear_effects, spd_inverse, Data, Model, V
 use crate::observer::{nu2_over_gait, JumpMap, Ndob, ObserverError};
 use crate::output::RunSummary;
 use crate::sim::{simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings};
+use rayon::prelude::*;
 use serde::Serialize;
 use thiserror::Error;
 
@@ -201,9 +202,10 @@ pub fn run_paper<const N: usize>(
         cfg.validate()?;
     }
     // The runs are independent: simulate them on all cores.
-    let results = par_map(&cfgs, |(_, cfg)| {
-        simulate_loop(model, gait, &ctrl, cfg, &q0, &qd0, &settings, zd.step_time)
-    });
+    let results: Vec<_> = cfgs
+        .par_iter()
+        .map(|(_, cfg)| simulate_loop(model, gait, &ctrl, cfg, &q0, &qd0, &settings, zd.step_time))
+        .collect();
     for ((name, cfg), r) in cfgs.iter().zip(results) {
         if let Compensation::Ndob(_) = cfg.compensation {
             for i in &r.impacts {
@@ -273,9 +275,10 @@ pub fn compare_jump_maps<const N: usize>(
         });
     }
     let (q0, qd0) = zd.orbit_start();
-    let results = par_map(&cfgs, |cfg| {
-        simulate_loop(model, gait, &ctrl, cfg, &q0, &qd0, &settings, zd.step_time)
-    });
+    let results: Vec<_> = cfgs
+        .par_iter()
+        .map(|cfg| simulate_loop(model, gait, &ctrl, cfg, &q0, &qd0, &settings, zd.step_time))
+        .collect();
     for (jump, r) in jumps.into_iter().zip(results) {
         let during: Vec<f64> = r
             .impacts
@@ -309,34 +312,4 @@ pub fn compare_jump_maps<const N: usize>(
         });
     }
     Ok(out)
-}
-
-/// Map `f` over `items` on all available cores (std threads), keeping the order.
-pub fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    let threads = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
-        .min(items.len())
-        .max(1);
-    let f = &f;
-    std::thread::scope(|sc| {
-        let handles: Vec<_> = (0..threads)
-            .map(|k| {
-                sc.spawn(move || {
-                    items
-                        .iter()
-                        .enumerate()
-                        .filter(|(i, _)| i % threads == k)
-                        .map(|(i, x)| (i, f(x)))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        let mut all: Vec<(usize, R)> = handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("worker thread"))
-            .collect();
-        all.sort_by_key(|(i, _)| *i);
-        all.into_iter().map(|(_, r)| r).collect()
-    })
 }

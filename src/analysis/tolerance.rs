@@ -8,6 +8,7 @@ use crate::gait::{analyze, Gait};
 use crate::model::Model;
 use crate::observer::{nu2_over_gait, JumpMap, Ndob};
 use crate::sim::{simulate_loop, Compensation, LoopConfig, SimSettings};
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// Which compensation a tolerance is computed for.
@@ -124,9 +125,10 @@ pub fn tolerance_table<const N: usize>(
             }
         }
     }
-    let results = super::paper::par_map(&jobs, |&(e, s, d)| {
-        push_limit(model, gait, e, s, d, tol, max)
-    });
+    let results: Vec<_> = jobs
+        .par_iter()
+        .map(|&(e, s, d)| push_limit(model, gait, e, s, d, tol, max))
+        .collect();
     let mut rows = Vec::new();
     for (k, pair) in results.chunks(2).enumerate() {
         let (e, s, _) = jobs[2 * k];

@@ -3,7 +3,7 @@
 use divan::black_box;
 use hzd_ndob::control::Controller;
 use hzd_ndob::gait::design::{design, DesignSettings};
-use hzd_ndob::gait::start::rabbit_start;
+use hzd_ndob::gait::start::five_link_start;
 use hzd_ndob::gait::{analyze, builtin, Gait, GaitFile};
 use hzd_ndob::model::*;
 use hzd_ndob::sim::{simulate, SimSettings};
@@ -30,7 +30,7 @@ fn shipped(m: &Model<5>) -> Gait<5> {
 #[divan::bench(sample_count = 5)]
 fn design_rabbit_efficient() {
     let m = rabbit();
-    let start = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let start = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
     black_box(design(&m, &start, &DesignSettings::default()).unwrap());
 }
 
@@ -38,7 +38,7 @@ fn design_rabbit_efficient() {
 #[divan::bench(sample_count = 5)]
 fn design_rabbit_push_aware() {
     let m = rabbit();
-    let start = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let start = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
     let s = DesignSettings {
         min_sustained_push: Some(10.0),
         ..DesignSettings::default()

@@ -4,7 +4,7 @@
 
 use hzd_ndob::control::Controller;
 use hzd_ndob::gait::design::{design, DesignSettings};
-use hzd_ndob::gait::start::rabbit_start;
+use hzd_ndob::gait::start::five_link_start;
 use hzd_ndob::gait::{analyze, invariance_defect};
 use hzd_ndob::model::AnyModel;
 use hzd_ndob::sim::{simulate, SimSettings};
@@ -13,7 +13,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let AnyModel::N5(m) = AnyModel::load("rabbit")? else {
         return Err("RABBIT has five joints".into());
     };
-    let start = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5)?;
+    let start = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5)?;
     let r = design(
         &m,
         &start,

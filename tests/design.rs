@@ -5,13 +5,13 @@ use common::*;
 use hzd_ndob::analysis::poincare::{analyze_poincare, orbit_state};
 use hzd_ndob::control::Controller;
 use hzd_ndob::gait::design::*;
-use hzd_ndob::gait::start::rabbit_start;
+use hzd_ndob::gait::start::five_link_start;
 use hzd_ndob::gait::*;
 
 #[test]
 fn designed_rabbit_gait_meets_every_constraint() {
     let m = rabbit();
-    let start = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let start = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
     let s = DesignSettings::default();
     let (m0, _) = check(&m, &start, &s).unwrap();
     let r = design(&m, &start, &s).unwrap();
@@ -39,7 +39,7 @@ fn designed_rabbit_gait_meets_every_constraint() {
 #[test]
 fn push_aware_design_survives_its_sustained_push() {
     let m = rabbit();
-    let start = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let start = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
     let s = DesignSettings {
         min_sustained_push: Some(10.0),
         ..DesignSettings::default()
@@ -58,7 +58,7 @@ fn push_aware_design_survives_its_sustained_push() {
 #[test]
 fn full_order_poincare_map_is_stable_and_tends_to_the_restricted_map() {
     let m = rabbit();
-    let g = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let g = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
     let zd = analyze(&m, &g, 0.0).unwrap();
     let x0 = orbit_state(&zd);
     let slow = analyze_poincare(

@@ -3,13 +3,13 @@
 mod common;
 use approx::assert_relative_eq;
 use common::*;
-use hzd_ndob::gait::start::{rabbit_start, three_link_start};
+use hzd_ndob::gait::start::{five_link_start, three_link_start};
 use hzd_ndob::gait::*;
 use hzd_ndob::model::*;
 
 fn gait() -> (Model<5>, Gait<5>) {
     let m = rabbit();
-    let g = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let g = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
     (m, g)
 }
 

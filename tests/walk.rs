@@ -3,7 +3,7 @@
 mod common;
 use common::*;
 use hzd_ndob::control::Controller;
-use hzd_ndob::gait::start::rabbit_start;
+use hzd_ndob::gait::start::five_link_start;
 use hzd_ndob::gait::*;
 use hzd_ndob::model::*;
 use hzd_ndob::sim::ode::Tolerances;
@@ -11,7 +11,7 @@ use hzd_ndob::sim::*;
 
 fn setup() -> (Model<5>, Gait<5>, ZeroDynamics<5>) {
     let m = rabbit();
-    let g = rabbit_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let g = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
     let zd = analyze(&m, &g, 0.0).unwrap();
     assert!(zd.exists);
     (m, g, zd)

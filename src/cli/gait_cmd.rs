@@ -5,7 +5,7 @@ use clap::{Args, Subcommand};
 use hzd_ndob::analysis::poincare::{analyze_poincare, orbit_state};
 use hzd_ndob::control::Controller;
 use hzd_ndob::gait::design::{check, design, sustained_push_limit, DesignSettings};
-use hzd_ndob::gait::start::{rabbit_start, three_link_start};
+use hzd_ndob::gait::start::first_gait;
 use hzd_ndob::gait::*;
 use hzd_ndob::model::*;
 use hzd_ndob::with_model;
@@ -94,27 +94,7 @@ fn start_gait<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<Gait<N>> {
         let (f, path) = super::load_gait_file(p)?;
         return Ok(f.to_gait(m, &path)?);
     }
-    let any: Box<dyn std::any::Any> = match N {
-        5 if m.name == "rabbit" => {
-            let AnyModel::N5(r) = AnyModel::load("rabbit")? else {
-                unreachable!()
-            };
-            Box::new(rabbit_start(&r, 0.2, 0.1, 0.15, 0.4, a.degree)?)
-        }
-        3 if m.name == "three-link" => {
-            let AnyModel::N3(t) = AnyModel::load("three-link")? else {
-                unreachable!()
-            };
-            Box::new(three_link_start(&t, 0.2, 0.2, a.degree)?)
-        }
-        _ => bail!(
-            "no built-in starting gait for model '{}': give one with --start <gait.toml>",
-            m.name
-        ),
-    };
-    any.downcast::<Gait<N>>()
-        .map(|g| *g)
-        .map_err(|_| anyhow::anyhow!("internal: starting gait size"))
+    Ok(first_gait(m, a.degree)?)
 }
 
 fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {

@@ -43,6 +43,8 @@ pub enum GaitError {
     Workspace { theta: f64, reason: String },
     #[error("numerical failure: {0}")]
     Numerical(String),
+    #[error("no starting gait for a model with {joints} joints (there is one for the five-link knee walker's layout, as RABBIT's, and the three-link walker's): give one with --start <gait.toml>")]
+    NoStartingGait { joints: usize },
 }
 
 /// A gait for a model with N joints.

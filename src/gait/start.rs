@@ -1,7 +1,27 @@
-//! Starting gaits: built from a pre-impact posture by interpolation, made invariant.
+//! Starting gaits: built from a pre-impact posture by interpolation, made invariant. They depend
+//! on a model's joint layout, not on its name: [`first_gait`] gives one for any model with the
+//! layout of RABBIT (five joints: pivot, stance knee, stance hip, swing hip, swing knee) or of the
+//! three-link walker (pivot, two hips), whatever its dimensions and masses.
 
 use super::{impose_invariance, Gait, GaitError};
 use crate::model::{relabel, swing_foot, Data, Model, VecN};
+use std::any::Any;
+
+/// A hybrid-invariant starting gait for `model` (e.g. for [`design`](super::design)), from a
+/// layout's default posture: [`five_link_start`] for five joints, [`three_link_start`] for three.
+pub fn first_gait<const N: usize>(model: &Model<N>, degree: usize) -> Result<Gait<N>, GaitError> {
+    let m: &dyn Any = model;
+    let g: Box<dyn Any> = if let Some(m5) = m.downcast_ref::<Model<5>>() {
+        Box::new(five_link_start(m5, 0.2, 0.1, 0.15, 0.4, degree)?)
+    } else if let Some(m3) = m.downcast_ref::<Model<3>>() {
+        Box::new(three_link_start(m3, 0.2, 0.2, degree)?)
+    } else {
+        return Err(GaitError::NoStartingGait { joints: N });
+    };
+    Ok(*g
+        .downcast::<Gait<N>>()
+        .expect("the gait has the model's dimension"))
+}
 
 /// A gait that moves the outputs `H0 q` linearly from the post-impact posture `Δ_q q⁻` to the
 /// pre-impact posture `q⁻`, plus `bump · sin(π s)` (e.g. a swing-knee bend for clearance),
@@ -72,23 +92,25 @@ pub fn touch_down<const N: usize>(
     }
 }
 
-/// The default coordinates of a built-in model: `H0 = [0 I]` and `θ = c0 q`
-/// (RABBIT: the virtual stance-leg angle `q_pivot + q_knee/2`; three-link: the stance-leg angle).
-pub fn default_coordinates(nq: usize, name: &str) -> (Vec<Vec<f64>>, Vec<f64>) {
+/// The default coordinates of a joint layout: `H0 = [0 I]` and `θ = c0 q` (five joints, as
+/// RABBIT: the virtual stance-leg angle `q_pivot + q_knee/2`; otherwise the pivot angle, for the
+/// three-link walker the stance-leg angle).
+pub fn default_coordinates(nq: usize) -> (Vec<Vec<f64>>, Vec<f64>) {
     let h0 = (1..nq)
         .map(|i| (0..nq).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
         .collect();
     let mut c0 = vec![0.0; nq];
     c0[0] = 1.0;
-    if name == "rabbit" {
+    if nq == 5 {
         c0[1] = 0.5;
     }
     (h0, c0)
 }
 
-/// A walking RABBIT gait from a few posture parameters: half the step angle `phi`, torso lean
-/// `lean` (forward positive), knee bend at impact `knee`, swing-knee bend at mid-step `swing`.
-pub fn rabbit_start(
+/// A walking gait for a five-link knee walker (RABBIT's layout) from a few posture parameters:
+/// half the step angle `phi`, torso lean `lean` (forward positive), knee bend at impact `knee`,
+/// swing-knee bend at mid-step `swing`.
+pub fn five_link_start(
     model: &Model<5>,
     phi: f64,
     lean: f64,
@@ -100,7 +122,7 @@ pub fn rabbit_start(
     let q1 = -knee;
     let mut q = VecN::<5>::from_column_slice(&[q0, q1, lean - q0 - q1, -lean - phi, knee]);
     touch_down(model, &mut q, 3)?;
-    let (h0, c0) = default_coordinates(5, "rabbit");
+    let (h0, c0) = default_coordinates(5);
     from_pre_impact(
         model,
         &h0,
@@ -120,6 +142,6 @@ pub fn three_link_start(
 ) -> Result<Gait<3>, GaitError> {
     let mut q = VecN::<3>::from_column_slice(&[phi, lean - phi, -lean - phi]);
     touch_down(model, &mut q, 2)?;
-    let (h0, c0) = default_coordinates(3, "three-link");
+    let (h0, c0) = default_coordinates(3);
     from_pre_impact(model, &h0, &c0, &q, degree, &[0.0, 0.0])
 }

@@ -259,6 +259,19 @@ impl<'a, const N: usize> LoopRhs<'a, N> {
         }
     }
 
+    /// The state `[q, q̇]` at the start of a run, with an observer `[q, q̇, ẽ]` where
+    /// `ẽ(0) = −d(0, q0)`: the estimate starts at `d̂(0) = 0`.
+    pub fn initial_state(&mut self, q0: &VecN<N>, qd0: &VecN<N>) -> Vec<f64> {
+        let mut x = [q0.as_slice(), qd0.as_slice()].concat();
+        if let Some(o) = &self.lp.observer {
+            let plant = self.lp.plant();
+            forward_kinematics(plant, &mut self.data, q0);
+            let d0 = self.lp.dist.total(plant, &self.data, 0.0);
+            x.extend_from_slice(o.initial_error(&d0).as_slice());
+        }
+        x
+    }
+
     /// The time the closed loop is evaluated at: at the segment's end, the float just below it
     /// (the profiles' pieces are closed on the left).
     fn clock(&self, t: f64) -> f64 {

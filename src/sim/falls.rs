@@ -8,7 +8,9 @@
 //! instant. The step timeout is a time and is located exactly.
 
 use super::closed_loop::{unpack, LoopEval, LoopRhs};
+use super::config::SimSettings;
 use super::ode::DenseStep;
+use super::record::hip_position;
 use crate::model::*;
 use nalgebra::Vector2;
 use std::fmt;
@@ -174,6 +176,17 @@ pub(crate) struct FallRules {
 }
 
 impl FallRules {
+    /// The rules of `settings` for `plant`, whose gait takes `step_time` per step.
+    pub fn new<const N: usize>(settings: &SimSettings, plant: &Model<N>, step_time: f64) -> Self {
+        let stand = hip_position(plant, &mut Data::new(plant), &VecN::zeros())[1];
+        FallRules {
+            hip_min: settings.hip_min_fraction * stand,
+            torso_limit: settings.torso_limit,
+            timeout_factor: settings.step_timeout_factor,
+            step_time,
+        }
+    }
+
     /// The state at `t` (closed loop `pre` if already evaluated there): `Err` if the loop
     /// cannot be evaluated. Leaves the plant's kinematics of q in `sys.data`.
     fn view<const N: usize>(

@@ -5,11 +5,11 @@
 //! orchestrates them.
 
 use super::ark::Ark548;
-use super::closed_loop::{unpack, ClosedLoop, LoopRhs};
+use super::closed_loop::{ClosedLoop, LoopRhs};
 use super::config::{Integrator, LoopConfig, SimSettings};
 use super::falls::{Fall, FallRules};
-use super::ode::{DenseStep, Dopri5, OdeError, Outcome};
-use super::record::{Recorder, SimResult};
+use super::ode::{DenseStep, Dopri5, Outcome};
+use super::record::{hip_position, Recorder, SimResult};
 use super::stepper::Stepper;
 use super::touchdown::{jump, SwitchingSurface, Walk};
 use crate::control::Controller;
@@ -28,17 +28,8 @@ pub fn simulate<const N: usize>(
     settings: &SimSettings,
     nominal_step_time: f64,
 ) -> SimResult<N> {
-    let cfg = LoopConfig::default();
-    simulate_loop(
-        model,
-        gait,
-        ctrl,
-        &cfg,
-        q0,
-        qd0,
-        settings,
-        nominal_step_time,
-    )
+    let (cfg, t_step) = (LoopConfig::default(), nominal_step_time);
+    simulate_loop(model, gait, ctrl, &cfg, q0, qd0, settings, t_step)
 }
 
 /// Simulate walking with a compensation (NDOB, ideal) and disturbances. The observer starts at
@@ -55,29 +46,16 @@ pub fn simulate_loop<const N: usize>(
     settings: &SimSettings,
     nominal_step_time: f64,
 ) -> SimResult<N> {
-    let plant = cfg.plant_or(model);
-    let dist = Disturbances::start(&cfg.disturbances, plant);
+    let dist = Disturbances::start(&cfg.disturbances, cfg.plant_or(model));
     let lp = ClosedLoop::new(ctrl, model, gait, cfg, dist, settings.observer_error_weight);
-    let observed = lp.observer.is_some();
-    let mut sys = LoopRhs::new(lp);
-    // [q, q̇] and, with an observer, its error ẽ(0) = −d(0, q0) (d̂(0) = 0).
-    let mut x = [q0.as_slice(), qd0.as_slice()].concat();
-    if let Some(o) = &sys.lp.observer {
-        forward_kinematics(plant, &mut sys.data, q0);
-        let d0 = sys.lp.dist.total(plant, &sys.data, 0.0);
-        x.extend_from_slice(o.initial_error(&d0).as_slice());
-    }
     let use_ark = match settings.integrator {
-        Integrator::Auto => observed,
+        Integrator::Auto => lp.observer.is_some(),
         Integrator::Dopri5 => false,
         Integrator::Ark548 => true,
     };
-    let rules = FallRules {
-        hip_min: settings.hip_min_fraction * hip_position(plant, &mut sys.data, &VecN::zeros())[1],
-        torso_limit: settings.torso_limit,
-        timeout_factor: settings.step_timeout_factor,
-        step_time: nominal_step_time,
-    };
+    let rules = FallRules::new(settings, cfg.plant_or(model), nominal_step_time);
+    let mut sys = LoopRhs::new(lp);
+    let x = sys.initial_state(q0, qd0);
     if use_ark {
         let mut a = Ark548::new(x.len(), settings.tol);
         a.second_order = N;
@@ -100,14 +78,8 @@ fn run<S: Stepper, const N: usize>(
 ) -> SimResult<N> {
     let (gait, plant) = (sys.lp.gait, sys.lp.plant());
     let q0 = VecN::<N>::from_column_slice(&x[..N]);
-    let hip_x0 = hip_position(plant, &mut sys.data, &q0)[0];
-    let mut rec = Recorder::new(settings.output_rate, settings.duration, hip_x0);
-    let mut surface = SwitchingSurface {
-        model: plant,
-        gait,
-        data: Data::new(plant),
-        onset_theta: None,
-    };
+    let mut rec = Recorder::new(settings, hip_position(plant, &mut sys.data, &q0)[0]);
+    let mut surface = SwitchingSurface::new(plant, gait);
     let mut walk = Walk::<N>::default();
     let mut fall: Option<(f64, Fall)> = None;
     let mut buf = vec![0.0; x.len()];
@@ -139,18 +111,9 @@ fn run<S: Stepper, const N: usize>(
         );
         match res {
             Err(e) => {
-                t = match &e {
-                    OdeError::Rhs { t, .. }
-                    | OdeError::NonFinite { t }
-                    | OdeError::StepTooSmall { t, .. } => *t,
-                    OdeError::TooManySteps(_) => t,
-                };
-                fall = Some((
-                    t,
-                    Fall::Numerical {
-                        reason: e.to_string(),
-                    },
-                ));
+                t = e.time().unwrap_or(t);
+                let reason = e.to_string();
+                fall = Some((t, Fall::Numerical { reason }));
             }
             Ok((te, outcome)) => {
                 t = te;
@@ -179,57 +142,5 @@ fn run<S: Stepper, const N: usize>(
             }
         }
     }
-    finish(sys, walk, rec, fall, &x, t, hip_x0, stepper.evaluations())
-}
-
-/// The hip's position (world) at `q` on `model`.
-fn hip_position<const N: usize>(
-    model: &Model<N>,
-    data: &mut Data<N>,
-    q: &VecN<N>,
-) -> nalgebra::Vector2<f64> {
-    forward_kinematics(model, data, q);
-    frame_position(model, data, model.hip)
-}
-
-/// The outcome of a run that ended at `t` in state `x`.
-#[allow(clippy::too_many_arguments)]
-fn finish<const N: usize>(
-    mut sys: LoopRhs<N>,
-    walk: Walk<N>,
-    rec: Recorder<N>,
-    fall: Option<(f64, Fall)>,
-    x: &[f64],
-    t: f64,
-    hip_x0: f64,
-    rhs_evaluations: usize,
-) -> SimResult<N> {
-    let (final_q, final_qd, final_err) = unpack::<N>(x);
-    // The estimate the observer holds at the end (measured, as the controller used it).
-    let final_dhat = (sys.lp.observer.is_some())
-        .then(|| {
-            sys.at(t, &final_q, &final_qd, &final_err)
-                .ok()
-                .map(|e| e.dhat)
-        })
-        .flatten();
-    let plant = sys.lp.plant();
-    let distance = walk.foot_x + hip_position(plant, &mut sys.data, &final_q)[0] - hip_x0;
-    SimResult {
-        final_q,
-        final_qd,
-        final_dhat,
-        samples: rec.samples,
-        impacts: walk.impacts,
-        fell: fall.is_some(),
-        fall_time: fall.as_ref().map(|f| f.0),
-        fall_reason: fall.as_ref().map(|f| f.1.to_string()),
-        fall: fall.map(|f| f.1),
-        t_end: t,
-        steps: walk.step,
-        distance,
-        average_speed: if t > 0.0 { distance / t } else { 0.0 },
-        onsets: sys.lp.dist.onsets(),
-        rhs_evaluations,
-    }
+    rec.finish(sys, walk, fall, &x, t, stepper.evaluations())
 }

@@ -21,6 +21,18 @@ pub enum OdeError {
     TooManySteps(usize),
 }
 
+impl OdeError {
+    /// When it happened, if the error knows.
+    pub fn time(&self) -> Option<f64> {
+        match self {
+            OdeError::Rhs { t, .. }
+            | OdeError::NonFinite { t }
+            | OdeError::StepTooSmall { t, .. } => Some(*t),
+            OdeError::TooManySteps(_) => None,
+        }
+    }
+}
+
 /// Which sign changes of an event function count.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Direction {

@@ -2,8 +2,10 @@
 //! ([`Sample`]), the impacts ([`ImpactRecord`]) and the outcome ([`SimResult`]).
 
 use super::closed_loop::{unpack, LoopRhs};
+use super::config::SimSettings;
 use super::falls::Fall;
 use super::ode::DenseStep;
+use super::touchdown::Walk;
 use crate::model::*;
 use nalgebra::Vector2;
 
@@ -94,8 +96,10 @@ pub(crate) struct Recorder<const N: usize> {
 }
 
 impl<const N: usize> Recorder<N> {
-    /// Every `1/rate` s from 0 to `duration` (nothing if `rate` is 0).
-    pub fn new(rate: f64, duration: f64, hip_x0: f64) -> Self {
+    /// Every `1/output_rate` s from 0 to the run's duration (nothing if the rate is 0), hip
+    /// positions from `hip_x0`.
+    pub fn new(settings: &SimSettings, hip_x0: f64) -> Self {
+        let rate = settings.output_rate;
         let dt_out = if rate > 0.0 {
             1.0 / rate
         } else {
@@ -108,7 +112,7 @@ impl<const N: usize> Recorder<N> {
                 f64::INFINITY
             },
             dt_out,
-            duration,
+            duration: settings.duration,
             hip_x0,
             samples: Vec::new(),
         }
@@ -154,4 +158,54 @@ impl<const N: usize> Recorder<N> {
             self.next_out += self.dt_out;
         }
     }
+
+    /// The outcome of a run that ended at `t` in state `x` (after `fall`, if it fell).
+    pub fn finish(
+        self,
+        mut sys: LoopRhs<N>,
+        walk: Walk<N>,
+        fall: Option<(f64, Fall)>,
+        x: &[f64],
+        t: f64,
+        rhs_evaluations: usize,
+    ) -> SimResult<N> {
+        let (final_q, final_qd, final_err) = unpack::<N>(x);
+        // The estimate the observer holds at the end (measured, as the controller used it).
+        let final_dhat = (sys.lp.observer.is_some())
+            .then(|| {
+                sys.at(t, &final_q, &final_qd, &final_err)
+                    .ok()
+                    .map(|e| e.dhat)
+            })
+            .flatten();
+        let plant = sys.lp.plant();
+        let distance = walk.foot_x + hip_position(plant, &mut sys.data, &final_q)[0] - self.hip_x0;
+        SimResult {
+            final_q,
+            final_qd,
+            final_dhat,
+            samples: self.samples,
+            impacts: walk.impacts,
+            fell: fall.is_some(),
+            fall_time: fall.as_ref().map(|f| f.0),
+            fall_reason: fall.as_ref().map(|f| f.1.to_string()),
+            fall: fall.map(|f| f.1),
+            t_end: t,
+            steps: walk.step,
+            distance,
+            average_speed: if t > 0.0 { distance / t } else { 0.0 },
+            onsets: sys.lp.dist.onsets(),
+            rhs_evaluations,
+        }
+    }
+}
+
+/// The hip's position (world) at `q` on `model`.
+pub(crate) fn hip_position<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    q: &VecN<N>,
+) -> Vector2<f64> {
+    forward_kinematics(model, data, q);
+    frame_position(model, data, model.hip)
 }

@@ -20,7 +20,17 @@ pub(crate) struct SwitchingSurface<'a, const N: usize> {
     pub onset_theta: Option<f64>,
 }
 
-impl<const N: usize> SwitchingSurface<'_, N> {
+impl<'a, const N: usize> SwitchingSurface<'a, N> {
+    /// The surface of `model` walking `gait` (no onset pending).
+    pub fn new(model: &'a Model<N>, gait: &'a Gait<N>) -> Self {
+        SwitchingSurface {
+            model,
+            gait,
+            data: Data::new(model),
+            onset_theta: None,
+        }
+    }
+
     /// `(touch-down function, θ_onset − θ)` at a state: the swing-foot height, or with a phase
     /// touchdown `θ⁻ − θ`.
     pub fn parts(&mut self, x: &[f64]) -> (f64, f64) {

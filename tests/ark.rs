@@ -115,6 +115,8 @@ impl Relax {
 }
 
 impl SplitSystem for Relax {
+    type Error = String;
+
     fn eval(
         &mut self,
         _t: f64,

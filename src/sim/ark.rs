@@ -226,8 +226,11 @@ pub struct Ark548 {
     pub fast: usize,
 }
 
-fn rhs_err(t: f64, reason: String) -> OdeError {
-    OdeError::Rhs { t, reason }
+fn rhs_err(t: f64, e: impl std::fmt::Display) -> OdeError {
+    OdeError::Rhs {
+        t,
+        reason: e.to_string(),
+    }
 }
 
 impl Ark548 {

@@ -5,11 +5,28 @@
 use super::config::{Compensation, LoopConfig};
 use super::ode::Tolerances;
 use super::stepper::SplitSystem;
-use crate::control::{unsaturated_after_dynamics, unsaturated_into, ControlTerms, Controller};
+use crate::control::{
+    unsaturated_after_dynamics, unsaturated_into, ControlError, ControlTerms, Controller,
+};
 use crate::disturbance::Disturbances;
 use crate::gait::Gait;
 use crate::model::*;
 use crate::observer::Observer;
+use thiserror::Error;
+
+/// Why the closed loop cannot be evaluated at a state.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum LoopError {
+    /// The controller's model (its mass or decoupling matrix) fails at the measured state.
+    #[error(transparent)]
+    Controller(#[from] ControlError),
+    /// The plant's mass matrix (with model mismatch or sensor noise) fails at the true state.
+    #[error("the plant's {0}")]
+    Plant(DynamicsError),
+    /// The observer's implicit stage fails (its matrix `M + (c/x) I` is not positive definite).
+    #[error("the observer's stage: {0}")]
+    ObserverStage(DynamicsError),
+}
 
 /// Everything the closed loop computes at one state.
 #[derive(Debug, Clone, Copy)]
@@ -56,7 +73,7 @@ pub fn closed_loop_eval<const N: usize>(
     q: &VecN<N>,
     qd: &VecN<N>,
     dhat: &VecN<N>,
-) -> Result<LoopEval<N>, String> {
+) -> Result<LoopEval<N>, LoopError> {
     ClosedLoop::new(ctrl, model, gait, cfg, dist.clone(), 1.0).eval(
         data,
         t,
@@ -125,7 +142,7 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
         q: &VecN<N>,
         qd: &VecN<N>,
         observed: Observed<N>,
-    ) -> Result<LoopEval<N>, String> {
+    ) -> Result<LoopEval<N>, LoopError> {
         let mut out = LoopEval::zeroed();
         self.eval_into(data, t, q, qd, observed, None, &mut out)?;
         Ok(out)
@@ -143,7 +160,7 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
         observed: Observed<N>,
         prepared: Option<&Prepared<N>>,
         out: &mut LoopEval<N>,
-    ) -> Result<(), String> {
+    ) -> Result<(), LoopError> {
         let (ctrl, model, gait, cfg) = (self.ctrl, self.model, self.gait, self.cfg);
         // What the controller and the observer see: the state, or the state plus sensor noise
         // (sampled once per stage: an implicit stage's solve already did).
@@ -161,15 +178,14 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
             unsaturated_after_dynamics(ctrl, data, gait, &qm, &qdm, &mut out.terms)
         } else {
             unsaturated_into(ctrl, model, data, gait, &qm, &qdm, &mut out.terms)
-        }
-        .map_err(|e| e.to_string())?;
+        }?;
         let c = &out.terms;
         // The plant's dynamics at the true state: the controller's terms when they are the
         // same (no mismatch, no noise; `data` then holds the kinematics of q), else its own.
         let separate = cfg.plant.is_some() || noise.is_some();
         let (plant_m_inv, plant_h) = if separate {
             mass_and_nonlinear_effects(self.plant(), data, q, qd);
-            let m_inv = spd_inverse(&data.m).map_err(|e| format!("the plant's {e}"))?;
+            let m_inv = spd_inverse(&data.m).map_err(LoopError::Plant)?;
             (m_inv, data.h)
         } else {
             (c.m_inv, c.h)
@@ -290,7 +306,7 @@ impl<'a, const N: usize> LoopRhs<'a, N> {
         q: &VecN<N>,
         qd: &VecN<N>,
         err: &VecN<N>,
-    ) -> Result<LoopEval<N>, String> {
+    ) -> Result<LoopEval<N>, LoopError> {
         // `data` will no longer hold a stage's kinematics.
         self.prepared = None;
         self.lp
@@ -299,13 +315,15 @@ impl<'a, const N: usize> LoopRhs<'a, N> {
 }
 
 impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
+    type Error = LoopError;
+
     fn eval(
         &mut self,
         t: f64,
         x: &[f64],
         dx: &mut [f64],
         f_stiff: Option<&mut [f64]>,
-    ) -> Result<(), String> {
+    ) -> Result<(), LoopError> {
         let (q, qd, err) = unpack::<N>(x);
         let t = self.clock(t);
         let prepared = self.prepared.take().filter(|p| p.t == t && p.q == q);
@@ -352,7 +370,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
     /// The observer's implicit stage ([`Observer::solve_stage`]) with M at the stage's own q
     /// (final already: f_I is zero on q) as the observer sees it. The kinematics and M stay
     /// in `data` for the stage's evaluation.
-    fn solve_stage(&mut self, t: f64, c: f64, x: &mut [f64]) -> Result<(), String> {
+    fn solve_stage(&mut self, t: f64, c: f64, x: &mut [f64]) -> Result<(), LoopError> {
         let Some(o) = self.lp.observer else {
             return Ok(());
         };
@@ -365,7 +383,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         };
         let m = *crba(self.lp.model, &mut self.data, &qm);
         self.prepared = Some(Prepared { t, q, noise });
-        let v = o.solve_stage(&m, c, &r).map_err(|e| e.to_string())?;
+        let v = o.solve_stage(&m, c, &r).map_err(LoopError::ObserverStage)?;
         x[2 * N..].copy_from_slice(v.as_slice());
         Ok(())
     }

@@ -7,7 +7,7 @@
 //! crosses zero (bracketing, to 1e-12 s), and the fall and the state reported are those of that
 //! instant. The step timeout is a time and is located exactly.
 
-use super::closed_loop::{unpack, LoopEval, LoopRhs};
+use super::closed_loop::{unpack, LoopError, LoopEval, LoopRhs};
 use super::config::SimSettings;
 use super::ode::DenseStep;
 use super::record::hip_position;
@@ -46,7 +46,10 @@ pub enum Fall {
     /// The impact is not physical (impulse outside the friction cone, pulling ground, …).
     InvalidImpact { step: usize, problems: Vec<String> },
     /// The controller or observer could not be evaluated (`when`: "", " at impact", …).
-    Controller { when: &'static str, reason: String },
+    Controller {
+        when: &'static str,
+        error: LoopError,
+    },
     /// The observer's model could not predict an impact (its impact map failed).
     ObserverImpact { step: usize, reason: String },
     /// The plant's impact map failed.
@@ -130,7 +133,7 @@ impl fmt::Display for Fall {
             Fall::InvalidImpact { step, problems } => {
                 write!(f, "impact {step}: {}", problems.join("; "))
             }
-            Fall::Controller { when, reason } => write!(f, "controller failure{when}: {reason}"),
+            Fall::Controller { when, error } => write!(f, "controller failure{when}: {error}"),
             Fall::ObserverImpact { step, reason } => write!(
                 f,
                 "the observer's impact map failed at impact {step}: {reason}"
@@ -201,7 +204,7 @@ impl FallRules {
             Some(e) => e,
             None => sys
                 .at(t, &q, &qd, &err)
-                .map_err(|reason| Fall::Controller { when: "", reason })?,
+                .map_err(|error| Fall::Controller { when: "", error })?,
         };
         let force = sys.lp.dist.total_force(t);
         let plant = sys.lp.plant();

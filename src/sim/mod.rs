@@ -16,7 +16,7 @@ pub mod record;
 pub mod stepper;
 mod touchdown;
 
-pub use closed_loop::{closed_loop_eval, LoopEval};
+pub use closed_loop::{closed_loop_eval, LoopError, LoopEval};
 pub use config::{Compensation, Integrator, LoopConfig, SimSettings, OBSERVER_ERROR_WEIGHT};
 pub use falls::Fall;
 pub use hybrid::{simulate, simulate_loop};

@@ -352,9 +352,9 @@ impl Dopri5 {
             let (ks, rest) = self.k.split_at_mut(s + 1);
             let _ = ks;
             sys.eval(t + c * h, &self.ytmp, &mut rest[0], None)
-                .map_err(|reason| OdeError::Rhs {
+                .map_err(|e| OdeError::Rhs {
                     t: t + c * h,
-                    reason,
+                    reason: e.to_string(),
                 })?;
             self.evaluations += 1;
         }
@@ -413,16 +413,17 @@ where
     F: FnMut(f64, &[f64], &mut [f64]) -> Result<(), E>,
     E: std::fmt::Display,
 {
+    type Error = E;
     fn eval(
         &mut self,
         t: f64,
         x: &[f64],
         dx: &mut [f64],
         _f_stiff: Option<&mut [f64]>,
-    ) -> Result<(), String> {
-        (self.0)(t, x, dx).map_err(|e| e.to_string())
+    ) -> Result<(), E> {
+        (self.0)(t, x, dx)
     }
-    fn solve_stage(&mut self, _t: f64, _c: f64, _x: &mut [f64]) -> Result<(), String> {
+    fn solve_stage(&mut self, _t: f64, _c: f64, _x: &mut [f64]) -> Result<(), E> {
         Ok(())
     }
 }
@@ -450,7 +451,10 @@ impl Stepper for Dopri5 {
         let mut k0 = std::mem::take(&mut self.k[0]);
         let r = sys.eval(t, x, &mut k0, None);
         self.k[0] = k0;
-        r.map_err(|reason| OdeError::Rhs { t, reason })?;
+        r.map_err(|e| OdeError::Rhs {
+            t,
+            reason: e.to_string(),
+        })?;
         self.evaluations += 1;
         if self.h <= 0.0 {
             self.h = initial_step(&self.tol, x, &self.k[0]);

@@ -10,6 +10,9 @@ use super::ode::{DenseStep, Event, OdeError, Outcome, Tolerances};
 /// `f_I(t, x) = [0; J x_f + a]` where `x_f` are the fast components and `J`, `a` may depend on
 /// `t` and the slow components (which `f_I` leaves alone).
 pub trait SplitSystem {
+    /// Why the system cannot be evaluated at a state (the integrator reports it with the time,
+    /// as [`OdeError::Rhs`](super::ode::OdeError::Rhs)).
+    type Error: std::fmt::Display;
     /// The full right-hand side `f = f_E + f_I` at `(t, x)`; when `f_stiff` is given, also
     /// `f_I(t, x)` into it (zero on the slow components). `f_stiff` is asked for at step ends.
     fn eval(
@@ -18,11 +21,11 @@ pub trait SplitSystem {
         x: &[f64],
         f: &mut [f64],
         f_stiff: Option<&mut [f64]>,
-    ) -> Result<(), String>;
+    ) -> Result<(), Self::Error>;
     /// An implicit stage: replace the fast components `r` of `x` by the solution `v` of
     /// `v = r + c (J v + a)` with `J`, `a` at `t` and the slow components of `x`, which stay
     /// unchanged. The stage's [`SplitSystem::eval`] at the same `(t, x)` follows.
-    fn solve_stage(&mut self, t: f64, c: f64, x: &mut [f64]) -> Result<(), String>;
+    fn solve_stage(&mut self, t: f64, c: f64, x: &mut [f64]) -> Result<(), Self::Error>;
     /// The error scale of component `k` over a step from `x0` to `x1`: a local error of this
     /// size is exactly acceptable. The default is `atol + rtol · max(|x0_k|, |x1_k|)`.
     fn error_scale(&self, tol: &Tolerances, x0: &[f64], x1: &[f64], k: usize) -> f64 {

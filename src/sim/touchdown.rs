@@ -100,7 +100,7 @@ pub(crate) fn jump<const N: usize>(
             behind: foot[0] <= 0.0,
         });
     }
-    let controller = |when| move |reason| Fall::Controller { when, reason };
+    let controller = |when| move |error| Fall::Controller { when, error };
     let before = sys
         .at(te, &q, &qd, &err_minus)
         .map_err(controller(" at impact"))?;

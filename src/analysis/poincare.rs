@@ -10,8 +10,24 @@ use crate::control::Controller;
 use crate::gait::{Gait, ZeroDynamics};
 use crate::model::{Model, VecN};
 use crate::sim::ode::Tolerances;
+use crate::sim::Fall;
 use crate::sim::{simulate, SimSettings};
 use nalgebra::{Complex, DMatrix, DVector};
+use thiserror::Error;
+
+/// Why the Poincaré map could not be analysed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum PoincareError {
+    /// A step from a state near the fixed point ended in a fall.
+    #[error("{0}")]
+    Fell(Fall),
+    /// A step from a state near the fixed point did not reach the switching surface.
+    #[error("no impact within four step times")]
+    NoImpact,
+    /// Newton's iteration met a singular `DP − I`.
+    #[error("DP − I is singular")]
+    Singular,
+}
 
 /// Fixed point and linearisation of the full-order Poincaré map.
 #[derive(Debug, Clone)]
@@ -50,7 +66,7 @@ pub fn step_map<const N: usize>(
     x: &[f64],
     step_time: f64,
     tol: Tolerances,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, PoincareError> {
     let q = VecN::<N>::from_column_slice(&x[..N]);
     let qd = VecN::<N>::from_column_slice(&x[N..]);
     let settings = SimSettings {
@@ -61,11 +77,11 @@ pub fn step_map<const N: usize>(
         ..SimSettings::default()
     };
     let r = simulate(model, gait, ctrl, &q, &qd, &settings, step_time);
-    if r.fell {
-        return Err(r.fall_reason.unwrap_or_default());
+    if let Some(f) = r.fall {
+        return Err(PoincareError::Fell(f));
     }
     if r.steps != 1 {
-        return Err("no impact within four step times".into());
+        return Err(PoincareError::NoImpact);
     }
     Ok(r.final_q.iter().chain(r.final_qd.iter()).copied().collect())
 }
@@ -77,14 +93,14 @@ pub fn analyze_poincare<const N: usize>(
     ctrl: &Controller,
     x0: &[f64],
     step_time: f64,
-) -> Result<PoincareAnalysis, String> {
+) -> Result<PoincareAnalysis, PoincareError> {
     let tol = Tolerances {
         rtol: 1e-11,
         atol: 1e-13,
         ..Tolerances::default()
     };
     let n = 2 * N;
-    let jac = |x: &[f64]| -> Result<DMatrix<f64>, String> {
+    let jac = |x: &[f64]| -> Result<DMatrix<f64>, PoincareError> {
         let mut j = DMatrix::<f64>::zeros(n, n);
         for k in 0..n {
             let h = 1e-6 * (1.0 + x[k].abs());
@@ -113,7 +129,7 @@ pub fn analyze_poincare<const N: usize>(
         }
         iterations += 1;
         let a = &dp - DMatrix::<f64>::identity(n, n);
-        let dx = a.lu().solve(&(-r)).ok_or("DP − I is singular")?;
+        let dx = a.lu().solve(&(-r)).ok_or(PoincareError::Singular)?;
         for (xi, d) in x.iter_mut().zip(dx.iter()) {
             *xi += d;
         }

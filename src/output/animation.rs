@@ -2,6 +2,7 @@
 //! observer's estimate of it beside it, as a self-contained HTML page (a canvas player, no
 //! external files) that any browser plays.
 
+use super::OutputError;
 use crate::disturbance::{Attachment, Disturbance};
 use crate::model::{forward_kinematics, point_jacobian, Data, Model, ROOT};
 use crate::sim::{LoopConfig, SimResult};
@@ -312,17 +313,17 @@ fn draw_text(pm: &mut tiny_skia::Pixmap, font: &ab_glyph::FontRef, text: &str, x
 }
 
 /// Write the frames as an animated GIF (`size` pixels; looped), drawn with tiny-skia.
-pub fn write_gif(path: &Path, f: &Frames, size: (u32, u32)) -> Result<(), String> {
+pub fn write_gif(path: &Path, f: &Frames, size: (u32, u32)) -> Result<(), OutputError> {
     use tiny_skia::{Color, FillRule, LineCap, Paint, PathBuilder, Pixmap, Stroke, Transform};
     let (w, h) = size;
     let font = ab_glyph::FontRef::try_from_slice(dejavu::sans::regular())
-        .map_err(|e| format!("the embedded font: {e}"))?;
-    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(|e| OutputError::draw(path, format!("the embedded font: {e}")))?;
+    let file = std::fs::File::create(path).map_err(|e| OutputError::file(path, e))?;
+    let err = |e: gif::EncodingError| OutputError::file(path, e);
     let pal = palette();
-    let mut enc = gif::Encoder::new(std::io::BufWriter::new(file), w as u16, h as u16, &pal)
-        .map_err(|e| e.to_string())?;
-    enc.set_repeat(gif::Repeat::Infinite)
-        .map_err(|e| e.to_string())?;
+    let mut enc =
+        gif::Encoder::new(std::io::BufWriter::new(file), w as u16, h as u16, &pal).map_err(err)?;
+    enc.set_repeat(gif::Repeat::Infinite).map_err(err)?;
     let delay = (f.dt * 100.0).round().max(2.0) as u16;
     let scale = 0.5 * h as f32; // pixels per metre: the robot (~1.4 m) fills most of the height
     let fscale = if f.force_max > 0.0 {
@@ -330,7 +331,7 @@ pub fn write_gif(path: &Path, f: &Frames, size: (u32, u32)) -> Result<(), String
     } else {
         0.0
     };
-    let mut pm = Pixmap::new(w, h).ok_or("empty image size")?;
+    let mut pm = Pixmap::new(w, h).ok_or_else(|| OutputError::draw(path, "empty image size"))?;
     let mut indices = vec![0u8; (w * h) as usize];
     let paint = |r: u8, g: u8, b: u8| {
         let mut p = Paint::default();
@@ -454,7 +455,7 @@ pub fn write_gif(path: &Path, f: &Frames, size: (u32, u32)) -> Result<(), String
             buffer: std::borrow::Cow::Borrowed(&indices),
             ..gif::Frame::default()
         };
-        enc.write_frame(&frame).map_err(|e| e.to_string())?;
+        enc.write_frame(&frame).map_err(err)?;
     }
     Ok(())
 }

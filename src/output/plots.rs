@@ -1,6 +1,7 @@
 //! Figures (PNG and SVG) drawn with plotters; text uses an embedded DejaVu Sans font, so no
 //! system fonts are needed.
 
+use super::OutputError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -179,16 +180,17 @@ where
 }
 
 /// An RGB buffer as a PNG file (fast compression).
-fn write_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<(), String> {
-    let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
+fn write_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<(), OutputError> {
+    let err = |e: png::EncodingError| OutputError::file(path, e);
+    let file = std::fs::File::create(path).map_err(|e| OutputError::file(path, e))?;
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     enc.set_compression(png::Compression::Fast);
     enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
-    let mut w = enc.write_header().map_err(|e| e.to_string())?;
-    w.write_image_data(rgb).map_err(|e| e.to_string())?;
-    w.finish().map_err(|e| e.to_string())
+    let mut w = enc.write_header().map_err(err)?;
+    w.write_image_data(rgb).map_err(err)?;
+    w.finish().map_err(err)
 }
 
 /// Write `<base>.png` and `<base>.svg` with the panels laid out as `(rows, columns)`.
@@ -197,7 +199,7 @@ pub fn write_figure(
     panels: &[Panel],
     layout: (usize, usize),
     size: (u32, u32),
-) -> Result<(), String> {
+) -> Result<(), OutputError> {
     register_font();
     let png = base.with_extension("png");
     let svg = base.with_extension("svg");
@@ -209,14 +211,14 @@ pub fn write_figure(
         panels,
         layout,
     )
-    .map_err(|e| format!("{}: {e}", png.display()))?;
-    write_png(&png, &buf, size).map_err(|e| format!("{}: {e}", png.display()))?;
+    .map_err(|e| OutputError::draw(&png, e))?;
+    write_png(&png, &buf, size)?;
     draw(
         SVGBackend::new(&svg, size).into_drawing_area(),
         panels,
         layout,
     )
-    .map_err(|e| format!("{}: {e}", svg.display()))?;
+    .map_err(|e| OutputError::draw(&svg, e))?;
     Ok(())
 }
 
@@ -243,7 +245,7 @@ pub fn write_run_figures<const N: usize>(
     joints: &[String],
     r: &crate::sim::SimResult<N>,
     shade: Option<(f64, f64)>,
-) -> Result<Vec<String>, String> {
+) -> Result<Vec<String>, OutputError> {
     use crate::sim::Sample;
     let series = |label: String, color: RGBColor, f: &dyn Fn(&Sample<N>) -> f64| Series {
         label,
@@ -270,7 +272,7 @@ pub fn write_run_figures<const N: usize>(
     // The figures are independent: collected here, drawn in parallel at the end.
     type Figure = (&'static str, Vec<Panel>, (usize, usize), (u32, u32));
     let mut figures: Vec<Figure> = Vec::new();
-    let mut put = |name: &'static str, panels: &[Panel], layout, size| -> Result<(), String> {
+    let mut put = |name: &'static str, panels: &[Panel], layout, size| -> Result<(), OutputError> {
         figures.push((name, panels.to_vec(), layout, size));
         Ok(())
     };
@@ -482,15 +484,15 @@ where
 }
 
 /// Write a survival map as `<base>.png` + `<base>.svg`, the panels side by side.
-pub fn write_survival_map(base: &Path, panels: &[SurvivalPanel]) -> Result<(), String> {
+pub fn write_survival_map(base: &Path, panels: &[SurvivalPanel]) -> Result<(), OutputError> {
     register_font();
     let size = (480 * panels.len().max(1) as u32 + 90, 460);
     let png = base.with_extension("png");
     let svg = base.with_extension("svg");
     draw_survival(BitMapBackend::new(&png, size).into_drawing_area(), panels)
-        .map_err(|e| format!("{}: {e}", png.display()))?;
+        .map_err(|e| OutputError::draw(&png, e))?;
     draw_survival(SVGBackend::new(&svg, size).into_drawing_area(), panels)
-        .map_err(|e| format!("{}: {e}", svg.display()))?;
+        .map_err(|e| OutputError::draw(&svg, e))?;
     Ok(())
 }
 

@@ -1008,7 +1008,8 @@ impl Scenario {
                     rate: n.rate,
                     seed: n.seed,
                 };
-                nz.validate().map_err(|e| self.error(&at("rate"), e))?;
+                nz.validate()
+                    .map_err(|e| self.error(&at("rate"), e.to_string()))?;
                 Some(nz)
             }
         };

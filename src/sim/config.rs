@@ -87,7 +87,8 @@ impl<const N: usize> LoopConfig<N> {
             }
         }
         if let Some(n) = &self.noise {
-            n.validate().map_err(DisturbanceError::Noise)?;
+            n.validate()
+                .map_err(|e| DisturbanceError::Noise(e.to_string()))?;
         }
         Ok(())
     }

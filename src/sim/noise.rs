@@ -50,6 +50,17 @@ pub fn gaussian(seed: u64, channel: u64, k: i64) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
+/// Invalid sensor-noise settings.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum NoiseError {
+    /// The sampling rate is not a positive number.
+    #[error("the noise sampling rate {0} Hz must be a positive number")]
+    Rate(f64),
+    /// A standard deviation is negative or not finite.
+    #[error("noise standard deviations must be finite and ≥ 0")]
+    Deviation,
+}
+
 impl<const N: usize> SensorNoise<N> {
     /// `(n_q(t), n_q̇(t))`.
     pub fn at(&self, t: f64) -> (VecN<N>, VecN<N>) {
@@ -82,12 +93,9 @@ impl<const N: usize> SensorNoise<N> {
     }
 
     /// Check the settings: finite, non-negative deviations and a positive rate.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), NoiseError> {
         if !(self.rate.is_finite() && self.rate > 0.0) {
-            return Err(format!(
-                "the noise sampling rate {} Hz must be a positive number",
-                self.rate
-            ));
+            return Err(NoiseError::Rate(self.rate));
         }
         if self
             .q_std
@@ -95,7 +103,7 @@ impl<const N: usize> SensorNoise<N> {
             .chain(self.qd_std.iter())
             .any(|v| !(v.is_finite() && *v >= 0.0))
         {
-            return Err("noise standard deviations must be finite and ≥ 0".into());
+            return Err(NoiseError::Deviation);
         }
         Ok(())
     }

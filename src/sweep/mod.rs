@@ -39,6 +39,7 @@
 //! `--shard i/n` computes a contiguous slice of it that [`merge`] puts back together.
 
 use crate::output::plots::SurvivalPanel;
+use crate::output::OutputError;
 use crate::scenario::{locate_in, toml_error_place, ModelCache, Scenario, ScenarioError, Seg};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -63,6 +64,9 @@ pub enum SweepError {
     Scenario(ScenarioError),
     #[error("{0}")]
     Merge(String),
+    /// A `--shard` that is not `i/n` with 1 ≤ i ≤ n.
+    #[error("--shard '{0}': give i/n with 1 ≤ i ≤ n, e.g. 3/8")]
+    Shard(String),
 }
 
 /// `[[axis]]`: one swept parameter.
@@ -172,8 +176,8 @@ impl Shard {
     pub const ALL: Shard = Shard { index: 1, count: 1 };
 
     /// Parse `i/n` (1 ≤ i ≤ n).
-    pub fn parse(s: &str) -> Result<Self, String> {
-        let bad = || format!("--shard '{s}': give i/n with 1 ≤ i ≤ n, e.g. 3/8");
+    pub fn parse(s: &str) -> Result<Self, SweepError> {
+        let bad = || SweepError::Shard(s.to_string());
         let (i, n) = s.split_once('/').ok_or_else(bad)?;
         let (i, n): (usize, usize) = (
             i.trim().parse().map_err(|_| bad())?,
@@ -909,28 +913,24 @@ fn locate(text: &str, key: &str) -> (usize, usize) {
 
 impl SweepTable {
     /// Write as CSV (fields quoted where needed).
-    pub fn write_csv(&self, path: &std::path::Path) -> Result<(), String> {
-        let mut w = csv::Writer::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let err = |e: csv::Error| format!("{}: {e}", path.display());
+    pub fn write_csv(&self, path: &std::path::Path) -> Result<(), OutputError> {
+        let err = |e: csv::Error| OutputError::file(path, e);
+        let mut w = csv::Writer::from_path(path).map_err(err)?;
         w.write_record(&self.columns).map_err(err)?;
         for r in &self.rows {
             w.write_record(r).map_err(err)?;
         }
-        w.flush().map_err(|e| format!("{}: {e}", path.display()))
+        w.flush().map_err(|e| OutputError::file(path, e))
     }
 
     /// Read a CSV written by [`SweepTable::write_csv`].
-    pub fn read_csv(path: &std::path::Path) -> Result<Self, String> {
-        let mut r = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let columns = r
-            .headers()
-            .map_err(|e| format!("{}: {e}", path.display()))?
-            .iter()
-            .map(String::from)
-            .collect();
+    pub fn read_csv(path: &std::path::Path) -> Result<Self, OutputError> {
+        let err = |e: csv::Error| OutputError::file(path, e);
+        let mut r = csv::Reader::from_path(path).map_err(err)?;
+        let columns = r.headers().map_err(err)?.iter().map(String::from).collect();
         let mut rows = Vec::new();
         for rec in r.records() {
-            let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+            let rec = rec.map_err(err)?;
             rows.push(rec.iter().map(String::from).collect());
         }
         Ok(SweepTable { columns, rows })

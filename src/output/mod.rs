@@ -52,6 +52,8 @@ impl OutputError {
 pub struct RunSummary {
     pub fell: bool,
     pub fall_time: Option<f64>,
+    /// The fall's stable machine-readable name ([`crate::sim::Fall::kind`]).
+    pub fall_kind: Option<&'static str>,
     pub fall_reason: Option<String>,
     pub steps: usize,
     pub distance: f64,
@@ -65,6 +67,7 @@ impl RunSummary {
         RunSummary {
             fell: r.fell,
             fall_time: r.fall_time,
+            fall_kind: r.fall.as_ref().map(|f| f.kind()),
             fall_reason: r.fall_reason.clone(),
             steps: r.steps,
             distance: r.distance,

@@ -220,9 +220,10 @@ pub struct SweepTable {
 }
 
 /// The result columns after the run index and the axes.
-pub const RESULT_COLUMNS: [&str; 11] = [
+pub const RESULT_COLUMNS: [&str; 12] = [
     "fell",
     "fall_time",
+    "fall_kind",
     "fall_reason",
     "steps",
     "distance",
@@ -775,6 +776,7 @@ impl Sweep {
                 row.extend([
                     r.fell.to_string(),
                     r.fall_time.map(num).unwrap_or_default(),
+                    r.fall_kind.unwrap_or_default().to_string(),
                     r.fall_reason.clone().unwrap_or_default(),
                     r.steps.to_string(),
                     num(r.distance),

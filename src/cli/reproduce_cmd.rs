@@ -1,7 +1,7 @@
 //! `hzd-ndob reproduce`: the paper's push-recovery experiment (Section VI) on RABBIT.
 
 use anyhow::{bail, Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use hzd_ndob::analysis::paper::{run_paper, PaperSettings};
 use hzd_ndob::model::AnyModel;
 use hzd_ndob::observer::JumpMap;
@@ -12,16 +12,6 @@ use hzd_ndob::sim::Integrator;
 use plotters::style::RGBColor;
 use serde_json::json;
 use std::path::PathBuf;
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum Jump {
-    /// The paper's map (29): d̂⁺ = d̂⁻.
-    Paper,
-    /// z continuous.
-    Continuous,
-    /// Re-estimate the hip force and restart in the new coordinates.
-    Force,
-}
 
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
@@ -42,19 +32,12 @@ pub struct ReproduceArgs {
     #[arg(long, default_value_t = 0.1)]
     eps_c: f64,
     /// Observer jump map at impacts.
-    #[arg(long, value_enum, default_value_t = Jump::Paper)]
-    jump: Jump,
+    #[arg(long, value_enum, default_value_t = JumpMap::Paper)]
+    jump: JumpMap,
     /// Swing-phase integrator: auto (DOPRI5 without the observer, the implicit–explicit ARK
     /// with it), or one of them for every run.
-    #[arg(long, value_enum, default_value_t = IntegratorArg::Auto)]
-    integrator: IntegratorArg,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum IntegratorArg {
-    Auto,
-    Dopri5,
-    Ark,
+    #[arg(long, value_enum, default_value_t = Integrator::Auto)]
+    integrator: Integrator,
 }
 
 const GREEN: RGBColor = RGBColor(0, 150, 60);
@@ -77,16 +60,8 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         push: a.push,
         eps: a.eps,
         eps_c: a.eps_c,
-        jump: match a.jump {
-            Jump::Paper => JumpMap::Paper,
-            Jump::Continuous => JumpMap::Continuous,
-            Jump::Force => JumpMap::ForceReestimate,
-        },
-        integrator: match a.integrator {
-            IntegratorArg::Auto => Integrator::Auto,
-            IntegratorArg::Dopri5 => Integrator::Dopri5,
-            IntegratorArg::Ark => Integrator::Ark548,
-        },
+        jump: a.jump,
+        integrator: a.integrator,
         ..PaperSettings::default()
     };
     let t0 = std::time::Instant::now();

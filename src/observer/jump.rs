@@ -7,18 +7,21 @@ use crate::model::{
     forward_kinematics, impact_map, point_jacobian, Data, DynamicsError, Model, VecN,
 };
 use nalgebra::Vector2;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// What happens to the observer state at an impact.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum JumpMap {
     /// The paper's map (29): `z⁺ = z⁻ − X⁻¹(Δ_q̇(q⁻) q̇⁻ − q̇⁻)`, so `d̂⁺ = d̂⁻`.
+    #[default]
     Paper,
     /// No jump: `z⁺ = z⁻` (so `d̂` jumps by `X⁻¹(q̇⁺ − q̇⁻)`).
     Continuous,
     /// Re-estimate the force at the known point of application: `F̂` from `d̂⁻ = Jₚᵀ(q⁻) F̂`
     /// (least squares), restart at `d̂⁺ = Jₚᵀ(q⁺) F̂`.
+    #[cfg_attr(feature = "cli", value(name = "force"))]
     ForceReestimate,
     /// The paper's map (29) with `Δ_q̇(q⁻) q̇⁻` predicted by the controller's model from the
     /// measured state, the estimate then formed with the measured `q̇⁺`: the same as

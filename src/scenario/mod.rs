@@ -138,20 +138,6 @@ pub enum ObserverKind {
     Ideal,
 }
 
-/// The hybrid NDOB's jump map.
-#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum JumpKind {
-    /// Eq. (29): `d̂⁺ = d̂⁻`.
-    #[default]
-    Paper,
-    /// Estimate the force at the disturbance's point and restart the observer from it.
-    ForceReestimate,
-    /// Eq. (29) with the post-impact velocity predicted by the controller's model (`d̂` jumps
-    /// by X⁻¹ × the prediction error when the plant differs).
-    PaperPredicted,
-}
-
 /// `[observer]`.
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -159,8 +145,8 @@ pub struct ObserverSection {
     pub kind: ObserverKind,
     /// ε of `X = (ε/ν2) I`.
     pub eps: f64,
-    /// Only for `kind = "hybrid"`.
-    pub jump: Option<JumpKind>,
+    /// Only for `kind = "hybrid"` (default: the paper's map).
+    pub jump: Option<JumpMap>,
 }
 
 impl Default for ObserverSection {
@@ -924,13 +910,7 @@ impl Scenario {
             ObserverKind::None => Compensation::None,
             ObserverKind::Ideal => Compensation::Ideal,
             ObserverKind::Standard => Compensation::Ndob(ndob(JumpMap::Continuous)?),
-            ObserverKind::Hybrid => {
-                Compensation::Ndob(ndob(match f.observer.jump.unwrap_or_default() {
-                    JumpKind::Paper => JumpMap::Paper,
-                    JumpKind::ForceReestimate => JumpMap::ForceReestimate,
-                    JumpKind::PaperPredicted => JumpMap::PaperPredicted,
-                })?)
-            }
+            ObserverKind::Hybrid => Compensation::Ndob(ndob(f.observer.jump.unwrap_or_default())?),
         };
         let mut disturbances = Vec::new();
         for (i, d) in f.disturbances.iter().enumerate() {

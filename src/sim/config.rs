@@ -145,6 +145,7 @@ pub const OBSERVER_ERROR_WEIGHT: f64 = 0.1;
 /// The swing-phase integrator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum Integrator {
     /// DOPRI5 without an observer, the implicit–explicit ARK5(4) with one (its fast decay,
     /// up to ~3000 s⁻¹ for RABBIT at ε = 0.1, would hold DOPRI5 to ~1 ms steps).
@@ -153,6 +154,7 @@ pub enum Integrator {
     /// Explicit Dormand–Prince 5(4) for everything.
     Dopri5,
     /// Kennedy–Carpenter ARK5(4)8L\[2\]SA, the observer's decay implicit.
+    #[cfg_attr(feature = "cli", value(name = "ark"))]
     Ark548,
 }
 

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! The input–output linearising HZD controller `u_n = A⁻¹(−Kp y − Kd ẏ − L_f²h)` and the
 //! quantities the disturbance observer needs from it (the decoupling matrix, eq. 9, and the
 //! projection `Π_d = A⁻¹ ∂h/∂q M⁻¹`, eq. 22).
@@ -11,10 +12,16 @@ use thiserror::Error;
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ControlError {
     #[error("the mass matrix is not positive definite (NaN in the state?)")]
+    /// M(q) is not positive definite.
     MassMatrix,
     #[error("the decoupling matrix A(q) is singular at θ = {theta:.4} (OH1 fails)")]
-    Decoupling { theta: f64 },
+    /// A(q) is singular.
+    Decoupling {
+        /// The phase variable where it is singular.
+        theta: f64,
+    },
     #[error("invalid controller setting: {0}")]
+    /// A setting out of range, in words.
     Setting(String),
 }
 
@@ -22,8 +29,11 @@ pub enum ControlError {
 /// (critically damped output error dynamics with both poles at −1/ε_c).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Controller {
+    /// The time constant ε_c, s.
     pub eps_c: f64,
+    /// `Kp = 1/ε_c²`.
     pub kp: f64,
+    /// `Kd = 2/ε_c`.
     pub kd: f64,
     /// Clamp each torque to ± its limit.
     pub saturate: bool,
@@ -61,10 +71,13 @@ impl Controller {
 /// Everything one controller evaluation computes at a state.
 #[derive(Debug, Clone, Copy)]
 pub struct ControlTerms<const N: usize> {
+    /// The outputs y, ẏ and the phase θ, θ̇ at the state.
     pub outputs: Outputs<N>,
     /// `M(q)`, `h(q, q̇)` and `M⁻¹`.
     pub m: MatN<N>,
+    /// `h(q, q̇) = C q̇ + G` of the controller's model.
     pub h: VecN<N>,
+    /// `M⁻¹(q)` of the controller's model.
     pub m_inv: MatN<N>,
     /// Decoupling matrix `A` in the top-left (N−1)×(N−1) block, 1 in the last diagonal entry.
     pub a: MatN<N>,
@@ -74,6 +87,7 @@ pub struct ControlTerms<const N: usize> {
     pub u: VecN<N>,
     /// `∂h/∂q M⁻¹` and the factorised decoupling matrix.
     pub jw: MatN<N>,
+    /// The LU factors of the decoupling matrix A (padded to N×N).
     pub lu: Lu<N>,
 }
 

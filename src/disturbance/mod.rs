@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! Disturbances: time profiles, forces on body points mapped to joints by `d = Jᵀ(q) F`, and
 //! generalised-force disturbances ([`Disturbance`]); their time shapes ([`Profile`]); and the set
 //! of them acting during a run with its state ([`Disturbances`]).
@@ -17,14 +18,29 @@ use thiserror::Error;
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum DisturbanceError {
     #[error("unknown frame '{name}' for the push; frames are: {available}")]
-    UnknownFrame { name: String, available: String },
+    /// A frame the model does not have.
+    UnknownFrame {
+        /// The name given.
+        name: String,
+        /// The model's frames, comma separated.
+        available: String,
+    },
     #[error("the profile jumps at t = {0} s, mid-step: the NDOB's assumption DH1 allows jumps only at impacts (use a ramp)")]
+    /// A profile that jumps mid-step (at this time, s) with an observer.
     JumpsMidStep(f64),
     #[error("invalid profile: {0}")]
+    /// A profile's numbers, in words.
     Profile(String),
     #[error("generalised disturbance has {got} entries; the model has {n} joints")]
-    Size { got: usize, n: usize },
+    /// A generalised disturbance of the wrong length.
+    Size {
+        /// Entries given.
+        got: usize,
+        /// The model's joints.
+        n: usize,
+    },
     #[error("sensor noise: {0}")]
+    /// Invalid sensor-noise settings, in words.
     Noise(String),
 }
 
@@ -36,7 +52,12 @@ pub enum Onset {
     Time,
     /// The profile's times count from the instant step `step` (1 = the run's first step)
     /// reaches the normalised gait phase `phase` ∈ [0, 1) (0: at the impact that starts it).
-    Phase { step: usize, phase: f64 },
+    Phase {
+        /// The step, 1 = the run's first.
+        step: usize,
+        /// The normalised gait phase s ∈ [0, 1).
+        phase: f64,
+    },
 }
 
 /// Where a disturbance acts.
@@ -44,15 +65,22 @@ pub enum Onset {
 pub enum Disturbance<const N: usize> {
     /// A force `direction · profile(t)` (world frame, N) on a body point (a frame of the model).
     Force {
+        /// The frame (index into the model's frames) the force acts at.
         frame: usize,
+        /// The force per unit of the profile, world frame.
         direction: Vector2<f64>,
+        /// Its time profile.
         profile: Profile,
+        /// When the profile's clock starts.
         onset: Onset,
     },
     /// A generalised force `vector · profile(t)` on the joints.
     Generalised {
+        /// The generalised force per unit of the profile.
         vector: VecN<N>,
+        /// Its time profile.
         profile: Profile,
+        /// When the profile's clock starts.
         onset: Onset,
     },
 }
@@ -61,7 +89,9 @@ pub enum Disturbance<const N: usize> {
 /// physical point of the robot.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Attachment {
+    /// The body it is fixed on.
     pub body: usize,
+    /// Its position in the body's frame, m.
     pub offset: Vector2<f64>,
 }
 
@@ -99,6 +129,7 @@ impl<const N: usize> Disturbance<N> {
         })
     }
 
+    /// Its time profile.
     pub fn profile(&self) -> &Profile {
         match self {
             Disturbance::Force { profile, .. } | Disturbance::Generalised { profile, .. } => {
@@ -107,6 +138,7 @@ impl<const N: usize> Disturbance<N> {
         }
     }
 
+    /// When its profile's clock starts.
     pub fn onset(&self) -> Onset {
         match self {
             Disturbance::Force { onset, .. } | Disturbance::Generalised { onset, .. } => *onset,

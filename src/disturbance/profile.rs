@@ -9,35 +9,58 @@ use serde::{Deserialize, Serialize};
 pub enum Profile {
     /// 0 until `start`, linear to `magnitude` at `full`, held to `hold_end`, linear to 0 at `end`.
     Trapezoid {
+        /// Start of the profile (s of its clock).
         start: f64,
+        /// When it reaches its magnitude, s.
         full: f64,
+        /// When it starts back to 0, s.
         hold_end: f64,
+        /// When it is back at 0 (or ends), s.
         end: f64,
+        /// Its value when full.
         magnitude: f64,
     },
     /// 0 until `start`, linear to `magnitude` at `end`, then held.
     Ramp {
+        /// Start of the profile (s of its clock).
         start: f64,
+        /// When it is back at 0 (or ends), s.
         end: f64,
+        /// Its value when full.
         magnitude: f64,
     },
     /// `magnitude` from `time` on (a jump).
-    Step { time: f64, magnitude: f64 },
+    Step {
+        /// When it jumps, s.
+        time: f64,
+        /// Its value after the jump.
+        magnitude: f64,
+    },
     /// `magnitude` on `[start, end)` (two jumps).
     Pulse {
+        /// Start of the profile (s of its clock).
         start: f64,
+        /// When it is back at 0 (or ends), s.
         end: f64,
+        /// Its value when full.
         magnitude: f64,
     },
     /// `amplitude · sin(2π frequency (t − start) + phase)` from `start` on.
     Sinusoid {
+        /// Amplitude.
         amplitude: f64,
+        /// Frequency, Hz.
         frequency: f64,
+        /// Phase at `start`, rad.
         phase: f64,
+        /// Start of the profile (s of its clock).
         start: f64,
     },
     /// The sum of several profiles.
-    Sum { parts: Vec<Profile> },
+    Sum {
+        /// The profiles added.
+        parts: Vec<Profile>,
+    },
 }
 
 impl Profile {

@@ -12,7 +12,9 @@ use nalgebra::Vector2;
 /// its profile's clock started (`None`: not yet, it is zero).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Active {
+    /// Where a force acts now (followed through the leg swaps).
     pub at: Attachment,
+    /// When its profile's clock started (`None`: not yet).
     pub t_on: Option<f64>,
 }
 

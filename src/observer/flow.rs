@@ -15,6 +15,7 @@ use crate::model::{cholesky_in_place, cholesky_solve, DynamicsError, MatN, Model
 /// force-re-estimating jump map, where it believes the force acts.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observer<const N: usize> {
+    /// The observer's settings and formulas.
     pub ndob: Ndob,
     /// The observer's local error `X ẽ` (velocity units) is held to this fraction of the
     /// velocities' tolerance.

@@ -34,11 +34,17 @@ pub enum JumpMap {
 /// What the observer sees of an impact: the controller's model (not the plant's), and the
 /// measured state just before the impact and just after it (relabelled).
 pub struct ImpactContext<'a, const N: usize> {
+    /// The controller's model.
     pub model: &'a Model<N>,
+    /// Scratch space for the jump's kinematics.
     pub data: &'a mut Data<N>,
+    /// Measured positions just before the impact.
     pub q_minus: VecN<N>,
+    /// Measured velocities just before the impact.
     pub qd_minus: VecN<N>,
+    /// Positions just after the impact, relabelled.
     pub q_plus: VecN<N>,
+    /// Measured velocities just after the impact, relabelled.
     pub qd_plus: VecN<N>,
     /// The estimate just before the impact.
     pub dhat_minus: VecN<N>,

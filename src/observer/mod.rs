@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! The nonlinear disturbance observer (eqs. 16–17) and its jump maps at impact (eq. 29).
 //!
 //! `ż = −L z + L (C q̇ + G − B u − p)`, `d̂ = z + p`, `p = X⁻¹ q̇`, `L = X⁻¹ M⁻¹`,
@@ -19,23 +20,29 @@ use serde::Serialize;
 use thiserror::Error;
 
 #[derive(Debug, Error, Clone, PartialEq)]
+/// Invalid observer settings.
 pub enum ObserverError {
     #[error("observer ε = {0} must be positive")]
+    /// ε is not a positive number.
     Epsilon(f64),
     #[error("ν2 = {0} must be positive")]
+    /// ν2 is not a positive number.
     Nu2(f64),
 }
 
 /// Observer settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Ndob {
+    /// ε of `X = (ε/ν2) I`: the estimate's time constant is at most ε.
     pub eps: f64,
     /// Upper bound of M's eigenvalues over the workspace.
     pub nu2: f64,
+    /// What happens to the estimate at an impact.
     pub jump: JumpMap,
 }
 
 impl Ndob {
+    /// Settings, checked (ε and ν2 positive).
     pub fn new(eps: f64, nu2: f64, jump: JumpMap) -> Result<Self, ObserverError> {
         if !(eps.is_finite() && eps > 0.0) {
             return Err(ObserverError::Epsilon(eps));

@@ -192,6 +192,7 @@ pub fn tableau() -> ([f64; S], [[f64; S]; S], [[f64; S]; S], [f64; S], [f64; S])
 
 /// The integrator with its preallocated buffers for a state of fixed dimension.
 pub struct Ark548 {
+    /// Tolerances and step limits.
     pub tol: Tolerances,
     n: usize,
     /// Explicit and implicit stage derivatives.
@@ -215,7 +216,9 @@ pub struct Ark548 {
     pub evaluations: usize,
     /// Linear stiff solves so far.
     pub solves: usize,
+    /// Accepted steps so far.
     pub accepted: usize,
+    /// Rejected steps so far.
     pub rejected: usize,
     /// For a second-order system `x = [q; q̇; …]` (`q' = q̇`), the number of positions: the
     /// dense output is then quintic in q. 0 (the default): cubic Hermite throughout.

@@ -31,6 +31,7 @@ pub enum LoopError {
 /// Everything the closed loop computes at one state.
 #[derive(Debug, Clone, Copy)]
 pub struct LoopEval<const N: usize> {
+    /// The plant's accelerations q̈.
     pub qdd: VecN<N>,
     /// The observer's rate (16), `ż = X⁻¹M⁻¹(h − Bu − d̂)` (zero without an observer).
     pub zdot: VecN<N>,
@@ -38,8 +39,11 @@ pub struct LoopEval<const N: usize> {
     pub dhat_dot: VecN<N>,
     /// Applied torques (first N−1 entries).
     pub u: VecN<N>,
+    /// The true generalised disturbance d.
     pub d: VecN<N>,
+    /// The estimate d̂ as the controller sees it (zero without an observer).
     pub dhat: VecN<N>,
+    /// The nominal controller's terms at the measured state.
     pub terms: ControlTerms<N>,
 }
 

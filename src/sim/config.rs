@@ -22,7 +22,9 @@ pub enum Compensation {
 /// what makes the real robot differ from what the controller knows.
 #[derive(Debug, Clone)]
 pub struct LoopConfig<const N: usize> {
+    /// How the nominal controller is complemented.
     pub compensation: Compensation,
+    /// The disturbances, summed.
     pub disturbances: Vec<Disturbance<N>>,
     /// The simulated robot when it differs from the controller's model (model mismatch, e.g.
     /// from [`Model::with_scaled_link`]); `None`: the controller's model is exact. The plant
@@ -115,6 +117,7 @@ impl<const N: usize> Default for LoopConfig<N> {
 pub struct SimSettings {
     /// Simulated time, s.
     pub duration: f64,
+    /// The integrator's tolerances.
     pub tol: Tolerances,
     /// Rate of the recorded time series, Hz (from the dense output).
     pub output_rate: f64,

@@ -20,42 +20,101 @@ use std::fmt;
 #[derive(Debug, Clone, PartialEq)]
 pub enum Fall {
     /// The phase rate θ̇ reached zero: the robot stopped and would walk backwards.
-    StoppedWalking { theta_dot: f64 },
+    StoppedWalking {
+        /// θ̇ there, rad/s (zero to the located precision).
+        theta_dot: f64,
+    },
     /// A step lasted longer than `factor` × the gait's step time.
     Timeout {
+        /// The step, 1-based.
         step: usize,
+        /// How long it had lasted, s.
         lasted: f64,
+        /// The allowed multiple of the step time.
         factor: f64,
+        /// The gait's step time, s.
         step_time: f64,
     },
     /// The stance foot's friction ratio |F_t|/F_n reached μ.
-    Slipped { ratio: f64, mu: f64 },
+    Slipped {
+        /// The friction ratio there.
+        ratio: f64,
+        /// The friction coefficient.
+        mu: f64,
+    },
     /// The stance foot's normal force reached zero.
-    LiftOff { normal_force: f64 },
+    LiftOff {
+        /// The normal force there, N.
+        normal_force: f64,
+    },
     /// The hip fell below its limit (a fraction of its standing height).
-    HipTooLow { height: f64, limit: f64 },
-    /// The torso tilted beyond its limit from vertical, rad.
-    TorsoTilt { tilt: f64, limit: f64 },
+    HipTooLow {
+        /// The hip's height above the stance foot, m.
+        height: f64,
+        /// The limit, m.
+        limit: f64,
+    },
+    /// The torso tilted beyond its limit from vertical.
+    TorsoTilt {
+        /// The tilt, rad.
+        tilt: f64,
+        /// The limit, rad.
+        limit: f64,
+    },
     /// A frame other than the feet went below the ground.
-    BelowGround { frame: String, depth: f64 },
-    /// The swing foot touched the ground too early in the step (phase `s`), `distance` m
-    /// behind or ahead of the stance foot.
-    Scuff { s: f64, distance: f64, behind: bool },
-    /// With a phase touchdown, θ reached θ⁻ with the swing foot `height` m off the ground.
-    MissedTouchdown { height: f64, tolerance: f64 },
+    BelowGround {
+        /// The frame's name.
+        frame: String,
+        /// How far below, m.
+        depth: f64,
+    },
+    /// The swing foot touched the ground too early in the step or behind the stance foot.
+    Scuff {
+        /// The gait phase s of the touch.
+        s: f64,
+        /// The swing foot's distance from the stance foot, m.
+        distance: f64,
+        /// Whether it was behind the stance foot.
+        behind: bool,
+    },
+    /// With a phase touchdown, θ reached θ⁻ with the swing foot off the ground.
+    MissedTouchdown {
+        /// The swing foot's height (negative: below), m.
+        height: f64,
+        /// The allowed distance from the ground, m.
+        tolerance: f64,
+    },
     /// The impact is not physical (impulse outside the friction cone, pulling ground, …).
-    InvalidImpact { step: usize, problems: Vec<String> },
-    /// The controller or observer could not be evaluated (`when`: "", " at impact", …).
+    InvalidImpact {
+        /// The impact, 1-based.
+        step: usize,
+        /// What is wrong with it, in words.
+        problems: Vec<String>,
+    },
+    /// The controller or observer could not be evaluated.
     Controller {
+        /// When: "" (mid-step), " at impact" or " after impact".
         when: &'static str,
+        /// Why.
         error: LoopError,
     },
     /// The observer's model could not predict an impact (its impact map failed).
-    ObserverImpact { step: usize, reason: String },
+    ObserverImpact {
+        /// The impact, 1-based.
+        step: usize,
+        /// Why, in words.
+        reason: String,
+    },
     /// The plant's impact map failed.
-    ImpactMap { reason: String },
+    ImpactMap {
+        /// Why, in words.
+        reason: String,
+    },
     /// The integration failed (non-finite state, step size underflow, …).
-    Numerical { reason: String },
+    Numerical {
+        /// Why, in words.
+        reason: String,
+    },
 }
 
 impl Fall {

@@ -19,6 +19,7 @@ pub struct SensorNoise<const N: usize> {
     pub qd_std: VecN<N>,
     /// Samples per second (> 0).
     pub rate: f64,
+    /// The random seed: the same seed gives the same noise.
     pub seed: u64,
 }
 

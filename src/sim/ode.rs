@@ -12,12 +12,29 @@ use thiserror::Error;
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum OdeError {
     #[error("the right-hand side failed at t = {t:.6} s: {reason}")]
-    Rhs { t: f64, reason: String },
+    /// The right-hand side could not be evaluated.
+    Rhs {
+        /// When, s.
+        t: f64,
+        /// Why, in the system's words.
+        reason: String,
+    },
     #[error("the state became non-finite (NaN or infinite) at t = {t:.6} s")]
-    NonFinite { t: f64 },
+    /// The state became NaN or infinite.
+    NonFinite {
+        /// When, s.
+        t: f64,
+    },
     #[error("the step size fell below {h_min:e} s at t = {t:.6} s (the problem is too stiff or singular there)")]
-    StepTooSmall { t: f64, h_min: f64 },
+    /// The step size underflowed.
+    StepTooSmall {
+        /// When, s.
+        t: f64,
+        /// The smallest step allowed, s.
+        h_min: f64,
+    },
     #[error("more than {0} steps")]
+    /// More steps than allowed.
     TooManySteps(usize),
 }
 
@@ -40,12 +57,15 @@ pub enum Direction {
     Falling,
     /// From negative to zero or positive.
     Rising,
+    /// Either way.
     Either,
 }
 
 /// An event: a scalar function of the state whose zero crossing stops the integration.
 pub trait Event {
+    /// The event function at `(t, x)`; the event is its zero crossing.
     fn value(&mut self, t: f64, x: &[f64]) -> f64;
+    /// Which crossings count (default: falling).
     fn direction(&self) -> Direction {
         Direction::Falling
     }
@@ -120,10 +140,15 @@ impl StepControl {
 /// Integrator settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tolerances {
+    /// Relative tolerance.
     pub rtol: f64,
+    /// Absolute tolerance.
     pub atol: f64,
+    /// Largest step, s.
     pub h_max: f64,
+    /// Smallest step before giving up, s.
     pub h_min: f64,
+    /// Most steps per call.
     pub max_steps: usize,
 }
 
@@ -145,7 +170,10 @@ pub enum Outcome {
     /// Reached `t_end`.
     Done,
     /// The event fired at this time; the state is the state at the event.
-    Event { t: f64 },
+    Event {
+        /// When, s.
+        t: f64,
+    },
 }
 
 /// One accepted step with its continuous extension.
@@ -273,6 +301,7 @@ const D7: f64 = 69997945.0 / 29380423.0;
 
 /// The integrator with its preallocated buffers for a state of fixed dimension.
 pub struct Dopri5 {
+    /// Tolerances and step limits.
     pub tol: Tolerances,
     n: usize,
     k: [Vec<f64>; 7],
@@ -286,6 +315,7 @@ pub struct Dopri5 {
     pub evaluations: usize,
     /// Accepted and rejected steps so far.
     pub accepted: usize,
+    /// Rejected steps so far.
     pub rejected: usize,
 }
 

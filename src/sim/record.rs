@@ -12,16 +12,23 @@ use nalgebra::Vector2;
 /// One recorded instant.
 #[derive(Debug, Clone, Copy)]
 pub struct Sample<const N: usize> {
+    /// Time, s.
     pub t: f64,
+    /// Impacts before this instant (the step is `step + 1`).
     pub step: usize,
+    /// Joint angles, rad.
     pub q: VecN<N>,
+    /// Joint rates, rad/s.
     pub qd: VecN<N>,
     /// Torques (first N−1 entries).
     pub u: VecN<N>,
     /// Outputs and their rates (first N−1 entries).
     pub y: VecN<N>,
+    /// Output rates (first N−1 entries).
     pub y_dot: VecN<N>,
+    /// Phase variable θ = c0 q, rad.
     pub theta: f64,
+    /// Its rate θ̇, rad/s.
     pub theta_dot: f64,
     /// Stance ground reaction `[F_t, F_n]`.
     pub grf: Vector2<f64>,
@@ -30,36 +37,53 @@ pub struct Sample<const N: usize> {
     /// True generalised disturbance d, the estimate d̂ (zero without an observer), and the
     /// applied force (world frame) of a force disturbance.
     pub d: VecN<N>,
+    /// The estimate d̂ (zero without an observer).
     pub dhat: VecN<N>,
+    /// The applied force of the force disturbances (world frame), N.
     pub force: Vector2<f64>,
 }
 
 /// One impact.
 #[derive(Debug, Clone, Copy)]
 pub struct ImpactRecord<const N: usize> {
+    /// Time, s.
     pub t: f64,
     /// Index of the step that ended.
     pub step: usize,
+    /// Positions just before the impact.
     pub q_minus: VecN<N>,
+    /// Velocities just before the impact.
     pub qd_minus: VecN<N>,
+    /// Positions just after, relabelled.
     pub q_plus: VecN<N>,
+    /// Velocities just after, relabelled.
     pub qd_plus: VecN<N>,
+    /// The ground impulse `[tangential, normal]`, N·s.
     pub impulse: Vector2<f64>,
+    /// The step's length (swing foot ahead of the stance foot), m.
     pub step_length: f64,
+    /// The step's duration, s.
     pub step_time: f64,
+    /// θ̇ just before the impact, rad/s.
     pub theta_dot_minus: f64,
     /// d and d̂ just before and just after the impact (after relabelling).
     pub d_minus: VecN<N>,
+    /// d just after the impact (relabelled).
     pub d_plus: VecN<N>,
+    /// d̂ just before the impact.
     pub dhat_minus: VecN<N>,
+    /// d̂ just after the impact (relabelled).
     pub dhat_plus: VecN<N>,
 }
 
 /// The outcome of a simulation.
 #[derive(Debug, Clone)]
 pub struct SimResult<const N: usize> {
+    /// The time series at the output rate.
     pub samples: Vec<Sample<N>>,
+    /// The impacts.
     pub impacts: Vec<ImpactRecord<N>>,
+    /// Whether it fell (see `fall`).
     pub fell: bool,
     /// When the robot fell, located to 1e-9 s (see [`Fall`]).
     pub fall_time: Option<f64>,
@@ -69,16 +93,20 @@ pub struct SimResult<const N: usize> {
     pub fall: Option<Fall>,
     /// Simulated time reached.
     pub t_end: f64,
+    /// Impacts in the run.
     pub steps: usize,
     /// Forward hip travel, m.
     pub distance: f64,
+    /// Distance over simulated time, m/s.
     pub average_speed: f64,
+    /// Right-hand-side evaluations of the integrator.
     pub rhs_evaluations: usize,
     /// When each disturbance's profile clock started (`None`: its onset was never reached).
     pub onsets: Vec<Option<f64>>,
     /// State at the end: after the last impact's relabelling if the run stopped on an impact,
     /// at the located instant if it fell.
     pub final_q: VecN<N>,
+    /// Velocities at the end (see `final_q`).
     pub final_qd: VecN<N>,
     /// The observer's estimate d̂ at the end, as the controller saw it (with the sensor noise
     /// of that instant); `None` without an observer or where the loop cannot be evaluated.

@@ -19,7 +19,7 @@ use super::ode::{
     Tolerances,
 };
 pub use super::stepper::SplitSystem;
-use super::stepper::Stepper;
+use super::stepper::{accept_step, Stepper};
 
 const S: usize = 8;
 const GAMMA: f64 = 41.0 / 200.0;
@@ -459,23 +459,23 @@ impl Stepper for Ark548 {
                 g_end = Some(g1);
                 self.probe = probe;
                 let landed = found.map(|te| self.land(sys, ev, &interp, t, t1, &x0, &f0, te));
-                if let Some(Ok(te)) = landed {
-                    let step = DenseStep {
-                        t0: t,
-                        t1: te,
-                        t_full: t1,
-                        interp,
-                    };
-                    observer(&step, sys);
-                    x.copy_from_slice(&self.x1);
-                }
+                let accepted = match landed {
+                    Some(Ok(te)) => {
+                        let step = DenseStep {
+                            t0: t,
+                            t1: te,
+                            t_full: t1,
+                            interp,
+                        };
+                        Some(accept_step(observer, sys, &step, x, &self.x1).map(|_| te))
+                    }
+                    Some(Err(e)) => Some(Err(e)),
+                    None => None,
+                };
                 (self.x0, self.f0, self.xe, self.f1) = (x0, f0, xe, f1);
-                match landed {
+                match accepted {
                     Some(Err(e)) => return Err(e),
                     Some(Ok(te)) => {
-                        if x.iter().any(|v| !v.is_finite()) {
-                            return Err(OdeError::NonFinite { t: te });
-                        }
                         self.h = h_next.max(self.tol.h_min);
                         return Ok((te, Outcome::Event { t: te }));
                     }
@@ -494,11 +494,7 @@ impl Stepper for Ark548 {
                     nq: self.second_order,
                 },
             };
-            let keep_going = observer(&step, sys);
-            x.copy_from_slice(&self.xe);
-            if x.iter().any(|v| !v.is_finite()) {
-                return Err(OdeError::NonFinite { t: t1 });
-            }
+            let keep_going = accept_step(observer, sys, &step, x, &self.xe)?;
             std::mem::swap(&mut self.x0, &mut self.xe);
             t = t1;
             if let Some(ev) = event.as_deref_mut() {

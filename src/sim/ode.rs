@@ -5,7 +5,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the tableau
 
-use super::stepper::{SplitSystem, Stepper};
+use super::stepper::{accept_step, SplitSystem, Stepper};
 use thiserror::Error;
 
 /// Why an integration stopped early.
@@ -531,11 +531,7 @@ impl Stepper for Dopri5 {
                         t_full: t1,
                         interp: Interp::Dopri(&self.rc),
                     };
-                    observer(&step, sys);
-                    x.copy_from_slice(&self.y1);
-                    if x.iter().any(|v| !v.is_finite()) {
-                        return Err(OdeError::NonFinite { t: te });
-                    }
+                    accept_step(observer, sys, &step, x, &self.y1)?;
                     self.h = h_next.max(self.tol.h_min);
                     return Ok((te, Outcome::Event { t: te }));
                 }
@@ -546,11 +542,7 @@ impl Stepper for Dopri5 {
                 t_full: t1,
                 interp: Interp::Dopri(&self.rc),
             };
-            let keep_going = observer(&step, sys);
-            x.copy_from_slice(&self.y1);
-            if x.iter().any(|v| !v.is_finite()) {
-                return Err(OdeError::NonFinite { t: t1 });
-            }
+            let keep_going = accept_step(observer, sys, &step, x, &self.y1)?;
             // FSAL: the last stage is the next first.
             self.k.swap(0, 6);
             t = t1;

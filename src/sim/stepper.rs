@@ -56,3 +56,26 @@ pub trait Stepper {
     /// Right-hand-side evaluations so far.
     fn evaluations(&self) -> usize;
 }
+
+/// The tail every accepted step shares, whatever the integrator: `observer` sees the step with
+/// its dense output, the state moves on to the step's end `end` (the event's state for a step
+/// cut at an event), and a non-finite state is an error. Returns what the observer answered
+/// (false: stop).
+pub(crate) fn accept_step<S, O>(
+    observer: &mut O,
+    sys: &mut S,
+    step: &DenseStep,
+    x: &mut [f64],
+    end: &[f64],
+) -> Result<bool, OdeError>
+where
+    S: SplitSystem + ?Sized,
+    O: FnMut(&DenseStep, &mut S) -> bool,
+{
+    let keep_going = observer(step, sys);
+    x.copy_from_slice(end);
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(OdeError::NonFinite { t: step.t1 });
+    }
+    Ok(keep_going)
+}

@@ -6,8 +6,9 @@ use crate::disturbance::{Disturbance, DisturbanceError, Profile};
 use crate::gait::{analyze, Gait, GaitError};
 use crate::model::{crba, mass_and_nonlinear_effects, spd_inverse, Data, Model, VecN};
 use crate::observer::{nu2_over_gait, JumpMap, Ndob, ObserverError};
-use crate::output::RunSummary;
-use crate::sim::{simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings};
+use crate::sim::{
+    simulate_loop, Compensation, Integrator, LoopConfig, RunStats, SimResult, SimSettings,
+};
 use rayon::prelude::*;
 use serde::Serialize;
 use thiserror::Error;
@@ -52,19 +53,6 @@ impl Default for PaperSettings {
     }
 }
 
-/// Per-run statistics for `summary.json`: the run summary plus the experiment's metrics.
-#[derive(Debug, Clone, Serialize)]
-pub struct RunStats {
-    pub name: String,
-    #[serde(flatten)]
-    pub run: RunSummary,
-    pub peak_torque_norm: f64,
-    pub rms_output_norm: f64,
-    /// RMS ‖e_d‖ = ‖d̂ − d‖ while the push acts (2–7 s for the paper's); for runs without an
-    /// observer d̂ = 0.
-    pub rms_ed_during_push: f64,
-}
-
 /// Residuals of the paper's identities on the NDOB runs.
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct Identities {
@@ -84,31 +72,6 @@ pub struct PaperRun<const N: usize> {
 
 fn stats<const N: usize>(name: &str, r: &SimResult<N>) -> RunStats {
     RunStats::of(name, r, (2.0, 7.0))
-}
-
-impl RunStats {
-    /// The statistics of a run; `rms_ed_during_push` over the time window `push`.
-    pub fn of<const N: usize>(name: &str, r: &SimResult<N>, push: (f64, f64)) -> Self {
-        let n = r.samples.len().max(1) as f64;
-        let window = push;
-        let push: Vec<f64> = r
-            .samples
-            .iter()
-            .filter(|s| s.t >= window.0 && s.t <= window.1)
-            .map(|s| (s.dhat - s.d).norm_squared())
-            .collect();
-        RunStats {
-            name: name.to_string(),
-            run: RunSummary::of(r),
-            peak_torque_norm: r.samples.iter().map(|s| s.u.norm()).fold(0.0, f64::max),
-            rms_output_norm: (r.samples.iter().map(|s| s.y.norm_squared()).sum::<f64>() / n).sqrt(),
-            rms_ed_during_push: if push.is_empty() {
-                0.0
-            } else {
-                (push.iter().sum::<f64>() / push.len() as f64).sqrt()
-            },
-        }
-    }
 }
 
 /// Residual of the output error dynamics (26), `ÿ = −Kp y − Kd ẏ − ∂h/∂q M⁻¹ e_d`, at every

@@ -3,6 +3,7 @@
 pub mod animation;
 pub mod plots;
 
+pub use crate::sim::RunSummary;
 use crate::sim::SimResult;
 use serde::Serialize;
 use std::io::Write;
@@ -43,37 +44,6 @@ impl OutputError {
         OutputError::Draw {
             path: path.to_path_buf(),
             reason: e.to_string(),
-        }
-    }
-}
-
-/// Summary of one simulated run (what `summary.json` holds).
-#[derive(Debug, Clone, Serialize)]
-pub struct RunSummary {
-    pub fell: bool,
-    pub fall_time: Option<f64>,
-    /// The fall's stable machine-readable name ([`crate::sim::Fall::kind`]).
-    pub fall_kind: Option<&'static str>,
-    pub fall_reason: Option<String>,
-    pub steps: usize,
-    pub distance: f64,
-    pub average_speed: f64,
-    pub simulated_time: f64,
-    pub rhs_evaluations: usize,
-}
-
-impl RunSummary {
-    pub fn of<const N: usize>(r: &SimResult<N>) -> Self {
-        RunSummary {
-            fell: r.fell,
-            fall_time: r.fall_time,
-            fall_kind: r.fall.as_ref().map(|f| f.kind()),
-            fall_reason: r.fall_reason.clone(),
-            steps: r.steps,
-            distance: r.distance,
-            average_speed: r.average_speed,
-            simulated_time: r.t_end,
-            rhs_evaluations: r.rhs_evaluations,
         }
     }
 }

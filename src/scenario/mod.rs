@@ -24,7 +24,6 @@
 //!
 //! See `examples/scenarios/` for every field, commented.
 
-use crate::analysis::paper::RunStats;
 use crate::control::Controller;
 use crate::disturbance::{Disturbance, Onset, Profile};
 use crate::gait::{analyze, Gait, GaitFile};
@@ -32,6 +31,7 @@ use crate::model::{AnyModel, LinkScale, Model, VecN};
 use crate::observer::{nu2_over_gait, JumpMap, Ndob};
 use crate::sim::noise::SensorNoise;
 use crate::sim::ode::Tolerances;
+use crate::sim::RunStats;
 use crate::sim::{
     simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings,
     OBSERVER_ERROR_WEIGHT,

@@ -14,6 +14,7 @@ mod hybrid;
 pub mod noise;
 pub mod ode;
 pub mod record;
+pub mod stats;
 pub mod stepper;
 mod touchdown;
 
@@ -22,4 +23,5 @@ pub use config::{Compensation, Integrator, LoopConfig, SimSettings, OBSERVER_ERR
 pub use falls::Fall;
 pub use hybrid::{simulate, simulate_loop};
 pub use record::{ImpactRecord, Sample, SimResult};
+pub use stats::{RunStats, RunSummary};
 pub use stepper::{SplitSystem, Stepper};

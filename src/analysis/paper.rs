@@ -14,26 +14,36 @@ use serde::Serialize;
 use thiserror::Error;
 
 #[derive(Debug, Error)]
+/// Why the paper's experiment could not be set up.
 pub enum ExperimentError {
     #[error(transparent)]
+    /// The gait is invalid.
     Gait(#[from] GaitError),
     #[error(transparent)]
+    /// The observer settings are invalid.
     Observer(#[from] ObserverError),
     #[error(transparent)]
+    /// The disturbance is invalid.
     Disturbance(#[from] DisturbanceError),
     #[error("{0}")]
+    /// A setting out of range, in words.
     Setting(String),
 }
 
 /// Settings of the experiment.
 #[derive(Debug, Clone, Serialize)]
 pub struct PaperSettings {
+    /// Simulated time per run, s.
     pub duration: f64,
     /// Push magnitude (N; negative = backward).
     pub push: f64,
+    /// Controller time constant ε_c, s.
     pub eps_c: f64,
+    /// Observer ε.
     pub eps: f64,
+    /// The observer's jump map.
     pub jump: JumpMap,
+    /// Output rate of the time series, Hz.
     pub output_rate: f64,
     /// The swing-phase integrator (the default: DOPRI5 without the observer, ARK with it).
     pub integrator: Integrator,
@@ -66,7 +76,9 @@ pub struct Identities {
 
 /// One run of the experiment.
 pub struct PaperRun<const N: usize> {
+    /// Its statistics.
     pub stats: RunStats,
+    /// The run.
     pub result: SimResult<N>,
 }
 
@@ -193,9 +205,13 @@ pub fn run_paper<const N: usize>(
 /// How well a jump map keeps the estimate after impacts (NDOB run with the push).
 #[derive(Debug, Clone, Serialize)]
 pub struct JumpMapStats {
+    /// The observer's jump map.
     pub jump: JumpMap,
+    /// Whether the run fell.
     pub fell: bool,
+    /// When, s.
     pub fall_time: Option<f64>,
+    /// Why, in words.
     pub fall_reason: Option<String>,
     /// RMS ‖e_d‖ over the 50 ms after every impact while the push acts (2–7 s); `None` if
     /// the run had no impact then (it fell before).

@@ -36,6 +36,7 @@ pub struct PoincareAnalysis {
     pub fixed_point: Vec<f64>,
     /// `‖P(x*) − x*‖∞` after Newton.
     pub residual: f64,
+    /// Newton iterations to the fixed point.
     pub newton_iterations: usize,
     /// Eigenvalues of DP, largest magnitude first.
     pub eigenvalues: Vec<Complex<f64>>,

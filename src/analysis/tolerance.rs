@@ -15,6 +15,7 @@ use serde::Serialize;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Scheme {
+    /// The nominal HZD controller alone.
     Nominal,
     /// NDOB with ε = 0.1 and the paper's jump map.
     Ndob,
@@ -25,12 +26,15 @@ pub enum Scheme {
 /// One row of the tolerance table.
 #[derive(Debug, Clone, Serialize)]
 pub struct ToleranceRow {
+    /// Controller time constant ε_c, s.
     pub eps_c: f64,
+    /// The controller.
     pub scheme: Scheme,
     /// Largest backward (negative x) push magnitude survived, N.
     pub backward: f64,
     /// Largest forward push magnitude survived, N (capped at the search bound).
     pub forward: f64,
+    /// Simulations the bisection took.
     pub runs: usize,
 }
 

@@ -32,6 +32,7 @@ pub struct DesignSettings {
     pub min_sustained_push: Option<f64>,
     /// Simpson panels of the θ grid in the loop (the result is checked on the fine grid).
     pub panels: usize,
+    /// Most SLSQP iterations.
     pub max_evaluations: usize,
 }
 
@@ -54,11 +55,15 @@ impl Default for DesignSettings {
 /// A designed gait and how the design went.
 #[derive(Debug, Clone)]
 pub struct DesignResult<const N: usize> {
+    /// The designed gait.
     pub gait: Gait<N>,
+    /// Its orbit metrics.
     pub metrics: GaitMetrics,
+    /// SLSQP's final status, in words.
     pub status: String,
     /// Constraint violations on the fine grid, in words (empty if the gait is feasible).
     pub violations: Vec<String>,
+    /// Objective evaluations used.
     pub evaluations: usize,
 }
 

@@ -37,7 +37,9 @@ pub struct GaitSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct GaitFile {
+    /// The `[gait]` table: model, coordinates, Bézier coefficients.
     pub gait: GaitSection,
+    /// The `[design]` table: the settings and command the gait came from.
     pub design: Option<toml::Table>,
 }
 

@@ -11,15 +11,19 @@ pub struct InvariantImpact<const N: usize> {
     pub q_minus: VecN<N>,
     /// `σ(θ⁻) = dq/dθ` at the end of the step (pre-impact velocity per unit θ̇⁻).
     pub sigma_minus: VecN<N>,
+    /// Post-impact configuration `Δ_q q⁻`.
     pub q_plus: VecN<N>,
     /// `Δ_q̇(q⁻) σ(θ⁻)`: post-impact velocity per unit θ̇⁻.
     pub qd_plus: VecN<N>,
+    /// θ⁺ = c0 q⁺.
     pub theta_plus: f64,
     /// `α₀` and `α₁` that make the gait invariant (augmented vectors).
     pub alpha0: VecN<N>,
+    /// α₁ (augmented).
     pub alpha1: VecN<N>,
     /// Impulse per unit θ̇⁻ `[tangential, normal]` and the old stance foot's lift-off velocity.
     pub impulse: [f64; 2],
+    /// The old stance foot's upward velocity per unit θ̇⁻, m/s.
     pub lift_off: f64,
 }
 

@@ -7,31 +7,46 @@ use serde::Serialize;
 /// Orbit metrics of a gait (from its zero dynamics, no simulation).
 #[derive(Debug, Clone, Serialize)]
 pub struct GaitMetrics {
+    /// A periodic orbit exists.
     pub exists: bool,
+    /// δ²_zero.
     pub delta2_zero: f64,
+    /// V_zero(θ⁻), J.
     pub v_zero_minus: f64,
+    /// max V_zero over the step, J.
     pub v_zero_max: f64,
+    /// The fixed point ζ* of the restricted Poincaré map, J.
     pub zeta_star: f64,
     /// `δ² ζ* − max V_zero`: how far the orbit is from stopping mid-step (J).
     pub existence_margin: f64,
+    /// Step time, s.
     pub step_time: f64,
+    /// Step length, m.
     pub step_length: f64,
+    /// Walking speed, m/s.
     pub speed: f64,
     /// `∫ ‖u‖² dt / step length` (N²·m·s).
     pub cost: f64,
+    /// Largest |u| of each actuated joint, N·m.
     pub peak_torque: Vec<f64>,
+    /// Smallest stance normal force, N.
     pub min_normal_force: f64,
+    /// Largest stance friction ratio |F_t|/F_n.
     pub max_friction_ratio: f64,
     /// Smallest swing-foot height over `0.1 ≤ s ≤ 0.9`, and at mid-step.
     pub min_clearance: f64,
+    /// Swing-foot height at mid-step, m.
     pub mid_clearance: f64,
     /// Smallest `clearance(s) − required(s)` over the interior (the design constraint).
     pub clearance_margin: f64,
     /// Largest knee extension over the step (rad; positive = hyperextended, see
     /// [`default_knees`]): at most −margin for a gait whose knees stay bent.
     pub knee_extension: f64,
+    /// The impact impulse's friction ratio.
     pub impact_friction_ratio: f64,
+    /// The impact's normal impulse, N·s.
     pub impact_normal_impulse: f64,
+    /// The new swing foot's upward velocity after impact, m/s.
     pub lift_off_velocity: f64,
 }
 

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! Gaits: Bézier virtual constraints `y = H0 q − h_d(θ)` (eq. 8), their hybrid invariance
 //! (OH2), and the hybrid zero dynamics they induce (eqs. 10–13).
 //!
@@ -26,25 +27,63 @@ use thiserror::Error;
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum GaitError {
     #[error("{path}: {reason}")]
-    File { path: String, reason: String },
+    /// A gait file that cannot be read or is invalid.
+    File {
+        /// The file.
+        path: String,
+        /// What is wrong, in words.
+        reason: String,
+    },
     #[error("gait is for model '{gait}', not '{model}'")]
-    WrongModel { gait: String, model: String },
+    /// The gait names another model.
+    WrongModel {
+        /// The model the gait names.
+        gait: String,
+        /// The model given.
+        model: String,
+    },
     #[error("gait '{path}' is not hybrid invariant: defect {defect:.3e} > {tol:.0e} (α₀, α₁ or θ⁺ do not follow from the impact map; `hzd-ndob gait analyze` reports it, and designed gaits impose it)")]
-    NotInvariant { path: String, defect: f64, tol: f64 },
+    /// The gait is not hybrid invariant.
+    NotInvariant {
+        /// The file.
+        path: String,
+        /// The invariance defect.
+        defect: f64,
+        /// The tolerance.
+        tol: f64,
+    },
     #[error("[H0; c0] is singular: θ = c0 q and H0 q are not independent coordinates")]
+    /// `[H0; c0]` is singular.
     SingularCoordinates,
     #[error("θ⁺ = θ⁻ = {0}: the gait has no phase range")]
+    /// θ⁺ = θ⁻.
     EmptyPhase(f64),
     #[error("after impact θ̇⁺ = c0 q̇⁺ = {0:.4} ≤ 0: the phase would run backwards")]
+    /// θ̇⁺ ≤ 0 after impact.
     PhaseReverses(f64),
     #[error("the decoupling matrix A(q) = ∂h/∂q M⁻¹ B is singular at θ = {theta:.4} (OH1 fails)")]
-    Decoupling { theta: f64 },
+    /// The decoupling matrix is singular.
+    Decoupling {
+        /// The phase variable there, rad.
+        theta: f64,
+    },
     #[error("the configuration at θ = {theta:.4} leaves the workspace: {reason}")]
-    Workspace { theta: f64, reason: String },
+    /// The gait leaves the workspace.
+    Workspace {
+        /// The phase variable there, rad.
+        theta: f64,
+        /// What is wrong, in words.
+        reason: String,
+    },
     #[error("numerical failure: {0}")]
+    /// A numerical failure, in words.
     Numerical(String),
     #[error("no starting gait for a model with {joints} joints (there is one for the five-link knee walker's layout, as RABBIT's, and the three-link walker's): give one with --start <gait.toml>")]
-    NoStartingGait { joints: usize },
+    /// No starting gait for this joint layout.
+    NoStartingGait {
+        /// The model's joints.
+        joints: usize,
+    },
 }
 
 /// A gait for a model with N joints.
@@ -54,8 +93,11 @@ pub struct Gait<const N: usize> {
     pub model: String,
     /// `T = [H0; c0]`.
     pub t: MatN<N>,
+    /// `T⁻¹`.
     pub t_inv: MatN<N>,
+    /// θ at the start of a step, rad.
     pub theta_plus: f64,
+    /// θ at its end, rad.
     pub theta_minus: f64,
     /// Augmented Bézier coefficients `[α_k; θ⁺ + k Δθ/M]`, k = 0..=M.
     pub coeffs: Vec<VecN<N>>,
@@ -66,12 +108,15 @@ pub struct Gait<const N: usize> {
 /// Virtual-constraint quantities at one state.
 #[derive(Debug, Clone, Copy)]
 pub struct Outputs<const N: usize> {
+    /// θ = c0 q, rad.
     pub theta: f64,
+    /// θ̇, rad/s.
     pub theta_dot: f64,
     /// Normalised phase `s`.
     pub s: f64,
     /// Augmented `y` (last component 0).
     pub y: VecN<N>,
+    /// Augmented ẏ (last component 0).
     pub y_dot: VecN<N>,
     /// `∂y/∂q` (last row 0).
     pub dy_dq: MatN<N>,

@@ -27,9 +27,11 @@ pub struct ZeroDynamics<const N: usize> {
     pub lambda: Vec<f64>,
     /// `δ_zero = ξ2⁺ / ξ2⁻`.
     pub delta_zero: f64,
+    /// δ²_zero.
     pub delta2: f64,
     /// `V_zero(θ⁻)` and `max V_zero` over the step.
     pub v_minus: f64,
+    /// max V_zero over the step, J.
     pub v_max: f64,
     /// Fixed point `ζ*` of the restricted Poincaré map (pre-impact `½ ξ2²`), if `δ² ≠ 1`.
     pub zeta_star: f64,
@@ -39,22 +41,32 @@ pub struct ZeroDynamics<const N: usize> {
     pub stable: bool,
     /// Step time, step length (swing foot ahead of stance foot at impact), speed.
     pub step_time: f64,
+    /// Step length, m.
     pub step_length: f64,
+    /// Speed, m/s.
     pub speed: f64,
     /// θ̇ just before and just after impact on the orbit.
     pub theta_dot_minus: f64,
+    /// θ̇ just after impact, rad/s.
     pub theta_dot_plus: f64,
+    /// The impact on the constraint surface.
     pub impact: InvariantImpact<N>,
 }
 
 /// One point of the periodic orbit.
 #[derive(Debug, Clone, Copy)]
 pub struct OrbitSample<const N: usize> {
+    /// θ, rad.
     pub theta: f64,
+    /// Time since the step began, s.
     pub t: f64,
+    /// θ̇, rad/s.
     pub theta_dot: f64,
+    /// Configuration, rad.
     pub q: VecN<N>,
+    /// Velocities, rad/s.
     pub qd: VecN<N>,
+    /// Accelerations, rad/s².
     pub qdd: VecN<N>,
     /// Motor torques (length N−1 used; index 0 is the unactuated pivot, always 0).
     pub u: VecN<N>,

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! The robot: an immutable planar biped description ([`Model`]) and the per-step
 //! scratch space its algorithms write into ([`Data`]), as in Pinocchio.
 //!
@@ -29,15 +30,20 @@ pub type VecN<const N: usize> = SVector<f64, N>;
 /// A point (with orientation) rigidly attached to a body: every URDF link is a frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frame {
+    /// Its name.
     pub name: String,
+    /// The body it is fixed on.
     pub body: usize,
+    /// Its position in the body frame, m.
     pub offset: Vector2<f64>,
+    /// Its angle to the body frame, rad.
     pub angle: f64,
 }
 
 /// Immutable description of a planar biped with `N` joints (N−1 actuated).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Model<const N: usize> {
+    /// Its name.
     pub name: String,
     /// URDF joint names in model order (joint 0 is the stance-foot pivot).
     pub joint_names: Vec<String>,
@@ -47,8 +53,11 @@ pub struct Model<const N: usize> {
     pub parent: [usize; N],
     /// Joint position in the parent frame.
     pub offset: [Vector2<f64>; N],
+    /// Each joint's angle offset at q = 0, rad.
     pub angle0: [f64; N],
+    /// Each joint's axis direction (±1 about +y).
     pub sign: [f64; N],
+    /// Each body's mass, kg.
     pub mass: [f64; N],
     /// Centre of mass in the body frame.
     pub com: [Vector2<f64>; N],
@@ -56,20 +65,29 @@ pub struct Model<const N: usize> {
     pub inertia: [f64; N],
     /// `ancestor[i][j]`: joint j lies on the path from the pivot to body i (j ≤ i).
     pub ancestor: [[bool; N]; N],
+    /// The robot's mass, kg.
     pub total_mass: f64,
+    /// Gravity, m/s².
     pub gravity: f64,
+    /// Friction coefficient of the ground.
     pub mu: f64,
+    /// Reflected rotor inertia added to each actuated joint, kg·m².
     pub rotor_inertia: f64,
     /// Torque limits of the actuated joints, N·m (length N−1).
     pub torque_limit: Vec<f64>,
+    /// Every frame (URDF link).
     pub frames: Vec<Frame>,
+    /// The swing-foot frame.
     pub swing_foot: usize,
+    /// The hip frame.
     pub hip: usize,
+    /// The torso frame watched by fall detection.
     pub torso: Option<usize>,
     /// Leg-swap body permutation (new body b is physically old body `mirror[b]`).
     pub mirror: [usize; N],
     /// Relabelling `q⁺ = R q⁻ + c`, `q̇⁺ = R q̇⁻`.
     pub relabel_matrix: MatN<N>,
+    /// `c` of the relabelling.
     pub relabel_offset: VecN<N>,
     /// What ends a step.
     pub touchdown: Touchdown,
@@ -78,8 +96,11 @@ pub struct Model<const N: usize> {
 /// Factors on one link's parameters (1 = as modelled): see [`Model::with_scaled_link`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinkScale {
+    /// Mass factor.
     pub mass: f64,
+    /// Inertia factor.
     pub inertia: f64,
+    /// Length factor.
     pub length: f64,
 }
 
@@ -278,11 +299,17 @@ impl<const N: usize> Model<N> {
 #[derive(Debug, Clone)]
 #[allow(clippy::large_enum_variant)] // one model per program: size is irrelevant
 pub enum AnyModel {
+    /// Two joints.
     N2(Model<2>),
+    /// Three joints.
     N3(Model<3>),
+    /// Four joints.
     N4(Model<4>),
+    /// Five joints.
     N5(Model<5>),
+    /// Six joints.
     N6(Model<6>),
+    /// Seven joints.
     N7(Model<7>),
 }
 

@@ -38,9 +38,13 @@ pub struct BodySpec {
 /// A named point with orientation rigidly attached to a body (every URDF link is one).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameSpec {
+    /// Its name.
     pub name: String,
+    /// The body it is fixed on.
     pub body: usize,
+    /// Its position in the body frame, m.
     pub offset: [f64; 2],
+    /// Its angle to the body frame, rad.
     pub angle: f64,
 }
 
@@ -105,29 +109,42 @@ fn default_gravity() -> f64 {
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(untagged)]
 pub enum TorqueLimit {
+    /// One limit for every actuated joint, N·m.
     All(f64),
+    /// One limit per actuated joint, N·m.
     PerJoint(Vec<f64>),
 }
 
 /// A validated, size-independent planar biped.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelSpec {
+    /// Its name.
     pub name: String,
+    /// The bodies in joint order.
     pub bodies: Vec<BodySpec>,
+    /// Every frame.
     pub frames: Vec<FrameSpec>,
+    /// Gravity, m/s².
     pub gravity: f64,
+    /// Friction coefficient.
     pub mu: f64,
     /// Torque limit of each actuated joint (joints 2..N), N·m.
     pub torque_limit: Vec<f64>,
+    /// Reflected rotor inertia per actuated joint, kg·m².
     pub rotor_inertia: f64,
+    /// The swing-foot frame.
     pub swing_foot: usize,
+    /// The hip frame.
     pub hip: usize,
+    /// The torso frame.
     pub torso: Option<usize>,
     /// Body permutation of the leg swap: physical body of new body `b` is old body `mirror[b]`.
     pub mirror: Vec<usize>,
     /// Relabelling `q⁺ = R q⁻ + c`.
     pub relabel_matrix: Vec<Vec<f64>>,
+    /// `c` of the relabelling.
     pub relabel_offset: Vec<f64>,
+    /// What ends a step.
     pub touchdown: Touchdown,
 }
 

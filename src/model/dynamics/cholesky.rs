@@ -8,8 +8,10 @@ use thiserror::Error;
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum DynamicsError {
     #[error("the mass matrix is not positive definite at this state (NaN or an invalid state?)")]
+    /// M(q) is not positive definite.
     NotPositiveDefinite,
     #[error("the impact matrix is singular at this state")]
+    /// The impact system is singular.
     SingularImpact,
 }
 

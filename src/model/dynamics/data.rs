@@ -18,10 +18,15 @@ pub struct Data<const N: usize> {
     pub com: [Vector2<f64>; N],
     /// Joint motion subspaces in the world frame.
     pub s: [Vector3<f64>; N],
+    /// Each body's world inertia.
     pub body_inertia: [Inertia2; N],
+    /// Composite inertias (CRBA).
     pub composite: [Inertia2; N],
+    /// Body twists.
     pub twist: [Vector3<f64>; N],
+    /// Body accelerations (RNEA).
     pub acc: [Vector3<f64>; N],
+    /// Body forces (RNEA).
     pub force: [Vector3<f64>; N],
     /// Mass matrix `M(q)` (after [`crba`]).
     pub m: MatN<N>,

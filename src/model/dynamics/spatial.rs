@@ -9,9 +9,13 @@ use nalgebra::{Vector2, Vector3};
 /// and rotational inertia about the origin `I_c + m |c|²`.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Inertia2 {
+    /// Mass, kg.
     pub m: f64,
+    /// First moment, x, kg·m.
     pub hx: f64,
+    /// First moment, z, kg·m.
     pub hz: f64,
+    /// Rotational inertia about the world origin, kg·m².
     pub io: f64,
 }
 

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! # hzd-ndob
 //!
 //! Simulation and analysis of underactuated planar bipedal robots under hybrid-zero-dynamics

@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! Analysis of simulated walking: the full-order Poincaré map of the closed loop; with the
 //! `experiments` feature, the paper's experiment and push tolerance.
 

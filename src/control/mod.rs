@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! The input–output linearising HZD controller `u_n = A⁻¹(−Kp y − Kd ẏ − L_f²h)` and the
 //! quantities the disturbance observer needs from it (the decoupling matrix, eq. 9, and the
 //! projection `Π_d = A⁻¹ ∂h/∂q M⁻¹`, eq. 22).

@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! Disturbances: time profiles, forces on body points mapped to joints by `d = Jᵀ(q) F`, and
 //! generalised-force disturbances ([`Disturbance`]); their time shapes ([`Profile`]); and the set
 //! of them acting during a run with its state ([`Disturbances`]).

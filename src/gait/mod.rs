@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! Gaits: Bézier virtual constraints `y = H0 q − h_d(θ)` (eq. 8), their hybrid invariance
 //! (OH2), and the hybrid zero dynamics they induce (eqs. 10–13).
 //!

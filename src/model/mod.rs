@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! The robot: an immutable planar biped description ([`Model`]) and the per-step
 //! scratch space its algorithms write into ([`Data`]), as in Pinocchio.
 //!

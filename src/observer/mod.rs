@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! The nonlinear disturbance observer (eqs. 16–17) and its jump maps at impact (eq. 29).
 //!
 //! `ż = −L z + L (C q̇ + G − B u − p)`, `d̂ = z + p`, `p = X⁻¹ q̇`, `L = X⁻¹ M⁻¹`,

@@ -14,6 +14,7 @@ use std::path::Path;
 /// The drawing of one run, frame by frame, in world coordinates (x forward, z up, metres).
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Frames {
+    /// The title shown above the player.
     pub title: String,
     /// Seconds between frames.
     pub dt: f64,
@@ -21,6 +22,7 @@ pub struct Frames {
     pub links: Vec<(usize, usize)>,
     /// Which points are feet/joints to dot, and the torso link (drawn thicker) if any.
     pub torso_link: Option<usize>,
+    /// The frames.
     pub frames: Vec<Frame>,
     /// Largest force magnitude (N) over the run, for the arrow scale.
     pub force_max: f64,
@@ -31,13 +33,17 @@ pub struct Frames {
 /// One frame.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Frame {
+    /// Time, s.
     pub t: f64,
+    /// Impacts before it.
     pub step: usize,
     /// Body origins, then the model's frames.
     pub points: Vec<[f64; 2]>,
     /// Where the push acts, the applied force and its estimate `F̂ = argmin ‖Jᵀ F − d̂‖`.
     pub at: [f64; 2],
+    /// The applied force, N (world frame).
     pub force: [f64; 2],
+    /// The observer's estimate of that force, N (zero without an observer).
     pub estimate: [f64; 2],
 }
 

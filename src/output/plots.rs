@@ -20,17 +20,24 @@ fn register_font() {
 /// One curve.
 #[derive(Debug, Clone)]
 pub struct Series {
+    /// Its legend entry.
     pub label: String,
+    /// Its colour.
     pub color: RGBColor,
+    /// Its points `(x, y)` (a NaN y breaks the curve).
     pub points: Vec<(f64, f64)>,
 }
 
 /// One panel of a figure.
 #[derive(Debug, Clone, Default)]
 pub struct Panel {
+    /// The panel's title.
     pub title: String,
+    /// The x axis' label.
     pub x_label: String,
+    /// The y axis' label.
     pub y_label: String,
+    /// The curves.
     pub series: Vec<Series>,
     /// An x interval to shade (e.g. the push).
     pub shade: Option<(f64, f64)>,
@@ -366,8 +373,11 @@ pub fn write_run_figures<const N: usize>(
 /// One panel of a survival map: the fraction of runs that walked to the end at each point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SurvivalPanel {
+    /// The panel's title.
     pub title: String,
+    /// The x axis' label.
     pub x_label: String,
+    /// The y axis' label.
     pub y_label: String,
     /// `(x, y, fraction walked)`.
     pub cells: Vec<(f64, f64, f64)>,

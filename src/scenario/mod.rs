@@ -45,14 +45,25 @@ pub enum ScenarioError {
     /// A problem at a place in the file (line and column 1-based; 0 when unknown).
     #[error("{path}:{line}:{column}: {key}: {message}")]
     At {
+        /// The scenario file.
         path: String,
+        /// Line, 1-based (0: unknown).
         line: usize,
+        /// Column, 1-based (0: unknown).
         column: usize,
+        /// The field, e.g. `disturbance[0].frame`.
         key: String,
+        /// What is wrong, in words.
         message: String,
     },
     #[error("{path}: {message}")]
-    File { path: String, message: String },
+    /// A file that cannot be read.
+    File {
+        /// The file.
+        path: String,
+        /// What is wrong, in words.
+        message: String,
+    },
 }
 
 fn default_duration() -> f64 {
@@ -65,17 +76,23 @@ fn default_duration() -> f64 {
 pub struct ScenarioFile {
     /// Used in reports and as the default output directory name.
     pub name: Option<String>,
+    /// Free text, for the reader.
     pub description: Option<String>,
     /// Simulated time, s.
     #[serde(default = "default_duration")]
     pub duration: f64,
+    /// `[model]`.
     pub model: ModelSection,
+    /// `[gait]`.
     pub gait: GaitSection,
     #[serde(default)]
+    /// `[controller]`.
     pub controller: ControllerSection,
     #[serde(default)]
+    /// `[observer]`.
     pub observer: ObserverSection,
     #[serde(default, rename = "disturbance")]
+    /// The `[[disturbance]]` entries.
     pub disturbances: Vec<DisturbanceSection>,
     /// Factors by which the simulated robot differs from the controller's model.
     #[serde(default)]
@@ -83,10 +100,13 @@ pub struct ScenarioFile {
     /// Noise on the measured joint positions and velocities.
     pub noise: Option<NoiseSection>,
     #[serde(default)]
+    /// `[initial]`.
     pub initial: InitialSection,
     #[serde(default)]
+    /// `[integrator]`.
     pub integrator: IntegratorSection,
     #[serde(default)]
+    /// `[output]`.
     pub output: OutputSection,
 }
 
@@ -94,6 +114,7 @@ pub struct ScenarioFile {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ModelSection {
+    /// A built-in model name or a model description (or URDF) file, relative to the scenario.
     pub name: String,
 }
 
@@ -101,6 +122,7 @@ pub struct ModelSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct GaitSection {
+    /// A built-in gait name or a gait file, relative to the scenario.
     pub file: String,
 }
 
@@ -142,6 +164,7 @@ pub enum ObserverKind {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ObserverSection {
+    /// Which observer (or none, or ideal compensation).
     pub kind: ObserverKind,
     /// ε of `X = (ε/ν2) I`.
     pub eps: f64,
@@ -178,7 +201,9 @@ pub const INTEGER_FIELDS: &[&[&str]] = &[&["disturbance", "onset", "step"], &["n
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct OnsetSection {
+    /// The step, 1 = the run's first.
     pub step: usize,
+    /// The normalised gait phase s ∈ [0, 1).
     pub phase: f64,
 }
 
@@ -186,6 +211,7 @@ pub struct OnsetSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct DisturbanceSection {
+    /// A force on a frame, or a generalised force on the joints.
     pub kind: DisturbanceKind,
     /// Force: the frame it acts on.
     pub frame: Option<String>,
@@ -193,6 +219,7 @@ pub struct DisturbanceSection {
     pub direction: Option<[f64; 2]>,
     /// Generalised: one entry per joint.
     pub vector: Option<Vec<f64>>,
+    /// Its time profile.
     pub profile: Profile,
     /// Absent: the profile's times are simulation times.
     pub onset: Option<OnsetSection>,
@@ -209,12 +236,16 @@ pub(crate) fn one() -> f64 {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct MismatchSection {
+    /// The link (URDF name) that differs.
     pub link: String,
     #[serde(default = "one")]
+    /// Mass factor.
     pub mass: f64,
     #[serde(default = "one")]
+    /// Inertia factor (about the centre of mass).
     pub inertia: f64,
     #[serde(default = "one")]
+    /// Length factor (centre of mass, child joints, frames).
     pub length: f64,
 }
 
@@ -222,7 +253,9 @@ pub struct MismatchSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(untagged)]
 pub enum PerJoint {
+    /// The same for every joint.
     All(f64),
+    /// One per joint.
     Each(Vec<f64>),
 }
 
@@ -251,7 +284,9 @@ pub struct NoiseSection {
     #[serde(default = "zero_per_joint")]
     pub qd_std: PerJoint,
     #[serde(default = "default_noise_rate")]
+    /// Samples per second (linear between them).
     pub rate: f64,
+    /// The random seed: the same seed gives the same noise.
     pub seed: u64,
 }
 
@@ -276,11 +311,17 @@ pub enum InitialKind {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct InitialSection {
+    /// On the orbit, perturbed from it, or explicit.
     pub kind: InitialKind,
+    /// Scale of the orbit's initial phase rate.
     pub speed_factor: Option<f64>,
+    /// Perturbation of q, rad.
     pub dq: Option<Vec<f64>>,
+    /// Perturbation of q̇, rad/s.
     pub dqd: Option<Vec<f64>>,
+    /// Explicit q, rad.
     pub q: Option<Vec<f64>>,
+    /// Explicit q̇, rad/s.
     pub qd: Option<Vec<f64>>,
 }
 
@@ -288,8 +329,11 @@ pub struct InitialSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct IntegratorSection {
+    /// The integrator.
     pub method: Integrator,
+    /// Relative tolerance.
     pub rtol: f64,
+    /// Absolute tolerance.
     pub atol: f64,
     /// With the ARK: the observer's error tolerance as a fraction of the velocities'.
     pub observer_error_weight: f64,
@@ -323,6 +367,7 @@ pub struct OutputSection {
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum AnimationKind {
+    /// No animation.
     None,
     /// `animation.html`: a self-contained page with a player (cheap to write).
     #[default]
@@ -365,6 +410,7 @@ impl ModelCache {
 /// A read and checked scenario.
 #[derive(Debug, Clone)]
 pub struct Scenario {
+    /// The file as read.
     pub file: ScenarioFile,
     /// Where it came from (for messages).
     pub path: String,
@@ -1119,25 +1165,35 @@ pub fn push_window<const N: usize>(cfg: &LoopConfig<N>, r: &SimResult<N>) -> Opt
 /// A scenario's parts, ready to simulate.
 #[derive(Debug, Clone)]
 pub struct Built<const N: usize> {
+    /// The gait.
     pub gait: Gait<N>,
+    /// Where the gait came from.
     pub gait_path: String,
+    /// The controller.
     pub ctrl: Controller,
+    /// The closed loop beyond the nominal controller.
     pub cfg: LoopConfig<N>,
+    /// Initial q.
     pub q0: VecN<N>,
+    /// Initial q̇.
     pub qd0: VecN<N>,
+    /// The simulation settings.
     pub settings: SimSettings,
     /// The gait's step time (the stop-walking timeout's scale).
     pub step_time: f64,
+    /// The zero dynamics' speed, m/s, when the run starts on the orbit.
     pub predicted_speed: Option<f64>,
 }
 
 /// A simulated scenario.
 #[derive(Debug, Clone)]
 pub struct ScenarioRun<const N: usize> {
+    /// What was simulated.
     pub built: Built<N>,
     /// The same statistics `hzd-ndob reproduce` reports.
     pub stats: RunStats,
     /// When the disturbances act (`rms_ed_during_push` is over this window).
     pub push_window: Option<(f64, f64)>,
+    /// The run.
     pub result: SimResult<N>,
 }

@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! Simulation: the project's own integrators behind one [`Stepper`] trait (DOPRI5 with events,
 //! and the implicit–explicit ARK5(4) for the stiff observer), and the hybrid walker.
 //!

@@ -11,7 +11,7 @@ use super::ode::{DenseStep, Event, OdeError, Outcome, Tolerances};
 /// `t` and the slow components (which `f_I` leaves alone).
 pub trait SplitSystem {
     /// Why the system cannot be evaluated at a state (the integrator reports it with the time,
-    /// as [`OdeError::Rhs`](super::ode::OdeError::Rhs)).
+    /// as [`OdeError::Rhs`]).
     type Error: std::fmt::Display;
     /// The full right-hand side `f = f_E + f_I` at `(t, x)`; when `f_stiff` is given, also
     /// `f_I(t, x)` into it (zero on the slow components). `f_stiff` is asked for at step ends.

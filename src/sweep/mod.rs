@@ -51,18 +51,30 @@ pub enum SweepError {
     /// A problem at a place in the sweep file (line and column 1-based; 0 when unknown).
     #[error("{path}:{line}:{column}: {key}: {message}")]
     At {
+        /// The sweep file.
         path: String,
+        /// Line, 1-based (0: unknown).
         line: usize,
+        /// Column, 1-based (0: unknown).
         column: usize,
+        /// The field.
         key: String,
+        /// What is wrong, in words.
         message: String,
     },
     #[error("{path}: {message}")]
-    File { path: String, message: String },
+    /// A file that cannot be read.
+    File {
+        /// The file.
+        path: String,
+        /// What is wrong, in words.
+        message: String,
+    },
     /// The base scenario itself is invalid.
     #[error("{0}")]
     Scenario(ScenarioError),
     #[error("{0}")]
+    /// Shards that do not fit together, in words.
     Merge(String),
     /// A `--shard` that is not `i/n` with 1 ≤ i ≤ n.
     #[error("--shard '{0}': give i/n with 1 ≤ i ≤ n, e.g. 3/8")]
@@ -77,12 +89,15 @@ pub struct AxisSection {
     pub name: Option<String>,
     /// The scenario field it sets (or use `set` for several).
     pub key: Option<String>,
+    /// Several fields set from this axis' value.
     pub set: Option<Vec<SetSection>>,
     /// Explicit values (numbers, strings or booleans).
     pub values: Option<Vec<toml::Value>>,
     /// A range: `n` values on a grid, or (with `[sample]`) uniform draws.
     pub from: Option<f64>,
+    /// End of the range.
     pub to: Option<f64>,
+    /// Values on the grid (or draws with `[sample]`).
     pub n: Option<usize>,
 }
 
@@ -90,10 +105,13 @@ pub struct AxisSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SetSection {
+    /// The scenario field, e.g. `disturbance[0].profile.magnitude`.
     pub key: String,
     #[serde(default = "crate::scenario::one")]
+    /// Factor on the axis' value.
     pub scale: f64,
     #[serde(default)]
+    /// Offset added to it.
     pub offset: f64,
 }
 
@@ -101,7 +119,9 @@ pub struct SetSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SampleSection {
+    /// Runs drawn.
     pub n: usize,
+    /// The random seed.
     pub seed: u64,
 }
 
@@ -109,7 +129,9 @@ pub struct SampleSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct HeatmapSection {
+    /// The axis on x.
     pub x: String,
+    /// The axis on y.
     pub y: String,
     /// One panel per value of this axis (e.g. `observer.kind`).
     pub facet: Option<String>,
@@ -119,13 +141,18 @@ pub struct HeatmapSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SweepFile {
+    /// The sweep's name (default: the file's stem).
     pub name: Option<String>,
+    /// Free text, for the reader.
     pub description: Option<String>,
     /// The base scenario file, relative to the sweep file.
     pub scenario: String,
     #[serde(rename = "axis")]
+    /// The `[[axis]]` entries.
     pub axes: Vec<AxisSection>,
+    /// `[sample]`: random draws instead of a grid.
     pub sample: Option<SampleSection>,
+    /// `[heatmap]`: the survival map's axes.
     pub heatmap: Option<HeatmapSection>,
 }
 
@@ -155,6 +182,7 @@ impl Values {
 /// A checked axis.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
+    /// Its column name.
     pub name: String,
     targets: Vec<SetSection>,
     values: Values,
@@ -167,7 +195,9 @@ pub struct Axis {
 /// A contiguous slice of a sweep's runs: shard `index` (1-based) of `count`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Shard {
+    /// This shard, 1-based.
     pub index: usize,
+    /// Shards in all.
     pub count: usize,
 }
 
@@ -200,9 +230,12 @@ impl Shard {
 /// A read and checked sweep.
 #[derive(Debug)]
 pub struct Sweep {
+    /// The file as read.
     pub file: SweepFile,
+    /// Where it came from.
     pub path: String,
     text: String,
+    /// The checked axes.
     pub axes: Vec<Axis>,
     /// The base scenario (checked) and its text.
     pub base: Scenario,
@@ -215,7 +248,9 @@ pub struct Sweep {
 /// The table of a sweep: a header and one row per run, all as text.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct SweepTable {
+    /// The header.
     pub columns: Vec<String>,
+    /// One row per run.
     pub rows: Vec<Vec<String>>,
 }
 
@@ -942,10 +977,15 @@ impl SweepTable {
 /// What a shard wrote beside its table, so that [`merge`] can check the pieces fit.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct ShardInfo {
+    /// The sweep's name.
     pub sweep: String,
+    /// A hash of everything that determines the runs.
     pub fingerprint: String,
+    /// Runs in the whole sweep.
     pub total_runs: usize,
+    /// This shard, 1-based.
     pub shard: usize,
+    /// Shards in all.
     pub shards: usize,
 }
 

@@ -263,3 +263,17 @@ fn reproduce_with_dopri5_gives_the_same_result() {
     assert!(err.contains("rk4") && err.contains("dopri5"), "{err}");
     assert!(!dir.exists(), "nothing written for an invalid setting");
 }
+
+#[test]
+fn design_refuses_an_unsupported_degree() {
+    for degree in ["2", "16"] {
+        let o = run(&["gait", "design", "--model", "rabbit", "--degree", degree]);
+        assert_eq!(o.status.code(), Some(2), "--degree {degree}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains(&format!("--degree {degree}")) && err.contains("from 3 to 15"),
+            "{err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}

@@ -231,3 +231,29 @@ fn a_phase_range_that_leaves_the_workspace_is_an_error() {
         "{e}"
     );
 }
+
+/// Bézier degrees beyond the supported 3..=15 are refused with words, in a gait file and from
+/// code, instead of a panic in the polynomial's evaluation.
+#[test]
+fn gaits_of_unsupported_degree_are_refused() {
+    let (m, g) = gait();
+    let mut high = GaitFile::from_gait(&g);
+    high.gait.degree = 16;
+    for r in high.gait.alpha.iter_mut() {
+        let last = *r.last().unwrap();
+        r.resize(17, last);
+    }
+    let e = high.to_gait(&m, "g.toml").unwrap_err().to_string();
+    assert!(
+        e.contains("g.toml") && e.contains("gait.degree = 16"),
+        "{e}"
+    );
+    let rows: Vec<Vec<f64>> = (0..4).map(|_| vec![0.1; 17]).collect();
+    let (h0, c0) = hzd_ndob::gait::start::default_coordinates(5);
+    let e = Gait::<5>::new("rabbit", &h0, &c0, &rows, 0.2, -0.2).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("degree 16 is above the largest supported, 15"),
+        "{e}"
+    );
+}

@@ -98,6 +98,13 @@ fn start_gait<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<Gait<N>> {
 }
 
 fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
+    let max = hzd_ndob::gait::bezier::MAX_DEGREE;
+    if !(3..=max).contains(&a.degree) {
+        bail!(
+            "--degree {}: the Bézier degree must be from 3 to {max}",
+            a.degree
+        );
+    }
     let start = start_gait(m, a)?;
     let settings = DesignSettings {
         speed: a.speed,

@@ -98,10 +98,11 @@ impl GaitFile {
                 N - 1
             )));
         }
-        if g.degree < 3 {
+        if !(3..=super::bezier::MAX_DEGREE).contains(&g.degree) {
             return Err(bad(format!(
-                "gait.degree = {}: must be at least 3",
-                g.degree
+                "gait.degree = {}: must be from 3 to {}",
+                g.degree,
+                super::bezier::MAX_DEGREE
             )));
         }
         for (i, r) in g.alpha.iter().enumerate() {

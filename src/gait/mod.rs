@@ -171,6 +171,13 @@ impl<const N: usize> Gait<N> {
                     .into(),
             ));
         }
+        if m1 - 1 > bezier::MAX_DEGREE {
+            return Err(bad(format!(
+                "Bézier degree {} is above the largest supported, {}",
+                m1 - 1,
+                bezier::MAX_DEGREE
+            )));
+        }
         let t = MatN::<N>::from_fn(|i, j| if i < N - 1 { h0[i][j] } else { c0[j] });
         let t_inv = t.try_inverse().ok_or(GaitError::SingularCoordinates)?;
         if (theta_minus - theta_plus).abs() < 1e-9 {

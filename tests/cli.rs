@@ -237,3 +237,15 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
         "--qd has 2 values",
     );
 }
+
+#[test]
+fn simulate_refuses_a_time_series_beyond_memory() {
+    let o = run(&["simulate", "--gait", "rabbit", "--rate", "1e12"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--rate") && err.contains("samples"), "{err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("memory allocation"),
+        "{err}"
+    );
+}

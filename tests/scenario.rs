@@ -370,3 +370,22 @@ fn the_three_link_push_example_shows_the_papers_contrast() {
     let t = nominal.fall_time.unwrap();
     assert!(t > 3.0 && t < 8.0, "stopped at {t} s");
 }
+
+/// A time series too large to hold is refused before the run, naming the field (issue 17:
+/// `rate = 1e12` tried a 12 GB allocation and aborted).
+#[test]
+fn an_output_rate_beyond_memory_is_refused() {
+    let t = example("paper-ndob-push").replace("rate = 200.0 ", "rate = 1e12 ");
+    let (line, key, msg) = error_of(&t);
+    assert_eq!(
+        (key.as_str(), line),
+        ("output.rate", line_of(&t, "rate = 1e12"))
+    );
+    assert!(
+        msg.contains("samples") && msg.contains("lower the rate"),
+        "{msg}"
+    );
+    // A high rate that fits (1.5e6 samples) still parses.
+    let ok = example("paper-ndob-push").replace("rate = 200.0 ", "rate = 1e5 ");
+    assert!(Scenario::parse(&ok, "s.toml").is_ok());
+}

@@ -57,6 +57,15 @@ pub fn run(a: SimArgs) -> Result<i32> {
             bail!("{name} {v} must be a positive number");
         }
     }
+    if a.rate * a.duration > hzd_ndob::sim::MAX_SAMPLES {
+        bail!(
+            "--rate {} for --duration {} is {:.3e} samples, more than the {:.0e} a run may record: lower the rate or the duration",
+            a.rate,
+            a.duration,
+            a.rate * a.duration,
+            hzd_ndob::sim::MAX_SAMPLES
+        );
+    }
     let (file, path) = super::load_gait_file(&a.gait)?;
     let model = AnyModel::load(a.model.as_deref().unwrap_or(&file.gait.model))?;
     with_model!(&model, m => sim::<_>(m, &file, &path, &a))

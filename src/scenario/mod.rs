@@ -691,6 +691,18 @@ impl Scenario {
                 ),
             ));
         }
+        if f.output.rate * f.duration > crate::sim::MAX_SAMPLES {
+            return Err(self.error(
+                &[Key("output"), Key("rate")],
+                format!(
+                    "{} Hz for {} s is {:.3e} samples, more than the {:.0e} a run may record: lower the rate or the duration",
+                    f.output.rate,
+                    f.duration,
+                    f.output.rate * f.duration,
+                    crate::sim::MAX_SAMPLES
+                ),
+            ));
+        }
         for (i, d) in f.disturbances.iter().enumerate() {
             let here = |k: &'static str| vec![Key("disturbance"), Index(i), Key(k)];
             if let Err(e) = d.profile.validate() {

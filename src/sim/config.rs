@@ -137,6 +137,10 @@ pub struct SimSettings {
     pub observer_error_weight: f64,
 }
 
+/// The most samples a run's time series may hold (`output_rate × duration`): 2 million, about
+/// 0.9 GB for RABBIT. Scenario files and the command line refuse more.
+pub const MAX_SAMPLES: f64 = 2e6;
+
 /// The default [`SimSettings::observer_error_weight`]: with the ARK, the observer's local error
 /// `X ẽ` (velocity units) is held to this fraction of the velocities' tolerance. Measured on the paper's push (8 s, rtol 1e-8, against DOPRI5 at
 /// 1e-11): 1 gives 3.1e-7 rad in q and 2.1e-4 N·m in d̂ with 12.3k evaluations, 0.1 gives

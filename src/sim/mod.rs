@@ -18,7 +18,9 @@ pub mod stepper;
 mod touchdown;
 
 pub use closed_loop::{closed_loop_eval, LoopError, LoopEval};
-pub use config::{Compensation, Integrator, LoopConfig, SimSettings, OBSERVER_ERROR_WEIGHT};
+pub use config::{
+    Compensation, Integrator, LoopConfig, SimSettings, MAX_SAMPLES, OBSERVER_ERROR_WEIGHT,
+};
 pub use falls::Fall;
 pub use hybrid::{simulate, simulate_loop};
 pub use record::{ImpactRecord, Sample, SimResult};

@@ -877,3 +877,14 @@ fn push_tolerance_brackets_the_limit() {
     assert!((row["backward"].as_f64().unwrap() - nominal).abs() < 1e-12);
     std::fs::remove_file(&out).ok();
 }
+
+/// An observer ε beyond any run's length is refused (issue 17: ε = 1e13 took 5 s for a 3 s
+/// run, 1e15 more than a minute); a slow but usable one is not.
+#[test]
+fn an_observer_slower_than_any_run_is_refused() {
+    assert_eq!(
+        Ndob::new(1e12, 30.0, JumpMap::Paper),
+        Err(ObserverError::TooSlow(1e12))
+    );
+    assert!(Ndob::new(MAX_EPS, 30.0, JumpMap::Paper).is_ok());
+}

@@ -389,3 +389,19 @@ fn an_output_rate_beyond_memory_is_refused() {
     let ok = example("paper-ndob-push").replace("rate = 200.0 ", "rate = 1e5 ");
     assert!(Scenario::parse(&ok, "s.toml").is_ok());
 }
+
+/// A perturbed start that puts the swing foot under the ground is refused, naming the offsets
+/// (issue 17: one 9 mm under the ground was accepted and "walked").
+#[test]
+fn a_start_under_the_ground_is_refused() {
+    let t = example("perturbed-start").replace(
+        "dq = [0.0, 0.0, 0.0, 0.0, 0.02]",
+        "dq = [0.0, 0.0, 0.0, 0.0, -0.05]",
+    );
+    let (line, key, msg) = error_of(&t);
+    assert_eq!((key.as_str(), line), ("initial.dq", line_of(&t, "dq = [")));
+    assert!(
+        msg.contains("swing_foot") && msg.contains("below the ground"),
+        "{msg}"
+    );
+}

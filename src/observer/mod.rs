@@ -27,7 +27,14 @@ pub enum ObserverError {
     #[error("ν2 = {0} must be positive")]
     /// ν2 is not a positive number.
     Nu2(f64),
+    #[error("observer ε = {0} s is too large: an observer slower than {max:e} s estimates nothing in a run (and its error weighting makes the integrator crawl); ε must be ≤ {max:e}", max = MAX_EPS)]
+    /// ε is above [`MAX_EPS`].
+    TooSlow(f64),
 }
+
+/// The largest observer ε accepted, s. (At ε = 1e5 the paper's push run takes 14.7k
+/// evaluations, at 0.1 26k; at 1e12 and beyond the evaluations exploded.)
+pub const MAX_EPS: f64 = 1e6;
 
 /// Observer settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -45,6 +52,9 @@ impl Ndob {
     pub fn new(eps: f64, nu2: f64, jump: JumpMap) -> Result<Self, ObserverError> {
         if !(eps.is_finite() && eps > 0.0) {
             return Err(ObserverError::Epsilon(eps));
+        }
+        if eps > MAX_EPS {
+            return Err(ObserverError::TooSlow(eps));
         }
         if !(nu2.is_finite() && nu2 > 0.0) {
             return Err(ObserverError::Nu2(nu2));

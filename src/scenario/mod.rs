@@ -27,7 +27,10 @@
 use crate::control::Controller;
 use crate::disturbance::{Disturbance, Onset, Profile};
 use crate::gait::{analyze, Gait, GaitFile};
-use crate::model::{AnyModel, LinkScale, Model, VecN};
+use crate::model::{
+    forward_kinematics, frame_below_ground, swing_foot, AnyModel, Data, LinkScale, Model,
+    Touchdown, VecN,
+};
 use crate::observer::{nu2_over_gait, JumpMap, Ndob};
 use crate::sim::noise::SensorNoise;
 use crate::sim::ode::Tolerances;
@@ -1103,6 +1106,27 @@ impl Scenario {
                 vec_of("qd", &ini.qd)?.unwrap_or_else(VecN::<N>::zeros),
             ),
         };
+        // A start with the swing foot (or another frame) under the ground is not a walking
+        // state: the first step would begin inside the floor.
+        if ini.kind != InitialKind::Orbit && m.touchdown == Touchdown::Foot {
+            let mut data = Data::new(m);
+            let foot = swing_foot(m, &mut data, &q0)[1];
+            forward_kinematics(m, &mut data, &q0);
+            let below = frame_below_ground(m, &data, 1e-6)
+                .map(|(i, depth)| (m.frames[i].name.clone(), depth))
+                .or_else(|| (foot < -1e-6).then(|| (m.frames[m.swing_foot].name.clone(), -foot)));
+            if let Some((frame, depth)) = below {
+                let key = if ini.kind == InitialKind::Explicit {
+                    "q"
+                } else {
+                    "dq"
+                };
+                return Err(self.error(
+                    &[Key("initial"), Key(key)],
+                    format!("the start puts '{frame}' {depth:.4} m below the ground"),
+                ));
+            }
+        }
         let settings = SimSettings {
             duration: f.duration,
             tol: Tolerances {

@@ -405,3 +405,47 @@ fn a_start_under_the_ground_is_refused() {
         "{msg}"
     );
 }
+
+/// `impacts.csv` is lossless: every number reads back to the same double the run holds (it was
+/// written with 9 fixed decimals; issue 17, item 13).
+#[test]
+fn the_impacts_file_reads_back_exactly() {
+    let sc = Scenario::parse(
+        &example("paper-ndob-push"),
+        &format!(
+            "{}/examples/scenarios/paper-ndob-push.toml",
+            env!("CARGO_MANIFEST_DIR")
+        ),
+    )
+    .unwrap();
+    let hzd_ndob::model::AnyModel::N5(m) = sc.model() else {
+        panic!("RABBIT has five joints")
+    };
+    let r = sc.run(m).unwrap().result;
+    let path = std::env::temp_dir().join(format!("hzd-ndob-impacts-{}.csv", std::process::id()));
+    hzd_ndob::output::write_impacts(&path, &m.joint_names, &r).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let _ = std::fs::remove_file(&path);
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), r.impacts.len());
+    for (row, i) in rows.iter().zip(&r.impacts) {
+        let expect: Vec<f64> = [
+            (i.step + 1) as f64,
+            i.t,
+            i.step_time,
+            i.step_length,
+            i.theta_dot_minus,
+            i.impulse[0],
+            i.impulse[1],
+        ]
+        .into_iter()
+        .chain(i.q_minus.iter().copied())
+        .chain(i.qd_minus.iter().copied())
+        .collect();
+        assert_eq!(row, &expect);
+    }
+}

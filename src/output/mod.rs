@@ -128,6 +128,9 @@ pub fn write_impacts<const N: usize>(
     head.extend(joints.iter().map(|j| format!("q_minus_{j}")));
     head.extend(joints.iter().map(|j| format!("qd_minus_{j}")));
     writeln!(f, "{}", head.join(","))?;
+    // Lossless, as the time series (shortest form that reads back to the same f64).
+    let mut fb = ryu::Buffer::new();
+    let mut num = |v: &f64| fb.format(*v).to_string();
     for i in &r.impacts {
         let mut row = vec![(i.step + 1).to_string()];
         row.extend(
@@ -140,14 +143,9 @@ pub fn write_impacts<const N: usize>(
                 i.impulse[1],
             ]
             .iter()
-            .map(|v| format!("{v:.9}")),
+            .map(&mut num),
         );
-        row.extend(
-            i.q_minus
-                .iter()
-                .chain(i.qd_minus.iter())
-                .map(|v| format!("{v:.9}")),
-        );
+        row.extend(i.q_minus.iter().chain(i.qd_minus.iter()).map(&mut num));
         writeln!(f, "{}", row.join(","))?;
     }
     f.flush()

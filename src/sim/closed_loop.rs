@@ -233,7 +233,7 @@ pub(crate) fn unpack<const N: usize>(x: &[f64]) -> (VecN<N>, VecN<N>, VecN<N>) {
     let q = VecN::<N>::from_column_slice(&x[..N]);
     let qd = VecN::<N>::from_column_slice(&x[N..2 * N]);
     let err = if x.len() == 3 * N {
-        VecN::<N>::from_column_slice(&x[2 * N..])
+        VecN::<N>::from_column_slice(&x[Observer::<N>::OFFSET..])
     } else {
         VecN::<N>::zeros()
     };
@@ -346,12 +346,13 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         if dx.len() == 3 * N {
             // d/dt (d̂ − d) with `data` still holding the kinematics of q.
             let d_dot = self.lp.dist.total_rate(self.lp.model, &self.data, t, &qd);
-            dx[2 * N..].copy_from_slice((e.dhat_dot - d_dot).as_slice());
+            dx[Observer::<N>::OFFSET..].copy_from_slice((e.dhat_dot - d_dot).as_slice());
         }
         if let Some(fs) = f_stiff {
-            fs[..2 * N].fill(0.0);
+            fs[..Observer::<N>::OFFSET].fill(0.0);
             if let Some(o) = &self.lp.observer {
-                fs[2 * N..].copy_from_slice(o.stiff(&e.terms.m_inv, &err).as_slice());
+                fs[Observer::<N>::OFFSET..]
+                    .copy_from_slice(o.stiff(&e.terms.m_inv, &err).as_slice());
             }
             // A step end: the fall checks will look at this state.
             self.last = Some((t, [q, qd, err], *e));
@@ -363,7 +364,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
     /// ([`Observer::error_scale`]).
     fn error_scale(&self, tol: &Tolerances, x0: &[f64], x1: &[f64], k: usize) -> f64 {
         match &self.lp.observer {
-            Some(o) if k >= 2 * N => {
+            Some(o) if k >= Observer::<N>::OFFSET => {
                 let v = k - N;
                 o.error_scale(tol.atol + tol.rtol * x0[v].abs().max(x1[v].abs()))
             }
@@ -388,7 +389,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         let m = *crba(self.lp.model, &mut self.data, &qm);
         self.prepared = Some(Prepared { t, q, noise });
         let v = o.solve_stage(&m, c, &r).map_err(LoopError::ObserverStage)?;
-        x[2 * N..].copy_from_slice(v.as_slice());
+        x[Observer::<N>::OFFSET..].copy_from_slice(v.as_slice());
         Ok(())
     }
 }

@@ -16,6 +16,7 @@ use crate::control::Controller;
 use crate::disturbance::Disturbances;
 use crate::gait::Gait;
 use crate::model::*;
+use crate::observer::Observer;
 
 /// Simulate walking from `(q0, q̇0)` at the start of a step with the nominal controller.
 /// `nominal_step_time` (from the zero dynamics) sets the stop-walking timeout.
@@ -59,7 +60,7 @@ pub fn simulate_loop<const N: usize>(
     if use_ark {
         let mut a = Ark548::new(x.len(), settings.tol);
         a.second_order = N;
-        a.fast = 2 * N; // the observer's error is the fast block
+        a.fast = Observer::<N>::OFFSET; // the observer's error is the fast block
         run(&mut a, sys, x, settings, rules)
     } else {
         let d = Dopri5::new(x.len(), settings.tol);

@@ -8,7 +8,7 @@ use super::ode::Event;
 use super::record::ImpactRecord;
 use crate::gait::Gait;
 use crate::model::*;
-use crate::observer::ImpactContext;
+use crate::observer::{ImpactContext, Observer};
 
 /// The switching surface (swing-foot height, or `θ⁻ − θ` for a model with a phase touchdown),
 /// or, while a phase-timed disturbance waits for its onset, the earlier of touch-down and `θ`
@@ -179,7 +179,7 @@ pub(crate) fn jump<const N: usize>(
         // The state is the estimate's error without its measurement noise X⁻¹ n_q̇ (which the
         // evaluations add back).
         let e_plus = o.error(&dhat_plus, &after.d, noise.as_ref().map(|n| &n.1));
-        x[2 * N..].copy_from_slice(e_plus.as_slice());
+        x[Observer::<N>::OFFSET..].copy_from_slice(e_plus.as_slice());
     }
     walk.step += 1;
     walk.step_start = te;

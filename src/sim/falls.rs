@@ -371,8 +371,9 @@ impl FallRules {
             Err(f) => return Some((s.t1, f, buf.to_vec())),
         };
         let holding = self.holding(sys, &v);
-        let t_timeout = step_start + self.timeout_factor * self.step_time;
-        if holding.is_empty() && s.t1 - step_start <= self.timeout_factor * self.step_time {
+        let allowed = self.timeout_factor * self.step_time;
+        let timed_out = s.t1 - step_start > allowed;
+        if holding.is_empty() && !timed_out {
             return None;
         }
         // The earliest crossing among the rules that hold at the step's end.
@@ -383,8 +384,8 @@ impl FallRules {
                 first = Some((te, Some(rule)));
             }
         }
-        if s.t1 - step_start > self.timeout_factor * self.step_time {
-            let te = t_timeout.max(s.t0);
+        if timed_out {
+            let te = (step_start + allowed).max(s.t0);
             if first.is_none_or(|(tf, _)| te < tf) {
                 first = Some((te, None));
             }

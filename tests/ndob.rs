@@ -37,9 +37,7 @@ fn rig() -> Rig {
 
 #[test]
 fn the_paper_result_on_the_shipped_gait() {
-    let m = rabbit();
-    let g = shipped_gait(&m);
-    let (runs, ids, _) = run_paper(&m, &g, &PaperSettings::default()).unwrap();
+    let (runs, ids, _) = run_paper::<5>(&PaperSettings::default()).unwrap();
     let [a, b, c, d] = [
         &runs[0].stats,
         &runs[1].stats,
@@ -88,16 +86,10 @@ fn the_paper_result_on_the_shipped_gait() {
 
 #[test]
 fn without_disturbance_the_ndob_run_equals_the_nominal_run() {
-    let m = rabbit();
-    let g = shipped_gait(&m);
-    let (runs, _, _) = run_paper(
-        &m,
-        &g,
-        &PaperSettings {
-            duration: 5.0,
-            ..PaperSettings::default()
-        },
-    )
+    let (runs, _, _) = run_paper::<5>(&PaperSettings {
+        duration: 5.0,
+        ..PaperSettings::default()
+    })
     .unwrap();
     let (a, d) = (&runs[0].result, &runs[3].result);
     assert_eq!(a.samples.len(), d.samples.len());
@@ -843,18 +835,20 @@ fn output_error_dynamics_hold_for_a_phase_timed_push_on_a_swapped_leg() {
 /// The CLI prints and saves the table for any built-in model's gait.
 #[test]
 fn push_tolerance_brackets_the_limit() {
-    use hzd_ndob::analysis::tolerance::{push_limit, survives, Scheme};
-    let m = three_link();
-    let g = builtin_gait(&m, "three-link");
+    use hzd_ndob::analysis::tolerance::{push_limit, survives, tolerance_scenario};
+    use hzd_ndob::scenario::{ModelCache, ObserverKind};
+    let models = ModelCache::default();
+    let base = tolerance_scenario("three-link", "three-link", &models).unwrap();
     let tol = 0.1;
-    let (nominal, runs) = push_limit(&m, &g, 0.1, Scheme::Nominal, -1.0, tol, 20.0).unwrap();
+    let (nominal, runs) =
+        push_limit(&base, &models, 0.1, ObserverKind::None, -1.0, tol, 20.0).unwrap();
     assert!(
         runs > 5 && nominal > 1.0 && nominal < 20.0,
         "{nominal} N in {runs} runs"
     );
-    assert!(survives(&m, &g, 0.1, Scheme::Nominal, -nominal).unwrap());
-    assert!(!survives(&m, &g, 0.1, Scheme::Nominal, -(nominal + tol)).unwrap());
-    let (ndob, _) = push_limit(&m, &g, 0.1, Scheme::Ndob, -1.0, tol, 20.0).unwrap();
+    assert!(survives(&base, &models, 0.1, ObserverKind::None, -nominal).unwrap());
+    assert!(!survives(&base, &models, 0.1, ObserverKind::None, -(nominal + tol)).unwrap());
+    let (ndob, _) = push_limit(&base, &models, 0.1, ObserverKind::Hybrid, -1.0, tol, 20.0).unwrap();
     assert!(ndob > nominal + 1.0, "NDOB {ndob} N vs nominal {nominal} N");
     let out = std::env::temp_dir().join(format!("hzd-ndob-tol-{}.json", std::process::id()));
     let o = run(&[
@@ -873,7 +867,7 @@ fn push_tolerance_brackets_the_limit() {
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     let rows = v["tables"][0]["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 3);
-    let row = rows.iter().find(|r| r["scheme"] == "nominal").unwrap();
+    let row = rows.iter().find(|r| r["observer"] == "none").unwrap();
     assert!((row["backward"].as_f64().unwrap() - nominal).abs() < 1e-12);
     std::fs::remove_file(&out).ok();
 }

@@ -449,3 +449,86 @@ fn the_impacts_file_reads_back_exactly() {
         assert_eq!(row, &expect);
     }
 }
+
+/// A scenario derived by key paths (as `reproduce`, `push-tolerance`, `simulate` and sweeps
+/// derive theirs) is the one the edited file gives; every example survives the trip through
+/// its TOML tree; a bad derived value is refused naming the key, with no line of a file that
+/// does not exist.
+#[test]
+fn derived_scenarios_equal_edited_files_and_name_the_key() {
+    use hzd_ndob::scenario::ModelCache;
+    let models = ModelCache::default();
+    let text = example("paper-ndob-push");
+    let base = Scenario::parse(&text, "examples/scenarios/paper-ndob-push.toml").unwrap();
+    let derived = base
+        .with_changes(
+            &[
+                ("observer.eps", toml::Value::Float(0.2)),
+                ("disturbance[0].profile.magnitude", toml::Value::Float(-7.5)),
+            ],
+            &models,
+        )
+        .unwrap();
+    let edited = Scenario::parse(
+        &text
+            .replace("eps = 0.1 ", "eps = 0.2 ")
+            .replace("magnitude = -10.0", "magnitude = -7.5"),
+        "s.toml",
+    )
+    .unwrap();
+    assert_eq!(derived.file, edited.file);
+    assert_ne!(derived.file, base.file);
+    for name in [
+        "ideal-compensation",
+        "mid-stance-kicks",
+        "paper-ndob-push",
+        "paper-nominal-push",
+        "perturbed-start",
+        "sensor-noise",
+        "three-link-push",
+        "torso-mismatch",
+    ] {
+        let path = format!(
+            "{}/examples/scenarios/{name}.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let sc = Scenario::read(&path).unwrap();
+        let again = Scenario::from_table(sc.table(), &path, &models).unwrap();
+        assert_eq!(again.file, sc.file, "{name}");
+    }
+    let removed = base
+        .with_changes(&[("disturbance", toml::Value::Array(vec![]))], &models)
+        .unwrap();
+    assert!(removed.file.disturbances.is_empty());
+    let e = base
+        .with_changes(&[("observer.eps", toml::Value::Float(-1.0))], &models)
+        .unwrap_err();
+    match &e {
+        ScenarioError::At {
+            line: 0, key, path, ..
+        } => {
+            assert_eq!(key, "observer.eps");
+            assert_eq!(path, "examples/scenarios/paper-ndob-push.toml");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(
+        e.to_string()
+            .starts_with("examples/scenarios/paper-ndob-push.toml: observer.eps: "),
+        "{e}"
+    );
+    let e = base
+        .with_changes(&[("mismatch[0].mass", toml::Value::Float(1.2))], &models)
+        .unwrap_err();
+    assert!(
+        matches!(&e, ScenarioError::At { key, line: 0, .. } if key == "mismatch[0].mass"),
+        "{e:?}"
+    );
+    let e = base
+        .with_changes(&[("observer.epsilon", toml::Value::Float(0.1))], &models)
+        .unwrap_err();
+    assert!(
+        matches!(&e, ScenarioError::At { line: 0, message, .. } if message.contains("epsilon")),
+        "{e:?}"
+    );
+}

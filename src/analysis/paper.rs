@@ -2,37 +2,47 @@
 //! (trapezoid 0 → F from 2 s to 3 s, held to 6 s, back to 0 at 7 s), nominal and NDOB control.
 
 use crate::control::{ControlTerms, Controller};
-use crate::disturbance::{Disturbance, DisturbanceError, Profile};
-use crate::gait::{analyze, Gait, GaitError};
-use crate::model::{crba, mass_and_nonlinear_effects, spd_inverse, Data, Model, VecN};
-use crate::observer::{nu2_over_gait, JumpMap, Ndob, ObserverError};
-use crate::sim::{
-    simulate_loop, Compensation, Integrator, LoopConfig, RunStats, SimResult, SimSettings,
-};
+use crate::gait::Gait;
+use crate::model::{crba, mass_and_nonlinear_effects, spd_inverse, Data, Model};
+use crate::observer::{JumpMap, Ndob};
+use crate::scenario::{ModelCache, ObserverKind, Scenario, ScenarioError};
+use crate::sim::{Compensation, Integrator, LoopConfig, RunStats, SimResult};
 use rayon::prelude::*;
 use serde::Serialize;
 use thiserror::Error;
+
+/// The scenario of the paper's NDOB run, `examples/scenarios/paper-ndob-push.toml`: every run
+/// of the experiment is this file with some fields changed.
+pub const PAPER_SCENARIO: &str = include_str!("../../examples/scenarios/paper-ndob-push.toml");
+
+/// Where [`PAPER_SCENARIO`] comes from, as messages name it.
+pub const PAPER_SCENARIO_PATH: &str = "<built-in>/examples/scenarios/paper-ndob-push.toml";
 
 #[derive(Debug, Error)]
 /// Why the paper's experiment could not be set up.
 pub enum ExperimentError {
     #[error(transparent)]
-    /// The gait is invalid.
-    Gait(#[from] GaitError),
-    #[error(transparent)]
-    /// The observer settings are invalid.
-    Observer(#[from] ObserverError),
-    #[error(transparent)]
-    /// The disturbance is invalid.
-    Disturbance(#[from] DisturbanceError),
-    #[error("{0}")]
-    /// A setting out of range, in words.
-    Setting(String),
+    /// A run's scenario is invalid (the settings, the model or the gait).
+    Scenario(#[from] ScenarioError),
+    /// The model does not have the joints the caller expects.
+    #[error("model '{model}' has {joints} joints, not {expected}")]
+    Joints {
+        /// The model.
+        model: String,
+        /// Its joints.
+        joints: usize,
+        /// What the caller asked for.
+        expected: usize,
+    },
 }
 
 /// Settings of the experiment.
 #[derive(Debug, Clone, Serialize)]
 pub struct PaperSettings {
+    /// The model: a built-in name or a model description file.
+    pub model: String,
+    /// The gait: a built-in gait name or a gait file.
+    pub gait: String,
     /// Simulated time per run, s.
     pub duration: f64,
     /// Push magnitude (N; negative = backward).
@@ -52,6 +62,8 @@ pub struct PaperSettings {
 impl Default for PaperSettings {
     fn default() -> Self {
         PaperSettings {
+            model: "rabbit".into(),
+            gait: "rabbit".into(),
             duration: 15.0,
             push: -10.0,
             eps_c: 0.1,
@@ -61,6 +73,93 @@ impl Default for PaperSettings {
             integrator: Integrator::Auto,
         }
     }
+}
+
+/// A value for [`Scenario::with_changes`].
+fn value(v: impl Serialize) -> toml::Value {
+    toml::Value::try_from(v).expect("numbers, strings and unit enums are TOML values")
+}
+
+impl PaperSettings {
+    /// [`PAPER_SCENARIO`] with these settings: the NDOB run with the push.
+    pub fn scenario(&self, models: &ModelCache) -> Result<Scenario, ScenarioError> {
+        let base = Scenario::parse_with(PAPER_SCENARIO, PAPER_SCENARIO_PATH, models)?;
+        // The push acts at the model's hip, whatever the frame is called.
+        let model = models.get(&self.model).map_err(|e| ScenarioError::At {
+            path: PAPER_SCENARIO_PATH.into(),
+            line: 0,
+            column: 0,
+            key: "model.name".into(),
+            message: e.to_string(),
+        })?;
+        let hip = crate::with_model!(&model, m => m.frames[m.hip].name.clone());
+        base.with_changes(
+            &[
+                ("model.name", value(&self.model)),
+                ("disturbance[0].frame", value(hip)),
+                ("gait.file", value(&self.gait)),
+                ("duration", value(self.duration)),
+                ("disturbance[0].profile.magnitude", value(self.push)),
+                ("controller.eps_c", value(self.eps_c)),
+                ("observer.eps", value(self.eps)),
+                ("observer.jump", value(self.jump)),
+                ("output.rate", value(self.output_rate)),
+                ("integrator.method", value(self.integrator)),
+            ],
+            models,
+        )
+    }
+}
+
+/// The change to `[observer]` of `base` that selects `kind`, keeping ε (and the jump map for
+/// the hybrid NDOB, the only kind that has one).
+pub fn observer_change(base: &Scenario, kind: ObserverKind) -> (&'static str, toml::Value) {
+    let mut t = base
+        .table()
+        .get("observer")
+        .and_then(|v| v.as_table())
+        .cloned()
+        .unwrap_or_default();
+    t.insert("kind".into(), value(kind));
+    if kind != ObserverKind::Hybrid {
+        t.remove("jump");
+    }
+    ("observer", toml::Value::Table(t))
+}
+
+/// The scenario's model as `Model<N>`.
+fn model_of<const N: usize>(sc: &Scenario) -> Result<&Model<N>, ExperimentError> {
+    sc.model()
+        .get::<N>()
+        .ok_or_else(|| ExperimentError::Joints {
+            model: sc.model().name().to_string(),
+            joints: sc.model().nq(),
+            expected: N,
+        })
+}
+
+/// The four runs of Section VI, in order: nominal without push, nominal with push, NDOB with
+/// push, NDOB without: the settings' scenario with `observer.kind` and the disturbance changed.
+pub fn paper_scenarios(
+    s: &PaperSettings,
+    models: &ModelCache,
+) -> Result<Vec<Scenario>, ScenarioError> {
+    let ndob_push = s.scenario(models)?;
+    let runs = [
+        ("nominal, no push", ObserverKind::None, false),
+        ("nominal, push", ObserverKind::None, true),
+        ("NDOB, push", ObserverKind::Hybrid, true),
+        ("NDOB, no push", ObserverKind::Hybrid, false),
+    ];
+    runs.into_iter()
+        .map(|(name, kind, push)| {
+            let mut changes = vec![("name", value(name)), observer_change(&ndob_push, kind)];
+            if !push {
+                changes.push(("disturbance", toml::Value::Array(Vec::new())));
+            }
+            ndob_push.with_changes(&changes, models)
+        })
+        .collect()
 }
 
 /// Residuals of the paper's identities on the NDOB runs.
@@ -80,10 +179,6 @@ pub struct PaperRun<const N: usize> {
     pub stats: RunStats,
     /// The run.
     pub result: SimResult<N>,
-}
-
-fn stats<const N: usize>(name: &str, r: &SimResult<N>) -> RunStats {
-    RunStats::of(name, r, (2.0, 7.0))
 }
 
 /// Residual of the output error dynamics (26), `ÿ = −Kp y − Kd ẏ − ∂h/∂q M⁻¹ e_d`, at every
@@ -133,56 +228,26 @@ pub fn output_error_residual<const N: usize>(
     worst
 }
 
-/// Run the four runs: nominal without push, nominal with push, NDOB with push, NDOB without.
+/// Run the four runs of [`paper_scenarios`] on all cores, with the paper's identities checked
+/// on the NDOB runs; statistics over the push's window 2–7 s for every run. `N` is the model's
+/// number of joints (5 for RABBIT).
 pub fn run_paper<const N: usize>(
-    model: &Model<N>,
-    gait: &Gait<N>,
     s: &PaperSettings,
 ) -> Result<(Vec<PaperRun<N>>, Identities, Ndob), ExperimentError> {
-    let zd = analyze(model, gait, 0.0)?;
-    if !zd.exists {
-        return Err(ExperimentError::Setting(
-            "the gait has no periodic orbit to start from".into(),
-        ));
-    }
-    let ctrl = Controller::from_time_constant(s.eps_c)
-        .map_err(|e| ExperimentError::Setting(e.to_string()))?;
-    let ndob = Ndob::new(s.eps, nu2_over_gait(model, gait), s.jump)?;
-    let push =
-        Disturbance::horizontal_force(model, "hip", Profile::paper_push(s.push)).or_else(|_| {
-            let hip = &model.frames[model.hip].name;
-            Disturbance::horizontal_force(model, hip, Profile::paper_push(s.push))
-        })?;
-    let settings = SimSettings {
-        duration: s.duration,
-        output_rate: s.output_rate,
-        integrator: s.integrator,
-        ..SimSettings::default()
-    };
-    let q0 = zd.impact.q_plus;
-    let qd0: VecN<N> = zd.impact.qd_plus * zd.theta_dot_minus;
-    let runs = [
-        ("nominal, no push", Compensation::None, None),
-        ("nominal, push", Compensation::None, Some(push.clone())),
-        ("NDOB, push", Compensation::Ndob(ndob), Some(push.clone())),
-        ("NDOB, no push", Compensation::Ndob(ndob), None),
-    ];
+    let models = ModelCache::default();
+    let scenarios = paper_scenarios(s, &models)?;
+    let model = model_of::<N>(&scenarios[0])?;
+    let runs = scenarios
+        .par_iter()
+        .map(|sc| sc.run(model))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut out = Vec::new();
     let mut ids = Identities::default();
-    let cfgs: Vec<(&str, LoopConfig<N>)> = runs
-        .into_iter()
-        .map(|(name, compensation, disturbance)| (name, LoopConfig::new(compensation, disturbance)))
-        .collect();
-    for (_, cfg) in &cfgs {
-        cfg.validate()?;
-    }
-    // The runs are independent: simulate them on all cores.
-    let results: Vec<_> = cfgs
-        .par_iter()
-        .map(|(_, cfg)| simulate_loop(model, gait, &ctrl, cfg, &q0, &qd0, &settings, zd.step_time))
-        .collect();
-    for ((name, cfg), r) in cfgs.iter().zip(results) {
-        if let Compensation::Ndob(_) = cfg.compensation {
+    let mut ndob = None;
+    for (sc, run) in scenarios.iter().zip(runs) {
+        let (b, r) = (&run.built, run.result);
+        if let Compensation::Ndob(n) = b.cfg.compensation {
+            ndob = Some(n);
             for i in &r.impacts {
                 ids.dhat_jump = ids.dhat_jump.max((i.dhat_plus - i.dhat_minus).norm());
                 let (e_minus, e_plus) = (i.dhat_minus - i.d_minus, i.dhat_plus - i.d_plus);
@@ -192,13 +257,14 @@ pub fn run_paper<const N: usize>(
             }
             ids.output_error_dynamics = ids
                 .output_error_dynamics
-                .max(output_error_residual(model, gait, &ctrl, cfg, &r));
+                .max(output_error_residual(model, &b.gait, &b.ctrl, &b.cfg, &r));
         }
         out.push(PaperRun {
-            stats: stats(name, &r),
+            stats: RunStats::of(&sc.name(), &r, (2.0, 7.0)),
             result: r,
         });
     }
+    let ndob = ndob.expect("two of the paper's runs have the NDOB");
     Ok((out, ids, ndob))
 }
 
@@ -220,44 +286,35 @@ pub struct JumpMapStats {
     pub max_ed_at_impact: Option<f64>,
 }
 
-/// Run the NDOB with the push under each jump map.
+/// Run the NDOB with the push under each jump map (time series at 1 kHz).
 pub fn compare_jump_maps<const N: usize>(
-    model: &Model<N>,
-    gait: &Gait<N>,
     s: &PaperSettings,
 ) -> Result<Vec<JumpMapStats>, ExperimentError> {
-    let zd = analyze(model, gait, 0.0)?;
-    let ctrl = Controller::from_time_constant(s.eps_c)
-        .map_err(|e| ExperimentError::Setting(e.to_string()))?;
-    let nu2 = nu2_over_gait(model, gait);
-    let hip = model.frames[model.hip].name.clone();
-    let push = Disturbance::horizontal_force(model, &hip, Profile::paper_push(s.push))?;
-    let settings = SimSettings {
-        duration: s.duration,
-        output_rate: 1000.0,
-        integrator: s.integrator,
-        ..SimSettings::default()
-    };
-    let mut out = Vec::new();
+    let models = ModelCache::default();
+    let base = s.scenario(&models)?;
     let jumps = [
         JumpMap::Paper,
         JumpMap::Continuous,
         JumpMap::ForceReestimate,
     ];
-    let mut cfgs = Vec::new();
-    for jump in jumps {
-        cfgs.push(LoopConfig {
-            plant: None,
-            noise: None,
-            compensation: Compensation::Ndob(Ndob::new(s.eps, nu2, jump)?),
-            disturbances: vec![push.clone()],
-        });
-    }
-    let (q0, qd0) = zd.orbit_start();
-    let results: Vec<_> = cfgs
+    let scenarios = jumps
+        .iter()
+        .map(|&jump| {
+            base.with_changes(
+                &[
+                    ("observer.jump", value(jump)),
+                    ("output.rate", value(1000.0)),
+                ],
+                &models,
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let model = model_of::<N>(&base)?;
+    let results = scenarios
         .par_iter()
-        .map(|cfg| simulate_loop(model, gait, &ctrl, cfg, &q0, &qd0, &settings, zd.step_time))
-        .collect();
+        .map(|sc| sc.run(model).map(|r| r.result))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut out = Vec::new();
     for (jump, r) in jumps.into_iter().zip(results) {
         let during: Vec<f64> = r
             .impacts

@@ -1,35 +1,28 @@
 //! Push tolerance: the largest magnitude of the paper's trapezoidal hip push that a controller
-//! survives (walks to the end of the 15 s run), found by bisection.
+//! survives (walks to the end of the 15 s run), found by bisection. Every run is the paper's
+//! scenario ([`PaperSettings::scenario`]) with the controller, the observer and the push's
+//! magnitude changed.
 
-use super::paper::ExperimentError;
-use crate::control::Controller;
-use crate::disturbance::{Disturbance, Profile};
-use crate::gait::{analyze, Gait};
-use crate::model::Model;
-use crate::observer::{nu2_over_gait, JumpMap, Ndob};
-use crate::sim::{simulate_loop, Compensation, LoopConfig, SimSettings};
+use super::paper::{ExperimentError, PaperSettings};
+use crate::scenario::{ModelCache, ObserverKind, Scenario};
 use rayon::prelude::*;
 use serde::Serialize;
 
-/// Which compensation a tolerance is computed for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Scheme {
-    /// The nominal HZD controller alone.
-    Nominal,
-    /// NDOB with ε = 0.1 and the paper's jump map.
-    Ndob,
-    /// `u = u_n − Π_d d` with the true disturbance.
-    Ideal,
-}
+/// The compensations a tolerance table compares: the nominal controller, the hybrid NDOB
+/// (ε = 0.1, the paper's jump map) and ideal compensation with the true disturbance.
+pub const OBSERVERS: [ObserverKind; 3] = [
+    ObserverKind::None,
+    ObserverKind::Hybrid,
+    ObserverKind::Ideal,
+];
 
 /// One row of the tolerance table.
 #[derive(Debug, Clone, Serialize)]
 pub struct ToleranceRow {
     /// Controller time constant ε_c, s.
     pub eps_c: f64,
-    /// The controller.
-    pub scheme: Scheme,
+    /// The compensation (`observer.kind` of the scenario).
+    pub observer: ObserverKind,
     /// Largest backward (negative x) push magnitude survived, N.
     pub backward: f64,
     /// Largest forward push magnitude survived, N (capped at the search bound).
@@ -38,73 +31,66 @@ pub struct ToleranceRow {
     pub runs: usize,
 }
 
-/// Does the robot walk to the end of the run under the trapezoid push of `force` N?
-pub fn survives<const N: usize>(
-    model: &Model<N>,
-    gait: &Gait<N>,
+/// The scenario the bisection varies: the paper's, on `model` and `gait` (built-in names or
+/// files), with no time series.
+pub fn tolerance_scenario(
+    model: &str,
+    gait: &str,
+    models: &ModelCache,
+) -> Result<Scenario, ExperimentError> {
+    let s = PaperSettings {
+        model: model.into(),
+        gait: gait.into(),
+        output_rate: 0.0,
+        ..PaperSettings::default()
+    };
+    Ok(s.scenario(models)?)
+}
+
+/// Does the robot walk to the end of `base` (a [`tolerance_scenario`]) with controller
+/// time constant `eps_c`, compensation `observer` and the trapezoid push of `force` N?
+pub fn survives(
+    base: &Scenario,
+    models: &ModelCache,
     eps_c: f64,
-    scheme: Scheme,
+    observer: ObserverKind,
     force: f64,
 ) -> Result<bool, ExperimentError> {
-    let zd = analyze(model, gait, 0.0)?;
-    let ctrl = Controller::from_time_constant(eps_c)
-        .map_err(|e| ExperimentError::Setting(e.to_string()))?;
-    let compensation = match scheme {
-        Scheme::Nominal => Compensation::None,
-        Scheme::Ndob => {
-            Compensation::Ndob(Ndob::new(0.1, nu2_over_gait(model, gait), JumpMap::Paper)?)
-        }
-        Scheme::Ideal => Compensation::Ideal,
-    };
-    let hip = model.frames[model.hip].name.clone();
-    let cfg = LoopConfig {
-        plant: None,
-        noise: None,
-        compensation,
-        disturbances: vec![Disturbance::horizontal_force(
-            model,
-            &hip,
-            Profile::paper_push(force),
-        )?],
-    };
-    let s = SimSettings {
-        duration: 15.0,
-        output_rate: 0.0,
-        ..SimSettings::default()
-    };
-    let r = simulate_loop(
-        model,
-        gait,
-        &ctrl,
-        &cfg,
-        &zd.orbit_start().0,
-        &zd.orbit_start().1,
-        &s,
-        zd.step_time,
-    );
-    Ok(!r.fell)
+    let sc = base.with_changes(
+        &[
+            ("controller.eps_c", toml::Value::Float(eps_c)),
+            super::paper::observer_change(base, observer),
+            (
+                "disturbance[0].profile.magnitude",
+                toml::Value::Float(force),
+            ),
+        ],
+        models,
+    )?;
+    Ok(crate::with_model!(sc.model(), m => !sc.run(m)?.result.fell))
 }
 
 /// Largest push magnitude in `direction` (−1 backward, +1 forward) survived, to `tol` N, searching
 /// up to `max` N. Returns (limit, runs).
-pub fn push_limit<const N: usize>(
-    model: &Model<N>,
-    gait: &Gait<N>,
+pub fn push_limit(
+    base: &Scenario,
+    models: &ModelCache,
     eps_c: f64,
-    scheme: Scheme,
+    observer: ObserverKind,
     direction: f64,
     tol: f64,
     max: f64,
 ) -> Result<(f64, usize), ExperimentError> {
+    let survives = |force| survives(base, models, eps_c, observer, direction.signum() * force);
     let mut runs = 1;
-    if survives(model, gait, eps_c, scheme, direction.signum() * max)? {
+    if survives(max)? {
         return Ok((max, runs));
     }
     let (mut lo, mut hi) = (0.0, max);
     while hi - lo > tol {
         let mid = 0.5 * (lo + hi);
         runs += 1;
-        if survives(model, gait, eps_c, scheme, direction.signum() * mid)? {
+        if survives(mid)? {
             lo = mid;
         } else {
             hi = mid;
@@ -113,42 +99,37 @@ pub fn push_limit<const N: usize>(
     Ok((lo, runs))
 }
 
-/// The table for ε_c ∈ `eps_cs` and every scheme, backward and forward, on two threads.
-pub fn tolerance_table<const N: usize>(
-    model: &Model<N>,
-    gait: &Gait<N>,
+/// The table for ε_c ∈ `eps_cs` and every compensation of [`OBSERVERS`], backward and
+/// forward, on all cores.
+pub fn tolerance_table(
+    base: &Scenario,
     eps_cs: &[f64],
     tol: f64,
     max: f64,
 ) -> Result<Vec<ToleranceRow>, ExperimentError> {
+    let models = ModelCache::default();
     let mut jobs = Vec::new();
     for &e in eps_cs {
-        for s in [Scheme::Nominal, Scheme::Ndob, Scheme::Ideal] {
-            for d in [-1.0, 1.0] {
-                jobs.push((e, s, d));
-            }
+        for o in OBSERVERS {
+            jobs.push((e, o));
         }
     }
-    let results: Vec<_> = jobs
+    let limits = jobs
+        .iter()
+        .flat_map(|&(e, o)| [(e, o, -1.0), (e, o, 1.0)])
+        .collect::<Vec<_>>()
         .par_iter()
-        .map(|&(e, s, d)| push_limit(model, gait, e, s, d, tol, max))
-        .collect();
-    let mut rows = Vec::new();
-    for (k, pair) in results.chunks(2).enumerate() {
-        let (e, s, _) = jobs[2 * k];
-        let (b, rb) = pair[0]
-            .as_ref()
-            .map_err(|e| ExperimentError::Setting(e.to_string()))?;
-        let (f, rf) = pair[1]
-            .as_ref()
-            .map_err(|e| ExperimentError::Setting(e.to_string()))?;
-        rows.push(ToleranceRow {
-            eps_c: e,
-            scheme: s,
-            backward: *b,
-            forward: *f,
-            runs: rb + rf,
-        });
-    }
-    Ok(rows)
+        .map(|&(e, o, d)| push_limit(base, &models, e, o, d, tol, max))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(jobs
+        .iter()
+        .zip(limits.chunks(2))
+        .map(|(&(eps_c, observer), pair)| ToleranceRow {
+            eps_c,
+            observer,
+            backward: pair[0].0,
+            forward: pair[1].0,
+            runs: pair[0].1 + pair[1].1,
+        })
+        .collect())
 }

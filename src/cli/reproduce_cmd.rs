@@ -55,8 +55,9 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
             file.gait.model
         );
     };
-    let gait = file.to_gait(&model, &path)?;
     let settings = PaperSettings {
+        model: file.gait.model.clone(),
+        gait: a.gait.clone(),
         push: a.push,
         eps: a.eps,
         eps_c: a.eps_c,
@@ -65,8 +66,8 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         ..PaperSettings::default()
     };
     let t0 = std::time::Instant::now();
-    let (runs, ids, ndob) = run_paper(&model, &gait, &settings)?;
-    let jumps = hzd_ndob::analysis::paper::compare_jump_maps(&model, &gait, &settings)?;
+    let (runs, ids, ndob) = run_paper::<5>(&settings)?;
+    let jumps = hzd_ndob::analysis::paper::compare_jump_maps::<5>(&settings)?;
     let compute = t0.elapsed().as_secs_f64();
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let files = [
@@ -260,6 +261,9 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
 
 #[derive(Args)]
 pub struct ToleranceArgs {
+    /// Model (built-in name or description file; default: the one each gait names).
+    #[arg(long)]
+    model: Option<String>,
     /// Gaits (built-in names or files), comma separated.
     #[arg(long, default_value = "rabbit,rabbit-efficient")]
     gaits: String,
@@ -277,8 +281,20 @@ pub struct ToleranceArgs {
     out: Option<PathBuf>,
 }
 
+/// How the table names a compensation.
+fn observer_label(o: hzd_ndob::scenario::ObserverKind) -> &'static str {
+    use hzd_ndob::scenario::ObserverKind::*;
+    match o {
+        None => "nominal",
+        Standard => "standard",
+        Hybrid => "NDOB",
+        Ideal => "ideal",
+    }
+}
+
 pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
-    use hzd_ndob::analysis::tolerance::tolerance_table;
+    use hzd_ndob::analysis::tolerance::{tolerance_scenario, tolerance_table};
+    use hzd_ndob::scenario::ModelCache;
     let eps: Vec<f64> = a
         .eps_c
         .split(',')
@@ -299,15 +315,14 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
     println!("largest trapezoid hip push survived (2→3 s, held to 6 s, 0 at 7 s; 15 s runs), bisection to {} N:", a.tol);
     println!(
         "{:<20} {:>6} {:<8} {:>10} {:>10} {:>5}",
-        "gait", "ε_c", "scheme", "backward", "forward", "runs"
+        "gait", "ε_c", "control", "backward", "forward", "runs"
     );
+    let models = ModelCache::default();
     for g in a.gaits.split(',') {
         let (file, path) = super::load_gait_file(g.trim())?;
-        let model = AnyModel::load(&file.gait.model)?;
-        let rows = hzd_ndob::with_model!(&model, m => {
-            let gait = file.to_gait(m, &path)?;
-            tolerance_table(m, &gait, &eps, a.tol, a.max)?
-        });
+        let model = a.model.clone().unwrap_or(file.gait.model);
+        let base = tolerance_scenario(&model, g.trim(), &models)?;
+        let rows = tolerance_table(&base, &eps, a.tol, a.max)?;
         for r in &rows {
             let cap = |v: f64| {
                 if v >= a.max {
@@ -320,7 +335,7 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
                 "{:<20} {:>6} {:<8} {:>10} {:>10} {:>5}",
                 g.trim(),
                 r.eps_c,
-                format!("{:?}", r.scheme).to_lowercase(),
+                observer_label(r.observer),
                 cap(r.backward),
                 cap(r.forward),
                 r.runs

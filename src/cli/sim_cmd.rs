@@ -1,13 +1,12 @@
-//! `hzd-ndob simulate`: an undisturbed walk from the gait's periodic orbit.
+//! `hzd-ndob simulate`: an undisturbed walk from the gait's periodic orbit: the paper's
+//! scenario without push or observer, on the given model and gait.
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use hzd_ndob::control::Controller;
-use hzd_ndob::gait::analyze;
-use hzd_ndob::model::*;
+use hzd_ndob::analysis::paper::{observer_change, PaperSettings};
+use hzd_ndob::model::Model;
 use hzd_ndob::output::{write_impacts, write_json, write_timeseries, RunSummary};
-use hzd_ndob::sim::ode::Tolerances;
-use hzd_ndob::sim::{simulate, SimSettings};
+use hzd_ndob::scenario::{ModelCache, ObserverKind, Scenario};
 use hzd_ndob::with_model;
 use serde_json::json;
 use std::path::PathBuf;
@@ -49,6 +48,7 @@ pub struct SimArgs {
 pub fn run(a: SimArgs) -> Result<i32> {
     for (name, v) in [
         ("--duration", a.duration),
+        ("--eps-c", a.eps_c),
         ("--rtol", a.rtol),
         ("--rate", a.rate),
         ("--speed-factor", a.speed_factor),
@@ -66,49 +66,51 @@ pub fn run(a: SimArgs) -> Result<i32> {
             hzd_ndob::sim::MAX_SAMPLES
         );
     }
-    let (file, path) = super::load_gait_file(&a.gait)?;
-    let model = AnyModel::load(a.model.as_deref().unwrap_or(&file.gait.model))?;
-    with_model!(&model, m => sim::<_>(m, &file, &path, &a))
+    let (file, _) = super::load_gait_file(&a.gait)?;
+    let models = ModelCache::default();
+    let model = a.model.clone().unwrap_or(file.gait.model);
+    // The paper's scenario without push or observer, on this model and gait.
+    let paper = PaperSettings {
+        model,
+        gait: a.gait.clone(),
+        duration: a.duration,
+        eps_c: a.eps_c,
+        output_rate: a.rate,
+        ..PaperSettings::default()
+    }
+    .scenario(&models)?;
+    let mut changes = vec![
+        ("name", toml::Value::String("simulate".into())),
+        observer_change(&paper, ObserverKind::None),
+        ("disturbance", toml::Value::Array(Vec::new())),
+        ("controller.saturate", toml::Value::Boolean(a.saturate)),
+        ("integrator.rtol", toml::Value::Float(a.rtol)),
+        ("integrator.atol", toml::Value::Float(a.rtol * 1e-2)),
+    ];
+    if a.speed_factor != 1.0 {
+        changes.push(("initial.kind", toml::Value::String("perturbed".into())));
+        changes.push(("initial.speed_factor", toml::Value::Float(a.speed_factor)));
+    }
+    let sc = paper.with_changes(&changes, &models)?;
+    with_model!(sc.model(), m => sim::<_>(m, &sc, &a))
 }
 
-fn sim<const N: usize>(
-    m: &Model<N>,
-    file: &hzd_ndob::gait::GaitFile,
-    path: &str,
-    a: &SimArgs,
-) -> Result<i32> {
-    let gait = file.to_gait(m, path)?;
-    let zd = analyze(m, &gait, 0.0)?;
-    if !zd.exists {
-        bail!("gait {path} has no periodic orbit (δ² = {:.4}): there is no walking state to start from", zd.delta2);
-    }
-    let mut ctrl = Controller::from_time_constant(a.eps_c)?;
-    ctrl.saturate = a.saturate;
-    let settings = SimSettings {
-        duration: a.duration,
-        tol: Tolerances {
-            rtol: a.rtol,
-            atol: a.rtol * 1e-2,
-            ..Tolerances::default()
-        },
-        output_rate: a.rate,
-        ..SimSettings::default()
-    };
-    let q0 = zd.impact.q_plus;
-    let qd0 = zd.impact.qd_plus * (zd.theta_dot_minus * a.speed_factor);
+fn sim<const N: usize>(m: &Model<N>, sc: &Scenario, a: &SimArgs) -> Result<i32> {
     let t0 = std::time::Instant::now();
-    let r = simulate(m, &gait, &ctrl, &q0, &qd0, &settings, zd.step_time);
+    let run = sc.run(m)?;
     let wall = t0.elapsed().as_secs_f64();
-    let summary = RunSummary::of(&r);
+    let (r, path) = (&run.result, &run.built.gait_path);
+    let speed = run.built.predicted_speed.unwrap_or(f64::NAN);
+    let summary = RunSummary::of(r);
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        write_timeseries(&dir.join("timeseries.csv"), &m.joint_names, &r)
+        write_timeseries(&dir.join("timeseries.csv"), &m.joint_names, r)
             .context("writing timeseries.csv")?;
-        write_impacts(&dir.join("impacts.csv"), &m.joint_names, &r)
+        write_impacts(&dir.join("impacts.csv"), &m.joint_names, r)
             .context("writing impacts.csv")?;
         write_json(
             &dir.join("summary.json"),
-            &json!({"model": m.name, "gait": path, "eps_c": a.eps_c, "predicted_speed": zd.speed, "predicted_step_time": zd.step_time, "run": summary}),
+            &json!({"model": m.name, "gait": path, "eps_c": a.eps_c, "predicted_speed": speed, "predicted_step_time": run.built.step_time, "run": summary}),
         )
         .context("writing summary.json")?;
     }
@@ -122,7 +124,7 @@ fn sim<const N: usize>(
             r.distance,
             r.t_end,
             r.average_speed,
-            zd.speed,
+            speed,
             match (&r.fall_reason, r.fall_time) {
                 (Some(why), Some(t)) => format!("FELL at {t:.3} s: {why}"),
                 _ => "no fall".to_string(),

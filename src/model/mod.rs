@@ -328,6 +328,11 @@ macro_rules! with_model {
 }
 
 impl AnyModel {
+    /// The model as a `Model<N>`, if it has `N` joints.
+    pub fn get<const N: usize>(&self) -> Option<&Model<N>> {
+        with_model!(self, m => (m as &dyn std::any::Any).downcast_ref::<Model<N>>())
+    }
+
     /// Build from a validated spec.
     pub fn from_spec(spec: &ModelSpec) -> Result<Self, ModelError> {
         Ok(match spec.bodies.len() {

@@ -42,11 +42,14 @@ use crate::sim::{
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+pub mod keys;
+
 /// A scenario that cannot be read, or cannot be run as written.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ScenarioError {
-    /// A problem at a place in the file (line and column 1-based; 0 when unknown).
-    #[error("{path}:{line}:{column}: {key}: {message}")]
+    /// A problem at a place in the file (line and column 1-based; 0 when unknown, as in a
+    /// scenario derived from another one, and then not shown).
+    #[error("{path}{}: {key}: {message}", place(*.line, *.column))]
     At {
         /// The scenario file.
         path: String,
@@ -67,6 +70,15 @@ pub enum ScenarioError {
         /// What is wrong, in words.
         message: String,
     },
+}
+
+/// `:line:column`, or nothing when the place is unknown.
+fn place(line: usize, column: usize) -> String {
+    if line == 0 {
+        String::new()
+    } else {
+        format!(":{line}:{column}")
+    }
 }
 
 fn default_duration() -> f64 {
@@ -417,7 +429,10 @@ pub struct Scenario {
     pub file: ScenarioFile,
     /// Where it came from (for messages).
     pub path: String,
+    /// The file's text, for the line and column of messages (empty for a derived scenario).
     text: String,
+    /// The file as a TOML tree, which [`Scenario::with_changes`] edits.
+    table: toml::Table,
     /// The model it names, loaded once (`Some` for every parsed scenario).
     model: Option<AnyModel>,
 }
@@ -579,20 +594,88 @@ impl Scenario {
     /// [`Scenario::parse`], taking models already loaded from `models` (many scenarios on
     /// one robot, as in a sweep, load it once).
     pub fn parse_with(text: &str, path: &str, models: &ModelCache) -> Result<Self, ScenarioError> {
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| {
-            let (line, column, key, message) = toml_error_place(text, &e);
+        Self::parse_text(text, path, models, true)
+    }
+
+    /// A scenario from a TOML tree, checked as a file is: `path` names the file it was derived
+    /// from (messages name the key, not a line, and relative paths are anchored there).
+    pub fn from_table(
+        table: &toml::Table,
+        path: &str,
+        models: &ModelCache,
+    ) -> Result<Self, ScenarioError> {
+        let text = toml::to_string(table).map_err(|e| ScenarioError::File {
+            path: path.to_string(),
+            message: e.to_string(),
+        })?;
+        Self::parse_text(&text, path, models, false)
+    }
+
+    /// This scenario with the fields at `changes` (key paths such as
+    /// `disturbance[0].profile.magnitude`, as a sweep's axes name them) set, checked as a file
+    /// is. `disturbance = []` removes the disturbances.
+    pub fn with_changes(
+        &self,
+        changes: &[(&str, toml::Value)],
+        models: &ModelCache,
+    ) -> Result<Self, ScenarioError> {
+        let mut t = self.table.clone();
+        for (key, v) in changes {
+            keys::set_key(&mut t, key, v.clone()).map_err(|e| ScenarioError::At {
+                path: self.path.clone(),
+                line: 0,
+                column: 0,
+                key: key.to_string(),
+                message: e.to_string(),
+            })?;
+        }
+        Self::from_table(&t, &self.path, models)
+    }
+
+    /// The file as a TOML tree.
+    pub fn table(&self) -> &toml::Table {
+        &self.table
+    }
+
+    fn parse_text(
+        text: &str,
+        path: &str,
+        models: &ModelCache,
+        located: bool,
+    ) -> Result<Self, ScenarioError> {
+        let unplaced = |e: ScenarioError| match e {
             ScenarioError::At {
+                path, key, message, ..
+            } if !located => ScenarioError::At {
+                path,
+                line: 0,
+                column: 0,
+                key,
+                message,
+            },
+            e => e,
+        };
+        let syntax = |e: toml::de::Error| {
+            let (line, column, key, message) = toml_error_place(text, &e);
+            unplaced(ScenarioError::At {
                 path: path.to_string(),
                 line,
                 column,
                 key,
                 message,
-            }
-        })?;
+            })
+        };
+        let table: toml::Table = toml::from_str(text).map_err(syntax)?;
+        let file: ScenarioFile = toml::from_str(text).map_err(syntax)?;
         let mut sc = Scenario {
             file,
             path: path.to_string(),
-            text: text.to_string(),
+            text: if located {
+                text.to_string()
+            } else {
+                String::new()
+            },
+            table,
             model: None,
         };
         sc.check_values()?;

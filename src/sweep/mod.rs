@@ -40,6 +40,7 @@
 
 use crate::output::plots::SurvivalPanel;
 use crate::output::OutputError;
+use crate::scenario::keys::{get_key, parse_key, set_key, KeySeg};
 use crate::scenario::{locate_in, toml_error_place, ModelCache, Scenario, ScenarioError, Seg};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -270,101 +271,6 @@ pub const RESULT_COLUMNS: [&str; 12] = [
     "error",
 ];
 
-/// A scenario key path: `disturbance[0].profile.magnitude`.
-fn parse_key(key: &str) -> Result<Vec<KeySeg>, String> {
-    let mut out = Vec::new();
-    for part in key.split('.') {
-        let (name, mut rest) = match part.find('[') {
-            Some(i) => (&part[..i], &part[i..]),
-            None => (part, ""),
-        };
-        if name.is_empty() {
-            return Err(format!(
-                "'{key}' is not a key path (like `disturbance[0].profile.magnitude`)"
-            ));
-        }
-        out.push(KeySeg::Key(name.to_string()));
-        while !rest.is_empty() {
-            let close = rest
-                .find(']')
-                .filter(|_| rest.starts_with('['))
-                .ok_or_else(|| format!("'{key}': an index is written [0]"))?;
-            let i: usize = rest[1..close]
-                .parse()
-                .map_err(|_| format!("'{key}': '{}' is not an index", &rest[1..close]))?;
-            out.push(KeySeg::Index(i));
-            rest = &rest[close + 1..];
-        }
-    }
-    Ok(out)
-}
-
-#[derive(Debug, Clone, PartialEq)]
-enum KeySeg {
-    Key(String),
-    Index(usize),
-}
-
-/// Set `key` in a TOML tree, creating missing tables on the way.
-fn set_key(root: &mut toml::Table, key: &str, v: toml::Value) -> Result<(), String> {
-    let segs = parse_key(key)?;
-    let mut cur = root;
-    let mut i = 0;
-    loop {
-        let KeySeg::Key(k) = &segs[i] else {
-            unreachable!("a key path starts with a key")
-        };
-        let last_key = i + 1 == segs.len();
-        if last_key {
-            cur.insert(k.clone(), v);
-            return Ok(());
-        }
-        if !cur.contains_key(k) && matches!(segs.get(i + 1), Some(KeySeg::Index(_))) {
-            return Err(format!(
-                "'{key}': the base scenario has no `{k}` list; give it the entry to vary (e.g. [[{k}]])"
-            ));
-        }
-        let entry = cur
-            .entry(k.clone())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        let mut item = entry;
-        i += 1;
-        while let Some(KeySeg::Index(ix)) = segs.get(i) {
-            let arr = item
-                .as_array_mut()
-                .ok_or_else(|| format!("'{key}': `{k}` is not a list"))?;
-            let len = arr.len();
-            item = arr
-                .get_mut(*ix)
-                .ok_or_else(|| format!("'{key}': `{k}` has {len} entries, there is no [{ix}]"))?;
-            i += 1;
-            if i == segs.len() {
-                *item = v;
-                return Ok(());
-            }
-        }
-        cur = item
-            .as_table_mut()
-            .ok_or_else(|| format!("'{key}': `{k}` is a value, not a table"))?;
-    }
-}
-
-/// The value at `key` in a TOML tree, if it is there.
-fn get_key<'a>(root: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
-    let segs = parse_key(key).ok()?;
-    let mut cur: Option<&toml::Value> = None;
-    for seg in &segs {
-        cur = match (seg, cur) {
-            (KeySeg::Key(k), None) => root.get(k),
-            (KeySeg::Key(k), Some(v)) => v.as_table()?.get(k),
-            (KeySeg::Index(i), Some(v)) => v.as_array()?.get(*i),
-            (KeySeg::Index(_), None) => None,
-        };
-        cur?;
-    }
-    cur
-}
-
 /// The smallest and largest whole numbers between `from` and `to` (either order), if any.
 fn whole_range(from: f64, to: f64) -> Option<(i64, i64)> {
     let (lo, hi) = (from.min(to).ceil(), from.max(to).floor());
@@ -451,8 +357,7 @@ impl Sweep {
         let models = ModelCache::default();
         let base = Scenario::parse_with(&base_src, &scenario_path, &models)
             .map_err(SweepError::Scenario)?;
-        let base_text: toml::Table = toml::from_str(&base_src)
-            .map_err(|e| at("scenario".into(), e.message().to_string()))?;
+        let base_text = base.table().clone();
         if file.axes.is_empty() {
             return Err(at(
                 "axis".into(),
@@ -486,7 +391,7 @@ impl Sweep {
                 }
             };
             for t in &targets {
-                parse_key(&t.key).map_err(|e| at(here("key"), e))?;
+                parse_key(&t.key).map_err(|e| at(here("key"), e.to_string()))?;
             }
             let name = a.name.clone().unwrap_or_else(|| targets[0].key.clone());
             if axes.iter().any(|x: &Axis| x.name == name) || name == "run" {
@@ -785,14 +690,10 @@ impl Sweep {
                 } else {
                     v
                 };
-                set_key(&mut t, &target.key, v).map_err(at_key)?;
+                set_key(&mut t, &target.key, v).map_err(|e| at_key(e.to_string()))?;
             }
         }
-        let text = toml::to_string(&t).map_err(|e| ScenarioError::File {
-            path: self.base.path.clone(),
-            message: e.to_string(),
-        })?;
-        Scenario::parse_with(&text, &self.base.path, &self.models)
+        Scenario::from_table(&t, &self.base.path, &self.models)
     }
 
     /// Run `i`: its table row.
@@ -1066,32 +967,6 @@ pub fn merge(sweep: &Sweep, parts: &[(ShardInfo, SweepTable)]) -> Result<SweepTa
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn key_paths_set_nested_fields() {
-        let mut t: toml::Table =
-            toml::from_str("[[disturbance]]\nprofile = { kind = \"step\", magnitude = 1.0 }\n")
-                .unwrap();
-        set_key(
-            &mut t,
-            "disturbance[0].profile.magnitude",
-            toml::Value::Float(-3.0),
-        )
-        .unwrap();
-        set_key(&mut t, "observer.eps", toml::Value::Float(0.2)).unwrap();
-        assert_eq!(
-            t["disturbance"][0]["profile"]["magnitude"].as_float(),
-            Some(-3.0)
-        );
-        assert_eq!(t["observer"]["eps"].as_float(), Some(0.2));
-        let e = set_key(&mut t, "disturbance[2].profile", toml::Value::Float(0.0)).unwrap_err();
-        assert!(e.contains("has 1 entries"), "{e}");
-        let e = set_key(&mut t, "mismatch[0].mass", toml::Value::Float(1.2)).unwrap_err();
-        assert!(e.contains("no `mismatch` list"), "{e}");
-        let e = set_key(&mut t, "observer.eps.x", toml::Value::Float(0.0)).unwrap_err();
-        assert!(e.contains("not a table"), "{e}");
-        assert!(parse_key("a..b").is_err() && parse_key("a[x]").is_err());
-    }
 
     #[test]
     fn shards_tile_the_runs() {

@@ -102,11 +102,11 @@ fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     panels: &[Panel],
     layout: (usize, usize),
-) -> Result<(), String>
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE)?;
     let areas = root.split_evenly(layout);
     for (area, panel) in areas.iter().zip(panels) {
         let ((x0, x1), (y0, y1)) = range(panel);
@@ -115,22 +115,19 @@ where
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| e.to_string())?;
+            .build_cartesian_2d(x0..x1, y0..y1)?;
         chart
             .configure_mesh()
             .x_desc(panel.x_label.as_str())
             .y_desc(panel.y_label.as_str())
             .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(|e| e.to_string())?;
+            .draw()?;
         if let Some((a, b)) = panel.shade {
             chart
                 .draw_series(std::iter::once(Rectangle::new(
                     [(a.max(x0), y0), (b.min(x1), y1)],
                     RGBColor(255, 200, 120).mix(0.3).filled(),
-                )))
-                .map_err(|e| e.to_string())?
+                )))?
                 .label("push")
                 .legend(|(x, y)| {
                     Rectangle::new(
@@ -150,8 +147,7 @@ where
             for (k, seg) in segments.enumerate() {
                 let seg = decimate(seg, columns);
                 let drawn = chart
-                    .draw_series(LineSeries::new(seg.iter().copied(), color.stroke_width(2)))
-                    .map_err(|e| e.to_string())?;
+                    .draw_series(LineSeries::new(seg.iter().copied(), color.stroke_width(2)))?;
                 if k == 0 {
                     drawn.label(s.label.as_str()).legend(move |(x, y)| {
                         PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
@@ -160,30 +156,25 @@ where
             }
         }
         for (x, y, label) in &panel.marks {
-            chart
-                .draw_series(std::iter::once(Cross::new(
-                    (*x, *y),
-                    8,
-                    RED.stroke_width(3),
-                )))
-                .map_err(|e| e.to_string())?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    label.clone(),
-                    (*x, *y),
-                    ("sans-serif", 14).into_font().color(&RED),
-                )))
-                .map_err(|e| e.to_string())?;
+            chart.draw_series(std::iter::once(Cross::new(
+                (*x, *y),
+                8,
+                RED.stroke_width(3),
+            )))?;
+            chart.draw_series(std::iter::once(Text::new(
+                label.clone(),
+                (*x, *y),
+                ("sans-serif", 14).into_font().color(&RED),
+            )))?;
         }
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(|e| e.to_string())?;
+            .draw()?;
     }
-    root.present().map_err(|e| e.to_string())
+    root.present()
 }
 
 /// An RGB buffer as a PNG file (fast compression).
@@ -420,14 +411,13 @@ fn distinct(mut v: Vec<f64>) -> Vec<f64> {
 fn draw_survival<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     panels: &[SurvivalPanel],
-) -> Result<(), String>
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE)?;
     let (main, legend) = root.split_horizontally(root.dim_in_pixel().0.saturating_sub(90));
     let areas = main.split_evenly((1, panels.len().max(1)));
-    let s = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     for (area, p) in areas.iter().zip(panels) {
         let xs = distinct(p.cells.iter().map(|c| c.0).collect());
         let ys = distinct(p.cells.iter().map(|c| c.1).collect());
@@ -442,35 +432,29 @@ where
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(s)?;
+            .build_cartesian_2d(x0..x1, y0..y1)?;
         chart
             .configure_mesh()
             .disable_mesh()
             .x_desc(p.x_label.as_str())
             .y_desc(p.y_label.as_str())
             .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(s)?;
+            .draw()?;
         if p.grid {
             let at = |v: &[f64], x: f64| v.iter().position(|&a| a == x).unwrap_or(0);
-            chart
-                .draw_series(p.cells.iter().map(|&(x, y, f)| {
-                    let (i, j) = (at(&xs, x), at(&ys, y));
-                    Rectangle::new(
-                        [(xe[i], ye[j]), (xe[i + 1], ye[j + 1])],
-                        survival_color(f).filled(),
-                    )
-                }))
-                .map_err(s)?;
-        } else {
-            chart
-                .draw_series(
-                    p.cells
-                        .iter()
-                        .map(|&(x, y, f)| Circle::new((x, y), 4, survival_color(f).filled())),
+            chart.draw_series(p.cells.iter().map(|&(x, y, f)| {
+                let (i, j) = (at(&xs, x), at(&ys, y));
+                Rectangle::new(
+                    [(xe[i], ye[j]), (xe[i + 1], ye[j + 1])],
+                    survival_color(f).filled(),
                 )
-                .map_err(s)?;
+            }))?;
+        } else {
+            chart.draw_series(
+                p.cells
+                    .iter()
+                    .map(|&(x, y, f)| Circle::new((x, y), 4, survival_color(f).filled())),
+            )?;
         }
     }
     // Colour key.
@@ -481,16 +465,14 @@ where
         key.draw(&Rectangle::new(
             [(0, k as i32), (18, k as i32 + 1)],
             survival_color(f).filled(),
-        ))
-        .map_err(s)?;
+        ))?;
     }
     let font = ("sans-serif", 13).into_font();
     for (f, label) in [(1.0, "all walk"), (0.5, "half"), (0.0, "none walk")] {
         let y = ((1.0 - f) * (h as f64 - 1.0)) as i32;
-        key.draw(&Text::new(label, (22.min(w as i32), y - 6), font.clone()))
-            .map_err(s)?;
+        key.draw(&Text::new(label, (22.min(w as i32), y - 6), font.clone()))?;
     }
-    root.present().map_err(|e| e.to_string())
+    root.present()
 }
 
 /// Write a survival map as `<base>.png` + `<base>.svg`, the panels side by side.

@@ -48,6 +48,14 @@ pub enum KeyError {
         /// The index asked for.
         index: usize,
     },
+    /// A fraction for a field that takes whole numbers.
+    #[error("'{key}' takes whole numbers; {value} is not one")]
+    NotWhole {
+        /// The key path.
+        key: String,
+        /// The value given.
+        value: f64,
+    },
     /// A key below a plain value.
     #[error("'{key}': `{name}` is a value, not a table")]
     NotATable {
@@ -144,6 +152,21 @@ pub fn set_key(root: &mut toml::Table, key: &str, v: toml::Value) -> Result<(), 
     }
 }
 
+/// A numeric value for a field that takes whole numbers: the integer it is (a float such as
+/// `3.0` becomes `3`), or why not. Non-float values are returned as they are.
+pub fn whole_number(key: &str, v: &toml::Value) -> Result<toml::Value, KeyError> {
+    match v {
+        toml::Value::Float(x) if x.fract() == 0.0 && x.abs() < 9.0e15 => {
+            Ok(toml::Value::Integer(*x as i64))
+        }
+        toml::Value::Float(x) => Err(KeyError::NotWhole {
+            key: key.into(),
+            value: *x,
+        }),
+        other => Ok(other.clone()),
+    }
+}
+
 /// The value at `key` in a TOML tree, if it is there.
 pub fn get_key<'a>(root: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
     let segs = parse_key(key).ok()?;
@@ -207,5 +230,17 @@ mod tests {
         assert!(matches!(parse_key("a..b"), Err(KeyError::Syntax { .. })));
         assert!(matches!(parse_key("a[x]"), Err(KeyError::Index { index, .. }) if index == "x"));
         assert!(matches!(parse_key("a[0"), Err(KeyError::Index { .. })));
+        assert_eq!(
+            whole_number("k", &toml::Value::Float(3.0)),
+            Ok(toml::Value::Integer(3))
+        );
+        assert!(matches!(
+            whole_number("k", &toml::Value::Float(2.5)),
+            Err(KeyError::NotWhole { value, .. }) if value == 2.5
+        ));
+        assert!(matches!(
+            whole_number("k", &toml::Value::Float(1e16)),
+            Err(KeyError::NotWhole { .. })
+        ));
     }
 }

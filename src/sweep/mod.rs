@@ -40,7 +40,7 @@
 
 use crate::output::plots::SurvivalPanel;
 use crate::output::OutputError;
-use crate::scenario::keys::{get_key, parse_key, set_key, KeySeg};
+use crate::scenario::keys::{get_key, parse_key, set_key, whole_number, KeySeg};
 use crate::scenario::{locate_in, toml_error_place, ModelCache, Scenario, ScenarioError, Seg};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -277,17 +277,6 @@ fn whole_range(from: f64, to: f64) -> Option<(i64, i64)> {
     (lo <= hi).then_some((lo as i64, hi as i64))
 }
 
-/// A numeric axis value for a field that takes whole numbers: the integer it is, or why not.
-fn whole(key: &str, v: &toml::Value) -> Result<toml::Value, String> {
-    match v {
-        toml::Value::Float(x) if x.fract() == 0.0 && x.abs() < 9.0e15 => {
-            Ok(toml::Value::Integer(*x as i64))
-        }
-        toml::Value::Float(x) => Err(format!("'{key}' takes whole numbers; {x} is not one")),
-        other => Ok(other.clone()),
-    }
-}
-
 /// FNV-1a, to tell whether shards come from the same sweep.
 fn fingerprint(parts: &[&str]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -479,7 +468,7 @@ impl Sweep {
             if integer {
                 if let Values::List(v) = &mut values {
                     for x in v.iter_mut() {
-                        *x = whole(&targets[0].key, x).map_err(|e| {
+                        *x = whole_number(&targets[0].key, x).map_err(|e| {
                             at(
                                 here(if a.values.is_some() { "values" } else { "n" }),
                                 format!("{e}: choose `from`, `to` and `n` so that the grid steps by whole numbers, or list the values"),
@@ -686,7 +675,7 @@ impl Sweep {
                     v.clone()
                 };
                 let v = if a.integer {
-                    whole(&target.key, &v).map_err(at_key)?
+                    whole_number(&target.key, &v).map_err(|e| at_key(e.to_string()))?
                 } else {
                     v
                 };

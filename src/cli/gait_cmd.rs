@@ -59,7 +59,7 @@ pub struct DesignArgs {
 pub struct AnalyzeArgs {
     /// Gait: built-in name (rabbit, rabbit-efficient, three-link) or a gait file.
     gait: String,
-    /// Model (default: the one the gait names).
+    /// Model (default: the one the gait file records).
     #[arg(long)]
     model: Option<String>,
     /// Controller time constant for the full-order Poincaré map, s.
@@ -83,7 +83,8 @@ pub fn run(cmd: GaitCommand) -> Result<i32> {
         }
         GaitCommand::Analyze(a) => {
             let (file, path) = super::load_gait_file(&a.gait)?;
-            let model = AnyModel::load(a.model.as_deref().unwrap_or(&file.gait.model))?;
+            let model =
+                AnyModel::load(&a.model.clone().unwrap_or_else(|| file.model_source(&path)))?;
             with_model!(&model, m => analyze_cmd(m, &file, &path, &a))
         }
     }
@@ -127,7 +128,9 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
         d.insert("command".into(), cmd.into());
         d.insert("degree".into(), degree.into());
     }
-    let text = GaitFile::from_gait(&r.gait).to_toml();
+    let mut file = GaitFile::from_gait(&r.gait);
+    file.record_model_source(&a.model, a.out.as_deref().unwrap_or("./gait.toml"));
+    let text = file.to_toml();
     if a.json {
         println!(
             "{}",

@@ -49,14 +49,15 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         bail!("--eps {} must be positive", a.eps);
     }
     let (file, path) = super::load_gait_file(&a.gait)?;
-    let AnyModel::N5(model) = AnyModel::load(&file.gait.model)? else {
+    let model_source = file.model_source(&path);
+    let AnyModel::N5(model) = AnyModel::load(&model_source)? else {
         bail!(
             "reproduce runs the paper's five-link RABBIT experiment; gait {path} is for '{}'",
             file.gait.model
         );
     };
     let settings = PaperSettings {
-        model: file.gait.model.clone(),
+        model: model_source,
         gait: a.gait.clone(),
         push: a.push,
         eps: a.eps,
@@ -261,7 +262,7 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
 
 #[derive(Args)]
 pub struct ToleranceArgs {
-    /// Model (built-in name or description file; default: the one each gait names).
+    /// Model (built-in name or description file; default: the one each gait file records).
     #[arg(long)]
     model: Option<String>,
     /// Gaits (built-in names or files), comma separated.
@@ -320,7 +321,7 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
     let models = ModelCache::default();
     for g in a.gaits.split(',') {
         let (file, path) = super::load_gait_file(g.trim())?;
-        let model = a.model.clone().unwrap_or(file.gait.model);
+        let model = a.model.clone().unwrap_or_else(|| file.model_source(&path));
         let base = tolerance_scenario(&model, g.trim(), &models)?;
         let rows = tolerance_table(&base, &eps, a.tol, a.max)?;
         for r in &rows {

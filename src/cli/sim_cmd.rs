@@ -14,7 +14,7 @@ use std::path::PathBuf;
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 pub struct SimArgs {
-    /// Model (default: the one the gait names).
+    /// Model (default: the one the gait file records).
     #[arg(long)]
     model: Option<String>,
     /// Gait: built-in name (rabbit, rabbit-efficient, three-link) or a gait file.
@@ -66,9 +66,9 @@ pub fn run(a: SimArgs) -> Result<i32> {
             hzd_ndob::sim::MAX_SAMPLES
         );
     }
-    let (file, _) = super::load_gait_file(&a.gait)?;
+    let (file, path) = super::load_gait_file(&a.gait)?;
     let models = ModelCache::default();
-    let model = a.model.clone().unwrap_or(file.gait.model);
+    let model = a.model.clone().unwrap_or_else(|| file.model_source(&path));
     // The paper's scenario without push or observer, on this model and gait.
     let paper = PaperSettings {
         model,

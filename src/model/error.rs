@@ -30,7 +30,7 @@ pub enum ModelError {
         /// What is wrong, in words.
         reason: String,
     },
-    #[error("unknown model '{0}': give a built-in name (rabbit, three-link) or a path to a .urdf or .toml file")]
+    #[error("unknown model '{0}': it is neither a built-in model (rabbit, three-link) nor a file; give the path of its description (.toml) or URDF (--model on the command line, [model] name in a scenario; a gait written by `gait design --out` records it as model_file)")]
     /// Neither a built-in model nor a file.
     UnknownModel(String),
     #[error(

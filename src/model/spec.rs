@@ -250,8 +250,12 @@ pub fn load_path(path: &Path) -> Result<ModelSpec, ModelError> {
             reason: e.to_string(),
         })
     };
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-    let (urdf_path, desc_path) = match ext {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let (urdf_path, desc_path) = match ext.as_str() {
         "toml" => {
             let text = read(path)?;
             let d = Description::from_toml(&text, &path.display().to_string())?;
@@ -264,7 +268,10 @@ pub fn load_path(path: &Path) -> Result<ModelSpec, ModelError> {
         }
         "urdf" | "xml" => (path.to_path_buf(), path.with_extension("toml")),
         _ => {
-            return Err(ModelError::UnknownModel(path.display().to_string()));
+            return Err(ModelError::Description {
+                path: path.display().to_string(),
+                reason: "a model is a biped description (.toml) or a URDF (.urdf, .xml) with its description beside it".into(),
+            });
         }
     };
     let urdf_text = read(&urdf_path)?;

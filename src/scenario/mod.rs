@@ -96,8 +96,9 @@ pub struct ScenarioFile {
     /// Simulated time, s.
     #[serde(default = "default_duration")]
     pub duration: f64,
-    /// `[model]`.
-    pub model: ModelSection,
+    /// `[model]`; absent: the model the gait file records.
+    #[serde(default)]
+    pub model: Option<ModelSection>,
     /// `[gait]`.
     pub gait: GaitSection,
     #[serde(default)]
@@ -931,17 +932,27 @@ impl Scenario {
     }
 
     fn load_model(&self, models: &ModelCache) -> Result<AnyModel, ScenarioError> {
-        let name = &self.file.model.name;
+        let Some(section) = &self.file.model else {
+            // The model the gait file records.
+            let (file, path) = self.gait_file()?;
+            let source = file.model_source(&path);
+            return models.get(&source).map_err(|e| {
+                self.error(
+                    &[Seg::Key("gait"), Seg::Key("file")],
+                    format!("the gait's model '{source}': {e} (or name one in [model])"),
+                )
+            });
+        };
+        let name = &section.name;
         let builtin = crate::model::builtin::is_builtin(name);
         models
             .get(&self.resolve(name, builtin))
             .map_err(|e| self.error(&[Seg::Key("model"), Seg::Key("name")], e.to_string()))
     }
 
-    fn gait<const N: usize>(&self, m: &Model<N>) -> Result<(Gait<N>, String), ScenarioError> {
-        use Seg::*;
+    /// The gait file the scenario names, and its path.
+    fn gait_file(&self) -> Result<(GaitFile, String), ScenarioError> {
         let name = &self.file.gait.file;
-        let at = [Key("gait"), Key("file")];
         let (file, path) = match crate::gait::builtin::gait_text(name) {
             Some(text) => {
                 let path = format!("<built-in>/models/gaits/{name}.toml");
@@ -952,10 +963,16 @@ impl Scenario {
                 (GaitFile::read(&p), p)
             }
         };
-        let file = file.map_err(|e| self.error(&at, e.to_string()))?;
+        let file =
+            file.map_err(|e| self.error(&[Seg::Key("gait"), Seg::Key("file")], e.to_string()))?;
+        Ok((file, path))
+    }
+
+    fn gait<const N: usize>(&self, m: &Model<N>) -> Result<(Gait<N>, String), ScenarioError> {
+        let (file, path) = self.gait_file()?;
         let g = file
             .to_gait(m, &path)
-            .map_err(|e| self.error(&at, e.to_string()))?;
+            .map_err(|e| self.error(&[Seg::Key("gait"), Seg::Key("file")], e.to_string()))?;
         Ok((g, path))
     }
 

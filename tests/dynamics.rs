@@ -358,7 +358,7 @@ fn builtin_and_file_models_are_identical() {
 fn rotor_inertia_adds_to_actuated_diagonal() {
     let mut spec = hzd_ndob::model::builtin::spec("rabbit").unwrap().unwrap();
     let plain: Model<5> = Model::from_spec(&spec).unwrap();
-    spec.rotor_inertia = 0.83;
+    spec.rotor_inertia = vec![0.83; 4];
     let geared: Model<5> = Model::from_spec(&spec).unwrap();
     let q = VecN::<5>::from_column_slice(&[0.2, 0.3, -0.4, -0.3, 0.4]);
     let qd = VecN::<5>::from_column_slice(&[-0.8, 0.5, 0.4, 1.0, -1.5]);

@@ -382,7 +382,9 @@ fn info<const N: usize>(m: &Model<N>, as_json: bool) {
         "gravity": m.gravity,
         "mu": m.mu,
         "torque_limit": m.torque_limit.iter().map(|x| if x.is_finite() { json!(x) } else { Value::Null }).collect::<Vec<_>>(),
-        "rotor_inertia": m.rotor_inertia,
+        "rotor_inertia": &m.rotor_inertia[1..],
+        "rotor_inertia_source": m.rotor_inertia_source,
+        "coordinates": m.coordinates,
         "swing_foot": m.frames[m.swing_foot].name,
         "hip": m.frames[m.hip].name,
         "torso": m.torso.map(|t| m.frames[t].name.clone()),
@@ -436,9 +438,19 @@ fn info<const N: usize>(m: &Model<N>, as_json: bool) {
         );
     }
     println!(
-        "\nrotor inertia per actuated joint: {} kg·m²",
-        m.rotor_inertia
+        "\nrotor inertia per actuated joint: {:?} kg·m² ({})",
+        &m.rotor_inertia[1..],
+        match m.rotor_inertia_source {
+            RotorInertiaSource::None => "none given",
+            RotorInertiaSource::Description => "the description's rotor_inertia",
+            RotorInertiaSource::Transmission =>
+                "the URDF's <transmission>s: motorInertia × mechanicalReduction²",
+        }
     );
+    println!("coordinates:");
+    for (i, c) in m.coordinates.iter().enumerate() {
+        println!("  q{} = {c}", i + 1);
+    }
     println!("frames: {}", m.frame_list());
     println!(
         "a step ends {}",

@@ -77,7 +77,7 @@ pub enum GaitError {
     #[error("numerical failure: {0}")]
     /// A numerical failure, in words.
     Numerical(String),
-    #[error("no starting gait for a model with {joints} joints (there is one for the five-link knee walker's layout, as RABBIT's, and the three-link walker's): give one with --start <gait.toml>")]
+    #[error("no starting gait for this {joints}-joint model: a starting gait needs the swing foot on a chain of links from the stance contact, through the hip frame (away from the contact): give one with --start <gait.toml>")]
     /// No starting gait for this joint layout.
     NoStartingGait {
         /// The model's joints.

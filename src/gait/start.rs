@@ -1,26 +1,192 @@
 //! Starting gaits: built from a pre-impact posture by interpolation, made invariant. They depend
-//! on a model's joint layout, not on its name: [`first_gait`] gives one for any model with the
-//! layout of RABBIT (five joints: pivot, stance knee, stance hip, swing hip, swing knee) or of the
-//! three-link walker (pivot, two hips), whatever its dimensions and masses.
+//! on a model's geometry, not on its name or its coordinate conventions: [`first_gait`] builds
+//! one for any biped whose two legs are chains of links with the torso (if any) between them —
+//! straight legs (the three-link walker), knees (RABBIT), or more links per leg — from a posture
+//! given in physical terms (segment directions), [`posture_start`].
 
 use super::{impose_invariance, Gait, GaitError};
-use crate::model::{relabel, swing_foot, Data, Model, VecN};
-use std::any::Any;
+use crate::model::{
+    forward_kinematics, frame_jacobian, frame_position, relabel, swing_foot, Data, Model, VecN,
+};
+use std::f64::consts::FRAC_PI_2;
 
-/// A hybrid-invariant starting gait for `model` (e.g. for [`design`](super::design)), from a
-/// layout's default posture: [`five_link_start`] for five joints, [`three_link_start`] for three.
+/// A hybrid-invariant starting gait for `model` (e.g. for [`design`](super::design)): the
+/// [`posture_start`] of a walk with a half step angle of 0.2 rad, knees (if any) bent 0.15 rad
+/// at impact and 0.4 rad more at mid-swing, the torso leaning 0.1 rad forward (0.2 rad on
+/// straight legs). On RABBIT and the three-link walker this is the posture of
+/// [`five_link_start`] and [`three_link_start`].
 pub fn first_gait<const N: usize>(model: &Model<N>, degree: usize) -> Result<Gait<N>, GaitError> {
-    let m: &dyn Any = model;
-    let g: Box<dyn Any> = if let Some(m5) = m.downcast_ref::<Model<5>>() {
-        Box::new(five_link_start(m5, 0.2, 0.1, 0.15, 0.4, degree)?)
-    } else if let Some(m3) = m.downcast_ref::<Model<3>>() {
-        Box::new(three_link_start(m3, 0.2, 0.2, degree)?)
-    } else {
-        return Err(GaitError::NoStartingGait { joints: N });
+    let legs = Legs::of(model)?;
+    let lean = if legs.stance.len() > 1 { 0.1 } else { 0.2 };
+    posture_start(model, 0.2, lean, 0.15, 0.4, degree)
+}
+
+/// The moving bodies on the path from the stance contact to the swing foot: the stance leg
+/// (from the foot up), the torso (if the path has a middle body), the swing leg (from the hip
+/// down).
+struct Legs {
+    stance: Vec<usize>,
+    torso: Option<usize>,
+    swing: Vec<usize>,
+}
+
+impl Legs {
+    fn of<const N: usize>(model: &Model<N>) -> Result<Self, GaitError> {
+        let mut path = vec![model.frames[model.swing_foot].body];
+        while let Some(&b) = path.last() {
+            match model.parent[b] {
+                p if p < N => path.push(p),
+                _ => break,
+            }
+        }
+        path.reverse();
+        let n = path.len();
+        if n < 2 || path[0] != 0 {
+            return Err(GaitError::NoStartingGait { joints: N });
+        }
+        let half = n / 2;
+        let (torso, swing_from) = if n % 2 == 1 {
+            (Some(path[half]), half + 1)
+        } else {
+            (None, half)
+        };
+        Ok(Legs {
+            stance: path[..half].to_vec(),
+            torso,
+            swing: path[swing_from..].to_vec(),
+        })
+    }
+}
+
+/// Joint angles that give each body `b` the absolute planar angle `alpha[b]` (bodies off the
+/// legs keep their joint at 0): `α_b = α_parent + angle0_b + sign_b q_b`.
+fn joints_for<const N: usize>(model: &Model<N>, alpha: &[Option<f64>; N]) -> VecN<N> {
+    let mut abs = [0.0; N];
+    let mut q = VecN::<N>::zeros();
+    for b in 0..N {
+        let parent = if model.parent[b] < N {
+            abs[model.parent[b]]
+        } else {
+            0.0
+        };
+        match alpha[b] {
+            Some(a) => {
+                q[b] = wrap((a - parent - model.angle0[b]) / model.sign[b]);
+                abs[b] = a;
+            }
+            None => abs[b] = parent + model.angle0[b],
+        }
+    }
+    q
+}
+
+fn wrap(a: f64) -> f64 {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    a - two_pi * (a / two_pi).round()
+}
+
+/// A walking gait for any biped from a posture in physical terms, at impact: the hip `phi` rad
+/// ahead of the stance foot and behind the swing foot (half the step angle), the torso leaning
+/// `lean` rad forward, the knees bent `knee` rad (the stance leg's lowest segment `phi +
+/// knee/2` from vertical, its highest `phi − knee/2`; the swing leg's highest `phi`, its lowest
+/// `phi − knee`), the swing leg's highest segment `swing/2` further forward and its lowest
+/// `swing/2` further back at mid-step (for clearance). The swing hip then moves the swing foot
+/// onto the ground. Phase variable: the stance-leg angle from the contact to the hip,
+/// linearised at the upright posture (`θ = c0 q`); outputs: the actuated joints (`H0 = [0 I]`).
+pub fn posture_start<const N: usize>(
+    model: &Model<N>,
+    phi: f64,
+    lean: f64,
+    knee: f64,
+    swing: f64,
+    degree: usize,
+) -> Result<Gait<N>, GaitError> {
+    let legs = Legs::of(model)?;
+    // A segment's direction in its body's frame: to the next body on the path, or to the swing
+    // foot; the torso's to its centre of mass (or its frame's +z when the mass is at the hip).
+    let next = |i: usize, chain: &[usize]| -> nalgebra::Vector2<f64> {
+        match chain.get(i + 1) {
+            Some(&c) => model.offset[c],
+            None => model.frames[model.swing_foot].offset,
+        }
     };
-    Ok(*g
-        .downcast::<Gait<N>>()
-        .expect("the gait has the model's dimension"))
+    let stance_next = |i: usize| match legs.stance.get(i + 1) {
+        Some(&c) => model.offset[c],
+        None => match (legs.torso, legs.swing.first()) {
+            (Some(t), _) => model.offset[t],
+            (None, Some(&s)) => model.offset[s],
+            (None, None) => nalgebra::Vector2::new(0.0, 1.0),
+        },
+    };
+    let dir = |v: nalgebra::Vector2<f64>| v[1].atan2(v[0]);
+    let spread = |n: usize, top: f64, bottom: f64, k: usize| {
+        if n == 1 {
+            top
+        } else {
+            bottom + (top - bottom) * k as f64 / (n - 1) as f64
+        }
+    };
+    // Absolute angles: stance segments `ψ` forward of up, swing segments `ψ` forward of down.
+    let posture = |phi: f64, lean: f64, knee: f64, bump: f64| {
+        let mut alpha = [None; N];
+        let ns = legs.stance.len();
+        for (k, &b) in legs.stance.iter().enumerate() {
+            // k = 0 is the lowest segment.
+            let psi = if ns == 1 {
+                phi
+            } else {
+                spread(ns, phi - 0.5 * knee, phi + 0.5 * knee, k)
+            };
+            alpha[b] = Some(FRAC_PI_2 - psi - dir(stance_next(k)));
+        }
+        if let Some(t) = legs.torso {
+            let c = model.com[t];
+            let up = if c.norm() > 1e-9 {
+                c
+            } else {
+                nalgebra::Vector2::new(0.0, 1.0)
+            };
+            alpha[t] = Some(FRAC_PI_2 - lean - dir(up));
+        }
+        let nw = legs.swing.len();
+        for (k, &b) in legs.swing.iter().enumerate() {
+            // k = 0 is the highest segment.
+            let psi = spread(nw, phi, phi - knee, nw - 1 - k);
+            let b_psi = spread(nw, 0.5 * bump, -0.5 * bump, nw - 1 - k);
+            let psi = if nw == 1 { phi } else { psi + b_psi };
+            alpha[b] = Some(psi - FRAC_PI_2 - dir(next(k, &legs.swing)));
+        }
+        alpha
+    };
+    let mut q = joints_for(model, &posture(phi, lean, knee, 0.0));
+    let swing_hip = *legs
+        .swing
+        .first()
+        .ok_or(GaitError::NoStartingGait { joints: N })?;
+    touch_down(model, &mut q, swing_hip)?;
+    let bump = if legs.swing.len() > 1 {
+        joints_for(model, &posture(phi, lean, knee, swing))
+            - joints_for(model, &posture(phi, lean, knee, 0.0))
+    } else {
+        VecN::<N>::zeros()
+    };
+    // θ: the angle of the contact-to-hip line from vertical, linearised upright.
+    let upright = joints_for(model, &posture(0.0, 0.0, 0.0, 0.0));
+    let mut data = Data::new(model);
+    forward_kinematics(model, &mut data, &upright);
+    let hip = frame_position(model, &data, model.hip);
+    let j = frame_jacobian(model, &data, model.hip);
+    let r2 = hip.norm_squared();
+    if r2 < 1e-12 {
+        return Err(GaitError::NoStartingGait { joints: N });
+    }
+    // d/dq atan2(x, z) = (z ∂x − x ∂z) / (x² + z²).
+    let c0: Vec<f64> = (0..N)
+        .map(|k| (hip[1] * j[(0, k)] - hip[0] * j[(1, k)]) / r2)
+        .collect();
+    let (h0, _) = default_coordinates(N);
+    let bump: Vec<f64> = (1..N).map(|k| bump[k]).collect();
+    from_pre_impact(model, &h0, &c0, &q, degree, &bump)
 }
 
 /// A gait that moves the outputs `H0 q` linearly from the post-impact posture `Δ_q q⁻` to the
@@ -144,4 +310,36 @@ pub fn three_link_start(
     touch_down(model, &mut q, 2)?;
     let (h0, c0) = default_coordinates(3);
     from_pre_impact(model, &h0, &c0, &q, degree, &[0.0, 0.0])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::AnyModel;
+
+    /// The posture in physical terms gives, on the built-in models, the starting gaits written
+    /// in their coordinates.
+    #[test]
+    fn the_physical_posture_is_the_layouts_posture_on_the_built_in_models() {
+        let AnyModel::N5(r) = AnyModel::load("rabbit").unwrap() else {
+            panic!()
+        };
+        let a = first_gait(&r, 5).unwrap();
+        let b = five_link_start(&r, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+        assert_eq!(a.c0(), b.c0());
+        assert_eq!(a.h0(), b.h0());
+        for (x, y) in a.alpha().iter().flatten().zip(b.alpha().iter().flatten()) {
+            assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+        }
+        assert!((a.theta_minus - b.theta_minus).abs() < 1e-12);
+        let AnyModel::N3(t) = AnyModel::load("three-link").unwrap() else {
+            panic!()
+        };
+        let a = first_gait(&t, 4).unwrap();
+        let b = three_link_start(&t, 0.2, 0.2, 4).unwrap();
+        assert_eq!(a.c0(), b.c0());
+        for (x, y) in a.alpha().iter().flatten().zip(b.alpha().iter().flatten()) {
+            assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+        }
+    }
 }

@@ -118,6 +118,45 @@ pub enum ModelError {
     #[error("the model has {0} joints; hzd-ndob supports planar bipeds with 2 to 7 joints")]
     /// A joint count outside 2..=7.
     UnsupportedSize(usize),
+    #[error("{key}: '{link}' is not a link of the URDF; links are: {available}")]
+    /// A description key names a link the URDF does not have.
+    UnknownLink {
+        /// The description key, e.g. `stance_foot.link`.
+        key: String,
+        /// The link named.
+        link: String,
+        /// The URDF's links.
+        available: String,
+    },
+    #[error("cannot re-root the URDF at the stance contact: {0}")]
+    /// A torso-rooted URDF that cannot be turned into the stance-phase tree.
+    Reroot(String),
+    #[error("transmission '{transmission}' names joint '{joint}', which is not a revolute joint of the URDF")]
+    /// A `<transmission>` for a joint the model does not actuate.
+    Transmission {
+        /// The transmission's name.
+        transmission: String,
+        /// The joint it names.
+        joint: String,
+    },
+    #[error("joint '{joint}': <limit effort=\"{value}\"> must be a positive number (0 or no <limit> for no limit)")]
+    /// A NaN or negative effort limit.
+    Effort {
+        /// The joint.
+        joint: String,
+        /// The effort given.
+        value: f64,
+    },
+    #[error("{path}: elements nested {depth} deep (more than {max}); a URDF is a few levels deep")]
+    /// An XML file nested too deep to be a URDF (it would exhaust the parser's stack).
+    TooDeep {
+        /// The file.
+        path: String,
+        /// The depth reached.
+        depth: usize,
+        /// The limit.
+        max: usize,
+    },
     #[error("{0}")]
     /// Anything else, in words.
     Invalid(String),

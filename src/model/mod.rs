@@ -10,13 +10,17 @@ pub mod builtin;
 mod dynamics;
 mod error;
 mod impact;
+pub mod reroot;
 pub mod spec;
 mod trig;
+pub mod urdf_scan;
 
 pub use dynamics::*;
 pub use error::ModelError;
 pub use impact::{impact_map, impact_matrix, relabel, ImpactResult};
-pub use spec::{Description, ModelSpec, Touchdown, PHASE_TOUCHDOWN_TOLERANCE};
+pub use spec::{
+    Description, FrameRef, ModelSpec, RotorInertiaSource, Touchdown, PHASE_TOUCHDOWN_TOLERANCE,
+};
 
 use nalgebra::{SMatrix, SVector, Vector2};
 use std::path::Path;
@@ -70,8 +74,12 @@ pub struct Model<const N: usize> {
     pub gravity: f64,
     /// Friction coefficient of the ground.
     pub mu: f64,
-    /// Reflected rotor inertia added to each actuated joint, kg·m².
-    pub rotor_inertia: f64,
+    /// Reflected rotor inertia added to each joint's diagonal of M, kg·m² (0 for the pivot).
+    pub rotor_inertia: [f64; N],
+    /// Where the rotor inertia came from.
+    pub rotor_inertia_source: spec::RotorInertiaSource,
+    /// What each coordinate is, in words (relative to the URDF).
+    pub coordinates: Vec<String>,
     /// Torque limits of the actuated joints, N·m (length N−1).
     pub torque_limit: Vec<f64>,
     /// Every frame (URDF link).
@@ -168,7 +176,15 @@ impl<const N: usize> Model<N> {
             total_mass: b.iter().map(|x| x.mass).sum(),
             gravity: spec.gravity,
             mu: spec.mu,
-            rotor_inertia: spec.rotor_inertia,
+            rotor_inertia: std::array::from_fn(|i| {
+                if i == 0 {
+                    0.0
+                } else {
+                    spec.rotor_inertia[i - 1]
+                }
+            }),
+            rotor_inertia_source: spec.rotor_inertia_source,
+            coordinates: spec.coordinates.clone(),
             torque_limit: spec.torque_limit.clone(),
             frames: spec
                 .frames

@@ -2,9 +2,11 @@
 //! into a size-independent [`ModelSpec`] that [`crate::model::Model`] is built from.
 
 use super::error::ModelError;
+use super::reroot::{add_point_frame, mirror_pairs, reroot, LinkPoint};
+use super::urdf_scan;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::f64::consts::PI;
 use std::path::Path;
 
@@ -56,22 +58,31 @@ pub struct Description {
     pub name: Option<String>,
     /// Path of the URDF, relative to the description file.
     pub urdf: Option<String>,
-    /// The frame at the tip of the swing leg (the switching surface is its height).
-    pub swing_foot: String,
-    /// The hip frame (where the paper pushes).
-    pub hip: String,
+    /// The frame at the tip of the swing leg (the switching surface is its height): a frame
+    /// name, or a point `{ link, point }` (then the frame is called `swing_foot`).
+    pub swing_foot: FrameRef,
+    /// The hip frame (where the paper pushes): a frame name or a point (then called `hip`).
+    pub hip: FrameRef,
     /// The torso link, used for torso-angle fall checks.
     pub torso: Option<String>,
-    /// Pairs of links that swap roles at impact (stance leg ↔ swing leg).
+    /// Pairs of links that swap roles at impact (stance leg ↔ swing leg); for a torso-rooted
+    /// URDF they are found from the two leg chains when not given.
+    #[serde(default)]
     pub mirror: Vec<[String; 2]>,
+    /// The standing leg's contact point, for a URDF rooted at the torso or pelvis (the
+    /// floating-base convention): the model is re-rooted there ([`super::reroot`]).
+    pub stance_foot: Option<LinkPoint>,
+    /// Extra named frames: `name = { link, point }`.
+    #[serde(default)]
+    pub points: BTreeMap<String, LinkPoint>,
     /// Coulomb friction coefficient of the foot–ground contact.
     #[serde(default = "default_mu")]
     pub mu: f64,
     /// Actuator torque limit, N·m: one number for all actuated joints, or one per actuated joint.
     pub torque_limit: Option<TorqueLimit>,
-    /// Reflected rotor inertia added to each actuated joint's diagonal of M (kg·m²), default 0.
-    #[serde(default)]
-    pub rotor_inertia: f64,
+    /// Reflected rotor inertia added to each actuated joint's diagonal of M (kg·m²): one value
+    /// or one per actuated joint; absent: from the URDF's `<transmission>`s, else 0.
+    pub rotor_inertia: Option<TorqueLimit>,
     /// Gravitational acceleration (m/s², along −z), default 9.81.
     #[serde(default = "default_gravity")]
     pub gravity: f64,
@@ -105,7 +116,29 @@ fn default_gravity() -> f64 {
     9.81
 }
 
-/// A torque limit given as one value or one per actuated joint.
+/// A frame named in a description: an existing frame (link) name, or a point on a link.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum FrameRef {
+    /// A frame (every URDF link is one).
+    Name(String),
+    /// A point on a link, which becomes a frame of its own.
+    Point(LinkPoint),
+}
+
+/// Where the rotor inertia of a model comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RotorInertiaSource {
+    /// No rotor inertia.
+    None,
+    /// The description's `rotor_inertia`.
+    Description,
+    /// The URDF's `<transmission>`s: `motorInertia × mechanicalReduction²`.
+    Transmission,
+}
+
+/// A value given as one number for every actuated joint or one per actuated joint.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(untagged)]
 pub enum TorqueLimit {
@@ -130,8 +163,12 @@ pub struct ModelSpec {
     pub mu: f64,
     /// Torque limit of each actuated joint (joints 2..N), N·m.
     pub torque_limit: Vec<f64>,
-    /// Reflected rotor inertia per actuated joint, kg·m².
-    pub rotor_inertia: f64,
+    /// Reflected rotor inertia of each actuated joint (joints 2..N), kg·m².
+    pub rotor_inertia: Vec<f64>,
+    /// Where it came from.
+    pub rotor_inertia_source: RotorInertiaSource,
+    /// What each coordinate is, in words (relative to the URDF).
+    pub coordinates: Vec<String>,
     /// The swing-foot frame.
     pub swing_foot: usize,
     /// The hip frame.
@@ -150,7 +187,8 @@ pub struct ModelSpec {
 
 const AXIS_TOL: f64 = 1e-9;
 
-fn rpy_matrix(rpy: &[f64; 3]) -> Matrix3<f64> {
+/// The rotation of a URDF `rpy` (fixed axes x, y, z: `R = Rz Ry Rx`).
+pub(crate) fn rpy_matrix(rpy: &[f64; 3]) -> Matrix3<f64> {
     let (sr, cr) = rpy[0].sin_cos();
     let (sp, cp) = rpy[1].sin_cos();
     let (sy, cy) = rpy[2].sin_cos();
@@ -220,11 +258,16 @@ impl Description {
                 d.gravity
             )));
         }
-        if !(d.rotor_inertia.is_finite() && d.rotor_inertia >= 0.0) {
-            return Err(bad(format!(
-                "rotor_inertia = {} must be ≥ 0",
-                d.rotor_inertia
-            )));
+        match &d.rotor_inertia {
+            Some(TorqueLimit::All(v)) if !(v.is_finite() && *v >= 0.0) => {
+                return Err(bad(format!("rotor_inertia = {v} must be ≥ 0")))
+            }
+            Some(TorqueLimit::PerJoint(v)) if v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) => {
+                return Err(bad(format!(
+                    "rotor_inertia = {v:?}: every entry must be ≥ 0"
+                )))
+            }
+            _ => {}
         }
         match &d.torque_limit {
             Some(TorqueLimit::All(v)) if !(v.is_finite() && *v > 0.0) => {
@@ -301,10 +344,47 @@ pub fn build_spec(
     urdf_path: &str,
     desc: &Description,
 ) -> Result<ModelSpec, ModelError> {
-    let robot = urdf_rs::read_from_string(urdf_text).map_err(|e| ModelError::Urdf {
+    // The nesting depth first: the URDF parser recurses.
+    let transmissions = urdf_scan::scan(urdf_text, urdf_path)?;
+    let mut robot = urdf_rs::read_from_string(urdf_text).map_err(|e| ModelError::Urdf {
         path: urdf_path.to_string(),
         reason: e.to_string().trim().replace('\n', " "),
     })?;
+    // Points named in the description become frames (massless links on fixed joints).
+    let mut named = |frame: &FrameRef, default: &str| -> Result<(String, String), ModelError> {
+        Ok(match frame {
+            FrameRef::Name(n) => (n.clone(), n.clone()),
+            FrameRef::Point(p) => {
+                add_point_frame(&mut robot, default, p, default)?;
+                (default.to_string(), p.link.clone())
+            }
+        })
+    };
+    let (swing_foot, swing_link) = named(&desc.swing_foot, "swing_foot")?;
+    let (hip, _) = named(&desc.hip, "hip")?;
+    for (name, p) in &desc.points {
+        add_point_frame(&mut robot, name, p, &format!("points.{name}"))?;
+    }
+    let mut mirror = desc.mirror.clone();
+    let (mut inverted, mut rerooted) = (Vec::new(), None);
+    if let Some(stance) = &desc.stance_foot {
+        if !robot.links.iter().any(|l| l.name == "stance_foot") {
+            add_point_frame(&mut robot, "stance_foot", stance, "stance_foot")?;
+        }
+        let (r, inv) = reroot(&robot, stance)?;
+        robot = r;
+        inverted = inv;
+        rerooted = Some(stance.link.clone());
+        if mirror.is_empty() {
+            mirror = mirror_pairs(&robot, &swing_link)?;
+        }
+    }
+    let desc = &Description {
+        swing_foot: FrameRef::Name(swing_foot),
+        hip: FrameRef::Name(hip),
+        mirror,
+        ..desc.clone()
+    };
     let mut link_index: HashMap<&str, usize> = HashMap::new();
     for (i, l) in robot.links.iter().enumerate() {
         if link_index.insert(l.name.as_str(), i).is_some() {
@@ -492,8 +572,14 @@ pub fn build_spec(
                     pivot_axis,
                 });
             }
-            let effort = (joint.limit.effort.is_finite() && joint.limit.effort > 0.0)
-                .then_some(joint.limit.effort);
+            let e = joint.limit.effort;
+            if j != pivot && (e.is_nan() || e < 0.0) {
+                return Err(ModelError::Effort {
+                    joint: joint.name.clone(),
+                    value: e,
+                });
+            }
+            let effort = (e.is_finite() && e > 0.0).then_some(e);
             bodies.push(BodySpec {
                 link: joint.child.link.clone(),
                 joint: joint.name.clone(),
@@ -575,8 +661,12 @@ pub fn build_spec(
                     .join(", "),
             })
     };
-    let swing_foot = find_frame(&desc.swing_foot, "swing_foot")?;
-    let hip = find_frame(&desc.hip, "hip")?;
+    let frame_name = |f: &FrameRef| match f {
+        FrameRef::Name(n) => n.clone(),
+        FrameRef::Point(p) => p.link.clone(),
+    };
+    let swing_foot = find_frame(&frame_name(&desc.swing_foot), "swing_foot")?;
+    let hip = find_frame(&frame_name(&desc.hip), "hip")?;
     let torso = desc
         .torso
         .as_deref()
@@ -601,14 +691,61 @@ pub fn build_spec(
             .collect(),
     };
 
+    let (rotor_inertia, rotor_inertia_source) = match &desc.rotor_inertia {
+        Some(TorqueLimit::All(v)) => (vec![*v; nb - 1], RotorInertiaSource::Description),
+        Some(TorqueLimit::PerJoint(v)) => {
+            if v.len() != nb - 1 {
+                return Err(ModelError::Invalid(format!(
+                    "rotor_inertia has {} entries; the model has {} actuated joints",
+                    v.len(),
+                    nb - 1
+                )));
+            }
+            (v.clone(), RotorInertiaSource::Description)
+        }
+        None if !transmissions.is_empty() => {
+            let mut r = vec![0.0; nb - 1];
+            for t in &transmissions {
+                let b = bodies
+                    .iter()
+                    .position(|b| b.joint == t.joint)
+                    .filter(|&b| b > 0)
+                    .ok_or_else(|| ModelError::Transmission {
+                        transmission: t.name.clone(),
+                        joint: t.joint.clone(),
+                    })?;
+                r[b - 1] += t.reflected_inertia();
+            }
+            (r, RotorInertiaSource::Transmission)
+        }
+        None => (vec![0.0; nb - 1], RotorInertiaSource::None),
+    };
+
+    let coordinates = bodies
+        .iter()
+        .enumerate()
+        .map(|(i, b)| match (&rerooted, i) {
+            (Some(link), 0) => format!(
+                "pitch of link '{link}' about +y, at the stance contact (+ turns the link's z axis towards +x)"
+            ),
+            (None, 0) => format!("URDF joint '{}', the stance-foot pivot", b.joint),
+            _ if inverted.contains(&b.joint) => format!(
+                "URDF joint '{}', its angle and sign (inverted by re-rooting: it turns its URDF parent relative to its child, about the reversed axis)",
+                b.joint
+            ),
+            _ => format!("URDF joint '{}', its angle and sign", b.joint),
+        })
+        .collect();
     let mut spec = ModelSpec {
+        coordinates,
         name: desc.name.clone().unwrap_or_else(|| robot.name.clone()),
         bodies,
         frames,
         gravity: desc.gravity,
         mu: desc.mu,
         torque_limit,
-        rotor_inertia: desc.rotor_inertia,
+        rotor_inertia,
+        rotor_inertia_source,
         swing_foot,
         hip,
         torso,

@@ -29,7 +29,7 @@ pub(crate) fn crba_after_kinematics<const N: usize>(model: &Model<N>, data: &mut
                 m[(j, i)] = v;
             }
         }
-        m[(i, i)] = f.dot(&data.s[i]) + if i > 0 { model.rotor_inertia } else { 0.0 };
+        m[(i, i)] = f.dot(&data.s[i]) + model.rotor_inertia[i];
     }
     data.m = m;
 }

@@ -18,7 +18,7 @@ pub fn kinetic_energy<const N: usize>(
         let v = data.twist[i];
         t += 0.5 * v.dot(&data.body_inertia[i].apply(&v));
         if i > 0 {
-            t += 0.5 * model.rotor_inertia * qd[i] * qd[i];
+            t += 0.5 * model.rotor_inertia[i] * qd[i] * qd[i];
         }
     }
     t

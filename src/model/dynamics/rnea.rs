@@ -44,7 +44,7 @@ pub(crate) fn rnea_after_kinematics<const N: usize>(
         data.tau[i] = data.s[i].dot(&f);
         if i > 0 {
             if let Some(qdd) = qdd {
-                data.tau[i] += model.rotor_inertia * qdd[i];
+                data.tau[i] += model.rotor_inertia[i] * qdd[i];
             }
         }
         let p = model.parent[i];

@@ -1,0 +1,133 @@
+//! What `urdf-rs` does not read from a URDF: `<transmission>` elements (a motor's inertia and
+//! gear ratio, from which the reflected rotor inertia follows) — and a guard on the nesting
+//! depth, so that a hostile file is refused before the recursive parser could exhaust its stack.
+//!
+//! Transmissions are read in both ROS conventions (`ros-controls/ros_control`'s
+//! `transmission_interface` and the older one): `<mechanicalReduction>` directly in the
+//! transmission or in its `<actuator>`, `<motorInertia>` in the actuator.
+
+use super::error::ModelError;
+use quick_xml::events::Event;
+use quick_xml::Reader;
+
+/// Deepest element nesting accepted (a URDF needs about 5).
+pub const MAX_DEPTH: usize = 64;
+
+/// One `<transmission>`: the joint it drives and what it says about the motor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transmission {
+    /// The transmission's `name`.
+    pub name: String,
+    /// The joint it drives (its first `<joint name>`).
+    pub joint: String,
+    /// `<mechanicalReduction>` (1 if absent): joint speed × reduction = motor speed.
+    pub reduction: f64,
+    /// `<motorInertia>`, kg·m² (0 if absent).
+    pub motor_inertia: f64,
+}
+
+impl Transmission {
+    /// The motor's inertia as seen at the joint: `motorInertia × mechanicalReduction²`.
+    pub fn reflected_inertia(&self) -> f64 {
+        self.motor_inertia * self.reduction * self.reduction
+    }
+}
+
+/// Check the nesting depth and read every `<transmission>` of URDF text.
+pub fn scan(text: &str, path: &str) -> Result<Vec<Transmission>, ModelError> {
+    let bad = |reason: String| ModelError::Urdf {
+        path: path.to_string(),
+        reason,
+    };
+    let mut reader = Reader::from_str(text);
+    let mut depth = 0usize;
+    let mut out = Vec::new();
+    // The transmission being read, the element whose text is wanted, and the text.
+    let mut current: Option<Transmission> = None;
+    let mut field: Option<&'static str> = None;
+    loop {
+        let event = reader
+            .read_event()
+            .map_err(|e| bad(format!("at byte {}: {e}", reader.buffer_position())))?;
+        match event {
+            Event::Start(ref e) | Event::Empty(ref e) => {
+                let name = e.local_name();
+                let tag = name.as_ref();
+                let attr = |key: &str| -> Result<Option<String>, ModelError> {
+                    e.try_get_attribute(key)
+                        .map_err(|x| bad(x.to_string()))?
+                        .map(|a| a.unescape_value().map(|v| v.into_owned()))
+                        .transpose()
+                        .map_err(|x| bad(x.to_string()))
+                };
+                match (tag, current.as_mut()) {
+                    (b"transmission", None) => {
+                        current = Some(Transmission {
+                            name: attr("name")?.unwrap_or_default(),
+                            joint: String::new(),
+                            reduction: 1.0,
+                            motor_inertia: 0.0,
+                        });
+                    }
+                    (b"joint", Some(t)) if t.joint.is_empty() => {
+                        t.joint = attr("name")?.unwrap_or_default();
+                    }
+                    (b"mechanicalReduction", Some(_)) => field = Some("mechanicalReduction"),
+                    (b"motorInertia", Some(_)) => field = Some("motorInertia"),
+                    _ => {}
+                }
+                if matches!(event, Event::Empty(_)) {
+                    continue;
+                }
+                depth += 1;
+                if depth > MAX_DEPTH {
+                    return Err(ModelError::TooDeep {
+                        path: path.to_string(),
+                        depth,
+                        max: MAX_DEPTH,
+                    });
+                }
+            }
+            Event::Text(t) => {
+                if let (Some(f), Some(tr)) = (field, current.as_mut()) {
+                    let raw = t.decode().map_err(|x| bad(x.to_string()))?;
+                    let v: f64 = raw.trim().parse().map_err(|_| {
+                        bad(format!(
+                            "transmission '{}': <{f}> '{}' is not a number",
+                            tr.name,
+                            raw.trim()
+                        ))
+                    })?;
+                    if !(v.is_finite() && v >= 0.0) || (f == "mechanicalReduction" && v == 0.0) {
+                        return Err(bad(format!(
+                            "transmission '{}': <{f}> {v} must be a positive number",
+                            tr.name
+                        )));
+                    }
+                    match f {
+                        "mechanicalReduction" => tr.reduction = v,
+                        _ => tr.motor_inertia = v,
+                    }
+                }
+            }
+            Event::End(e) => {
+                depth = depth.saturating_sub(1);
+                field = None;
+                if e.local_name().as_ref() == b"transmission" {
+                    if let Some(t) = current.take() {
+                        if t.joint.is_empty() {
+                            return Err(bad(format!(
+                                "transmission '{}' names no <joint name=\"…\">",
+                                t.name
+                            )));
+                        }
+                        out.push(t);
+                    }
+                }
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    Ok(out)
+}

@@ -149,17 +149,8 @@ pub fn metrics<const N: usize>(
     m
 }
 
-/// Knee joints of a model and the sign of the angle that hyperextends them: joints named
-/// `stance_knee` (+1) and `swing_knee` (−1), as in the shipped URDFs (axes along +y).
+/// Knee joints of a model and the sign of the angle that hyperextends them, found from its
+/// geometry ([`super::start::knees`]).
 pub fn default_knees<const N: usize>(model: &Model<N>) -> Vec<(usize, f64)> {
-    model
-        .joint_names
-        .iter()
-        .enumerate()
-        .filter_map(|(i, n)| match n.as_str() {
-            "stance_knee" => Some((i, 1.0)),
-            "swing_knee" => Some((i, -1.0)),
-            _ => None,
-        })
-        .collect()
+    super::start::knees(model)
 }

@@ -58,6 +58,95 @@ impl Legs {
     }
 }
 
+/// The absolute planar angle of every body on the legs in the posture of [`posture_start`]
+/// (`bump`: the mid-step swing flexion); `None` for bodies off the legs.
+fn posture<const N: usize>(
+    model: &Model<N>,
+    legs: &Legs,
+    phi: f64,
+    lean: f64,
+    knee: f64,
+    bump: f64,
+) -> [Option<f64>; N] {
+    // A segment's direction in its body's frame: to the next body on the path, or to the swing
+    // foot; the torso's to its centre of mass (or its frame's +z when the mass is at the hip).
+    let next = |i: usize, chain: &[usize]| -> nalgebra::Vector2<f64> {
+        match chain.get(i + 1) {
+            Some(&c) => model.offset[c],
+            None => model.frames[model.swing_foot].offset,
+        }
+    };
+    let stance_next = |i: usize| match legs.stance.get(i + 1) {
+        Some(&c) => model.offset[c],
+        None => match (legs.torso, legs.swing.first()) {
+            (Some(t), _) => model.offset[t],
+            (None, Some(&s)) => model.offset[s],
+            (None, None) => nalgebra::Vector2::new(0.0, 1.0),
+        },
+    };
+    let dir = |v: nalgebra::Vector2<f64>| v[1].atan2(v[0]);
+    let spread = |n: usize, top: f64, bottom: f64, k: usize| {
+        if n == 1 {
+            top
+        } else {
+            bottom + (top - bottom) * k as f64 / (n - 1) as f64
+        }
+    };
+    // Absolute angles: stance segments `ψ` forward of up, swing segments `ψ` forward of down.
+    {
+        let mut alpha = [None; N];
+        let ns = legs.stance.len();
+        for (k, &b) in legs.stance.iter().enumerate() {
+            // k = 0 is the lowest segment.
+            let psi = if ns == 1 {
+                phi
+            } else {
+                spread(ns, phi - 0.5 * knee, phi + 0.5 * knee, k)
+            };
+            alpha[b] = Some(FRAC_PI_2 - psi - dir(stance_next(k)));
+        }
+        if let Some(t) = legs.torso {
+            let c = model.com[t];
+            let up = if c.norm() > 1e-9 {
+                c
+            } else {
+                nalgebra::Vector2::new(0.0, 1.0)
+            };
+            alpha[t] = Some(FRAC_PI_2 - lean - dir(up));
+        }
+        let nw = legs.swing.len();
+        for (k, &b) in legs.swing.iter().enumerate() {
+            // k = 0 is the highest segment.
+            let psi = spread(nw, phi, phi - knee, nw - 1 - k);
+            let b_psi = spread(nw, 0.5 * bump, -0.5 * bump, nw - 1 - k);
+            let psi = if nw == 1 { phi } else { psi + b_psi };
+            alpha[b] = Some(psi - FRAC_PI_2 - dir(next(k, &legs.swing)));
+        }
+        alpha
+    }
+}
+
+/// The knees of a biped — the joints between two segments of a leg — and the sign of the angle
+/// that hyperextends each (+1: a positive angle bends it backwards): found at the upright
+/// posture from which way the joint moves the hip (stance leg) or the swing foot (swing leg).
+pub fn knees<const N: usize>(model: &Model<N>) -> Vec<(usize, f64)> {
+    let Ok(legs) = Legs::of(model) else {
+        return Vec::new();
+    };
+    let upright = joints_for(model, &posture(model, &legs, 0.0, 0.0, 0.0, 0.0));
+    let mut data = Data::new(model);
+    forward_kinematics(model, &mut data, &upright);
+    let hip = frame_jacobian(model, &data, model.hip);
+    let foot = frame_jacobian(model, &data, model.swing_foot);
+    let stance = legs.stance.iter().skip(1).map(|&b| (b, hip[(0, b)]));
+    let swing = legs.swing.iter().skip(1).map(|&b| (b, foot[(0, b)]));
+    stance
+        .chain(swing)
+        .filter(|(_, d)| d.abs() > 1e-9)
+        .map(|(b, d)| (b, d.signum()))
+        .collect()
+}
+
 /// Joint angles that give each body `b` the absolute planar angle `alpha[b]` (bodies off the
 /// legs keep their joint at 0): `α_b = α_parent + angle0_b + sign_b q_b`.
 fn joints_for<const N: usize>(model: &Model<N>, alpha: &[Option<f64>; N]) -> VecN<N> {
@@ -102,62 +191,7 @@ pub fn posture_start<const N: usize>(
     degree: usize,
 ) -> Result<Gait<N>, GaitError> {
     let legs = Legs::of(model)?;
-    // A segment's direction in its body's frame: to the next body on the path, or to the swing
-    // foot; the torso's to its centre of mass (or its frame's +z when the mass is at the hip).
-    let next = |i: usize, chain: &[usize]| -> nalgebra::Vector2<f64> {
-        match chain.get(i + 1) {
-            Some(&c) => model.offset[c],
-            None => model.frames[model.swing_foot].offset,
-        }
-    };
-    let stance_next = |i: usize| match legs.stance.get(i + 1) {
-        Some(&c) => model.offset[c],
-        None => match (legs.torso, legs.swing.first()) {
-            (Some(t), _) => model.offset[t],
-            (None, Some(&s)) => model.offset[s],
-            (None, None) => nalgebra::Vector2::new(0.0, 1.0),
-        },
-    };
-    let dir = |v: nalgebra::Vector2<f64>| v[1].atan2(v[0]);
-    let spread = |n: usize, top: f64, bottom: f64, k: usize| {
-        if n == 1 {
-            top
-        } else {
-            bottom + (top - bottom) * k as f64 / (n - 1) as f64
-        }
-    };
-    // Absolute angles: stance segments `ψ` forward of up, swing segments `ψ` forward of down.
-    let posture = |phi: f64, lean: f64, knee: f64, bump: f64| {
-        let mut alpha = [None; N];
-        let ns = legs.stance.len();
-        for (k, &b) in legs.stance.iter().enumerate() {
-            // k = 0 is the lowest segment.
-            let psi = if ns == 1 {
-                phi
-            } else {
-                spread(ns, phi - 0.5 * knee, phi + 0.5 * knee, k)
-            };
-            alpha[b] = Some(FRAC_PI_2 - psi - dir(stance_next(k)));
-        }
-        if let Some(t) = legs.torso {
-            let c = model.com[t];
-            let up = if c.norm() > 1e-9 {
-                c
-            } else {
-                nalgebra::Vector2::new(0.0, 1.0)
-            };
-            alpha[t] = Some(FRAC_PI_2 - lean - dir(up));
-        }
-        let nw = legs.swing.len();
-        for (k, &b) in legs.swing.iter().enumerate() {
-            // k = 0 is the highest segment.
-            let psi = spread(nw, phi, phi - knee, nw - 1 - k);
-            let b_psi = spread(nw, 0.5 * bump, -0.5 * bump, nw - 1 - k);
-            let psi = if nw == 1 { phi } else { psi + b_psi };
-            alpha[b] = Some(psi - FRAC_PI_2 - dir(next(k, &legs.swing)));
-        }
-        alpha
-    };
+    let posture = |phi, lean, knee, bump| posture(model, &legs, phi, lean, knee, bump);
     let mut q = joints_for(model, &posture(phi, lean, knee, 0.0));
     let swing_hip = *legs
         .swing
@@ -332,9 +366,12 @@ mod tests {
             assert!((x - y).abs() < 1e-12, "{x} vs {y}");
         }
         assert!((a.theta_minus - b.theta_minus).abs() < 1e-12);
+        // The knees by geometry are the shipped URDF's named knees.
+        assert_eq!(knees(&r), vec![(1, 1.0), (4, -1.0)]);
         let AnyModel::N3(t) = AnyModel::load("three-link").unwrap() else {
             panic!()
         };
+        assert!(knees(&t).is_empty());
         let a = first_gait(&t, 4).unwrap();
         let b = three_link_start(&t, 0.2, 0.2, 4).unwrap();
         assert_eq!(a.c0(), b.c0());

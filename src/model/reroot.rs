@@ -224,12 +224,24 @@ fn reframe_inertial(i: &urdf_rs::Inertial, f: YPose) -> urdf_rs::Inertial {
     }
 }
 
+/// A re-rooted URDF tree.
+pub struct Rerooted {
+    /// The stance-phase tree.
+    pub robot: Robot,
+    /// The joints whose parent and child swapped.
+    pub inverted: Vec<String>,
+    /// For every link whose frame moved: where its URDF frame is in the moved one, planar
+    /// `((x, z), angle)` (counter-clockwise from x towards z), so that frames stay at the URDF's
+    /// link origins.
+    pub moved: HashMap<String, ([f64; 2], f64)>,
+}
+
 /// Re-root `robot` (its root the torso or pelvis, or a floating base above it) at the contact
 /// point `stance` of the standing leg: the result is rooted at a massless link `world` with the
 /// revolute joint `stance_pivot` (axis +y) to `stance.link`, whose frame moves to the contact
 /// point; every joint between the contact and the old root is inverted. Visual and collision
-/// elements are dropped (the model does not use them). Also returns the inverted joints' names.
-pub fn reroot(robot: &Robot, stance: &LinkPoint) -> Result<(Robot, Vec<String>), ModelError> {
+/// elements are dropped (the model does not use them).
+pub fn reroot(robot: &Robot, stance: &LinkPoint) -> Result<Rerooted, ModelError> {
     let mut robot = robot.clone();
     strip_floating_base(&mut robot);
     for l in &mut robot.links {
@@ -348,8 +360,15 @@ pub fn reroot(robot: &Robot, stance: &LinkPoint) -> Result<(Robot, Vec<String>),
         links.push(l);
     }
     let inverted = path.iter().map(|&j| robot.joints[j].name.clone()).collect();
-    Ok((
-        Robot {
+    let moved = moved
+        .into_iter()
+        .map(|(link, f)| {
+            let back = f.inverse();
+            (link, ([back.p[0], back.p[2]], -back.pitch))
+        })
+        .collect();
+    Ok(Rerooted {
+        robot: Robot {
             name: robot.name.clone(),
             version: robot.version.clone(),
             links,
@@ -357,7 +376,8 @@ pub fn reroot(robot: &Robot, stance: &LinkPoint) -> Result<(Robot, Vec<String>),
             materials: Vec::new(),
         },
         inverted,
-    ))
+        moved,
+    })
 }
 
 /// Mirror pairs found by structure in a re-rooted tree: the moving links (children of revolute

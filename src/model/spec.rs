@@ -366,14 +366,15 @@ pub fn build_spec(
         add_point_frame(&mut robot, name, p, &format!("points.{name}"))?;
     }
     let mut mirror = desc.mirror.clone();
-    let (mut inverted, mut rerooted) = (Vec::new(), None);
+    let (mut inverted, mut rerooted, mut moved) = (Vec::new(), None, HashMap::new());
     if let Some(stance) = &desc.stance_foot {
         if !robot.links.iter().any(|l| l.name == "stance_foot") {
             add_point_frame(&mut robot, "stance_foot", stance, "stance_foot")?;
         }
-        let (r, inv) = reroot(&robot, stance)?;
-        robot = r;
-        inverted = inv;
+        let r = reroot(&robot, stance)?;
+        robot = r.robot;
+        inverted = r.inverted;
+        moved = r.moved;
         rerooted = Some(stance.link.clone());
         if mirror.is_empty() {
             mirror = mirror_pairs(&robot, &swing_link)?;
@@ -639,11 +640,22 @@ pub fn build_spec(
         .iter()
         .enumerate()
         .filter_map(|(li, p)| {
-            p.map(|(body, offset, angle)| FrameSpec {
-                name: robot.links[li].name.clone(),
-                body,
-                offset,
-                angle,
+            p.map(|(body, offset, angle)| {
+                let name = robot.links[li].name.clone();
+                // A link whose frame re-rooting moved keeps its frame at the URDF's link origin.
+                let (offset, angle) = match moved.get(&name) {
+                    Some((o, a)) => {
+                        let d = rot(angle, *o);
+                        ([offset[0] + d[0], offset[1] + d[1]], angle + a)
+                    }
+                    None => (offset, angle),
+                };
+                FrameSpec {
+                    name,
+                    body,
+                    offset,
+                    angle,
+                }
             })
         })
         .collect();

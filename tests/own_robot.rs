@@ -1,0 +1,314 @@
+//! Bringing your own robot: a published-style URDF (rooted at the torso, two leg chains, no foot
+//! links, rotor inertia in `<transmission>` tags) is the same robot as the built-in one it
+//! describes, and a robot that is not RABBIT goes from its URDF to a push-tolerance table with
+//! commands only.
+
+mod common;
+use common::run;
+use hzd_ndob::gait::design::{design, DesignSettings};
+use hzd_ndob::gait::start::first_gait;
+use hzd_ndob::model::*;
+use nalgebra::{SMatrix, SVector};
+use std::path::{Path, PathBuf};
+
+/// A planar five-link walker as such URDFs are published: a floating base above the torso, the
+/// hips `lateral` m to either side, thigh and shin frames at their upper joints.
+struct Walker {
+    torso: (f64, f64, f64, f64), // mass, length, CoM above the hip, inertia about the CoM
+    femur: (f64, f64, f64, f64), // mass, length, CoM below the hip, inertia
+    tibia: (f64, f64, f64, f64), // mass, length, CoM below the knee, inertia
+    lateral: f64,
+    /// `(motorInertia, mechanicalReduction)` for every actuated joint, if any.
+    transmission: Option<(f64, f64)>,
+}
+
+const RABBIT: Walker = Walker {
+    torso: (12.0, 0.625, 0.24, 1.33),
+    femur: (6.8, 0.4, 0.11, 0.47),
+    tibia: (3.2, 0.4, 0.24, 0.2),
+    lateral: 0.1,
+    transmission: None,
+};
+
+impl Walker {
+    fn urdf(&self) -> String {
+        let inertial = |m: f64, z: f64, i: f64, pitch: f64| {
+            format!(
+                "<inertial><origin xyz=\"0 0 {z}\" rpy=\"0 {pitch} 0\"/><mass value=\"{m}\"/><inertia ixx=\"{i}\" ixy=\"0\" ixz=\"0\" iyy=\"{i}\" iyz=\"0\" izz=\"0.01\"/></inertial>"
+            )
+        };
+        let (tm, _, tc, ti) = self.torso;
+        let (fm, fl, fc, fi) = self.femur;
+        let (sm, _, sc, si) = self.tibia;
+        let mut s = format!(
+            "<?xml version=\"1.0\"?>\n<robot name=\"walker\">\n  <link name=\"base\"/>\n  <joint name=\"floating_base\" type=\"floating\"><parent link=\"base\"/><child link=\"torso\"/></joint>\n  <link name=\"torso\">{}</link>\n",
+            inertial(tm, tc, ti, 0.0)
+        );
+        for (side, y) in [("l", self.lateral), ("r", -self.lateral)] {
+            s += &format!(
+                "  <joint name=\"{side}_hip\" type=\"revolute\"><parent link=\"torso\"/><child link=\"{side}_thigh\"/><origin xyz=\"0 {y} 0\" rpy=\"0 0 0\"/><axis xyz=\"0 1 0\"/><limit lower=\"-3\" upper=\"3\" effort=\"150\" velocity=\"20\"/></joint>\n  <link name=\"{side}_thigh\">{}</link>\n  <joint name=\"{side}_knee\" type=\"revolute\"><parent link=\"{side}_thigh\"/><child link=\"{side}_shin\"/><origin xyz=\"0 0 {}\" rpy=\"0 0 0\"/><axis xyz=\"0 1 0\"/><limit lower=\"-3\" upper=\"3\" effort=\"150\" velocity=\"20\"/></joint>\n  <link name=\"{side}_shin\">{}</link>\n",
+                // The thigh's inertial is given rotated about y: the same body.
+                inertial(fm, -fc, fi, 0.3),
+                -fl,
+                inertial(sm, -sc, si, 0.0),
+            );
+            if let Some((mi, red)) = self.transmission {
+                for j in ["hip", "knee"] {
+                    s += &format!(
+                        "  <transmission name=\"{side}_{j}_tr\"><type>transmission_interface/SimpleTransmission</type><joint name=\"{side}_{j}\"><hardwareInterface>EffortJointInterface</hardwareInterface></joint><actuator name=\"{side}_{j}_motor\"><mechanicalReduction>{red}</mechanicalReduction><motorInertia>{mi}</motorInertia></actuator></transmission>\n"
+                    );
+                }
+            }
+        }
+        s + "</robot>\n"
+    }
+
+    fn description(&self, name: &str) -> String {
+        let foot = -self.tibia.1;
+        format!(
+            "name = \"{name}\"\nurdf = \"{name}.urdf\"\nstance_foot = {{ link = \"l_shin\", point = [0.0, 0.0, {foot}] }}\nswing_foot = {{ link = \"r_shin\", point = [0.0, 0.0, {foot}] }}\nhip = {{ link = \"torso\", point = [0.0, 0.0, 0.0] }}\ntorso = \"torso\"\npoints = {{ torso_top = {{ link = \"torso\", point = [0.0, 0.0, {}] }} }}\n",
+            self.torso.1
+        )
+    }
+
+    /// Write `dir/name.urdf` and `dir/name.toml`; the description's path.
+    fn write(&self, dir: &Path, name: &str) -> PathBuf {
+        std::fs::create_dir_all(dir).unwrap();
+        std::fs::write(dir.join(format!("{name}.urdf")), self.urdf()).unwrap();
+        let p = dir.join(format!("{name}.toml"));
+        std::fs::write(&p, self.description(name)).unwrap();
+        p
+    }
+}
+
+fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hzd-ndob-own-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn five(path: &Path) -> Model<5> {
+    match AnyModel::load(path.to_str().unwrap()).unwrap() {
+        AnyModel::N5(m) => m,
+        _ => panic!("not five joints"),
+    }
+}
+
+/// The physical points both descriptions name: stance foot, stance knee, hip, swing knee, swing
+/// foot, torso top.
+fn points<const N: usize>(
+    m: &Model<N>,
+    names: [&str; 6],
+    q: &VecN<N>,
+) -> (SVector<f64, 12>, SMatrix<f64, 12, N>) {
+    let mut d = Data::new(m);
+    forward_kinematics(m, &mut d, q);
+    let mut p = SVector::<f64, 12>::zeros();
+    let mut j = SMatrix::<f64, 12, N>::zeros();
+    for (k, n) in names.iter().enumerate() {
+        let f = m
+            .frame_id(n)
+            .unwrap_or_else(|| panic!("no frame {n}: {}", m.frame_list()));
+        let x = frame_position(m, &d, f);
+        let jf = frame_jacobian(m, &d, f);
+        p[2 * k] = x[0];
+        p[2 * k + 1] = x[1];
+        for c in 0..N {
+            j[(2 * k, c)] = jf[(0, c)];
+            j[(2 * k + 1, c)] = jf[(1, c)];
+        }
+    }
+    (p, j)
+}
+
+const BUILT_IN: [&str; 6] = [
+    "stance_tibia",
+    "stance_femur",
+    "hip",
+    "swing_tibia",
+    "swing_foot",
+    "torso_top",
+];
+const WALKER: [&str; 6] = [
+    "stance_foot",
+    "l_shin",
+    "hip",
+    "r_shin",
+    "swing_foot",
+    "torso_top",
+];
+
+/// The walker's coordinates and velocities for the built-in model's physical state: matched by
+/// the positions and velocities of the six points (Gauss–Newton, then least squares).
+fn same_state(b: &Model<5>, w: &Model<5>, qb: &VecN<5>, qdb: &VecN<5>) -> (VecN<5>, VecN<5>) {
+    let (target, jb) = points(b, BUILT_IN, qb);
+    let mut q = VecN::<5>::zeros();
+    for _ in 0..100 {
+        let (p, j) = points(w, WALKER, &q);
+        let r = p - target;
+        if r.norm() < 1e-14 {
+            break;
+        }
+        let step = (j.transpose() * j).try_inverse().unwrap() * j.transpose() * r;
+        q -= step;
+    }
+    let (p, jw) = points(w, WALKER, &q);
+    assert!(
+        (p - target).norm() < 1e-12,
+        "posture not matched: {:e}",
+        (p - target).norm()
+    );
+    let v = jb * qdb;
+    let qd = (jw.transpose() * jw).try_inverse().unwrap() * jw.transpose() * v;
+    assert!((jw * qd - v).norm() < 1e-12);
+    (q, qd)
+}
+
+#[test]
+fn a_torso_rooted_urdf_of_rabbit_is_the_built_in_rabbit() {
+    let dir = tmp("rabbit");
+    let w = five(&RABBIT.write(&dir, "walker"));
+    let b = common::rabbit();
+    assert_eq!(
+        w.joint_names,
+        ["stance_pivot", "l_knee", "l_hip", "r_hip", "r_knee"]
+    );
+    assert!((w.total_mass - b.total_mass).abs() < 1e-12);
+    // Every URDF link's origin is a frame: the shin's at the knee, 0.4 m above the foot.
+    let mut d = Data::new(&w);
+    forward_kinematics(&w, &mut d, &VecN::<5>::zeros());
+    let knee = frame_position(&w, &d, w.frame_id("l_shin").unwrap());
+    assert!(
+        (knee - nalgebra::Vector2::new(0.0, 0.4)).norm() < 1e-15,
+        "{knee}"
+    );
+    let mut rng = common::rng(7);
+    let base = VecN::<5>::from_column_slice(&[0.25, -0.15, 0.0, -0.3, 0.15]);
+    let (mut db, mut dw) = (Data::new(&b), Data::new(&w));
+    for _ in 0..20 {
+        let qb = base + common::random_vec::<5>(&mut rng, 0.2);
+        let qdb = common::random_vec::<5>(&mut rng, 1.5);
+        let (qw, qdw) = same_state(&b, &w, &qb, &qdb);
+        let pe = (
+            potential_energy(&b, &mut db, &qb),
+            potential_energy(&w, &mut dw, &qw),
+        );
+        assert!((pe.0 - pe.1).abs() < 1e-10 * pe.0.abs().max(1.0), "{pe:?}");
+        forward_kinematics(&b, &mut db, &qb);
+        forward_kinematics(&w, &mut dw, &qw);
+        let com = (center_of_mass(&b, &db), center_of_mass(&w, &dw));
+        assert!((com.0 - com.1).norm() < 1e-12, "{com:?}");
+        let ke = (
+            kinetic_energy(&b, &mut db, &qb, &qdb),
+            kinetic_energy(&w, &mut dw, &qw, &qdw),
+        );
+        assert!((ke.0 - ke.1).abs() < 1e-10 * ke.0.max(1.0), "{ke:?}");
+        // The impact map: the same impulse and the same velocities of the points after it.
+        let ib = impact_map(&b, &mut db, &qb, &qdb).unwrap();
+        let iw = impact_map(&w, &mut dw, &qw, &qdw).unwrap();
+        assert!((ib.impulse - iw.impulse).norm() < 1e-9 * (1.0 + ib.impulse.norm()));
+        let vb = points(&b, BUILT_IN, &qb).1 * ib.qd_post;
+        let vw = points(&w, WALKER, &qw).1 * iw.qd_post;
+        assert!((vb - vw).norm() < 1e-10 * (1.0 + vb.norm()), "{vb} vs {vw}");
+        // After the leg swap both stand on the other foot in the same posture.
+        let (pb, _) = points(&b, BUILT_IN, &ib.q_plus);
+        let (pw, _) = points(&w, WALKER, &iw.q_plus);
+        assert!((pb - pw).norm() < 1e-12);
+    }
+    // The energy-optimal design from the first gait reaches the same optimum.
+    let s = DesignSettings::default();
+    let rb = design(&b, &first_gait(&b, 5).unwrap(), &s).unwrap();
+    let rw = design(&w, &first_gait(&w, 5).unwrap(), &s).unwrap();
+    assert!(rb.violations.is_empty() && rw.violations.is_empty());
+    let rel = (rb.metrics.cost - rw.metrics.cost).abs() / rb.metrics.cost;
+    eprintln!(
+        "design cost: built-in {}, torso-rooted {}",
+        rb.metrics.cost, rw.metrics.cost
+    );
+    assert!(
+        rel < 1e-3,
+        "cost {} vs {}",
+        rb.metrics.cost,
+        rw.metrics.cost
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// `<transmission>`s give the reflected inertia `motorInertia × reduction²`, as the
+/// description's `rotor_inertia` does; the description's value wins when both are given.
+#[test]
+fn transmissions_give_the_reflected_rotor_inertia() {
+    let dir = tmp("tr");
+    let geared = Walker {
+        transmission: Some((0.83 / 2500.0, 50.0)),
+        ..RABBIT
+    };
+    let w = five(&geared.write(&dir, "walker"));
+    assert_eq!(w.rotor_inertia_source, RotorInertiaSource::Transmission);
+    for r in &w.rotor_inertia[1..] {
+        assert!((r - 0.83).abs() < 1e-12, "{:?}", w.rotor_inertia);
+    }
+    let o = run(&[
+        "model",
+        "info",
+        "--model",
+        dir.join("walker.toml").to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("<transmission>"), "{text}");
+    assert!(text.contains("q1 = pitch of link 'l_shin'"), "{text}");
+    let p = dir.join("walker.toml");
+    let desc = std::fs::read_to_string(&p).unwrap() + "rotor_inertia = 0.5\n";
+    std::fs::write(&p, desc).unwrap();
+    let w = five(&p);
+    assert_eq!(w.rotor_inertia_source, RotorInertiaSource::Description);
+    assert_eq!(w.rotor_inertia[1..], [0.5; 4]);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Bad published URDFs: one line naming the link, joint or key, exit code 2, nothing written.
+#[test]
+fn bad_torso_rooted_descriptions_are_named() {
+    let dir = tmp("bad");
+    let p = RABBIT.write(&dir, "walker");
+    let desc = std::fs::read_to_string(&p).unwrap();
+    let urdf = std::fs::read_to_string(dir.join("walker.urdf")).unwrap();
+    let cases: Vec<(String, String, &str)> = vec![
+        (desc.replace("link = \"l_shin\"", "link = \"l_foot\""), urdf.clone(), "stance_foot.link: 'l_foot' is not a link"),
+        (desc.replace("{ link = \"r_shin\"", "{ link = \"r_ankle\""), urdf.clone(), "swing_foot.link: 'r_ankle' is not a link"),
+        (desc.clone(), urdf.replace("<mass value=\"3.2\"/>", "<mass value=\"3.3\"/>").replacen("<mass value=\"3.3\"/>", "<mass value=\"3.2\"/>", 1), "not mirror images"),
+        (desc.clone(), urdf.replace("</robot>", "<transmission name=\"t\"><joint name=\"l_ankle\"/><actuator name=\"m\"><mechanicalReduction>10</mechanicalReduction></actuator></transmission></robot>"), "transmission 't' names joint 'l_ankle'"),
+        (desc.clone(), urdf.replacen("effort=\"150\"", "effort=\"nan\"", 1), "<limit effort"),
+        (desc.clone(), urdf.replacen("effort=\"150\"", "effort=\"-5\"", 1), "joint 'l_hip'"),
+    ];
+    for (d, u, want) in cases {
+        std::fs::write(&p, &d).unwrap();
+        std::fs::write(dir.join("walker.urdf"), &u).unwrap();
+        let out = dir.join("out");
+        let o = run(&[
+            "gait",
+            "design",
+            "--model",
+            p.to_str().unwrap(),
+            "--out",
+            out.join("g.toml").to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{want}: {err}");
+        assert!(err.contains(want), "want '{want}' in: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!out.exists(), "{want}: something was written");
+    }
+    // Nesting deep enough to exhaust a recursive parser is refused by depth.
+    let deep = format!("{}{}", "<a>".repeat(30_000), "</a>".repeat(30_000));
+    std::fs::write(dir.join("walker.urdf"), deep).unwrap();
+    std::fs::write(&p, &desc).unwrap();
+    let o = run(&["model", "info", "--model", p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("nested"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -3,7 +3,7 @@
 use divan::black_box;
 use hzd_ndob::control::Controller;
 use hzd_ndob::gait::design::{design, DesignSettings};
-use hzd_ndob::gait::start::five_link_start;
+use hzd_ndob::gait::start::{first_gait, five_link_start};
 use hzd_ndob::gait::{analyze, builtin, Gait, GaitFile};
 use hzd_ndob::model::*;
 use hzd_ndob::sim::{simulate, SimSettings};
@@ -41,6 +41,25 @@ fn design_rabbit_push_aware() {
     let start = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
     let s = DesignSettings {
         min_sustained_push: Some(10.0),
+        ..DesignSettings::default()
+    };
+    black_box(design(&m, &start, &s).unwrap());
+}
+
+/// A new robot from its URDF: the torso-rooted example walker (`examples/own-robot/`), loaded,
+/// its first gait built from its geometry, and the energy-optimal gait at 0.7 m/s designed.
+#[divan::bench(sample_count = 5)]
+fn design_own_robot_from_urdf() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/own-robot/walker.toml"
+    );
+    let AnyModel::N5(m) = AnyModel::load(path).unwrap() else {
+        unreachable!()
+    };
+    let start = first_gait(&m, 5).unwrap();
+    let s = DesignSettings {
+        speed: 0.7,
         ..DesignSettings::default()
     };
     black_box(design(&m, &start, &s).unwrap());

@@ -98,3 +98,38 @@ fn full_order_poincare_map_is_stable_and_tends_to_the_restricted_map() {
         .fold(0.0, f64::max);
     assert!(d < 1e-8, "{d}");
 }
+
+/// The speed bound the README promises (±0.2 %) is the one checked, on the fine grid, at the
+/// end of a design: a fast request (1.4 m/s, which the coarse loop grid alone left at −0.203 %)
+/// is polished on the check grid; and the optimiser's stop is reported with how settled the
+/// cost was.
+#[test]
+fn designs_meet_the_promised_speed_on_the_check_grid() {
+    let m = rabbit();
+    let start = hzd_ndob::gait::start::first_gait(&m, 5).unwrap();
+    for speed in [0.75, 1.4] {
+        let s = DesignSettings {
+            speed,
+            ..DesignSettings::default()
+        };
+        let r = design(&m, &start, &s).unwrap();
+        let fine = analyze(&m, &r.gait, 0.0).unwrap();
+        let rel = fine.speed / speed - 1.0;
+        assert!(
+            rel.abs() <= SPEED_TOLERANCE + 1e-12 || !r.violations.is_empty(),
+            "{speed} m/s: {} m/s ({:+.4} %) with no violation reported",
+            fine.speed,
+            100.0 * rel
+        );
+        assert!(r.violations.is_empty(), "{speed}: {:?}", r.violations);
+        assert!(r.status.contains("SLSQP"), "{}", r.status);
+    }
+    // A gait off its design speed by more than the tolerance is reported by the check.
+    let r = design(&m, &start, &DesignSettings::default()).unwrap();
+    let off = DesignSettings {
+        speed: 0.75 * 1.003,
+        ..DesignSettings::default()
+    };
+    let (_, v) = check(&m, &r.gait, &off).unwrap();
+    assert!(v.iter().any(|x| x.contains("±0.2 %")), "{v:?}");
+}

@@ -318,8 +318,11 @@ fn bad_torso_rooted_descriptions_are_named() {
 /// tibia 2 kg / 0.45 m, rooted at the torso — with the shipped push scenario.
 #[test]
 fn the_readme_walks_a_new_robot_from_urdf_to_push_tolerance() {
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
-    let start = readme.find("<!-- own-robot").expect("the README's own-robot block");
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let start = readme
+        .find("<!-- own-robot")
+        .expect("the README's own-robot block");
     let end = readme.find("<!-- /own-robot -->").unwrap();
     let commands: Vec<Vec<String>> = readme[start..end]
         .lines()
@@ -356,13 +359,23 @@ fn the_readme_walks_a_new_robot_from_urdf_to_push_tolerance() {
         outputs.push(String::from_utf8_lossy(&o.stdout).into_owned());
     }
     assert!(outputs[0].contains("total mass 20 kg"), "{}", outputs[0]);
-    assert!(outputs[2].contains("for model walker") && outputs[2].contains("all constraints hold"), "{}", outputs[2]);
+    assert!(
+        outputs[2].contains("for model walker") && outputs[2].contains("all constraints hold"),
+        "{}",
+        outputs[2]
+    );
     assert!(outputs[3].contains("no fall"), "{}", outputs[3]);
     assert!(outputs[4].contains("walked to the end"), "{}", outputs[4]);
-    let rows: Vec<&str> = outputs[5].lines().filter(|l| l.starts_with("out/walker/gait.toml")).collect();
+    let rows: Vec<&str> = outputs[5]
+        .lines()
+        .filter(|l| l.starts_with("out/walker/gait.toml"))
+        .collect();
     assert_eq!(rows.len(), 3, "{}", outputs[5]);
     let gait = std::fs::read_to_string(dir.join("out/walker/gait.toml")).unwrap();
-    assert!(gait.contains("model_file = \"../../examples/own-robot/walker.toml\""), "{gait}");
+    assert!(
+        gait.contains("model_file = \"../../examples/own-robot/walker.toml\""),
+        "{gait}"
+    );
     assert!(dir.join("out/walker/push/summary.json").exists());
     let _ = std::fs::remove_dir_all(dir);
 }
@@ -370,7 +383,10 @@ fn the_readme_walks_a_new_robot_from_urdf_to_push_tolerance() {
 /// The shipped example robot loads, as the README says.
 #[test]
 fn the_shipped_example_robot_loads() {
-    let m = five(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/own-robot/walker.toml")));
+    let m = five(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/own-robot/walker.toml"
+    )));
     assert!((m.total_mass - 20.0).abs() < 1e-12);
     assert_eq!(m.rotor_inertia_source, RotorInertiaSource::Transmission);
     assert!((m.rotor_inertia[1] - 0.1).abs() < 1e-12);

@@ -140,9 +140,10 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
         );
     } else {
         println!(
-            "designed a {} gait at {:.4} m/s in {:.2} s ({} evaluations, SLSQP: {})",
-            m.name, r.metrics.speed, wall, r.evaluations, r.status
+            "designed a {} gait at {:.4} m/s in {:.2} s ({} evaluations)",
+            m.name, r.metrics.speed, wall, r.evaluations
         );
+        println!("  optimiser: {}", r.status);
         println!(
             "  cost ∫‖u‖²dt/L = {:.2}, peak torques {:.1?} N·m, δ²_zero = {:.4}",
             r.metrics.cost, r.metrics.peak_torque, r.metrics.delta2_zero

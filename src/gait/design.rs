@@ -6,6 +6,7 @@
 //! θ⁻ is free; θ⁺, α₀, α₁ follow from hybrid invariance. Gradients are forward differences.
 
 use super::metrics::{default_knees, metrics, GaitMetrics};
+use super::zero_dynamics::PANELS;
 use super::{analyze_on_grid, impose_invariance, Gait, GaitError};
 use crate::model::{swing_foot, Data, Model};
 use serde::Serialize;
@@ -81,6 +82,8 @@ struct Problem<'a, const N: usize> {
     cache_grad_x: Vec<f64>,
     cache_jac: Vec<Vec<f64>>,
     evaluations: usize,
+    /// Cost of every feasible point SLSQP evaluated (not the gradients' points), in order.
+    feasible_costs: Vec<f64>,
 }
 
 const N_CONS: usize = 12;
@@ -157,8 +160,8 @@ impl<const N: usize> Problem<'_, N> {
         let m = metrics(self.model, &g, &zd, &orbit, &self.knees, s.mid_clearance);
         let weight = self.model.total_mass * self.model.gravity;
         out[0] = m.cost / 1000.0;
-        out[4] = (m.speed - s.speed) / s.speed - 0.002;
-        out[5] = -(m.speed - s.speed) / s.speed - 0.002;
+        out[4] = (m.speed - s.speed) / s.speed - SPEED_TOLERANCE;
+        out[5] = -(m.speed - s.speed) / s.speed - SPEED_TOLERANCE;
         out[6] = m
             .peak_torque
             .iter()
@@ -191,6 +194,9 @@ impl<const N: usize> Problem<'_, N> {
         if self.cache_x != x {
             self.cache_f = self.eval(x);
             self.cache_x = x.to_vec();
+            if self.cache_f[1..].iter().all(|&c| c <= 1e-6) {
+                self.feasible_costs.push(self.cache_f[0] * 1000.0);
+            }
         }
         self.cache_f.clone()
     }
@@ -274,6 +280,7 @@ pub fn design<const N: usize>(
         cache_grad_x: Vec::new(),
         cache_jac: Vec::new(),
         evaluations: 0,
+        feasible_costs: Vec::new(),
     }));
     let objective = |x: &[f64], grad: Option<&mut [f64]>, p: &mut Rc<RefCell<Problem<N>>>| -> f64 {
         let mut p = p.borrow_mut();
@@ -299,19 +306,53 @@ pub fn design<const N: usize>(
         xtol_rel: 1e-7,
         xtol_abs: vec![0.0; x0.len()],
     };
-    let result = slsqp::minimize(
-        objective,
-        &x0,
-        &bounds,
-        &cons,
-        problem.clone(),
-        settings.max_evaluations,
-        Some(tols),
-    );
-    let (status, x) = match result {
-        Ok((s, x, _)) => (format!("{s:?}"), x),
-        Err((e, x, _)) => (format!("{e:?}"), x),
+    let run = |x0: &[f64]| {
+        problem.borrow_mut().feasible_costs.clear();
+        let result = slsqp::minimize(
+            objective,
+            x0,
+            &bounds,
+            &cons,
+            problem.clone(),
+            settings.max_evaluations,
+            Some(tols.clone()),
+        );
+        let p = problem.borrow();
+        match result {
+            Ok((s, x, _)) => (
+                status_words(
+                    &format!("{s:?}"),
+                    settings.max_evaluations,
+                    &p.feasible_costs,
+                ),
+                x,
+            ),
+            Err((e, x, _)) => (
+                status_words(
+                    &format!("{e:?}"),
+                    settings.max_evaluations,
+                    &p.feasible_costs,
+                ),
+                x,
+            ),
+        }
     };
+    let (mut status, mut x) = run(&x0);
+    // The loop's constraints are on a coarser θ grid than the final check; if the result fails
+    // the check there, polish it with the check's grid in the loop.
+    let coarse = problem.borrow_mut().gait_of(&x)?;
+    if settings.panels < PANELS && !check(model, &coarse, settings)?.1.is_empty() {
+        problem.borrow_mut().settings.panels = PANELS;
+        let (s2, x2) = run(&x);
+        let polished = problem.borrow_mut().gait_of(&x2)?;
+        if check(model, &polished, settings)?.1.len() < check(model, &coarse, settings)?.1.len() {
+            status = format!(
+                "{status}; polished on the {}-point check grid: {s2}",
+                2 * PANELS + 1
+            );
+            x = x2;
+        }
+    }
     let mut p = problem.borrow_mut();
     let mut gait = p.gait_of(&x)?;
     let mut design = toml::Table::new();
@@ -352,6 +393,41 @@ pub fn design<const N: usize>(
     })
 }
 
+/// How close to the target speed a designed gait's orbit must be (relative).
+pub const SPEED_TOLERANCE: f64 = 0.002;
+
+/// SLSQP's stop, in words, with how settled the cost was: its relative change over the last
+/// fifth of the feasible points evaluated.
+fn status_words(status: &str, max_evaluations: usize, costs: &[f64]) -> String {
+    let why = match status {
+        "Success" | "FtolReached" => {
+            "converged: the cost changed by less than 1e-7 (relative)".to_string()
+        }
+        "XtolReached" => "converged: the step was below 1e-7 (relative)".to_string(),
+        "MaxEvalReached" => format!("stopped at the evaluation limit ({max_evaluations})"),
+        "RoundoffLimited" => {
+            "stopped: rounding in the finite-difference gradients limits further progress"
+                .to_string()
+        }
+        other => format!("stopped: {other}"),
+    };
+    let n = costs.len();
+    if n < 5 {
+        return format!("{why} (SLSQP {status})");
+    }
+    let tail = &costs[n - n.div_ceil(5)..];
+    let best = costs.iter().copied().fold(f64::INFINITY, f64::min);
+    let before = costs[..n - tail.len()]
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    format!(
+        "{why}; the best feasible cost improved by {:.1e} (relative) over the last {} of {n} feasible points (SLSQP {status})",
+        ((before - best) / best.abs().max(1e-300)).max(0.0),
+        tail.len()
+    )
+}
+
 /// Check a gait against the design settings on the fine grid; the violations in words.
 pub fn check<const N: usize>(
     model: &Model<N>,
@@ -376,10 +452,12 @@ pub fn check<const N: usize>(
         ));
         return Ok((m, v));
     }
-    if (m.speed / s.speed - 1.0).abs() > 0.05 {
+    if (m.speed / s.speed - 1.0).abs() > SPEED_TOLERANCE + 1e-12 {
         v.push(format!(
-            "speed {:.4} m/s is not within 5 % of {:.4}",
-            m.speed, s.speed
+            "speed {:.5} m/s is not within ±{} % of {:.4} m/s",
+            m.speed,
+            100.0 * SPEED_TOLERANCE,
+            s.speed
         ));
     }
     for (j, (p, l)) in m.peak_torque.iter().zip(&model.torque_limit).enumerate() {

@@ -13,12 +13,23 @@ use std::f64::consts::FRAC_PI_2;
 /// A hybrid-invariant starting gait for `model` (e.g. for [`design`](super::design)): the
 /// [`posture_start`] of a walk with a half step angle of 0.2 rad, knees (if any) bent 0.15 rad
 /// at impact and 0.4 rad more at mid-swing, the torso leaning 0.1 rad forward (0.2 rad on
-/// straight legs). On RABBIT and the three-link walker this is the posture of
+/// straight legs); if that posture gives no valid impact on this robot, a few other steps and
+/// knee bends are tried. On RABBIT and the three-link walker this is the posture of
 /// [`five_link_start`] and [`three_link_start`].
 pub fn first_gait<const N: usize>(model: &Model<N>, degree: usize) -> Result<Gait<N>, GaitError> {
     let legs = Legs::of(model)?;
     let lean = if legs.stance.len() > 1 { 0.1 } else { 0.2 };
-    posture_start(model, 0.2, lean, 0.15, 0.4, degree)
+    let first = posture_start(model, 0.2, lean, 0.15, 0.4, degree);
+    if first.is_ok() {
+        return first;
+    }
+    // Other steps and knee bends, in case the first posture has no valid impact on this robot.
+    for (phi, knee) in [(0.15, 0.15), (0.25, 0.15), (0.2, 0.3), (0.2, 0.05), (0.15, 0.3)] {
+        if let Ok(g) = posture_start(model, phi, lean, knee, 0.4, degree) {
+            return Ok(g);
+        }
+    }
+    first
 }
 
 /// The moving bodies on the path from the stance contact to the swing foot: the stance leg

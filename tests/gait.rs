@@ -177,8 +177,12 @@ fn gait_files_round_trip_and_bad_files_are_explained() {
     let e = GaitFile::parse(&bad.to_toml(), "g.toml")
         .unwrap()
         .to_gait(&m, "g.toml")
-        .unwrap_err()
-        .to_string();
+        .unwrap_err();
+    assert!(
+        matches!(&e, GaitError::NotInvariant { path, defect, .. } if path == "g.toml" && (defect - 2e-2).abs() < 1e-4),
+        "{e:?}"
+    );
+    let e = e.to_string();
     assert!(
         e.contains("g.toml") && e.contains("not hybrid invariant") && e.contains("2.000e-2"),
         "{e}"
@@ -188,25 +192,34 @@ fn gait_files_round_trip_and_bad_files_are_explained() {
     let e = GaitFile::parse(&text, "g.toml")
         .unwrap()
         .to_gait(&t, "g.toml")
-        .unwrap_err()
-        .to_string();
+        .unwrap_err();
+    assert!(
+        matches!(&e, GaitError::WrongModel { gait, model } if gait == "rabbit" && model == "three-link"),
+        "{e:?}"
+    );
+    let e = e.to_string();
     assert!(e.contains("model 'rabbit', not 'three-link'"), "{e}");
     // Typos and sizes.
-    let e = GaitFile::parse(&text.replace("theta_minus", "theta_minsu"), "g.toml")
-        .unwrap_err()
-        .to_string();
+    let e = GaitFile::parse(&text.replace("theta_minus", "theta_minsu"), "g.toml").unwrap_err();
+    assert!(
+        matches!(&e, GaitError::File { path, .. } if path == "g.toml"),
+        "{e:?}"
+    );
+    let e = e.to_string();
     assert!(e.contains("g.toml") && e.contains("theta_minsu"), "{e}");
     let mut short = GaitFile::from_gait(&g);
     short.gait.alpha[2].pop();
-    let e = short.to_gait(&m, "g.toml").unwrap_err().to_string();
+    let e = short.to_gait(&m, "g.toml").unwrap_err();
+    assert!(matches!(&e, GaitError::File { .. }), "{e:?}");
+    let e = e.to_string();
     assert!(
         e.contains("alpha row 3 has 5 coefficients; degree 5 needs 6"),
         "{e}"
     );
     let mut sing = GaitFile::from_gait(&g);
     sing.gait.c0 = vec![0.0, 1.0, 0.0, 0.0, 0.0];
-    let e = sing.to_gait(&m, "g.toml").unwrap_err().to_string();
-    assert!(e.contains("singular"), "{e}");
+    let e = sing.to_gait(&m, "g.toml").unwrap_err();
+    assert!(matches!(e, GaitError::SingularCoordinates), "{e:?}");
 }
 
 #[test]
@@ -225,7 +238,9 @@ fn a_phase_range_that_leaves_the_workspace_is_an_error() {
     let mut wide = g.clone();
     wide.theta_minus = 2.5;
     wide.set_phase_coefficients();
-    let e = analyze(&m, &wide, 0.0).unwrap_err().to_string();
+    let e = analyze(&m, &wide, 0.0).unwrap_err();
+    assert!(matches!(&e, GaitError::Workspace { .. }), "{e:?}");
+    let e = e.to_string();
     assert!(
         e.contains("leaves the workspace") && e.contains("below the ground"),
         "{e}"
@@ -243,7 +258,12 @@ fn gaits_of_unsupported_degree_are_refused() {
         let last = *r.last().unwrap();
         r.resize(17, last);
     }
-    let e = high.to_gait(&m, "g.toml").unwrap_err().to_string();
+    let e = high.to_gait(&m, "g.toml").unwrap_err();
+    assert!(
+        matches!(&e, GaitError::File { path, .. } if path == "g.toml"),
+        "{e:?}"
+    );
+    let e = e.to_string();
     assert!(
         e.contains("g.toml") && e.contains("gait.degree = 16"),
         "{e}"

@@ -82,7 +82,9 @@ fn scaled_links_change_the_dynamics_as_physics_says() {
             ..LinkScale::default()
         },
     );
-    assert!(bad.unwrap_err().to_string().contains("length factor"));
+    let e = bad.unwrap_err();
+    assert!(matches!(e, ModelError::Invalid(_)), "{e:?}");
+    assert!(e.to_string().contains("length factor"));
 }
 
 struct Setup {

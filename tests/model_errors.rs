@@ -225,12 +225,22 @@ fn broken_files_say_where() {
         e.contains("test.toml") && e.contains("heel") && e.contains("foot") && e.contains("phase"),
         "{e}"
     );
-    let e = AnyModel::load("robbit").unwrap_err().to_string();
+    let e = AnyModel::load("robbit").unwrap_err();
+    assert!(
+        matches!(&e, ModelError::UnknownModel(n) if n == "robbit"),
+        "{e:?}"
+    );
+    let e = e.to_string();
     assert!(
         e.contains("unknown model 'robbit'") && e.contains("rabbit"),
         "{e}"
     );
-    let e = AnyModel::load("no/such/file.urdf").unwrap_err().to_string();
+    let e = AnyModel::load("no/such/file.urdf").unwrap_err();
+    assert!(
+        matches!(&e, ModelError::Io { path, .. } if path == "no/such/file.urdf"),
+        "{e:?}"
+    );
+    let e = e.to_string();
     assert!(
         e.contains("no/such/file.urdf") && e.contains("no such file"),
         "{e}"

@@ -195,7 +195,12 @@ fn invalid_observer_settings_are_refused() {
         compensation: Compensation::Ndob(Ndob::new(0.1, 30.0, JumpMap::Paper).unwrap()),
         disturbances: vec![step],
     };
-    let e = cfg.validate().unwrap_err().to_string();
+    let e = cfg.validate().unwrap_err();
+    assert!(
+        matches!(e, DisturbanceError::JumpsMidStep(t) if (t - 2.2).abs() < 1e-12),
+        "{e:?}"
+    );
+    let e = e.to_string();
     assert!(e.contains("jumps at t = 2.2") && e.contains("DH1"), "{e}");
     let bad = Profile::Trapezoid {
         start: 3.0,
@@ -697,8 +702,9 @@ fn phase_timed_pushes_start_at_their_step_and_phase() {
         }],
     };
     assert!(step(0.0).validate().is_ok());
-    let e = step(0.3).validate().unwrap_err().to_string();
-    assert!(e.contains("DH1"), "{e}");
+    let e = step(0.3).validate().unwrap_err();
+    assert!(matches!(e, DisturbanceError::JumpsMidStep(_)), "{e:?}");
+    assert!(e.to_string().contains("DH1"), "{e}");
 }
 
 /// The integrators stop at the corners of the profiles (in simulation time, from each

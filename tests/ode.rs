@@ -240,7 +240,7 @@ fn failures_are_reported_not_hidden() {
         )
         .unwrap_err();
     assert!(
-        e.to_string().contains("mass matrix not positive definite"),
-        "{e}"
+        matches!(&e, OdeError::Rhs { t, reason } if *t > 0.25 && reason == "mass matrix not positive definite"),
+        "{e:?}"
     );
 }

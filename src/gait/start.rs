@@ -24,7 +24,13 @@ pub fn first_gait<const N: usize>(model: &Model<N>, degree: usize) -> Result<Gai
         return first;
     }
     // Other steps and knee bends, in case the first posture has no valid impact on this robot.
-    for (phi, knee) in [(0.15, 0.15), (0.25, 0.15), (0.2, 0.3), (0.2, 0.05), (0.15, 0.3)] {
+    for (phi, knee) in [
+        (0.15, 0.15),
+        (0.25, 0.15),
+        (0.2, 0.3),
+        (0.2, 0.05),
+        (0.15, 0.3),
+    ] {
         if let Ok(g) = posture_start(model, phi, lean, knee, 0.4, degree) {
             return Ok(g);
         }

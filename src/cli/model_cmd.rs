@@ -3,6 +3,7 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use hzd_ndob::model::*;
+use hzd_ndob::output::report::{dynamics_report, impact_report};
 use hzd_ndob::with_model;
 use serde_json::{json, Value};
 use std::io::{BufRead, Write};
@@ -195,64 +196,8 @@ fn evaluate<const N: usize>(
     let q = VecN::<N>::from_column_slice(q);
     let qd = VecN::<N>::from_column_slice(qd);
     Ok(match kind {
-        Kind::Dynamics => {
-            let mm = *crba(m, data, &q);
-            let h = *nonlinear_effects(m, data, &q, &qd);
-            let g = *gravity(m, data, &q);
-            let ke = kinetic_energy(m, data, &q, &qd);
-            let pe = potential_energy(m, data, &q);
-            forward_kinematics(m, data, &q);
-            let mut frames = serde_json::Map::new();
-            for (i, f) in m.frames.iter().enumerate() {
-                let p = frame_position(m, data, i);
-                frames.insert(f.name.clone(), json!([p[0], p[1]]));
-            }
-            let p = frame_position(m, data, m.swing_foot);
-            let j = frame_jacobian(m, data, m.swing_foot);
-            let c = center_of_mass(m, data);
-            json!({
-                "model": m.name,
-                "joints": m.joint_names,
-                "q": vecv(&q), "qd": vecv(&qd),
-                "M": mat(&mm), "h": vecv(&h), "G": vecv(&g),
-                "B": m.actuation_matrix(),
-                "frames": frames,
-                "swing_foot": {"p": [p[0], p[1]], "J": mat(&j)},
-                "kinetic_energy": ke, "potential_energy": pe,
-                "com": [c[0], c[1]],
-            })
-        }
-        Kind::Impact => {
-            let r = impact_map(m, data, &q, &qd).map_err(|e| anyhow::anyhow!("impact map: {e}"))?;
-            forward_kinematics(m, data, &q);
-            let p = frame_position(m, data, m.swing_foot);
-            let mut problems = r.problems();
-            if p[1].abs() > 1e-6 {
-                problems.push(format!(
-                    "the swing foot is {:.6} m {} the ground: this state is not on the switching surface",
-                    p[1].abs(),
-                    if p[1] > 0.0 { "above" } else { "below" }
-                ));
-            }
-            if p[0] <= 0.0 {
-                problems.push(format!(
-                    "the swing foot is {:.6} m behind the stance foot: the switching surface needs it ahead (eq. 5)",
-                    -p[0]
-                ));
-            }
-            json!({
-                "model": m.name,
-                "joints": m.joint_names,
-                "q": vecv(&q), "qd": vecv(&qd),
-                "qd_post": vecv(&r.qd_post),
-                "impulse": [r.impulse[0], r.impulse[1]],
-                "friction_ratio": r.friction_ratio,
-                "old_stance_foot_velocity": [r.old_stance_foot_velocity[0], r.old_stance_foot_velocity[1]],
-                "q_plus": vecv(&r.q_plus),
-                "qd_plus": vecv(&r.qd_plus),
-                "problems": problems,
-            })
-        }
+        Kind::Dynamics => dynamics_report(m, data, &q, &qd),
+        Kind::Impact => impact_report(m, data, &q, &qd)?,
     })
 }
 

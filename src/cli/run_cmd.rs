@@ -9,7 +9,6 @@ use hzd_ndob::output::{write_impacts, write_json, write_timeseries};
 use hzd_ndob::scenario::{AnimationKind, Scenario};
 use hzd_ndob::sim::Compensation;
 use hzd_ndob::with_model;
-use serde_json::json;
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -74,18 +73,7 @@ fn go<const N: usize>(m: &Model<N>, sc: &Scenario, out: &PathBuf, a: &RunArgs) -
             written.push("animation.gif");
         }
     }
-    let summary = json!({
-        "scenario": sc.name(),
-        "file": sc.path,
-        "model": m.name,
-        "gait": run.built.gait_path,
-        "predicted_speed": run.built.predicted_speed,
-        "run": run.stats,
-        "push_window": run.push_window,
-        "disturbance_onsets": r.onsets,
-        "settings": sc.file,
-        "compute_seconds": compute,
-    });
+    let summary = run.summary(sc, m, compute);
     write_json(&out.join("summary.json"), &summary).context("writing summary.json")?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);

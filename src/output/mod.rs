@@ -2,6 +2,7 @@
 
 pub mod animation;
 pub mod plots;
+pub mod report;
 
 pub use crate::sim::RunSummary;
 use crate::sim::SimResult;
@@ -60,7 +61,15 @@ pub fn write_timeseries<const N: usize>(
     joints: &[String],
     r: &SimResult<N>,
 ) -> std::io::Result<()> {
-    let mut f = create(path)?;
+    timeseries_csv(create(path)?, joints, r)
+}
+
+/// [`write_timeseries`] to any writer.
+pub fn timeseries_csv<const N: usize>(
+    mut f: impl Write,
+    joints: &[String],
+    r: &SimResult<N>,
+) -> std::io::Result<()> {
     let mut head = vec![
         "t".to_string(),
         "step".into(),
@@ -113,7 +122,15 @@ pub fn write_impacts<const N: usize>(
     joints: &[String],
     r: &SimResult<N>,
 ) -> std::io::Result<()> {
-    let mut f = create(path)?;
+    impacts_csv(create(path)?, joints, r)
+}
+
+/// [`write_impacts`] to any writer.
+pub fn impacts_csv<const N: usize>(
+    mut f: impl Write,
+    joints: &[String],
+    r: &SimResult<N>,
+) -> std::io::Result<()> {
     let mut head: Vec<String> = [
         "step",
         "t",

@@ -1333,3 +1333,27 @@ pub struct ScenarioRun<const N: usize> {
     /// The run.
     pub result: SimResult<N>,
 }
+
+impl<const N: usize> ScenarioRun<N> {
+    /// The content of the `summary.json` that `hzd-ndob run` writes for this run of `sc` on
+    /// `model`, `compute_seconds` the time it took.
+    pub fn summary(
+        &self,
+        sc: &Scenario,
+        model: &Model<N>,
+        compute_seconds: f64,
+    ) -> serde_json::Value {
+        serde_json::json!({
+            "scenario": sc.name(),
+            "file": sc.path,
+            "model": model.name,
+            "gait": self.built.gait_path,
+            "predicted_speed": self.built.predicted_speed,
+            "run": self.stats,
+            "push_window": self.push_window,
+            "disturbance_onsets": self.result.onsets,
+            "settings": sc.file,
+            "compute_seconds": compute_seconds,
+        })
+    }
+}

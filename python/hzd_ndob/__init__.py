@@ -1,0 +1,290 @@
+"""hzd-ndob from Python: planar bipeds under hybrid-zero-dynamics control with the hybrid
+nonlinear disturbance observer, computed by the project's Rust core.
+
+    import hzd_ndob as hz
+    m = hz.Model("rabbit")                       # a built-in name, or a description/URDF path
+    d = m.dynamics(q, qd)                        # the keys of `hzd-ndob model dynamics --json`
+    qdd = m.forward_dynamics(q, qd, u)
+    r = hz.run("examples/scenarios/paper-ndob-push.toml")
+    r.summary, r.timeseries, r.impacts          # dict, pandas.DataFrame, pandas.DataFrame
+    t = hz.Sweep("examples/sweeps/push-magnitude-duration.toml").run()          # runs.csv
+    t = hz.Sweep(path).run(client=dask.distributed.Client(...))               # on Dask
+
+Every number is the CLI's: the same Rust functions compute it, and what the CLI writes as
+JSON or CSV reaches Python as that text. Errors raise `hz.Error` (a `ValueError`) with the
+CLI's one-line message.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+import pandas as pd
+
+from . import _core
+from ._core import Error
+
+__all__ = ["Error", "Model", "Scenario", "Run", "run", "Sweep"]
+
+# The arrays in `dynamics` and `impact` results.
+_ARRAYS = {"q", "qd", "M", "h", "G", "B", "com", "qd_post", "impulse", "q_plus", "qd_plus",
+           "old_stance_foot_velocity"}
+
+
+def _vector(name: str, x: Any, n: int) -> np.ndarray:
+    """`x` as a float64 vector of length `n`, or `Error` naming the argument."""
+    try:
+        a = np.ascontiguousarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise Error(f"{name}: expected {n} numbers, got {x!r} ({e})") from None
+    if a.shape != (n,):
+        raise Error(f"{name}: expected shape ({n},), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise Error(f"{name}: every entry must be a finite number, got {a.tolist()}")
+    return a
+
+
+def _matrix(name: str, x: Any, cols: int, rows: Optional[int] = None) -> np.ndarray:
+    try:
+        a = np.ascontiguousarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise Error(f"{name}: expected an (n, {cols}) array of numbers ({e})") from None
+    if a.ndim != 2 or a.shape[1] != cols or (rows is not None and a.shape[0] != rows):
+        want = f"({rows if rows is not None else 'n'}, {cols})"
+        raise Error(f"{name}: expected shape {want}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise Error(f"{name}: every entry must be a finite number")
+    return a
+
+
+def _arrays(d: Dict[str, Any]) -> Dict[str, Any]:
+    out = {}
+    for k, v in d.items():
+        if k in _ARRAYS:
+            out[k] = np.asarray(v, dtype=np.float64)
+        elif k == "swing_foot":
+            out[k] = {"p": np.asarray(v["p"]), "J": np.asarray(v["J"])}
+        elif k == "frames":
+            out[k] = {f: np.asarray(p) for f, p in v.items()}
+        else:
+            out[k] = v
+    return out
+
+
+class Model:
+    """A robot model: a built-in name (`rabbit`, `three-link`) or the path of a biped
+    description (`.toml`) or URDF."""
+
+    def __init__(self, name_or_path: str):
+        self._m = _core.Model(os.fspath(name_or_path))
+
+    @property
+    def name(self) -> str:
+        """The model's name."""
+        return self._m.name
+
+    @property
+    def joints(self) -> List[str]:
+        """The joints in coordinate order (the first is the stance-foot pivot)."""
+        return self._m.joints
+
+    @property
+    def nq(self) -> int:
+        """The number of joints N (N − 1 are actuated)."""
+        return self._m.nq
+
+    def dynamics(self, q: Sequence[float], qd: Sequence[float]) -> Dict[str, Any]:
+        """`hzd-ndob model dynamics --json` at (q, q̇): joints, M, h, G, B, frames,
+        swing_foot {p, J}, kinetic_energy, potential_energy, com; matrices and vectors as
+        numpy arrays."""
+        n = self.nq
+        text = self._m.dynamics_json(_vector("q", q, n).tolist(), _vector("qd", qd, n).tolist())
+        return _arrays(json.loads(text))
+
+    def impact(self, q: Sequence[float], qd: Sequence[float]) -> Dict[str, Any]:
+        """`hzd-ndob model impact --json` for the impact at (q⁻, q̇⁻): qd_post, impulse,
+        friction_ratio, old_stance_foot_velocity, q_plus, qd_plus, problems."""
+        n = self.nq
+        text = self._m.impact_json(_vector("q", q, n).tolist(), _vector("qd", qd, n).tolist())
+        return _arrays(json.loads(text))
+
+    def forward_dynamics(self, q, qd, u) -> np.ndarray:
+        """q̈ from `M(q) q̈ + h(q, q̇) = B u` (u: the N − 1 actuated torques)."""
+        n = self.nq
+        return self._m.forward_dynamics(_vector("q", q, n), _vector("qd", qd, n),
+                                        _vector("u", u, n - 1))
+
+    def forward_dynamics_batch(self, Q, QD, U) -> np.ndarray:
+        """`forward_dynamics` for every row: Q, QD of shape (n, N), U of shape (n, N − 1);
+        returns (n, N)."""
+        n = self.nq
+        Q = _matrix("Q", Q, n)
+        return self._m.forward_dynamics_batch(Q, _matrix("QD", QD, n, Q.shape[0]),
+                                              _matrix("U", U, n - 1, Q.shape[0]))
+
+    def __repr__(self) -> str:
+        return f"hz.Model({self.name!r}: {self.nq} joints)"
+
+
+# Units of the time-series and impact columns, by prefix (as docs/scenarios.md gives them).
+_UNITS = [("qd_minus_", "rad/s"), ("q_minus_", "rad"), ("qd_", "rad/s"), ("q_", "rad"),
+          ("u_", "N·m"), ("yd_", "rad/s"), ("y_", "rad"), ("dhat_", "N·m"), ("ed_", "N·m"),
+          ("d_", "N·m")]
+_UNIT = {"t": "s", "step": "", "theta": "rad", "theta_dot": "rad/s", "grf_t": "N", "grf_n": "N",
+         "hip_x": "m", "hip_z": "m", "force_x": "N", "force_z": "N", "step_time": "s",
+         "step_length": "m", "theta_dot_minus": "rad/s", "impulse_t": "N·s", "impulse_n": "N·s"}
+
+
+def _units(columns) -> Dict[str, str]:
+    out = {}
+    for c in columns:
+        if c in _UNIT:
+            out[c] = _UNIT[c]
+            continue
+        out[c] = next((u for p, u in _UNITS if c.startswith(p)), "")
+    return out
+
+
+class Run:
+    """A simulated scenario: what `hzd-ndob run` writes."""
+
+    def __init__(self, out: "_core.RunOutput"):
+        self.summary: Dict[str, Any] = json.loads(out.summary_json)
+        """The content of summary.json."""
+        self.timeseries: pd.DataFrame = pd.read_csv(io.StringIO(out.timeseries_csv))
+        """timeseries.csv (its units: `units`)."""
+        self.impacts: pd.DataFrame = pd.read_csv(io.StringIO(out.impacts_csv))
+        """impacts.csv, one row per impact."""
+        self.units: Dict[str, str] = _units(list(self.timeseries.columns) + list(self.impacts.columns))
+        """The unit of every column of `timeseries` and `impacts`."""
+
+    @property
+    def fell(self) -> bool:
+        """Whether the robot fell (stopped walking, slipped, …) before the end."""
+        return bool(self.summary["run"]["fell"])
+
+    def __repr__(self) -> str:
+        r = self.summary["run"]
+        how = f"fell at {r['fall_time']:.4f} s: {r['fall_reason']}" if r["fell"] else "walked to the end"
+        return f"hz.Run({self.summary['scenario']!r}: {r['steps']} steps, {how})"
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    raise Error(f"a scenario value must be a number, string, bool, list or table, got {v!r}")
+
+
+def _toml(d: Dict[str, Any]) -> str:
+    """A scenario dict as TOML (tables and arrays of tables as sections)."""
+    lines, tables = [], []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            tables.append((k, v, False))
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            tables.append((k, v, True))
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+    for k, v, many in tables:
+        for t in (v if many else [v]):
+            lines.append(f"\n[[{k}]]" if many else f"\n[{k}]")
+            lines.extend(f"{kk} = {_toml_value(vv)}" for kk, vv in t.items())
+    return "\n".join(lines) + "\n"
+
+
+class Scenario:
+    """A scenario (docs/scenarios.md), checked completely when made."""
+
+    def __init__(self, text: str, path: str = "<python>.toml"):
+        self.text, self.path = text, path
+        self.name = _core.check_scenario(text, path)
+
+    @classmethod
+    def read(cls, path) -> "Scenario":
+        """A scenario file."""
+        path = os.fspath(path)
+        try:
+            with open(path, encoding="utf-8") as f:
+                text = f.read()
+        except OSError as e:
+            raise Error(f"{path}: {e.strerror}") from None
+        return cls(text, path)
+
+    @classmethod
+    def from_dict(cls, d: Dict[str, Any], path: str = "<python>.toml") -> "Scenario":
+        """A scenario from a dict with the file's tables (`{"gait": {"file": "rabbit"}, …}`);
+        relative paths are taken from the current directory (or `path`'s)."""
+        return cls(_toml(d), path)
+
+    def run(self) -> Run:
+        """Simulate it (without the GIL): a `Run`."""
+        return Run(_core.run_scenario_text(self.text, self.path))
+
+
+def run(path) -> Run:
+    """Run a scenario file: `Run` with `summary` (dict, summary.json), `timeseries` and
+    `impacts` (pandas.DataFrame, the CSV files of `hzd-ndob run`) and `units`."""
+    return Scenario.read(path).run()
+
+
+def _table(columns: List[str], rows: List[List[str]]) -> pd.DataFrame:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    w.writerows(rows)
+    buf.seek(0)
+    return pd.read_csv(buf)
+
+
+def _shard_rows(path: str, start: int, end: int) -> List[List[str]]:
+    """One Dask task: rows start..end of the sweep (one thread: the worker is the unit)."""
+    from hzd_ndob import _core as core
+    return core.sweep_rows(path, start, end, 1)
+
+
+class Sweep:
+    """A sweep file (docs/sweeps.md): a scenario over grids or random draws of its fields."""
+
+    def __init__(self, path):
+        self.path = os.path.abspath(os.fspath(path))
+        self.columns, self.runs = _core.sweep_plan(self.path)
+
+    def __len__(self) -> int:
+        return self.runs
+
+    def run(self, client=None, shards: Optional[int] = None, threads: int = 0) -> pd.DataFrame:
+        """The sweep's table — what `hzd-ndob sweep` writes as runs.csv — as a DataFrame, in run
+        order. With a `dask.distributed.Client`, the runs are split into `shards` tasks (default:
+        4 per worker) computed on its workers and gathered in order: the same table. Without,
+        on `threads` threads here (0: all cores)."""
+        if client is None:
+            rows = _core.sweep_rows(self.path, 0, self.runs, threads)
+            return _table(self.columns, rows)
+        if shards is None:
+            workers = max(1, len(client.scheduler_info().get("workers", {})))
+            shards = 4 * workers
+        shards = max(1, min(shards, self.runs))
+        bounds = [self.runs * k // shards for k in range(shards + 1)]
+        futures = [client.submit(_shard_rows, self.path, a, b, pure=False)
+                   for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+        try:
+            parts = client.gather(futures)
+        except Exception as e:  # a worker failed: nothing half-merged is returned
+            raise Error(f"the sweep {self.path} failed on a Dask worker: {e}") from e
+        rows = [r for part in parts for r in part]
+        if len(rows) != self.runs:
+            raise Error(f"the Dask workers returned {len(rows)} rows for {self.runs} runs")
+        return _table(self.columns, rows)

@@ -1,0 +1,284 @@
+//! `hzd_ndob._core`: the Rust library behind the Python package `hzd_ndob` (PyO3). Thin: every
+//! number comes from the library's own functions (the ones the CLI calls), and results that the
+//! CLI writes as JSON or CSV cross over as that same text, so Python sees exactly the CLI's
+//! numbers. Long computations release the GIL. The Python layer (`hzd_ndob/__init__.py`) checks
+//! shapes and builds the numpy arrays and pandas tables.
+
+use hzd_ndob::model::{forward_dynamics, AnyModel, Data, Model as RModel, VecN};
+use hzd_ndob::output::report::{dynamics_report, impact_report};
+use hzd_ndob::output::{impacts_csv, timeseries_csv};
+use hzd_ndob::scenario::{ModelCache, Scenario};
+use hzd_ndob::sweep::Sweep;
+use hzd_ndob::with_model;
+use numpy::{
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+
+pyo3::create_exception!(
+    hzd_ndob,
+    Error,
+    pyo3::exceptions::PyValueError,
+    "A model, gait, scenario or sweep that cannot be used, or a computation that failed; the message is the CLI's one line."
+);
+
+fn err(e: impl std::fmt::Display) -> PyErr {
+    Error::new_err(e.to_string().replace('\n', " "))
+}
+
+/// A robot model (read-only): a built-in name or a description/URDF path.
+#[pyclass(frozen, module = "hzd_ndob._core")]
+struct Model {
+    inner: AnyModel,
+}
+
+fn check_len(what: &str, v: &[f64], n: usize) -> PyResult<()> {
+    if v.len() != n {
+        return Err(err(format!(
+            "{what} has {} entries; the model needs {n}",
+            v.len()
+        )));
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(err(format!(
+            "{what}[{i}] = {} is not a finite number",
+            v[i]
+        )));
+    }
+    Ok(())
+}
+
+fn forward_one<const N: usize>(
+    m: &RModel<N>,
+    data: &mut Data<N>,
+    q: &[f64],
+    qd: &[f64],
+    u: &[f64],
+    out: &mut [f64],
+) -> Result<(), String> {
+    let q = VecN::<N>::from_column_slice(q);
+    let qd = VecN::<N>::from_column_slice(qd);
+    let tau = m.actuation(u);
+    let qdd = forward_dynamics(m, data, &q, &qd, &tau).map_err(|e| e.to_string())?;
+    out.copy_from_slice(qdd.as_slice());
+    Ok(())
+}
+
+#[pymethods]
+impl Model {
+    #[new]
+    fn new(py: Python<'_>, name: &str) -> PyResult<Self> {
+        let name = name.to_string();
+        let inner = py.allow_threads(|| AnyModel::load(&name)).map_err(err)?;
+        Ok(Model { inner })
+    }
+
+    /// The model's name.
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name().to_string()
+    }
+
+    /// The joints, in coordinate order (joint 0 is the stance-foot pivot).
+    #[getter]
+    fn joints(&self) -> Vec<String> {
+        with_model!(&self.inner, m => m.joint_names.clone())
+    }
+
+    /// The number of joints.
+    #[getter]
+    fn nq(&self) -> usize {
+        self.inner.nq()
+    }
+
+    /// `model dynamics --json` at (q, qd), as JSON text.
+    fn dynamics_json(&self, q: Vec<f64>, qd: Vec<f64>) -> PyResult<String> {
+        let n = self.inner.nq();
+        check_len("q", &q, n)?;
+        check_len("qd", &qd, n)?;
+        Ok(with_model!(&self.inner, m => {
+            let mut d = Data::new(m);
+            dynamics_report(m, &mut d, &VecN::from_column_slice(&q), &VecN::from_column_slice(&qd))
+                .to_string()
+        }))
+    }
+
+    /// `model impact --json` at (q, qd), as JSON text.
+    fn impact_json(&self, q: Vec<f64>, qd: Vec<f64>) -> PyResult<String> {
+        let n = self.inner.nq();
+        check_len("q", &q, n)?;
+        check_len("qd", &qd, n)?;
+        with_model!(&self.inner, m => {
+            let mut d = Data::new(m);
+            impact_report(m, &mut d, &VecN::from_column_slice(&q), &VecN::from_column_slice(&qd))
+                .map(|v| v.to_string())
+                .map_err(err)
+        })
+    }
+
+    /// q̈ from `M q̈ + h = B u` (u: the N−1 actuated torques).
+    fn forward_dynamics<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+        qd: PyReadonlyArray1<'py, f64>,
+        u: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.inner.nq();
+        let (q, qd, u) = (q.as_slice()?, qd.as_slice()?, u.as_slice()?);
+        check_len("q", q, n)?;
+        check_len("qd", qd, n)?;
+        check_len("u", u, n - 1)?;
+        let mut out = vec![0.0; n];
+        with_model!(&self.inner, m => {
+            let mut d = Data::new(m);
+            forward_one(m, &mut d, q, qd, u, &mut out).map_err(err)?;
+        });
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// [`Model::forward_dynamics`] for every row of Q, QD (n × N) and U (n × N−1), without the
+    /// GIL.
+    fn forward_dynamics_batch<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray2<'py, f64>,
+        qd: PyReadonlyArray2<'py, f64>,
+        u: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.inner.nq();
+        let rows = q.shape()[0];
+        for (what, a, cols) in [("Q", &q, n), ("QD", &qd, n), ("U", &u, n - 1)] {
+            if a.shape() != [rows, cols] {
+                return Err(err(format!(
+                    "{what} has shape {:?}; expected ({rows}, {cols})",
+                    a.shape()
+                )));
+            }
+        }
+        let (qs, qds, us) = (q.as_slice()?, qd.as_slice()?, u.as_slice()?);
+        let inner = &self.inner;
+        let mut out = vec![0.0; rows * n];
+        py.allow_threads(|| {
+            with_model!(inner, m => {
+                let mut d = Data::new(m);
+                for r in 0..rows {
+                    let (a, b) = (r * n, r * n + n);
+                    let ur = &us[r * (n - 1)..(r + 1) * (n - 1)];
+                    if let Err(e) = forward_one(m, &mut d, &qs[a..b], &qds[a..b], ur, &mut out[a..b]) {
+                        return Err(format!("row {r}: {e}"));
+                    }
+                }
+                Ok(())
+            })
+        })
+        .map_err(err)?;
+        PyArray1::from_vec(py, out).reshape([rows, n])
+    }
+}
+
+/// A simulated scenario: what `hzd-ndob run` writes, as text.
+#[pyclass(frozen, module = "hzd_ndob._core")]
+struct RunOutput {
+    /// `summary.json`.
+    #[pyo3(get)]
+    summary_json: String,
+    /// `timeseries.csv`.
+    #[pyo3(get)]
+    timeseries_csv: String,
+    /// `impacts.csv`.
+    #[pyo3(get)]
+    impacts_csv: String,
+}
+
+fn run_scenario(sc: &Scenario) -> Result<RunOutput, String> {
+    with_model!(sc.model(), m => {
+        let t0 = std::time::Instant::now();
+        let run = sc.run(m).map_err(|e| e.to_string())?;
+        let compute = t0.elapsed().as_secs_f64();
+        let (mut ts, mut im) = (Vec::new(), Vec::new());
+        timeseries_csv(&mut ts, &m.joint_names, &run.result).map_err(|e| e.to_string())?;
+        impacts_csv(&mut im, &m.joint_names, &run.result).map_err(|e| e.to_string())?;
+        Ok(RunOutput {
+            summary_json: run.summary(sc, m, compute).to_string(),
+            timeseries_csv: String::from_utf8_lossy(&ts).into_owned(),
+            impacts_csv: String::from_utf8_lossy(&im).into_owned(),
+        })
+    })
+}
+
+/// Check a scenario (TOML text; `path` names it and anchors its relative paths) without running it.
+#[pyfunction]
+fn check_scenario(py: Python<'_>, text: &str, path: &str) -> PyResult<String> {
+    let (text, path) = (text.to_string(), path.to_string());
+    py.allow_threads(|| Scenario::parse(&text, &path).map(|s| s.name()))
+        .map_err(err)
+}
+
+/// Run a scenario given as TOML text (`path` names it and anchors its relative paths).
+#[pyfunction]
+fn run_scenario_text(py: Python<'_>, text: &str, path: &str) -> PyResult<RunOutput> {
+    let (text, path) = (text.to_string(), path.to_string());
+    py.allow_threads(|| {
+        let sc = Scenario::parse_with(&text, &path, &ModelCache::default())
+            .map_err(|e| e.to_string())?;
+        run_scenario(&sc)
+    })
+    .map_err(err)
+}
+
+/// A sweep's header and its number of runs.
+#[pyfunction]
+fn sweep_plan(py: Python<'_>, path: &str) -> PyResult<(Vec<String>, usize)> {
+    let path = path.to_string();
+    py.allow_threads(|| Sweep::read(&path).map(|s| (s.columns(), s.len())))
+        .map_err(err)
+}
+
+/// Rows `start..end` of a sweep's table (run order), computed on `threads` threads (0: all
+/// cores), without the GIL.
+#[pyfunction]
+#[pyo3(signature = (path, start, end, threads=0))]
+fn sweep_rows(
+    py: Python<'_>,
+    path: &str,
+    start: usize,
+    end: usize,
+    threads: usize,
+) -> PyResult<Vec<Vec<String>>> {
+    let path = path.to_string();
+    py.allow_threads(|| -> Result<Vec<Vec<String>>, String> {
+        let sweep = Sweep::read(&path).map_err(|e| e.to_string())?;
+        if start > end || end > sweep.len() {
+            return Err(format!(
+                "runs {start}..{end} are outside the sweep's {} runs",
+                sweep.len()
+            ));
+        }
+        let mut b = rayon::ThreadPoolBuilder::new();
+        if threads > 0 {
+            b = b.num_threads(threads);
+        }
+        let pool = b.build().map_err(|e| e.to_string())?;
+        use rayon::prelude::*;
+        Ok(pool.install(|| {
+            (start..end)
+                .into_par_iter()
+                .map(|i| sweep.run_one(i))
+                .collect()
+        }))
+    })
+    .map_err(err)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("Error", m.py().get_type::<Error>())?;
+    m.add_class::<Model>()?;
+    m.add_class::<RunOutput>()?;
+    m.add_function(wrap_pyfunction!(check_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(run_scenario_text, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_rows, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,135 @@
+"""The Python package against the CLI: the same numbers (equal, not close), sweeps on Dask equal
+to local ones, errors as `hz.Error` (a ValueError) with the CLI's words."""
+
+import io
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import hzd_ndob as hz
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = Path(os.environ.get("HZD_NDOB_BIN", ROOT / "target" / "release" / "hzd-ndob"))
+Q = [0.2, 0.3, -0.4, -0.3, 0.4]
+QD = [-0.8, 0.5, 0.4, 1.0, -1.5]
+
+
+def cli(*args, cwd=ROOT):
+    if not BIN.exists():
+        pytest.fail(f"{BIN} not found: build it with `cargo build --release` (or set HZD_NDOB_BIN)")
+    o = subprocess.run([str(BIN), *map(str, args)], cwd=cwd, capture_output=True, text=True)
+    assert o.returncode == 0, o.stderr
+    return o.stdout
+
+
+def same(a, b):
+    """Equal as the CLI's JSON values: arrays to lists, exactly."""
+    if isinstance(a, np.ndarray):
+        a = a.tolist()
+    if isinstance(a, dict):
+        assert set(a) == set(b), (set(a) ^ set(b))
+        for k in a:
+            same(a[k], b[k])
+    elif isinstance(a, list):
+        assert len(a) == len(b)
+        for x, y in zip(a, b):
+            same(x, y)
+    else:
+        assert a == b, (a, b)
+
+
+def test_dynamics_and_impact_equal_the_cli():
+    m = hz.Model("rabbit")
+    assert m.nq == 5 and m.joints[0] == "stance_pivot"
+    fmt = lambda v: ",".join(repr(x) for x in v)
+    same(m.dynamics(Q, QD), json.loads(cli("model", "dynamics", "--model", "rabbit", "--q", fmt(Q), "--qd", fmt(QD), "--json")))
+    qi, qdi = [0.25, 0.0, -0.25, -0.25, 0.0], [1.2, 0.0, -1.2, -0.5, 0.8]
+    same(m.impact(qi, qdi), json.loads(cli("model", "impact", "--model", "rabbit", "--q", fmt(qi), "--qd", fmt(qdi), "--json")))
+
+
+def test_forward_dynamics_solves_the_equations_of_motion():
+    m = hz.Model("rabbit")
+    u = np.array([3.0, -2.0, 1.0, 0.5])
+    qdd = m.forward_dynamics(Q, QD, u)
+    d = m.dynamics(Q, QD)
+    # M q̈ + h = B u, with M and h from the CLI's report.
+    assert np.allclose(d["M"] @ qdd + d["h"], d["B"] @ u, rtol=0, atol=1e-10)
+    rng = np.random.default_rng(3)
+    QQ, QQD, UU = rng.normal(0, 0.3, (50, 5)), rng.normal(0, 1, (50, 5)), rng.normal(0, 5, (50, 4))
+    batch = m.forward_dynamics_batch(QQ, QQD, UU)
+    assert batch.shape == (50, 5)
+    for k in range(50):
+        assert np.array_equal(batch[k], m.forward_dynamics(QQ[k], QQD[k], UU[k]))
+
+
+def test_a_scenario_run_is_the_cli_run(tmp_path):
+    path = ROOT / "examples" / "scenarios" / "paper-ndob-push.toml"
+    r = hz.run(path)
+    assert not r.fell and r.summary["run"]["steps"] == 28
+    cli("run", path, "--out", tmp_path)
+    want = json.loads((tmp_path / "summary.json").read_text())
+    for s in (want, r.summary):
+        s.pop("compute_seconds")
+    assert r.summary == want
+    assert r.timeseries.equals(pd.read_csv(tmp_path / "timeseries.csv"))
+    assert r.impacts.equals(pd.read_csv(tmp_path / "impacts.csv"))
+    assert r.units["t"] == "s" and r.units["qd_stance_knee"] == "rad/s" and r.units["u_swing_hip"] == "N·m"
+    # The same scenario from a dict.
+    d = {"name": "from-python", "duration": 3.0, "gait": {"file": "rabbit"},
+         "observer": {"kind": "hybrid", "eps": 0.1},
+         "disturbance": [{"kind": "force", "frame": "hip", "direction": [1.0, 0.0],
+                          "profile": {"kind": "trapezoid", "start": 1.0, "full": 1.5, "hold_end": 2.0, "end": 2.5, "magnitude": -5.0}}],
+         "output": {"rate": 100.0, "plots": False, "animation": "none"}}
+    r2 = hz.Scenario.from_dict(d).run()
+    assert r2.summary["scenario"] == "from-python" and len(r2.timeseries) == 301
+
+
+def small_sweep(tmp_path):
+    base = (ROOT / "examples" / "scenarios" / "paper-nominal-push.toml").read_text()
+    (tmp_path / "base.toml").write_text(base.replace("duration = 15.0", "duration = 6.0"))
+    (tmp_path / "s.toml").write_text(
+        'name = "small"\nscenario = "base.toml"\n'
+        '[[axis]]\nkey = "observer.kind"\nvalues = ["none", "hybrid"]\n'
+        '[[axis]]\nname = "push_N"\nkey = "disturbance[0].profile.magnitude"\nfrom = -2.0\nto = -20.0\nn = 7\n')
+    return tmp_path / "s.toml"
+
+
+def test_a_sweep_is_the_cli_sweep_and_dask_gives_the_same_table(tmp_path):
+    path = small_sweep(tmp_path)
+    s = hz.Sweep(path)
+    assert len(s) == 14
+    local = s.run()
+    cli("sweep", path, "--out", tmp_path / "out")
+    assert local.equals(pd.read_csv(tmp_path / "out" / "runs.csv"))
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        on_dask = s.run(client=client, shards=5)
+    assert on_dask.equals(local)
+    assert on_dask.to_csv(index=False) == local.to_csv(index=False)
+
+
+def test_bad_input_raises_value_errors_in_words(tmp_path):
+    assert issubclass(hz.Error, ValueError)
+    with pytest.raises(hz.Error, match="unknown model 'robbit'"):
+        hz.Model("robbit")
+    m = hz.Model("rabbit")
+    with pytest.raises(hz.Error, match=r"q: expected shape \(5,\), got \(4,\)"):
+        m.dynamics([0.0] * 4, QD)
+    with pytest.raises(hz.Error, match="finite"):
+        m.forward_dynamics([0, 0, np.nan, 0, 0], QD, [0, 0, 0, 0])
+    with pytest.raises(hz.Error, match="qd: expected 5 numbers"):
+        m.impact(Q, ["a", "b", "c", "d", "e"])
+    with pytest.raises(hz.Error, match=r"U: expected shape \(3, 4\)"):
+        m.forward_dynamics_batch(np.zeros((3, 5)), np.zeros((3, 5)), np.zeros((3, 3)))
+    bad = (ROOT / "examples" / "scenarios" / "paper-ndob-push.toml").read_text().replace('frame = "hip"', 'frame = "elbow"')
+    (tmp_path / "bad.toml").write_text(bad)
+    with pytest.raises(hz.Error, match=r"bad.toml:\d+:\d+: disturbance\[0\].frame: 'elbow' is not a frame"):
+        hz.run(tmp_path / "bad.toml")
+    with pytest.raises(hz.Error, match="no-such.toml"):
+        hz.run(tmp_path / "no-such.toml")

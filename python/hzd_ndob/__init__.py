@@ -115,9 +115,13 @@ class Model:
 
     def forward_dynamics(self, q, qd, u) -> np.ndarray:
         """q̈ from `M(q) q̈ + h(q, q̇) = B u` (u: the N − 1 actuated torques)."""
-        n = self.nq
-        return self._m.forward_dynamics(_vector("q", q, n), _vector("qd", qd, n),
-                                        _vector("u", u, n - 1))
+        try:
+            # float64 vectors go straight to Rust, which checks their lengths and values.
+            return self._m.forward_dynamics(q, qd, u)
+        except TypeError:
+            n = self.nq
+            return self._m.forward_dynamics(_vector("q", q, n), _vector("qd", qd, n),
+                                            _vector("u", u, n - 1))
 
     def forward_dynamics_batch(self, Q, QD, U) -> np.ndarray:
         """`forward_dynamics` for every row: Q, QD of shape (n, N), U of shape (n, N − 1);

@@ -35,13 +35,13 @@ struct Model {
 fn check_len(what: &str, v: &[f64], n: usize) -> PyResult<()> {
     if v.len() != n {
         return Err(err(format!(
-            "{what} has {} entries; the model needs {n}",
+            "{what}: expected shape ({n},), got ({},)",
             v.len()
         )));
     }
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
         return Err(err(format!(
-            "{what}[{i}] = {} is not a finite number",
+            "{what}: every entry must be a finite number, got {what}[{i}] = {}",
             v[i]
         )));
     }

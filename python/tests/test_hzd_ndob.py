@@ -133,3 +133,19 @@ def test_bad_input_raises_value_errors_in_words(tmp_path):
         hz.run(tmp_path / "bad.toml")
     with pytest.raises(hz.Error, match="no-such.toml"):
         hz.run(tmp_path / "no-such.toml")
+
+
+def test_forward_dynamics_checks_what_goes_straight_to_rust():
+    m = hz.Model("rabbit")
+    good = np.zeros(5)
+    with pytest.raises(hz.Error, match=r"q: expected shape \(5,\), got \(4,\)"):
+        m.forward_dynamics(np.zeros(4), good, np.zeros(4))
+    with pytest.raises(hz.Error, match="u: every entry must be a finite number"):
+        m.forward_dynamics(good, good, np.array([0.0, np.inf, 0.0, 0.0]))
+    # Lists, integers and strided views take the checked path and give the same numbers.
+    a = m.forward_dynamics(np.array(Q), np.array(QD), np.array([1.0, 2.0, 3.0, 4.0]))
+    b = m.forward_dynamics(Q, QD, [1, 2, 3, 4])
+    c = m.forward_dynamics(np.array([Q, Q]).T[:, 0], np.array(QD), np.arange(1, 5))
+    assert np.array_equal(a, b) and np.array_equal(a, c)
+    with pytest.raises(hz.Error, match=r"q: expected shape \(5,\), got \(2, 5\)"):
+        m.forward_dynamics(np.zeros((2, 5)), good, np.zeros(4))

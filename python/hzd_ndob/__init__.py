@@ -29,7 +29,7 @@ import pandas as pd
 from . import _core
 from ._core import Error
 
-__all__ = ["Error", "Model", "Scenario", "Run", "run", "Sweep"]
+__all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep"]
 
 # The arrays in `dynamics` and `impact` results.
 _ARRAYS = {"q", "qd", "M", "h", "G", "B", "com", "qd_post", "impulse", "q_plus", "qd_plus",
@@ -81,7 +81,8 @@ class Model:
     description (`.toml`) or URDF."""
 
     def __init__(self, name_or_path: str):
-        self._m = _core.Model(os.fspath(name_or_path))
+        self._source = os.fspath(name_or_path)
+        self._m = _core.Model(self._source)
 
     @property
     def name(self) -> str:
@@ -133,6 +134,57 @@ class Model:
 
     def __repr__(self) -> str:
         return f"hz.Model({self.name!r}: {self.nq} joints)"
+
+
+class Gait:
+    """A gait (Bézier virtual constraints, hybrid invariant): a built-in name (`rabbit`,
+    `rabbit-efficient`, `three-link`), a gait file, or a design. It knows its model (the one
+    its file records) unless given `model`."""
+
+    def __init__(self, text: str, path: str, model: Optional[str] = None):
+        self.text, self.path = text, path
+        self.model = model if model is not None else _core.gait_model(text, path)
+        """The model it is for: a built-in name or a description/URDF path."""
+        self.design_info: Optional[Dict[str, Any]] = None
+        """For a designed gait: metrics, violations, the optimiser's status, evaluations."""
+
+    @classmethod
+    def read(cls, name_or_path, model: Optional[str] = None) -> "Gait":
+        """A built-in gait or a gait file."""
+        text, path = _core.gait_text(os.fspath(name_or_path))
+        return cls(text, path, model)
+
+    @classmethod
+    def design(cls, model, speed: float = 0.75, **options) -> "Gait":
+        """Design a gait as `hzd-ndob gait design` does, for `model` (a `Model`, or its name or
+        path) at `speed` m/s. Options: min_sustained_push (N), degree, start (a gait name or
+        file; default: the first gait from the model's geometry), mid_clearance,
+        require_clearance, knee_margin, friction_fraction, min_normal_fraction,
+        max_evaluations. Raises `Error` if the result violates a constraint."""
+        source = model._source if isinstance(model, Model) else os.fspath(model)
+        text, info = _core.gait_design(source, json.dumps(dict(speed=speed, **options)))
+        g = cls(text, "<designed>", source)
+        g.design_info = json.loads(info)
+        if g.design_info["violations"]:
+            raise Error("the design is not feasible: " + "; ".join(g.design_info["violations"]))
+        return g
+
+    def analyze(self, eps_c: float = 0.1, poincare: bool = True) -> Dict[str, Any]:
+        """`hzd-ndob gait analyze --json`: invariance, zero dynamics, orbit, metrics, Poincaré
+        eigenvalues (full order at `eps_c` when `poincare`), sustained-push limits,
+        violations."""
+        return json.loads(_core.gait_analyze(self.text, self.path, self.model, eps_c, poincare))
+
+    def write(self, path) -> None:
+        """Write the gait file; it records its model relative to `path`."""
+        path = os.fspath(path)
+        text = _core.gait_for_file(self.text, self.path, self.model, path)
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(text)
+
+    def __repr__(self) -> str:
+        return f"hz.Gait({self.path!r} for {self.model!r})"
 
 
 # Units of the time-series and impact columns, by prefix (as docs/scenarios.md gives them).

@@ -4,7 +4,11 @@
 //! numbers. Long computations release the GIL. The Python layer (`hzd_ndob/__init__.py`) checks
 //! shapes and builds the numpy arrays and pandas tables.
 
+use hzd_ndob::gait::design::{design, DesignSettings};
+use hzd_ndob::gait::start::first_gait;
+use hzd_ndob::gait::GaitFile;
 use hzd_ndob::model::{forward_dynamics, AnyModel, Data, Model as RModel, VecN};
+use hzd_ndob::output::report::gait_report;
 use hzd_ndob::output::report::{dynamics_report, impact_report};
 use hzd_ndob::output::{impacts_csv, timeseries_csv};
 use hzd_ndob::scenario::{ModelCache, Scenario};
@@ -271,6 +275,132 @@ fn sweep_rows(
     .map_err(err)
 }
 
+/// A gait's TOML text and its path: a built-in gait name or a gait file.
+#[pyfunction]
+fn gait_text(name: &str) -> PyResult<(String, String)> {
+    if let Some(text) = hzd_ndob::gait::builtin::gait_text(name) {
+        return Ok((
+            text.to_string(),
+            format!("<built-in>/models/gaits/{name}.toml"),
+        ));
+    }
+    let text = std::fs::read_to_string(name).map_err(|e| err(format!("{name}: {e}")))?;
+    GaitFile::parse(&text, name).map_err(err)?;
+    Ok((text, name.to_string()))
+}
+
+/// The model a gait's text records (its `model_file` resolved against `path`, else its name).
+#[pyfunction]
+fn gait_model(text: &str, path: &str) -> PyResult<String> {
+    Ok(GaitFile::parse(text, path).map_err(err)?.model_source(path))
+}
+
+/// The gait text to write at `out`, recording `model` relative to it.
+#[pyfunction]
+fn gait_for_file(text: &str, path: &str, model: &str, out: &str) -> PyResult<String> {
+    let mut f = GaitFile::parse(text, path).map_err(err)?;
+    f.record_model_source(model, out);
+    Ok(f.to_toml())
+}
+
+/// `gait analyze --json` of a gait's text on `model`, as JSON text.
+#[pyfunction]
+fn gait_analyze(
+    py: Python<'_>,
+    text: &str,
+    path: &str,
+    model: &str,
+    eps_c: f64,
+    poincare: bool,
+) -> PyResult<String> {
+    let (text, path, model) = (text.to_string(), path.to_string(), model.to_string());
+    py.allow_threads(|| -> Result<String, String> {
+        let file = GaitFile::parse(&text, &path).map_err(|e| e.to_string())?;
+        let m = AnyModel::load(&model).map_err(|e| e.to_string())?;
+        with_model!(&m, m => {
+            let r = gait_report(m, &file, &path, eps_c, poincare).map_err(|e| e.to_string())?;
+            serde_json::to_string(&r).map_err(|e| e.to_string())
+        })
+    })
+    .map_err(err)
+}
+
+fn design_settings(
+    v: &serde_json::Value,
+) -> Result<(DesignSettings, usize, Option<String>), String> {
+    let mut s = DesignSettings::default();
+    let (mut degree, mut start) = (5, None);
+    let obj = v
+        .as_object()
+        .ok_or("the design options must be keyword arguments")?;
+    for (k, x) in obj {
+        let num = || x.as_f64().ok_or(format!("{k} = {x}: expected a number"));
+        match k.as_str() {
+            "speed" => s.speed = num()?,
+            "min_sustained_push" => s.min_sustained_push = if x.is_null() { None } else { Some(num()?) },
+            "mid_clearance" => s.mid_clearance = num()?,
+            "require_clearance" => s.require_clearance = x.as_bool().ok_or(format!("{k} = {x}: expected True or False"))?,
+            "knee_margin" => s.knee_margin = num()?,
+            "friction_fraction" => s.friction_fraction = num()?,
+            "min_normal_fraction" => s.min_normal_fraction = num()?,
+            "max_evaluations" => s.max_evaluations = x.as_u64().ok_or(format!("{k} = {x}: expected a whole number"))? as usize,
+            "degree" => degree = x.as_u64().ok_or(format!("{k} = {x}: expected a whole number"))? as usize,
+            "start" => start = Some(x.as_str().ok_or(format!("{k} = {x}: expected a gait name or file"))?.to_string()),
+            other => return Err(format!("unknown design option '{other}' (speed, min_sustained_push, degree, start, mid_clearance, require_clearance, knee_margin, friction_fraction, min_normal_fraction, max_evaluations)")),
+        }
+    }
+    if !(s.speed.is_finite() && s.speed > 0.0) {
+        return Err(format!(
+            "speed = {}: must be a positive number (m/s)",
+            s.speed
+        ));
+    }
+    let max = hzd_ndob::gait::bezier::MAX_DEGREE;
+    if !(3..=max).contains(&degree) {
+        return Err(format!(
+            "degree = {degree}: the Bézier degree must be from 3 to {max}"
+        ));
+    }
+    Ok((s, degree, start))
+}
+
+/// Design a gait for `model` (as `gait design`): options as JSON; returns the gait's TOML text
+/// (recording the model relative to the current directory) and `{metrics, violations,
+/// status, evaluations}` as JSON.
+#[pyfunction]
+fn gait_design(py: Python<'_>, model: &str, options: &str) -> PyResult<(String, String)> {
+    let (model, options) = (model.to_string(), options.to_string());
+    py.allow_threads(|| -> Result<(String, String), String> {
+        let v: serde_json::Value = serde_json::from_str(&options).map_err(|e| e.to_string())?;
+        let (settings, degree, start) = design_settings(&v)?;
+        let m = AnyModel::load(&model).map_err(|e| e.to_string())?;
+        with_model!(&m, m => {
+            let start = match &start {
+                None => first_gait(m, degree).map_err(|e| e.to_string())?,
+                Some(p) => {
+                    let (text, path) = gait_text(p).map_err(|e| e.to_string())?;
+                    GaitFile::parse(&text, &path)
+                        .and_then(|f| f.to_gait(m, &path))
+                        .map_err(|e| e.to_string())?
+                }
+            };
+            let r = design(m, &start, &settings).map_err(|e| e.to_string())?;
+            let mut file = GaitFile::from_gait(&r.gait);
+            if let Some(d) = file.design.as_mut() {
+                d.insert("command".into(), format!("hzd_ndob.Gait.design({model:?}, **{options})").into());
+                d.insert("degree".into(), (r.gait.degree() as i64).into());
+            }
+            file.record_model_source(&model, "./gait.toml");
+            let info = serde_json::json!({
+                "metrics": r.metrics, "violations": r.violations,
+                "status": r.status, "evaluations": r.evaluations,
+            });
+            Ok((file.to_toml(), info.to_string()))
+        })
+    })
+    .map_err(err)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("Error", m.py().get_type::<Error>())?;
@@ -280,5 +410,14 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run_scenario_text, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_plan, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_rows, m)?)?;
+    for f in [
+        wrap_pyfunction!(gait_text, m)?,
+        wrap_pyfunction!(gait_model, m)?,
+        wrap_pyfunction!(gait_for_file, m)?,
+        wrap_pyfunction!(gait_analyze, m)?,
+        wrap_pyfunction!(gait_design, m)?,
+    ] {
+        m.add_function(f)?;
+    }
     Ok(())
 }

@@ -149,3 +149,28 @@ def test_forward_dynamics_checks_what_goes_straight_to_rust():
     assert np.array_equal(a, b) and np.array_equal(a, c)
     with pytest.raises(hz.Error, match=r"q: expected shape \(5,\), got \(2, 5\)"):
         m.forward_dynamics(np.zeros((2, 5)), good, np.zeros(4))
+
+
+def test_gaits_read_design_analyze_and_write_as_the_cli(tmp_path):
+    g = hz.Gait.read("rabbit")
+    assert g.model == "rabbit"
+    want = json.loads(cli("gait", "analyze", "rabbit", "--json"))
+    assert g.analyze() == want
+    # A design for the example robot from its URDF, written, read back and analysed as a file.
+    walker = ROOT / "examples" / "own-robot" / "walker.toml"
+    d = hz.Gait.design(hz.Model(walker), speed=0.7)
+    assert not d.design_info["violations"] and "SLSQP" in d.design_info["status"]
+    assert abs(d.design_info["metrics"]["speed"] / 0.7 - 1) <= 0.002 + 1e-12
+    d.write(tmp_path / "gaits" / "walker.toml")
+    back = hz.Gait.read(tmp_path / "gaits" / "walker.toml")
+    assert Path(back.model).resolve() == walker.resolve()
+    assert back.analyze(poincare=False) == json.loads(
+        cli("gait", "analyze", tmp_path / "gaits" / "walker.toml", "--no-poincare", "--json"))
+    # The CLI designs the same gait from the same settings.
+    cli("gait", "design", "--model", walker, "--speed", "0.7", "--out", tmp_path / "cli.toml")
+    a = hz.Gait.read(tmp_path / "cli.toml").analyze(poincare=False)
+    assert a["metrics"] == back.analyze(poincare=False)["metrics"]
+    with pytest.raises(hz.Error, match="unknown design option 'sped'"):
+        hz.Gait.design("rabbit", sped=0.7)
+    with pytest.raises(hz.Error, match="degree = 20"):
+        hz.Gait.design("rabbit", degree=20)

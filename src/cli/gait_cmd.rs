@@ -2,12 +2,11 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
-use hzd_ndob::analysis::poincare::{analyze_poincare, orbit_state};
-use hzd_ndob::control::Controller;
-use hzd_ndob::gait::design::{check, design, sustained_push_limit, DesignSettings};
+use hzd_ndob::gait::design::{check, design, DesignSettings};
 use hzd_ndob::gait::start::first_gait;
 use hzd_ndob::gait::*;
 use hzd_ndob::model::*;
+use hzd_ndob::output::report::gait_report;
 use hzd_ndob::with_model;
 use serde_json::json;
 
@@ -176,66 +175,15 @@ fn analyze_cmd<const N: usize>(
     path: &str,
     a: &AnalyzeArgs,
 ) -> Result<i32> {
-    let g0 = file.to_gait_unchecked(m, path)?;
-    let defect = invariance_defect(m, &g0)?;
-    let gait = file.to_gait(m, path)?;
-    let zd = analyze(m, &gait, 0.0)?;
-    // Check against the settings the gait was designed with (defaults where it does not say).
-    let d = gait.design.clone().unwrap_or_default();
-    let num = |k: &str, dflt: f64| {
-        d.get(k)
-            .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)))
-            .unwrap_or(dflt)
-    };
-    let base = DesignSettings::default();
-    let settings = DesignSettings {
-        speed: num("speed", zd.speed),
-        mid_clearance: num("mid_clearance", base.mid_clearance),
-        require_clearance: d
-            .get("require_clearance")
-            .and_then(|v| v.as_bool())
-            .unwrap_or(true),
-        knee_margin: num("knee_margin", base.knee_margin),
-        min_sustained_push: d.get("min_sustained_push").and_then(|v| v.as_float()),
-        ..base
-    };
-    let (metrics, violations) = check(m, &gait, &settings)?;
-    let back = sustained_push_limit(m, &gait, -1.0, 0.01)?;
-    let fwd = sustained_push_limit(m, &gait, 1.0, 0.01)?;
-    let poincare = if a.no_poincare || !zd.exists {
-        None
-    } else {
-        let ctrl = Controller::from_time_constant(a.eps_c)?;
-        let x0 = orbit_state(&zd);
-        Some(
-            analyze_poincare(m, &gait, &ctrl, &x0, zd.step_time)
-                .map_err(|e| anyhow::anyhow!("full-order Poincaré map: {e}"))?,
-        )
-    };
-    let eig: Option<Vec<[f64; 2]>> = poincare
-        .as_ref()
-        .map(|p| p.eigenvalues.iter().map(|e| [e.re, e.im]).collect());
-    let v = json!({
-        "gait": path,
-        "model": m.name,
-        "invariance_defect": defect,
-        "theta_plus": gait.theta_plus,
-        "theta_minus": gait.theta_minus,
-        "delta2_zero": zd.delta2,
-        "v_zero_minus": zd.v_minus,
-        "zeta_star": zd.zeta_star,
-        "orbit_exists": zd.exists,
-        "step_time": zd.step_time,
-        "step_length": zd.step_length,
-        "speed": zd.speed,
-        "metrics": metrics,
-        "restricted_poincare_eigenvalue": zd.delta2,
-        "full_order_poincare_eigenvalues": eig,
-        "full_order_eps_c": a.eps_c,
-        "sustained_push_backward_N": back,
-        "sustained_push_forward_N": fwd,
-        "violations": violations,
-    });
+    let r = gait_report(m, file, path, a.eps_c, !a.no_poincare)?;
+    let (defect, metrics, back, fwd, violations) = (
+        r.invariance_defect,
+        &r.metrics,
+        r.sustained_push_backward,
+        r.sustained_push_forward,
+        &r.violations,
+    );
+    let v = serde_json::to_value(&r)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(0);
@@ -244,15 +192,15 @@ fn analyze_cmd<const N: usize>(
     println!("  hybrid invariance defect   {defect:.2e}");
     println!(
         "  θ⁺ = {:.5} rad, θ⁻ = {:.5} rad",
-        gait.theta_plus, gait.theta_minus
+        r.theta_plus, r.theta_minus
     );
     println!(
         "  δ²_zero = {:.5}, V_zero(θ⁻) = {:.4} J, ζ* = {:.4} J, orbit exists: {}",
-        zd.delta2, zd.v_minus, zd.zeta_star, zd.exists
+        r.delta2_zero, r.v_zero_minus, r.zeta_star, r.orbit_exists
     );
     println!(
         "  step time {:.5} s, step length {:.5} m, speed {:.5} m/s",
-        zd.step_time, zd.step_length, zd.speed
+        r.step_time, r.step_length, r.speed
     );
     println!("  peak torque per joint {:.2?} N·m", metrics.peak_torque);
     println!("  min normal force {:.2} N, max friction ratio {:.4} (μ = {}), impact friction ratio {:.4}", metrics.min_normal_force, metrics.max_friction_ratio, m.mu, metrics.impact_friction_ratio);
@@ -263,17 +211,16 @@ fn analyze_cmd<const N: usize>(
     println!("  cost ∫‖u‖²dt / step length = {:.2}", metrics.cost);
     println!(
         "  restricted Poincaré eigenvalue δ²_zero = {:.5}",
-        zd.delta2
+        r.delta2_zero
     );
-    if let Some(p) = &poincare {
-        let list: Vec<String> = p
-            .eigenvalues
+    if let (Some(eig), Some(radius)) = (&r.full_order_poincare_eigenvalues, r.spectral_radius) {
+        let list: Vec<String> = eig
             .iter()
-            .map(|e| {
-                if e.im.abs() > 1e-9 {
-                    format!("{:.4}{:+.4}i", e.re, e.im)
+            .map(|[re, im]| {
+                if im.abs() > 1e-9 {
+                    format!("{re:.4}{im:+.4}i")
                 } else {
-                    format!("{:.4}", e.re)
+                    format!("{re:.4}")
                 }
             })
             .collect();
@@ -282,10 +229,7 @@ fn analyze_cmd<const N: usize>(
             a.eps_c,
             list.join(", ")
         );
-        println!(
-            "    (spectral radius {:.5}; one ≈ 0 is the time-shift direction)",
-            p.spectral_radius()
-        );
+        println!("    (spectral radius {radius:.5}; one ≈ 0 is the time-shift direction)");
     }
     let fwd_text = if fwd.is_finite() {
         format!("{fwd:.2} N forward")
@@ -296,7 +240,7 @@ fn analyze_cmd<const N: usize>(
     if violations.is_empty() {
         println!("  all constraints hold");
     } else {
-        for x in &violations {
+        for x in violations {
             println!("  constraint violated: {x}");
         }
     }

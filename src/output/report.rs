@@ -90,3 +90,140 @@ pub fn impact_report<const N: usize>(
         "problems": problems,
     }))
 }
+
+/// Why a gait could not be analysed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// The gait (file, invariance, zero dynamics).
+    #[error(transparent)]
+    Gait(#[from] crate::gait::GaitError),
+    /// The controller of the full-order Poincaré map.
+    #[error(transparent)]
+    Controller(#[from] crate::control::ControlError),
+    /// The full-order Poincaré map.
+    #[error("full-order Poincaré map: {0}")]
+    Poincare(#[from] crate::analysis::poincare::PoincareError),
+}
+
+/// What `hzd-ndob gait analyze --json` reports of a gait.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct GaitReport {
+    /// The gait file.
+    pub gait: String,
+    /// The model's name.
+    pub model: String,
+    /// Hybrid-invariance defect of the file as written.
+    pub invariance_defect: f64,
+    /// θ⁺.
+    pub theta_plus: f64,
+    /// θ⁻.
+    pub theta_minus: f64,
+    /// δ² of the zero dynamics (the restricted Poincaré map's eigenvalue).
+    pub delta2_zero: f64,
+    /// V_zero(θ⁻), J.
+    pub v_zero_minus: f64,
+    /// ζ*, J.
+    pub zeta_star: f64,
+    /// Whether the zero dynamics have a periodic orbit.
+    pub orbit_exists: bool,
+    /// Step time, s.
+    pub step_time: f64,
+    /// Step length, m.
+    pub step_length: f64,
+    /// Average speed, m/s.
+    pub speed: f64,
+    /// Orbit metrics (torques, ground reaction, clearance, cost).
+    pub metrics: crate::gait::metrics::GaitMetrics,
+    /// δ²_zero again, by its name in the theory.
+    pub restricted_poincare_eigenvalue: f64,
+    /// Eigenvalues `[re, im]` of the full-order Poincaré map (none if not computed).
+    pub full_order_poincare_eigenvalues: Option<Vec<[f64; 2]>>,
+    /// Their spectral radius.
+    #[serde(skip)]
+    pub spectral_radius: Option<f64>,
+    /// ε_c of the full-order map, s.
+    pub full_order_eps_c: f64,
+    /// Largest sustained backward hip push with a periodic orbit, N.
+    #[serde(rename = "sustained_push_backward_N")]
+    pub sustained_push_backward: f64,
+    /// Largest sustained forward hip push with a periodic orbit, N (∞: none).
+    #[serde(rename = "sustained_push_forward_N")]
+    pub sustained_push_forward: f64,
+    /// The design settings' constraints it violates, in words.
+    pub violations: Vec<String>,
+}
+
+/// Analyse the gait of `file` (at `path`) on `m`: checked against the settings it was designed
+/// with (defaults where it does not say), with the full-order Poincaré map at controller time
+/// constant `eps_c` when `poincare`.
+pub fn gait_report<const N: usize>(
+    m: &Model<N>,
+    file: &crate::gait::GaitFile,
+    path: &str,
+    eps_c: f64,
+    poincare: bool,
+) -> Result<GaitReport, ReportError> {
+    use crate::analysis::poincare::{analyze_poincare, orbit_state};
+    use crate::gait::design::{check, sustained_push_limit, DesignSettings};
+    let g0 = file.to_gait_unchecked(m, path)?;
+    let defect = crate::gait::invariance_defect(m, &g0)?;
+    let gait = file.to_gait(m, path)?;
+    let zd = crate::gait::analyze(m, &gait, 0.0)?;
+    let d = gait.design.clone().unwrap_or_default();
+    let num = |k: &str, dflt: f64| {
+        d.get(k)
+            .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)))
+            .unwrap_or(dflt)
+    };
+    let base = DesignSettings::default();
+    let settings = DesignSettings {
+        speed: num("speed", zd.speed),
+        mid_clearance: num("mid_clearance", base.mid_clearance),
+        require_clearance: d
+            .get("require_clearance")
+            .and_then(|v| v.as_bool())
+            .unwrap_or(true),
+        knee_margin: num("knee_margin", base.knee_margin),
+        min_sustained_push: d.get("min_sustained_push").and_then(|v| v.as_float()),
+        ..base
+    };
+    let (metrics, violations) = check(m, &gait, &settings)?;
+    let back = sustained_push_limit(m, &gait, -1.0, 0.01)?;
+    let fwd = sustained_push_limit(m, &gait, 1.0, 0.01)?;
+    let map = if !poincare || !zd.exists {
+        None
+    } else {
+        let ctrl = crate::control::Controller::from_time_constant(eps_c)?;
+        Some(analyze_poincare(
+            m,
+            &gait,
+            &ctrl,
+            &orbit_state(&zd),
+            zd.step_time,
+        )?)
+    };
+    Ok(GaitReport {
+        gait: path.to_string(),
+        model: m.name.clone(),
+        invariance_defect: defect,
+        theta_plus: gait.theta_plus,
+        theta_minus: gait.theta_minus,
+        delta2_zero: zd.delta2,
+        v_zero_minus: zd.v_minus,
+        zeta_star: zd.zeta_star,
+        orbit_exists: zd.exists,
+        step_time: zd.step_time,
+        step_length: zd.step_length,
+        speed: zd.speed,
+        metrics,
+        restricted_poincare_eigenvalue: zd.delta2,
+        full_order_poincare_eigenvalues: map
+            .as_ref()
+            .map(|p| p.eigenvalues.iter().map(|e| [e.re, e.im]).collect()),
+        spectral_radius: map.as_ref().map(|p| p.spectral_radius()),
+        full_order_eps_c: eps_c,
+        sustained_push_backward: back,
+        sustained_push_forward: fwd,
+        violations,
+    })
+}

@@ -5,6 +5,7 @@ import io
 import json
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -174,3 +175,13 @@ def test_gaits_read_design_analyze_and_write_as_the_cli(tmp_path):
         hz.Gait.design("rabbit", sped=0.7)
     with pytest.raises(hz.Error, match="degree = 20"):
         hz.Gait.design("rabbit", degree=20)
+
+
+def test_the_example_script_runs(tmp_path):
+    pytest.importorskip("matplotlib")
+    script = ROOT / "python" / "examples" / "fig5_and_survival.py"
+    o = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True)
+    assert o.returncode == 0, o.stderr
+    assert (tmp_path / "fig5.png").stat().st_size > 10_000
+    assert (tmp_path / "survival.png").stat().st_size > 10_000
+    assert "64 runs" in o.stdout, o.stdout

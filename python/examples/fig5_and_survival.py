@@ -1,0 +1,93 @@
+"""Fig. 5 of the paper from Python, and a survival map from a sweep on Dask.
+
+    python python/examples/fig5_and_survival.py [OUT_DIR]
+
+Runs the paper's NDOB push scenario with `hz.run` and plots, as the paper's Fig. 5, the joint
+angles, the torques and the disturbance with its estimate; then runs a push-magnitude ×
+hold-time sweep for the nominal controller and the NDOB on a local 2-worker Dask cluster and
+draws which runs walked to the end. Writes fig5.png and survival.png to OUT_DIR (default
+out/python-example). Needs matplotlib and dask[distributed].
+"""
+
+import sys
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+import hzd_ndob as hz  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def fig5(out: Path) -> hz.Run:
+    r = hz.run(ROOT / "examples" / "scenarios" / "paper-ndob-push.toml")
+    ts = r.timeseries
+    joints = [c[2:] for c in ts.columns if c.startswith("q_")]
+    fig, ax = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    for j in joints:
+        ax[0].plot(ts["t"], ts[f"q_{j}"], label=j)
+    ax[0].set_ylabel("q (rad)")
+    for j in joints[1:]:
+        ax[1].plot(ts["t"], ts[f"u_{j}"], label=j)
+    ax[1].set_ylabel("u (N·m)")
+    for j in joints:
+        ax[2].plot(ts["t"], ts[f"d_{j}"], label=f"d {j}")
+        ax[2].plot(ts["t"], ts[f"dhat_{j}"], "--", label=f"d̂ {j}")
+    ax[2].set_ylabel("d, d̂ (N·m)")
+    ax[2].set_xlabel("t (s)")
+    for a in ax:
+        a.axvspan(2.0, 7.0, color="orange", alpha=0.15)
+        a.legend(fontsize=7, ncol=3)
+    fig.suptitle(f"RABBIT, hybrid NDOB (ε = 0.1) under the paper's push: {r!r}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "fig5.png", dpi=120)
+    plt.close(fig)
+    return r
+
+
+def survival(out: Path):
+    from dask.distributed import Client, LocalCluster
+
+    base = (ROOT / "examples" / "scenarios" / "paper-nominal-push.toml").read_text()
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        (d / "base.toml").write_text(base.replace("duration = 15.0", "duration = 10.0"))
+        (d / "s.toml").write_text(
+            'name = "example"\nscenario = "base.toml"\n'
+            '[[axis]]\nkey = "observer.kind"\nvalues = ["none", "hybrid"]\n'
+            '[[axis]]\nname = "push_N"\nkey = "disturbance[0].profile.magnitude"\nfrom = -2.0\nto = -16.0\nn = 8\n'
+            '[[axis]]\nname = "hold_s"\nset = [{ key = "disturbance[0].profile.hold_end", offset = 3.0 },'
+            ' { key = "disturbance[0].profile.end", offset = 4.0 }]\nfrom = 0.0\nto = 3.0\nn = 4\n')
+        with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as c, Client(c) as client:
+            table = hz.Sweep(d / "s.toml").run(client=client)
+    fig, ax = plt.subplots(1, 2, figsize=(9, 4), sharey=True)
+    for a, kind in zip(ax, ["none", "hybrid"]):
+        t = table[table["observer.kind"] == kind]
+        walked = t[~t["fell"]]
+        fell = t[t["fell"]]
+        a.scatter(walked["hold_s"], walked["push_N"], marker="s", s=120, color="tab:green", label="walked")
+        a.scatter(fell["hold_s"], fell["push_N"], marker="x", s=80, color="tab:red", label="fell")
+        a.set_title("nominal controller" if kind == "none" else "hybrid NDOB (ε = 0.1)")
+        a.set_xlabel("push held (s)")
+        a.legend(fontsize=8, loc="lower left", framealpha=0.9)
+    ax[0].set_ylabel("push magnitude (N, backward)")
+    fig.tight_layout()
+    fig.savefig(out / "survival.png", dpi=120)
+    plt.close(fig)
+    return table
+
+
+def main():
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "out" / "python-example"
+    out.mkdir(parents=True, exist_ok=True)
+    r = fig5(out)
+    table = survival(out)
+    print(f"{r!r}; sweep: {len(table)} runs, {int((~table['fell']).sum())} walked; wrote {out}/fig5.png, survival.png")
+
+
+if __name__ == "__main__":
+    main()

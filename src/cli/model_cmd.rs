@@ -3,7 +3,7 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use hzd_ndob::model::*;
-use hzd_ndob::output::report::{dynamics_report, impact_report};
+use hzd_ndob::output::report::{dynamics_report, impact_report, mat, vecv};
 use hzd_ndob::with_model;
 use serde_json::{json, Value};
 use std::io::{BufRead, Write};
@@ -174,16 +174,6 @@ fn state_command<const N: usize>(m: &Model<N>, a: &StateArgs, kind: Kind) -> Res
         print!("{}", readable(m, &v, kind));
     }
     Ok(0)
-}
-
-fn mat<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
-    (0..R)
-        .map(|i| (0..C).map(|j| m[(i, j)]).collect())
-        .collect()
-}
-
-fn vecv<const R: usize>(v: &VecN<R>) -> Vec<f64> {
-    v.iter().copied().collect()
 }
 
 fn evaluate<const N: usize>(

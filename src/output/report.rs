@@ -4,13 +4,15 @@
 use crate::model::*;
 use serde_json::{json, Value};
 
-fn mat<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
+/// A matrix as rows, for JSON.
+pub fn mat<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
     (0..R)
         .map(|i| (0..C).map(|j| m[(i, j)]).collect())
         .collect()
 }
 
-fn vecv<const R: usize>(v: &VecN<R>) -> Vec<f64> {
+/// A vector as a list, for JSON.
+pub fn vecv<const R: usize>(v: &VecN<R>) -> Vec<f64> {
     v.iter().copied().collect()
 }
 

@@ -111,6 +111,11 @@ def test_a_sweep_is_the_cli_sweep_and_dask_gives_the_same_table(tmp_path):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         on_dask = s.run(client=client, shards=5)
+        # A worker that fails (here: the sweep file is gone) raises, with its message.
+        gone = hz.Sweep(path)
+        path.unlink()
+        with pytest.raises(hz.Error, match="failed on a Dask worker.*s.toml"):
+            gone.run(client=client, shards=2)
     assert on_dask.equals(local)
     assert on_dask.to_csv(index=False) == local.to_csv(index=False)
 

@@ -532,3 +532,61 @@ fn derived_scenarios_equal_edited_files_and_name_the_key() {
         "{e:?}"
     );
 }
+
+/// Rerunning into the same directory with the figures and the animation off leaves none of the
+/// previous run's figures or animation beside the new CSVs (issue 17, item 4).
+#[test]
+fn a_rerun_leaves_no_stale_figures() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-rerun-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let base = example("three-link-push");
+    let path = dir.join("s.toml");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(&path, &base).unwrap();
+    let out = dir.join("out");
+    let o = run(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let had = |ext: &str| {
+        std::fs::read_dir(&out)
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .path()
+                    .extension()
+                    .is_some_and(|x| x == ext)
+            })
+            .count()
+    };
+    assert!(
+        had("png") > 0 || had("html") > 0,
+        "the first run wrote figures or an animation"
+    );
+    let mut t: toml::Table = base.parse().unwrap();
+    let o_section = t
+        .entry("output")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        .as_table_mut()
+        .unwrap();
+    o_section.insert("plots".into(), toml::Value::Boolean(false));
+    o_section.insert("animation".into(), toml::Value::String("none".into()));
+    std::fs::write(&path, toml::to_string(&t).unwrap()).unwrap();
+    let o = run(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        (had("png"), had("svg"), had("html"), had("gif")),
+        (0, 0, 0, 0)
+    );
+    assert!(out.join("timeseries.csv").exists() && out.join("summary.json").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

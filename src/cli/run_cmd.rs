@@ -73,6 +73,27 @@ fn go<const N: usize>(m: &Model<N>, sc: &Scenario, out: &PathBuf, a: &RunArgs) -
             written.push("animation.gif");
         }
     }
+    // A previous run's figures or animation that this run does not write would sit beside its
+    // outputs, showing another run: remove them.
+    let mut stale: Vec<String> = Vec::new();
+    if figures.is_empty() {
+        for n in hzd_ndob::output::plots::RUN_FIGURES {
+            stale.extend([format!("{n}.png"), format!("{n}.svg")]);
+        }
+    }
+    if !matches!(anim, AnimationKind::Html | AnimationKind::Both) {
+        stale.push("animation.html".into());
+    }
+    if !matches!(anim, AnimationKind::Gif | AnimationKind::Both) {
+        stale.push("animation.gif".into());
+    }
+    for f in stale {
+        let p = out.join(&f);
+        if p.is_file() {
+            std::fs::remove_file(&p)
+                .with_context(|| format!("removing the previous run's {}", p.display()))?;
+        }
+    }
     let summary = run.summary(sc, m, compute);
     write_json(&out.join("summary.json"), &summary).context("writing summary.json")?;
     if a.json {

@@ -234,6 +234,16 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
+/// The names of the figures [`write_run_figures`] writes.
+pub const RUN_FIGURES: [&str; 6] = [
+    "joint_angles",
+    "torques",
+    "outputs",
+    "disturbance",
+    "phase_portrait",
+    "ground_reaction",
+];
+
 /// The figures of one run, each as `<name>.png` + `<name>.svg` in `dir`: `joint_angles`,
 /// `torques`, `outputs`, `disturbance` (d against d̂ per joint), `phase_portrait` (θ, θ̇; curves
 /// break at impacts) and `ground_reaction`. `shade`: the interval the disturbances act in.

@@ -84,7 +84,8 @@ fn a_sweep_is_the_same_on_one_thread_or_two_and_in_shards() {
         .into_iter()
         .map(|i| {
             let s = Shard { index: i, count: 3 };
-            (sw.shard_info(s), sw.run(s, Some(1), &|| {}).unwrap())
+            let t = sw.run(s, Some(1), &|| {}).unwrap();
+            (sw.shard_info(s, &t), t)
         })
         .collect();
     assert_eq!(merge(&sw, &parts).unwrap(), one);
@@ -98,6 +99,33 @@ fn a_sweep_is_the_same_on_one_thread_or_two_and_in_shards() {
     let other = parse(&small("description = \"changed\"")).unwrap();
     let e = merge(&other, &parts).unwrap_err().to_string();
     assert!(e.contains("different sweep"), "{e}");
+    // A shard whose rows were edited after it was written (a fall turned into a walk), or whose
+    // run index is written differently ("+0", "01"), is refused (issue 17, item 3).
+    let fell_col = one.columns.iter().position(|c| c == "fell").unwrap();
+    let mut edited = parts.clone();
+    let row = edited[0]
+        .1
+        .rows
+        .iter_mut()
+        .find(|r| r[fell_col] == "true")
+        .expect("a run that falls");
+    row[fell_col] = "false".into();
+    let e = merge(&sw, &edited).unwrap_err().to_string();
+    assert!(e.contains("not the ones it was written with"), "{e}");
+    for index in ["+0", "01"] {
+        let mut renamed = parts.clone();
+        let k = renamed
+            .iter()
+            .position(|(_, t)| t.rows[0][0] == "0")
+            .unwrap();
+        renamed[k].1.rows[0][0] = index.into();
+        renamed[k].0.rows_hash = {
+            let t = &renamed[k].1;
+            sw.shard_info(Shard { index: 1, count: 3 }, t).rows_hash
+        };
+        let e = merge(&sw, &renamed).unwrap_err().to_string();
+        assert!(e.contains("no valid run index"), "{index}: {e}");
+    }
     // The table survives a CSV round trip (fall reasons contain commas).
     let path = std::env::temp_dir().join(format!("hzd-ndob-sweep-{}.csv", std::process::id()));
     one.write_csv(&path).unwrap();
@@ -399,4 +427,34 @@ key = "disturbance[0].onset.step"
     let (_, key, msg) = error_of(&text);
     assert_eq!(key, "axis[3].from");
     assert!(msg.contains("there is none"), "{msg}");
+}
+
+/// The fingerprint that ties shards to their sweep covers the gait file and the model, not just
+/// the sweep and scenario text (issue 17, item 3): the same files with another gait file are
+/// another sweep.
+#[test]
+fn the_fingerprint_covers_the_gait_and_the_model() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-fp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let gait = hzd_ndob::gait::builtin::gait_text("rabbit").unwrap();
+    let scenario = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/scenarios/paper-ndob-push.toml"
+    ))
+    .unwrap()
+    .replace("file = \"rabbit\"", "file = \"gait.toml\"");
+    std::fs::write(dir.join("s.toml"), scenario).unwrap();
+    let sweep = "name = \"fp\"\nscenario = \"s.toml\"\n[[axis]]\nkey = \"observer.kind\"\nvalues = [\"hybrid\"]\n";
+    std::fs::write(dir.join("w.toml"), sweep).unwrap();
+    let fp = |g: &str| {
+        std::fs::write(dir.join("gait.toml"), g).unwrap();
+        Sweep::read(dir.join("w.toml").to_str().unwrap())
+            .unwrap()
+            .fingerprint()
+    };
+    let a = fp(gait);
+    assert_eq!(a, fp(gait));
+    let b = fp(&format!("{gait}note = \"a copy\"\n"));
+    assert_ne!(a, b, "a changed gait file changes the fingerprint");
+    let _ = std::fs::remove_dir_all(&dir);
 }

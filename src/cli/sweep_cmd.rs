@@ -127,8 +127,11 @@ pub fn sweep(a: SweepArgs) -> Result<i32> {
         let stem = format!("runs.shard-{}-of-{}", shard.index, shard.count);
         let csv = out.join(format!("{stem}.csv"));
         table.write_csv(&csv).map_err(anyhow::Error::msg)?;
-        write_json(&out.join(format!("{stem}.json")), &sw.shard_info(shard))
-            .context("writing the shard's record")?;
+        write_json(
+            &out.join(format!("{stem}.json")),
+            &sw.shard_info(shard, &table),
+        )
+        .context("writing the shard's record")?;
         println!(
             "{}: shard {}/{}: runs {}..{} of {} in {seconds:.1} s; wrote {} (merge with `hzd-ndob merge-shards {} <all shard csv files>`)",
             sw.name(),

@@ -950,6 +950,11 @@ impl Scenario {
             .map_err(|e| self.error(&[Seg::Key("model"), Seg::Key("name")], e.to_string()))
     }
 
+    /// The gait file the scenario names, as TOML (what it was read as).
+    pub fn gait_text(&self) -> Result<String, ScenarioError> {
+        Ok(self.gait_file()?.0.to_toml())
+    }
+
     /// The gait file the scenario names, and its path.
     fn gait_file(&self) -> Result<(GaitFile, String), ScenarioError> {
         let name = &self.file.gait.file;

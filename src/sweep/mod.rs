@@ -277,6 +277,16 @@ fn whole_range(from: f64, to: f64) -> Option<(i64, i64)> {
     (lo <= hi).then_some((lo as i64, hi as i64))
 }
 
+/// A hash of a table's rows (every cell, in order).
+fn rows_hash(t: &SweepTable) -> String {
+    let cells: Vec<&str> = t
+        .rows
+        .iter()
+        .flat_map(|r| r.iter().map(String::as_str).chain(std::iter::once("\n")))
+        .collect();
+    fingerprint(&cells)
+}
+
 /// FNV-1a, to tell whether shards come from the same sweep.
 fn fingerprint(parts: &[&str]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -590,9 +600,13 @@ impl Sweep {
 
     /// Identifies the sweep file and its base scenario (shards must agree on it).
     pub fn fingerprint(&self) -> String {
+        // The model (every parameter) and the gait (its file as read) too: a shard computed
+        // with other model or gait files is another sweep.
         fingerprint(&[
             &self.text,
             &toml::to_string(&self.base_text).unwrap_or_default(),
+            &format!("{:?}", self.base.model()),
+            &self.base.gait_text().unwrap_or_default(),
         ])
     }
 
@@ -877,17 +891,22 @@ pub struct ShardInfo {
     pub shard: usize,
     /// Shards in all.
     pub shards: usize,
+    /// A hash of the shard's rows as written: merging checks it, so rows edited afterwards are
+    /// refused.
+    #[serde(default)]
+    pub rows_hash: String,
 }
 
 impl Sweep {
     /// The record a shard's table is written with.
-    pub fn shard_info(&self, shard: Shard) -> ShardInfo {
+    pub fn shard_info(&self, shard: Shard, table: &SweepTable) -> ShardInfo {
         ShardInfo {
             sweep: self.name(),
             fingerprint: self.fingerprint(),
             total_runs: self.len(),
             shard: shard.index,
             shards: shard.count,
+            rows_hash: rows_hash(table),
         }
     }
 }
@@ -911,10 +930,20 @@ pub fn merge(sweep: &Sweep, parts: &[(ShardInfo, SweepTable)]) -> Result<SweepTa
                 info.shard, info.shards, t.columns, columns
             )));
         }
+        if info.rows_hash != rows_hash(t) {
+            return Err(SweepError::Merge(format!(
+                "shard {}/{}: its rows are not the ones it was written with (content hash {} ≠ {}): rerun it",
+                info.shard,
+                info.shards,
+                rows_hash(t),
+                if info.rows_hash.is_empty() { "none" } else { &info.rows_hash }
+            )));
+        }
         for r in &t.rows {
+            // A run index exactly as written (no sign, no leading zeros).
             let i: usize = r
                 .first()
-                .and_then(|s| s.parse().ok())
+                .and_then(|s| s.parse::<usize>().ok().filter(|i| i.to_string() == *s))
                 .filter(|&i| i < rows.len())
                 .ok_or_else(|| {
                     SweepError::Merge(format!(

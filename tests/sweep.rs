@@ -458,3 +458,72 @@ fn the_fingerprint_covers_the_gait_and_the_model() {
     assert_ne!(a, b, "a changed gait file changes the fingerprint");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `examples/slurm/`: `submit.sh` with a stand-in `sbatch` that runs the array tasks one after
+/// the other (with SLURM's variables) and then the dependent merge gives the unsharded table.
+#[test]
+fn the_slurm_example_gives_the_unsharded_table() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-slurm-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("bin")).unwrap();
+    let file = dir.join("small.toml");
+    std::fs::write(&file, small("")).unwrap();
+    // The stand-in: `--array=1-N script args` runs the script N times as tasks 1..N and prints
+    // a job id; `--dependency=afterok:ID script args` runs it once, after them.
+    let sbatch = dir.join("bin/sbatch");
+    std::fs::write(
+        &sbatch,
+        r#"#!/usr/bin/env bash
+set -euo pipefail
+array=""
+while [[ "$1" == --* ]]; do
+  case "$1" in --array=*) array=${1#--array=} ;; esac
+  shift
+done
+script=$1; shift
+if [ -n "$array" ]; then
+  n=${array#1-}
+  for i in $(seq 1 "$n"); do
+    SLURM_ARRAY_TASK_ID=$i SLURM_ARRAY_TASK_COUNT=$n SLURM_CPUS_PER_TASK=1 bash "$script" "$@" >&2
+  done
+else
+  bash "$script" "$@" >&2
+fi
+echo 4242
+"#,
+    )
+    .unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&sbatch, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let out = dir.join("out");
+    let path = format!(
+        "{}:{}",
+        dir.join("bin").display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let o = std::process::Command::new("bash")
+        .arg("examples/slurm/submit.sh")
+        .args([file.to_str().unwrap(), out.to_str().unwrap(), "3"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("PATH", path)
+        .env("HZD_NDOB", env!("CARGO_BIN_EXE_hzd-ndob"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for i in 1..=3 {
+        assert!(out.join(format!("runs.shard-{i}-of-3.csv")).exists());
+    }
+    let whole = dir.join("whole");
+    let o = common::run(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        whole.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read(out.join("runs.csv")).unwrap(),
+        std::fs::read(whole.join("runs.csv")).unwrap()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

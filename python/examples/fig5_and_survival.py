@@ -2,8 +2,8 @@
 
     python python/examples/fig5_and_survival.py [OUT_DIR]
 
-Runs the paper's NDOB push scenario with `hz.run` and plots, as the paper's Fig. 5, the joint
-angles, the torques and the disturbance with its estimate; then runs a push-magnitude ×
+Runs the paper's experiment with `hz.reproduce` and plots the paper's Fig. 5 (the norms of the
+torques, the output error and the disturbance estimate's error) from its CSV; then runs a push-magnitude ×
 hold-time sweep for the nominal controller and the NDOB on a local 2-worker Dask cluster and
 draws which runs walked to the end. Writes fig5.png and survival.png to OUT_DIR (default
 out/python-example). Needs matplotlib and dask[distributed].
@@ -18,35 +18,38 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
 import hzd_ndob as hz  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def fig5(out: Path) -> hz.Run:
-    r = hz.run(ROOT / "examples" / "scenarios" / "paper-ndob-push.toml")
-    ts = r.timeseries
-    joints = [c[2:] for c in ts.columns if c.startswith("q_")]
-    fig, ax = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
-    for j in joints:
-        ax[0].plot(ts["t"], ts[f"q_{j}"], label=j)
-    ax[0].set_ylabel("q (rad)")
-    for j in joints[1:]:
-        ax[1].plot(ts["t"], ts[f"u_{j}"], label=j)
-    ax[1].set_ylabel("u (N·m)")
-    for j in joints:
-        ax[2].plot(ts["t"], ts[f"d_{j}"], label=f"d {j}")
-        ax[2].plot(ts["t"], ts[f"dhat_{j}"], "--", label=f"d̂ {j}")
-    ax[2].set_ylabel("d, d̂ (N·m)")
+def fig5(out: Path) -> dict:
+    """The paper's Fig. 5 — ‖u‖, ‖y‖ and ‖e_d‖ of the NDOB run under the push — drawn with
+    matplotlib from the time series `hz.reproduce` writes (ndob_push.csv)."""
+    summary = hz.reproduce(out=out / "reproduce")
+    ts = pd.read_csv(out / "reproduce" / "ndob_push.csv")
+    norm = lambda prefix: np.sqrt((ts[[c for c in ts.columns if c.startswith(prefix)]] ** 2).sum(axis=1))
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    panels = [("u_", "‖u‖ (N·m)", "(a) motor torques"),
+              ("y_", "‖y‖ (rad)", "(b) output tracking error"),
+              ("ed_", "‖e_d‖ (N·m)", "(c) disturbance tracking error")]
+    for a, (prefix, label, title) in zip(ax, panels):
+        a.plot(ts["t"], norm(prefix), color="black", lw=0.8, label="NDOB, push")
+        a.axvspan(2.0, 7.0, color="orange", alpha=0.15, label="push")
+        a.set_ylabel(label)
+        a.set_title(title, fontsize=9)
+        a.legend(fontsize=7, loc="upper right")
     ax[2].set_xlabel("t (s)")
-    for a in ax:
-        a.axvspan(2.0, 7.0, color="orange", alpha=0.15)
-        a.legend(fontsize=7, ncol=3)
-    fig.suptitle(f"RABBIT, hybrid NDOB (ε = 0.1) under the paper's push: {r!r}", fontsize=9)
+    ndob = summary["runs"][2]
+    fig.suptitle(f"RABBIT, hybrid NDOB (ε = 0.1), the paper's push: {ndob['steps']} steps, "
+                 f"{'fell' if ndob['fell'] else 'walked on'}", fontsize=9)
     fig.tight_layout()
     fig.savefig(out / "fig5.png", dpi=120)
     plt.close(fig)
-    return r
+    return summary
 
 
 def survival(out: Path):
@@ -84,9 +87,10 @@ def survival(out: Path):
 def main():
     out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "out" / "python-example"
     out.mkdir(parents=True, exist_ok=True)
-    r = fig5(out)
+    summary = fig5(out)
     table = survival(out)
-    print(f"{r!r}; sweep: {len(table)} runs, {int((~table['fell']).sum())} walked; wrote {out}/fig5.png, survival.png")
+    fell = {r["name"]: r["fell"] for r in summary["runs"]}
+    print(f"reproduce: {fell}; sweep: {len(table)} runs, {int((~table['fell']).sum())} walked; wrote {out}/fig5.png, survival.png")
 
 
 if __name__ == "__main__":

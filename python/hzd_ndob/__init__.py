@@ -29,7 +29,7 @@ import pandas as pd
 from . import _core
 from ._core import Error
 
-__all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep"]
+__all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep", "reproduce"]
 
 # The arrays in `dynamics` and `impact` results.
 _ARRAYS = {"q", "qd", "M", "h", "G", "B", "com", "qd_post", "impulse", "q_plus", "qd_plus",
@@ -296,6 +296,57 @@ def run(path) -> Run:
     return Scenario.read(path).run()
 
 
+def reproduce(out="out/reproduce", gait: str = "rabbit", push: float = -10.0, eps: float = 0.1,
+              eps_c: float = 0.1, jump: str = "paper", integrator: str = "auto") -> Dict[str, Any]:
+    """The paper's experiment (Section VI), as `hzd-ndob reproduce` runs it: RABBIT on `gait`
+    (a built-in name or a gait file), the trapezoid hip push of `push` N (2→3 s, held to 6 s,
+    0 at 7 s), nominal and NDOB control (observer `eps`, controller `eps_c` s, the observer's
+    `jump` map: paper, continuous or force_reestimate; `integrator`: auto, dopri5 or ark548).
+
+    Writes into `out` what the CLI writes (the four runs' CSVs: nominal_no_push, nominal_push,
+    ndob_push, ndob_no_push and their _impacts; fig5 and fig6 as PNG and SVG; animation.html;
+    summary.json) and returns summary.json as a dict: `runs` (each run's statistics over the
+    push window), `identities` (the paper's jump identities on the NDOB runs), `jump_maps`,
+    `settings`, `nu2`, `compute_seconds`. Runs without the GIL."""
+    text = _core.reproduce(os.fspath(out), os.fspath(gait), float(push), float(eps),
+                           float(eps_c), str(jump), str(integrator))
+    return json.loads(text)
+
+
+class _Progress:
+    """A progress bar over `total` runs on stderr: tqdm's if it is installed, else one line."""
+
+    def __init__(self, total: int, what: str):
+        self.total, self.done, self.what = total, 0, what
+        try:
+            from tqdm.auto import tqdm
+            self.bar = tqdm(total=total, desc=what, unit="run")
+        except ImportError:
+            self.bar = None
+            self._draw()
+
+    def _draw(self):
+        import sys
+        width = 30
+        k = width * self.done // max(1, self.total)
+        sys.stderr.write(f"\r{self.what} [{'#' * k}{' ' * (width - k)}] {self.done}/{self.total} runs")
+        sys.stderr.flush()
+
+    def update(self, n: int):
+        self.done += n
+        if self.bar is not None:
+            self.bar.update(n)
+        else:
+            self._draw()
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+        else:
+            import sys
+            sys.stderr.write("\n")
+
+
 def _table(columns: List[str], rows: List[List[str]]) -> pd.DataFrame:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -321,22 +372,44 @@ class Sweep:
     def __len__(self) -> int:
         return self.runs
 
-    def run(self, client=None, shards: Optional[int] = None, threads: int = 0) -> pd.DataFrame:
+    def run(self, client=None, shards: Optional[int] = None, threads: int = 0,
+            progress: bool = False) -> pd.DataFrame:
         """The sweep's table — what `hzd-ndob sweep` writes as runs.csv — as a DataFrame, in run
         order. With a `dask.distributed.Client`, the runs are split into `shards` tasks (default:
         4 per worker) computed on its workers and gathered in order: the same table. Without,
-        on `threads` threads here (0: all cores)."""
+        on `threads` threads here (0: all cores). `progress=True` shows a bar on stderr (tqdm's
+        if installed) as shards (here: chunks of runs) finish; the table is the same."""
         if client is None:
-            rows = _core.sweep_rows(self.path, 0, self.runs, threads)
+            if not progress:
+                return _table(self.columns, _core.sweep_rows(self.path, 0, self.runs, threads))
+            chunks = max(1, min(self.runs, 50))
+            bounds = [self.runs * k // chunks for k in range(chunks + 1)]
+            bar, rows = _Progress(self.runs, os.path.basename(self.path)), []
+            try:
+                for a, b in zip(bounds[:-1], bounds[1:]):
+                    if b > a:
+                        rows.extend(_core.sweep_rows(self.path, a, b, threads))
+                        bar.update(b - a)
+            finally:
+                bar.close()
             return _table(self.columns, rows)
         if shards is None:
             workers = max(1, len(client.scheduler_info().get("workers", {})))
             shards = 4 * workers
         shards = max(1, min(shards, self.runs))
         bounds = [self.runs * k // shards for k in range(shards + 1)]
-        futures = [client.submit(_shard_rows, self.path, a, b, pure=False)
-                   for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+        spans = [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+        futures = [client.submit(_shard_rows, self.path, a, b, pure=False) for a, b in spans]
         try:
+            if progress:
+                from dask.distributed import as_completed
+                bar = _Progress(self.runs, os.path.basename(self.path))
+                size = {f.key: b - a for f, (a, b) in zip(futures, spans)}
+                try:
+                    for f in as_completed(futures):
+                        bar.update(size[f.key])
+                finally:
+                    bar.close()
             parts = client.gather(futures)
         except Exception as e:  # a worker failed: nothing half-merged is returned
             raise Error(f"the sweep {self.path} failed on a Dask worker: {e}") from e

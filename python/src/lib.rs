@@ -231,6 +231,44 @@ fn run_scenario_text(py: Python<'_>, text: &str, path: &str) -> PyResult<RunOutp
     .map_err(err)
 }
 
+/// `hzd-ndob reproduce`: the paper's experiment written into `out`; `summary.json` as text.
+#[pyfunction]
+#[pyo3(signature = (out, gait, push, eps, eps_c, jump, integrator))]
+#[allow(clippy::too_many_arguments)]
+fn reproduce(
+    py: Python<'_>,
+    out: &str,
+    gait: &str,
+    push: f64,
+    eps: f64,
+    eps_c: f64,
+    jump: &str,
+    integrator: &str,
+) -> PyResult<String> {
+    let jump: hzd_ndob::observer::JumpMap =
+        serde_json::from_value(serde_json::Value::String(jump.into()))
+            .map_err(|e| err(format!("jump: {e}")))?;
+    let integrator: hzd_ndob::sim::Integrator =
+        serde_json::from_value(serde_json::Value::String(integrator.into()))
+            .map_err(|e| err(format!("integrator: {e}")))?;
+    let settings = hzd_ndob::analysis::paper::PaperSettings {
+        gait: gait.to_string(),
+        push,
+        eps,
+        eps_c,
+        jump,
+        integrator,
+        ..Default::default()
+    };
+    let out = std::path::PathBuf::from(out);
+    py.allow_threads(|| -> Result<String, String> {
+        hzd_ndob::output::paper::reproduce(&out, &settings).map_err(|e| e.to_string())?;
+        let p = out.join("summary.json");
+        std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))
+    })
+    .map_err(err)
+}
+
 /// A sweep's header and its number of runs.
 #[pyfunction]
 fn sweep_plan(py: Python<'_>, path: &str) -> PyResult<(Vec<String>, usize)> {
@@ -281,7 +319,7 @@ fn gait_text(name: &str) -> PyResult<(String, String)> {
     if let Some(text) = hzd_ndob::gait::builtin::gait_text(name) {
         return Ok((
             text.to_string(),
-            format!("<built-in>/models/gaits/{name}.toml"),
+            hzd_ndob::gait::builtin::builtin_path(name),
         ));
     }
     let text = std::fs::read_to_string(name).map_err(|e| err(format!("{name}: {e}")))?;
@@ -407,6 +445,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Model>()?;
     m.add_class::<RunOutput>()?;
     m.add_function(wrap_pyfunction!(check_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(reproduce, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario_text, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_plan, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_rows, m)?)?;

@@ -190,3 +190,37 @@ def test_the_example_script_runs(tmp_path):
     assert (tmp_path / "fig5.png").stat().st_size > 10_000
     assert (tmp_path / "survival.png").stat().st_size > 10_000
     assert "64 runs" in o.stdout, o.stdout
+
+
+def test_reproduce_writes_what_the_cli_writes(tmp_path):
+    summary = hz.reproduce(out=tmp_path / "py")
+    cli("reproduce", "--out", tmp_path / "cli")
+    want = json.loads((tmp_path / "cli" / "summary.json").read_text())
+    for s in (summary, want):
+        s.pop("compute_seconds")
+    same(summary, want)
+    assert [r["name"] for r in summary["runs"]] == [
+        "nominal, no push", "nominal, push", "NDOB, push", "NDOB, no push"]
+    assert summary["runs"][1]["fell"] and not summary["runs"][2]["fell"]
+    for f in ["nominal_no_push", "nominal_push", "ndob_push", "ndob_no_push"]:
+        for suffix in [".csv", "_impacts.csv"]:
+            name = f + suffix
+            assert (tmp_path / "py" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
+    for name in ["fig5.png", "fig5.svg", "fig6.png", "fig6.svg", "animation.html"]:
+        assert (tmp_path / "py" / name).stat().st_size > 1000, name
+    with pytest.raises(hz.Error, match="jump: unknown variant `sideways`"):
+        hz.reproduce(out=tmp_path / "bad", jump="sideways")
+    with pytest.raises(hz.Error, match="eps -1 must be positive"):
+        hz.reproduce(out=tmp_path / "bad", eps=-1)
+    with pytest.raises(hz.Error, match="five-link RABBIT experiment.*three-link"):
+        hz.reproduce(out=tmp_path / "bad", gait="three-link")
+    assert not (tmp_path / "bad").exists()
+
+
+def test_a_sweep_with_a_progress_bar_gives_the_same_table(tmp_path, capsys):
+    path = small_sweep(tmp_path)
+    plain = hz.Sweep(path).run()
+    shown = hz.Sweep(path).run(progress=True)
+    assert shown.equals(plain)
+    err = capsys.readouterr().err
+    assert "14/14" in err, err

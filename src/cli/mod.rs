@@ -48,11 +48,7 @@ enum Command {
 
 /// A gait file by built-in name or path: the parsed file and the name to report.
 pub fn load_gait_file(name: &str) -> anyhow::Result<(hzd_ndob::gait::GaitFile, String)> {
-    if let Some(text) = hzd_ndob::gait::builtin::gait_text(name) {
-        let path = format!("<built-in>/models/gaits/{name}.toml");
-        return Ok((hzd_ndob::gait::GaitFile::parse(text, &path)?, path));
-    }
-    Ok((hzd_ndob::gait::GaitFile::read(name)?, name.to_string()))
+    Ok(hzd_ndob::gait::builtin::load(name, name)?)
 }
 
 /// Run the CLI; returns the process exit code.

@@ -2,14 +2,11 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use hzd_ndob::analysis::paper::{run_paper, PaperSettings};
-use hzd_ndob::model::AnyModel;
+use hzd_ndob::analysis::paper::PaperSettings;
 use hzd_ndob::observer::JumpMap;
-use hzd_ndob::output::animation::{frames, write_html};
-use hzd_ndob::output::plots::{write_figure, Panel, Series};
-use hzd_ndob::output::{write_impacts, write_json, write_timeseries};
+use hzd_ndob::output::paper::{reproduce, ReproduceError};
+use hzd_ndob::output::write_json;
 use hzd_ndob::sim::Integrator;
-use plotters::style::RGBColor;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -40,24 +37,8 @@ pub struct ReproduceArgs {
     integrator: Integrator,
 }
 
-const GREEN: RGBColor = RGBColor(0, 150, 60);
-const BLACK: RGBColor = RGBColor(0, 0, 0);
-const BLUE: RGBColor = RGBColor(30, 80, 200);
-
 pub fn run(a: ReproduceArgs) -> Result<i32> {
-    if !(a.eps.is_finite() && a.eps > 0.0) {
-        bail!("--eps {} must be positive", a.eps);
-    }
-    let (file, path) = super::load_gait_file(&a.gait)?;
-    let model_source = file.model_source(&path);
-    let AnyModel::N5(model) = AnyModel::load(&model_source)? else {
-        bail!(
-            "reproduce runs the paper's five-link RABBIT experiment; gait {path} is for '{}'",
-            file.gait.model
-        );
-    };
     let settings = PaperSettings {
-        model: model_source,
         gait: a.gait.clone(),
         push: a.push,
         eps: a.eps,
@@ -66,153 +47,25 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         integrator: a.integrator,
         ..PaperSettings::default()
     };
-    let t0 = std::time::Instant::now();
-    let (runs, ids, ndob) = run_paper::<5>(&settings)?;
-    let jumps = hzd_ndob::analysis::paper::compare_jump_maps::<5>(&settings)?;
-    let compute = t0.elapsed().as_secs_f64();
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let files = [
-        "nominal_no_push",
-        "nominal_push",
-        "ndob_push",
-        "ndob_no_push",
-    ];
-    for (run, f) in runs.iter().zip(files) {
-        write_timeseries(
-            &a.out.join(format!("{f}.csv")),
-            &model.joint_names,
-            &run.result,
-        )
-        .with_context(|| format!("writing {f}.csv"))?;
-        write_impacts(
-            &a.out.join(format!("{f}_impacts.csv")),
-            &model.joint_names,
-            &run.result,
-        )
-        .with_context(|| format!("writing {f}_impacts.csv"))?;
-    }
-    // The NDOB run with the push, animated (the arrows default to the hip, where it acts).
-    let anim = frames(
-        &model,
-        &runs[2].result,
-        None,
-        true,
-        30.0,
-        "Section VI: RABBIT, NDOB (ε = 0.1), the paper's push at the hip",
+    let rep = reproduce(&a.out, &settings).map_err(|e| match e {
+        ReproduceError::Eps(v) => anyhow::anyhow!("--eps {v} must be positive"),
+        e => e.into(),
+    })?;
+    let (path, ids, jumps, compute) = (
+        &rep.gait_path,
+        &rep.identities,
+        &rep.jump_maps,
+        rep.compute_seconds,
     );
-    write_html(&a.out.join("animation.html"), &anim).context("writing animation.html")?;
-    let summary = json!({
-        "model": model.name,
-        "gait": path,
-        "settings": settings,
-        "nu2": ndob.nu2,
-        "runs": runs.iter().map(|r| &r.stats).collect::<Vec<_>>(),
-        "identities": ids,
-        "jump_maps": jumps,
-        "compute_seconds": compute,
-    });
-    write_json(&a.out.join("summary.json"), &summary).context("writing summary.json")?;
-
-    // Fig. 5: the NDOB run with the push.
-    let r = &runs[2].result;
-    let series = |f: &dyn Fn(&hzd_ndob::sim::Sample<5>) -> f64, label: &str, color| Series {
-        label: label.to_string(),
-        color,
-        points: r.samples.iter().map(|s| (s.t, f(s))).collect(),
-    };
-    let panel = |title: &str, y: &str, s: Series| Panel {
-        title: title.into(),
-        x_label: "t (s)".into(),
-        y_label: y.into(),
-        series: vec![s],
-        shade: Some((2.0, 7.0)),
-        marks: Vec::new(),
-    };
-    let fig5 = [
-        panel(
-            "(a) motor torques",
-            "‖u‖ (N·m)",
-            series(&|s| s.u.norm(), "NDOB, push", BLACK),
-        ),
-        panel(
-            "(b) output tracking error",
-            "‖y‖ (rad)",
-            series(&|s| s.y.norm(), "NDOB, push", BLACK),
-        ),
-        panel(
-            "(c) disturbance tracking error",
-            "‖e_d‖",
-            series(&|s| (s.dhat - s.d).norm(), "NDOB, push", BLACK),
-        ),
-    ];
-    write_figure(&a.out.join("fig5"), &fig5, (3, 1), (900, 1000))
-        .map_err(|e| anyhow::anyhow!(e))?;
-    // Fig. 6: projected phase portraits θ vs θ̇.
-    // Curves break at impacts (the jump is not a trajectory).
-    let phase = |i: usize, label: &str, color| {
-        let mut points = Vec::new();
-        let mut step = 0;
-        for s in &runs[i].result.samples {
-            if s.step != step {
-                points.push((f64::NAN, f64::NAN));
-                step = s.step;
-            }
-            points.push((s.theta, s.theta_dot));
-        }
-        Series {
-            label: label.to_string(),
-            color,
-            points,
-        }
-    };
-    let fall_mark = |i: usize| -> Vec<(f64, f64, String)> {
-        let r = &runs[i].result;
-        match (r.fall_time, r.samples.last()) {
-            (Some(t), Some(s)) => vec![(
-                s.theta,
-                s.theta_dot,
-                format!("   stops walking at {t:.2} s"),
-            )],
-            _ => Vec::new(),
-        }
-    };
-    let fig6 = [
-        Panel {
-            title: "(a) nominal, no push vs NDOB, push".into(),
-            x_label: "θ (rad)".into(),
-            y_label: "θ̇ (rad/s)".into(),
-            series: vec![
-                phase(2, "NDOB, push", BLACK),
-                phase(0, "nominal, no push", GREEN),
-            ],
-            shade: None,
-            marks: fall_mark(2),
-        },
-        Panel {
-            title: "(b) nominal, no push vs nominal, push".into(),
-            x_label: "θ (rad)".into(),
-            y_label: "θ̇ (rad/s)".into(),
-            series: vec![
-                phase(1, "nominal, push", BLUE),
-                phase(0, "nominal, no push", GREEN),
-            ],
-            shade: None,
-            marks: fall_mark(1),
-        },
-    ];
-    write_figure(&a.out.join("fig6"), &fig6, (1, 2), (1400, 600))
-        .map_err(|e| anyhow::anyhow!(e))?;
-
     println!(
         "RABBIT, gait {path}, push {} N at the hip (2→3 s ramp, held to 6 s, 0 at 7 s), ε = {}, ε_c = {} s, ν2 = {:.2}",
-        a.push, a.eps, a.eps_c, ndob.nu2
+        a.push, a.eps, a.eps_c, rep.nu2
     );
     println!(
         "{:<18} {:>6} {:>9} {:>6} {:>9} {:>9} {:>10} {:>10} {:>11}",
         "run", "fell", "fall t s", "steps", "dist m", "v m/s", "peak‖u‖", "RMS‖y‖", "RMS‖e_d‖ push"
     );
-    for r in &runs {
-        let s = &r.stats;
+    for s in &rep.runs {
         println!(
             "{:<18} {:>6} {:>9} {:>6} {:>9.3} {:>9.4} {:>10.2} {:>10.2e} {:>11.3}",
             s.name,
@@ -229,9 +82,9 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
             s.rms_ed_during_push
         );
     }
-    for r in &runs {
-        if let Some(why) = &r.stats.run.fall_reason {
-            println!("  {}: {why}", r.stats.name);
+    for s in &rep.runs {
+        if let Some(why) = &s.run.fall_reason {
+            println!("  {}: {why}", s.name);
         }
     }
     println!(
@@ -239,7 +92,7 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         ids.dhat_jump, ids.ed_jump, ids.output_error_dynamics
     );
     println!("jump maps (NDOB, push): ‖e_d‖ just after impacts during the push, RMS over the 50 ms after them");
-    for j in &jumps {
+    for j in jumps {
         let stats = match (j.max_ed_at_impact, j.rms_ed_after_impacts) {
             (Some(m), Some(r)) => format!("max {m:>8.3}  RMS {r:>8.3}"),
             _ => format!("{:<27}", "no impact during the push"),

@@ -18,3 +18,21 @@ pub const GAITS: &[(&str, &str)] = &[
 pub fn gait_text(name: &str) -> Option<&'static str> {
     GAITS.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
 }
+
+/// The name a shipped gait is reported by (`<built-in>/models/gaits/{name}.toml`).
+pub fn builtin_path(name: &str) -> String {
+    format!("<built-in>/models/gaits/{name}.toml")
+}
+
+/// A gait by shipped name or file path (`path` is the file to read when `name` is not a
+/// shipped gait; callers pass `name` itself, or `name` resolved against a scenario's folder):
+/// the parsed file and the path to report.
+pub fn load(name: &str, path: &str) -> Result<(super::GaitFile, String), super::GaitError> {
+    match gait_text(name) {
+        Some(text) => {
+            let p = builtin_path(name);
+            Ok((super::GaitFile::parse(text, &p)?, p))
+        }
+        None => Ok((super::GaitFile::read(path)?, path.to_string())),
+    }
+}

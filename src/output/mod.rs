@@ -1,6 +1,7 @@
 //! Writing results: CSV time series and impact logs, JSON summaries.
 
 pub mod animation;
+pub mod paper;
 pub mod plots;
 pub mod report;
 

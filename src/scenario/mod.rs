@@ -958,19 +958,8 @@ impl Scenario {
     /// The gait file the scenario names, and its path.
     fn gait_file(&self) -> Result<(GaitFile, String), ScenarioError> {
         let name = &self.file.gait.file;
-        let (file, path) = match crate::gait::builtin::gait_text(name) {
-            Some(text) => {
-                let path = format!("<built-in>/models/gaits/{name}.toml");
-                (GaitFile::parse(text, &path), path)
-            }
-            None => {
-                let p = self.resolve(name, false);
-                (GaitFile::read(&p), p)
-            }
-        };
-        let file =
-            file.map_err(|e| self.error(&[Seg::Key("gait"), Seg::Key("file")], e.to_string()))?;
-        Ok((file, path))
+        crate::gait::builtin::load(name, &self.resolve(name, false))
+            .map_err(|e| self.error(&[Seg::Key("gait"), Seg::Key("file")], e.to_string()))
     }
 
     fn gait<const N: usize>(&self, m: &Model<N>) -> Result<(Gait<N>, String), ScenarioError> {

@@ -174,9 +174,84 @@ pub fn mul_leading_rows<const N: usize>(a: &MatN<N>, b: &MatN<N>) -> MatN<N> {
     out
 }
 
+/// The eigen-decomposition `A = V diag(λ) Vᵀ` of a symmetric matrix by the cyclic Jacobi
+/// method (Golub & Van Loan, *Matrix Computations*, 4th ed., §8.5.3): sweeps of plane rotations
+/// until the off-diagonal part is below `1e-15 ‖A‖_F` (quadratic convergence: 5–8 sweeps for
+/// 5×5). Eigenvalues unsorted, eigenvectors the columns of `V`. Allocation-free.
+pub fn symmetric_eigen<const N: usize>(a: &MatN<N>) -> (VecN<N>, MatN<N>) {
+    let mut a = *a;
+    let mut v = MatN::<N>::identity();
+    let scale = a.norm();
+    for _sweep in 0..50 {
+        let mut off = 0.0;
+        for p in 0..N {
+            for q in p + 1..N {
+                off += a[(p, q)] * a[(p, q)];
+            }
+        }
+        if off.sqrt() <= 1e-15 * scale {
+            break;
+        }
+        for p in 0..N {
+            for q in p + 1..N {
+                let apq = a[(p, q)];
+                if apq == 0.0 {
+                    continue;
+                }
+                // The rotation that zeroes a_pq (G&VL Algorithm 8.5.1, sym.schur2).
+                let tau = (a[(q, q)] - a[(p, p)]) / (2.0 * apq);
+                let t = tau.signum() / (tau.abs() + (1.0 + tau * tau).sqrt());
+                let c = 1.0 / (1.0 + t * t).sqrt();
+                let s = t * c;
+                for k in 0..N {
+                    let (akp, akq) = (a[(k, p)], a[(k, q)]);
+                    a[(k, p)] = c * akp - s * akq;
+                    a[(k, q)] = s * akp + c * akq;
+                }
+                for k in 0..N {
+                    let (apk, aqk) = (a[(p, k)], a[(q, k)]);
+                    a[(p, k)] = c * apk - s * aqk;
+                    a[(q, k)] = s * apk + c * aqk;
+                }
+                for k in 0..N {
+                    let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
+                    v[(k, p)] = c * vkp - s * vkq;
+                    v[(k, q)] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+    (VecN::<N>::from_fn(|i, _| a[(i, i)]), v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn symmetric_eigen_reconstructs_the_matrix_with_orthonormal_vectors() {
+        // A fixed, fully coupled symmetric matrix with a wide spread of eigenvalues, and one with
+        // a repeated eigenvalue.
+        let b = MatN::<5>::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 / 11.0 - 0.4);
+        let a = b * b.transpose()
+            + MatN::<5>::from_diagonal(&VecN::<5>::new(1e-3, 0.1, 1.0, 10.0, 100.0));
+        for m in [
+            a,
+            MatN::<5>::identity() * 2.0 + MatN::<5>::from_element(1.0),
+        ] {
+            let (l, v) = symmetric_eigen(&m);
+            let back = v * MatN::<5>::from_diagonal(&l) * v.transpose();
+            assert!(
+                (back - m).amax() < 1e-12 * m.amax(),
+                "{}",
+                (back - m).amax()
+            );
+            assert!((v.transpose() * v - MatN::<5>::identity()).amax() < 1e-13);
+            // The same eigenvalues as the characteristic's: trace and determinant.
+            assert!((l.sum() - m.trace()).abs() < 1e-12 * m.trace());
+            assert!((l.iter().product::<f64>() / m.determinant() - 1.0).abs() < 1e-9);
+        }
+    }
 
     #[test]
     fn leading_rows_product_is_the_product_without_its_last_row() {

@@ -5,11 +5,14 @@
 //!
 //! [`Ndob`] holds the settings and the formulas; [`Observer`] is the component a simulation
 //! runs: its state, its flow (with the stiff part an implicit integrator treats implicitly) and
-//! its jump at an impact, whose maps live in [`jump`].
+//! its jump at an impact, whose maps live in [`jump`]. On a controller clock the observer is
+//! [`DiscreteObserver`], (16)–(17) discretised over a sample period ([`discrete`]).
 
+pub mod discrete;
 mod flow;
 pub mod jump;
 
+pub use discrete::{DiscreteObserver, Discretization};
 pub use flow::Observer;
 pub use jump::{ImpactContext, JumpMap};
 

@@ -125,6 +125,7 @@ fn ndob_push_run(bencher: divan::Bencher, integrator: hzd_ndob::sim::Integrator)
         disturbances: vec![
             Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap(),
         ],
+        clock: None,
     };
     let s = SimSettings {
         duration: 15.0,

@@ -28,6 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             noise: None,
             compensation,
             disturbances: vec![push.clone()],
+            clock: None,
         };
         cfg.validate()?;
         let settings = SimSettings {

@@ -280,6 +280,7 @@ fn force_reestimation_uses_the_controllers_model_of_the_point() {
             Profile::paper_push(-4.0),
         )
         .unwrap()],
+        clock: None,
     };
     let r = run(&s, &cfg, 8.0);
     assert!(!r.fell, "{:?}", r.fall_reason);
@@ -323,6 +324,7 @@ fn with_noise_the_jump_keeps_the_measured_estimate_continuous() {
         noise: Some(noise),
         compensation: Compensation::Ndob(s.ndob),
         disturbances: vec![],
+        clock: None,
     };
     cfg.validate().unwrap();
     let settings = SimSettings {
@@ -370,6 +372,7 @@ fn the_model_predicted_jump_shows_the_impact_map_error() {
         noise: None,
         compensation: Compensation::Ndob(Ndob::new(0.1, s.ndob.nu2, jump).unwrap()),
         disturbances: vec![],
+        clock: None,
     };
     let exact = run(&s, &with(JumpMap::Paper, None), 3.0);
     let predicted = run(&s, &with(JumpMap::PaperPredicted, None), 3.0);

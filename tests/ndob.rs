@@ -122,6 +122,7 @@ fn swing_phase_estimate_dynamics() {
         noise: None,
         compensation: Compensation::Ndob(o),
         disturbances: vec![push.clone()],
+        clock: None,
     };
     let ctrl = Controller::from_time_constant(0.1).unwrap();
     let s = SimSettings {
@@ -194,6 +195,7 @@ fn invalid_observer_settings_are_refused() {
         noise: None,
         compensation: Compensation::Ndob(Ndob::new(0.1, 30.0, JumpMap::Paper).unwrap()),
         disturbances: vec![step],
+        clock: None,
     };
     let e = cfg.validate().unwrap_err();
     assert!(
@@ -241,6 +243,7 @@ fn sustained_push_limit_of_the_zero_dynamics_holds_in_simulation() {
             noise: None,
             compensation: Compensation::Ndob(o),
             disturbances: vec![push],
+            clock: None,
         };
         let s = SimSettings {
             duration: 30.0,
@@ -297,6 +300,7 @@ fn constant_actuated_disturbance_is_rejected_completely() {
             noise: None,
             compensation: comp,
             disturbances: vec![d.clone()],
+            clock: None,
         };
         simulate_loop(
             &m,
@@ -451,6 +455,7 @@ fn ark_and_dopri5_agree_on_the_pushed_ndob_run() {
         disturbances: vec![
             Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap(),
         ],
+        clock: None,
     };
     let (q0, qd0) = zd.orbit_start();
     let run_weighted = |integrator, observer_error_weight| {
@@ -532,6 +537,7 @@ fn the_estimate_starts_at_zero_under_a_disturbance_present_at_t0() {
             },
             onset: Onset::Time,
         }],
+        clock: None,
     };
     let s = SimSettings {
         duration: 0.05,
@@ -574,6 +580,7 @@ fn disturbances_add_up() {
             noise: None,
             compensation: Compensation::Ndob(o),
             disturbances: dists,
+            clock: None,
         };
         cfg.validate().unwrap();
         simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time)
@@ -641,6 +648,7 @@ fn phase_timed_pushes_start_at_their_step_and_phase() {
                 phase: 0.5,
             }),
         ],
+        clock: None,
     };
     cfg.validate().unwrap();
     let s = SimSettings {
@@ -690,6 +698,7 @@ fn phase_timed_pushes_start_at_their_step_and_phase() {
     let step = |phase| LoopConfig::<5> {
         plant: None,
         noise: None,
+        clock: None,
         compensation: Compensation::Ndob(o),
         disturbances: vec![Disturbance::Force {
             frame: hip,
@@ -787,6 +796,7 @@ fn output_error_dynamics_hold_for_a_phase_timed_push_on_a_swapped_leg() {
                 phase: 0.3,
             },
         }],
+        clock: None,
     };
     cfg.validate().unwrap();
     let s = SimSettings {

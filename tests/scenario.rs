@@ -333,12 +333,14 @@ fn the_integer_fields_take_whole_numbers_only() {
         INTEGER_FIELDS,
         &[
             &["disturbance", "onset", "step"][..],
-            &["noise", "seed"][..]
+            &["noise", "seed"][..],
+            &["controller", "delay"][..]
         ]
     );
     for (name, from, to) in [
         ("mid-stance-kicks", "step = 4", "step = 4.5"),
         ("sensor-noise", "seed = 7", "seed = 7.5"),
+        ("sampled-1khz", "delay = 1 ", "delay = 1.5 "),
     ] {
         let base = example(name);
         assert!(Scenario::parse(&base, "s.toml").is_ok(), "{name}");

@@ -41,6 +41,9 @@ pub enum DisturbanceError {
     #[error("sensor noise: {0}")]
     /// Invalid sensor-noise settings, in words.
     Noise(String),
+    #[error("controller clock: {0}")]
+    /// Invalid controller-clock settings, in words.
+    Clock(String),
 }
 
 /// When a disturbance's profile clock starts.

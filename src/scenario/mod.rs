@@ -31,13 +31,13 @@ use crate::model::{
     forward_kinematics, frame_below_ground, swing_foot, AnyModel, Data, LinkScale, Model,
     Touchdown, VecN,
 };
-use crate::observer::{nu2_over_gait, JumpMap, Ndob};
+use crate::observer::{nu2_over_gait, Discretization, JumpMap, Ndob};
 use crate::sim::noise::SensorNoise;
 use crate::sim::ode::Tolerances;
 use crate::sim::RunStats;
 use crate::sim::{
-    simulate_loop, Compensation, Integrator, LoopConfig, SimResult, SimSettings,
-    OBSERVER_ERROR_WEIGHT,
+    simulate_loop, Compensation, ControllerClock, ImpactDetection, Integrator, LoopConfig,
+    SimResult, SimSettings, OBSERVER_ERROR_WEIGHT,
 };
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -150,6 +150,18 @@ pub struct ControllerSection {
     pub eps_c: f64,
     /// Clamp torques to the model's limits.
     pub saturate: bool,
+    /// A controller clock, Hz: the controller and the observer run at its samples with the
+    /// torque held between them (absent: continuous control).
+    pub rate: Option<f64>,
+    /// Samples between a measurement and its torque being applied (with `rate`).
+    pub delay: usize,
+    /// Encoder resolution of the measured joint angles, rad (with `rate`).
+    pub quantization: Option<f64>,
+    /// How the controller learns of an impact: `"next_sample"` (default) or `"contact_switch"`
+    /// (with `rate`).
+    pub impact: Option<ImpactDetection>,
+    /// Time constant of a first-order motor lag, s (with `rate`).
+    pub motor_lag: Option<f64>,
 }
 
 impl Default for ControllerSection {
@@ -157,9 +169,17 @@ impl Default for ControllerSection {
         ControllerSection {
             eps_c: 0.1,
             saturate: false,
+            rate: None,
+            delay: 0,
+            quantization: None,
+            impact: None,
+            motor_lag: None,
         }
     }
 }
+
+/// The most controller samples a run may take (`controller.rate × duration`).
+pub const MAX_CONTROLLER_SAMPLES: f64 = 2e7;
 
 /// Which compensation runs beside the nominal controller.
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Default)]
@@ -186,6 +206,9 @@ pub struct ObserverSection {
     pub eps: f64,
     /// Only for `kind = "hybrid"` (default: the paper's map).
     pub jump: Option<JumpMap>,
+    /// With a controller clock (`controller.rate`): `"exact"` (default), `"euler"` or
+    /// `"backward_euler"`.
+    pub discretization: Option<Discretization>,
 }
 
 impl Default for ObserverSection {
@@ -194,6 +217,7 @@ impl Default for ObserverSection {
             kind: ObserverKind::None,
             eps: 0.1,
             jump: None,
+            discretization: None,
         }
     }
 }
@@ -211,7 +235,11 @@ pub enum DisturbanceKind {
 /// The scenario fields that take whole numbers, as key paths without list indices (every other
 /// numeric field is a float): `disturbance[i].onset.step` and `noise.seed`. Sweeps use it to
 /// set them with whole numbers from a range.
-pub const INTEGER_FIELDS: &[&[&str]] = &[&["disturbance", "onset", "step"], &["noise", "seed"]];
+pub const INTEGER_FIELDS: &[&[&str]] = &[
+    &["disturbance", "onset", "step"],
+    &["noise", "seed"],
+    &["controller", "delay"],
+];
 
 /// `onset = { step = k, phase = s }`: the profile's times count from step k's phase s.
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
@@ -716,6 +744,92 @@ impl Scenario {
         }
     }
 
+    /// The controller clock's settings: in range, and only with `controller.rate`.
+    fn check_clock(&self) -> Result<(), ScenarioError> {
+        use Seg::*;
+        let f = &self.file;
+        let c = &f.controller;
+        let Some(rate) = c.rate else {
+            let given = [
+                ("delay", c.delay != 0),
+                ("quantization", c.quantization.is_some()),
+                ("impact", c.impact.is_some()),
+                ("motor_lag", c.motor_lag.is_some()),
+            ];
+            if let Some((k, _)) = given.iter().find(|(_, g)| *g) {
+                return Err(self.error(
+                    &[Key("controller"), Key(k)],
+                    "is a setting of a controller clock: give controller.rate (Hz) too",
+                ));
+            }
+            if f.observer.discretization.is_some() {
+                return Err(self.error(
+                    &[Key("observer"), Key("discretization")],
+                    "discretises the observer on a controller clock: give controller.rate (Hz) too",
+                ));
+            }
+            return Ok(());
+        };
+        let at = |k: &'static str| [Key("controller"), Key(k)];
+        if !(rate.is_finite() && rate > 0.0) {
+            return Err(self.error(
+                &at("rate"),
+                format!(
+                    "{rate} is not allowed: the controller rate must be a positive number of Hz"
+                ),
+            ));
+        }
+        if rate * f.duration > MAX_CONTROLLER_SAMPLES {
+            return Err(self.error(
+                &at("rate"),
+                format!(
+                    "{rate} Hz over {} s is {:.3e} controller samples, more than {MAX_CONTROLLER_SAMPLES:e}: lower the rate or the duration",
+                    f.duration,
+                    rate * f.duration
+                ),
+            ));
+        }
+        if c.delay > crate::sim::config::MAX_DELAY {
+            return Err(self.error(
+                &at("delay"),
+                format!(
+                    "{} samples is more than {}",
+                    c.delay,
+                    crate::sim::config::MAX_DELAY
+                ),
+            ));
+        }
+        for (k, v, what) in [
+            (
+                "quantization",
+                c.quantization,
+                "the encoder resolution (rad)",
+            ),
+            ("motor_lag", c.motor_lag, "the motor time constant (s)"),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(self.error(
+                        &at(k),
+                        format!("{v} is not allowed: {what} must be a positive number"),
+                    ));
+                }
+            }
+        }
+        if f.observer.discretization.is_some()
+            && !matches!(
+                f.observer.kind,
+                ObserverKind::Standard | ObserverKind::Hybrid
+            )
+        {
+            return Err(self.error(
+                &[Key("observer"), Key("discretization")],
+                "is for an observer: kind = \"hybrid\" or \"standard\"",
+            ));
+        }
+        Ok(())
+    }
+
     /// Range checks that need no model.
     fn check_values(&self) -> Result<(), ScenarioError> {
         use Seg::*;
@@ -743,6 +857,7 @@ impl Scenario {
                 "the observer's ε",
             )?;
         }
+        self.check_clock()?;
         if f.observer.jump.is_some() && f.observer.kind != ObserverKind::Hybrid {
             return Err(self.error(
                 &[Key("observer"), Key("jump")],
@@ -1148,11 +1263,21 @@ impl Scenario {
                 Some(nz)
             }
         };
+        let c = &f.controller;
+        let clock = c.rate.map(|rate| ControllerClock {
+            rate,
+            delay: c.delay,
+            quantization: c.quantization,
+            impact: c.impact.unwrap_or_default(),
+            discretization: f.observer.discretization.unwrap_or_default(),
+            motor_lag: c.motor_lag,
+        });
         let cfg = LoopConfig {
             compensation,
             disturbances,
             plant,
             noise,
+            clock,
         };
         if let Err(e) = cfg.validate() {
             let at = if f.disturbances.is_empty() {

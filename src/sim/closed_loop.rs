@@ -4,6 +4,7 @@
 
 use super::config::{Compensation, LoopConfig};
 use super::ode::Tolerances;
+use super::sampled::Digital;
 use super::stepper::SplitSystem;
 use crate::control::{
     unsaturated_after_dynamics, unsaturated_into, ControlError, ControlTerms, Controller,
@@ -104,6 +105,9 @@ pub(crate) struct ClosedLoop<'a, const N: usize> {
     pub cfg: &'a LoopConfig<N>,
     pub dist: Disturbances<'a, N>,
     pub observer: Option<Observer<N>>,
+    /// The controller and observer on a clock ([`LoopConfig::clock`]); the continuous
+    /// observer is then absent, the torque held between samples.
+    pub digital: Option<Digital<N>>,
 }
 
 impl<'a, const N: usize> ClosedLoop<'a, N> {
@@ -117,8 +121,11 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
         dist: Disturbances<'a, N>,
         observer_weight: f64,
     ) -> Self {
+        let digital = cfg
+            .clock
+            .map(|c| Digital::new(c, cfg.compensation, model, &cfg.disturbances));
         let observer = match cfg.compensation {
-            Compensation::Ndob(o) => {
+            Compensation::Ndob(o) if digital.is_none() => {
                 Some(Observer::new(o, observer_weight, model, &cfg.disturbances))
             }
             _ => None,
@@ -130,6 +137,7 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
             cfg,
             dist,
             observer,
+            digital,
         }
     }
 
@@ -165,6 +173,9 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
         prepared: Option<&Prepared<N>>,
         out: &mut LoopEval<N>,
     ) -> Result<(), LoopError> {
+        if let Some(dg) = &self.digital {
+            return self.eval_held(dg, data, t, q, qd, out);
+        }
         let (ctrl, model, gait, cfg) = (self.ctrl, self.model, self.gait, self.cfg);
         // What the controller and the observer see: the state, or the state plus sensor noise
         // (sampled once per stage: an implicit stage's solve already did).
@@ -224,6 +235,35 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
         out.u = u;
         out.d = d;
         out.dhat = dhat;
+        Ok(())
+    }
+}
+
+impl<const N: usize> ClosedLoop<'_, N> {
+    /// The plant under the held torque of a digital controller: `q̈ = M⁻¹(B τ(t) + d − h)` at
+    /// the true state, with the outputs there (for the record) and the controller's estimate.
+    #[inline(always)]
+    fn eval_held(
+        &self,
+        dg: &Digital<N>,
+        data: &mut Data<N>,
+        t: f64,
+        q: &VecN<N>,
+        qd: &VecN<N>,
+        out: &mut LoopEval<N>,
+    ) -> Result<(), LoopError> {
+        let plant = self.plant();
+        mass_and_nonlinear_effects(plant, data, q, qd);
+        let d = self.dist.total(plant, data, t);
+        let u = dg.held.torque(t);
+        let rhs = ControlTerms::<N>::actuate(&u) + d - data.h;
+        out.qdd = spd_solve(&data.m, &rhs).map_err(LoopError::Plant)?;
+        self.gait.outputs_into(q, qd, &mut out.terms.outputs);
+        out.zdot = VecN::<N>::zeros();
+        out.dhat_dot = VecN::<N>::zeros();
+        out.u = u;
+        out.d = d;
+        out.dhat = dg.dhat;
         Ok(())
     }
 }

@@ -33,6 +33,83 @@ pub struct LoopConfig<const N: usize> {
     pub plant: Option<Model<N>>,
     /// Noise on the measured `q`, `q̇` that the controller and observer see.
     pub noise: Option<SensorNoise<N>>,
+    /// A controller clock: the controller and the observer run at its samples, the torque held
+    /// between them (`None`: continuous control, the paper's).
+    pub clock: Option<ControllerClock>,
+}
+
+/// How the controller learns of an impact on a controller clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImpactDetection {
+    /// At its first sample after the impact (a contact sensor polled at the controller's rate).
+    #[default]
+    NextSample,
+    /// At the impact itself: a contact switch triggers an extra sample there.
+    ContactSwitch,
+}
+
+/// The most samples a delay may hold.
+pub const MAX_DELAY: usize = 100;
+
+/// A controller clock (sampled-data control): the controller and the observer read the
+/// (noisy, quantised) state at `t_k = k / rate`, the torque they compute is applied `delay`
+/// samples later and held until the next one (zero-order hold), through an optional
+/// first-order motor lag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerClock {
+    /// Samples per second, Hz.
+    pub rate: f64,
+    /// Samples between a measurement and the torque computed from it being applied (0: at once).
+    pub delay: usize,
+    /// Encoder resolution of the joint angles, rad: measured `q = res · round(q / res)`.
+    pub quantization: Option<f64>,
+    /// How the controller learns of an impact.
+    pub impact: ImpactDetection,
+    /// The observer's discretisation.
+    pub discretization: crate::observer::Discretization,
+    /// Time constant of a first-order motor lag `T τ̇ = u − τ`, s (`None`: the torque is the
+    /// command).
+    pub motor_lag: Option<f64>,
+}
+
+impl ControllerClock {
+    /// The period `1 / rate`, s.
+    pub fn period(&self) -> f64 {
+        1.0 / self.rate
+    }
+
+    /// Check the settings: a positive rate, a delay of at most [`MAX_DELAY`] samples, a positive
+    /// resolution and lag.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.rate.is_finite() && self.rate > 0.0) {
+            return Err(format!(
+                "the controller rate {} Hz must be a positive number",
+                self.rate
+            ));
+        }
+        if self.delay > MAX_DELAY {
+            return Err(format!(
+                "a delay of {} samples is more than {MAX_DELAY}",
+                self.delay
+            ));
+        }
+        if let Some(r) = self.quantization {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(format!(
+                    "the encoder resolution {r} rad must be a positive number"
+                ));
+            }
+        }
+        if let Some(t) = self.motor_lag {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(format!(
+                    "the motor time constant {t} s must be a positive number"
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl<const N: usize> LoopConfig<N> {
@@ -43,6 +120,7 @@ impl<const N: usize> LoopConfig<N> {
             disturbances: disturbance.into_iter().collect(),
             plant: None,
             noise: None,
+            clock: None,
         }
     }
 
@@ -92,6 +170,9 @@ impl<const N: usize> LoopConfig<N> {
             n.validate()
                 .map_err(|e| DisturbanceError::Noise(e.to_string()))?;
         }
+        if let Some(c) = &self.clock {
+            c.validate().map_err(DisturbanceError::Clock)?;
+        }
         Ok(())
     }
 
@@ -108,6 +189,7 @@ impl<const N: usize> Default for LoopConfig<N> {
             disturbances: Vec::new(),
             plant: None,
             noise: None,
+            clock: None,
         }
     }
 }

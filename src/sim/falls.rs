@@ -105,6 +105,16 @@ pub enum Fall {
         /// Why, in words.
         reason: String,
     },
+    /// On a controller clock, the observer's estimate diverged (its norm beyond `bound`, or
+    /// its update failed): the discretisation is unstable at this rate.
+    ObserverUnstable {
+        /// ‖d̂‖ at the sample (NaN if the update failed).
+        norm: f64,
+        /// The bound, 100 × total weight × standing hip height, N·m.
+        bound: f64,
+        /// Why the update failed, if it did.
+        reason: Option<String>,
+    },
     /// The plant's impact map failed.
     ImpactMap {
         /// Why, in words.
@@ -133,6 +143,7 @@ impl Fall {
             Fall::InvalidImpact { .. } => "invalid_impact",
             Fall::Controller { .. } => "controller",
             Fall::ObserverImpact { .. } => "observer_impact",
+            Fall::ObserverUnstable { .. } => "observer_unstable",
             Fall::ImpactMap { .. } => "impact_map",
             Fall::Numerical { .. } => "numerical",
         }
@@ -197,6 +208,13 @@ impl fmt::Display for Fall {
                 f,
                 "the observer's impact map failed at impact {step}: {reason}"
             ),
+            Fall::ObserverUnstable { norm, bound, reason } => match reason {
+                Some(r) => write!(f, "observer unstable: its update failed ({r})"),
+                None => write!(
+                    f,
+                    "observer unstable: ‖d̂‖ = {norm:.3e} N·m exceeds {bound:.3e} N·m (the discretisation is unstable at this controller rate)"
+                ),
+            },
             Fall::ImpactMap { reason } => {
                 write!(f, "numerical failure in the impact map: {reason}")
             }

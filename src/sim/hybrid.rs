@@ -85,6 +85,13 @@ fn run<S: Stepper, const N: usize>(
     let mut fall: Option<(f64, Fall)> = None;
     let mut buf = vec![0.0; x.len()];
     let mut t = 0.0;
+    // A digital controller takes its first sample at the start.
+    if sys.lp.digital.is_some() {
+        let qd0 = VecN::<N>::from_column_slice(&x[N..2 * N]);
+        if let Err(f) = sys.lp.sample(&mut sys.data, 0.0, &q0, &qd0, true) {
+            fall = Some((0.0, f));
+        }
+    }
     while t < settings.duration && fall.is_none() {
         // The flow, to the next event. No step crosses a corner of a disturbance profile or a
         // sensor-noise sample (where the measurement's slope changes).
@@ -92,6 +99,12 @@ fn run<S: Stepper, const N: usize>(
         let t_stop = (sys.lp.cfg.noise.as_ref())
             .map_or(settings.duration, |n| n.next_sample_after(t))
             .min(sys.lp.dist.next_breakpoint(t).unwrap_or(f64::INFINITY))
+            .min(
+                sys.lp
+                    .digital
+                    .as_ref()
+                    .map_or(f64::INFINITY, |d| d.next_sample()),
+            )
             .min(settings.duration);
         sys.segment_end = t_stop;
         let mut fell: Option<(f64, Fall, Vec<f64>)> = None;
@@ -124,6 +137,21 @@ fn run<S: Stepper, const N: usize>(
                     break;
                 }
                 let Outcome::Event { .. } = outcome else {
+                    // A controller sample ends the segment: the controller runs.
+                    if sys
+                        .lp
+                        .digital
+                        .as_ref()
+                        .is_some_and(|d| te >= d.next_sample())
+                    {
+                        let (q, qd) = (
+                            VecN::<N>::from_column_slice(&x[..N]),
+                            VecN::<N>::from_column_slice(&x[N..2 * N]),
+                        );
+                        if let Err(f) = sys.lp.sample(&mut sys.data, te, &q, &qd, true) {
+                            fall = Some((te, f));
+                        }
+                    }
                     continue;
                 };
                 // The jump: a disturbance's onset (the step goes on), or a touch-down.

@@ -3,7 +3,8 @@
 //!
 //! One concept a file: [`config`] what a run is asked to do, `closed_loop` the right-hand
 //! side, `touchdown` the switching surface and the jump, [`falls`] the located falls,
-//! [`record`] what a run records, `hybrid` the loop that orchestrates them.
+//! [`record`] what a run records, `sampled` the controller on a clock, `hybrid` the loop that
+//! orchestrates them.
 
 pub mod ark;
 mod closed_loop;
@@ -13,13 +14,15 @@ mod hybrid;
 pub mod noise;
 pub mod ode;
 pub mod record;
+mod sampled;
 pub mod stats;
 pub mod stepper;
 mod touchdown;
 
 pub use closed_loop::{closed_loop_eval, LoopError, LoopEval};
 pub use config::{
-    Compensation, Integrator, LoopConfig, SimSettings, MAX_SAMPLES, OBSERVER_ERROR_WEIGHT,
+    Compensation, ControllerClock, ImpactDetection, Integrator, LoopConfig, SimSettings,
+    MAX_SAMPLES, OBSERVER_ERROR_WEIGHT,
 };
 pub use falls::Fall;
 pub use hybrid::{simulate, simulate_loop};

@@ -199,13 +199,18 @@ impl<const N: usize> Recorder<N> {
     ) -> SimResult<N> {
         let (final_q, final_qd, final_err) = unpack::<N>(x);
         // The estimate the observer holds at the end (measured, as the controller used it).
-        let final_dhat = (sys.lp.observer.is_some())
-            .then(|| {
-                sys.at(t, &final_q, &final_qd, &final_err)
-                    .ok()
-                    .map(|e| e.dhat)
-            })
-            .flatten();
+        let final_dhat = (sys.lp.observer.is_some()
+            || sys
+                .lp
+                .digital
+                .as_ref()
+                .is_some_and(|d| d.observer.is_some()))
+        .then(|| {
+            sys.at(t, &final_q, &final_qd, &final_err)
+                .ok()
+                .map(|e| e.dhat)
+        })
+        .flatten();
         let plant = sys.lp.plant();
         let distance = walk.foot_x + hip_position(plant, &mut sys.data, &final_q)[0] - self.hip_x0;
         SimResult {

@@ -3,6 +3,7 @@
 //! application and onsets, the observer's estimate (eq. 29 or another map).
 
 use super::closed_loop::{unpack, LoopRhs, Observed};
+use super::config::ImpactDetection;
 use super::falls::Fall;
 use super::ode::Event;
 use super::record::ImpactRecord;
@@ -145,6 +146,19 @@ pub(crate) fn jump<const N: usize>(
                 step: walk.step + 1,
                 reason: e.to_string(),
             })?,
+    };
+    // A digital controller: the motors keep their torques through the leg swap; with a contact
+    // switch the controller samples now, with the state after the impact.
+    let dhat_plus = match sys.lp.digital.as_mut() {
+        None => dhat_plus,
+        Some(dg) => {
+            dg.on_impact();
+            if dg.clock.impact == ImpactDetection::ContactSwitch {
+                sys.lp
+                    .sample(&mut sys.data, te, &r.q_plus, &r.qd_plus, false)?;
+            }
+            sys.lp.digital.as_ref().map_or(dhat_plus, |dg| dg.dhat)
+        }
     };
     let after = sys
         .lp

@@ -99,16 +99,37 @@ fn walk_10s_recorded(bencher: divan::Bencher) {
 /// and zero-dynamics analysis are prepared once, outside the timing (≈ 1.5 ms).
 #[divan::bench(sample_count = 10)]
 fn ndob_push_run_15s(bencher: divan::Bencher) {
-    ndob_push_run(bencher, hzd_ndob::sim::Integrator::Auto);
+    ndob_push_run(bencher, hzd_ndob::sim::Integrator::Auto, None);
+}
+
+/// The same run with the controller and the NDOB on a 1 kHz clock (exact discretisation,
+/// torque held between samples, no delay): the plant alone is integrated, stopping every 1 ms.
+#[divan::bench(sample_count = 10)]
+fn ndob_push_run_15s_sampled_1khz(bencher: divan::Bencher) {
+    use hzd_ndob::observer::Discretization;
+    use hzd_ndob::sim::{ControllerClock, ImpactDetection};
+    let clock = ControllerClock {
+        rate: 1000.0,
+        delay: 0,
+        quantization: None,
+        impact: ImpactDetection::NextSample,
+        discretization: Discretization::Exact,
+        motor_lag: None,
+    };
+    ndob_push_run(bencher, hzd_ndob::sim::Integrator::Auto, Some(clock));
 }
 
 /// The same run with explicit DOPRI5 (held to ~1 ms steps by the observer's fast decay).
 #[divan::bench(sample_count = 10)]
 fn ndob_push_run_15s_dopri5(bencher: divan::Bencher) {
-    ndob_push_run(bencher, hzd_ndob::sim::Integrator::Dopri5);
+    ndob_push_run(bencher, hzd_ndob::sim::Integrator::Dopri5, None);
 }
 
-fn ndob_push_run(bencher: divan::Bencher, integrator: hzd_ndob::sim::Integrator) {
+fn ndob_push_run(
+    bencher: divan::Bencher,
+    integrator: hzd_ndob::sim::Integrator,
+    clock: Option<hzd_ndob::sim::ControllerClock>,
+) {
     use hzd_ndob::disturbance::{Disturbance, Profile};
     use hzd_ndob::observer::{nu2_over_gait, JumpMap, Ndob};
     use hzd_ndob::sim::{simulate_loop, Compensation, LoopConfig};
@@ -125,7 +146,7 @@ fn ndob_push_run(bencher: divan::Bencher, integrator: hzd_ndob::sim::Integrator)
         disturbances: vec![
             Disturbance::horizontal_force(&m, "hip", Profile::paper_push(-10.0)).unwrap(),
         ],
-        clock: None,
+        clock,
     };
     let s = SimSettings {
         duration: 15.0,

@@ -176,52 +176,74 @@ pub fn mul_leading_rows<const N: usize>(a: &MatN<N>, b: &MatN<N>) -> MatN<N> {
 
 /// The eigen-decomposition `A = V diag(λ) Vᵀ` of a symmetric matrix by the cyclic Jacobi
 /// method (Golub & Van Loan, *Matrix Computations*, 4th ed., §8.5.3): sweeps of plane rotations
-/// until the off-diagonal part is below `1e-15 ‖A‖_F` (quadratic convergence: 5–8 sweeps for
+/// until the off-diagonal part is below `1e-14 ‖A‖_F` (quadratic convergence: 5–8 sweeps for
 /// 5×5). Eigenvalues unsorted, eigenvectors the columns of `V`. Allocation-free.
 pub fn symmetric_eigen<const N: usize>(a: &MatN<N>) -> (VecN<N>, MatN<N>) {
-    let mut a = *a;
-    let mut v = MatN::<N>::identity();
+    symmetric_eigen_from(a, &MatN::<N>::identity())
+}
+
+/// [`symmetric_eigen`] started from the orthogonal `v0` (the eigenvectors of a nearby matrix,
+/// e.g. the previous sample's mass matrix): the sweeps start from `v0ᵀ A v0`, nearly diagonal,
+/// and converge in one or two.
+pub fn symmetric_eigen_from<const N: usize>(a: &MatN<N>, v0: &MatN<N>) -> (VecN<N>, MatN<N>) {
     let scale = a.norm();
+    let b = v0.transpose() * a * v0;
+    // Plain arrays, row-major: the rotations touch two rows and columns each.
+    let mut a = [[0.0; N]; N];
+    let mut v = [[0.0; N]; N];
+    for i in 0..N {
+        for j in 0..N {
+            a[i][j] = 0.5 * (b[(i, j)] + b[(j, i)]);
+            v[i][j] = v0[(i, j)];
+        }
+    }
     for _sweep in 0..50 {
         let mut off = 0.0;
-        for p in 0..N {
-            for q in p + 1..N {
-                off += a[(p, q)] * a[(p, q)];
+        for (p, row) in a.iter().enumerate() {
+            for x in &row[p + 1..] {
+                off += x * x;
             }
         }
-        if off.sqrt() <= 1e-15 * scale {
+        // (The eigenvalues' errors are of order off²/gap, the vectors' off/gap.)
+        if off.sqrt() <= 1e-14 * scale {
             break;
         }
         for p in 0..N {
             for q in p + 1..N {
-                let apq = a[(p, q)];
-                if apq == 0.0 {
+                let apq = a[p][q];
+                if apq.abs() <= 1e-17 * scale {
                     continue;
                 }
-                // The rotation that zeroes a_pq (G&VL Algorithm 8.5.1, sym.schur2).
-                let tau = (a[(q, q)] - a[(p, p)]) / (2.0 * apq);
-                let t = tau.signum() / (tau.abs() + (1.0 + tau * tau).sqrt());
+                // The rotation that zeroes a_pq (G&VL Algorithm 8.5.1, sym.schur2), applied
+                // with Rutishauser's update formulas (τ = s / (1 + c)).
+                let theta = (a[q][q] - a[p][p]) / (2.0 * apq);
+                let t = theta.signum() / (theta.abs() + (1.0 + theta * theta).sqrt());
                 let c = 1.0 / (1.0 + t * t).sqrt();
                 let s = t * c;
-                for k in 0..N {
-                    let (akp, akq) = (a[(k, p)], a[(k, q)]);
-                    a[(k, p)] = c * akp - s * akq;
-                    a[(k, q)] = s * akp + c * akq;
-                }
-                for k in 0..N {
-                    let (apk, aqk) = (a[(p, k)], a[(q, k)]);
-                    a[(p, k)] = c * apk - s * aqk;
-                    a[(q, k)] = s * apk + c * aqk;
-                }
-                for k in 0..N {
-                    let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
-                    v[(k, p)] = c * vkp - s * vkq;
-                    v[(k, q)] = s * vkp + c * vkq;
+                let tau = s / (1.0 + c);
+                a[p][p] -= t * apq;
+                a[q][q] += t * apq;
+                a[p][q] = 0.0;
+                a[q][p] = 0.0;
+                for r in 0..N {
+                    if r != p && r != q {
+                        let (g, h) = (a[r][p], a[r][q]);
+                        a[r][p] = g - s * (h + g * tau);
+                        a[r][q] = h + s * (g - h * tau);
+                        a[p][r] = a[r][p];
+                        a[q][r] = a[r][q];
+                    }
+                    let (g, h) = (v[r][p], v[r][q]);
+                    v[r][p] = g - s * (h + g * tau);
+                    v[r][q] = h + s * (g - h * tau);
                 }
             }
         }
     }
-    (VecN::<N>::from_fn(|i, _| a[(i, i)]), v)
+    (
+        VecN::<N>::from_fn(|i, _| a[i][i]),
+        MatN::<N>::from_fn(|i, j| v[i][j]),
+    )
 }
 
 #[cfg(test)]

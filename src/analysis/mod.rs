@@ -1,8 +1,10 @@
 //! Analysis of simulated walking: the full-order Poincaré map of the closed loop; with the
-//! `experiments` feature, the paper's experiment and push tolerance.
+//! `experiments` feature, the paper's experiment, push tolerance and the controller-rate study.
 
 #[cfg(feature = "experiments")]
 pub mod paper;
 pub mod poincare;
+#[cfg(feature = "experiments")]
+pub mod rate_study;
 #[cfg(feature = "experiments")]
 pub mod tolerance;

@@ -2,6 +2,7 @@
 
 mod gait_cmd;
 mod model_cmd;
+mod rate_cmd;
 mod reproduce_cmd;
 mod run_cmd;
 mod sim_cmd;
@@ -44,6 +45,9 @@ enum Command {
     Reproduce(reproduce_cmd::ReproduceArgs),
     /// Largest push each controller survives (nominal, NDOB, ideal) for several ε_c.
     PushTolerance(reproduce_cmd::ToleranceArgs),
+    /// The paper's push with the controller and the NDOB on a clock: how the rate and the
+    /// observer's discretisation decide recovery.
+    RateStudy(rate_cmd::RateArgs),
 }
 
 /// A gait file by built-in name or path: the parsed file and the name to report.
@@ -63,6 +67,7 @@ pub fn run() -> i32 {
         Command::Simulate(a) => sim_cmd::run(a),
         Command::Reproduce(a) => reproduce_cmd::run(a),
         Command::PushTolerance(a) => reproduce_cmd::tolerance(a),
+        Command::RateStudy(a) => rate_cmd::run(a),
     };
     match result {
         Ok(code) => code,

@@ -16,8 +16,10 @@
 //! | [`Discretization::BackwardEuler`] | `(I + hL)⁻¹` | any `h` |
 //! | [`Discretization::Exact`] (the exact solution for frozen M, h, Bu and linear q̇) | `exp(−hL)` | any `h` |
 //!
-//! Euler and the exponential freeze `M`, `h` at the period's start (sample k−1), backward Euler
-//! at its end (sample k). All three reduce to the continuous observer as `h → 0`; at low rates
+//! Forward Euler freezes `M`, `h` at the period's start (sample k−1); backward Euler and the
+//! exponential at its end (sample k, the newest measurement — for the exponential this halved
+//! RMS ‖y‖ in the paper's push at 1 kHz, 4.22e-3 → 2.46e-3 rad, against the period's start:
+//! `hzd-ndob rate-study`). All three reduce to the continuous observer as `h → 0`; at low rates
 //! the stable two tend to `w`, a finite-difference estimate (the observer's filtering is then
 //! the sample period's). The estimate's error obeys `e_k = G e_{k−1}` plus the change of `d`
 //! over the period: the test problem of [`Discretization::Euler`]'s bound.
@@ -25,7 +27,7 @@
 use super::jump::{jump, ImpactContext};
 use super::{JumpMap, Ndob};
 use crate::disturbance::{Attachment, Disturbance};
-use crate::linalg::symmetric_eigen;
+use crate::linalg::{symmetric_eigen, symmetric_eigen_from};
 use crate::model::{cholesky_in_place, cholesky_solve, DynamicsError, MatN, Model, VecN};
 use serde::{Deserialize, Serialize};
 
@@ -37,8 +39,8 @@ pub enum Discretization {
     Euler,
     /// Backward Euler: `G = (I + hL)⁻¹` with `M`, `h` at the period's end; stable at any `h`.
     BackwardEuler,
-    /// The exponential update `G = exp(−hL)` (exact for frozen M, h, Bu and linear q̇); stable
-    /// at any `h`.
+    /// The exponential update `G = exp(−hL)` (exact for frozen M, h, Bu and linear q̇; M, h at
+    /// the period's end); stable at any `h`.
     #[default]
     Exact,
 }
@@ -70,6 +72,8 @@ pub struct SampleTerms<const N: usize> {
     pub m: MatN<N>,
     /// `h(q, q̇) = C q̇ + G`.
     pub h: VecN<N>,
+    /// `M⁻¹`.
+    pub m_inv: MatN<N>,
 }
 
 /// A running discrete-time NDOB: the estimate, the previous sample, and (for the
@@ -83,6 +87,8 @@ pub struct DiscreteObserver<const N: usize> {
     dhat: VecN<N>,
     prev: Option<SampleTerms<N>>,
     at: Option<Attachment>,
+    /// The eigenvectors of the last mass matrix decomposed (the next decomposition's start).
+    basis: MatN<N>,
 }
 
 impl<const N: usize> DiscreteObserver<N> {
@@ -106,6 +112,7 @@ impl<const N: usize> DiscreteObserver<N> {
             dhat: VecN::<N>::zeros(),
             prev: None,
             at,
+            basis: MatN::<N>::identity(),
         }
     }
 
@@ -135,8 +142,7 @@ impl<const N: usize> DiscreteObserver<N> {
                 Discretization::Euler => {
                     // d̂ + hL(w − d̂) with L, w at the period's start.
                     let w = p.h - bu + p.m * dqd / h;
-                    let m_inv = crate::model::spd_inverse(&p.m)?;
-                    self.dhat + m_inv * (w - self.dhat) * (h / x)
+                    self.dhat + p.m_inv * (w - self.dhat) * (h / x)
                 }
                 Discretization::BackwardEuler => {
                     // (I + hL) d̂_k = d̂_{k−1} + hL w, i.e. (M + (h/x) I) d̂_k = M d̂_{k−1} + (h/x) w.
@@ -152,8 +158,9 @@ impl<const N: usize> DiscreteObserver<N> {
                 }
                 Discretization::Exact => {
                     // w + exp(−hL)(d̂ − w), exp(−hX⁻¹M⁻¹) = V exp(−h/(x λ)) Vᵀ with M = V λ Vᵀ.
-                    let w = p.h - bu + p.m * dqd / h;
-                    let (lam, v) = symmetric_eigen(&p.m);
+                    let w = now.h - bu + now.m * dqd / h;
+                    let (lam, v) = symmetric_eigen_from(&now.m, &self.basis);
+                    self.basis = v;
                     if lam.iter().any(|l| l.is_nan() || *l <= 0.0) {
                         return Err(DynamicsError::NotPositiveDefinite);
                     }
@@ -206,6 +213,7 @@ mod tests {
             dhat: VecN::<3>::zeros(),
             prev: None,
             at: None,
+            basis: MatN::<3>::identity(),
         };
         let bu = VecN::<3>::zeros();
         let mut last = 0.0;
@@ -214,6 +222,7 @@ mod tests {
                 qd: qdd * (k as f64 * period),
                 m,
                 h: g,
+                m_inv: spd(&m),
             };
             last = (o.update(period, &now, &bu).unwrap() - d).norm();
         }
@@ -263,9 +272,21 @@ mod tests {
             dhat: VecN::<3>::zeros(),
             prev: None,
             at: None,
+            basis: MatN::<3>::identity(),
         };
         let qd0 = VecN::<3>::new(0.1, 0.2, -0.3);
-        o.update(h, &SampleTerms { qd: qd0, m, h: g }, &bu).unwrap();
+        let m_inv = spd(&m);
+        o.update(
+            h,
+            &SampleTerms {
+                qd: qd0,
+                m,
+                h: g,
+                m_inv,
+            },
+            &bu,
+        )
+        .unwrap();
         let got = o
             .update(
                 h,
@@ -273,13 +294,13 @@ mod tests {
                     qd: qd0 + qdd * h,
                     m,
                     h: g,
+                    m_inv,
                 },
                 &bu,
             )
             .unwrap();
         let n = 200_000;
         let dt = h / n as f64;
-        let m_inv = spd(&m);
         let mut z = -qd0 / x;
         for i in 0..n {
             let qd = qd0 + qdd * (i as f64 * dt);

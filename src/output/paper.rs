@@ -161,6 +161,7 @@ fn fig5(r: &crate::sim::SimResult<5>) -> [Panel; 3] {
         series: vec![s],
         shade: Some((2.0, 7.0)),
         marks: Vec::new(),
+        log: (false, false),
     };
     [
         panel("(a) motor torques", "‖u‖ (N·m)", series(&|s| s.u.norm())),
@@ -214,6 +215,7 @@ fn fig6(runs: &[&crate::sim::SimResult<5>]) -> [Panel; 2] {
         series,
         shade: None,
         marks,
+        log: (false, false),
     };
     [
         panel(

@@ -43,17 +43,88 @@ pub struct Panel {
     pub shade: Option<(f64, f64)>,
     /// Points to mark with a cross and a label (e.g. a fall).
     pub marks: Vec<(f64, f64, String)>,
+    /// Logarithmic axes `(x, y)`: the values must then be positive (others are not drawn).
+    pub log: (bool, bool),
+}
+
+/// A value on a logarithmic axis: its log10, NaN (not drawn) if it is not positive.
+fn log_of(v: f64, on: bool) -> f64 {
+    match on {
+        false => v,
+        true if v > 0.0 => v.log10(),
+        true => f64::NAN,
+    }
+}
+
+/// A tick label of a logarithmic axis at log10 value `v`: the number itself, to 3 digits.
+fn log_tick(v: f64) -> String {
+    let x = 10f64.powf(v);
+    if !(1e-3..1e5).contains(&x) {
+        return format!("{x:.1e}");
+    }
+    let digits = x.log10().floor() as i32 + 1;
+    let decimals = (3 - digits).max(0) as usize;
+    let s = format!("{x:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// Labels for a logarithmic axis from log10 value `a` to `b`: about one a decade.
+fn decades(a: f64, b: f64) -> usize {
+    ((b - a).floor() as usize + 1).clamp(2, 10)
+}
+
+/// A linear axis' tick label (plotters' default, without "-0").
+fn linear_tick(v: f64) -> String {
+    let s = format!("{v}");
+    let s = if s.len() > 8 { format!("{v:.4}") } else { s };
+    let s = if s.contains('.') && !s.contains('e') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    };
+    if s == "-0" {
+        "0".into()
+    } else {
+        s
+    }
+}
+
+/// The panel in the coordinates it is drawn in: log10 of the values on logarithmic axes.
+fn drawn(panel: &Panel) -> std::borrow::Cow<'_, Panel> {
+    let (lx, ly) = panel.log;
+    if !lx && !ly {
+        return std::borrow::Cow::Borrowed(panel);
+    }
+    let mut p = panel.clone();
+    for s in &mut p.series {
+        for pt in &mut s.points {
+            *pt = (log_of(pt.0, lx), log_of(pt.1, ly));
+        }
+    }
+    for m in &mut p.marks {
+        (m.0, m.1) = (log_of(m.0, lx), log_of(m.1, ly));
+    }
+    p.shade = p.shade.map(|(a, b)| (log_of(a, lx), log_of(b, lx)));
+    std::borrow::Cow::Owned(p)
 }
 
 fn range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     let mut xr = (f64::INFINITY, f64::NEG_INFINITY);
     let mut yr = (f64::INFINITY, f64::NEG_INFINITY);
-    for s in &panel.series {
-        for &(x, y) in &s.points {
-            if x.is_finite() && y.is_finite() {
-                xr = (xr.0.min(x), xr.1.max(x));
-                yr = (yr.0.min(y), yr.1.max(y));
-            }
+    let marks = panel.marks.iter().map(|m| (m.0, m.1));
+    for (x, y) in panel
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().copied())
+        .chain(marks)
+    {
+        if x.is_finite() && y.is_finite() {
+            xr = (xr.0.min(x), xr.1.max(x));
+            yr = (yr.0.min(y), yr.1.max(y));
         }
     }
     if !xr.0.is_finite() {
@@ -109,6 +180,7 @@ where
     root.fill(&WHITE)?;
     let areas = root.split_evenly(layout);
     for (area, panel) in areas.iter().zip(panels) {
+        let panel = &*drawn(panel);
         let ((x0, x1), (y0, y1)) = range(panel);
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, ("sans-serif", 18))
@@ -118,6 +190,19 @@ where
             .build_cartesian_2d(x0..x1, y0..y1)?;
         chart
             .configure_mesh()
+            // Logarithmic axes: a label a decade (plotters' default is 10 labels).
+            .x_labels(if panel.log.0 { decades(x0, x1) } else { 10 })
+            .y_labels(if panel.log.1 { decades(y0, y1) } else { 10 })
+            .x_label_formatter(if panel.log.0 {
+                &|v: &f64| log_tick(*v)
+            } else {
+                &|v: &f64| linear_tick(*v)
+            })
+            .y_label_formatter(if panel.log.1 {
+                &|v: &f64| log_tick(*v)
+            } else {
+                &|v: &f64| linear_tick(*v)
+            })
             .x_desc(panel.x_label.as_str())
             .y_desc(panel.y_label.as_str())
             .label_style(("sans-serif", 13))
@@ -267,6 +352,7 @@ pub fn write_run_figures<const N: usize>(
         series,
         shade,
         marks: Vec::new(),
+        log: (false, false),
     };
     let per_joint = |title: &str, y: &str, from: usize, f: &dyn Fn(&Sample<N>, usize) -> f64| {
         panel(
@@ -345,6 +431,7 @@ pub fn write_run_figures<const N: usize>(
             }],
             shade: None,
             marks,
+            log: (false, false),
         }],
         (1, 1),
         (800, 600),

@@ -1070,6 +1070,16 @@ impl Scenario {
         Ok(self.gait_file()?.0.to_toml())
     }
 
+    /// The gait file the scenario names, as reported (a built-in gait's `<built-in>/…` path, a
+    /// file's path resolved against the scenario's folder).
+    pub fn gait_path(&self) -> String {
+        let name = &self.file.gait.file;
+        match crate::gait::builtin::gait_text(name) {
+            Some(_) => crate::gait::builtin::builtin_path(name),
+            None => self.resolve(name, false),
+        }
+    }
+
     /// The gait file the scenario names, and its path.
     fn gait_file(&self) -> Result<(GaitFile, String), ScenarioError> {
         let name = &self.file.gait.file;

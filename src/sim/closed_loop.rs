@@ -157,6 +157,10 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
     ) -> Result<LoopEval<N>, LoopError> {
         let mut out = LoopEval::zeroed();
         self.eval_into(data, t, q, qd, observed, None, &mut out)?;
+        if self.digital.is_some() {
+            // Under a held torque the outputs are not needed to move; the record wants them.
+            self.gait.outputs_into(q, qd, &mut out.terms.outputs);
+        }
         Ok(out)
     }
 
@@ -174,7 +178,7 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
         out: &mut LoopEval<N>,
     ) -> Result<(), LoopError> {
         if let Some(dg) = &self.digital {
-            return self.eval_held(dg, data, t, q, qd, out);
+            return self.eval_held(dg, data, t, q, qd, false, out);
         }
         let (ctrl, model, gait, cfg) = (self.ctrl, self.model, self.gait, self.cfg);
         // What the controller and the observer see: the state, or the state plus sensor noise
@@ -241,24 +245,36 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
 
 impl<const N: usize> ClosedLoop<'_, N> {
     /// The plant under the held torque of a digital controller: `q̈ = M⁻¹(B τ(t) + d − h)` at
-    /// the true state, with the outputs there (for the record) and the controller's estimate.
+    /// the true state, with the controller's estimate ([`ClosedLoop::eval`] adds the outputs).
+    ///
+    /// `reuse`: `data` already holds the plant's kinematics, `M` (its Cholesky factor in
+    /// `data.chol`) and `h` at exactly this `(q, q̇)` — a segment's first evaluation at the
+    /// previous segment's last state, where only the held torque changed.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn eval_held(
+    pub(crate) fn eval_held(
         &self,
         dg: &Digital<N>,
         data: &mut Data<N>,
         t: f64,
         q: &VecN<N>,
         qd: &VecN<N>,
+        reuse: bool,
         out: &mut LoopEval<N>,
     ) -> Result<(), LoopError> {
         let plant = self.plant();
-        mass_and_nonlinear_effects(plant, data, q, qd);
+        if !reuse {
+            mass_and_nonlinear_effects(plant, data, q, qd);
+            let m = data.m;
+            if !cholesky_in_place(&m, &mut data.chol) {
+                return Err(LoopError::Plant(DynamicsError::NotPositiveDefinite));
+            }
+        }
         let d = self.dist.total(plant, data, t);
         let u = dg.held.torque(t);
-        let rhs = ControlTerms::<N>::actuate(&u) + d - data.h;
-        out.qdd = spd_solve(&data.m, &rhs).map_err(LoopError::Plant)?;
-        self.gait.outputs_into(q, qd, &mut out.terms.outputs);
+        let mut qdd = ControlTerms::<N>::actuate(&u) + d - data.h;
+        cholesky_solve(&data.chol, &mut qdd);
+        out.qdd = qdd;
         out.zdot = VecN::<N>::zeros();
         out.dhat_dot = VecN::<N>::zeros();
         out.u = u;
@@ -290,8 +306,12 @@ pub(crate) struct LoopRhs<'a, const N: usize> {
     /// then holds for the stage's evaluation.
     prepared: Option<Prepared<N>>,
     /// The last evaluation with `f_stiff` (the ARK's step ends), for the fall checks.
-    pub last: Option<(f64, [VecN<N>; 3], LoopEval<N>)>,
+    pub last: Option<(f64, [VecN<N>; 3], VecN<N>)>,
     scratch: LoopEval<N>,
+    /// A digital controller's plant evaluations: their workspace, and the state it holds the
+    /// dynamics of.
+    held_data: Data<N>,
+    held_at: Option<(VecN<N>, VecN<N>)>,
     /// The end of the current integration segment (a profile breakpoint, a noise sample or the
     /// end of the run): the disturbances are evaluated there as their limit from the left, so
     /// that the steps ending there see the slope of the piece they integrate.
@@ -311,10 +331,12 @@ impl<'a, const N: usize> LoopRhs<'a, N> {
     pub fn new(lp: ClosedLoop<'a, N>) -> Self {
         LoopRhs {
             data: Data::new(lp.model),
+            held_data: Data::new(lp.plant()),
             lp,
             prepared: None,
             last: None,
             scratch: LoopEval::zeroed(),
+            held_at: None,
             segment_end: f64::INFINITY,
         }
     }
@@ -369,17 +391,35 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         f_stiff: Option<&mut [f64]>,
     ) -> Result<(), LoopError> {
         let (q, qd, err) = unpack::<N>(x);
+        let t_step = t;
         let t = self.clock(t);
         let prepared = self.prepared.take().filter(|p| p.t == t && p.q == q);
-        self.lp.eval_into(
-            &mut self.data,
-            t,
-            &q,
-            &qd,
-            Observed::Error(err),
-            prepared.as_ref(),
-            &mut self.scratch,
-        )?;
+        if let Some(dg) = &self.lp.digital {
+            // The plant under the held torque, in a workspace of its own: a state evaluated
+            // last (the previous segment's end) needs only the new torque and d(t).
+            let reuse = self.held_at == Some((q, qd));
+            self.held_at = None;
+            self.lp.eval_held(
+                dg,
+                &mut self.held_data,
+                t,
+                &q,
+                &qd,
+                reuse,
+                &mut self.scratch,
+            )?;
+            self.held_at = Some((q, qd));
+        } else {
+            self.lp.eval_into(
+                &mut self.data,
+                t,
+                &q,
+                &qd,
+                Observed::Error(err),
+                prepared.as_ref(),
+                &mut self.scratch,
+            )?;
+        }
         let e = &self.scratch;
         dx[..N].copy_from_slice(qd.as_slice());
         dx[N..2 * N].copy_from_slice(e.qdd.as_slice());
@@ -388,6 +428,11 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
             let d_dot = self.lp.dist.total_rate(self.lp.model, &self.data, t, &qd);
             dx[Observer::<N>::OFFSET..].copy_from_slice((e.dhat_dot - d_dot).as_slice());
         }
+        if self.lp.digital.is_some() {
+            // Held torque: the last evaluation is the step's end (DOPRI5's last stage is at its
+            // end state), which the fall checks then need not repeat.
+            self.last = Some((t_step, [q, qd, err], e.qdd));
+        }
         if let Some(fs) = f_stiff {
             fs[..Observer::<N>::OFFSET].fill(0.0);
             if let Some(o) = &self.lp.observer {
@@ -395,7 +440,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
                     .copy_from_slice(o.stiff(&e.terms.m_inv, &err).as_slice());
             }
             // A step end: the fall checks will look at this state.
-            self.last = Some((t, [q, qd, err], *e));
+            self.last = Some((t, [q, qd, err], e.qdd));
         }
         Ok(())
     }

@@ -7,7 +7,7 @@
 //! crosses zero (bracketing, to 1e-12 s), and the fall and the state reported are those of that
 //! instant. The step timeout is a time and is located exactly.
 
-use super::closed_loop::{unpack, LoopError, LoopEval, LoopRhs};
+use super::closed_loop::{unpack, LoopError, LoopRhs};
 use super::config::SimSettings;
 use super::ode::DenseStep;
 use super::record::hip_position;
@@ -272,21 +272,23 @@ impl FallRules {
     fn view<const N: usize>(
         &self,
         sys: &mut LoopRhs<N>,
-        pre: Option<LoopEval<N>>,
+        pre: Option<VecN<N>>,
         t: f64,
         x: &[f64],
     ) -> Result<View, Fall> {
         let (q, qd, err) = unpack::<N>(x);
-        let e = match pre {
-            Some(e) => e,
-            None => sys
-                .at(t, &q, &qd, &err)
-                .map_err(|error| Fall::Controller { when: "", error })?,
+        let qdd = match pre {
+            Some(qdd) => qdd,
+            None => {
+                sys.at(t, &q, &qd, &err)
+                    .map_err(|error| Fall::Controller { when: "", error })?
+                    .qdd
+            }
         };
         let force = sys.lp.dist.total_force(t);
         let plant = sys.lp.plant();
         // (`stance_force` leaves the kinematics of q in `data`.)
-        let grf = stance_force(plant, &mut sys.data, &q, &qd, &e.qdd) - force;
+        let grf = stance_force(plant, &mut sys.data, &q, &qd, &qdd) - force;
         Ok(View {
             grf,
             theta_dot: sys.lp.gait.theta(&qd),

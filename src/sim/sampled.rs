@@ -202,6 +202,7 @@ impl<const N: usize> ClosedLoop<'_, N> {
             qd: qdm,
             m: terms.m,
             h: terms.h,
+            m_inv: terms.m_inv,
         };
         let dhat = match (cfg.compensation, dg.observer.as_mut()) {
             (Compensation::Ndob(_), Some(o)) => {

@@ -19,6 +19,8 @@ pub(crate) struct SwitchingSurface<'a, const N: usize> {
     pub gait: &'a Gait<N>,
     pub data: Data<N>,
     pub onset_theta: Option<f64>,
+    /// The last `(q, touch-down function)` computed: a segment starts where the last ended.
+    last: Option<(VecN<N>, f64)>,
 }
 
 impl<'a, const N: usize> SwitchingSurface<'a, N> {
@@ -29,6 +31,7 @@ impl<'a, const N: usize> SwitchingSurface<'a, N> {
             gait,
             data: Data::new(model),
             onset_theta: None,
+            last: None,
         }
     }
 
@@ -36,9 +39,16 @@ impl<'a, const N: usize> SwitchingSurface<'a, N> {
     /// touchdown `θ⁻ − θ`.
     pub fn parts(&mut self, x: &[f64]) -> (f64, f64) {
         let q = VecN::<N>::from_column_slice(&x[..N]);
-        let h = match self.model.touchdown {
-            Touchdown::Foot => swing_foot(self.model, &mut self.data, &q)[1],
-            Touchdown::Phase => self.gait.theta_minus - self.gait.theta(&q),
+        let h = match self.last {
+            Some((lq, h)) if lq == q => h,
+            _ => {
+                let h = match self.model.touchdown {
+                    Touchdown::Foot => swing_foot(self.model, &mut self.data, &q)[1],
+                    Touchdown::Phase => self.gait.theta_minus - self.gait.theta(&q),
+                };
+                self.last = Some((q, h));
+                h
+            }
         };
         let g = self
             .onset_theta

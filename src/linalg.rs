@@ -179,15 +179,9 @@ pub fn mul_leading_rows<const N: usize>(a: &MatN<N>, b: &MatN<N>) -> MatN<N> {
 /// until the off-diagonal part is below `1e-14 ‖A‖_F` (quadratic convergence: 5–8 sweeps for
 /// 5×5). Eigenvalues unsorted, eigenvectors the columns of `V`. Allocation-free.
 pub fn symmetric_eigen<const N: usize>(a: &MatN<N>) -> (VecN<N>, MatN<N>) {
-    symmetric_eigen_from(a, &MatN::<N>::identity())
-}
-
-/// [`symmetric_eigen`] started from the orthogonal `v0` (the eigenvectors of a nearby matrix,
-/// e.g. the previous sample's mass matrix): the sweeps start from `v0ᵀ A v0`, nearly diagonal,
-/// and converge in one or two.
-pub fn symmetric_eigen_from<const N: usize>(a: &MatN<N>, v0: &MatN<N>) -> (VecN<N>, MatN<N>) {
+    let v0 = MatN::<N>::identity();
     let scale = a.norm();
-    let b = v0.transpose() * a * v0;
+    let b = *a;
     // Plain arrays, row-major: the rotations touch two rows and columns each.
     let mut a = [[0.0; N]; N];
     let mut v = [[0.0; N]; N];
@@ -246,9 +240,54 @@ pub fn symmetric_eigen_from<const N: usize>(a: &MatN<N>, v0: &MatN<N>) -> (VecN<
     )
 }
 
+/// `exp(−c S) v` for a symmetric positive semi-definite `S` (`c ≥ 0`): the truncated Taylor
+/// series with scaling (Al-Mohy & Higham, *Computing the action of the matrix exponential*,
+/// SIAM J. Sci. Comput. 33, 2011): `s` substeps of `cS/s`, with `‖cS/s‖ ≤ 1` bounded by the
+/// largest absolute row sum, each summed to degree 18 (truncation below `1/19! ≈ 8e-18`
+/// relative) or until the terms vanish. Matrix–vector products only; allocation-free.
+pub fn exp_neg_times<const N: usize>(s_mat: &MatN<N>, c: f64, v: &VecN<N>) -> VecN<N> {
+    let norm = (0..N)
+        .map(|i| (0..N).map(|j| s_mat[(i, j)].abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+        * c;
+    let steps = norm.ceil().max(1.0);
+    let a = s_mat * (-c / steps);
+    let mut y = *v;
+    for _ in 0..steps as usize {
+        let mut term = y;
+        let mut sum = y;
+        for k in 1..=18 {
+            term = a * term / k as f64;
+            sum += term;
+            if term.amax() <= 1e-18 * sum.amax() {
+                break;
+            }
+        }
+        y = sum;
+    }
+    y
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn exp_neg_times_matches_the_eigen_decomposition() {
+        let b = MatN::<5>::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 / 11.0 - 0.4);
+        let s =
+            b * b.transpose() + MatN::<5>::from_diagonal(&VecN::<5>::new(0.1, 1.0, 3.0, 7.0, 20.0));
+        let v = VecN::<5>::new(1.0, -2.0, 0.5, 3.0, -1.0);
+        let (l, q) = symmetric_eigen(&s);
+        for c in [0.0, 1e-3, 0.1, 1.0, 30.0] {
+            let want = q * VecN::<5>::from_fn(|i, _| (q.transpose() * v)[i] * (-c * l[i]).exp());
+            let got = exp_neg_times(&s, c, &v);
+            assert!(
+                (got - want).amax() <= 1e-13 * v.amax(),
+                "c = {c}: {got} vs {want}"
+            );
+        }
+    }
 
     #[test]
     fn symmetric_eigen_reconstructs_the_matrix_with_orthonormal_vectors() {

@@ -298,3 +298,104 @@ fn clock_settings_are_checked_with_their_keys() {
         assert!(e.to_string().contains(key), "{c} / {o}: {e}");
     }
 }
+
+#[test]
+fn the_rate_study_finds_the_lowest_rate_of_each_discretisation() {
+    use hzd_ndob::analysis::paper::PaperSettings;
+    use hzd_ndob::analysis::rate_study::rate_study;
+    use hzd_ndob::observer::Discretization;
+    let study = rate_study(
+        &PaperSettings {
+            duration: 8.0,
+            ..PaperSettings::default()
+        },
+        &[2000.0, 200.0, 1000.0],
+    )
+    .unwrap();
+    assert_eq!(study.rates, vec![200.0, 1000.0, 2000.0]);
+    assert_eq!(study.rows.len(), 12);
+    let lowest = |d| {
+        study
+            .lowest
+            .iter()
+            .find(|l| l.discretization == d)
+            .unwrap()
+            .rate
+    };
+    // The stable discretisations walk at 200 Hz already; Euler needs more than 1 kHz.
+    assert_eq!(lowest(Discretization::Exact), Some(200.0));
+    assert_eq!(lowest(Discretization::BackwardEuler), Some(200.0));
+    assert_eq!(lowest(Discretization::Euler), Some(2000.0));
+    // The nominal controller stops walking at every rate.
+    assert!(study
+        .rows
+        .iter()
+        .filter(|r| r.discretization.is_none())
+        .all(|r| r.stats.run.fell));
+}
+
+#[test]
+fn rate_study_command_writes_its_table_and_figure_and_a_sweep_takes_the_rate_as_an_axis() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-rate-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("study");
+    let o = common::run(&[
+        "rate-study",
+        "--rates",
+        "500,2000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("euler           2000 Hz"), "{stdout}");
+    for f in [
+        "rate-study.csv",
+        "rate-study.json",
+        "rate-study.png",
+        "rate-study.svg",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let csv = std::fs::read_to_string(out.join("rate-study.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 8, "{csv}");
+    let o = common::run(&["rate-study", "--rates", "0", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--rates"));
+    // `controller.rate` and `observer.discretization` as sweep axes.
+    let sweep = dir.join("rates.toml");
+    std::fs::write(
+        &sweep,
+        format!(
+            r#"name = "rates"
+scenario = "{}/examples/scenarios/sampled-1khz.toml"
+[[axis]]
+key = "duration"
+values = [4.0]
+[[axis]]
+key = "controller.rate"
+values = [500.0, 2000.0]
+[[axis]]
+key = "observer.discretization"
+values = ["exact", "euler"]
+"#,
+            env!("CARGO_MANIFEST_DIR")
+        ),
+    )
+    .unwrap();
+    let o = common::run(&[
+        "sweep",
+        sweep.to_str().unwrap(),
+        "--out",
+        dir.join("sweep").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let runs = std::fs::read_to_string(dir.join("sweep/runs.csv")).unwrap();
+    let fell: Vec<&str> = runs
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(4).unwrap())
+        .collect();
+    assert_eq!(fell, ["false", "true", "false", "false"], "{runs}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -24,10 +24,10 @@
 //! the sample period's). The estimate's error obeys `e_k = G e_{k−1}` plus the change of `d`
 //! over the period: the test problem of [`Discretization::Euler`]'s bound.
 
-use super::jump::{jump, ImpactContext};
-use super::{JumpMap, Ndob};
+use super::jump::{force_attachment, jump, ImpactContext};
+use super::Ndob;
 use crate::disturbance::{Attachment, Disturbance};
-use crate::linalg::{symmetric_eigen, symmetric_eigen_from};
+use crate::linalg::{exp_neg_times, symmetric_eigen};
 use crate::model::{cholesky_in_place, cholesky_solve, DynamicsError, MatN, Model, VecN};
 use serde::{Deserialize, Serialize};
 
@@ -87,8 +87,6 @@ pub struct DiscreteObserver<const N: usize> {
     dhat: VecN<N>,
     prev: Option<SampleTerms<N>>,
     at: Option<Attachment>,
-    /// The eigenvectors of the last mass matrix decomposed (the next decomposition's start).
-    basis: MatN<N>,
 }
 
 impl<const N: usize> DiscreteObserver<N> {
@@ -99,20 +97,13 @@ impl<const N: usize> DiscreteObserver<N> {
         model: &Model<N>,
         disturbances: &[Disturbance<N>],
     ) -> Self {
-        let at = match ndob.jump {
-            JumpMap::ForceReestimate => disturbances
-                .iter()
-                .find(|d| matches!(d, Disturbance::Force { .. }))
-                .map(|d| d.attachment(model)),
-            _ => None,
-        };
+        let at = force_attachment(&ndob, model, disturbances);
         DiscreteObserver {
             ndob,
             discretization,
             dhat: VecN::<N>::zeros(),
             prev: None,
             at,
-            basis: MatN::<N>::identity(),
         }
     }
 
@@ -157,16 +148,9 @@ impl<const N: usize> DiscreteObserver<N> {
                     v
                 }
                 Discretization::Exact => {
-                    // w + exp(−hL)(d̂ − w), exp(−hX⁻¹M⁻¹) = V exp(−h/(x λ)) Vᵀ with M = V λ Vᵀ.
+                    // w + exp(−hX⁻¹M⁻¹)(d̂ − w), M⁻¹ at the period's end.
                     let w = now.h - bu + now.m * dqd / h;
-                    let (lam, v) = symmetric_eigen_from(&now.m, &self.basis);
-                    self.basis = v;
-                    if lam.iter().any(|l| l.is_nan() || *l <= 0.0) {
-                        return Err(DynamicsError::NotPositiveDefinite);
-                    }
-                    let c = v.transpose() * (self.dhat - w);
-                    let decayed = VecN::<N>::from_fn(|i, _| c[i] * (-h / (x * lam[i])).exp());
-                    w + v * decayed
+                    w + exp_neg_times(&now.m_inv, h / x, &(self.dhat - w))
                 }
             };
         }
@@ -194,6 +178,7 @@ impl<const N: usize> DiscreteObserver<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::observer::JumpMap;
 
     fn mass() -> MatN<3> {
         MatN::<3>::new(2.0, 0.3, 0.1, 0.3, 1.0, 0.2, 0.1, 0.2, 0.5)
@@ -213,7 +198,6 @@ mod tests {
             dhat: VecN::<3>::zeros(),
             prev: None,
             at: None,
-            basis: MatN::<3>::identity(),
         };
         let bu = VecN::<3>::zeros();
         let mut last = 0.0;
@@ -272,7 +256,6 @@ mod tests {
             dhat: VecN::<3>::zeros(),
             prev: None,
             at: None,
-            basis: MatN::<3>::identity(),
         };
         let qd0 = VecN::<3>::new(0.1, 0.2, -0.3);
         let m_inv = spd(&m);

@@ -6,8 +6,8 @@
 //! `L = X⁻¹M⁻¹`, up to ν2/(ε ν1) ≈ 3000 s⁻¹ for RABBIT at ε = 0.1: an implicit–explicit
 //! integrator takes that part implicitly ([`Observer::stiff`], [`Observer::solve_stage`]).
 
-use super::jump::{jump, ImpactContext};
-use super::{JumpMap, Ndob};
+use super::jump::{force_attachment, jump, ImpactContext};
+use super::Ndob;
 use crate::disturbance::{Attachment, Disturbance};
 use crate::model::{cholesky_in_place, cholesky_solve, DynamicsError, MatN, Model, VecN};
 
@@ -21,7 +21,7 @@ pub struct Observer<const N: usize> {
     /// velocities' tolerance.
     pub error_weight: f64,
     /// Where the (first) force acts as the controller's model places it, followed through the
-    /// leg swaps with that model's kinematics ([`JumpMap::ForceReestimate`] only).
+    /// leg swaps with that model's kinematics ([`super::JumpMap::ForceReestimate`] only).
     at: Option<Attachment>,
 }
 
@@ -33,13 +33,7 @@ impl<const N: usize> Observer<N> {
         model: &Model<N>,
         disturbances: &[Disturbance<N>],
     ) -> Self {
-        let at = match ndob.jump {
-            JumpMap::ForceReestimate => disturbances
-                .iter()
-                .find(|d| matches!(d, Disturbance::Force { .. }))
-                .map(|d| d.attachment(model)),
-            _ => None,
-        };
+        let at = force_attachment(&ndob, model, disturbances);
         Observer {
             ndob,
             error_weight,

@@ -2,7 +2,7 @@
 //! estimate `d̂` when the legs swap. Changing or adding a jump map touches this file only.
 
 use super::Ndob;
-use crate::disturbance::{relocate, Attachment};
+use crate::disturbance::{relocate, Attachment, Disturbance};
 use crate::model::{
     forward_kinematics, impact_map, point_jacobian, Data, DynamicsError, Model, VecN,
 };
@@ -48,6 +48,22 @@ pub struct ImpactContext<'a, const N: usize> {
     pub qd_plus: VecN<N>,
     /// The estimate just before the impact.
     pub dhat_minus: VecN<N>,
+}
+
+/// Where the force-re-estimating map starts believing the (first) force acts, on the
+/// observer's `model`; `None` for the other maps (or without a force).
+pub fn force_attachment<const N: usize>(
+    ndob: &Ndob,
+    model: &Model<N>,
+    disturbances: &[Disturbance<N>],
+) -> Option<Attachment> {
+    match ndob.jump {
+        JumpMap::ForceReestimate => disturbances
+            .iter()
+            .find(|d| matches!(d, Disturbance::Force { .. }))
+            .map(|d| d.attachment(model)),
+        _ => None,
+    }
 }
 
 /// The estimate `d̂⁺` after an impact under the observer's jump map. `at` is where the

@@ -246,3 +246,29 @@ fn broken_files_say_where() {
         "{e}"
     );
 }
+
+/// Joint names are the coordinates' names (CSV columns, scenario keys): a name used twice is
+/// refused, naming it.
+#[test]
+fn a_joint_name_used_twice_is_refused() {
+    let names: Vec<&str> = RABBIT_URDF
+        .match_indices("<joint name=\"")
+        .map(|(i, m)| {
+            let rest = &RABBIT_URDF[i + m.len()..];
+            &rest[..rest.find('"').unwrap()]
+        })
+        .collect();
+    assert!(names.len() >= 2);
+    let urdf = edit(
+        RABBIT_URDF,
+        &format!("<joint name=\"{}\"", names[1]),
+        &format!("<joint name=\"{}\"", names[0]),
+    );
+    let e = load(&urdf, RABBIT_TOML).unwrap_err();
+    assert!(matches!(e, ModelError::Urdf { .. }), "{e:?}");
+    let e = e.to_string();
+    assert!(
+        e.contains("test.urdf") && e.contains(&format!("joint '{}' is defined twice", names[0])),
+        "{e}"
+    );
+}

@@ -592,3 +592,55 @@ fn a_rerun_leaves_no_stale_figures() {
     assert!(out.join("timeseries.csv").exists() && out.join("summary.json").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Finite but overflowing numbers (issue 17, item 9) are refused with their key, in words that
+/// echo them as `1e308` (not their 309 digits); nothing is run.
+#[test]
+fn overflowing_disturbance_numbers_are_refused_in_scientific_notation() {
+    let base = example("paper-ndob-push");
+    let push = "profile = { kind = \"trapezoid\", start = 2.0, full = 3.0, hold_end = 6.0, end = 7.0, magnitude = -10.0 }";
+    assert!(base.contains(push));
+    let cases = [
+        (push.replace("magnitude = -10.0", "magnitude = 1e308"), "magnitude = 1e308"),
+        (push.replace("start = 2.0", "start = -1e308"), "start = -1e308"),
+        (
+            "profile = { kind = \"sinusoid\", amplitude = 1.0, frequency = 1e308, phase = 0.0, start = 2.0 }".to_string(),
+            "frequency = 1e308",
+        ),
+        (
+            "profile = { kind = \"sinusoid\", amplitude = 1e300, frequency = 1.0, phase = 0.0, start = 2.0 }".to_string(),
+            "amplitude = 1e300",
+        ),
+    ];
+    for (profile, want) in cases {
+        let text = base.replacen(push, &profile, 1);
+        let (_, key, msg) = error_of(&text);
+        assert!(key.starts_with("disturbance"), "{key}: {msg}");
+        assert!(msg.contains(want) && msg.contains("out of range"), "{msg}");
+        assert!(!msg.contains("00000000000"), "{msg}");
+    }
+    let text = base.replacen("direction = [1.0, 0.0]", "direction = [1e308, 0.0]", 1);
+    let (_, key, msg) = error_of(&text);
+    assert_eq!(key, "disturbance[0].direction", "{msg}");
+    assert!(msg.contains("at most 1e9"), "{msg}");
+    let (_, key, msg) = error_of(&base.replacen("rtol = 1e-8", "rtol = 1e300", 1));
+    assert_eq!(key, "integrator.rtol");
+    assert!(msg.starts_with("1e300 is not allowed"), "{msg}");
+}
+
+/// With no time series (`output.rate = 0`) the statistics print as 0, never "-0".
+#[test]
+fn no_negative_zero_in_a_summary() {
+    let text = example("paper-ndob-push")
+        .replacen("rate = 200.0", "rate = 0.0", 1)
+        .replacen("duration = 15.0", "duration = 1.0", 1);
+    let sc = Scenario::parse(&text, "s.toml").unwrap();
+    let stats = hzd_ndob::with_model!(sc.model(), m => sc.run(m).map(|r| r.stats)).unwrap();
+    for v in [
+        stats.peak_torque_norm,
+        stats.rms_output_norm,
+        stats.rms_ed_during_push,
+    ] {
+        assert!(v == 0.0 && v.is_sign_positive(), "{v}");
+    }
+}

@@ -5,7 +5,7 @@
 mod profile;
 mod set;
 
-pub use profile::Profile;
+pub use profile::{num, Profile, MAX_DISTURBANCE, MAX_FREQUENCY, MAX_TIME};
 pub use set::{Active, Disturbances};
 
 use crate::model::perp;

@@ -63,7 +63,73 @@ pub enum Profile {
     },
 }
 
+/// The largest disturbance magnitude, amplitude or direction entry accepted, N or N·m.
+pub const MAX_DISTURBANCE: f64 = 1e9;
+/// The largest profile time (start, end, …) accepted, s.
+pub const MAX_TIME: f64 = 1e9;
+/// The largest sinusoid frequency accepted, Hz (2π f t stays far from overflow over any run).
+pub const MAX_FREQUENCY: f64 = 1e6;
+
+/// A number as messages echo it: in scientific notation when it is huge or tiny (`1e308`, not
+/// its 309 digits), else as written.
+pub fn num(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-6..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 impl Profile {
+    /// The profile's numbers with their names and the largest size accepted for each.
+    fn numbers(&self) -> Vec<(&'static str, f64, f64)> {
+        let (m, t, f) = (MAX_DISTURBANCE, MAX_TIME, MAX_FREQUENCY);
+        match self {
+            Profile::Trapezoid {
+                start,
+                full,
+                hold_end,
+                end,
+                magnitude,
+            } => vec![
+                ("start", *start, t),
+                ("full", *full, t),
+                ("hold_end", *hold_end, t),
+                ("end", *end, t),
+                ("magnitude", *magnitude, m),
+            ],
+            Profile::Ramp {
+                start,
+                end,
+                magnitude,
+            }
+            | Profile::Pulse {
+                start,
+                end,
+                magnitude,
+            } => vec![
+                ("start", *start, t),
+                ("end", *end, t),
+                ("magnitude", *magnitude, m),
+            ],
+            Profile::Step { time, magnitude } => {
+                vec![("time", *time, t), ("magnitude", *magnitude, m)]
+            }
+            Profile::Sinusoid {
+                amplitude,
+                frequency,
+                phase,
+                start,
+            } => vec![
+                ("amplitude", *amplitude, m),
+                ("frequency", *frequency, f),
+                ("phase", *phase, 1e9),
+                ("start", *start, t),
+            ],
+            Profile::Sum { .. } => Vec::new(),
+        }
+    }
+
     /// The paper's push: 0 → `magnitude` from 2 s to 3 s, held to 6 s, back to 0 at 7 s.
     pub fn paper_push(magnitude: f64) -> Self {
         Profile::Trapezoid {
@@ -259,6 +325,16 @@ impl Profile {
     pub fn validate(&self) -> Result<(), DisturbanceError> {
         let bad = |s: String| Err(DisturbanceError::Profile(s));
         let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        // Finite is not enough: 1e308 × a direction, or 2π f t over a run, overflows to NaN.
+        for (what, v, limit) in self.numbers() {
+            if v.is_finite() && v.abs() > limit {
+                return bad(format!(
+                    "{what} = {} is out of range: at most {} in size",
+                    num(v),
+                    num(limit)
+                ));
+            }
+        }
         match self {
             Profile::Trapezoid {
                 start,

@@ -395,6 +395,16 @@ pub fn build_spec(
             });
         }
     }
+    // Joint names are the coordinates' names (CSV columns, scenario keys): one each.
+    let mut joint_names: HashMap<&str, usize> = HashMap::new();
+    for j in &robot.joints {
+        if joint_names.insert(j.name.as_str(), 0).is_some() {
+            return Err(ModelError::Urdf {
+                path: urdf_path.to_string(),
+                reason: format!("joint '{}' is defined twice", j.name),
+            });
+        }
+    }
     let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
     let mut children: Vec<Vec<usize>> = vec![Vec::new(); robot.links.len()];
     for (j, joint) in robot.joints.iter().enumerate() {

@@ -183,6 +183,9 @@ pub fn get_key<'a>(root: &'a toml::Table, key: &str) -> Option<&'a toml::Value> 
     cur
 }
 
+/// A number as messages echo it ([`crate::disturbance::num`]).
+pub use crate::disturbance::num;
+
 #[cfg(test)]
 mod tests {
     use super::*;

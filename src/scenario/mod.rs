@@ -811,7 +811,10 @@ impl Scenario {
                 if !(v.is_finite() && v > 0.0) {
                     return Err(self.error(
                         &at(k),
-                        format!("{v} is not allowed: {what} must be a positive number"),
+                        format!(
+                            "{} is not allowed: {what} must be a positive number",
+                            keys::num(v)
+                        ),
                     ));
                 }
             }
@@ -840,7 +843,10 @@ impl Scenario {
             } else {
                 Err(self.error(
                     path,
-                    format!("{v} is not allowed: {what} must be a positive number"),
+                    format!(
+                        "{} is not allowed: {what} must be a positive number",
+                        keys::num(v)
+                    ),
                 ))
             }
         };
@@ -870,7 +876,7 @@ impl Scenario {
                 &[Key("integrator"), Key("rtol")],
                 format!(
                     "{} is not allowed: the relative tolerance must be in (0, 0.01)",
-                    it.rtol
+                    keys::num(it.rtol)
                 ),
             ));
         }
@@ -889,7 +895,7 @@ impl Scenario {
                 &[Key("output"), Key("rate")],
                 format!(
                     "{} is not allowed: the output rate (Hz) must be ≥ 0 (0: no time series)",
-                    f.output.rate
+                    keys::num(f.output.rate)
                 ),
             ));
         }
@@ -936,10 +942,16 @@ impl Scenario {
                         return Err(self.error(&here("vector"), "`vector` is for kind = \"generalised\"; a force has `frame` and `direction`"));
                     }
                     if let Some(dir) = d.direction {
-                        if !(dir.iter().all(|v| v.is_finite()) && dir[0].hypot(dir[1]) > 0.0) {
+                        let limit = crate::disturbance::MAX_DISTURBANCE;
+                        if !(dir.iter().all(|v| v.is_finite() && v.abs() <= limit)
+                            && dir[0].hypot(dir[1]) > 0.0)
+                        {
                             return Err(self.error(
                                 &here("direction"),
-                                "the direction must be a finite, non-zero [x, z] vector",
+                                format!(
+                                    "the direction must be a non-zero [x, z] vector with entries of at most {} in size",
+                                    keys::num(limit)
+                                ),
                             ));
                         }
                     }
@@ -955,8 +967,18 @@ impl Scenario {
                         None => {
                             return Err(self.error(&here("kind"), "a generalised disturbance needs `vector = [...]` (one entry per joint)"))
                         }
-                        Some(v) if v.iter().any(|x| !x.is_finite()) => {
-                            return Err(self.error(&here("vector"), "every entry must be finite"))
+                        Some(v)
+                            if v.iter().any(|x| {
+                                !(x.is_finite() && x.abs() <= crate::disturbance::MAX_DISTURBANCE)
+                            }) =>
+                        {
+                            return Err(self.error(
+                                &here("vector"),
+                                format!(
+                                    "every entry must be a number of at most {} in size",
+                                    keys::num(crate::disturbance::MAX_DISTURBANCE)
+                                ),
+                            ))
                         }
                         _ => {}
                     }
@@ -1113,7 +1135,10 @@ impl Scenario {
             if let Some((k, v, rule)) = factors.invalid_factor() {
                 return Err(self.error(
                     &at(k),
-                    format!("{v} is not allowed: the {k} factor must be {rule} (1 = as modelled)"),
+                    format!(
+                        "{} is not allowed: the {k} factor must be {rule} (1 = as modelled)",
+                        keys::num(v)
+                    ),
                 ));
             }
             let bodies: Vec<usize> = if s.link == "all" {

@@ -27,6 +27,9 @@ pub enum LoopError {
     /// The observer's implicit stage fails (its matrix `M + (c/x) I` is not positive definite).
     #[error("the observer's stage: {0}")]
     ObserverStage(DynamicsError),
+    /// The disturbance is not a finite number (its numbers overflow).
+    #[error("the disturbance is not finite at t = {0} s (its numbers overflow)")]
+    Disturbance(f64),
 }
 
 /// Everything the closed loop computes at one state.
@@ -210,6 +213,9 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
             (c.m_inv, c.h)
         };
         let d = self.dist.total(self.plant(), data, t);
+        if !d.iter().all(|v| v.is_finite()) {
+            return Err(LoopError::Disturbance(t));
+        }
         let (dhat, comp) = match (cfg.compensation, &self.observer) {
             (Compensation::Ndob(_), Some(o)) => {
                 let e = match observed {
@@ -271,6 +277,9 @@ impl<const N: usize> ClosedLoop<'_, N> {
             }
         }
         let d = self.dist.total(plant, data, t);
+        if !d.iter().all(|v| v.is_finite()) {
+            return Err(LoopError::Disturbance(t));
+        }
         let u = dg.held.torque(t);
         let mut qdd = ControlTerms::<N>::actuate(&u) + d - data.h;
         cholesky_solve(&data.chol, &mut qdd);

@@ -76,11 +76,18 @@ impl RunStats {
             name: name.to_string(),
             run: RunSummary::of(r),
             peak_torque_norm: r.samples.iter().map(|s| s.u.norm()).fold(0.0, f64::max),
-            rms_output_norm: (r.samples.iter().map(|s| s.y.norm_squared()).sum::<f64>() / n).sqrt(),
+            // (`fold` from +0: an empty sum is -0 in Rust, and its root would print "-0".)
+            rms_output_norm: (r
+                .samples
+                .iter()
+                .map(|s| s.y.norm_squared())
+                .fold(0.0, |a, b| a + b)
+                / n)
+                .sqrt(),
             rms_ed_during_push: if push.is_empty() {
                 0.0
             } else {
-                (push.iter().sum::<f64>() / push.len() as f64).sqrt()
+                (push.iter().fold(0.0, |a, b| a + b) / push.len() as f64).sqrt()
             },
         }
     }

@@ -172,7 +172,7 @@ fn fig5(r: &crate::sim::SimResult<5>) -> [Panel; 3] {
         ),
         panel(
             "(c) disturbance tracking error",
-            "‖e_d‖",
+            "‖e_d‖ (N·m)",
             series(&|s| (s.dhat - s.d).norm()),
         ),
     ]

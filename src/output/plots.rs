@@ -284,25 +284,65 @@ pub fn write_figure(
     size: (u32, u32),
 ) -> Result<(), OutputError> {
     register_font();
-    let png = base.with_extension("png");
     let svg = base.with_extension("svg");
-    // Drawn into memory and encoded with fast compression (plotters' own PNG writer uses the
-    // default level, which took most of the figures' time).
-    let mut buf = vec![255u8; size.0 as usize * size.1 as usize * 3];
+    let mut text = String::new();
     draw(
-        BitMapBackend::with_buffer(&mut buf, size).into_drawing_area(),
-        panels,
-        layout,
-    )
-    .map_err(|e| OutputError::draw(&png, e))?;
-    write_png(&png, &buf, size)?;
-    draw(
-        SVGBackend::new(&svg, size).into_drawing_area(),
+        SVGBackend::with_string(&mut text, size).into_drawing_area(),
         panels,
         layout,
     )
     .map_err(|e| OutputError::draw(&svg, e))?;
-    Ok(())
+    write_svg_and_png(base, &text, size)
+}
+
+/// The embedded font, as the SVG rasteriser looks fonts up.
+fn font_database() -> std::sync::Arc<resvg::usvg::fontdb::Database> {
+    static DB: std::sync::OnceLock<std::sync::Arc<resvg::usvg::fontdb::Database>> =
+        std::sync::OnceLock::new();
+    DB.get_or_init(|| {
+        let mut db = resvg::usvg::fontdb::Database::new();
+        db.load_font_data(dejavu::sans::regular().to_vec());
+        db.set_sans_serif_family("DejaVu Sans");
+        std::sync::Arc::new(db)
+    })
+    .clone()
+}
+
+/// Write `<base>.svg` and `<base>.png`, the PNG rasterised from the SVG (one drawing path:
+/// the two show the same, the PNG anti-aliased), on white.
+pub(crate) fn write_svg_and_png(
+    base: &Path,
+    svg: &str,
+    size: (u32, u32),
+) -> Result<(), OutputError> {
+    let (svg_path, png_path) = (base.with_extension("svg"), base.with_extension("png"));
+    std::fs::write(&svg_path, svg).map_err(|e| OutputError::file(&svg_path, e))?;
+    let rgb = rasterise(svg, size).map_err(|e| OutputError::draw(&png_path, e))?;
+    write_png(&png_path, &rgb, size)
+}
+
+/// An SVG's pixels (RGB, on white) at `size`.
+pub fn rasterise(svg: &str, size: (u32, u32)) -> Result<Vec<u8>, String> {
+    use resvg::{tiny_skia, usvg};
+    let opt = usvg::Options {
+        fontdb: font_database(),
+        font_family: "DejaVu Sans".into(),
+        ..usvg::Options::default()
+    };
+    let tree = usvg::Tree::from_str(svg, &opt).map_err(|e| e.to_string())?;
+    let mut pixmap =
+        tiny_skia::Pixmap::new(size.0, size.1).ok_or_else(|| format!("empty size {size:?}"))?;
+    pixmap.fill(tiny_skia::Color::WHITE);
+    let t = tree.size();
+    let transform =
+        tiny_skia::Transform::from_scale(size.0 as f32 / t.width(), size.1 as f32 / t.height());
+    resvg::render(&tree, transform, &mut pixmap.as_mut());
+    // Opaque (on white): the premultiplied RGBA is the RGB.
+    Ok(pixmap
+        .data()
+        .chunks_exact(4)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .collect())
 }
 
 /// Distinguishable line colours (Tableau 10).
@@ -576,18 +616,74 @@ where
 pub fn write_survival_map(base: &Path, panels: &[SurvivalPanel]) -> Result<(), OutputError> {
     register_font();
     let size = (480 * panels.len().max(1) as u32 + 90, 460);
-    let png = base.with_extension("png");
     let svg = base.with_extension("svg");
-    draw_survival(BitMapBackend::new(&png, size).into_drawing_area(), panels)
-        .map_err(|e| OutputError::draw(&png, e))?;
-    draw_survival(SVGBackend::new(&svg, size).into_drawing_area(), panels)
-        .map_err(|e| OutputError::draw(&svg, e))?;
-    Ok(())
+    let mut text = String::new();
+    draw_survival(
+        SVGBackend::with_string(&mut text, size).into_drawing_area(),
+        panels,
+    )
+    .map_err(|e| OutputError::draw(&svg, e))?;
+    write_svg_and_png(base, &text, size)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_png_is_the_svg_rasterised() {
+        // A curve with a jump far outside its neighbours (as at an impact) and a NaN break.
+        let dir = std::env::temp_dir().join(format!("hzd-ndob-fig-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let points: Vec<(f64, f64)> = (0..2000)
+            .map(|i| {
+                let t = i as f64 / 100.0;
+                let y = if i == 1000 {
+                    f64::NAN
+                } else {
+                    (t * 3.0).sin().abs() + if i > 1000 { 50.0 } else { 0.0 }
+                };
+                (t, y)
+            })
+            .collect();
+        let panel = Panel {
+            title: "test".into(),
+            x_label: "t (s)".into(),
+            y_label: "‖e_d‖ (N·m)".into(),
+            series: vec![Series {
+                label: "curve".into(),
+                color: RGBColor(0, 0, 0),
+                points,
+            }],
+            shade: Some((2.0, 7.0)),
+            marks: vec![(5.0, 1.0, "mark".into())],
+            log: (false, false),
+        };
+        let base = dir.join("f");
+        write_figure(&base, &[panel], (1, 1), (400, 300)).unwrap();
+        let svg = std::fs::read_to_string(base.with_extension("svg")).unwrap();
+        let decoder = png::Decoder::new(std::io::BufReader::new(
+            std::fs::File::open(base.with_extension("png")).unwrap(),
+        ));
+        let mut reader = decoder.read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        assert_eq!((info.width, info.height), (400, 300));
+        let rgb = rasterise(&svg, (400, 300)).unwrap();
+        assert_eq!(
+            &buf[..info.buffer_size()],
+            &rgb[..],
+            "the PNG differs from the SVG"
+        );
+        // Drawn: dark pixels (the curve, the text) and anti-aliasing (grey levels between).
+        let dark = rgb.chunks(3).filter(|p| p.iter().all(|&c| c < 60)).count();
+        let grey = rgb
+            .chunks(3)
+            .filter(|p| p.iter().all(|&c| (80..200).contains(&c)))
+            .count();
+        assert!(dark > 500 && grey > 200, "dark {dark}, grey {grey}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn decimation_keeps_each_column_s_extremes_in_order() {

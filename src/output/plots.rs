@@ -77,6 +77,42 @@ fn decades(a: f64, b: f64) -> usize {
     ((b - a).floor() as usize + 1).clamp(2, 10)
 }
 
+/// Where the legend covers the fewest data points: of the four corners and the middle of the
+/// right and left edges, the one whose box (a fraction of the plot, grown with the number of
+/// entries) holds the fewest points of the curves (ties: the order listed, upper right first).
+fn legend_position(panel: &Panel, xr: (f64, f64), yr: (f64, f64)) -> SeriesLabelPosition {
+    use SeriesLabelPosition::*;
+    let entries = panel.series.len() + usize::from(panel.shade.is_some());
+    let (w, h) = (0.28, (0.07 * entries as f64 + 0.04).min(0.9));
+    let candidates = [
+        (UpperRight, (1.0 - w, 1.0 - h)),
+        (UpperLeft, (0.0, 1.0 - h)),
+        (LowerRight, (1.0 - w, 0.0)),
+        (LowerLeft, (0.0, 0.0)),
+        (MiddleRight, (1.0 - w, 0.5 - h / 2.0)),
+        (MiddleLeft, (0.0, 0.5 - h / 2.0)),
+    ];
+    let (sx, sy) = ((xr.1 - xr.0).max(1e-300), (yr.1 - yr.0).max(1e-300));
+    let mut counts = [0usize; 6];
+    for s in &panel.series {
+        for &(x, y) in &s.points {
+            let (u, v) = ((x - xr.0) / sx, (y - yr.0) / sy);
+            if !(u.is_finite() && v.is_finite()) {
+                continue;
+            }
+            for (k, (_, (u0, v0))) in candidates.iter().enumerate() {
+                if u >= *u0 && u <= u0 + w && v >= *v0 && v <= v0 + h {
+                    counts[k] += 1;
+                }
+            }
+        }
+    }
+    let best = (0..candidates.len())
+        .min_by_key(|&k| counts[k])
+        .unwrap_or(0);
+    candidates.into_iter().nth(best).map_or(UpperRight, |c| c.0)
+}
+
 /// A linear axis' tick label (plotters' default, without "-0").
 fn linear_tick(v: f64) -> String {
     let s = format!("{v}");
@@ -254,6 +290,7 @@ where
         }
         chart
             .configure_series_labels()
+            .position(legend_position(panel, (x0, x1), (y0, y1)))
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .label_font(("sans-serif", 13))
@@ -629,6 +666,35 @@ pub fn write_survival_map(base: &Path, panels: &[SurvivalPanel]) -> Result<(), O
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_legend_goes_where_it_covers_the_fewest_points() {
+        // A curve rising to the upper right and staying there: the legend is not put there.
+        let points: Vec<(f64, f64)> = (0..1000)
+            .map(|i| {
+                let x = i as f64 / 1000.0;
+                (x, if x > 0.5 { 1.0 } else { 2.0 * x })
+            })
+            .collect();
+        let panel = Panel {
+            series: vec![Series {
+                label: "a".into(),
+                color: RGBColor(0, 0, 0),
+                points,
+            }],
+            ..Panel::default()
+        };
+        // (Upper left and lower right are empty; upper left comes first.)
+        let p = legend_position(&panel, (0.0, 1.0), (0.0, 1.0));
+        assert!(matches!(p, SeriesLabelPosition::UpperLeft));
+        // The same curve mirrored (falling from the upper left): upper right.
+        let mut mirrored = panel.clone();
+        for pt in &mut mirrored.series[0].points {
+            pt.0 = 1.0 - pt.0;
+        }
+        let p = legend_position(&mirrored, (0.0, 1.0), (0.0, 1.0));
+        assert!(matches!(p, SeriesLabelPosition::UpperRight));
+    }
 
     #[test]
     fn the_png_is_the_svg_rasterised() {

@@ -478,7 +478,7 @@ pub fn write_run_figures<const N: usize>(
                 series("d".into(), BLACK, &|s| s.d[i]),
                 series("d̂".into(), PALETTE[3], &|s| s.dhat[i]),
             ],
-            ..panel(&joints[i], "N·m", Vec::new())
+            ..panel(&joints[i], "d, d̂ (N·m)", Vec::new())
         })
         .collect();
     put("disturbance", &dist, (N, 1), (1000, 220 * N as u32))?;
@@ -498,11 +498,11 @@ pub fn write_run_figures<const N: usize>(
     put(
         "phase_portrait",
         &[Panel {
-            title: "phase portrait".into(),
+            title: "phase portrait of the phase variable θ (a curve a step; impacts jump)".into(),
             x_label: "θ (rad)".into(),
             y_label: "θ̇ (rad/s)".into(),
             series: vec![Series {
-                label: "θ, θ̇".into(),
+                label: format!("the run, {} steps", r.steps),
                 color: BLACK,
                 points,
             }],
@@ -517,7 +517,7 @@ pub fn write_run_figures<const N: usize>(
         "ground_reaction",
         &[panel(
             "stance ground reaction",
-            "N",
+            "force (N)",
             vec![
                 series("tangential".into(), PALETTE[0], &|s| s.grf[0]),
                 series("normal".into(), PALETTE[1], &|s| s.grf[1]),

@@ -644,3 +644,45 @@ fn no_negative_zero_in_a_summary() {
         assert!(v == 0.0 && v.is_sign_positive(), "{v}");
     }
 }
+
+/// Every CSV a run writes has its units beside it (`x.units.json`), column for column.
+#[test]
+fn the_csv_files_have_units_sidecars() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-units-{}", std::process::id()));
+    let path = dir.join("s.toml");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = example("paper-ndob-push")
+        .replacen("duration = 15.0", "duration = 2.0", 1)
+        .replacen("plots = true", "plots = false", 1);
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join("out");
+    let o = run(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for name in ["timeseries", "impacts"] {
+        let csv = std::fs::read_to_string(out.join(format!("{name}.csv"))).unwrap();
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        let units: serde_json::Map<String, Value> = serde_json::from_str(
+            &std::fs::read_to_string(out.join(format!("{name}.units.json"))).unwrap(),
+        )
+        .unwrap();
+        let keys: Vec<&str> = units.keys().map(|k| k.as_str()).collect();
+        assert_eq!(keys, header, "{name}");
+        for (c, u) in &units {
+            let u = u.as_str().unwrap();
+            assert_eq!(u.is_empty(), c == "step", "{name}: {c} has unit '{u}'");
+        }
+        assert_eq!(units["t"], "s");
+    }
+    let ts: serde_json::Map<String, Value> =
+        serde_json::from_str(&std::fs::read_to_string(out.join("timeseries.units.json")).unwrap())
+            .unwrap();
+    assert_eq!(ts["q_stance_knee"], "rad");
+    assert_eq!(ts["dhat_swing_hip"], "N·m");
+    assert_eq!(ts["hip_x"], "m");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -187,23 +187,9 @@ class Gait:
         return f"hz.Gait({self.path!r} for {self.model!r})"
 
 
-# Units of the time-series and impact columns, by prefix (as docs/scenarios.md gives them).
-_UNITS = [("qd_minus_", "rad/s"), ("q_minus_", "rad"), ("qd_", "rad/s"), ("q_", "rad"),
-          ("u_", "N·m"), ("yd_", "rad/s"), ("y_", "rad"), ("dhat_", "N·m"), ("ed_", "N·m"),
-          ("d_", "N·m")]
-_UNIT = {"t": "s", "step": "", "theta": "rad", "theta_dot": "rad/s", "grf_t": "N", "grf_n": "N",
-         "hip_x": "m", "hip_z": "m", "force_x": "N", "force_z": "N", "step_time": "s",
-         "step_length": "m", "theta_dot_minus": "rad/s", "impulse_t": "N·s", "impulse_n": "N·s"}
-
-
 def _units(columns) -> Dict[str, str]:
-    out = {}
-    for c in columns:
-        if c in _UNIT:
-            out[c] = _UNIT[c]
-            continue
-        out[c] = next((u for p, u in _UNITS if c.startswith(p)), "")
-    return out
+    """The units of CSV columns, as the CLI's `.units.json` sidecars give them."""
+    return dict(_core.column_units([str(c) for c in columns]))
 
 
 class Run:

@@ -269,6 +269,18 @@ fn reproduce(
     .map_err(err)
 }
 
+/// The unit of each column of `timeseries.csv` / `impacts.csv` (as the `.units.json` sidecars).
+#[pyfunction]
+fn column_units(columns: Vec<String>) -> Vec<(String, String)> {
+    columns
+        .into_iter()
+        .map(|c| {
+            let u = hzd_ndob::output::column_unit(&c).to_string();
+            (c, u)
+        })
+        .collect()
+}
+
 /// A sweep's header and its number of runs.
 #[pyfunction]
 fn sweep_plan(py: Python<'_>, path: &str) -> PyResult<(Vec<String>, usize)> {
@@ -446,6 +458,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<RunOutput>()?;
     m.add_function(wrap_pyfunction!(check_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(reproduce, m)?)?;
+    m.add_function(wrap_pyfunction!(column_units, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario_text, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_plan, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_rows, m)?)?;

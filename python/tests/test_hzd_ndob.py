@@ -80,6 +80,11 @@ def test_a_scenario_run_is_the_cli_run(tmp_path):
     assert r.timeseries.equals(pd.read_csv(tmp_path / "timeseries.csv"))
     assert r.impacts.equals(pd.read_csv(tmp_path / "impacts.csv"))
     assert r.units["t"] == "s" and r.units["qd_stance_knee"] == "rad/s" and r.units["u_swing_hip"] == "N·m"
+    # The units are the CLI's sidecars'.
+    for name, frame in [("timeseries", r.timeseries), ("impacts", r.impacts)]:
+        sidecar = json.loads((tmp_path / f"{name}.units.json").read_text())
+        assert list(sidecar) == list(frame.columns)
+        assert all(r.units[c] == u for c, u in sidecar.items())
     # The same scenario from a dict.
     d = {"name": "from-python", "duration": 3.0, "gait": {"file": "rabbit"},
          "observer": {"kind": "hybrid", "eps": 0.1},

@@ -49,7 +49,7 @@ fn go<const N: usize>(m: &Model<N>, sc: &Scenario, out: &PathBuf, a: &RunArgs) -
     } else {
         Vec::new()
     };
-    let mut written = vec!["{timeseries,impacts}.csv", "summary.json"];
+    let mut written = vec!["{timeseries,impacts}.{csv,units.json}", "summary.json"];
     let anim = sc.file.output.animation;
     if anim != AnimationKind::None {
         let plant = run.built.cfg.plant_or(m);

@@ -54,23 +54,9 @@ fn create(path: &Path) -> std::io::Result<std::io::BufWriter<std::fs::File>> {
     Ok(std::io::BufWriter::new(std::fs::File::create(path)?))
 }
 
-/// The time series at the fixed output rate: `t, step, theta, theta_dot, q_*, qd_*, u_*, y_*,
-/// yd_*, grf_t, grf_n, hip_x, hip_z, d_*, dhat_*, ed_*, force_x, force_z` (joint names in the
-/// headers; `ed = d̂ − d`, the observer's error, 0 without an observer).
-pub fn write_timeseries<const N: usize>(
-    path: &Path,
-    joints: &[String],
-    r: &SimResult<N>,
-) -> std::io::Result<()> {
-    timeseries_csv(create(path)?, joints, r)
-}
-
-/// [`write_timeseries`] to any writer.
-pub fn timeseries_csv<const N: usize>(
-    mut f: impl Write,
-    joints: &[String],
-    r: &SimResult<N>,
-) -> std::io::Result<()> {
+/// The columns of `timeseries.csv` for a model with these joints.
+pub fn timeseries_columns(joints: &[String]) -> Vec<String> {
+    let n = joints.len();
     let mut head = vec![
         "t".to_string(),
         "step".into(),
@@ -80,13 +66,106 @@ pub fn timeseries_csv<const N: usize>(
     head.extend(joints.iter().map(|j| format!("q_{j}")));
     head.extend(joints.iter().map(|j| format!("qd_{j}")));
     head.extend(joints[1..].iter().map(|j| format!("u_{j}")));
-    head.extend((1..N).map(|i| format!("y_{i}")));
-    head.extend((1..N).map(|i| format!("yd_{i}")));
+    head.extend((1..n).map(|i| format!("y_{i}")));
+    head.extend((1..n).map(|i| format!("yd_{i}")));
     head.extend(["grf_t", "grf_n", "hip_x", "hip_z"].map(String::from));
     head.extend(joints.iter().map(|j| format!("d_{j}")));
     head.extend(joints.iter().map(|j| format!("dhat_{j}")));
     head.extend(joints.iter().map(|j| format!("ed_{j}")));
     head.extend(["force_x", "force_z"].map(String::from));
+    head
+}
+
+/// The columns of `impacts.csv` for a model with these joints.
+pub fn impacts_columns(joints: &[String]) -> Vec<String> {
+    let mut head: Vec<String> = [
+        "step",
+        "t",
+        "step_time",
+        "step_length",
+        "theta_dot_minus",
+        "impulse_t",
+        "impulse_n",
+    ]
+    .map(String::from)
+    .to_vec();
+    head.extend(joints.iter().map(|j| format!("q_minus_{j}")));
+    head.extend(joints.iter().map(|j| format!("qd_minus_{j}")));
+    head
+}
+
+/// The unit of a column of `timeseries.csv` or `impacts.csv` ("" for counts): by name, else by
+/// prefix (`q_*` rad, `qd_*` rad/s, `u_*`, `d_*`, `dhat_*`, `ed_*` N·m, …).
+pub fn column_unit(column: &str) -> &'static str {
+    let exact = [
+        ("t", "s"),
+        ("step", ""),
+        ("theta", "rad"),
+        ("theta_dot", "rad/s"),
+        ("grf_t", "N"),
+        ("grf_n", "N"),
+        ("hip_x", "m"),
+        ("hip_z", "m"),
+        ("force_x", "N"),
+        ("force_z", "N"),
+        ("step_time", "s"),
+        ("step_length", "m"),
+        ("theta_dot_minus", "rad/s"),
+        ("impulse_t", "N·s"),
+        ("impulse_n", "N·s"),
+    ];
+    if let Some((_, u)) = exact.iter().find(|(c, _)| *c == column) {
+        return u;
+    }
+    let prefixes = [
+        ("qd_minus_", "rad/s"),
+        ("q_minus_", "rad"),
+        ("qd_", "rad/s"),
+        ("q_", "rad"),
+        ("u_", "N·m"),
+        ("yd_", "rad/s"),
+        ("y_", "rad"),
+        ("dhat_", "N·m"),
+        ("ed_", "N·m"),
+        ("d_", "N·m"),
+    ];
+    prefixes
+        .iter()
+        .find(|(p, _)| column.starts_with(p))
+        .map_or("", |(_, u)| u)
+}
+
+/// Write the units sidecar of a CSV file (`x.csv` → `x.units.json`: `{column: unit}`, in the
+/// columns' order).
+fn write_units(csv: &Path, columns: &[String]) -> std::io::Result<()> {
+    let map: serde_json::Map<String, serde_json::Value> = columns
+        .iter()
+        .map(|c| (c.clone(), serde_json::Value::String(column_unit(c).into())))
+        .collect();
+    write_json(&csv.with_extension("units.json"), &map)
+}
+
+/// The time series at the fixed output rate: `t, step, theta, theta_dot, q_*, qd_*, u_*, y_*,
+/// yd_*, grf_t, grf_n, hip_x, hip_z, d_*, dhat_*, ed_*, force_x, force_z` (joint names in the
+/// headers; `ed = d̂ − d`, the observer's error, 0 without an observer), with its units beside
+/// it in `<name>.units.json`.
+pub fn write_timeseries<const N: usize>(
+    path: &Path,
+    joints: &[String],
+    r: &SimResult<N>,
+) -> std::io::Result<()> {
+    timeseries_csv(create(path)?, joints, r)?;
+    write_units(path, &timeseries_columns(joints))
+}
+
+/// [`write_timeseries`] to any writer.
+pub fn timeseries_csv<const N: usize>(
+    mut f: impl Write,
+    joints: &[String],
+    r: &SimResult<N>,
+) -> std::io::Result<()> {
+    let head = timeseries_columns(joints);
+    debug_assert_eq!(head.len(), 4 + 5 * N + 2 * (N - 1) + 6);
     writeln!(f, "{}", head.join(","))?;
     // Written field by field into the buffered file, each number in its shortest form that
     // reads back to the same f64 (ryu): lossless, and 5× faster than fixed precision.
@@ -117,13 +196,14 @@ pub fn timeseries_csv<const N: usize>(
 }
 
 /// One row per impact: `step, t, step_time, step_length, theta_dot_minus, impulse_t, impulse_n,
-/// q_minus_*, qd_minus_*`.
+/// q_minus_*, qd_minus_*`, with its units beside it in `<name>.units.json`.
 pub fn write_impacts<const N: usize>(
     path: &Path,
     joints: &[String],
     r: &SimResult<N>,
 ) -> std::io::Result<()> {
-    impacts_csv(create(path)?, joints, r)
+    impacts_csv(create(path)?, joints, r)?;
+    write_units(path, &impacts_columns(joints))
 }
 
 /// [`write_impacts`] to any writer.
@@ -132,19 +212,7 @@ pub fn impacts_csv<const N: usize>(
     joints: &[String],
     r: &SimResult<N>,
 ) -> std::io::Result<()> {
-    let mut head: Vec<String> = [
-        "step",
-        "t",
-        "step_time",
-        "step_length",
-        "theta_dot_minus",
-        "impulse_t",
-        "impulse_n",
-    ]
-    .map(String::from)
-    .to_vec();
-    head.extend(joints.iter().map(|j| format!("q_minus_{j}")));
-    head.extend(joints.iter().map(|j| format!("qd_minus_{j}")));
+    let head = impacts_columns(joints);
     writeln!(f, "{}", head.join(","))?;
     // Lossless, as the time series (shortest form that reads back to the same f64).
     let mut fb = ryu::Buffer::new();

@@ -179,7 +179,6 @@ pub fn mul_leading_rows<const N: usize>(a: &MatN<N>, b: &MatN<N>) -> MatN<N> {
 /// until the off-diagonal part is below `1e-14 ‖A‖_F` (quadratic convergence: 5–8 sweeps for
 /// 5×5). Eigenvalues unsorted, eigenvectors the columns of `V`. Allocation-free.
 pub fn symmetric_eigen<const N: usize>(a: &MatN<N>) -> (VecN<N>, MatN<N>) {
-    let v0 = MatN::<N>::identity();
     let scale = a.norm();
     let b = *a;
     // Plain arrays, row-major: the rotations touch two rows and columns each.
@@ -188,8 +187,8 @@ pub fn symmetric_eigen<const N: usize>(a: &MatN<N>) -> (VecN<N>, MatN<N>) {
     for i in 0..N {
         for j in 0..N {
             a[i][j] = 0.5 * (b[(i, j)] + b[(j, i)]);
-            v[i][j] = v0[(i, j)];
         }
+        v[i][i] = 1.0;
     }
     for _sweep in 0..50 {
         let mut off = 0.0;

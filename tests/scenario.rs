@@ -535,16 +535,12 @@ fn derived_scenarios_equal_edited_files_and_name_the_key() {
     );
 }
 
-/// Rerunning into the same directory with the figures and the animation off leaves none of the
-/// previous run's figures or animation beside the new CSVs (issue 17, item 4).
-#[test]
-fn a_rerun_leaves_no_stale_figures() {
-    let dir = std::env::temp_dir().join(format!("hzd-ndob-rerun-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let base = example("three-link-push");
+/// Write `text` as `dir/s.toml` and `hzd-ndob run` it into `dir/out` (which it returns); the
+/// run must succeed.
+fn run_in(dir: &std::path::Path, text: &str) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
     let path = dir.join("s.toml");
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(&path, &base).unwrap();
+    std::fs::write(&path, text).unwrap();
     let out = dir.join("out");
     let o = run(&[
         "run",
@@ -553,6 +549,17 @@ fn a_rerun_leaves_no_stale_figures() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+/// Rerunning into the same directory with the figures and the animation off leaves none of the
+/// previous run's figures or animation beside the new CSVs (issue 17, item 4).
+#[test]
+fn a_rerun_leaves_no_stale_figures() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-rerun-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let base = example("three-link-push");
+    let out = run_in(&dir, &base);
     let had = |ext: &str| {
         std::fs::read_dir(&out)
             .unwrap()
@@ -577,14 +584,7 @@ fn a_rerun_leaves_no_stale_figures() {
         .unwrap();
     o_section.insert("plots".into(), toml::Value::Boolean(false));
     o_section.insert("animation".into(), toml::Value::String("none".into()));
-    std::fs::write(&path, toml::to_string(&t).unwrap()).unwrap();
-    let o = run(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(run_in(&dir, &toml::to_string(&t).unwrap()), out);
     assert_eq!(
         (had("png"), had("svg"), had("html"), had("gif")),
         (0, 0, 0, 0)
@@ -649,20 +649,10 @@ fn no_negative_zero_in_a_summary() {
 #[test]
 fn the_csv_files_have_units_sidecars() {
     let dir = std::env::temp_dir().join(format!("hzd-ndob-units-{}", std::process::id()));
-    let path = dir.join("s.toml");
-    std::fs::create_dir_all(&dir).unwrap();
     let text = example("paper-ndob-push")
         .replacen("duration = 15.0", "duration = 2.0", 1)
         .replacen("plots = true", "plots = false", 1);
-    std::fs::write(&path, text).unwrap();
-    let out = dir.join("out");
-    let o = run(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = run_in(&dir, &text);
     for name in ["timeseries", "impacts"] {
         let csv = std::fs::read_to_string(out.join(format!("{name}.csv"))).unwrap();
         let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();

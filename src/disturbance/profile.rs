@@ -324,10 +324,12 @@ impl Profile {
     /// Check the numbers (finite, ordered times).
     pub fn validate(&self) -> Result<(), DisturbanceError> {
         let bad = |s: String| Err(DisturbanceError::Profile(s));
-        let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         // Finite is not enough: 1e308 × a direction, or 2π f t over a run, overflows to NaN.
         for (what, v, limit) in self.numbers() {
-            if v.is_finite() && v.abs() > limit {
+            if !v.is_finite() {
+                return bad(format!("{what} = {v} must be a finite number"));
+            }
+            if v.abs() > limit {
                 return bad(format!(
                     "{what} = {} is out of range: at most {} in size",
                     num(v),
@@ -341,44 +343,21 @@ impl Profile {
                 full,
                 hold_end,
                 end,
-                magnitude,
+                ..
             } => {
-                if !all_finite(&[*start, *full, *hold_end, *end, *magnitude]) {
-                    return bad("trapezoid: every number must be finite".into());
-                }
                 if !(start < full && full <= hold_end && hold_end < end) {
                     return bad(format!("trapezoid times must satisfy start < full ≤ hold_end < end, got {start}, {full}, {hold_end}, {end}"));
                 }
             }
-            Profile::Ramp {
-                start,
-                end,
-                magnitude,
-            }
-            | Profile::Pulse {
-                start,
-                end,
-                magnitude,
-            } => {
-                if !all_finite(&[*start, *end, *magnitude]) || start >= end {
-                    return bad(format!(
-                        "start {start} must be before end {end}, all finite"
-                    ));
+            Profile::Ramp { start, end, .. } | Profile::Pulse { start, end, .. } => {
+                if start >= end {
+                    return bad(format!("start {start} must be before end {end}"));
                 }
             }
-            Profile::Step { time, magnitude } => {
-                if !all_finite(&[*time, *magnitude]) {
-                    return bad("step: every number must be finite".into());
-                }
-            }
-            Profile::Sinusoid {
-                amplitude,
-                frequency,
-                phase,
-                start,
-            } => {
-                if !all_finite(&[*amplitude, *frequency, *phase, *start]) || *frequency < 0.0 {
-                    return bad("sinusoid: finite numbers, frequency ≥ 0".into());
+            Profile::Step { .. } => {}
+            Profile::Sinusoid { frequency, .. } => {
+                if *frequency < 0.0 {
+                    return bad(format!("sinusoid: frequency {frequency} must be ≥ 0"));
                 }
             }
             Profile::Sum { parts } => {

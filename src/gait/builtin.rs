@@ -28,11 +28,17 @@ pub fn builtin_path(name: &str) -> String {
 /// shipped gait; callers pass `name` itself, or `name` resolved against a scenario's folder):
 /// the parsed file and the path to report.
 pub fn load(name: &str, path: &str) -> Result<(super::GaitFile, String), super::GaitError> {
+    let reported = reported_path(name, path);
     match gait_text(name) {
-        Some(text) => {
-            let p = builtin_path(name);
-            Ok((super::GaitFile::parse(text, &p)?, p))
-        }
-        None => Ok((super::GaitFile::read(path)?, path.to_string())),
+        Some(text) => Ok((super::GaitFile::parse(text, &reported)?, reported)),
+        None => Ok((super::GaitFile::read(path)?, reported)),
+    }
+}
+
+/// The path [`load`] reports for `name` (read from `path` when it is not a shipped gait).
+pub fn reported_path(name: &str, path: &str) -> String {
+    match gait_text(name) {
+        Some(_) => builtin_path(name),
+        None => path.to_string(),
     }
 }

@@ -1096,10 +1096,7 @@ impl Scenario {
     /// file's path resolved against the scenario's folder).
     pub fn gait_path(&self) -> String {
         let name = &self.file.gait.file;
-        match crate::gait::builtin::gait_text(name) {
-            Some(_) => crate::gait::builtin::builtin_path(name),
-            None => self.resolve(name, false),
-        }
+        crate::gait::builtin::reported_path(name, &self.resolve(name, false))
     }
 
     /// The gait file the scenario names, and its path.

@@ -628,21 +628,67 @@ fn overflowing_disturbance_numbers_are_refused_in_scientific_notation() {
     assert!(msg.starts_with("1e300 is not allowed"), "{msg}");
 }
 
-/// With no time series (`output.rate = 0`) the statistics print as 0, never "-0".
+/// The statistics do not depend on the output rate (issue 17, item 2: with `rate = 0` they were
+/// 0, at 0.1 Hz wrong): the same to the bit with no time series, 0.1 Hz and 200 Hz, and equal to
+/// what a dense 20 kHz record of the same run gives (RMS by the rectangle rule, the peak over the
+/// samples and the instants just after the impacts).
 #[test]
-fn no_negative_zero_in_a_summary() {
-    let text = example("paper-ndob-push")
-        .replacen("rate = 200.0", "rate = 0.0", 1)
-        .replacen("duration = 15.0", "duration = 1.0", 1);
-    let sc = Scenario::parse(&text, "s.toml").unwrap();
-    let stats = hzd_ndob::with_model!(sc.model(), m => sc.run(m).map(|r| r.stats)).unwrap();
-    for v in [
-        stats.peak_torque_norm,
-        stats.rms_output_norm,
-        stats.rms_ed_during_push,
-    ] {
-        assert!(v == 0.0 && v.is_sign_positive(), "{v}");
+fn statistics_do_not_depend_on_the_output_rate() {
+    let base = example("paper-ndob-push").replacen("duration = 15.0", "duration = 8.0", 1);
+    let run = |rate: &str| {
+        let text = base.replacen("rate = 200.0", &format!("rate = {rate}"), 1);
+        let sc = Scenario::parse(&text, "s.toml").unwrap();
+        hzd_ndob::with_model!(sc.model(), m => sc.run(m).map(|r| {
+            let samples: Vec<(f64, f64, f64, f64)> = r.result.samples.iter()
+                .map(|s| (s.t, s.u.norm(), s.y.norm_squared(), (s.dhat - s.d).norm_squared()))
+                .collect();
+            (r.stats, samples)
+        }))
+        .unwrap()
+    };
+    let (none, no_samples) = run("0.0");
+    assert!(no_samples.is_empty());
+    assert!(none.peak_torque_norm > 30.0 && none.rms_output_norm > 1e-4);
+    assert!(none.rms_ed_during_push > 0.1);
+    for rate in ["0.1", "200.0"] {
+        let (s, _) = run(rate);
+        let bits = |s: &hzd_ndob::sim::RunStats| {
+            [s.peak_torque_norm, s.rms_output_norm, s.rms_ed_during_push].map(f64::to_bits)
+        };
+        assert_eq!(bits(&s), bits(&none), "rate {rate}");
     }
+    let (_, dense) = run("20000.0");
+    let n = dense.len() as f64;
+    let rms_y = (dense.iter().map(|s| s.2).sum::<f64>() / n).sqrt();
+    let push: Vec<f64> = dense
+        .iter()
+        .filter(|s| s.0 >= 2.0 && s.0 < 7.0)
+        .map(|s| s.3)
+        .collect();
+    let rms_e = (push.iter().sum::<f64>() / push.len() as f64).sqrt();
+    let peak = dense.iter().map(|s| s.1).fold(0.0, f64::max);
+    let rel = |a: f64, b: f64| (a - b).abs() / b;
+    assert!(
+        rel(rms_y, none.rms_output_norm) < 1e-4,
+        "{rms_y} vs {}",
+        none.rms_output_norm
+    );
+    assert!(
+        rel(rms_e, none.rms_ed_during_push) < 1e-4,
+        "{rms_e} vs {}",
+        none.rms_ed_during_push
+    );
+    // The peak is a torque jump at an impact: 50 µs of samples miss at most its first instant.
+    assert!(
+        peak <= none.peak_torque_norm + 1e-9,
+        "{peak} vs {}",
+        none.peak_torque_norm
+    );
+    assert!(
+        rel(peak, none.peak_torque_norm) < 5e-4,
+        "{peak} vs {}",
+        none.peak_torque_norm
+    );
 }
 
 /// Every CSV a run writes has its units beside it (`x.units.json`), column for column.

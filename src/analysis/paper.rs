@@ -260,7 +260,7 @@ pub fn run_paper<const N: usize>(
                 .max(output_error_residual(model, &b.gait, &b.ctrl, &b.cfg, &r));
         }
         out.push(PaperRun {
-            stats: RunStats::of(&sc.name(), &r, (2.0, 7.0)),
+            stats: RunStats::of(&sc.name(), &r),
             result: r,
         });
     }

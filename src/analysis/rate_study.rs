@@ -26,9 +26,6 @@ pub const DEFAULT_RATES: [f64; 13] = [
     10000.0,
 ];
 
-/// The output rate of the study's runs, Hz: the statistics are taken from these samples.
-pub const STUDY_OUTPUT_RATE: f64 = 1000.0;
-
 /// One run of the study.
 #[derive(Debug, Clone, Serialize)]
 pub struct RateRow {
@@ -70,8 +67,9 @@ pub fn rate_study(settings: &PaperSettings, rates: &[f64]) -> Result<RateStudy, 
     let mut rates = rates.to_vec();
     rates.sort_by(f64::total_cmp);
     rates.dedup();
+    // No time series: the statistics come from the integrator's steps.
     let base = PaperSettings {
-        output_rate: STUDY_OUTPUT_RATE,
+        output_rate: 0.0,
         ..settings.clone()
     }
     .scenario(&models)?;

@@ -158,7 +158,10 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
                     .with_context(|| format!("creating {}", dir.display()))?;
             }
         }
-        std::fs::write(out, text).with_context(|| format!("writing {out}"))?;
+        hzd_ndob::output::write_atomic(std::path::Path::new(out), |w| {
+            std::io::Write::write_all(w, text.as_bytes())
+        })
+        .with_context(|| format!("writing {out}"))?;
         if !a.json {
             println!("wrote {out}");
         }

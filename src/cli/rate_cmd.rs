@@ -123,9 +123,6 @@ pub fn run(a: RateArgs) -> Result<i32> {
 }
 
 fn write_csv(path: &Path, rows: &[RateRow]) -> Result<()> {
-    let mut w = std::io::BufWriter::new(
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
-    );
     let mut out = String::from(
         "rate_hz,controller,fell,fall_time_s,fall_kind,steps,average_speed_m_s,peak_torque_norm_nm,rms_output_norm_rad,rms_ed_during_push_nm\n",
     );
@@ -145,8 +142,7 @@ fn write_csv(path: &Path, rows: &[RateRow]) -> Result<()> {
             s.rms_ed_during_push
         ));
     }
-    w.write_all(out.as_bytes())
-        .and_then(|_| w.flush())
+    hzd_ndob::output::write_atomic(path, |w| w.write_all(out.as_bytes()))
         .with_context(|| format!("writing {}", path.display()))
 }
 

@@ -5,7 +5,7 @@ use clap::Args;
 use hzd_ndob::model::Model;
 use hzd_ndob::output::animation::{frames, push_point, write_gif, write_html};
 use hzd_ndob::output::plots::write_run_figures;
-use hzd_ndob::output::{write_impacts, write_json, write_timeseries};
+use hzd_ndob::output::{write_impacts, write_json, write_timeseries, OutputDir};
 use hzd_ndob::scenario::{AnimationKind, Scenario};
 use hzd_ndob::sim::Compensation;
 use hzd_ndob::with_model;
@@ -34,18 +34,45 @@ pub fn run(a: RunArgs) -> Result<i32> {
     with_model!(model, m => go(m, &sc, &out, &a))
 }
 
-fn go<const N: usize>(m: &Model<N>, sc: &Scenario, out: &PathBuf, a: &RunArgs) -> Result<i32> {
+/// Every file `run` can write into its folder (a rerun removes those it does not write again).
+fn owned_files() -> Vec<String> {
+    let mut v: Vec<String> = [
+        "timeseries.csv",
+        "timeseries.units.json",
+        "impacts.csv",
+        "impacts.units.json",
+        "summary.json",
+        "animation.html",
+        "animation.gif",
+    ]
+    .map(String::from)
+    .to_vec();
+    for n in hzd_ndob::output::plots::RUN_FIGURES {
+        v.extend([format!("{n}.png"), format!("{n}.svg")]);
+    }
+    v
+}
+
+fn go<const N: usize>(
+    m: &Model<N>,
+    sc: &Scenario,
+    out: &std::path::Path,
+    a: &RunArgs,
+) -> Result<i32> {
+    // The folder is checked before the simulation; the files appear in it together at the end.
+    let dir = OutputDir::create(out)?;
     let t0 = std::time::Instant::now();
     let run = sc.run(m)?;
     let compute = t0.elapsed().as_secs_f64();
     let r = &run.result;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    write_timeseries(&out.join("timeseries.csv"), &m.joint_names, r)
-        .context("writing timeseries.csv")?;
-    write_impacts(&out.join("impacts.csv"), &m.joint_names, r).context("writing impacts.csv")?;
+    let writing = |f: &str| format!("writing {}", out.join(f).display());
+    write_timeseries(&dir.file("timeseries.csv"), &m.joint_names, r)
+        .with_context(|| writing("timeseries.csv"))?;
+    write_impacts(&dir.file("impacts.csv"), &m.joint_names, r)
+        .with_context(|| writing("impacts.csv"))?;
     let figures = if sc.file.output.plots {
-        write_run_figures(out, &m.joint_names, r, run.push_window)
-            .map_err(|e| anyhow::anyhow!("writing the figures: {e}"))?
+        write_run_figures(dir.staging(), &m.joint_names, r, run.push_window)
+            .map_err(|e| anyhow::anyhow!("writing the figures: {}", dir.located(e)))?
     } else {
         Vec::new()
     };
@@ -64,38 +91,21 @@ fn go<const N: usize>(m: &Model<N>, sc: &Scenario, out: &PathBuf, a: &RunArgs) -
             &format!("{} — {} on {}", sc.name(), m.name, run.built.gait_path),
         );
         if matches!(anim, AnimationKind::Html | AnimationKind::Both) {
-            write_html(&out.join("animation.html"), &f).context("writing animation.html")?;
+            write_html(&dir.file("animation.html"), &f)
+                .with_context(|| writing("animation.html"))?;
             written.push("animation.html");
         }
         if matches!(anim, AnimationKind::Gif | AnimationKind::Both) {
-            write_gif(&out.join("animation.gif"), &f, (720, 360))
-                .map_err(|e| anyhow::anyhow!("writing animation.gif: {e}"))?;
+            write_gif(&dir.file("animation.gif"), &f, (720, 360))
+                .map_err(|e| anyhow::anyhow!("writing animation.gif: {}", dir.located(e)))?;
             written.push("animation.gif");
         }
     }
-    // A previous run's figures or animation that this run does not write would sit beside its
-    // outputs, showing another run: remove them.
-    let mut stale: Vec<String> = Vec::new();
-    if figures.is_empty() {
-        for n in hzd_ndob::output::plots::RUN_FIGURES {
-            stale.extend([format!("{n}.png"), format!("{n}.svg")]);
-        }
-    }
-    if !matches!(anim, AnimationKind::Html | AnimationKind::Both) {
-        stale.push("animation.html".into());
-    }
-    if !matches!(anim, AnimationKind::Gif | AnimationKind::Both) {
-        stale.push("animation.gif".into());
-    }
-    for f in stale {
-        let p = out.join(&f);
-        if p.is_file() {
-            std::fs::remove_file(&p)
-                .with_context(|| format!("removing the previous run's {}", p.display()))?;
-        }
-    }
     let summary = run.summary(sc, m, compute);
-    write_json(&out.join("summary.json"), &summary).context("writing summary.json")?;
+    write_json(&dir.file("summary.json"), &summary).with_context(|| writing("summary.json"))?;
+    // The previous run's figures or animation that this run does not write would sit beside
+    // its outputs, showing another run: the commit removes them.
+    dir.commit(&owned_files())?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
         return Ok(0);

@@ -5,7 +5,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use hzd_ndob::analysis::paper::{observer_change, PaperSettings};
 use hzd_ndob::model::Model;
-use hzd_ndob::output::{write_impacts, write_json, write_timeseries, RunSummary};
+use hzd_ndob::output::{write_impacts, write_json, write_timeseries, OutputDir, RunSummary};
 use hzd_ndob::scenario::{ModelCache, ObserverKind, Scenario};
 use hzd_ndob::with_model;
 use serde_json::json;
@@ -96,23 +96,26 @@ pub fn run(a: SimArgs) -> Result<i32> {
 }
 
 fn sim<const N: usize>(m: &Model<N>, sc: &Scenario, a: &SimArgs) -> Result<i32> {
+    // The folder is checked before the simulation; the files appear in it together at the end.
+    let dir = a.out.as_deref().map(OutputDir::create).transpose()?;
     let t0 = std::time::Instant::now();
     let run = sc.run(m)?;
     let wall = t0.elapsed().as_secs_f64();
     let (r, path) = (&run.result, &run.built.gait_path);
     let speed = run.built.predicted_speed.unwrap_or(f64::NAN);
     let summary = RunSummary::of(r);
-    if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        write_timeseries(&dir.join("timeseries.csv"), &m.joint_names, r)
-            .context("writing timeseries.csv")?;
-        write_impacts(&dir.join("impacts.csv"), &m.joint_names, r)
-            .context("writing impacts.csv")?;
+    if let Some(dir) = dir {
+        let writing = |f: &str| format!("writing {}", dir.dir().join(f).display());
+        write_timeseries(&dir.file("timeseries.csv"), &m.joint_names, r)
+            .with_context(|| writing("timeseries.csv"))?;
+        write_impacts(&dir.file("impacts.csv"), &m.joint_names, r)
+            .with_context(|| writing("impacts.csv"))?;
         write_json(
-            &dir.join("summary.json"),
+            &dir.file("summary.json"),
             &json!({"model": m.name, "gait": path, "eps_c": a.eps_c, "predicted_speed": speed, "predicted_step_time": run.built.step_time, "run": summary}),
         )
-        .context("writing summary.json")?;
+        .with_context(|| writing("summary.json"))?;
+        dir.commit(&[])?;
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);

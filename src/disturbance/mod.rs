@@ -6,7 +6,7 @@ mod profile;
 mod set;
 
 pub use profile::{num, Profile, MAX_DISTURBANCE, MAX_FREQUENCY, MAX_TIME};
-pub use set::{Active, Disturbances};
+pub use set::{support_window, Active, Disturbances};
 
 use crate::model::perp;
 use crate::model::{forward_kinematics, frame_position, point_jacobian, Data, Model, VecN};

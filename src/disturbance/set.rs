@@ -25,6 +25,27 @@ impl Active {
     }
 }
 
+/// When disturbances act, up to time `until`: the interval from the earliest start to the latest
+/// end of the supports of the disturbances `defs` whose clocks started at `onsets` (simulation
+/// time; `None`: not started, ignored), each support clipped to `[0, until]`; `None` when no
+/// support starts before `until`.
+pub fn support_window<const N: usize>(
+    defs: &[Disturbance<N>],
+    onsets: impl IntoIterator<Item = Option<f64>>,
+    until: f64,
+) -> Option<(f64, f64)> {
+    let mut w: Option<(f64, f64)> = None;
+    for (d, t_on) in defs.iter().zip(onsets) {
+        let Some(t0) = t_on else { continue };
+        let (a, b) = d.profile().support();
+        let (a, b) = ((t0 + a).max(0.0), (t0 + b).min(until));
+        if a < b {
+            w = Some(w.map_or((a, b), |(x, y)| (x.min(a), y.max(b))));
+        }
+    }
+    w
+}
+
 /// The disturbances of a run and their [`Active`] states.
 #[derive(Debug, Clone)]
 pub struct Disturbances<'a, const N: usize> {
@@ -60,6 +81,11 @@ impl<'a, const N: usize> Disturbances<'a, N> {
     /// When each profile's clock started (`None`: its onset was never reached).
     pub fn onsets(&self) -> Vec<Option<f64>> {
         self.active.iter().map(|a| a.t_on).collect()
+    }
+
+    /// When the disturbances act, up to time `until`: see [`support_window`].
+    pub fn window(&self, until: f64) -> Option<(f64, f64)> {
+        support_window(self.defs, self.active.iter().map(|a| a.t_on), until)
     }
 
     /// The disturbances whose clocks have started by simulation time t, each with its state and

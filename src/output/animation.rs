@@ -159,13 +159,13 @@ pub fn write_html(path: &Path, f: &Frames) -> std::io::Result<()> {
         .replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;");
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    write!(
-        w,
-        "{}",
-        PAGE.replace("__TITLE__", &title).replace("__DATA__", &data)
-    )?;
-    w.flush()
+    super::write_atomic(path, |w| {
+        write!(
+            w,
+            "{}",
+            PAGE.replace("__TITLE__", &title).replace("__DATA__", &data)
+        )
+    })
 }
 
 const PAGE: &str = r##"<!DOCTYPE html>
@@ -324,11 +324,10 @@ pub fn write_gif(path: &Path, f: &Frames, size: (u32, u32)) -> Result<(), Output
     let (w, h) = size;
     let font = ab_glyph::FontRef::try_from_slice(dejavu::sans::regular())
         .map_err(|e| OutputError::draw(path, format!("the embedded font: {e}")))?;
-    let file = std::fs::File::create(path).map_err(|e| OutputError::file(path, e))?;
+    let (tmp, file) = super::TempFile::create(path).map_err(|e| OutputError::file(path, e))?;
     let err = |e: gif::EncodingError| OutputError::file(path, e);
     let pal = palette();
-    let mut enc =
-        gif::Encoder::new(std::io::BufWriter::new(file), w as u16, h as u16, &pal).map_err(err)?;
+    let mut enc = gif::Encoder::new(file, w as u16, h as u16, &pal).map_err(err)?;
     enc.set_repeat(gif::Repeat::Infinite).map_err(err)?;
     let delay = (f.dt * 100.0).round().max(2.0) as u16;
     let scale = 0.5 * h as f32; // pixels per metre: the robot (~1.4 m) fills most of the height
@@ -463,5 +462,6 @@ pub fn write_gif(path: &Path, f: &Frames, size: (u32, u32)) -> Result<(), Output
         };
         enc.write_frame(&frame).map_err(err)?;
     }
-    Ok(())
+    let file = enc.into_inner().map_err(|e| OutputError::file(path, e))?;
+    tmp.persist(file).map_err(|e| OutputError::file(path, e))
 }

@@ -1,12 +1,15 @@
 //! Writing results: CSV time series and impact logs, JSON summaries.
 
 pub mod animation;
+mod dir;
 pub mod paper;
 pub mod plots;
 pub mod report;
 
 pub use crate::sim::RunSummary;
 use crate::sim::SimResult;
+pub(crate) use dir::TempFile;
+pub use dir::{write_atomic, OutputDir, STAGING_PREFIX};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -48,10 +51,6 @@ impl OutputError {
             reason: e.to_string(),
         }
     }
-}
-
-fn create(path: &Path) -> std::io::Result<std::io::BufWriter<std::fs::File>> {
-    Ok(std::io::BufWriter::new(std::fs::File::create(path)?))
 }
 
 /// The columns of `timeseries.csv` for a model with these joints.
@@ -154,7 +153,7 @@ pub fn write_timeseries<const N: usize>(
     joints: &[String],
     r: &SimResult<N>,
 ) -> std::io::Result<()> {
-    timeseries_csv(create(path)?, joints, r)?;
+    write_atomic(path, |w| timeseries_csv(w, joints, r))?;
     write_units(path, &timeseries_columns(joints))
 }
 
@@ -202,7 +201,7 @@ pub fn write_impacts<const N: usize>(
     joints: &[String],
     r: &SimResult<N>,
 ) -> std::io::Result<()> {
-    impacts_csv(create(path)?, joints, r)?;
+    write_atomic(path, |w| impacts_csv(w, joints, r))?;
     write_units(path, &impacts_columns(joints))
 }
 
@@ -237,10 +236,10 @@ pub fn impacts_csv<const N: usize>(
     f.flush()
 }
 
-/// Write a value as pretty JSON.
+/// Write a value as pretty JSON (atomically: [`write_atomic`]).
 pub fn write_json<T: Serialize>(path: &Path, v: &T) -> std::io::Result<()> {
-    let mut f = create(path)?;
-    serde_json::to_writer_pretty(&mut f, v).map_err(std::io::Error::other)?;
-    writeln!(f)?;
-    f.flush()
+    write_atomic(path, |f| {
+        serde_json::to_writer_pretty(&mut *f, v).map_err(std::io::Error::other)?;
+        writeln!(f)
+    })
 }

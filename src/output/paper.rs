@@ -4,7 +4,7 @@
 
 use super::animation::{frames, write_html};
 use super::plots::{write_figure, Panel, Series};
-use super::{write_impacts, write_json, write_timeseries, OutputError};
+use super::{write_impacts, write_json, write_timeseries, OutputDir, OutputError};
 use crate::analysis::paper::{
     compare_jump_maps, run_paper, ExperimentError, Identities, JumpMapStats, PaperSettings,
 };
@@ -96,17 +96,18 @@ pub fn reproduce(out: &Path, settings: &PaperSettings) -> Result<Reproduction, R
         model: model_source,
         ..settings.clone()
     };
+    // The folder is checked before the runs; the files appear in it together at the end.
+    let dir = OutputDir::create(out)?;
     let t0 = std::time::Instant::now();
     let (runs, identities, ndob) = run_paper::<5>(&settings)?;
     let jump_maps = compare_jump_maps::<5>(&settings)?;
     let compute_seconds = t0.elapsed().as_secs_f64();
-    std::fs::create_dir_all(out).map_err(|e| OutputError::file(out, e))?;
+    let located = |p: &Path, e: std::io::Error| dir.located(OutputError::file(p, e));
     for (run, f) in runs.iter().zip(RUN_FILES) {
-        let p = out.join(format!("{f}.csv"));
-        write_timeseries(&p, &model.joint_names, &run.result)
-            .map_err(|e| OutputError::file(&p, e))?;
-        let p = out.join(format!("{f}_impacts.csv"));
-        write_impacts(&p, &model.joint_names, &run.result).map_err(|e| OutputError::file(&p, e))?;
+        let p = dir.file(&format!("{f}.csv"));
+        write_timeseries(&p, &model.joint_names, &run.result).map_err(|e| located(&p, e))?;
+        let p = dir.file(&format!("{f}_impacts.csv"));
+        write_impacts(&p, &model.joint_names, &run.result).map_err(|e| located(&p, e))?;
     }
     // The NDOB run with the push, animated (the arrows default to the hip, where it acts).
     let anim = frames(
@@ -117,8 +118,8 @@ pub fn reproduce(out: &Path, settings: &PaperSettings) -> Result<Reproduction, R
         30.0,
         "Section VI: RABBIT, NDOB (ε = 0.1), the paper's push at the hip",
     );
-    let p = out.join("animation.html");
-    write_html(&p, &anim).map_err(|e| OutputError::file(&p, e))?;
+    let p = dir.file("animation.html");
+    write_html(&p, &anim).map_err(|e| located(&p, e))?;
     let rep = Reproduction {
         settings,
         gait_path: path,
@@ -139,11 +140,14 @@ pub fn reproduce(out: &Path, settings: &PaperSettings) -> Result<Reproduction, R
         "jump_maps": rep.jump_maps,
         "compute_seconds": rep.compute_seconds,
     });
-    let p = out.join("summary.json");
-    write_json(&p, &summary).map_err(|e| OutputError::file(&p, e))?;
+    let p = dir.file("summary.json");
+    write_json(&p, &summary).map_err(|e| located(&p, e))?;
     let results: Vec<_> = runs.iter().map(|r| &r.result).collect();
-    write_figure(&out.join("fig5"), &fig5(results[2]), (3, 1), (900, 1000))?;
-    write_figure(&out.join("fig6"), &fig6(&results), (1, 2), (1400, 600))?;
+    write_figure(&dir.file("fig5"), &fig5(results[2]), (3, 1), (900, 1000))
+        .map_err(|e| dir.located(e))?;
+    write_figure(&dir.file("fig6"), &fig6(&results), (1, 2), (1400, 600))
+        .map_err(|e| dir.located(e))?;
+    dir.commit(&[])?;
     Ok(rep)
 }
 

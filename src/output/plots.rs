@@ -4,6 +4,7 @@
 use super::OutputError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use std::io::Write;
 use std::path::Path;
 use std::sync::Once;
 
@@ -301,16 +302,18 @@ where
 
 /// An RGB buffer as a PNG file (fast compression).
 fn write_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<(), OutputError> {
-    let err = |e: png::EncodingError| OutputError::file(path, e);
-    let file = std::fs::File::create(path).map_err(|e| OutputError::file(path, e))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    enc.set_compression(png::Compression::Fast);
-    enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
-    let mut w = enc.write_header().map_err(err)?;
-    w.write_image_data(rgb).map_err(err)?;
-    w.finish().map_err(err)
+    let err = std::io::Error::other;
+    super::write_atomic(path, |file| {
+        let mut enc = png::Encoder::new(file, size.0, size.1);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Fast);
+        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+        let mut w = enc.write_header().map_err(err)?;
+        w.write_image_data(rgb).map_err(err)?;
+        w.finish().map_err(err)
+    })
+    .map_err(|e| OutputError::file(path, e))
 }
 
 /// Write `<base>.png` and `<base>.svg` with the panels laid out as `(rows, columns)`.
@@ -353,7 +356,8 @@ pub(crate) fn write_svg_and_png(
     size: (u32, u32),
 ) -> Result<(), OutputError> {
     let (svg_path, png_path) = (base.with_extension("svg"), base.with_extension("png"));
-    std::fs::write(&svg_path, svg).map_err(|e| OutputError::file(&svg_path, e))?;
+    super::write_atomic(&svg_path, |f| f.write_all(svg.as_bytes()))
+        .map_err(|e| OutputError::file(&svg_path, e))?;
     let rgb = rasterise(svg, size).map_err(|e| OutputError::draw(&png_path, e))?;
     write_png(&png_path, &rgb, size)
 }

@@ -1421,11 +1421,7 @@ impl Scenario {
             b.step_time,
         );
         let window = push_window(&b.cfg, &r);
-        let stats = RunStats::of(
-            &self.name(),
-            &r,
-            window.unwrap_or((f64::INFINITY, f64::INFINITY)),
-        );
+        let stats = RunStats::of(&self.name(), &r);
         Ok(ScenarioRun {
             built: b,
             stats,
@@ -1437,16 +1433,7 @@ impl Scenario {
 
 /// The time interval in which any disturbance is non-zero (clipped to the run), if any.
 pub fn push_window<const N: usize>(cfg: &LoopConfig<N>, r: &SimResult<N>) -> Option<(f64, f64)> {
-    let mut w: Option<(f64, f64)> = None;
-    for (d, t_on) in cfg.disturbances.iter().zip(&r.onsets) {
-        let Some(t0) = t_on else { continue };
-        let (a, b) = d.profile().support();
-        let (a, b) = ((t0 + a).max(0.0), (t0 + b).min(r.t_end));
-        if a < b {
-            w = Some(w.map_or((a, b), |(x, y)| (x.min(a), y.max(b))));
-        }
-    }
-    w
+    crate::disturbance::support_window(&cfg.disturbances, r.onsets.iter().copied(), r.t_end)
 }
 
 /// A scenario's parts, ready to simulate.

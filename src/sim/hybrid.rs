@@ -107,6 +107,7 @@ fn run<S: Stepper, const N: usize>(
             )
             .min(settings.duration);
         sys.segment_end = t_stop;
+        rec.begin_segment();
         let mut fell: Option<(f64, Fall, Vec<f64>)> = None;
         let mut on_step = |s: &DenseStep, sys: &mut LoopRhs<N>| {
             let f = rules.check(sys, s, &mut buf, walk.step + 1, walk.step_start);

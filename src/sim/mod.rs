@@ -27,5 +27,5 @@ pub use config::{
 pub use falls::Fall;
 pub use hybrid::{simulate, simulate_loop};
 pub use record::{ImpactRecord, Sample, SimResult};
-pub use stats::{RunStats, RunSummary};
+pub use stats::{RunIntegrals, RunStats, RunSummary};
 pub use stepper::{SplitSystem, Stepper};

@@ -5,6 +5,7 @@ use super::closed_loop::{unpack, LoopRhs};
 use super::config::SimSettings;
 use super::falls::Fall;
 use super::ode::DenseStep;
+use super::stats::{RunIntegrals, StatPoint, Tally};
 use super::touchdown::Walk;
 use crate::model::*;
 use nalgebra::Vector2;
@@ -111,10 +112,15 @@ pub struct SimResult<const N: usize> {
     /// The observer's estimate d̂ at the end, as the controller saw it (with the sensor noise
     /// of that instant); `None` without an observer or where the loop cannot be evaluated.
     pub final_dhat: Option<VecN<N>>,
+    /// The time integrals and the peak of the statistics, from every accepted step (independent
+    /// of the output rate).
+    pub integrals: RunIntegrals,
 }
 
-/// Samples the run at a fixed rate from each accepted step's dense output.
+/// Samples the run at a fixed rate from each accepted step's dense output, and accumulates the
+/// statistics' integrals on every step.
 pub(crate) struct Recorder<const N: usize> {
+    tally: Tally,
     next_out: f64,
     dt_out: f64,
     duration: f64,
@@ -134,6 +140,7 @@ impl<const N: usize> Recorder<N> {
             f64::INFINITY
         };
         Recorder {
+            tally: Tally::default(),
             next_out: if dt_out.is_finite() {
                 0.0
             } else {
@@ -157,6 +164,17 @@ impl<const N: usize> Recorder<N> {
         step: usize,
         foot_x: f64,
     ) {
+        let window = sys.lp.dist.window(t_max);
+        self.tally.add(s.t0, t_max, window, |t| {
+            s.eval(t, buf);
+            let (q, qd, err) = unpack::<N>(buf);
+            let e = sys.at(t, &q, &qd, &err).ok()?;
+            Some(StatPoint {
+                u: e.u.norm(),
+                y2: e.terms.outputs.y.norm_squared(),
+                e2: (e.dhat - e.d).norm_squared(),
+            })
+        });
         while self.next_out <= t_max + 1e-12 && self.next_out <= self.duration + 1e-12 {
             let t = self.next_out;
             s.eval(t.min(t_max), buf);
@@ -187,6 +205,11 @@ impl<const N: usize> Recorder<N> {
         }
     }
 
+    /// A segment of the flow starts: see [`Tally::begin_segment`].
+    pub fn begin_segment(&mut self) {
+        self.tally.begin_segment();
+    }
+
     /// The outcome of a run that ended at `t` in state `x` (after `fall`, if it fell).
     pub fn finish(
         self,
@@ -211,12 +234,17 @@ impl<const N: usize> Recorder<N> {
                 .map(|e| e.dhat)
         })
         .flatten();
+        let integrals = RunIntegrals {
+            window: sys.lp.dist.window(t),
+            ..self.tally.out
+        };
         let plant = sys.lp.plant();
         let distance = walk.foot_x + hip_position(plant, &mut sys.data, &final_q)[0] - self.hip_x0;
         SimResult {
             final_q,
             final_qd,
             final_dhat,
+            integrals,
             samples: self.samples,
             impacts: walk.impacts,
             fell: fall.is_some(),

@@ -855,13 +855,15 @@ fn locate(text: &str, key: &str) -> (usize, usize) {
 impl SweepTable {
     /// Write as CSV (fields quoted where needed).
     pub fn write_csv(&self, path: &std::path::Path) -> Result<(), OutputError> {
-        let err = |e: csv::Error| OutputError::file(path, e);
-        let mut w = csv::Writer::from_path(path).map_err(err)?;
-        w.write_record(&self.columns).map_err(err)?;
-        for r in &self.rows {
-            w.write_record(r).map_err(err)?;
-        }
-        w.flush().map_err(|e| OutputError::file(path, e))
+        crate::output::write_atomic(path, |f| {
+            let mut w = csv::Writer::from_writer(f);
+            w.write_record(&self.columns)?;
+            for r in &self.rows {
+                w.write_record(r)?;
+            }
+            w.flush()
+        })
+        .map_err(|e: std::io::Error| OutputError::file(path, e))
     }
 
     /// Read a CSV written by [`SweepTable::write_csv`].

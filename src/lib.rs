@@ -11,6 +11,7 @@ pub mod analysis;
 pub mod control;
 pub mod disturbance;
 pub mod gait;
+pub mod limits;
 pub mod linalg;
 pub mod model;
 pub mod observer;

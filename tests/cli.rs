@@ -243,9 +243,112 @@ fn simulate_refuses_a_time_series_beyond_memory() {
     let o = run(&["simulate", "--gait", "rabbit", "--rate", "1e12"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--rate") && err.contains("must be in [0, 1e6]"),
+        "{err}"
+    );
+    let o = run(&[
+        "simulate",
+        "--gait",
+        "rabbit",
+        "--rate",
+        "1e5",
+        "--duration",
+        "100",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("--rate") && err.contains("samples"), "{err}");
     assert!(
         !err.contains("panicked") && !err.contains("memory allocation"),
         "{err}"
     );
+}
+
+/// Issue 17, item 12: the edge cases that gave NaN, a hang or a silent "no limit" are refused
+/// with the range every entry point shares (`hzd_ndob::limits`); a scenario refuses the same
+/// value as the flag, with the same words.
+#[test]
+fn flags_and_scenario_keys_share_their_ranges() {
+    let cases: [(&[&str], &str); 6] = [
+        (
+            &["simulate", "--rtol", "1e-300"],
+            "the relative tolerance must be in [1e-13, 0.01)",
+        ),
+        (
+            &["simulate", "--rtol", "1"],
+            "the relative tolerance must be in [1e-13, 0.01)",
+        ),
+        (
+            &["simulate", "--duration", "5e-324"],
+            "the simulated time (s) must be in [1e-6, 1e9]",
+        ),
+        (
+            &["gait", "design", "--mid-clearance", "nan"],
+            "NaN is not allowed: the swing-foot clearance (m) must be in [0, 1]",
+        ),
+        (
+            &["reproduce", "--eps", "1e15"],
+            "the observer's ε (s) must be in [1e-6, 1e6]",
+        ),
+        (
+            &[
+                "sweep",
+                "examples/sweeps/random-pushes.toml",
+                "--threads",
+                "100000",
+            ],
+            "100000 threads is not allowed",
+        ),
+    ];
+    for (args, needle) in cases {
+        let o = run(args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    // The scenario key says the same as the flag.
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-limits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("examples/scenarios/paper-ndob-push.toml"),
+    )
+    .unwrap();
+    for (from, to, needle) in [
+        (
+            "rtol = 1e-8",
+            "rtol = 1e-300",
+            "the relative tolerance must be in [1e-13, 0.01)",
+        ),
+        (
+            "duration = 15.0",
+            "duration = 5e-324",
+            "the simulated time (s) must be in [1e-6, 1e9]",
+        ),
+        (
+            "eps = 0.1 ",
+            "eps = 1e15 ",
+            "the observer's ε (s) must be in [1e-6, 1e6]",
+        ),
+    ] {
+        let p = dir.join("s.toml");
+        std::fs::write(&p, text.replacen(from, to, 1)).unwrap();
+        let o = run(&[
+            "run",
+            p.to_str().unwrap(),
+            "--out",
+            dir.join("out").to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{to}: {err}");
+        assert!(err.contains(needle), "{to}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+    assert!(
+        !dir.join("out").exists(),
+        "nothing written for a refused scenario"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -146,11 +146,11 @@ fn gait_and_simulation_errors_are_explained() {
     );
     e(
         &["simulate", "--duration", "-1"],
-        "--duration -1 must be a positive number",
+        "'--duration <DURATION>': -1 is not allowed: the simulated time (s) must be in [1e-6, 1e9]",
     );
     e(
         &["gait", "design", "--speed", "0"],
-        "--speed 0 must be a positive number",
+        "'--speed <SPEED>': 0 is not allowed: the walking speed (m/s) must be in (0, 10]",
     );
     // A hand-edited gait that is not invariant.
     let text = std::fs::read_to_string(format!(

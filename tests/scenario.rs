@@ -77,35 +77,35 @@ fn validation_names_the_line_the_key_and_what_is_allowed() {
             "eps = -0.1 ",
             "eps = -0.1",
             "observer.eps",
-            "positive",
+            "must be in [1e-6, 1e6]",
         ),
         (
             "duration = 15.0",
             "duration = 0.0",
             "duration = 0.0",
             "duration",
-            "positive",
+            "must be in [1e-6, 1e9]",
         ),
         (
             "rtol = 1e-8",
             "rtol = 2.0",
             "rtol = 2.0",
             "integrator.rtol",
-            "(0, 0.01)",
+            "[1e-13, 0.01)",
         ),
         (
             "observer_error_weight = 0.1",
             "observer_error_weight = 0.0",
             "observer_error_weight = 0.0",
             "integrator.observer_error_weight",
-            "positive",
+            "(0, 1e6]",
         ),
         (
             "rate = 200.0",
             "rate = -5.0",
             "rate = -5.0",
             "output.rate",
-            "≥ 0",
+            "[0, 1e6]",
         ),
         (
             "frame = \"hip\"",
@@ -382,6 +382,14 @@ fn an_output_rate_beyond_memory_is_refused() {
     assert_eq!(
         (key.as_str(), line),
         ("output.rate", line_of(&t, "rate = 1e12"))
+    );
+    assert!(msg.contains("must be in [0, 1e6]"), "{msg}");
+    // Within the rate's range, but too many samples for the duration.
+    let t = example("paper-ndob-push").replace("rate = 200.0 ", "rate = 1e6 ");
+    let (line, key, msg) = error_of(&t);
+    assert_eq!(
+        (key.as_str(), line),
+        ("output.rate", line_of(&t, "rate = 1e6"))
     );
     assert!(
         msg.contains("samples") && msg.contains("lower the rate"),

@@ -527,3 +527,91 @@ echo 4242
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--resume` (issue 17): a sweep killed part-way goes on from the rows its journal holds and
+/// ends with the table of an uninterrupted sweep, byte for byte; a journal line cut short or
+/// edited is dropped and its run run again; a journal of another sweep is refused.
+#[test]
+fn an_interrupted_sweep_resumes_to_the_same_table() {
+    let work = std::env::temp_dir().join(format!("hzd-ndob-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&work);
+    std::fs::create_dir_all(&work).unwrap();
+    // 48 runs of 6 s on one thread: long enough to be killed part-way.
+    let text = small("")
+        .replace("values = [3.5]", "values = [6.0]")
+        .replace("n = 3", "n = 24");
+    let file = work.join("sweep.toml");
+    std::fs::write(&file, &text).unwrap();
+    let file = file.to_str().unwrap();
+    let sweep = |out: &std::path::Path, extra: &[&str]| {
+        let mut c = common::bin();
+        c.args(["sweep", file, "--threads", "1", "--out"])
+            .arg(out)
+            .args(extra);
+        c
+    };
+    let full = work.join("full");
+    assert!(sweep(&full, &[]).output().unwrap().status.success());
+    let expected = std::fs::read(full.join("runs.csv")).unwrap();
+    assert!(
+        !full.join("runs.partial.csv").exists(),
+        "a finished sweep leaves no journal"
+    );
+
+    // Kill a sweep once its journal holds 10 rows.
+    let out = work.join("cut");
+    let journal = out.join("runs.partial.csv");
+    let mut child = sweep(&out, &[]).spawn().unwrap();
+    let t0 = std::time::Instant::now();
+    loop {
+        let rows =
+            std::fs::read_to_string(&journal).map_or(0, |t| t.lines().count().saturating_sub(1));
+        if rows >= 10 || t0.elapsed().as_secs() > 120 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!out.join("runs.csv").exists(), "killed before the end");
+    let kept = std::fs::read_to_string(&journal).unwrap();
+    let done = kept.lines().count() - 1;
+    assert!((10..48).contains(&done), "{done} rows when killed");
+    // Cut the last row short and edit another's numbers: both are run again.
+    let mut lines: Vec<String> = kept.lines().map(String::from).collect();
+    let last = lines.pop().unwrap();
+    lines[2] = lines[2].replace(",false,", ",true,");
+    // (Cut at a byte, as a kill can: possibly inside a character.)
+    let damaged = [
+        lines.join("\n").as_bytes(),
+        b"\n",
+        &last.as_bytes()[..last.len() / 2],
+    ]
+    .concat();
+    std::fs::write(&journal, damaged).unwrap();
+
+    let o = sweep(&out, &["--resume"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let edited_dropped = usize::from(kept.lines().nth(2) != Some(lines[2].as_str()));
+    assert!(
+        err.contains(&format!(
+            "resuming: {} of 48 runs",
+            done - 1 - edited_dropped
+        )),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(out.join("runs.csv")).unwrap(), expected);
+    assert!(!journal.exists());
+
+    // A journal from another sweep is refused, and nothing is run.
+    std::fs::write(&journal, "# hzd-ndob sweep journal 1: sweep other\n").unwrap();
+    let o = sweep(&out, &["--resume"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("runs.partial.csv") && err.contains("not the one asked for"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&work).unwrap();
+}

@@ -399,12 +399,7 @@ fn design_settings(
             other => return Err(format!("unknown design option '{other}' (speed, min_sustained_push, degree, start, mid_clearance, require_clearance, knee_margin, friction_fraction, min_normal_fraction, max_evaluations)")),
         }
     }
-    if !(s.speed.is_finite() && s.speed > 0.0) {
-        return Err(format!(
-            "speed = {}: must be a positive number (m/s)",
-            s.speed
-        ));
-    }
+    s.check().map_err(|e| e.to_string())?;
     let max = hzd_ndob::gait::bezier::MAX_DEGREE;
     if !(3..=max).contains(&degree) {
         return Err(format!(

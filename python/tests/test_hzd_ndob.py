@@ -215,7 +215,7 @@ def test_reproduce_writes_what_the_cli_writes(tmp_path):
         assert (tmp_path / "py" / name).stat().st_size > 1000, name
     with pytest.raises(hz.Error, match="jump: unknown variant `sideways`"):
         hz.reproduce(out=tmp_path / "bad", jump="sideways")
-    with pytest.raises(hz.Error, match="eps -1 must be positive"):
+    with pytest.raises(hz.Error, match=r"eps: -1 is not allowed: the observer's ε \(s\) must be in \[1e-6, 1e6\]"):
         hz.reproduce(out=tmp_path / "bad", eps=-1)
     with pytest.raises(hz.Error, match="five-link RABBIT experiment.*three-link"):
         hz.reproduce(out=tmp_path / "bad", gait="three-link")

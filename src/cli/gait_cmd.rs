@@ -5,6 +5,7 @@ use clap::{Args, Subcommand};
 use hzd_ndob::gait::design::{check, design, DesignSettings};
 use hzd_ndob::gait::start::first_gait;
 use hzd_ndob::gait::*;
+use hzd_ndob::limits;
 use hzd_ndob::model::*;
 use hzd_ndob::output::report::gait_report;
 use hzd_ndob::with_model;
@@ -25,7 +26,7 @@ pub struct DesignArgs {
     #[arg(long, default_value = "rabbit")]
     model: String,
     /// Target average speed, m/s.
-    #[arg(long, default_value_t = 0.75)]
+    #[arg(long, default_value_t = 0.75, value_parser = |s: &str| limits::SPEED.parse(s))]
     speed: f64,
     /// Require a periodic orbit under this sustained backward hip push (N).
     #[arg(long)]
@@ -37,13 +38,13 @@ pub struct DesignArgs {
     #[arg(long)]
     start: Option<String>,
     /// Swing-foot clearance required at mid-step, m.
-    #[arg(long, default_value_t = 0.04)]
+    #[arg(long, default_value_t = 0.04, value_parser = |s: &str| limits::CLEARANCE.parse(s))]
     mid_clearance: f64,
     /// Do not require swing-foot clearance (straight-legged walkers).
     #[arg(long)]
     no_clearance: bool,
     /// Knees stay bent by at least this much, rad.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, value_parser = |s: &str| limits::KNEE_MARGIN.parse(s))]
     knee_margin: f64,
     /// Write the gait file here.
     #[arg(long)]
@@ -62,7 +63,7 @@ pub struct AnalyzeArgs {
     #[arg(long)]
     model: Option<String>,
     /// Controller time constant for the full-order Poincaré map, s.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = |s: &str| limits::EPS_C.parse(s))]
     eps_c: f64,
     /// Skip the full-order Poincaré map (it simulates 4N+1 steps).
     #[arg(long)]
@@ -74,9 +75,6 @@ pub struct AnalyzeArgs {
 pub fn run(cmd: GaitCommand) -> Result<i32> {
     match cmd {
         GaitCommand::Design(a) => {
-            if !(a.speed.is_finite() && a.speed > 0.0) {
-                bail!("--speed {} must be a positive number (m/s)", a.speed);
-            }
             let model = AnyModel::load(&a.model)?;
             with_model!(&model, m => design_cmd(m, &a))
         }

@@ -5,6 +5,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use hzd_ndob::analysis::paper::PaperSettings;
 use hzd_ndob::analysis::rate_study::{rate_study, RateRow, RateStudy, DEFAULT_RATES};
+use hzd_ndob::limits;
 use hzd_ndob::observer::Discretization;
 use hzd_ndob::output::plots::{write_figure, Panel, Series};
 use hzd_ndob::output::write_json;
@@ -25,10 +26,10 @@ pub struct RateArgs {
     #[arg(long)]
     rates: Option<String>,
     /// Push magnitude, N (negative pushes backward).
-    #[arg(long, default_value_t = -10.0)]
+    #[arg(long, default_value_t = -10.0, value_parser = |s: &str| limits::FORCE.parse(s))]
     push: f64,
     /// Observer ε.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = |s: &str| limits::OBSERVER_EPS.parse(s))]
     eps: f64,
 }
 
@@ -52,15 +53,13 @@ pub fn run(a: RateArgs) -> Result<i32> {
             })
             .collect::<Result<_>>()?,
     };
-    if rates.is_empty()
-        || rates
-            .iter()
-            .any(|r| !(r.is_finite() && *r > 0.0 && *r <= 1e5))
-    {
-        bail!("--rates: every rate must be a number of Hz in (0, 100000]");
+    if rates.is_empty() {
+        bail!("--rates: give at least one rate (Hz)");
     }
-    if !(a.eps.is_finite() && a.eps > 0.0) {
-        bail!("--eps {} must be positive", a.eps);
+    for &r in &rates {
+        limits::CONTROLLER_RATE
+            .check(r)
+            .map_err(|m| anyhow::anyhow!("--rates: {m}"))?;
     }
     let (file, path) = super::load_gait_file(&a.gait)?;
     let settings = PaperSettings {
@@ -70,7 +69,8 @@ pub fn run(a: RateArgs) -> Result<i32> {
         eps: a.eps,
         ..PaperSettings::default()
     };
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    // The folder is checked before the runs; the files appear in it together at the end.
+    let dir = hzd_ndob::output::OutputDir::create(&a.out)?;
     let t0 = std::time::Instant::now();
     let study = rate_study(&settings, &rates)?;
     let compute = t0.elapsed().as_secs_f64();
@@ -105,16 +105,18 @@ pub fn run(a: RateArgs) -> Result<i32> {
             None => println!("  {:<15} none of the rates", l.discretization.name()),
         }
     }
-    write_csv(&a.out.join("rate-study.csv"), &study.rows)?;
-    write_json(&a.out.join("rate-study.json"), &study)
+    write_csv(&dir.file("rate-study.csv"), &study.rows)
+        .with_context(|| format!("writing {}", a.out.join("rate-study.csv").display()))?;
+    write_json(&dir.file("rate-study.json"), &study)
         .with_context(|| format!("writing {}", a.out.join("rate-study.json").display()))?;
     write_figure(
-        &a.out.join("rate-study"),
+        &dir.file("rate-study"),
         &panels(&study),
         (1, 3),
         (1500, 500),
     )
-    .map_err(|e| anyhow::anyhow!(e))?;
+    .map_err(|e| anyhow::anyhow!(dir.located(e)))?;
+    dir.commit(&[])?;
     println!(
         "computed in {compute:.1} s; wrote {}/rate-study.{{csv,json,png,svg}}",
         a.out.display()
@@ -142,8 +144,9 @@ fn write_csv(path: &Path, rows: &[RateRow]) -> Result<()> {
             s.rms_ed_during_push
         ));
     }
-    hzd_ndob::output::write_atomic(path, |w| w.write_all(out.as_bytes()))
-        .with_context(|| format!("writing {}", path.display()))
+    Ok(hzd_ndob::output::write_atomic(path, |w| {
+        w.write_all(out.as_bytes())
+    })?)
 }
 
 /// RMS ‖y‖, RMS ‖e_d‖ and peak ‖u‖ against the rate (log axes), a curve per controller; the

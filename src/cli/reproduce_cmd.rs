@@ -3,8 +3,9 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use hzd_ndob::analysis::paper::PaperSettings;
+use hzd_ndob::limits;
 use hzd_ndob::observer::JumpMap;
-use hzd_ndob::output::paper::{reproduce, ReproduceError};
+use hzd_ndob::output::paper::reproduce;
 use hzd_ndob::output::write_json;
 use hzd_ndob::sim::Integrator;
 use serde_json::json;
@@ -20,13 +21,13 @@ pub struct ReproduceArgs {
     #[arg(long, default_value = "rabbit")]
     gait: String,
     /// Push magnitude, N (negative pushes backward).
-    #[arg(long, default_value_t = -10.0)]
+    #[arg(long, default_value_t = -10.0, value_parser = |s: &str| limits::FORCE.parse(s))]
     push: f64,
     /// Observer ε.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = |s: &str| limits::OBSERVER_EPS.parse(s))]
     eps: f64,
     /// Controller time constant ε_c, s.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = |s: &str| limits::EPS_C.parse(s))]
     eps_c: f64,
     /// Observer jump map at impacts.
     #[arg(long, value_enum, default_value_t = JumpMap::Paper)]
@@ -47,10 +48,7 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         integrator: a.integrator,
         ..PaperSettings::default()
     };
-    let rep = reproduce(&a.out, &settings).map_err(|e| match e {
-        ReproduceError::Eps(v) => anyhow::anyhow!("--eps {v} must be positive"),
-        e => e.into(),
-    })?;
+    let rep = reproduce(&a.out, &settings)?;
     let (path, ids, jumps, compute) = (
         &rep.gait_path,
         &rep.identities,
@@ -158,11 +156,16 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
                 .map_err(|_| anyhow::anyhow!("--eps-c: '{x}' is not a number"))
         })
         .collect::<Result<_>>()?;
-    if eps.iter().any(|e| !(e.is_finite() && *e > 0.0)) {
-        bail!("--eps-c: every time constant must be positive");
+    for &e in &eps {
+        limits::EPS_C
+            .check(e)
+            .map_err(|m| anyhow::anyhow!("--eps-c: {m}"))?;
     }
-    if !(a.tol > 0.0 && a.max > a.tol) {
-        bail!("--tol must be positive and below --max");
+    if !(a.tol > 0.0 && a.max > a.tol && a.max <= hzd_ndob::disturbance::MAX_DISTURBANCE) {
+        bail!(
+            "--tol must be positive and below --max, --max at most {}",
+            hzd_ndob::disturbance::num(hzd_ndob::disturbance::MAX_DISTURBANCE)
+        );
     }
     let t0 = std::time::Instant::now();
     let mut all = Vec::new();

@@ -4,6 +4,7 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use hzd_ndob::analysis::paper::{observer_change, PaperSettings};
+use hzd_ndob::limits;
 use hzd_ndob::model::Model;
 use hzd_ndob::output::{write_impacts, write_json, write_timeseries, OutputDir, RunSummary};
 use hzd_ndob::scenario::{ModelCache, ObserverKind, Scenario};
@@ -21,22 +22,22 @@ pub struct SimArgs {
     #[arg(long, default_value = "rabbit")]
     gait: String,
     /// Simulated time, s.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = |s: &str| limits::DURATION.parse(s))]
     duration: f64,
     /// Controller time constant ε_c (Kp = 1/ε_c², Kd = 2/ε_c), s.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = |s: &str| limits::EPS_C.parse(s))]
     eps_c: f64,
     /// Clamp torques to the model's limits.
     #[arg(long)]
     saturate: bool,
     /// Relative tolerance of the integrator.
-    #[arg(long, default_value_t = 1e-8)]
+    #[arg(long, default_value_t = 1e-8, value_parser = |s: &str| limits::RTOL.parse(s))]
     rtol: f64,
     /// Output rate of the time series, Hz.
-    #[arg(long, default_value_t = 200.0)]
+    #[arg(long, default_value_t = 200.0, value_parser = |s: &str| limits::OUTPUT_RATE.parse(s))]
     rate: f64,
     /// Scale the initial phase rate θ̇⁺ of the orbit by this factor (1 = on the orbit).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = |s: &str| limits::SPEED_FACTOR.parse(s))]
     speed_factor: f64,
     /// Directory for timeseries.csv, impacts.csv and summary.json.
     #[arg(long)]
@@ -46,17 +47,7 @@ pub struct SimArgs {
 }
 
 pub fn run(a: SimArgs) -> Result<i32> {
-    for (name, v) in [
-        ("--duration", a.duration),
-        ("--eps-c", a.eps_c),
-        ("--rtol", a.rtol),
-        ("--rate", a.rate),
-        ("--speed-factor", a.speed_factor),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            bail!("{name} {v} must be a positive number");
-        }
-    }
+    // Each flag's range is checked as it is parsed (hzd_ndob::limits).
     if a.rate * a.duration > hzd_ndob::sim::MAX_SAMPLES {
         bail!(
             "--rate {} for --duration {} is {:.3e} samples, more than the {:.0e} a run may record: lower the rate or the duration",

@@ -3,11 +3,11 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use hzd_ndob::output::plots::write_survival_map;
-use hzd_ndob::output::write_json;
-use hzd_ndob::sweep::{merge, Shard, ShardInfo, Sweep, SweepTable};
+use hzd_ndob::output::{write_json, OutputDir};
+use hzd_ndob::sweep::{merge, Journal, Shard, ShardInfo, Sweep, SweepError, SweepTable};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::json;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct SweepArgs {
@@ -20,9 +20,13 @@ pub struct SweepArgs {
     /// tables with `merge-shards`.
     #[arg(long)]
     shard: Option<String>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads (default: all cores; at most 4 × the cores).
+    #[arg(long, value_parser = hzd_ndob::limits::parse_threads)]
     threads: Option<usize>,
+    /// Go on with an interrupted sweep into the same folder: the runs its journal
+    /// (runs.partial.csv) holds are kept, the others run.
+    #[arg(long)]
+    resume: bool,
 }
 
 #[derive(Args)]
@@ -42,11 +46,19 @@ fn out_dir(sw: &Sweep, out: &Option<PathBuf>) -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("out").join(sw.name()))
 }
 
-/// The table, `sweep.json` and the survival map of a complete sweep.
-fn finish(sw: &Sweep, table: &SweepTable, out: &Path, seconds: Option<f64>) -> Result<()> {
+/// Every file a complete sweep writes (a rerun removes those it does not write again).
+fn owned_files() -> Vec<String> {
+    ["runs.csv", "sweep.json", "survival.png", "survival.svg"]
+        .map(String::from)
+        .to_vec()
+}
+
+/// The table, `sweep.json` and the survival map of a complete sweep, into `dir`.
+fn finish(sw: &Sweep, table: &SweepTable, dir: OutputDir, seconds: Option<f64>) -> Result<()> {
+    let out = dir.dir().to_path_buf();
     table
-        .write_csv(&out.join("runs.csv"))
-        .map_err(anyhow::Error::msg)?;
+        .write_csv(&dir.file("runs.csv"))
+        .map_err(|e| anyhow::Error::msg(dir.located(e)))?;
     let fell = table.columns.iter().position(|c| c == "fell");
     let walked = table
         .rows
@@ -61,12 +73,12 @@ fn finish(sw: &Sweep, table: &SweepTable, out: &Path, seconds: Option<f64>) -> R
     let mut wrote = vec!["runs.csv".to_string(), "sweep.json".into()];
     let panels = sw.survival_panels(table);
     if let Some(p) = &panels {
-        write_survival_map(&out.join("survival"), p)
-            .map_err(|e| anyhow::anyhow!("writing the survival map: {e}"))?;
+        write_survival_map(&dir.file("survival"), p)
+            .map_err(|e| anyhow::anyhow!("writing the survival map: {}", dir.located(e)))?;
         wrote.push("survival.{png,svg}".into());
     }
     write_json(
-        &out.join("sweep.json"),
+        &dir.file("sweep.json"),
         &json!({
             "sweep": sw.name(),
             "file": sw.path,
@@ -79,7 +91,8 @@ fn finish(sw: &Sweep, table: &SweepTable, out: &Path, seconds: Option<f64>) -> R
             "settings": sw.file,
         }),
     )
-    .context("writing sweep.json")?;
+    .with_context(|| format!("writing {}", out.join("sweep.json").display()))?;
+    dir.commit(&owned_files())?;
     println!(
         "{}: {} runs, {walked} walked to the end{}",
         sw.name(),
@@ -104,34 +117,57 @@ pub fn sweep(a: SweepArgs) -> Result<i32> {
         Some(s) => Shard::parse(s).map_err(anyhow::Error::msg)?,
         None => Shard::ALL,
     };
-    if a.threads == Some(0) {
-        anyhow::bail!("--threads must be at least 1");
-    }
     let out = out_dir(&sw, &a.out);
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    // The folder is checked before the runs; the files appear in it together at the end. The
+    // journal beside them holds each row as it finishes, for --resume.
+    let dir = OutputDir::create(&out)?;
+    let jpath = Journal::path(&out, shard);
+    let (journal, resumed) = Journal::open(&jpath, &sw, shard, a.resume)?;
     let n = shard.range(sw.len()).len();
+    if a.resume {
+        eprintln!(
+            "resuming: {} of {n} runs from {}{}",
+            resumed.rows.len(),
+            jpath.display(),
+            match resumed.dropped {
+                0 => String::new(),
+                k => format!(" ({k} unfinished or altered lines dropped: those runs run again)"),
+            }
+        );
+    }
     // The bar draws only on a terminal.
     let bar = ProgressBar::with_draw_target(Some(n as u64), ProgressDrawTarget::stderr());
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} (eta {eta})")
             .map_err(anyhow::Error::msg)?,
     );
+    bar.set_position(resumed.rows.len() as u64);
     let t0 = std::time::Instant::now();
-    let table = sw.run(shard, a.threads, &|| bar.inc(1))?;
+    let table = sw.run_with(shard, a.threads, &resumed.rows, &|row| {
+        journal.record(row).map_err(|e| SweepError::File {
+            path: jpath.display().to_string(),
+            message: e.to_string(),
+        })?;
+        bar.inc(1);
+        Ok(())
+    })?;
     bar.finish_and_clear();
     let seconds = t0.elapsed().as_secs_f64();
     if shard == Shard::ALL {
-        finish(&sw, &table, &out, Some(seconds))?;
+        finish(&sw, &table, dir, Some(seconds))?;
         println!("  {n} runs in {seconds:.1} s");
     } else {
         let stem = format!("runs.shard-{}-of-{}", shard.index, shard.count);
         let csv = out.join(format!("{stem}.csv"));
-        table.write_csv(&csv).map_err(anyhow::Error::msg)?;
+        table
+            .write_csv(&dir.file(&format!("{stem}.csv")))
+            .map_err(|e| anyhow::Error::msg(dir.located(e)))?;
         write_json(
-            &out.join(format!("{stem}.json")),
+            &dir.file(&format!("{stem}.json")),
             &sw.shard_info(shard, &table),
         )
         .context("writing the shard's record")?;
+        dir.commit(&[])?;
         println!(
             "{}: shard {}/{}: runs {}..{} of {} in {seconds:.1} s; wrote {} (merge with `hzd-ndob merge-shards {} <all shard csv files>`)",
             sw.name(),
@@ -144,6 +180,9 @@ pub fn sweep(a: SweepArgs) -> Result<i32> {
             a.sweep
         );
     }
+    journal
+        .finish()
+        .with_context(|| format!("removing {}", jpath.display()))?;
     Ok(0)
 }
 
@@ -165,7 +204,6 @@ pub fn merge_shards(a: MergeArgs) -> Result<i32> {
     }
     let table = merge(&sw, &parts)?;
     let out = out_dir(&sw, &a.out);
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    finish(&sw, &table, &out, None)?;
+    finish(&sw, &table, OutputDir::create(&out)?, None)?;
     Ok(0)
 }

@@ -53,6 +53,51 @@ impl Default for DesignSettings {
     }
 }
 
+impl DesignSettings {
+    /// Check every setting against its range ([`crate::limits`]; the command line and Python
+    /// pass theirs through here).
+    pub fn check(&self) -> Result<(), GaitError> {
+        use crate::limits::{self, Limit};
+        let fractions = |what| Limit {
+            what,
+            min: 0.0,
+            min_allowed: false,
+            max: 1.0,
+            max_allowed: true,
+        };
+        let checks: [(&'static str, f64, Limit); 6] = [
+            ("speed", self.speed, limits::SPEED),
+            ("mid_clearance", self.mid_clearance, limits::CLEARANCE),
+            ("knee_margin", self.knee_margin, limits::KNEE_MARGIN),
+            (
+                "friction_fraction",
+                self.friction_fraction,
+                fractions("the fraction of μ friction may use"),
+            ),
+            (
+                "min_normal_fraction",
+                self.min_normal_fraction,
+                Limit {
+                    min_allowed: true,
+                    max_allowed: false,
+                    ..fractions("the smallest normal force as a fraction of the weight")
+                },
+            ),
+            (
+                "min_sustained_push",
+                self.min_sustained_push.unwrap_or(0.0),
+                limits::FORCE,
+            ),
+        ];
+        for (setting, v, limit) in checks {
+            limit
+                .check(v)
+                .map_err(|message| GaitError::Setting { setting, message })?;
+        }
+        Ok(())
+    }
+}
+
 /// A designed gait and how the design went.
 #[derive(Debug, Clone)]
 pub struct DesignResult<const N: usize> {
@@ -229,6 +274,7 @@ pub fn design<const N: usize>(
     start: &Gait<N>,
     settings: &DesignSettings,
 ) -> Result<DesignResult<N>, GaitError> {
+    settings.check()?;
     let m = start.degree();
     // The output whose last coefficient moves the swing-foot height most.
     let mut data = Data::new(model);

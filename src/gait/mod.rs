@@ -83,6 +83,14 @@ pub enum GaitError {
         /// The model's joints.
         joints: usize,
     },
+    /// A design setting out of its range ([`crate::limits`]).
+    #[error("{setting}: {message}")]
+    Setting {
+        /// The setting's name (as `DesignSettings` spells it).
+        setting: &'static str,
+        /// What is wrong, in words.
+        message: String,
+    },
 }
 
 /// A gait for a model with N joints.

@@ -18,9 +18,14 @@ use thiserror::Error;
 /// Why the experiment could not be reproduced.
 #[derive(Debug, Error)]
 pub enum ReproduceError {
-    /// The observer's ε is not a positive number.
-    #[error("eps {0} must be positive")]
-    Eps(f64),
+    /// A setting out of its range ([`crate::limits`]).
+    #[error("{setting}: {message}")]
+    Setting {
+        /// The setting (as `PaperSettings` spells it).
+        setting: &'static str,
+        /// What is wrong, in words.
+        message: String,
+    },
     /// The gait file could not be read.
     #[error(transparent)]
     Gait(#[from] GaitError),
@@ -81,8 +86,17 @@ const BLUE: RGBColor = RGBColor(30, 80, 200);
 /// Run the paper's experiment with `settings` (the model is the one the gait file records)
 /// and write everything into `out` (created if missing).
 pub fn reproduce(out: &Path, settings: &PaperSettings) -> Result<Reproduction, ReproduceError> {
-    if !(settings.eps.is_finite() && settings.eps > 0.0) {
-        return Err(ReproduceError::Eps(settings.eps));
+    use crate::limits;
+    for (setting, v, limit) in [
+        ("eps", settings.eps, limits::OBSERVER_EPS),
+        ("eps_c", settings.eps_c, limits::EPS_C),
+        ("push", settings.push, limits::FORCE),
+        ("duration", settings.duration, limits::DURATION),
+        ("output_rate", settings.output_rate, limits::OUTPUT_RATE),
+    ] {
+        limit
+            .check(v)
+            .map_err(|message| ReproduceError::Setting { setting, message })?;
     }
     let (file, path) = crate::gait::builtin::load(&settings.gait, &settings.gait)?;
     let model_source = file.model_source(&path);

@@ -771,14 +771,9 @@ impl Scenario {
             return Ok(());
         };
         let at = |k: &'static str| [Key("controller"), Key(k)];
-        if !(rate.is_finite() && rate > 0.0) {
-            return Err(self.error(
-                &at("rate"),
-                format!(
-                    "{rate} is not allowed: the controller rate must be a positive number of Hz"
-                ),
-            ));
-        }
+        crate::limits::CONTROLLER_RATE
+            .check(rate)
+            .map_err(|m| self.error(&at("rate"), m))?;
         if rate * f.duration > MAX_CONTROLLER_SAMPLES {
             return Err(self.error(
                 &at("rate"),
@@ -837,30 +832,22 @@ impl Scenario {
     fn check_values(&self) -> Result<(), ScenarioError> {
         use Seg::*;
         let f = &self.file;
-        let positive = |path: &[Seg], v: f64, what: &str| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(self.error(
-                    path,
-                    format!(
-                        "{} is not allowed: {what} must be a positive number",
-                        keys::num(v)
-                    ),
-                ))
-            }
+        // The ranges are the command line's too (crate::limits).
+        let within = |path: &[Seg], v: f64, limit: &crate::limits::Limit| {
+            limit.check(v).map(|_| ()).map_err(|m| self.error(path, m))
         };
-        positive(&[Key("duration")], f.duration, "the simulated time (s)")?;
-        positive(
+        use crate::limits;
+        within(&[Key("duration")], f.duration, &limits::DURATION)?;
+        within(
             &[Key("controller"), Key("eps_c")],
             f.controller.eps_c,
-            "the controller time constant ε_c (s)",
+            &limits::EPS_C,
         )?;
         if f.observer.kind != ObserverKind::None && f.observer.kind != ObserverKind::Ideal {
-            positive(
+            within(
                 &[Key("observer"), Key("eps")],
                 f.observer.eps,
-                "the observer's ε",
+                &limits::OBSERVER_EPS,
             )?;
         }
         self.check_clock()?;
@@ -871,34 +858,18 @@ impl Scenario {
             ));
         }
         let it = &f.integrator;
-        if !(it.rtol.is_finite() && it.rtol > 0.0 && it.rtol < 1e-2) {
-            return Err(self.error(
-                &[Key("integrator"), Key("rtol")],
-                format!(
-                    "{} is not allowed: the relative tolerance must be in (0, 0.01)",
-                    keys::num(it.rtol)
-                ),
-            ));
-        }
-        positive(
-            &[Key("integrator"), Key("atol")],
-            it.atol,
-            "the absolute tolerance",
-        )?;
-        positive(
+        within(&[Key("integrator"), Key("rtol")], it.rtol, &limits::RTOL)?;
+        within(&[Key("integrator"), Key("atol")], it.atol, &limits::ATOL)?;
+        within(
             &[Key("integrator"), Key("observer_error_weight")],
             it.observer_error_weight,
-            "the observer's error weight",
+            &limits::OBSERVER_ERROR_WEIGHT,
         )?;
-        if !(f.output.rate.is_finite() && f.output.rate >= 0.0) {
-            return Err(self.error(
-                &[Key("output"), Key("rate")],
-                format!(
-                    "{} is not allowed: the output rate (Hz) must be ≥ 0 (0: no time series)",
-                    keys::num(f.output.rate)
-                ),
-            ));
-        }
+        within(
+            &[Key("output"), Key("rate")],
+            f.output.rate,
+            &limits::OUTPUT_RATE,
+        )?;
         if f.output.rate * f.duration > crate::sim::MAX_SAMPLES {
             return Err(self.error(
                 &[Key("output"), Key("rate")],
@@ -1014,10 +985,10 @@ impl Scenario {
                     "perturbed",
                 )?;
                 if let Some(v) = ini.speed_factor {
-                    positive(
+                    within(
                         &[Key("initial"), Key("speed_factor")],
                         v,
-                        "the speed factor",
+                        &limits::SPEED_FACTOR,
                     )?;
                 }
             }

@@ -5,6 +5,7 @@
 use super::config::{Compensation, LoopConfig};
 use super::ode::Tolerances;
 use super::sampled::Digital;
+use super::stats::StatPoint;
 use super::stepper::SplitSystem;
 use crate::control::{
     unsaturated_after_dynamics, unsaturated_into, ControlError, ControlTerms, Controller,
@@ -314,8 +315,12 @@ pub(crate) struct LoopRhs<'a, const N: usize> {
     /// The implicit stage just solved, whose kinematics and `M` (of the measured q) `data`
     /// then holds for the stage's evaluation.
     prepared: Option<Prepared<N>>,
-    /// The last evaluation with `f_stiff` (the ARK's step ends), for the fall checks.
-    pub last: Option<(f64, [VecN<N>; 3], VecN<N>)>,
+    /// The last evaluation with `f_stiff` (the ARK's step ends), for the fall checks, with what
+    /// the statistics need there (not on a controller clock, whose evaluations leave out y).
+    pub last: Option<(f64, [VecN<N>; 3], VecN<N>, Option<StatPoint>)>,
+    /// The statistics' point of the last [`LoopRhs::at`] (cleared by every right-hand side, so
+    /// it holds only between a step's end and the next step).
+    at_point: Option<(f64, [VecN<N>; 3], StatPoint)>,
     scratch: LoopEval<N>,
     /// A digital controller's plant evaluations: their workspace, and the state it holds the
     /// dynamics of.
@@ -344,6 +349,7 @@ impl<'a, const N: usize> LoopRhs<'a, N> {
             lp,
             prepared: None,
             last: None,
+            at_point: None,
             scratch: LoopEval::zeroed(),
             held_at: None,
             segment_end: f64::INFINITY,
@@ -384,8 +390,37 @@ impl<'a, const N: usize> LoopRhs<'a, N> {
     ) -> Result<LoopEval<N>, LoopError> {
         // `data` will no longer hold a stage's kinematics.
         self.prepared = None;
-        self.lp
-            .eval(&mut self.data, t, q, qd, Observed::Error(*err))
+        let e = self
+            .lp
+            .eval(&mut self.data, t, q, qd, Observed::Error(*err))?;
+        self.at_point = Some((t, [*q, *qd, *err], StatPoint::of(&e)));
+        Ok(e)
+    }
+
+    /// What the statistics need at a state `(q, q̇, ẽ)` of the step just accepted, as that
+    /// step's flow saw it (at its segment's end, the limit from the left): from the integrator's
+    /// or the fall checks' evaluation of this state when there was one (`None`: the loop cannot
+    /// be evaluated there).
+    pub fn stat_point(
+        &mut self,
+        t: f64,
+        q: &VecN<N>,
+        qd: &VecN<N>,
+        err: &VecN<N>,
+    ) -> Option<StatPoint> {
+        let t = self.clock(t);
+        let state = [*q, *qd, *err];
+        if let Some((tc, st, _, Some(p))) = &self.last {
+            if *tc == t && *st == state {
+                return Some(*p);
+            }
+        }
+        if let Some((tc, st, p)) = &self.at_point {
+            if *tc == t && *st == state {
+                return Some(*p);
+            }
+        }
+        self.at(t, q, qd, err).ok().map(|e| StatPoint::of(&e))
     }
 }
 
@@ -400,6 +435,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         f_stiff: Option<&mut [f64]>,
     ) -> Result<(), LoopError> {
         let (q, qd, err) = unpack::<N>(x);
+        self.at_point = None;
         let t_step = t;
         let t = self.clock(t);
         let prepared = self.prepared.take().filter(|p| p.t == t && p.q == q);
@@ -440,7 +476,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         if self.lp.digital.is_some() {
             // Held torque: the last evaluation is the step's end (DOPRI5's last stage is at its
             // end state), which the fall checks then need not repeat.
-            self.last = Some((t_step, [q, qd, err], e.qdd));
+            self.last = Some((t_step, [q, qd, err], e.qdd, None));
         }
         if let Some(fs) = f_stiff {
             fs[..Observer::<N>::OFFSET].fill(0.0);
@@ -448,8 +484,8 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
                 fs[Observer::<N>::OFFSET..]
                     .copy_from_slice(o.stiff(&e.terms.m_inv, &err).as_slice());
             }
-            // A step end: the fall checks will look at this state.
-            self.last = Some((t, [q, qd, err], e.qdd));
+            // A step end: the fall checks and the statistics will look at this state.
+            self.last = Some((t, [q, qd, err], e.qdd, Some(StatPoint::of(e))));
         }
         Ok(())
     }

@@ -383,7 +383,7 @@ impl FallRules {
         let (q, qd, err) = unpack::<N>(buf);
         // The integrator's evaluation at exactly this state, when it made one.
         let pre = match sys.last {
-            Some((tc, st, e)) if tc == s.t1 && st == [q, qd, err] => Some(e),
+            Some((tc, st, e, _)) if tc == s.t1 && st == [q, qd, err] => Some(e),
             _ => None,
         };
         let v = match self.view(sys, pre, s.t1, buf) {

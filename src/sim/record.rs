@@ -5,7 +5,7 @@ use super::closed_loop::{unpack, LoopRhs};
 use super::config::SimSettings;
 use super::falls::Fall;
 use super::ode::DenseStep;
-use super::stats::{RunIntegrals, StatPoint, Tally};
+use super::stats::{RunIntegrals, Tally};
 use super::touchdown::Walk;
 use crate::model::*;
 use nalgebra::Vector2;
@@ -168,12 +168,7 @@ impl<const N: usize> Recorder<N> {
         self.tally.add(s.t0, t_max, window, |t| {
             s.eval(t, buf);
             let (q, qd, err) = unpack::<N>(buf);
-            let e = sys.at(t, &q, &qd, &err).ok()?;
-            Some(StatPoint {
-                u: e.u.norm(),
-                y2: e.terms.outputs.y.norm_squared(),
-                e2: (e.dhat - e.d).norm_squared(),
-            })
+            sys.stat_point(t, &q, &qd, &err)
         });
         while self.next_out <= t_max + 1e-12 && self.next_out <= self.duration + 1e-12 {
             let t = self.next_out;

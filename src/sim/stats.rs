@@ -65,7 +65,7 @@ pub struct RunIntegrals {
 }
 
 /// What the statistics need at one instant.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct StatPoint {
     /// ‖u‖.
     pub u: f64,
@@ -73,6 +73,17 @@ pub(crate) struct StatPoint {
     pub y2: f64,
     /// ‖d̂ − d‖².
     pub e2: f64,
+}
+
+impl StatPoint {
+    /// The point of a closed-loop evaluation.
+    pub fn of<const N: usize>(e: &super::closed_loop::LoopEval<N>) -> Self {
+        StatPoint {
+            u: e.u.norm(),
+            y2: e.terms.outputs.y.norm_squared(),
+            e2: (e.dhat - e.d).norm_squared(),
+        }
+    }
 }
 
 /// Accumulates [`RunIntegrals`] step by step.

@@ -46,6 +46,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use thiserror::Error;
 
+mod journal;
+pub use journal::{Journal, Resumed};
+
 /// A sweep that cannot be read or run as written, or shards that do not fit together.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum SweepError {
@@ -743,6 +746,23 @@ impl Sweep {
         threads: Option<usize>,
         progress: &(dyn Fn() + Sync),
     ) -> Result<SweepTable, SweepError> {
+        self.run_with(shard, threads, &BTreeMap::new(), &|_| {
+            progress();
+            Ok(())
+        })
+    }
+
+    /// [`Sweep::run`], taking the rows in `done` (by run index, e.g. from a [`Journal`]) as
+    /// they are and calling `finished` with each row computed, as soon as it is (from the
+    /// worker threads); an error from `finished` (e.g. the journal cannot be written) stops
+    /// the sweep.
+    pub fn run_with(
+        &self,
+        shard: Shard,
+        threads: Option<usize>,
+        done: &BTreeMap<usize, Vec<String>>,
+        finished: &(dyn Fn(&[String]) -> Result<(), SweepError> + Sync),
+    ) -> Result<SweepTable, SweepError> {
         use rayon::prelude::*;
         let mut b = rayon::ThreadPoolBuilder::new();
         if let Some(t) = threads {
@@ -755,13 +775,15 @@ impl Sweep {
             shard
                 .range(self.len())
                 .into_par_iter()
-                .map(|i| {
-                    let r = self.run_one(i);
-                    progress();
-                    r
+                .map(|i| match done.get(&i) {
+                    Some(r) => Ok(r.clone()),
+                    None => {
+                        let r = self.run_one(i);
+                        finished(&r).map(|_| r)
+                    }
                 })
-                .collect()
-        });
+                .collect::<Result<Vec<_>, SweepError>>()
+        })?;
         Ok(SweepTable {
             columns: self.columns(),
             rows,

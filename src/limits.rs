@@ -1,0 +1,195 @@
+//! The ranges the settings are held to — one table for scenario keys, command-line flags and
+//! Python, so that a value refused in one place is refused in all, with the same words.
+//!
+//! Each [`Limit`] says what the number is and its interval; [`Limit::check`] gives the error
+//! text (the caller adds where the value came from: a file's line and key, or a flag).
+
+use crate::disturbance::{MAX_DISTURBANCE, MAX_TIME};
+
+/// A number as the messages write it: plain for 0.001 ≤ |v| < 10⁴, else `1e-6`, `1e9`.
+pub fn fmt(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-3..1e4).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// An interval a setting must lie in, with the setting's name in words.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limit {
+    /// What the number is, in words (with its unit).
+    pub what: &'static str,
+    /// The lower end.
+    pub min: f64,
+    /// Whether the lower end itself is allowed.
+    pub min_allowed: bool,
+    /// The upper end.
+    pub max: f64,
+    /// Whether the upper end itself is allowed.
+    pub max_allowed: bool,
+}
+
+impl Limit {
+    const fn open_closed(what: &'static str, min: f64, max: f64) -> Self {
+        Limit {
+            what,
+            min,
+            min_allowed: false,
+            max,
+            max_allowed: true,
+        }
+    }
+
+    const fn closed(what: &'static str, min: f64, max: f64) -> Self {
+        Limit {
+            what,
+            min,
+            min_allowed: true,
+            max,
+            max_allowed: true,
+        }
+    }
+
+    /// Whether `v` lies in the interval (NaN never does).
+    pub fn contains(&self, v: f64) -> bool {
+        let above = if self.min_allowed {
+            v >= self.min
+        } else {
+            v > self.min
+        };
+        let below = if self.max_allowed {
+            v <= self.max
+        } else {
+            v < self.max
+        };
+        above && below
+    }
+
+    /// The interval as written in messages, e.g. `(0, 1e9]`.
+    pub fn interval(&self) -> String {
+        format!(
+            "{}{}, {}{}",
+            if self.min_allowed { '[' } else { '(' },
+            fmt(self.min),
+            fmt(self.max),
+            if self.max_allowed { ']' } else { ')' }
+        )
+    }
+
+    /// `v` if it lies in the interval, else what is wrong in words.
+    pub fn check(&self, v: f64) -> Result<f64, String> {
+        if self.contains(v) {
+            Ok(v)
+        } else {
+            Err(format!(
+                "{} is not allowed: {} must be in {}",
+                fmt(v),
+                self.what,
+                self.interval()
+            ))
+        }
+    }
+
+    /// Parse a command-line value and [`check`](Limit::check) it (for clap's `value_parser`).
+    pub fn parse(&self, s: &str) -> Result<f64, String> {
+        let v: f64 = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{s}' is not a number: {} is", self.what))?;
+        self.check(v)
+    }
+}
+
+/// Simulated time, s.
+pub const DURATION: Limit = Limit::closed("the simulated time (s)", 1e-6, MAX_TIME);
+/// The controller's output error time constant ε_c, s (`Kp = 1/ε_c²`, `Kd = 2/ε_c`).
+pub const EPS_C: Limit = Limit::open_closed("the controller time constant ε_c (s)", 0.0, 100.0);
+/// The observer's ε, s (`X = (ε/ν2) I`).
+pub const OBSERVER_EPS: Limit =
+    Limit::closed("the observer's ε (s)", 1e-6, crate::observer::MAX_EPS);
+/// The integrator's relative tolerance (below 1e-13 the error estimate is rounding).
+pub const RTOL: Limit = Limit {
+    what: "the relative tolerance",
+    min: 1e-13,
+    min_allowed: true,
+    max: 1e-2,
+    max_allowed: false,
+};
+/// The integrator's absolute tolerance.
+pub const ATOL: Limit = Limit::closed("the absolute tolerance", 1e-16, 1.0);
+/// The weight of the observer's error in the integrator's error norm.
+pub const OBSERVER_ERROR_WEIGHT: Limit =
+    Limit::open_closed("the observer's error weight", 0.0, 1e6);
+/// The time series' rate, Hz (0: none).
+pub const OUTPUT_RATE: Limit = Limit::closed("the output rate (Hz; 0: no time series)", 0.0, 1e6);
+/// A controller clock's rate, Hz.
+pub const CONTROLLER_RATE: Limit = Limit::open_closed("the controller rate (Hz)", 0.0, 1e5);
+/// A gait's average walking speed, m/s.
+pub const SPEED: Limit = Limit::open_closed("the walking speed (m/s)", 0.0, 10.0);
+/// A factor on the orbit's phase rate at the start.
+pub const SPEED_FACTOR: Limit = Limit::open_closed("the speed factor", 0.0, 10.0);
+/// A clearance of the swing foot, m.
+pub const CLEARANCE: Limit = Limit::closed("the swing-foot clearance (m)", 0.0, 1.0);
+/// How bent the knees stay at least, rad.
+pub const KNEE_MARGIN: Limit = Limit::closed("the knee margin (rad)", 0.0, 1.5);
+/// A force or torque magnitude, N or N·m.
+pub const FORCE: Limit =
+    Limit::closed("the force magnitude (N)", -MAX_DISTURBANCE, MAX_DISTURBANCE);
+
+/// The most worker threads a sweep may ask for: 4 × the cores (more only add overhead; 10,000
+/// threads on a 20-run sweep took minutes against 0.3 s on one).
+pub fn max_threads() -> usize {
+    4 * std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// A thread count if it is from 1 to [`max_threads`], else what is wrong in words.
+pub fn check_threads(n: usize) -> Result<usize, String> {
+    let max = max_threads();
+    if (1..=max).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!(
+            "{n} threads is not allowed: from 1 to {max} (4 × the {} cores here)",
+            max / 4
+        ))
+    }
+}
+
+/// Parse a `--threads` value and [`check_threads`] it.
+pub fn parse_threads(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a whole number of threads"))?;
+    check_threads(n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn limits_say_their_interval_and_refuse_nan() {
+        assert_eq!(RTOL.interval(), "[1e-13, 0.01)");
+        assert_eq!(OBSERVER_EPS.interval(), "[1e-6, 1e6]");
+        assert_eq!(
+            FORCE.check(1e308).unwrap_err(),
+            "1e308 is not allowed: the force magnitude (N) must be in [-1e9, 1e9]"
+        );
+        assert!(RTOL.check(1e-8).is_ok() && RTOL.check(0.01).is_err());
+        assert!(RTOL.check(f64::NAN).is_err());
+        let e = DURATION.check(-1.0).unwrap_err();
+        assert_eq!(
+            e,
+            "-1 is not allowed: the simulated time (s) must be in [1e-6, 1e9]"
+        );
+        assert_eq!(OUTPUT_RATE.parse(" 0 "), Ok(0.0));
+        assert!(OUTPUT_RATE
+            .parse("fast")
+            .unwrap_err()
+            .contains("not a number"));
+        assert!(check_threads(0).is_err() && check_threads(1).is_ok());
+        assert!(check_threads(max_threads() + 1).is_err());
+    }
+}

@@ -125,6 +125,10 @@ pub const OBSERVER_ERROR_WEIGHT: Limit =
 pub const OUTPUT_RATE: Limit = Limit::closed("the output rate (Hz; 0: no time series)", 0.0, 1e6);
 /// A controller clock's rate, Hz.
 pub const CONTROLLER_RATE: Limit = Limit::open_closed("the controller rate (Hz)", 0.0, 1e5);
+/// Sensor noise's sampling rate, Hz.
+pub const NOISE_RATE: Limit = Limit::open_closed("the noise's sampling rate (Hz)", 0.0, 1e5);
+/// A sensor noise's standard deviation, rad or rad/s.
+pub const NOISE_STD: Limit = Limit::closed("a noise standard deviation (rad, rad/s)", 0.0, 100.0);
 /// A gait's average walking speed, m/s.
 pub const SPEED: Limit = Limit::open_closed("the walking speed (m/s)", 0.0, 10.0);
 /// A factor on the orbit's phase rate at the start.
@@ -136,6 +140,15 @@ pub const KNEE_MARGIN: Limit = Limit::closed("the knee margin (rad)", 0.0, 1.5);
 /// A force or torque magnitude, N or N·m.
 pub const FORCE: Limit =
     Limit::closed("the force magnitude (N)", -MAX_DISTURBANCE, MAX_DISTURBANCE);
+
+/// Gravity in a model description, m/s² (the Moon 1.6, Jupiter 24.8).
+pub const GRAVITY: Limit = Limit::open_closed("gravity (m/s²)", 0.0, 1e3);
+/// The foot–ground friction coefficient μ.
+pub const FRICTION: Limit = Limit::open_closed("the friction coefficient μ", 0.0, 100.0);
+/// An actuator's torque limit, N·m.
+pub const TORQUE_LIMIT: Limit = Limit::open_closed("the torque limit (N·m)", 0.0, 1e9);
+/// A joint's reflected rotor inertia, kg·m².
+pub const ROTOR_INERTIA: Limit = Limit::closed("the rotor inertia (kg·m²)", 0.0, 1e6);
 
 /// The most worker threads a sweep may ask for: 4 × the cores (more only add overhead; 10,000
 /// threads on a 20-run sweep took minutes against 0.3 s on one).

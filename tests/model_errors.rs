@@ -216,7 +216,7 @@ fn broken_files_say_where() {
     let e = err(RABBIT_URDF, &format!("{RABBIT_TOML}\nfriction = 0.5\n"));
     assert!(e.contains("test.toml") && e.contains("friction"), "{e}");
     let e = err(RABBIT_URDF, &edit(RABBIT_TOML, "mu = 0.7", "mu = -1.0"));
-    assert!(e.contains("mu = -1"), "{e}");
+    assert!(e.contains("mu: -1 is not allowed"), "{e}");
     let e = err(
         RABBIT_URDF,
         &format!("{RABBIT_TOML}\ntouchdown = \"heel\"\n"),

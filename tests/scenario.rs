@@ -185,7 +185,7 @@ fn validation_names_the_line_the_key_and_what_is_allowed() {
             ),
             "rate = 0.0",
             "noise.rate",
-            "positive",
+            "must be in (0, 1e5]",
         ),
     ] {
         let (line, k, msg) = error_of(&text);

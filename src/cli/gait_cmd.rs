@@ -103,6 +103,10 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
             a.degree
         );
     }
+    if let Some(out) = &a.out {
+        // Before the design, which takes seconds.
+        hzd_ndob::output::check_writable(std::path::Path::new(out))?;
+    }
     let start = start_gait(m, a)?;
     let settings = DesignSettings {
         speed: a.speed,
@@ -150,12 +154,6 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
         bail!("the design is not feasible: {}", r.violations.join("; "));
     }
     if let Some(out) = &a.out {
-        if let Some(dir) = std::path::Path::new(out).parent() {
-            if !dir.as_os_str().is_empty() {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("creating {}", dir.display()))?;
-            }
-        }
         hzd_ndob::output::write_atomic(std::path::Path::new(out), |w| {
             std::io::Write::write_all(w, text.as_bytes())
         })

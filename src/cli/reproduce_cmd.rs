@@ -167,6 +167,10 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
             hzd_ndob::disturbance::num(hzd_ndob::disturbance::MAX_DISTURBANCE)
         );
     }
+    if let Some(out) = &a.out {
+        // Before the runs.
+        hzd_ndob::output::check_writable(out)?;
+    }
     let t0 = std::time::Instant::now();
     let mut all = Vec::new();
     println!("largest trapezoid hip push survived (2→3 s, held to 6 s, 0 at 7 s; 15 s runs), bisection to {} N:", a.tol);

@@ -249,36 +249,29 @@ impl Description {
             path: path.to_string(),
             reason,
         };
-        if !(d.mu.is_finite() && d.mu > 0.0) {
-            return Err(bad(format!("mu = {} must be a positive number", d.mu)));
-        }
-        if !(d.gravity.is_finite() && d.gravity > 0.0) {
-            return Err(bad(format!(
-                "gravity = {} must be a positive number",
-                d.gravity
-            )));
-        }
-        match &d.rotor_inertia {
-            Some(TorqueLimit::All(v)) if !(v.is_finite() && *v >= 0.0) => {
-                return Err(bad(format!("rotor_inertia = {v} must be ≥ 0")))
+        // The ranges are crate::limits' (shared with the rest of the crate).
+        use crate::limits::{self, Limit};
+        let within = |key: &str, v: f64, limit: &Limit| {
+            limit
+                .check(v)
+                .map(|_| ())
+                .map_err(|m| bad(format!("{key}: {m}")))
+        };
+        within("mu", d.mu, &limits::FRICTION)?;
+        within("gravity", d.gravity, &limits::GRAVITY)?;
+        for (key, value, limit) in [
+            ("rotor_inertia", &d.rotor_inertia, &limits::ROTOR_INERTIA),
+            ("torque_limit", &d.torque_limit, &limits::TORQUE_LIMIT),
+        ] {
+            match value {
+                Some(TorqueLimit::All(v)) => within(key, *v, limit)?,
+                Some(TorqueLimit::PerJoint(v)) => {
+                    for (i, x) in v.iter().enumerate() {
+                        within(&format!("{key}[{i}]"), *x, limit)?;
+                    }
+                }
+                None => {}
             }
-            Some(TorqueLimit::PerJoint(v)) if v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) => {
-                return Err(bad(format!(
-                    "rotor_inertia = {v:?}: every entry must be ≥ 0"
-                )))
-            }
-            _ => {}
-        }
-        match &d.torque_limit {
-            Some(TorqueLimit::All(v)) if !(v.is_finite() && *v > 0.0) => {
-                return Err(bad(format!("torque_limit = {v} must be a positive number")))
-            }
-            Some(TorqueLimit::PerJoint(v)) if v.iter().any(|x| !(x.is_finite() && *x > 0.0)) => {
-                return Err(bad(format!(
-                    "torque_limit = {v:?}: every entry must be positive"
-                )))
-            }
-            _ => {}
         }
         Ok(d)
     }

@@ -151,6 +151,21 @@ impl Drop for OutputDir {
     }
 }
 
+/// Check, before the work that produces it, that the file `path` can be written: its folder
+/// is made if missing and a temporary file is created in it and removed; a folder at `path`
+/// itself is refused.
+pub fn check_writable(path: &Path) -> Result<(), OutputError> {
+    if path.is_dir() {
+        return Err(OutputError::file(path, "is a folder, not a file"));
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| OutputError::file(dir, e))?;
+    }
+    TempFile::create(path)
+        .map(drop)
+        .map_err(|e| OutputError::file(path, format!("cannot be written: {e}")))
+}
+
 /// A temporary file beside `path` that replaces it on [`TempFile::persist`] and is removed
 /// if dropped before (an error on the way): [`write_atomic`] for writers that cannot be put in
 /// a closure.
@@ -277,6 +292,10 @@ mod tests {
             std::fs::read_to_string(d.join("timeseries.csv")).unwrap(),
             "new"
         );
+        // A file is checked writable before the work.
+        check_writable(&d.join("sub/gait.toml")).unwrap();
+        assert!(d.join("sub").is_dir() && std::fs::read_dir(d.join("sub")).unwrap().count() == 0);
+        assert!(check_writable(&d).is_err());
         // A folder that cannot be made is an error naming it.
         let file = d.join("notes.txt").join("sub");
         let e = OutputDir::create(&file).unwrap_err().to_string();

@@ -9,7 +9,7 @@ pub mod report;
 pub use crate::sim::RunSummary;
 use crate::sim::SimResult;
 pub(crate) use dir::TempFile;
-pub use dir::{write_atomic, OutputDir, STAGING_PREFIX};
+pub use dir::{check_writable, write_atomic, OutputDir, STAGING_PREFIX};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};

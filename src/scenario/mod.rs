@@ -1244,12 +1244,13 @@ impl Scenario {
                 let at = |k: &'static str| [Key("noise"), Key(k)];
                 let vals = |k: &'static str, v: &PerJoint| {
                     v.values::<N>()
-                        .filter(|x| x.iter().all(|e| e.is_finite() && *e >= 0.0))
+                        .filter(|x| x.iter().all(|e| crate::limits::NOISE_STD.contains(*e)))
                         .ok_or_else(|| {
                             self.error(
                                 &at(k),
                                 format!(
-                                    "give one standard deviation ≥ 0 for every joint, or {N} of them ({})",
+                                    "give one standard deviation in {} for every joint, or {N} of them ({})",
+                                    crate::limits::NOISE_STD.interval(),
                                     m.joint_names.join(", ")
                                 ),
                             )
@@ -1261,6 +1262,20 @@ impl Scenario {
                     rate: n.rate,
                     seed: n.seed,
                 };
+                crate::limits::NOISE_RATE
+                    .check(n.rate)
+                    .map_err(|m| self.error(&at("rate"), m))?;
+                if n.rate * f.duration > MAX_CONTROLLER_SAMPLES {
+                    return Err(self.error(
+                        &at("rate"),
+                        format!(
+                            "{} Hz over {} s is {:.3e} noise samples, more than {MAX_CONTROLLER_SAMPLES:e}: lower the rate or the duration",
+                            n.rate,
+                            f.duration,
+                            n.rate * f.duration
+                        ),
+                    ));
+                }
                 nz.validate()
                     .map_err(|e| self.error(&at("rate"), e.to_string()))?;
                 Some(nz)

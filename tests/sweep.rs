@@ -61,7 +61,7 @@ fn a_sweep_is_the_same_on_one_thread_or_two_and_in_shards() {
     let (fell, push, kind) = (
         col(&one, "fell"),
         col(&one, "push_N"),
-        col(&one, "observer.kind"),
+        col(&one, "observer_kind"),
     );
     for r in &one.rows {
         assert!(r[fell] == "true" || r[fell] == "false", "{r:?}");
@@ -245,7 +245,7 @@ fn sweep_mistakes_name_the_line_the_key_and_what_is_wrong() {
         ("heatmap.y", line_of(&t, "y = \"push\""))
     );
     assert!(
-        msg.contains("axes are: duration, observer.kind, push_N, hold_s"),
+        msg.contains("axes are: duration, observer_kind, push_N, hold_s"),
         "{msg}"
     );
     let t = small("[heatmap]\nx = \"observer.kind\"\ny = \"push_N\"\n");
@@ -283,6 +283,17 @@ fn the_command_writes_the_table_and_map_and_nothing_when_invalid() {
     for f in ["runs.csv", "sweep.json", "survival.png", "survival.svg"] {
         assert!(out.join(f).exists(), "{f}");
     }
+    // The units beside the table, column for column (issue 19).
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let units: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(out.join("runs.units.json")).unwrap())
+            .unwrap();
+    assert_eq!(units.keys().map(String::as_str).collect::<Vec<_>>(), header);
+    assert_eq!(units["push_N"], "N");
+    assert_eq!(units["hold_s"], "s");
+    assert_eq!(units["rms_output_norm"], "rad");
+    assert_eq!(units["observer_kind"], "");
     // Shards through the command line, merged.
     let sharded = dir.join("sharded");
     let mut csvs = Vec::new();
@@ -403,7 +414,7 @@ key = "disturbance[0].onset.step"
         .collect();
     assert_eq!(steps, [2, 3, 4]);
     let t = grid.run(Shard::ALL, Some(2), &|| {}).unwrap();
-    let step = col(&t, "disturbance[0].onset.step");
+    let step = col(&t, "disturbance_0_onset_step");
     let cells: Vec<&str> = t.rows.iter().map(|r| r[step].as_str()).collect();
     assert_eq!(cells, ["2", "3", "4"]);
     for r in &t.rows {
@@ -614,4 +625,64 @@ fn an_interrupted_sweep_resumes_to_the_same_table() {
         "{err}"
     );
     std::fs::remove_dir_all(&work).unwrap();
+}
+
+/// Issue 19: sweep columns are names MATLAB and pandas take (a key's dots and brackets become
+/// `_`; a name that is not one is refused with one that is), the heatmap still takes the key,
+/// and the figure labels are readable.
+#[test]
+fn columns_are_identifiers_and_labels_are_readable() {
+    use hzd_ndob::sweep::{column_name, readable};
+    assert_eq!(column_name("observer.kind"), "observer_kind");
+    assert_eq!(
+        column_name("disturbance[0].profile.magnitude"),
+        "disturbance_0_profile_magnitude"
+    );
+    assert_eq!(column_name("2x"), "x2x");
+    assert_eq!(readable("push_N"), "push (N)");
+    assert_eq!(readable("hold_s"), "hold (s)");
+    assert_eq!(readable("observer_kind"), "observer kind");
+    let sw = parse(&small(
+        "[heatmap]\nx = \"hold_s\"\ny = \"push_N\"\nfacet = \"observer.kind\"\n",
+    ))
+    .unwrap();
+    for c in sw.columns() {
+        assert!(
+            c.chars().next().unwrap().is_ascii_alphabetic()
+                && c.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_'),
+            "{c}"
+        );
+    }
+    let t = sw.run(Shard::ALL, Some(2), &|| {}).unwrap();
+    let panels = sw.survival_panels(&t).unwrap();
+    assert_eq!(panels.len(), 2);
+    assert_eq!(
+        (panels[0].x_label.as_str(), panels[0].y_label.as_str()),
+        ("hold (s)", "push (N)")
+    );
+    assert!(
+        panels[0].title.starts_with("observer kind: none ("),
+        "{}",
+        panels[0].title
+    );
+    // A given label is used; a name that is not an identifier is refused with a suggestion.
+    let labelled = small("").replacen(
+        "name = \"push_N\"",
+        "name = \"push_N\"\nlabel = \"backward push (N)\"",
+        1,
+    );
+    let sw = parse(&format!(
+        "{labelled}\n[heatmap]\nx = \"hold_s\"\ny = \"push_N\"\n"
+    ))
+    .unwrap();
+    let panels = sw
+        .survival_panels(&sw.run(Shard::ALL, Some(2), &|| {}).unwrap())
+        .unwrap();
+    assert_eq!(panels[0].y_label, "backward push (N)");
+    let bad = small("").replacen("name = \"push_N\"", "name = \"push N\"", 1);
+    let msg = parse(&bad).unwrap_err().to_string();
+    assert!(
+        msg.contains("'push N' is not a column name") && msg.contains("'push_N'"),
+        "{msg}"
+    );
 }

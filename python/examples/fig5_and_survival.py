@@ -69,7 +69,7 @@ def survival(out: Path):
             table = hz.Sweep(d / "s.toml").run(client=client)
     fig, ax = plt.subplots(1, 2, figsize=(9, 4), sharey=True)
     for a, kind in zip(ax, ["none", "hybrid"]):
-        t = table[table["observer.kind"] == kind]
+        t = table[table["observer_kind"] == kind]
         walked = t[~t["fell"]]
         fell = t[t["fell"]]
         a.scatter(walked["hold_s"], walked["push_N"], marker="s", s=120, color="tab:green", label="walked")

@@ -48,9 +48,15 @@ fn out_dir(sw: &Sweep, out: &Option<PathBuf>) -> PathBuf {
 
 /// Every file a complete sweep writes (a rerun removes those it does not write again).
 fn owned_files() -> Vec<String> {
-    ["runs.csv", "sweep.json", "survival.png", "survival.svg"]
-        .map(String::from)
-        .to_vec()
+    [
+        "runs.csv",
+        "runs.units.json",
+        "sweep.json",
+        "survival.png",
+        "survival.svg",
+    ]
+    .map(String::from)
+    .to_vec()
 }
 
 /// The table, `sweep.json` and the survival map of a complete sweep, into `dir`.
@@ -70,7 +76,18 @@ fn finish(sw: &Sweep, table: &SweepTable, dir: OutputDir, seconds: Option<f64>) 
         .iter()
         .filter(|r| !r.last().is_none_or(|e| e.is_empty()))
         .count();
-    let mut wrote = vec!["runs.csv".to_string(), "sweep.json".into()];
+    let units: serde_json::Map<String, serde_json::Value> = sw
+        .column_units()
+        .into_iter()
+        .map(|(c, u)| (c, serde_json::Value::String(u.into())))
+        .collect();
+    write_json(&dir.file("runs.units.json"), &units)
+        .with_context(|| format!("writing {}", out.join("runs.units.json").display()))?;
+    let mut wrote = vec![
+        "runs.csv".to_string(),
+        "runs.units.json".into(),
+        "sweep.json".into(),
+    ];
     let panels = sw.survival_panels(table);
     if let Some(p) = &panels {
         write_survival_map(&dir.file("survival"), p)

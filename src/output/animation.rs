@@ -22,6 +22,11 @@ pub struct Frames {
     pub links: Vec<(usize, usize)>,
     /// Which points are feet/joints to dot, and the torso link (drawn thicker) if any.
     pub torso_link: Option<usize>,
+    /// Each link's role: `"stance"` (the stance leg's chain from the contact to the hip),
+    /// `"swing"` (its mirror), or `"body"` (torso and the rest); drawn in their own colours.
+    pub roles: Vec<&'static str>,
+    /// When and why the run fell, if it did (marked on the last frame).
+    pub fall: Option<(f64, String)>,
     /// The frames.
     pub frames: Vec<Frame>,
     /// Largest force magnitude (N) over the run, for the arrow scale.
@@ -88,6 +93,27 @@ pub fn frames<const N: usize>(
             .iter()
             .position(|&(a, b)| b >= N && a == tb && model.frames[b - N].offset.norm() > 1e-9)
     });
+    // A link is drawn from its body's origin (a joint) to a child's origin or a frame: it shows
+    // that body. The stance leg: the bodies from the contact up to the hip (the torso aside);
+    // the swing leg: their mirrors.
+    let mut stance = vec![false; N];
+    let mut b = model.frames[model.hip].body;
+    while b != ROOT {
+        stance[b] = Some(b) != model.torso;
+        b = model.parent[b];
+    }
+    let roles = links
+        .iter()
+        .map(|&(a, _)| {
+            if stance[a] {
+                "stance"
+            } else if (0..N).any(|s| stance[s] && model.mirror[s] == a && s != a) {
+                "swing"
+            } else {
+                "body"
+            }
+        })
+        .collect();
     let hip = &model.frames[model.hip];
     let base = push.unwrap_or(Attachment {
         body: hip.body,
@@ -144,6 +170,10 @@ pub fn frames<const N: usize>(
         dt: dt_sample * stride as f64,
         links,
         torso_link,
+        roles,
+        fall: r
+            .fall_time
+            .map(|t| (t, r.fall_reason.clone().unwrap_or_default())),
         frames: out,
         force_max,
         estimate: observer,
@@ -186,9 +216,11 @@ canvas { border: 1px solid #ccc; display: block; margin-bottom: 8px; }
 <option value="1" selected>1×</option><option value="2">2×</option></select>
 <span id="label"></span>
 </div>
-<p class="key"><span style="color:#d62728">&#9632; applied force F</span>
-<span style="color:#1f77b4">&#9632; estimate F&#770; (least squares of d&#770; = J&#7488;F&#770; at the same point)</span>
-<span></span></p>
+<p class="key"><span style="color:#2e7d32">&#9632; stance leg</span>
+<span style="color:#e08a00">&#9632; swing leg</span>
+<span style="color:#d62728">&#9632; applied force F</span>
+<span id="estimate-key" style="color:#1f77b4">&#9632; estimate F&#770; = argmin<sub>F</sub> &#8214;J&#7488;F &minus; d&#770;&#8214; at the same point: the force there that best explains the observer's d&#770; (while the push ramps up d&#770; lags and holds other terms, so F&#770; can point down and back)</span>
+<span id="scale-key"></span></p>
 <script>
 const A = __DATA__;
 const c = document.getElementById('c'), g = c.getContext('2d');
@@ -197,9 +229,22 @@ const play = document.getElementById('play'), speed = document.getElementById('s
 slider.max = Math.max(0, A.frames.length - 1);
 const scale = 260;                       // pixels per metre
 const fscale = A.force_max > 0 ? 0.5 / A.force_max : 0;   // metres per newton: the largest is 0.5 m
-document.querySelector('.key span:last-child').textContent =
+document.getElementById('scale-key').textContent =
   'arrow length 0.5 m = ' + A.force_max.toFixed(1) + ' N';
+if (!A.estimate) document.getElementById('estimate-key').style.display = 'none';
+const COLORS = { stance: '#2e7d32', swing: '#e08a00', body: '#444' };
 let k = 0, playing = true, last = null, acc = 0;
+// Open at a time: animation.html#t=4.0 shows the frame nearest 4.0 s, paused.
+function fromHash() {
+  const m = /(?:^#|&)t=([0-9.eE+-]+)/.exec(location.hash);
+  if (!m || !A.frames.length) return;
+  const t = parseFloat(m[1]);
+  let best = 0;
+  A.frames.forEach((f, i) => { if (Math.abs(f.t - t) < Math.abs(A.frames[best].t - t)) best = i; });
+  k = best; playing = false; play.textContent = 'play';
+}
+fromHash();
+window.addEventListener('hashchange', () => { fromHash(); draw(); });
 function arrow(x0, z0, fx, fz, color, dz, toX, toY) {
   const x1 = x0 - fx * fscale, z1 = z0 - fz * fscale;
   if (Math.hypot(fx, fz) * fscale < 0.005) return;
@@ -226,10 +271,12 @@ function draw() {
   const x0 = Math.floor((cx - c.width / 2 / scale) * 4) / 4;
   for (let x = x0; x < cx + c.width / 2 / scale; x += 0.25) {
     g.beginPath(); g.moveTo(toX(x), toY(0)); g.lineTo(toX(x), toY(0) + 8); g.stroke();
-    if (Math.abs(x - Math.round(x)) < 1e-6) g.fillText(x.toFixed(0) + ' m', toX(x) + 3, toY(0) + 22);
+    // (A label that would run past either edge is left out.)
+    if (Math.abs(x - Math.round(x)) < 1e-6 && toX(x) >= 0 && toX(x) + 40 <= c.width)
+      g.fillText(x.toFixed(0) + ' m', toX(x) + 3, toY(0) + 22);
   }
   A.links.forEach(([i, j], n) => {
-    g.strokeStyle = n === A.torso_link ? '#333' : '#555';
+    g.strokeStyle = COLORS[A.roles[n]] || '#444';
     g.lineWidth = n === A.torso_link ? 9 : 6; g.lineCap = 'round';
     g.beginPath(); g.moveTo(toX(f.points[i][0]), toY(f.points[i][1]));
     g.lineTo(toX(f.points[j][0]), toY(f.points[j][1])); g.stroke();
@@ -241,6 +288,15 @@ function draw() {
   const n = v => Math.hypot(v[0], v[1]).toFixed(2);
   label.textContent = 't = ' + f.t.toFixed(2) + ' s, step ' + (f.step + 1) + ', |F| = ' + n(f.force) +
     ' N' + (A.estimate ? ', |F\u0302| = ' + n(f.estimate) + ' N' : '');
+  // The last frame of a run that fell: a cross at the hip and the reason.
+  if (A.fall && k === A.frames.length - 1) {
+    const hx = toX(f.at[0]), hz = toY(f.at[1]);
+    g.strokeStyle = '#b00020'; g.lineWidth = 5;
+    g.beginPath(); g.moveTo(hx - 18, hz - 18); g.lineTo(hx + 18, hz + 18);
+    g.moveTo(hx + 18, hz - 18); g.lineTo(hx - 18, hz + 18); g.stroke();
+    g.fillStyle = '#b00020'; g.font = 'bold 15px sans-serif';
+    g.fillText('fell at ' + A.fall[0].toFixed(3) + ' s: ' + A.fall[1], 12, 24);
+  }
   slider.value = k;
 }
 function tick(ts) {
@@ -384,10 +440,10 @@ pub fn write_gif(path: &Path, f: &Frames, size: (u32, u32)) -> Result<(), Output
         }
         for (n, &(i, j)) in f.links.iter().enumerate() {
             let torso = Some(n) == f.torso_link;
-            let p = if torso {
-                paint(40, 40, 40)
-            } else {
-                paint(90, 90, 90)
+            let p = match f.roles.get(n).copied() {
+                Some("stance") => paint(46, 125, 50),
+                Some("swing") => paint(224, 138, 0),
+                _ => paint(68, 68, 68),
             };
             line(
                 &mut pm,
@@ -450,6 +506,15 @@ pub fn write_gif(path: &Path, f: &Frames, size: (u32, u32)) -> Result<(), Output
         }
         draw_text(&mut pm, &font, &label, 10.0, 22.0);
         draw_text(&mut pm, &font, &f.title, 10.0, 44.0);
+        if let (Some((t, why)), true) = (&f.fall, std::ptr::eq(fr, f.frames.last().unwrap_or(fr))) {
+            draw_text(
+                &mut pm,
+                &font,
+                &format!("fell at {t:.3} s: {why}"),
+                10.0,
+                66.0,
+            );
+        }
         for (k, px) in pm.data().chunks_exact(4).enumerate() {
             indices[k] = index_of(px[0], px[1], px[2]);
         }

@@ -580,6 +580,16 @@ fn edges(v: &[f64]) -> Vec<f64> {
     e
 }
 
+/// A swept value as a tick label: whole numbers without decimals, others in their shortest
+/// form (0.05, 2.5, 1e-6).
+fn value_label(v: f64) -> String {
+    if v == v.round() && v.abs() < 1e15 {
+        format!("{}", v as i64)
+    } else {
+        format!("{v}")
+    }
+}
+
 fn distinct(mut v: Vec<f64>) -> Vec<f64> {
     v.sort_by(f64::total_cmp);
     v.dedup();
@@ -602,32 +612,61 @@ where
         if xs.is_empty() {
             continue;
         }
-        let (xe, ye) = (edges(&xs), edges(&ys));
-        let (x0, x1) = (xe[0].min(xe[xe.len() - 1]), xe[0].max(xe[xe.len() - 1]));
-        let (y0, y1) = (ye[0].min(ye[ye.len() - 1]), ye[0].max(ye[ye.len() - 1]));
-        let mut chart = ChartBuilder::on(area)
-            .caption(&p.title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc(p.x_label.as_str())
-            .y_desc(p.y_label.as_str())
-            .label_style(("sans-serif", 13))
-            .draw()?;
         if p.grid {
-            let at = |v: &[f64], x: f64| v.iter().position(|&a| a == x).unwrap_or(0);
+            // A grid's axes are categories: one tile per value run, of equal width whatever
+            // the spacing (a list such as 0.05, 0.1, 0.2), ticked with the values themselves.
+            let (nx, ny) = (xs.len(), ys.len());
+            let mut chart = ChartBuilder::on(area)
+                .caption(&p.title, ("sans-serif", 16))
+                .margin(12)
+                .x_label_area_size(44)
+                .y_label_area_size(64)
+                .build_cartesian_2d(-0.5..nx as f64 - 0.5, -0.5..ny as f64 - 0.5)?;
+            let category = |v: &[f64], at: f64| {
+                let i = at.round();
+                if (at - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < v.len() {
+                    value_label(v[i as usize])
+                } else {
+                    String::new()
+                }
+            };
+            let (fx, fy) = (|x: &f64| category(&xs, *x), |y: &f64| category(&ys, *y));
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_labels(nx.min(12))
+                .y_labels(ny.min(12))
+                .x_label_formatter(&fx)
+                .y_label_formatter(&fy)
+                .x_desc(p.x_label.as_str())
+                .y_desc(p.y_label.as_str())
+                .label_style(("sans-serif", 13))
+                .draw()?;
+            let at = |v: &[f64], x: f64| v.iter().position(|&a| a == x).unwrap_or(0) as f64;
             chart.draw_series(p.cells.iter().map(|&(x, y, f)| {
                 let (i, j) = (at(&xs, x), at(&ys, y));
                 Rectangle::new(
-                    [(xe[i], ye[j]), (xe[i + 1], ye[j + 1])],
+                    [(i - 0.5, j - 0.5), (i + 0.5, j + 0.5)],
                     survival_color(f).filled(),
                 )
             }))?;
         } else {
+            let (xe, ye) = (edges(&xs), edges(&ys));
+            let (x0, x1) = (xe[0].min(xe[xe.len() - 1]), xe[0].max(xe[xe.len() - 1]));
+            let (y0, y1) = (ye[0].min(ye[ye.len() - 1]), ye[0].max(ye[ye.len() - 1]));
+            let mut chart = ChartBuilder::on(area)
+                .caption(&p.title, ("sans-serif", 16))
+                .margin(12)
+                .x_label_area_size(44)
+                .y_label_area_size(64)
+                .build_cartesian_2d(x0..x1, y0..y1)?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc(p.x_label.as_str())
+                .y_desc(p.y_label.as_str())
+                .label_style(("sans-serif", 13))
+                .draw()?;
             chart.draw_series(
                 p.cells
                     .iter()
@@ -635,20 +674,29 @@ where
             )?;
         }
     }
-    // Colour key.
-    let key = legend.margin(40, 40, 10, 30);
+    // The colour bar: the fraction of runs that walk to the end, 0 to 1, ticked.
+    let font = ("sans-serif", 13).into_font();
+    legend.draw(&Text::new("fraction", (8, 14), font.clone()))?;
+    legend.draw(&Text::new("walking", (8, 29), font.clone()))?;
+    let key = legend.margin(48, 40, 8, 30);
     let (w, h) = key.dim_in_pixel();
+    let h = h.max(2) as i32;
     for k in 0..h {
-        let f = 1.0 - k as f64 / h.max(1) as f64;
+        let f = 1.0 - k as f64 / (h - 1) as f64;
         key.draw(&Rectangle::new(
-            [(0, k as i32), (18, k as i32 + 1)],
+            [(0, k), (18, k + 1)],
             survival_color(f).filled(),
         ))?;
     }
-    let font = ("sans-serif", 13).into_font();
-    for (f, label) in [(1.0, "all walk"), (0.5, "half"), (0.0, "none walk")] {
-        let y = ((1.0 - f) * (h as f64 - 1.0)) as i32;
-        key.draw(&Text::new(label, (22.min(w as i32), y - 6), font.clone()))?;
+    key.draw(&Rectangle::new([(0, 0), (18, h)], BLACK.stroke_width(1)))?;
+    for f in [0.0, 0.25, 0.5, 0.75, 1.0] {
+        let y = ((1.0 - f) * (h - 1) as f64).round() as i32;
+        key.draw(&PathElement::new(vec![(18, y), (23, y)], BLACK))?;
+        key.draw(&Text::new(
+            value_label(f),
+            (26.min(w as i32), y - 7),
+            font.clone(),
+        ))?;
     }
     root.present()
 }

@@ -89,8 +89,12 @@ pub enum SweepError {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct AxisSection {
-    /// The column name in the table (default: the key).
+    /// The column name in the table: letters, digits and `_`, starting with a letter, as
+    /// MATLAB and pandas take it (default: the key so written, `observer.kind` →
+    /// `observer_kind`).
     pub name: Option<String>,
+    /// The axis' label in figures (default: from the name, `push_N` → "push (N)").
+    pub label: Option<String>,
     /// The scenario field it sets (or use `set` for several).
     pub key: Option<String>,
     /// Several fields set from this axis' value.
@@ -186,8 +190,10 @@ impl Values {
 /// A checked axis.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
-    /// Its column name.
+    /// Its column name (an identifier: [`column_name`]).
     pub name: String,
+    /// Its label in figures.
+    pub label: String,
     targets: Vec<SetSection>,
     values: Values,
     /// Every field it sets takes whole numbers (a step count, a seed: one of
@@ -395,7 +401,20 @@ impl Sweep {
             for t in &targets {
                 parse_key(&t.key).map_err(|e| at(here("key"), e.to_string()))?;
             }
-            let name = a.name.clone().unwrap_or_else(|| targets[0].key.clone());
+            let name = match &a.name {
+                Some(n) if column_name(n) == *n => n.clone(),
+                Some(n) => {
+                    return Err(at(
+                        here("name"),
+                        format!(
+                            "'{n}' is not a column name MATLAB and pandas take: use letters, digits and _, starting with a letter (e.g. '{}')",
+                            column_name(n)
+                        ),
+                    ))
+                }
+                None => column_name(&targets[0].key),
+            };
+            let label = a.label.clone().unwrap_or_else(|| readable(&name));
             if axes.iter().any(|x: &Axis| x.name == name) || name == "run" {
                 return Err(at(
                     here("name"),
@@ -492,6 +511,7 @@ impl Sweep {
             }
             axes.push(Axis {
                 name,
+                label,
                 targets,
                 values,
                 integer,
@@ -552,7 +572,7 @@ impl Sweep {
                 ("facet", h.facet.as_ref()),
             ] {
                 let Some(name) = name else { continue };
-                let Some(ax) = sw.axes.iter().find(|a| &a.name == name) else {
+                let Some(ax) = sw.axis(name) else {
                     return Err(at(
                         format!("heatmap.{k}"),
                         format!(
@@ -580,6 +600,51 @@ impl Sweep {
             }
         }
         Ok(sw)
+    }
+
+    /// Each column of the table with its unit ("" for counts, names and flags): the results'
+    /// fixed units, an axis' from its name's unit suffix (`push_N` → N), else "".
+    pub fn column_units(&self) -> Vec<(String, &'static str)> {
+        const RESULTS: [&str; 12] = ["", "s", "", "", "", "m", "m/s", "N·m", "rad", "N·m", "", ""];
+        const UNITS: [(&str, &str); 9] = [
+            ("N", "N"),
+            ("Nm", "N·m"),
+            ("s", "s"),
+            ("ms", "ms"),
+            ("Hz", "Hz"),
+            ("m", "m"),
+            ("rad", "rad"),
+            ("kg", "kg"),
+            ("deg", "deg"),
+        ];
+        let axis_unit = |name: &str| {
+            let last = name.rsplit('_').next().unwrap_or("");
+            UNITS
+                .iter()
+                .find(|(s, _)| name.contains('_') && *s == last)
+                .map_or("", |(_, u)| u)
+        };
+        std::iter::once(("run".to_string(), ""))
+            .chain(
+                self.axes
+                    .iter()
+                    .map(|a| (a.name.clone(), axis_unit(&a.name))),
+            )
+            .chain(
+                RESULT_COLUMNS
+                    .iter()
+                    .zip(RESULTS)
+                    .map(|(c, u)| (c.to_string(), u)),
+            )
+            .collect()
+    }
+
+    /// The axis of this name, or whose (first) key this is.
+    pub fn axis(&self, name_or_key: &str) -> Option<&Axis> {
+        self.axes
+            .iter()
+            .find(|a| a.name == name_or_key)
+            .or_else(|| self.axes.iter().find(|a| a.targets[0].key == name_or_key))
     }
 
     /// The sweep's name: `name`, else the file stem.
@@ -793,9 +858,11 @@ impl Sweep {
     /// Survival panels for the `[heatmap]` (one per facet value), from a table of this sweep.
     pub fn survival_panels(&self, table: &SweepTable) -> Option<Vec<SurvivalPanel>> {
         let h = self.file.heatmap.as_ref()?;
+        let (xa, ya) = (self.axis(&h.x)?, self.axis(&h.y)?);
+        let fa = h.facet.as_ref().and_then(|f| self.axis(f));
         let col = |n: &str| table.columns.iter().position(|c| c == n);
-        let (xi, yi) = (col(&h.x)?, col(&h.y)?);
-        let fi = h.facet.as_ref().and_then(|f| col(f));
+        let (xi, yi) = (col(&xa.name)?, col(&ya.name)?);
+        let fi = fa.and_then(|a| col(&a.name));
         let fell = col("fell")?;
         let grid = self.file.sample.is_none();
         // Facets in the order of their axis values.
@@ -832,14 +899,14 @@ impl Sweep {
                 walked += ok as usize;
                 total += 1;
             }
-            let title = match &h.facet {
-                Some(name) => format!("{name} = {f}: {walked}/{total} walk"),
-                None => format!("{walked}/{total} walk"),
+            let title = match fa {
+                Some(a) => format!("{}: {f} ({walked} of {total} runs walk)", a.label),
+                None => format!("{walked} of {total} runs walk"),
             };
             panels.push(SurvivalPanel {
                 title,
-                x_label: h.x.clone(),
-                y_label: h.y.clone(),
+                x_label: xa.label.clone(),
+                y_label: ya.label.clone(),
                 cells: cells
                     .values()
                     .map(|&(x, y, w, n)| (x, y, w as f64 / n as f64))
@@ -848,6 +915,42 @@ impl Sweep {
             });
         }
         Some(panels)
+    }
+}
+
+/// A key or name as a column name MATLAB and pandas take: every run of characters other than
+/// letters, digits and `_` becomes one `_`, none at the ends, and a leading digit gets an `x`
+/// (`observer.kind` → `observer_kind`, `disturbance[0].profile.magnitude` →
+/// `disturbance_0_profile_magnitude`).
+pub fn column_name(key: &str) -> String {
+    let mut out = String::new();
+    for c in key.chars() {
+        if c.is_ascii_alphanumeric() || c == '_' {
+            out.push(c);
+        } else if !out.ends_with('_') {
+            out.push('_');
+        }
+    }
+    let out = out.trim_matches('_').to_string();
+    match out.chars().next() {
+        None => "x".into(),
+        Some(c) if !c.is_ascii_alphabetic() => format!("x{out}"),
+        _ => out,
+    }
+}
+
+/// A column name as a figure's label: `_` as spaces, a last part that is a unit in
+/// parentheses (`push_N` → "push (N)", `hold_s` → "hold (s)", `observer_kind` → "observer
+/// kind").
+pub fn readable(name: &str) -> String {
+    const UNITS: [&str; 9] = ["N", "Nm", "s", "ms", "Hz", "m", "rad", "kg", "deg"];
+    let parts: Vec<&str> = name.split('_').filter(|p| !p.is_empty()).collect();
+    match parts.split_last() {
+        Some((unit, rest)) if !rest.is_empty() && UNITS.contains(unit) => {
+            let unit = if *unit == "Nm" { "N·m" } else { unit };
+            format!("{} ({unit})", rest.join(" "))
+        }
+        _ => parts.join(" "),
     }
 }
 

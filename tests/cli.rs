@@ -352,3 +352,38 @@ fn flags_and_scenario_keys_share_their_ranges() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A state whose dynamics overflow (q̇ = 1e308) is an error naming the first number that is not
+/// finite, in the batch mode too — never a `null` in the JSON (issue 17).
+#[test]
+fn dynamics_that_overflow_are_an_error_not_null() {
+    let o = run_stdin(
+        &["model", "dynamics", "--batch"],
+        "{\"q\":[0,0,0,0,0],\"qd\":[1e308,1e308,0,0,0]}\n{\"q\":[0.1,0,0,0,0],\"qd\":[1,0,0,0,0]}\n",
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 2, "{out}");
+    assert!(
+        lines[0].contains("\"error\"") && lines[0].contains("h[0] is not a finite number"),
+        "{}",
+        lines[0]
+    );
+    assert!(
+        !lines[1].contains("null") && lines[1].contains("\"M\""),
+        "{}",
+        lines[1]
+    );
+    let o = run(&[
+        "model",
+        "dynamics",
+        "--q",
+        "0,0,0,0,0",
+        "--qd",
+        "1e308,0,0,0,0",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is not a finite number"));
+}

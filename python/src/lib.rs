@@ -9,7 +9,7 @@ use hzd_ndob::gait::start::first_gait;
 use hzd_ndob::gait::GaitFile;
 use hzd_ndob::model::{forward_dynamics, AnyModel, Data, Model as RModel, VecN};
 use hzd_ndob::output::report::gait_report;
-use hzd_ndob::output::report::{dynamics_report, impact_report};
+use hzd_ndob::output::report::{dynamics_report, finite_report, impact_report};
 use hzd_ndob::output::{impacts_csv, timeseries_csv};
 use hzd_ndob::scenario::{ModelCache, Scenario};
 use hzd_ndob::sweep::Sweep;
@@ -100,11 +100,12 @@ impl Model {
         let n = self.inner.nq();
         check_len("q", &q, n)?;
         check_len("qd", &qd, n)?;
-        Ok(with_model!(&self.inner, m => {
+        with_model!(&self.inner, m => {
             let mut d = Data::new(m);
-            dynamics_report(m, &mut d, &VecN::from_column_slice(&q), &VecN::from_column_slice(&qd))
-                .to_string()
-        }))
+            finite_report(dynamics_report(m, &mut d, &VecN::from_column_slice(&q), &VecN::from_column_slice(&qd)))
+                .map(|v| v.to_string())
+                .map_err(err)
+        })
     }
 
     /// `model impact --json` at (q, qd), as JSON text.
@@ -115,6 +116,8 @@ impl Model {
         with_model!(&self.inner, m => {
             let mut d = Data::new(m);
             impact_report(m, &mut d, &VecN::from_column_slice(&q), &VecN::from_column_slice(&qd))
+                .map_err(|e| e.to_string())
+                .and_then(finite_report)
                 .map(|v| v.to_string())
                 .map_err(err)
         })

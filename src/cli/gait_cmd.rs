@@ -139,6 +139,13 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
                 &json!({"metrics": r.metrics, "violations": r.violations, "status": r.status, "evaluations": r.evaluations, "wall_seconds": wall})
             )?
         );
+    } else if !r.metrics.speed.is_finite() {
+        // No orbit anywhere the optimiser looked: no speed, cost or torques to report.
+        println!(
+            "found no walking gait for {} in {:.2} s ({} evaluations): the gaits tried have no periodic orbit",
+            m.name, wall, r.evaluations
+        );
+        println!("  optimiser: {}", r.status);
     } else {
         println!(
             "designed a {} gait at {:.4} m/s in {:.2} s ({} evaluations)",

@@ -185,10 +185,11 @@ fn evaluate<const N: usize>(
 ) -> Result<Value> {
     let q = VecN::<N>::from_column_slice(q);
     let qd = VecN::<N>::from_column_slice(qd);
-    Ok(match kind {
+    let v = match kind {
         Kind::Dynamics => dynamics_report(m, data, &q, &qd),
         Kind::Impact => impact_report(m, data, &q, &qd)?,
-    })
+    };
+    hzd_ndob::output::report::finite_report(v).map_err(anyhow::Error::msg)
 }
 
 fn fmt_row(v: &Value) -> String {

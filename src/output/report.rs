@@ -16,6 +16,45 @@ pub fn vecv<const R: usize>(v: &VecN<R>) -> Vec<f64> {
     v.iter().copied().collect()
 }
 
+/// A report whose every number is finite, else where the first one is not, in words: JSON has
+/// no NaN or infinity, so a number that overflowed (at a state such as q̇ = 1e308) would
+/// otherwise be written as `null`. (The impact report's `friction_ratio` is `null` — infinite —
+/// where the normal impulse is not positive, which its `problems` say.)
+pub fn finite_report(v: Value) -> Result<Value, String> {
+    fn first_null(v: &Value, path: &str) -> Option<String> {
+        match v {
+            Value::Null => Some(path.to_string()),
+            Value::Array(a) => a
+                .iter()
+                .enumerate()
+                .find_map(|(i, x)| first_null(x, &format!("{path}[{i}]"))),
+            Value::Object(o) => o.iter().find_map(|(k, x)| {
+                first_null(
+                    x,
+                    &if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    },
+                )
+            }),
+            _ => None,
+        }
+    }
+    let mut checked = v.clone();
+    if let Some(o) = checked.as_object_mut() {
+        if o.get("friction_ratio").is_some_and(Value::is_null) {
+            o.remove("friction_ratio");
+        }
+    }
+    match first_null(&checked, "") {
+        None => Ok(v),
+        Some(p) => Err(format!(
+            "{p} is not a finite number at this state: the dynamics overflow (are q or q̇ far beyond any motion?)"
+        )),
+    }
+}
+
 /// What `hzd-ndob model dynamics --json` reports at `(q, q̇)`: `model, joints, q, qd, M, h, G,
 /// B, frames, swing_foot {p, J}, kinetic_energy, potential_energy, com`.
 pub fn dynamics_report<const N: usize>(

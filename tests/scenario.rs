@@ -642,9 +642,29 @@ fn overflowing_disturbance_numbers_are_refused_in_scientific_notation() {
 /// samples and the instants just after the impacts).
 #[test]
 fn statistics_do_not_depend_on_the_output_rate() {
-    let base = example("paper-ndob-push").replacen("duration = 15.0", "duration = 8.0", 1);
+    statistics_without_the_record("paper-ndob-push", "rate = 200.0", 1e-4);
+}
+
+/// The same on a 1 kHz controller clock, whose statistics' points need no dynamics. (d̂ jumps
+/// at every sample, which the 20 kHz record's rectangle rule meets 20 samples a period: it
+/// agrees to 1e-3.)
+#[test]
+fn sampled_statistics_do_not_depend_on_the_output_rate() {
+    statistics_without_the_record("sampled-1khz", "rate = 1000.0\n", 1e-3);
+}
+
+fn statistics_without_the_record(name: &str, output_rate: &str, tol: f64) {
+    let base = example(name).replacen("duration = 15.0", "duration = 8.0", 1);
+    // (The output rate is the last `rate = …` line: [output] comes last.)
+    let at = base.rfind(output_rate).unwrap();
     let run = |rate: &str| {
-        let text = base.replacen("rate = 200.0", &format!("rate = {rate}"), 1);
+        let mut text = base.clone();
+        let nl = if output_rate.ends_with('\n') {
+            "\n"
+        } else {
+            ""
+        };
+        text.replace_range(at..at + output_rate.len(), &format!("rate = {rate}{nl}"));
         let sc = Scenario::parse(&text, "s.toml").unwrap();
         hzd_ndob::with_model!(sc.model(), m => sc.run(m).map(|r| {
             let samples: Vec<(f64, f64, f64, f64)> = r.result.samples.iter()
@@ -677,12 +697,12 @@ fn statistics_do_not_depend_on_the_output_rate() {
     let peak = dense.iter().map(|s| s.1).fold(0.0, f64::max);
     let rel = |a: f64, b: f64| (a - b).abs() / b;
     assert!(
-        rel(rms_y, none.rms_output_norm) < 1e-4,
+        rel(rms_y, none.rms_output_norm) < tol,
         "{rms_y} vs {}",
         none.rms_output_norm
     );
     assert!(
-        rel(rms_e, none.rms_ed_during_push) < 1e-4,
+        rel(rms_e, none.rms_ed_during_push) < tol,
         "{rms_e} vs {}",
         none.rms_ed_during_push
     );

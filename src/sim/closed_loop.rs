@@ -420,6 +420,23 @@ impl<'a, const N: usize> LoopRhs<'a, N> {
                 return Some(*p);
             }
         }
+        if let Some(dg) = &self.lp.digital {
+            // Under a held torque the point needs no dynamics: the torque and the estimate are
+            // held, d needs the kinematics, y the outputs at the state.
+            self.prepared = None;
+            let plant = self.lp.plant();
+            forward_kinematics(plant, &mut self.data, q);
+            let d = self.lp.dist.total(plant, &self.data, t);
+            let mut o = crate::gait::Outputs::zeroed();
+            self.lp.gait.outputs_into(q, qd, &mut o);
+            let u = dg.held.torque(t);
+            let p = StatPoint {
+                u: u.norm(),
+                y2: o.y.norm_squared(),
+                e2: (dg.dhat - d).norm_squared(),
+            };
+            return [p.u, p.y2, p.e2].iter().all(|v| v.is_finite()).then_some(p);
+        }
         self.at(t, q, qd, err).ok().map(|e| StatPoint::of(&e))
     }
 }

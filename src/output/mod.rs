@@ -53,8 +53,32 @@ impl OutputError {
     }
 }
 
-/// The columns of `timeseries.csv` for a model with these joints.
+/// A key or name as a column name MATLAB and pandas take: every run of characters other than
+/// letters, digits and `_` becomes one `_`, none at the ends, and a leading digit gets an `x`
+/// (`observer.kind` → `observer_kind`, `disturbance[0].profile.magnitude` →
+/// `disturbance_0_profile_magnitude`).
+pub fn column_name(key: &str) -> String {
+    let mut out = String::new();
+    for c in key.chars() {
+        if c.is_ascii_alphanumeric() || c == '_' {
+            out.push(c);
+        } else if !out.ends_with('_') {
+            out.push('_');
+        }
+    }
+    let out = out.trim_matches('_').to_string();
+    match out.chars().next() {
+        None => "x".into(),
+        Some(c) if !c.is_ascii_alphabetic() => format!("x{out}"),
+        _ => out,
+    }
+}
+
+/// The columns of `timeseries.csv` for a model with these joints (joint names as
+/// [`column_name`]s, so every column is one MATLAB and pandas take).
 pub fn timeseries_columns(joints: &[String]) -> Vec<String> {
+    let joints: Vec<String> = joints.iter().map(|j| column_name(j)).collect();
+    let joints = joints.as_slice();
     let n = joints.len();
     let mut head = vec![
         "t".to_string(),
@@ -75,8 +99,9 @@ pub fn timeseries_columns(joints: &[String]) -> Vec<String> {
     head
 }
 
-/// The columns of `impacts.csv` for a model with these joints.
+/// The columns of `impacts.csv` for a model with these joints (as [`timeseries_columns`]).
 pub fn impacts_columns(joints: &[String]) -> Vec<String> {
+    let joints: Vec<String> = joints.iter().map(|j| column_name(j)).collect();
     let mut head: Vec<String> = [
         "step",
         "t",
@@ -242,4 +267,28 @@ pub fn write_json<T: Serialize>(path: &Path, v: &T) -> std::io::Result<()> {
         serde_json::to_writer_pretty(&mut *f, v).map_err(std::io::Error::other)?;
         writeln!(f)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every CSV column is a name MATLAB and pandas take, whatever the URDF calls its joints.
+    #[test]
+    fn csv_columns_are_identifiers() {
+        let joints = ["stance-pivot", "knee.l", "2hip"].map(String::from);
+        let mut cols = timeseries_columns(&joints);
+        cols.extend(impacts_columns(&joints));
+        for c in &cols {
+            assert!(
+                c.starts_with(|ch: char| ch.is_ascii_alphabetic())
+                    && c.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_'),
+                "{c}"
+            );
+        }
+        assert!(cols.contains(&"q_stance_pivot".to_string()));
+        assert!(cols.contains(&"qd_minus_knee_l".to_string()));
+        assert!(cols.contains(&"u_x2hip".to_string()));
+        assert_eq!(column_unit("q_stance_pivot"), "rad");
+    }
 }

@@ -47,6 +47,7 @@ use std::collections::BTreeMap;
 use thiserror::Error;
 
 mod journal;
+pub use crate::output::column_name;
 pub use journal::{Journal, Resumed};
 
 /// A sweep that cannot be read or run as written, or shards that do not fit together.
@@ -915,27 +916,6 @@ impl Sweep {
             });
         }
         Some(panels)
-    }
-}
-
-/// A key or name as a column name MATLAB and pandas take: every run of characters other than
-/// letters, digits and `_` becomes one `_`, none at the ends, and a leading digit gets an `x`
-/// (`observer.kind` → `observer_kind`, `disturbance[0].profile.magnitude` →
-/// `disturbance_0_profile_magnitude`).
-pub fn column_name(key: &str) -> String {
-    let mut out = String::new();
-    for c in key.chars() {
-        if c.is_ascii_alphanumeric() || c == '_' {
-            out.push(c);
-        } else if !out.ends_with('_') {
-            out.push('_');
-        }
-    }
-    let out = out.trim_matches('_').to_string();
-    match out.chars().next() {
-        None => "x".into(),
-        Some(c) if !c.is_ascii_alphabetic() => format!("x{out}"),
-        _ => out,
     }
 }
 

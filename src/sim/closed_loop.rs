@@ -410,15 +410,13 @@ impl<'a, const N: usize> LoopRhs<'a, N> {
     ) -> Option<StatPoint> {
         let t = self.clock(t);
         let state = [*q, *qd, *err];
-        if let Some((tc, st, _, Some(p))) = &self.last {
-            if *tc == t && *st == state {
-                return Some(*p);
-            }
-        }
-        if let Some((tc, st, p)) = &self.at_point {
-            if *tc == t && *st == state {
-                return Some(*p);
-            }
+        let last = self.last.and_then(|(tc, st, _, p)| Some((tc, st, p?)));
+        if let Some((_, _, p)) = [last, self.at_point]
+            .into_iter()
+            .flatten()
+            .find(|&(tc, st, _)| tc == t && st == state)
+        {
+            return Some(p);
         }
         if let Some(dg) = &self.lp.digital {
             // Under a held torque the point needs no dynamics: the torque and the estimate are

@@ -607,29 +607,11 @@ impl Sweep {
     /// fixed units, an axis' from its name's unit suffix (`push_N` → N), else "".
     pub fn column_units(&self) -> Vec<(String, &'static str)> {
         const RESULTS: [&str; 12] = ["", "s", "", "", "", "m", "m/s", "N·m", "rad", "N·m", "", ""];
-        const UNITS: [(&str, &str); 9] = [
-            ("N", "N"),
-            ("Nm", "N·m"),
-            ("s", "s"),
-            ("ms", "ms"),
-            ("Hz", "Hz"),
-            ("m", "m"),
-            ("rad", "rad"),
-            ("kg", "kg"),
-            ("deg", "deg"),
-        ];
-        let axis_unit = |name: &str| {
-            let last = name.rsplit('_').next().unwrap_or("");
-            UNITS
-                .iter()
-                .find(|(s, _)| name.contains('_') && *s == last)
-                .map_or("", |(_, u)| u)
-        };
         std::iter::once(("run".to_string(), ""))
             .chain(
                 self.axes
                     .iter()
-                    .map(|a| (a.name.clone(), axis_unit(&a.name))),
+                    .map(|a| (a.name.clone(), name_unit(&a.name).unwrap_or(""))),
             )
             .chain(
                 RESULT_COLUMNS
@@ -923,15 +905,39 @@ impl Sweep {
 /// parentheses (`push_N` → "push (N)", `hold_s` → "hold (s)", `observer_kind` → "observer
 /// kind").
 pub fn readable(name: &str) -> String {
-    const UNITS: [&str; 9] = ["N", "Nm", "s", "ms", "Hz", "m", "rad", "kg", "deg"];
-    let parts: Vec<&str> = name.split('_').filter(|p| !p.is_empty()).collect();
-    match parts.split_last() {
-        Some((unit, rest)) if !rest.is_empty() && UNITS.contains(unit) => {
-            let unit = if *unit == "Nm" { "N·m" } else { unit };
-            format!("{} ({unit})", rest.join(" "))
-        }
-        _ => parts.join(" "),
+    let words = |n: &str| {
+        n.split('_')
+            .filter(|p| !p.is_empty())
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    match (name_unit(name), name.rsplit_once('_')) {
+        (Some(unit), Some((rest, _))) => format!("{} ({unit})", words(rest)),
+        _ => words(name),
     }
+}
+
+/// Name suffixes that are units, and the units they stand for.
+const NAME_UNITS: [(&str, &str); 9] = [
+    ("N", "N"),
+    ("Nm", "N·m"),
+    ("s", "s"),
+    ("ms", "ms"),
+    ("Hz", "Hz"),
+    ("m", "m"),
+    ("rad", "rad"),
+    ("kg", "kg"),
+    ("deg", "deg"),
+];
+
+/// The unit a column name ends in (`push_N` → N): its last `_` part, if that is a unit and
+/// something comes before it.
+fn name_unit(name: &str) -> Option<&'static str> {
+    let (rest, last) = name.rsplit_once('_')?;
+    if rest.trim_matches('_').is_empty() {
+        return None;
+    }
+    NAME_UNITS.iter().find(|(s, _)| *s == last).map(|(_, u)| *u)
 }
 
 /// A scenario error without the generated file's place (a run's scenario is not a file).

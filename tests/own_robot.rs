@@ -391,3 +391,140 @@ fn the_shipped_example_robot_loads() {
     assert_eq!(m.rotor_inertia_source, RotorInertiaSource::Transmission);
     assert!((m.rotor_inertia[1] - 0.1).abs() < 1e-12);
 }
+
+/// A compass biped (two joints: the stance pivot and a hip motor), as a stance-rooted URDF: two
+/// 1 m legs of 10 kg, each with its centre of mass 0.75 m from its foot (the hip's mass split
+/// between them) and 0.725 kg·m² about it, 100 N·m at the hip.
+fn compass(dir: &Path) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let leg = |z: f64| {
+        format!("<inertial><origin xyz=\"0 0 {z}\" rpy=\"0 0 0\"/><mass value=\"10\"/><inertia ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0.725\" iyz=\"0\" izz=\"0\"/></inertial>")
+    };
+    let urdf = format!(
+        "<?xml version=\"1.0\"?>\n<robot name=\"compass\">\n<link name=\"world\"/>\n<joint name=\"stance_pivot\" type=\"revolute\"><parent link=\"world\"/><child link=\"stance_leg\"/><origin xyz=\"0 0 0\" rpy=\"0 0 0\"/><axis xyz=\"0 1 0\"/><limit lower=\"-3.14\" upper=\"3.14\" effort=\"0\" velocity=\"20\"/></joint>\n<link name=\"stance_leg\">{}</link>\n<joint name=\"hip\" type=\"revolute\"><parent link=\"stance_leg\"/><child link=\"swing_leg\"/><origin xyz=\"0 0 1\" rpy=\"0 0 0\"/><axis xyz=\"0 1 0\"/><limit lower=\"-3.14\" upper=\"3.14\" effort=\"100\" velocity=\"20\"/></joint>\n<link name=\"swing_leg\">{}</link>\n<joint name=\"foot\" type=\"fixed\"><parent link=\"swing_leg\"/><child link=\"swing_foot\"/><origin xyz=\"0 0 -1\" rpy=\"0 0 0\"/></joint>\n<link name=\"swing_foot\"/>\n</robot>\n",
+        leg(0.75),
+        leg(-0.25)
+    );
+    std::fs::write(dir.join("compass.urdf"), urdf).unwrap();
+    let p = dir.join("compass.toml");
+    std::fs::write(
+        &p,
+        "name = \"compass\"\nurdf = \"compass.urdf\"\nswing_foot = \"swing_foot\"\nhip = { link = \"swing_leg\", point = [0.0, 0.0, 0.0] }\nmirror = [[\"stance_leg\", \"swing_leg\"]]\ntouchdown = \"phase\"\n",
+    )
+    .unwrap();
+    p
+}
+
+/// A seven-link walker as published URDFs give one: rooted at the torso (12 kg), three
+/// segments a leg (thigh 6 kg / 0.4 m, shank 3 kg / (0.4 − l/2) m, a 1 kg lowest segment of
+/// length `l`), the contact at the end of the lowest segment.
+fn seven(dir: &Path, l: f64) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let inertial = |m: f64, z: f64, i: f64| {
+        format!("<inertial><origin xyz=\"0 0 {z}\" rpy=\"0 0 0\"/><mass value=\"{m}\"/><inertia ixx=\"{i}\" ixy=\"0\" ixz=\"0\" iyy=\"{i}\" iyz=\"0\" izz=\"0.01\"/></inertial>")
+    };
+    let segments = [
+        ("hip", "thigh", 6.0, 0.4, 0.15, 0.1),
+        ("knee", "shank", 3.0, 0.4 - l / 2.0, 0.15, 0.05),
+        ("ankle", "foot", 1.0, l, l / 2.0, 0.01),
+    ];
+    let mut s = format!(
+        "<?xml version=\"1.0\"?>\n<robot name=\"seven\">\n<link name=\"base\"/>\n<joint name=\"floating_base\" type=\"floating\"><parent link=\"base\"/><child link=\"torso\"/></joint>\n<link name=\"torso\">{}</link>\n",
+        inertial(12.0, 0.25, 1.0)
+    );
+    for (side, y) in [("l", 0.1), ("r", -0.1)] {
+        let (mut parent, mut z, mut lateral) = ("torso".to_string(), 0.0, y);
+        for (joint, link, m, length, com, i) in segments {
+            s += &format!(
+                "<joint name=\"{side}_{joint}\" type=\"revolute\"><parent link=\"{parent}\"/><child link=\"{side}_{link}\"/><origin xyz=\"0 {lateral} {z}\" rpy=\"0 0 0\"/><axis xyz=\"0 1 0\"/><limit lower=\"-3\" upper=\"3\" effort=\"150\" velocity=\"20\"/></joint>\n<link name=\"{side}_{link}\">{}</link>\n",
+                inertial(m, -com, i)
+            );
+            parent = format!("{side}_{link}");
+            z = -length;
+            lateral = 0.0;
+        }
+    }
+    s += "</robot>\n";
+    std::fs::write(dir.join("seven.urdf"), s).unwrap();
+    let p = dir.join("seven.toml");
+    std::fs::write(
+        &p,
+        format!("name = \"seven\"\nurdf = \"seven.urdf\"\nstance_foot = {{ link = \"l_foot\", point = [0.0, 0.0, {}] }}\nswing_foot = {{ link = \"r_foot\", point = [0.0, 0.0, {}] }}\nhip = {{ link = \"torso\", point = [0.0, 0.0, 0.0] }}\ntorso = \"torso\"\n", -l, -l),
+    )
+    .unwrap();
+    p
+}
+
+/// `gait design` then `simulate`, as a user runs them: the design meets every constraint and
+/// the gait walks 10 s without a fall at the designed speed.
+fn design_and_walk(dir: &Path, model: &Path, speed: &str, extra: &[&str]) {
+    let gait = dir.join("gait.toml");
+    let mut args = vec![
+        "gait",
+        "design",
+        "--model",
+        model.to_str().unwrap(),
+        "--speed",
+        speed,
+        "--out",
+        gait.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    let o = run(&args);
+    let said =
+        String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{}: {said}", model.display());
+    let out = dir.join("walk");
+    let o = run(&[
+        "simulate",
+        "--gait",
+        gait.to_str().unwrap(),
+        "--duration",
+        "10",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let walked = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success() && walked.contains("no fall"),
+        "{}: {walked} {}",
+        model.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let v = summary["run"]["average_speed"].as_f64().unwrap();
+    let target: f64 = speed.parse().unwrap();
+    assert!(
+        (v / target - 1.0).abs() < 0.01,
+        "{}: {v} m/s",
+        model.display()
+    );
+}
+
+/// A first gait for any biped (issue 14): a compass biped, whose first gait (a posture) has no
+/// orbit at all — it lacks 70 J at the potential barrier — designs through the feasibility
+/// phase; seven-link walkers with lowest segments of 0.1, 0.2 and 0.3 m design and walk.
+#[test]
+fn a_compass_biped_and_seven_link_walkers_design_a_first_gait_and_walk() {
+    let dir = tmp("first-gaits");
+    let c = compass(&dir.join("compass"));
+    let AnyModel::N2(m) = AnyModel::load(c.to_str().unwrap()).unwrap() else {
+        panic!("two joints")
+    };
+    let start = first_gait(&m, 5).unwrap();
+    let zd = hzd_ndob::gait::analyze(&m, &start, 0.0).unwrap();
+    assert!(
+        !zd.exists,
+        "the compass's first gait has an orbit: the test would not test"
+    );
+    for speed in ["0.3", "0.5"] {
+        design_and_walk(&dir.join("compass"), &c, speed, &["--no-clearance"]);
+    }
+    for (k, l) in [0.1, 0.2, 0.3].into_iter().enumerate() {
+        let d = dir.join(format!("seven{k}"));
+        let p = seven(&d, l);
+        design_and_walk(&d, &p, "0.6", &[]);
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}

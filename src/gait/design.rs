@@ -129,7 +129,23 @@ struct Problem<'a, const N: usize> {
     evaluations: usize,
     /// Cost of every feasible point SLSQP evaluated (not the gradients' points), in order.
     feasible_costs: Vec<f64>,
+    /// The cheapest feasible point evaluated in this run, and its cost.
+    best: Option<(f64, Vec<f64>)>,
+    /// The feasibility phase: find an orbit first (objective: the existence margin's shortfall
+    /// below [`FEASIBLE_MARGIN`]; constraints: δ² only), for starts whose zero dynamics have none.
+    feasibility: bool,
+    /// The start's variables: the feasibility phase stays near them.
+    x_start: Vec<f64>,
+    /// The speed band of the loop's constraint (relative): [`SPEED_TOLERANCE`], narrowed when
+    /// restarting or polishing so that the result is inside the band, not on its edge.
+    speed_tolerance: f64,
 }
+
+/// The existence margin `δ² ζ* − max V_zero` (J) the design's constraint asks for, and the
+/// feasibility phase aims at: an orbit with this much kinetic energy to spare at the barrier.
+const DESIGN_MARGIN: f64 = 5.0;
+/// Where the feasibility phase stops: comfortably inside the design's margin constraint.
+const FEASIBLE_MARGIN: f64 = 2.0 * DESIGN_MARGIN;
 
 const N_CONS: usize = 12;
 
@@ -168,7 +184,8 @@ impl<const N: usize> Problem<'_, N> {
     /// Objective and constraints (≤ 0) at x.
     fn eval(&mut self, x: &[f64]) -> Vec<f64> {
         self.evaluations += 1;
-        let mut out = vec![1.0; N_CONS + 1];
+        // SLSQP's rows, then row 11's parts (clearance, each knee) for the restoration.
+        let mut out = vec![1.0; N_CONS + 2 + self.knees.len()];
         out[0] = 1e3;
         let Ok(g) = self.gait_of(x) else { return out };
         let Ok(zd) = analyze_on_grid(self.model, &g, 0.0, self.settings.panels) else {
@@ -177,12 +194,32 @@ impl<const N: usize> Problem<'_, N> {
         let s = &self.settings;
         let margin = zd.delta2 * zd.zeta_star - zd.v_max;
         out[1] = if margin.is_finite() {
-            (5.0 - margin) / 50.0
+            (DESIGN_MARGIN - margin) / 50.0
         } else {
             10.0
         };
         out[2] = zd.delta2 - 0.98;
         out[3] = 0.02 - zd.delta2;
+        if self.feasibility {
+            // Only the margin, as a smooth shortfall, and δ² (computable without an orbit).
+            let short = if margin.is_finite() {
+                (FEASIBLE_MARGIN - margin).max(0.0) / 50.0
+            } else {
+                10.0
+            };
+            // Stay near the start: of the many ways to gain the margin, the least change.
+            let moved: f64 = x
+                .iter()
+                .zip(&self.x_start)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum();
+            out[0] = short * short + 1e-3 * moved;
+            out[1] = -1.0;
+            for v in out[4..].iter_mut() {
+                *v = -1.0;
+            }
+            return out;
+        }
         if let Some(f) = s.min_sustained_push {
             out[12] = match analyze_on_grid(self.model, &g, -f.abs(), s.panels) {
                 Ok(p) => {
@@ -205,8 +242,8 @@ impl<const N: usize> Problem<'_, N> {
         let m = metrics(self.model, &g, &zd, &orbit, &self.knees, s.mid_clearance);
         let weight = self.model.total_mass * self.model.gravity;
         out[0] = m.cost / 1000.0;
-        out[4] = (m.speed - s.speed) / s.speed - SPEED_TOLERANCE;
-        out[5] = -(m.speed - s.speed) / s.speed - SPEED_TOLERANCE;
+        out[4] = (m.speed - s.speed) / s.speed - self.speed_tolerance;
+        out[5] = -(m.speed - s.speed) / s.speed - self.speed_tolerance;
         out[6] = m
             .peak_torque
             .iter()
@@ -214,8 +251,24 @@ impl<const N: usize> Problem<'_, N> {
             .map(|(p, l)| p / l - 1.0)
             .fold(f64::NEG_INFINITY, f64::max);
         out[7] = s.min_normal_fraction - m.min_normal_force / weight;
-        out[8] = (m.max_friction_ratio - s.friction_fraction * self.model.mu) / self.model.mu;
-        out[9] = (m.impact_friction_ratio - s.friction_fraction * self.model.mu) / self.model.mu;
+        let mu = s.friction_fraction * self.model.mu;
+        // The friction ratio where the normal force is positive; where it is not, the cone in
+        // force terms (|F_t| − μ F_n > 0 there), which still tells SLSQP which way is better.
+        out[8] = if m.max_friction_ratio.is_finite() {
+            (m.max_friction_ratio - mu) / self.model.mu
+        } else {
+            orbit
+                .iter()
+                .map(|o| (o.grf[0].abs() - mu * o.grf[1]) / (self.model.mu * weight))
+                .fold(0.0, f64::max)
+        };
+        out[9] = if m.impact_friction_ratio.is_finite() {
+            (m.impact_friction_ratio - mu) / self.model.mu
+        } else {
+            let [t, n] = zd.impact.impulse;
+            // Per unit θ̇⁻, scaled by the orbit's θ̇⁻ to N·s, then by the weight × 0.1 s.
+            zd.theta_dot_minus * (t.abs() - mu * n) / (self.model.mu * 0.1 * weight)
+        };
         out[10] = (0.05 - m.lift_off_velocity) / 0.1;
         let clearance = if s.require_clearance {
             -m.clearance_margin / 0.01
@@ -227,6 +280,14 @@ impl<const N: usize> Problem<'_, N> {
         } else {
             clearance.max((m.knee_extension + s.knee_margin) / 0.05)
         };
+        out[N_CONS + 1] = clearance;
+        for (k, &(j, sign)) in self.knees.iter().enumerate() {
+            let extension = orbit
+                .iter()
+                .map(|o| sign * o.q[j])
+                .fold(f64::NEG_INFINITY, f64::max);
+            out[N_CONS + 2 + k] = (extension + s.knee_margin) / 0.05;
+        }
         for v in out.iter_mut() {
             if !v.is_finite() {
                 *v = 10.0;
@@ -240,7 +301,11 @@ impl<const N: usize> Problem<'_, N> {
             self.cache_f = self.eval(x);
             self.cache_x = x.to_vec();
             if self.cache_f[1..].iter().all(|&c| c <= 1e-6) {
-                self.feasible_costs.push(self.cache_f[0] * 1000.0);
+                let cost = self.cache_f[0] * 1000.0;
+                self.feasible_costs.push(cost);
+                if self.best.as_ref().is_none_or(|(c, _)| cost < *c) {
+                    self.best = Some((cost, x.to_vec()));
+                }
             }
         }
         self.cache_f.clone()
@@ -250,14 +315,14 @@ impl<const N: usize> Problem<'_, N> {
         if self.cache_grad_x != x {
             let f0 = self.values(x);
             let n = x.len();
-            let mut jac = vec![vec![0.0; n]; N_CONS + 1];
+            let mut jac = vec![vec![0.0; n]; f0.len()];
             let mut xp = x.to_vec();
             for j in 0..n {
                 let h = 1e-6 * (1.0 + x[j].abs());
                 xp[j] = x[j] + h;
                 let f1 = self.eval(&xp);
                 xp[j] = x[j];
-                for r in 0..=N_CONS {
+                for r in 0..f0.len() {
                     jac[r][j] = (f1[r] - f0[r]) / h;
                 }
             }
@@ -327,6 +392,10 @@ pub fn design<const N: usize>(
         cache_jac: Vec::new(),
         evaluations: 0,
         feasible_costs: Vec::new(),
+        best: None,
+        feasibility: false,
+        x_start: x0.clone(),
+        speed_tolerance: SPEED_TOLERANCE,
     }));
     let objective = |x: &[f64], grad: Option<&mut [f64]>, p: &mut Rc<RefCell<Problem<N>>>| -> f64 {
         let mut p = p.borrow_mut();
@@ -335,7 +404,19 @@ pub fn design<const N: usize>(
         }
         p.values(x)[0]
     };
-    let cons: Vec<_> = (1..=N_CONS)
+    // Row 11 is the worst of the clearance and every knee: with more than one knee per leg
+    // (seven links and up) that maximum is too rough for SLSQP, which is given its parts.
+    let n_knees = default_knees(model).len();
+    let rows: Vec<usize> = if n_knees > 2 {
+        (1..=N_CONS)
+            .filter(|&r| r != 11)
+            .chain(N_CONS + 1..N_CONS + 2 + n_knees)
+            .collect()
+    } else {
+        (1..=N_CONS).collect()
+    };
+    let cons: Vec<_> = rows
+        .into_iter()
         .map(|r| {
             move |x: &[f64], grad: Option<&mut [f64]>, p: &mut Rc<RefCell<Problem<N>>>| -> f64 {
                 let mut p = p.borrow_mut();
@@ -352,44 +433,145 @@ pub fn design<const N: usize>(
         xtol_rel: 1e-7,
         xtol_abs: vec![0.0; x0.len()],
     };
-    let run = |x0: &[f64]| {
-        problem.borrow_mut().feasible_costs.clear();
+    let run = |x0: &[f64], max_evaluations: usize| {
+        {
+            let mut p = problem.borrow_mut();
+            p.feasible_costs.clear();
+            p.best = None;
+        }
         let result = slsqp::minimize(
             objective,
             x0,
             &bounds,
             &cons,
             problem.clone(),
-            settings.max_evaluations,
+            max_evaluations,
             Some(tols.clone()),
         );
-        let p = problem.borrow();
-        match result {
-            Ok((s, x, _)) => (
-                status_words(
-                    &format!("{s:?}"),
-                    settings.max_evaluations,
-                    &p.feasible_costs,
-                ),
-                x,
-            ),
-            Err((e, x, _)) => (
-                status_words(
-                    &format!("{e:?}"),
-                    settings.max_evaluations,
-                    &p.feasible_costs,
-                ),
-                x,
-            ),
+        let (status, x) = match result {
+            Ok((s, x, _)) => (format!("{s:?}"), x),
+            Err((e, x, _)) => (format!("{e:?}"), x),
+        };
+        let mut p = problem.borrow_mut();
+        let mut words = status_words(&status, max_evaluations, &p.feasible_costs);
+        // SLSQP may end on an infeasible point after having passed feasible ones: keep the
+        // cheapest feasible point then.
+        let feasible = p.values(&x)[1..].iter().all(|&c| c <= 1e-6);
+        match p.best.take() {
+            Some((cost, best)) if !feasible && !p.feasibility => {
+                words = format!(
+                    "{words}; its last point violates a constraint, so the cheapest feasible point it evaluated is kept (cost {cost:.2})"
+                );
+                (words, best)
+            }
+            _ => (words, x),
         }
     };
-    let (mut status, mut x) = run(&x0);
-    // The loop's constraints are on a coarser θ grid than the final check; if the result fails
-    // the check there, polish it with the check's grid in the loop.
+    // A start without an orbit (e.g. a first gait on a new robot): find one first, then design
+    // from there; SLSQP cannot design from it, every constraint on the orbit being undefined.
+    let start_margin = {
+        let zd = analyze_on_grid(model, start, 0.0, settings.panels);
+        zd.map(|z| z.delta2 * z.zeta_star - z.v_max)
+            .unwrap_or(f64::NEG_INFINITY)
+    };
+    let mut feasibility_words = None;
+    let x0 = if start_margin.is_finite() && start_margin >= DESIGN_MARGIN {
+        x0
+    } else {
+        problem.borrow_mut().feasibility = true;
+        let before = problem.borrow().evaluations;
+        let (s, x1) = run(&x0, settings.max_evaluations);
+        let mut p = problem.borrow_mut();
+        p.feasibility = false;
+        p.cache_x.clear();
+        p.cache_grad_x.clear();
+        let margin = p
+            .gait_of(&x1)
+            .and_then(|g| analyze_on_grid(model, &g, 0.0, settings.panels))
+            .map(|z| z.delta2 * z.zeta_star - z.v_max)
+            .unwrap_or(f64::NEG_INFINITY);
+        feasibility_words = Some(format!(
+            "the start has no orbit (margin {start_margin:.1} J): a feasibility phase reached a margin of {margin:.1} J in {} evaluations ({})",
+            p.evaluations - before,
+            s.split([';', '(']).next().unwrap_or(&s).trim_end()
+        ));
+        x1
+    };
+    let (mut status, mut x) = run(&x0, settings.max_evaluations);
+    if let Some(w) = feasibility_words {
+        status = format!("{w}; then {status}");
+    }
+    // Stalled: at the evaluation limit with no feasible progress over the last fifth (wandering
+    // outside the feasible set): once more from its result, with a fresh quasi-Newton Hessian,
+    // kept if cheaper and feasible.
+    let stalled = status.ends_with("MaxEvalReached)")
+        && settling(&problem.borrow().feasible_costs).is_some_and(|(d, _, _)| d == 0.0);
+    if stalled {
+        let before = problem.borrow_mut().values(&x);
+        let (s, x1) = run(&x, settings.max_evaluations);
+        let after = problem.borrow_mut().values(&x1);
+        if after[1..].iter().all(|&c| c <= 1e-6)
+            && (after[0] < before[0] || before[1..].iter().any(|&c| c > 1e-6))
+        {
+            status = format!("{status}; stalled, so once more from there: {s}");
+            x = x1;
+        }
+    }
+    // Still infeasible (larger problems, e.g. seven links, can end near but outside a
+    // constraint): restart from there, with a fresh quasi-Newton Hessian.
+    for restart in 1..=RESTARTS {
+        let feasible = problem.borrow_mut().values(&x)[1..]
+            .iter()
+            .all(|&c| c <= 1e-6);
+        if feasible {
+            break;
+        }
+        {
+            // Aim inside the speed band, not at its edge, where the last run hovered.
+            let mut p = problem.borrow_mut();
+            p.speed_tolerance = 0.9 * SPEED_TOLERANCE;
+            p.cache_x.clear();
+            p.cache_grad_x.clear();
+        }
+        let (s, x1) = run(&x, settings.max_evaluations);
+        status = format!("{status}; infeasible, restart {restart}: {s}");
+        x = x1;
+    }
+    // Still infeasible, but near: restore feasibility by Gauss–Newton steps.
+    {
+        let mut p = problem.borrow_mut();
+        if let Some((steps, x1)) = restore(&mut p, &x, &bounds, false) {
+            status = format!("{status}; feasibility restored by {steps} Gauss–Newton steps");
+            x = x1;
+        }
+    }
+    // The loop's constraints are on a coarser θ grid than the final check; if the result misses
+    // only the speed band there, put the speed at the target (Gauss–Newton); if it fails
+    // otherwise, polish it with the check's grid in the loop.
+    let coarse = problem.borrow_mut().gait_of(&x)?;
+    let misses = check(model, &coarse, settings)?.1;
+    if !misses.is_empty() && misses.iter().all(|v| v.starts_with("speed")) {
+        let mut p = problem.borrow_mut();
+        if let Some((steps, x1)) = restore(&mut p, &x, &bounds, true) {
+            status = format!("{status}; the speed put at the target by {steps} Gauss–Newton steps");
+            x = x1;
+        }
+    }
     let coarse = problem.borrow_mut().gait_of(&x)?;
     if settings.panels < PANELS && !check(model, &coarse, settings)?.1.is_empty() {
-        problem.borrow_mut().settings.panels = PANELS;
-        let (s2, x2) = run(&x);
+        {
+            let mut p = problem.borrow_mut();
+            p.settings.panels = PANELS;
+            p.speed_tolerance = 0.9 * SPEED_TOLERANCE;
+            p.cache_x.clear();
+            p.cache_grad_x.clear();
+        }
+        // Twice the budget: the fine grid's constraints are rougher to follow.
+        let (mut s2, mut x2) = run(&x, 2 * settings.max_evaluations);
+        if let Some((steps, x3)) = restore(&mut problem.borrow_mut(), &x2, &bounds, false) {
+            s2 = format!("{s2}; feasibility restored by {steps} Gauss–Newton steps");
+            x2 = x3;
+        }
         let polished = problem.borrow_mut().gait_of(&x2)?;
         if check(model, &polished, settings)?.1.len() < check(model, &coarse, settings)?.1.len() {
             status = format!(
@@ -439,6 +621,61 @@ pub fn design<const N: usize>(
     })
 }
 
+/// Feasibility restoration from `x`, a point near feasibility that SLSQP ended on: Gauss–Newton
+/// steps on the violated constraints alone, each the least-norm step `d = −Jᵀ (J Jᵀ)⁻¹ c` that
+/// puts them, linearised, just inside (the speed at the target, the others 0.01 inside), with
+/// the nearly active ones (within [`NEAR`]) held there too, up to [`RESTORATION_STEPS`]. Returns the steps and the point if every constraint then holds; `None` otherwise
+/// (the caller keeps `x`). With `on_speed`, the speed is put at the target too (for a point
+/// that holds on the loop's grid but misses the band on the check's).
+fn restore<const N: usize>(
+    p: &mut Problem<'_, N>,
+    x: &[f64],
+    bounds: &[(f64, f64)],
+    on_speed: bool,
+) -> Option<(usize, Vec<f64>)> {
+    let tol = p.speed_tolerance;
+    let holds = |f: &[f64]| {
+        f[1..].iter().all(|&c| c <= 1e-6)
+            && (!on_speed || (f[4] + tol).abs() <= 0.25 * SPEED_TOLERANCE)
+    };
+    if holds(&p.values(x)) {
+        return None;
+    }
+    let mut x = x.to_vec();
+    for step in 1..=RESTORATION_STEPS {
+        let f = p.values(&x);
+        // The violated and nearly active rows (those a step may break), and the speed if asked;
+        // row 11 through its parts: a maximum of several, it is not smooth.
+        let rows: Vec<(usize, f64)> = (1..f.len())
+            .filter(|&k| k != 11 && (f[k] > -NEAR || (on_speed && k == 4)))
+            .map(|k| (k, if k == 4 || k == 5 { -tol } else { -0.01 }))
+            .collect();
+        let jac: Vec<Vec<f64>> = rows.iter().map(|&(k, _)| p.gradient(&x, k)).collect();
+        let n = rows.len();
+        let jjt = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+            jac[i].iter().zip(&jac[j]).map(|(a, b)| a * b).sum::<f64>()
+        });
+        let rhs = nalgebra::DVector::from_fn(n, |i, _| rows[i].1 - f[rows[i].0]);
+        let w = jjt.lu().solve(&rhs)?;
+        for (j, (v, (lo, hi))) in x.iter_mut().zip(bounds).enumerate() {
+            let d: f64 = (0..n).map(|i| jac[i][j] * w[i]).sum();
+            *v = (*v + d).clamp(*lo, *hi);
+        }
+        if holds(&p.values(&x)) {
+            return Some((step, x));
+        }
+    }
+    None
+}
+
+/// Gauss–Newton steps of the feasibility restoration, at most.
+const RESTORATION_STEPS: usize = 10;
+/// A constraint this close to active (scaled units) joins the restoration's rows.
+const NEAR: f64 = 0.005;
+
+/// Restarts of SLSQP from a result that still violates a constraint.
+const RESTARTS: usize = 2;
+
 /// How close to the target speed a designed gait's orbit must be (relative).
 pub const SPEED_TOLERANCE: f64 = 0.002;
 
@@ -457,21 +694,28 @@ fn status_words(status: &str, max_evaluations: usize, costs: &[f64]) -> String {
         }
         other => format!("stopped: {other}"),
     };
+    match settling(costs) {
+        None => format!("{why} (SLSQP {status})"),
+        Some((improved, tail, n)) => format!(
+            "{why}; the best feasible cost improved by {improved:.1e} (relative) over the last {tail} of {n} feasible points (SLSQP {status})"
+        ),
+    }
+}
+
+/// How settled a run's cost was: the best feasible cost's relative improvement over the last
+/// fifth of the feasible points, that fifth's size and their number (`None` below 5 points).
+fn settling(costs: &[f64]) -> Option<(f64, usize, usize)> {
     let n = costs.len();
     if n < 5 {
-        return format!("{why} (SLSQP {status})");
+        return None;
     }
-    let tail = &costs[n - n.div_ceil(5)..];
+    let tail = n.div_ceil(5);
     let best = costs.iter().copied().fold(f64::INFINITY, f64::min);
-    let before = costs[..n - tail.len()]
+    let before = costs[..n - tail]
         .iter()
         .copied()
         .fold(f64::INFINITY, f64::min);
-    format!(
-        "{why}; the best feasible cost improved by {:.1e} (relative) over the last {} of {n} feasible points (SLSQP {status})",
-        ((before - best) / best.abs().max(1e-300)).max(0.0),
-        tail.len()
-    )
+    Some((((before - best) / best.abs().max(1e-300)).max(0.0), tail, n))
 }
 
 /// Check a gait against the design settings on the fine grid; the violations in words.

@@ -856,15 +856,33 @@ fn push_tolerance_brackets_the_limit() {
     let models = ModelCache::default();
     let base = tolerance_scenario("three-link", "three-link", &models).unwrap();
     let tol = 0.1;
-    let (nominal, runs) =
-        push_limit(&base, &models, 0.1, ObserverKind::None, -1.0, tol, 20.0).unwrap();
+    let limit = push_limit(&base, &models, 0.1, ObserverKind::None, -1.0, tol, 20.0).unwrap();
+    let (nominal, runs) = (limit.limit, limit.runs);
+    // The rule reported is the one that ended the weakest push not survived.
+    let ended = limit.ended_by.expect("20 N is not survived");
+    assert!(
+        ended.force < -nominal && ended.force >= -(nominal + tol),
+        "{ended:?}"
+    );
+    let again = hzd_ndob::analysis::tolerance::outcome(
+        &base,
+        &models,
+        0.1,
+        ObserverKind::None,
+        ended.force,
+    )
+    .unwrap()
+    .unwrap();
+    assert_eq!(again, ended);
     assert!(
         runs > 5 && nominal > 1.0 && nominal < 20.0,
         "{nominal} N in {runs} runs"
     );
     assert!(survives(&base, &models, 0.1, ObserverKind::None, -nominal).unwrap());
     assert!(!survives(&base, &models, 0.1, ObserverKind::None, -(nominal + tol)).unwrap());
-    let (ndob, _) = push_limit(&base, &models, 0.1, ObserverKind::Hybrid, -1.0, tol, 20.0).unwrap();
+    let ndob = push_limit(&base, &models, 0.1, ObserverKind::Hybrid, -1.0, tol, 20.0)
+        .unwrap()
+        .limit;
     assert!(ndob > nominal + 1.0, "NDOB {ndob} N vs nominal {nominal} N");
     let out = std::env::temp_dir().join(format!("hzd-ndob-tol-{}.json", std::process::id()));
     let o = run(&[
@@ -885,6 +903,14 @@ fn push_tolerance_brackets_the_limit() {
     assert_eq!(rows.len(), 3);
     let row = rows.iter().find(|r| r["observer"] == "none").unwrap();
     assert!((row["backward"].as_f64().unwrap() - nominal).abs() < 1e-12);
+    // The table and its JSON say what ended the weakest push not survived.
+    assert_eq!(row["backward_ended_by"]["kind"], ended.kind);
+    assert!((row["backward_ended_by"]["force"].as_f64().unwrap() - ended.force).abs() < 1e-12);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("ended by") && stdout.contains(ended.kind),
+        "{stdout}"
+    );
     std::fs::remove_file(&out).ok();
 }
 

@@ -27,8 +27,38 @@ pub struct ToleranceRow {
     pub backward: f64,
     /// Largest forward push magnitude survived, N (capped at the search bound).
     pub forward: f64,
+    /// What ended the weakest backward push that was not survived (`None`: the search bound
+    /// was survived).
+    pub backward_ended_by: Option<Ending>,
+    /// The same forward.
+    pub forward_ended_by: Option<Ending>,
     /// Simulations the bisection took.
     pub runs: usize,
+}
+
+/// How a run that was not survived ended: the fall rule and when.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Ending {
+    /// The push magnitude of that run, N (signed: negative is backward).
+    pub force: f64,
+    /// The fall rule, machine-readable (`stopped_walking`, `slipped`, `lift_off`, …: a
+    /// [`Fall::kind`](crate::sim::Fall::kind)).
+    pub kind: &'static str,
+    /// The rule in words, with its numbers.
+    pub reason: String,
+    /// When, s.
+    pub time: f64,
+}
+
+/// The largest push survived in one direction, and what ended the weakest push that was not.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PushLimit {
+    /// Largest magnitude survived, N (the search bound if that was survived).
+    pub limit: f64,
+    /// Simulations the bisection took.
+    pub runs: usize,
+    /// How the run just above the limit ended (`None` if the search bound was survived).
+    pub ended_by: Option<Ending>,
 }
 
 /// The scenario the bisection varies: the paper's, on `model` and `gait` (built-in names or
@@ -47,15 +77,16 @@ pub fn tolerance_scenario(
     Ok(s.scenario(models)?)
 }
 
-/// Does the robot walk to the end of `base` (a [`tolerance_scenario`]) with controller
-/// time constant `eps_c`, compensation `observer` and the trapezoid push of `force` N?
-pub fn survives(
+/// How the run of `base` (a [`tolerance_scenario`]) with controller time constant `eps_c`,
+/// compensation `observer` and the trapezoid push of `force` N ends: `None` if the robot walks
+/// to the end, else the fall rule that ended it.
+pub fn outcome(
     base: &Scenario,
     models: &ModelCache,
     eps_c: f64,
     observer: ObserverKind,
     force: f64,
-) -> Result<bool, ExperimentError> {
+) -> Result<Option<Ending>, ExperimentError> {
     let sc = base.with_changes(
         &[
             ("controller.eps_c", toml::Value::Float(eps_c)),
@@ -67,11 +98,33 @@ pub fn survives(
         ],
         models,
     )?;
-    Ok(crate::with_model!(sc.model(), m => !sc.run(m)?.result.fell))
+    Ok(crate::with_model!(sc.model(), m => {
+        let r = sc.run(m)?.result;
+        match (r.fell, r.fall) {
+            (false, _) => None,
+            (true, fall) => Some(Ending {
+                force,
+                kind: fall.as_ref().map_or("fell", |f| f.kind()),
+                reason: r.fall_reason.unwrap_or_else(|| "fell".into()),
+                time: r.fall_time.unwrap_or(r.t_end),
+            }),
+        }
+    }))
 }
 
-/// Largest push magnitude in `direction` (−1 backward, +1 forward) survived, to `tol` N, searching
-/// up to `max` N. Returns (limit, runs).
+/// Does the robot walk to the end of `base` with these settings? ([`outcome`] is `None`.)
+pub fn survives(
+    base: &Scenario,
+    models: &ModelCache,
+    eps_c: f64,
+    observer: ObserverKind,
+    force: f64,
+) -> Result<bool, ExperimentError> {
+    Ok(outcome(base, models, eps_c, observer, force)?.is_none())
+}
+
+/// Largest push magnitude in `direction` (−1 backward, +1 forward) survived, to `tol` N,
+/// searching up to `max` N, and how the weakest push not survived ended.
 pub fn push_limit(
     base: &Scenario,
     models: &ModelCache,
@@ -80,23 +133,34 @@ pub fn push_limit(
     direction: f64,
     tol: f64,
     max: f64,
-) -> Result<(f64, usize), ExperimentError> {
-    let survives = |force| survives(base, models, eps_c, observer, direction.signum() * force);
+) -> Result<PushLimit, ExperimentError> {
+    let outcome = |force| outcome(base, models, eps_c, observer, direction.signum() * force);
     let mut runs = 1;
-    if survives(max)? {
-        return Ok((max, runs));
+    let mut ended_by = outcome(max)?;
+    if ended_by.is_none() {
+        return Ok(PushLimit {
+            limit: max,
+            runs,
+            ended_by,
+        });
     }
     let (mut lo, mut hi) = (0.0, max);
     while hi - lo > tol {
         let mid = 0.5 * (lo + hi);
         runs += 1;
-        if survives(mid)? {
-            lo = mid;
-        } else {
-            hi = mid;
+        match outcome(mid)? {
+            None => lo = mid,
+            Some(e) => {
+                hi = mid;
+                ended_by = Some(e);
+            }
         }
     }
-    Ok((lo, runs))
+    Ok(PushLimit {
+        limit: lo,
+        runs,
+        ended_by,
+    })
 }
 
 /// The table for ε_c ∈ `eps_cs` and every compensation of [`OBSERVERS`], backward and
@@ -127,9 +191,11 @@ pub fn tolerance_table(
         .map(|(&(eps_c, observer), pair)| ToleranceRow {
             eps_c,
             observer,
-            backward: pair[0].0,
-            forward: pair[1].0,
-            runs: pair[0].1 + pair[1].1,
+            backward: pair[0].limit,
+            forward: pair[1].limit,
+            backward_ended_by: pair[0].ended_by.clone(),
+            forward_ended_by: pair[1].ended_by.clone(),
+            runs: pair[0].runs + pair[1].runs,
         })
         .collect())
 }

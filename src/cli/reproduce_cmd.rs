@@ -175,8 +175,8 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
     let mut all = Vec::new();
     println!("largest trapezoid hip push survived (2→3 s, held to 6 s, 0 at 7 s; 15 s runs), bisection to {} N:", a.tol);
     println!(
-        "{:<20} {:>6} {:<8} {:>10} {:>10} {:>5}",
-        "gait", "ε_c", "control", "backward", "forward", "runs"
+        "{:<20} {:>6} {:<8} {:>10} {:<16} {:>10} {:<16} {:>5}",
+        "gait", "ε_c", "control", "backward", "ended by", "forward", "ended by", "runs"
     );
     let models = ModelCache::default();
     for g in a.gaits.split(',') {
@@ -192,13 +192,19 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
                     format!("{v:.1} N")
                 }
             };
+            // The rule that ended the weakest push not survived ("—" if the bound was).
+            let why = |e: &Option<hzd_ndob::analysis::tolerance::Ending>| {
+                e.as_ref().map_or("—", |e| e.kind)
+            };
             println!(
-                "{:<20} {:>6} {:<8} {:>10} {:>10} {:>5}",
+                "{:<20} {:>6} {:<8} {:>10} {:<16} {:>10} {:<16} {:>5}",
                 g.trim(),
                 r.eps_c,
                 observer_label(r.observer),
                 cap(r.backward),
+                why(&r.backward_ended_by),
                 cap(r.forward),
+                why(&r.forward_ended_by),
                 r.runs
             );
         }

@@ -924,3 +924,131 @@ fn an_observer_slower_than_any_run_is_refused() {
     );
     assert!(Ndob::new(MAX_EPS, 30.0, JumpMap::Paper).is_ok());
 }
+
+/// Ideal compensation (`u = u_n − Π_d d`) under a constant hip push `force` from t = 0 (or a
+/// ramp to it over 0.5–2.5 s with `ramp`), from `q0, qd0`.
+fn pushed_run(
+    rig: &Rig,
+    force: f64,
+    ramp: bool,
+    start: (VecN<5>, VecN<5>),
+    duration: f64,
+    rtol: f64,
+) -> SimResult<5> {
+    let profile = if ramp {
+        Profile::Ramp {
+            start: 0.5,
+            end: 2.5,
+            magnitude: force,
+        }
+    } else {
+        Profile::Step {
+            time: 0.0,
+            magnitude: force,
+        }
+    };
+    let push = Disturbance::horizontal_force(&rig.m, "hip", profile).unwrap();
+    let cfg = LoopConfig {
+        plant: None,
+        noise: None,
+        compensation: Compensation::Ideal,
+        disturbances: vec![push],
+        clock: None,
+    };
+    let mut s = SimSettings {
+        duration,
+        output_rate: 0.0,
+        ..SimSettings::default()
+    };
+    s.tol.rtol = rtol;
+    s.tol.atol = rtol * 1e-2;
+    simulate_loop(
+        &rig.m,
+        &rig.g,
+        &rig.ctrl,
+        &cfg,
+        &start.0,
+        &start.1,
+        &s,
+        rig.zd.step_time,
+    )
+}
+
+/// Issue 15: the zero-dynamics orbit under a sustained push, backward and forward, is the
+/// closed loop's under that constant push with ideal compensation (which keeps the outputs on
+/// Z): started on the pushed orbit, every step takes the predicted time and leaves the impact
+/// with the predicted θ̇⁺.
+#[test]
+fn the_pushed_zero_dynamics_orbit_is_the_closed_loop_orbit_under_a_constant_push() {
+    let rig = rig();
+    for force in [-6.0, 1.0] {
+        let zd = analyze(&rig.m, &rig.g, force).unwrap();
+        assert!(zd.exists, "{force} N");
+        let r = pushed_run(&rig, force, false, zd.orbit_start(), 4.0, 1e-11);
+        assert!(!r.fell, "{force} N: {:?}", r.fall_reason);
+        assert!(r.impacts.len() >= 5, "{force} N: {} steps", r.impacts.len());
+        let c0 = rig.g.c0();
+        for imp in &r.impacts[1..] {
+            let dt = (imp.step_time - zd.step_time).abs();
+            let thd_plus: f64 = c0.iter().zip(imp.qd_plus.iter()).map(|(a, b)| a * b).sum();
+            let dthd = (thd_plus - zd.theta_dot_plus).abs();
+            assert!(
+                dt < 1e-6 && dthd < 1e-6,
+                "{force} N: step time off by {dt:.2e} s, θ̇⁺ by {dthd:.2e}"
+            );
+        }
+        // A forward push speeds the walk up, a backward one slows it.
+        assert_eq!(zd.speed > rig.zd.speed, force > 0.0, "{force} N");
+    }
+}
+
+/// Issue 15: the largest sustained push whose orbit the ground carries
+/// (`gait::sustained::ground_limit`) holds in simulation on both sides: with ideal
+/// compensation, a push ramped to 97 % of it walks 20 s; to 105 % the robot falls by the rule
+/// the limit names (forward: the stance foot slips; backward: no orbit, it stops walking or a step times out).
+#[test]
+fn the_ground_limit_of_a_sustained_push_is_survived_below_and_broken_above() {
+    use hzd_ndob::gait::sustained::{ground_limit, GroundConstraint};
+    let rig = rig();
+    for direction in [-1.0, 1.0] {
+        let limit = ground_limit(&rig.m, &rig.g, direction, 1e-3).unwrap();
+        let by = limit.limited_by.expect("a limit below the search bound");
+        let start = rig.zd.orbit_start();
+        let below = pushed_run(
+            &rig,
+            direction * 0.97 * limit.force,
+            true,
+            start,
+            20.0,
+            1e-9,
+        );
+        assert!(
+            !below.fell,
+            "{direction}: 97 % of {} N: {:?}",
+            limit.force, below.fall_reason
+        );
+        let above = pushed_run(
+            &rig,
+            direction * 1.05 * limit.force,
+            true,
+            start,
+            20.0,
+            1e-9,
+        );
+        let fall = above.fall.expect("105 % survived");
+        let expected = match by {
+            GroundConstraint::Friction | GroundConstraint::ImpactFriction => "slipped",
+            // No orbit: the robot slows to a standstill, by either rule.
+            GroundConstraint::NoOrbit if fall.kind() == "timeout" => "timeout",
+            GroundConstraint::NoOrbit => "stopped_walking",
+            GroundConstraint::NormalForce => "lift_off",
+            GroundConstraint::LiftOff => "invalid_impact",
+        };
+        assert_eq!(
+            fall.kind(),
+            expected,
+            "{direction}: {by:?} at {} N: {fall}",
+            limit.force
+        );
+    }
+}

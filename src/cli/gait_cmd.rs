@@ -243,6 +243,16 @@ fn analyze_cmd<const N: usize>(
         "no forward limit (a forward push only adds energy to the zero dynamics)".to_string()
     };
     println!("  sustained hip push with a periodic orbit: {back:.2} N backward, {fwd_text}");
+    let ground = |l: &hzd_ndob::gait::sustained::GroundLimit| match l.limited_by {
+        Some(c) => format!("{:.2} N (then {})", l.force, c.words()),
+        None => format!("≥ {:.0} N", l.force),
+    };
+    println!(
+        "  sustained hip push the ground carries (μ = {}): {} backward, {} forward",
+        m.mu,
+        ground(&r.ground_limit_backward),
+        ground(&r.ground_limit_forward)
+    );
     if violations.is_empty() {
         println!("  all constraints hold");
     } else {

@@ -13,6 +13,7 @@ mod file;
 mod invariance;
 pub mod metrics;
 pub mod start;
+pub mod sustained;
 pub mod zero_dynamics;
 
 pub use file::GaitFile;

@@ -190,6 +190,11 @@ pub struct GaitReport {
     /// Largest sustained forward hip push with a periodic orbit, N (∞: none).
     #[serde(rename = "sustained_push_forward_N")]
     pub sustained_push_forward: f64,
+    /// Largest sustained backward hip push whose orbit the ground carries (normal force,
+    /// friction, impact, lift-off; μ of the model), and the constraint that limits it.
+    pub ground_limit_backward: crate::gait::sustained::GroundLimit,
+    /// The same forward.
+    pub ground_limit_forward: crate::gait::sustained::GroundLimit,
     /// The design settings' constraints it violates, in words.
     pub violations: Vec<String>,
 }
@@ -231,6 +236,8 @@ pub fn gait_report<const N: usize>(
     let (metrics, violations) = check(m, &gait, &settings)?;
     let back = sustained_push_limit(m, &gait, -1.0, 0.01)?;
     let fwd = sustained_push_limit(m, &gait, 1.0, 0.01)?;
+    let ground_back = crate::gait::sustained::ground_limit(m, &gait, -1.0, 0.01)?;
+    let ground_fwd = crate::gait::sustained::ground_limit(m, &gait, 1.0, 0.01)?;
     let map = if !poincare || !zd.exists {
         None
     } else {
@@ -265,6 +272,8 @@ pub fn gait_report<const N: usize>(
         full_order_eps_c: eps_c,
         sustained_push_backward: back,
         sustained_push_forward: fwd,
+        ground_limit_backward: ground_back,
+        ground_limit_forward: ground_fwd,
         violations,
     })
 }

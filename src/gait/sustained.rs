@@ -63,13 +63,13 @@ pub fn pushed_orbit<const N: usize>(
     let m = metrics(model, gait, &zd, &orbit, &default_knees(model), 0.0);
     let broken = if !m.exists {
         Some(GroundConstraint::NoOrbit)
-    } else if !(m.min_normal_force > 0.0) {
+    } else if m.min_normal_force.is_nan() || m.min_normal_force <= 0.0 {
         Some(GroundConstraint::NormalForce)
-    } else if !(m.max_friction_ratio <= model.mu) {
+    } else if m.max_friction_ratio.is_nan() || m.max_friction_ratio > model.mu {
         Some(GroundConstraint::Friction)
-    } else if !(m.impact_friction_ratio <= model.mu) {
+    } else if m.impact_friction_ratio.is_nan() || m.impact_friction_ratio > model.mu {
         Some(GroundConstraint::ImpactFriction)
-    } else if !(m.lift_off_velocity > 0.0) {
+    } else if m.lift_off_velocity.is_nan() || m.lift_off_velocity <= 0.0 {
         Some(GroundConstraint::LiftOff)
     } else {
         None

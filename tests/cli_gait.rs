@@ -27,7 +27,12 @@ fn read_gait(name: &str) -> toml::Table {
 /// rad: the optimiser may stop at a slightly different iterate of the same optimum).
 #[test]
 fn shipped_gaits_are_reproducible_by_their_commands() {
-    for name in ["rabbit", "rabbit-efficient", "three-link"] {
+    for name in [
+        "rabbit",
+        "rabbit-efficient",
+        "rabbit-both-ways",
+        "three-link",
+    ] {
         let shipped = read_gait(name);
         let cmd = shipped["design"]["command"].as_str().unwrap().to_string();
         let args: Vec<&str> = cmd.split_whitespace().skip(1).collect();
@@ -275,5 +280,24 @@ fn design_refuses_an_unsupported_degree() {
             "{err}"
         );
         assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+/// `--sustained-push BACK,FWD` and `--friction-fraction`: a range that does not straddle zero,
+/// one number, or a fraction above 1 is one line naming the flag, exit code 2.
+#[test]
+fn bad_sustained_push_ranges_are_named() {
+    for (args, says) in [
+        (vec!["--sustained-push", "5,10"], "backward push (≤ 0)"),
+        (vec!["--sustained-push", "-10"], "give two forces"),
+        (vec!["--sustained-push", "-10,x"], "not a number"),
+        (vec!["--friction-fraction", "1.5"], "friction_fraction"),
+    ] {
+        let mut full = vec!["gait", "design"];
+        full.extend(&args);
+        let o = run(&full);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
     }
 }

@@ -133,3 +133,55 @@ fn designs_meet_the_promised_speed_on_the_check_grid() {
     let (_, v) = check(&m, &r.gait, &off).unwrap();
     assert!(v.iter().any(|x| x.contains("±0.2 %")), "{v:?}");
 }
+
+/// Issue 15: a design for sustained pushes both ways (`sustained_push = [−10, 10]`): under
+/// either end of the range the orbit exists and the ground carries it within the friction
+/// fraction asked for, which the energy-optimal gait does not; a tighter friction fraction is
+/// honoured too; a range that does not straddle zero is refused.
+#[test]
+fn a_design_for_pushes_both_ways_carries_both_ends_of_its_range() {
+    use hzd_ndob::gait::sustained::{ground_limit, pushed_orbit};
+    let m = rabbit();
+    let start = hzd_ndob::gait::start::first_gait(&m, 5).unwrap();
+    let efficient = design(&m, &start, &DesignSettings::default()).unwrap();
+    for f in [-10.0, 10.0] {
+        assert!(
+            pushed_orbit(&m, &efficient.gait, f)
+                .unwrap()
+                .broken
+                .is_some(),
+            "the energy-optimal gait already carries {f} N: the test would not test"
+        );
+    }
+    for fraction in [0.9, 0.8] {
+        let s = DesignSettings {
+            sustained_push: Some([-10.0, 10.0]),
+            friction_fraction: fraction,
+            ..DesignSettings::default()
+        };
+        let r = design(&m, &start, &s).unwrap();
+        assert!(r.violations.is_empty(), "{fraction}: {:?}", r.violations);
+        for f in [-10.0, 10.0] {
+            let p = pushed_orbit(&m, &r.gait, f).unwrap();
+            assert!(p.broken.is_none(), "{fraction}, {f} N: {:?}", p.broken);
+            // The loop's grid is coarser than pushed_orbit's: allow 1 % of μ.
+            assert!(
+                p.metrics.max_friction_ratio <= (fraction + 0.01) * m.mu,
+                "{fraction}, {f} N: friction ratio {}",
+                p.metrics.max_friction_ratio
+            );
+        }
+        assert!(r.metrics.max_friction_ratio <= (fraction + 0.01) * m.mu);
+        let fwd = ground_limit(&m, &r.gait, 1.0, 0.01).unwrap();
+        assert!(fwd.force >= 10.0, "{fraction}: {fwd:?}");
+    }
+    let bad = DesignSettings {
+        sustained_push: Some([5.0, 10.0]),
+        ..DesignSettings::default()
+    };
+    let e = design(&m, &start, &bad).unwrap_err().to_string();
+    assert!(
+        e.contains("sustained_push") && e.contains("backward"),
+        "{e}"
+    );
+}

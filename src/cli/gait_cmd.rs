@@ -31,6 +31,13 @@ pub struct DesignArgs {
     /// Require a periodic orbit under this sustained backward hip push (N).
     #[arg(long)]
     min_sustained_push: Option<f64>,
+    /// Under sustained hip pushes from BACK to FWD N (e.g. -10,10) the orbit must exist and the
+    /// ground carry it (normal force, friction within --friction-fraction of μ).
+    #[arg(long, value_name = "BACK,FWD", value_parser = parse_range, allow_hyphen_values = true)]
+    sustained_push: Option<[f64; 2]>,
+    /// Friction may use at most this fraction of μ (during the step, at impact, under pushes).
+    #[arg(long, default_value_t = 0.9)]
+    friction_fraction: f64,
     /// Bézier degree (with the built-in starting gaits).
     #[arg(long, default_value_t = 5)]
     degree: usize,
@@ -57,7 +64,7 @@ pub struct DesignArgs {
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 pub struct AnalyzeArgs {
-    /// Gait: built-in name (rabbit, rabbit-efficient, three-link) or a gait file.
+    /// Gait: built-in name (rabbit, rabbit-efficient, rabbit-both-ways, three-link) or a gait file.
     gait: String,
     /// Model (default: the one the gait file records).
     #[arg(long)]
@@ -70,6 +77,22 @@ pub struct AnalyzeArgs {
     no_poincare: bool,
     #[arg(long)]
     json: bool,
+}
+
+/// `BACK,FWD` in N: a backward push (≤ 0) and a forward one (≥ 0).
+fn parse_range(s: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [b, f] = parts[..] else {
+        return Err(format!("'{s}': give two forces, BACK,FWD (e.g. -10,10)"));
+    };
+    let num = |x: &str| limits::FORCE.parse(x).map_err(|e| format!("'{x}': {e}"));
+    let (b, f) = (num(b)?, num(f)?);
+    if b > 0.0 || f < 0.0 {
+        return Err(format!(
+            "'{s}': the range runs from a backward push (≤ 0) to a forward one (≥ 0)"
+        ));
+    }
+    Ok([b, f])
 }
 
 pub fn run(cmd: GaitCommand) -> Result<i32> {
@@ -114,6 +137,8 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
         require_clearance: !a.no_clearance,
         knee_margin: a.knee_margin,
         min_sustained_push: a.min_sustained_push,
+        sustained_push: a.sustained_push,
+        friction_fraction: a.friction_fraction,
         ..DesignSettings::default()
     };
     let t0 = std::time::Instant::now();

@@ -31,6 +31,10 @@ pub struct DesignSettings {
     pub friction_fraction: f64,
     /// If set: a periodic orbit must exist under this sustained backward hip push (N).
     pub min_sustained_push: Option<f64>,
+    /// If set, `[backward, forward]` (N, backward ≤ 0 ≤ forward): under a sustained hip push
+    /// at each end of the range the orbit must exist and the ground carry it (normal force and
+    /// friction as for the unpushed orbit, with the same fractions).
+    pub sustained_push: Option<[f64; 2]>,
     /// Simpson panels of the θ grid in the loop (the result is checked on the fine grid).
     pub panels: usize,
     /// Most SLSQP iterations.
@@ -47,6 +51,7 @@ impl Default for DesignSettings {
             min_normal_fraction: 0.1,
             friction_fraction: 0.9,
             min_sustained_push: None,
+            sustained_push: None,
             panels: 40,
             max_evaluations: 300,
         }
@@ -93,6 +98,24 @@ impl DesignSettings {
             limit
                 .check(v)
                 .map_err(|message| GaitError::Setting { setting, message })?;
+        }
+        if let Some([b, f]) = self.sustained_push {
+            for v in [b, f] {
+                limits::FORCE
+                    .check(v)
+                    .map_err(|message| GaitError::Setting {
+                        setting: "sustained_push",
+                        message,
+                    })?;
+            }
+            if b > 0.0 || f < 0.0 {
+                return Err(GaitError::Setting {
+                    setting: "sustained_push",
+                    message: format!(
+                        "the range [{b}, {f}] N must run from a backward push (≤ 0) to a forward one (≥ 0)"
+                    ),
+                });
+            }
         }
         Ok(())
     }
@@ -181,11 +204,60 @@ impl<const N: usize> Problem<'_, N> {
         Ok(g)
     }
 
+    /// The rows of one end `f` (N) of the sustained-push range: the orbit's existence margin
+    /// (≥ 2 J), the normal force's fraction of the weight and the friction ratio, as for the
+    /// unpushed orbit. Without an orbit the last two take the first's value (pointing the
+    /// same way).
+    fn pushed_rows(&self, g: &Gait<N>, f: f64, weight: f64) -> [f64; 3] {
+        let s = &self.settings;
+        if f == 0.0 {
+            return [-1.0; 3];
+        }
+        let Ok(zd) = analyze_on_grid(self.model, g, f, s.panels) else {
+            return [10.0; 3];
+        };
+        let margin = zd.delta2 * zd.zeta_star - zd.v_max;
+        let exists = if margin.is_finite() {
+            (2.0 - margin) / 50.0
+        } else {
+            10.0
+        };
+        if !zd.exists {
+            return [exists; 3];
+        }
+        let orbit = zd.orbit(self.model, g);
+        let min_normal = orbit.iter().map(|o| o.grf[1]).fold(f64::INFINITY, f64::min);
+        let mu = s.friction_fraction * self.model.mu;
+        let friction = if min_normal > 0.0 {
+            let ratio = orbit
+                .iter()
+                .map(|o| o.grf[0].abs() / o.grf[1])
+                .fold(0.0, f64::max);
+            (ratio - mu) / self.model.mu
+        } else {
+            orbit
+                .iter()
+                .map(|o| (o.grf[0].abs() - mu * o.grf[1]) / (self.model.mu * weight))
+                .fold(0.0, f64::max)
+        };
+        [
+            exists,
+            s.min_normal_fraction - min_normal / weight,
+            friction,
+        ]
+    }
+
     /// Objective and constraints (≤ 0) at x.
     fn eval(&mut self, x: &[f64]) -> Vec<f64> {
         self.evaluations += 1;
-        // SLSQP's rows, then row 11's parts (clearance, each knee) for the restoration.
-        let mut out = vec![1.0; N_CONS + 2 + self.knees.len()];
+        // SLSQP's rows, then row 11's parts (clearance, each knee) for the restoration, then
+        // the sustained-push range's rows (existence, normal force, friction at each end).
+        let pushed = if self.settings.sustained_push.is_some() {
+            6
+        } else {
+            0
+        };
+        let mut out = vec![1.0; N_CONS + 2 + self.knees.len() + pushed];
         out[0] = 1e3;
         let Ok(g) = self.gait_of(x) else { return out };
         let Ok(zd) = analyze_on_grid(self.model, &g, 0.0, self.settings.panels) else {
@@ -281,6 +353,13 @@ impl<const N: usize> Problem<'_, N> {
             clearance.max((m.knee_extension + s.knee_margin) / 0.05)
         };
         out[N_CONS + 1] = clearance;
+        if let Some(range) = s.sustained_push {
+            let base = N_CONS + 2 + self.knees.len();
+            for (k, &f) in range.iter().enumerate() {
+                let rows = self.pushed_rows(&g, f, weight);
+                out[base + 3 * k..base + 3 * k + 3].copy_from_slice(&rows);
+            }
+        }
         for (k, &(j, sign)) in self.knees.iter().enumerate() {
             let extension = orbit
                 .iter()
@@ -407,7 +486,7 @@ pub fn design<const N: usize>(
     // Row 11 is the worst of the clearance and every knee: with more than one knee per leg
     // (seven links and up) that maximum is too rough for SLSQP, which is given its parts.
     let n_knees = default_knees(model).len();
-    let rows: Vec<usize> = if n_knees > 2 {
+    let mut rows: Vec<usize> = if n_knees > 2 {
         (1..=N_CONS)
             .filter(|&r| r != 11)
             .chain(N_CONS + 1..N_CONS + 2 + n_knees)
@@ -415,6 +494,10 @@ pub fn design<const N: usize>(
     } else {
         (1..=N_CONS).collect()
     };
+    if settings.sustained_push.is_some() {
+        let base = N_CONS + 2 + n_knees;
+        rows.extend(base..base + 6);
+    }
     let cons: Vec<_> = rows
         .into_iter()
         .map(|r| {
@@ -606,6 +689,12 @@ pub fn design<const N: usize>(
     if let Some(f) = settings.min_sustained_push {
         design.insert("min_sustained_push".into(), f.into());
     }
+    if let Some([b, f]) = settings.sustained_push {
+        design.insert(
+            "sustained_push".into(),
+            toml::Value::Array(vec![b.into(), f.into()]),
+        );
+    }
     design.insert(
         "objective".into(),
         "integral of |u|^2 dt / step length".into(),
@@ -787,6 +876,19 @@ pub fn check<const N: usize>(
             "a knee hyperextends by {:.4} rad",
             m.knee_extension
         ));
+    }
+    if let Some(range) = s.sustained_push {
+        for f in range.into_iter().filter(|&f| f != 0.0) {
+            let p = super::sustained::pushed_orbit(model, gait, f)?;
+            if let Some(c) = p.broken {
+                let side = if f < 0.0 { "backward" } else { "forward" };
+                v.push(format!(
+                    "under a sustained {} N {side} hip push: {}",
+                    f.abs(),
+                    c.words()
+                ));
+            }
+        }
     }
     if let Some(f) = s.min_sustained_push {
         let p = super::analyze(model, gait, -f.abs())?;

@@ -231,6 +231,14 @@ pub fn gait_report<const N: usize>(
             .unwrap_or(true),
         knee_margin: num("knee_margin", base.knee_margin),
         min_sustained_push: d.get("min_sustained_push").and_then(|v| v.as_float()),
+        sustained_push: d
+            .get("sustained_push")
+            .and_then(|v| v.as_array())
+            .and_then(|a| match a[..] {
+                [ref b, ref f] => Some([b.as_float()?, f.as_float()?]),
+                _ => None,
+            }),
+        friction_fraction: num("friction_fraction", base.friction_fraction),
         ..base
     };
     let (metrics, violations) = check(m, &gait, &settings)?;

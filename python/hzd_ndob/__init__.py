@@ -157,7 +157,8 @@ class Gait:
     @classmethod
     def design(cls, model, speed: float = 0.75, **options) -> "Gait":
         """Design a gait as `hzd-ndob gait design` does, for `model` (a `Model`, or its name or
-        path) at `speed` m/s. Options: min_sustained_push (N), degree, start (a gait name or
+        path) at `speed` m/s. Options: min_sustained_push (N), sustained_push ((backward,
+        forward) N: the orbit exists and the ground carries it at both ends), degree, start (a gait name or
         file; default: the first gait from the model's geometry), mid_clearance,
         require_clearance, knee_margin, friction_fraction, min_normal_fraction,
         max_evaluations. Raises `Error` if the result violates a constraint."""

@@ -391,6 +391,19 @@ fn design_settings(
         match k.as_str() {
             "speed" => s.speed = num()?,
             "min_sustained_push" => s.min_sustained_push = if x.is_null() { None } else { Some(num()?) },
+            "sustained_push" => {
+                s.sustained_push = match x {
+                    serde_json::Value::Null => None,
+                    serde_json::Value::Array(a) => match &a[..] {
+                        [b, f] => Some([
+                            b.as_f64().ok_or(format!("{k} = {x}: expected two numbers"))?,
+                            f.as_f64().ok_or(format!("{k} = {x}: expected two numbers"))?,
+                        ]),
+                        _ => return Err(format!("{k} = {x}: expected (backward, forward)")),
+                    },
+                    _ => return Err(format!("{k} = {x}: expected (backward, forward)")),
+                }
+            }
             "mid_clearance" => s.mid_clearance = num()?,
             "require_clearance" => s.require_clearance = x.as_bool().ok_or(format!("{k} = {x}: expected True or False"))?,
             "knee_margin" => s.knee_margin = num()?,
@@ -399,7 +412,7 @@ fn design_settings(
             "max_evaluations" => s.max_evaluations = x.as_u64().ok_or(format!("{k} = {x}: expected a whole number"))? as usize,
             "degree" => degree = x.as_u64().ok_or(format!("{k} = {x}: expected a whole number"))? as usize,
             "start" => start = Some(x.as_str().ok_or(format!("{k} = {x}: expected a gait name or file"))?.to_string()),
-            other => return Err(format!("unknown design option '{other}' (speed, min_sustained_push, degree, start, mid_clearance, require_clearance, knee_margin, friction_fraction, min_normal_fraction, max_evaluations)")),
+            other => return Err(format!("unknown design option '{other}' (speed, min_sustained_push, sustained_push, degree, start, mid_clearance, require_clearance, knee_margin, friction_fraction, min_normal_fraction, max_evaluations)")),
         }
     }
     s.check().map_err(|e| e.to_string())?;

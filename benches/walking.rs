@@ -3,7 +3,7 @@
 use divan::black_box;
 use hzd_ndob::control::Controller;
 use hzd_ndob::gait::design::{design, DesignSettings};
-use hzd_ndob::gait::start::{first_gait, five_link_start};
+use hzd_ndob::gait::start::first_gait;
 use hzd_ndob::gait::{analyze, builtin, Gait, GaitFile};
 use hzd_ndob::model::*;
 use hzd_ndob::sim::{simulate, SimSettings};
@@ -26,11 +26,11 @@ fn shipped(m: &Model<5>) -> Gait<5> {
         .unwrap()
 }
 
-/// Energy-optimal RABBIT gait at 0.75 m/s from the built-in starting gait.
+/// Energy-optimal RABBIT gait at 0.75 m/s from the first gait (as `gait design` starts).
 #[divan::bench(sample_count = 5)]
 fn design_rabbit_efficient() {
     let m = rabbit();
-    let start = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let start = first_gait(&m, 5).unwrap();
     black_box(design(&m, &start, &DesignSettings::default()).unwrap());
 }
 
@@ -38,9 +38,21 @@ fn design_rabbit_efficient() {
 #[divan::bench(sample_count = 5)]
 fn design_rabbit_push_aware() {
     let m = rabbit();
-    let start = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
+    let start = first_gait(&m, 5).unwrap();
     let s = DesignSettings {
         min_sustained_push: Some(10.0),
+        ..DesignSettings::default()
+    };
+    black_box(design(&m, &start, &s).unwrap());
+}
+
+/// A design for sustained pushes both ways (−10..10 N: the shipped `rabbit-both-ways`).
+#[divan::bench(sample_count = 5)]
+fn design_rabbit_both_ways() {
+    let m = rabbit();
+    let start = first_gait(&m, 5).unwrap();
+    let s = DesignSettings {
+        sustained_push: Some([-10.0, 10.0]),
         ..DesignSettings::default()
     };
     black_box(design(&m, &start, &s).unwrap());

@@ -227,19 +227,15 @@ impl<const N: usize> Problem<'_, N> {
         }
         let orbit = zd.orbit(self.model, g);
         let min_normal = orbit.iter().map(|o| o.grf[1]).fold(f64::INFINITY, f64::min);
-        let mu = s.friction_fraction * self.model.mu;
-        let friction = if min_normal > 0.0 {
-            let ratio = orbit
-                .iter()
-                .map(|o| o.grf[0].abs() / o.grf[1])
-                .fold(0.0, f64::max);
-            (ratio - mu) / self.model.mu
-        } else {
+        let ratio = if min_normal > 0.0 {
             orbit
                 .iter()
-                .map(|o| (o.grf[0].abs() - mu * o.grf[1]) / (self.model.mu * weight))
+                .map(|o| o.grf[0].abs() / o.grf[1])
                 .fold(0.0, f64::max)
+        } else {
+            f64::INFINITY
         };
+        let friction = friction_row(&orbit, ratio, s.friction_fraction, self.model.mu, weight);
         [
             exists,
             s.min_normal_fraction - min_normal / weight,
@@ -324,16 +320,13 @@ impl<const N: usize> Problem<'_, N> {
             .fold(f64::NEG_INFINITY, f64::max);
         out[7] = s.min_normal_fraction - m.min_normal_force / weight;
         let mu = s.friction_fraction * self.model.mu;
-        // The friction ratio where the normal force is positive; where it is not, the cone in
-        // force terms (|F_t| − μ F_n > 0 there), which still tells SLSQP which way is better.
-        out[8] = if m.max_friction_ratio.is_finite() {
-            (m.max_friction_ratio - mu) / self.model.mu
-        } else {
-            orbit
-                .iter()
-                .map(|o| (o.grf[0].abs() - mu * o.grf[1]) / (self.model.mu * weight))
-                .fold(0.0, f64::max)
-        };
+        out[8] = friction_row(
+            &orbit,
+            m.max_friction_ratio,
+            s.friction_fraction,
+            self.model.mu,
+            weight,
+        );
         out[9] = if m.impact_friction_ratio.is_finite() {
             (m.impact_friction_ratio - mu) / self.model.mu
         } else {
@@ -755,6 +748,28 @@ fn restore<const N: usize>(
         }
     }
     None
+}
+
+/// The friction constraint on an orbit whose largest friction ratio is `ratio` (∞ where the
+/// normal force is not positive): `(ratio − f μ)/μ`; where the normal force is not positive,
+/// the cone in force terms, `max (|F_t| − f μ F_n)/(μ W)` (positive there), which still tells
+/// SLSQP which way is better.
+fn friction_row<const N: usize>(
+    orbit: &[super::OrbitSample<N>],
+    ratio: f64,
+    fraction: f64,
+    mu: f64,
+    weight: f64,
+) -> f64 {
+    let allowed = fraction * mu;
+    if ratio.is_finite() {
+        (ratio - allowed) / mu
+    } else {
+        orbit
+            .iter()
+            .map(|o| (o.grf[0].abs() - allowed * o.grf[1]) / (mu * weight))
+            .fold(0.0, f64::max)
+    }
 }
 
 /// Gauss–Newton steps of the feasibility restoration, at most.

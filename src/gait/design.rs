@@ -532,15 +532,17 @@ pub fn design<const N: usize>(
         let mut words = status_words(&status, max_evaluations, &p.feasible_costs);
         // SLSQP may end on an infeasible point after having passed feasible ones: keep the
         // cheapest feasible point then.
+        // The third value: SLSQP stopped at its evaluation limit on the point returned.
+        let at_limit = status == "MaxEvalReached";
         let feasible = p.values(&x)[1..].iter().all(|&c| c <= 1e-6);
         match p.best.take() {
             Some((cost, best)) if !feasible && !p.feasibility => {
                 words = format!(
                     "{words}; its last point violates a constraint, so the cheapest feasible point it evaluated is kept (cost {cost:.2})"
                 );
-                (words, best)
+                (words, best, false)
             }
-            _ => (words, x),
+            _ => (words, x, at_limit),
         }
     };
     // A start without an orbit (e.g. a first gait on a new robot): find one first, then design
@@ -556,7 +558,7 @@ pub fn design<const N: usize>(
     } else {
         problem.borrow_mut().feasibility = true;
         let before = problem.borrow().evaluations;
-        let (s, x1) = run(&x0, settings.max_evaluations);
+        let (s, x1, _) = run(&x0, settings.max_evaluations);
         let mut p = problem.borrow_mut();
         p.feasibility = false;
         p.cache_x.clear();
@@ -573,18 +575,18 @@ pub fn design<const N: usize>(
         ));
         x1
     };
-    let (mut status, mut x) = run(&x0, settings.max_evaluations);
+    let (mut status, mut x, at_limit) = run(&x0, settings.max_evaluations);
     if let Some(w) = feasibility_words {
         status = format!("{w}; then {status}");
     }
     // Stalled: at the evaluation limit with no feasible progress over the last fifth (wandering
     // outside the feasible set): once more from its result, with a fresh quasi-Newton Hessian,
     // kept if cheaper and feasible.
-    let stalled = status.ends_with("MaxEvalReached)")
-        && settling(&problem.borrow().feasible_costs).is_some_and(|(d, _, _)| d == 0.0);
+    let stalled =
+        at_limit && settling(&problem.borrow().feasible_costs).is_some_and(|(d, _, _)| d == 0.0);
     if stalled {
         let before = problem.borrow_mut().values(&x);
-        let (s, x1) = run(&x, settings.max_evaluations);
+        let (s, x1, _) = run(&x, settings.max_evaluations);
         let after = problem.borrow_mut().values(&x1);
         if after[1..].iter().all(|&c| c <= 1e-6)
             && (after[0] < before[0] || before[1..].iter().any(|&c| c > 1e-6))
@@ -609,7 +611,7 @@ pub fn design<const N: usize>(
             p.cache_x.clear();
             p.cache_grad_x.clear();
         }
-        let (s, x1) = run(&x, settings.max_evaluations);
+        let (s, x1, _) = run(&x, settings.max_evaluations);
         status = format!("{status}; infeasible, restart {restart}: {s}");
         x = x1;
     }
@@ -643,7 +645,7 @@ pub fn design<const N: usize>(
             p.cache_grad_x.clear();
         }
         // Twice the budget: the fine grid's constraints are rougher to follow.
-        let (mut s2, mut x2) = run(&x, 2 * settings.max_evaluations);
+        let (mut s2, mut x2, _) = run(&x, 2 * settings.max_evaluations);
         if let Some((steps, x3)) = restore(&mut problem.borrow_mut(), &x2, &bounds, false) {
             s2 = format!("{s2}; feasibility restored by {steps} Gauss–Newton steps");
             x2 = x3;

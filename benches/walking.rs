@@ -34,13 +34,13 @@ fn design_rabbit_efficient() {
     black_box(design(&m, &start, &DesignSettings::default()).unwrap());
 }
 
-/// Push-aware design (periodic orbit under a sustained 10 N backward hip push).
+/// Push-aware design, backward only (`--sustained-push -10,0`, or `--min-sustained-push 10`).
 #[divan::bench(sample_count = 5)]
 fn design_rabbit_push_aware() {
     let m = rabbit();
     let start = first_gait(&m, 5).unwrap();
     let s = DesignSettings {
-        min_sustained_push: Some(10.0),
+        sustained_push: Some([-10.0, 0.0]),
         ..DesignSettings::default()
     };
     black_box(design(&m, &start, &s).unwrap());

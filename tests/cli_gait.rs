@@ -301,3 +301,47 @@ fn bad_sustained_push_ranges_are_named() {
         assert!(err.contains(says), "{args:?}: {err}");
     }
 }
+
+/// `--min-sustained-push F` is `--sustained-push -F,0` (the same gait, the same recorded range),
+/// and giving both is refused.
+#[test]
+fn min_sustained_push_is_the_backward_side_of_the_range() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-synonym-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut gaits = Vec::new();
+    for (k, flags) in [
+        ["--min-sustained-push", "10"],
+        ["--sustained-push", "-10,0"],
+    ]
+    .iter()
+    .enumerate()
+    {
+        let out = dir.join(format!("{k}.toml"));
+        let mut args = vec!["gait", "design", "--model", "rabbit"];
+        args.extend(flags);
+        args.extend(["--out", out.to_str().unwrap()]);
+        let o = run(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let t: toml::Table = std::fs::read_to_string(&out).unwrap().parse().unwrap();
+        gaits.push(t);
+    }
+    assert_eq!(gaits[0]["gait"], gaits[1]["gait"]);
+    for g in &gaits {
+        assert_eq!(
+            g["design"]["sustained_push"],
+            toml::Value::Array(vec![(-10.0).into(), 0.0.into()])
+        );
+    }
+    let o = run(&[
+        "gait",
+        "design",
+        "--min-sustained-push",
+        "10",
+        "--sustained-push",
+        "-1,1",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("cannot be used with"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -41,7 +41,7 @@ fn push_aware_design_survives_its_sustained_push() {
     let m = rabbit();
     let start = five_link_start(&m, 0.2, 0.1, 0.15, 0.4, 5).unwrap();
     let s = DesignSettings {
-        min_sustained_push: Some(10.0),
+        sustained_push: Some([-10.0, 0.0]),
         ..DesignSettings::default()
     };
     let r = design(&m, &start, &s).unwrap();

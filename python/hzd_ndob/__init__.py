@@ -157,11 +157,12 @@ class Gait:
     @classmethod
     def design(cls, model, speed: float = 0.75, **options) -> "Gait":
         """Design a gait as `hzd-ndob gait design` does, for `model` (a `Model`, or its name or
-        path) at `speed` m/s. Options: min_sustained_push (N), sustained_push ((backward,
-        forward) N: the orbit exists and the ground carries it at both ends), degree, start (a gait name or
-        file; default: the first gait from the model's geometry), mid_clearance,
-        require_clearance, knee_margin, friction_fraction, min_normal_fraction,
-        max_evaluations. Raises `Error` if the result violates a constraint."""
+        path) at `speed` m/s. Options: sustained_push ((backward, forward) N: the orbit exists
+        and the ground carries it at both ends), min_sustained_push (F: the same as
+        sustained_push = (-F, 0)), degree, start (a gait name or file; default: the first gait
+        from the model's geometry), mid_clearance, require_clearance, knee_margin,
+        friction_fraction, min_normal_fraction, max_evaluations. Raises `Error` if the result
+        violates a constraint."""
         source = model._source if isinstance(model, Model) else os.fspath(model)
         text, info = _core.gait_design(source, json.dumps(dict(speed=speed, **options)))
         g = cls(text, "<designed>", source)

@@ -390,7 +390,13 @@ fn design_settings(
         let num = || x.as_f64().ok_or(format!("{k} = {x}: expected a number"));
         match k.as_str() {
             "speed" => s.speed = num()?,
-            "min_sustained_push" => s.min_sustained_push = if x.is_null() { None } else { Some(num()?) },
+            // The backward side only: the same as sustained_push = (−|F|, 0).
+            "min_sustained_push" => {
+                if obj.contains_key("sustained_push") {
+                    return Err("give min_sustained_push or sustained_push, not both (min_sustained_push = F is sustained_push = (-F, 0))".into());
+                }
+                s.sustained_push = if x.is_null() { None } else { Some([-num()?.abs(), 0.0]) }
+            }
             "sustained_push" => {
                 s.sustained_push = match x {
                     serde_json::Value::Null => None,

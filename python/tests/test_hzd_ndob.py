@@ -192,6 +192,11 @@ def test_gaits_read_design_analyze_and_write_as_the_cli(tmp_path):
     assert shipped["ground_limit_forward"]["force"] >= 10
     with pytest.raises(hz.Error, match="sustained_push"):
         hz.Gait.design("rabbit", sustained_push=(5, 10))
+    # min_sustained_push = F is sustained_push = (-F, 0); not both.
+    back_only = hz.Gait.design("rabbit", min_sustained_push=10)
+    assert back_only.design_info["metrics"] == hz.Gait.design("rabbit", sustained_push=(-10, 0)).design_info["metrics"]
+    with pytest.raises(hz.Error, match="not both"):
+        hz.Gait.design("rabbit", min_sustained_push=10, sustained_push=(-10, 10))
 
 
 def test_the_example_script_runs(tmp_path):

@@ -28,8 +28,8 @@ pub struct DesignArgs {
     /// Target average speed, m/s.
     #[arg(long, default_value_t = 0.75, value_parser = |s: &str| limits::SPEED.parse(s))]
     speed: f64,
-    /// Require a periodic orbit under this sustained backward hip push (N).
-    #[arg(long)]
+    /// The same as --sustained-push -F,0: the backward side only (N).
+    #[arg(long, value_name = "F", conflicts_with = "sustained_push")]
     min_sustained_push: Option<f64>,
     /// Under sustained hip pushes from BACK to FWD N (e.g. -10,10) the orbit must exist and the
     /// ground carry it (normal force, friction within --friction-fraction of μ).
@@ -136,8 +136,9 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
         mid_clearance: a.mid_clearance,
         require_clearance: !a.no_clearance,
         knee_margin: a.knee_margin,
-        min_sustained_push: a.min_sustained_push,
-        sustained_push: a.sustained_push,
+        sustained_push: a
+            .sustained_push
+            .or(a.min_sustained_push.map(|f| [-f.abs(), 0.0])),
         friction_fraction: a.friction_fraction,
         ..DesignSettings::default()
     };

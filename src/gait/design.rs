@@ -29,8 +29,6 @@ pub struct DesignSettings {
     pub min_normal_fraction: f64,
     /// Friction use at most this fraction of μ (during the step and at impact).
     pub friction_fraction: f64,
-    /// If set: a periodic orbit must exist under this sustained backward hip push (N).
-    pub min_sustained_push: Option<f64>,
     /// If set, `[backward, forward]` (N, backward ≤ 0 ≤ forward): under a sustained hip push
     /// at each end of the range the orbit must exist and the ground carry it (normal force and
     /// friction as for the unpushed orbit, with the same fractions).
@@ -50,7 +48,6 @@ impl Default for DesignSettings {
             knee_margin: 0.05,
             min_normal_fraction: 0.1,
             friction_fraction: 0.9,
-            min_sustained_push: None,
             sustained_push: None,
             panels: 40,
             max_evaluations: 300,
@@ -70,7 +67,7 @@ impl DesignSettings {
             max: 1.0,
             max_allowed: true,
         };
-        let checks: [(&'static str, f64, Limit); 6] = [
+        let checks: [(&'static str, f64, Limit); 5] = [
             ("speed", self.speed, limits::SPEED),
             ("mid_clearance", self.mid_clearance, limits::CLEARANCE),
             ("knee_margin", self.knee_margin, limits::KNEE_MARGIN),
@@ -87,11 +84,6 @@ impl DesignSettings {
                     max_allowed: false,
                     ..fractions("the smallest normal force as a fraction of the weight")
                 },
-            ),
-            (
-                "min_sustained_push",
-                self.min_sustained_push.unwrap_or(0.0),
-                limits::FORCE,
             ),
         ];
         for (setting, v, limit) in checks {
@@ -170,7 +162,7 @@ const DESIGN_MARGIN: f64 = 5.0;
 /// Where the feasibility phase stops: comfortably inside the design's margin constraint.
 const FEASIBLE_MARGIN: f64 = 2.0 * DESIGN_MARGIN;
 
-const N_CONS: usize = 12;
+const N_CONS: usize = 11;
 
 impl<const N: usize> Problem<'_, N> {
     fn gait_of(&mut self, x: &[f64]) -> Result<Gait<N>, GaitError> {
@@ -287,21 +279,6 @@ impl<const N: usize> Problem<'_, N> {
                 *v = -1.0;
             }
             return out;
-        }
-        if let Some(f) = s.min_sustained_push {
-            out[12] = match analyze_on_grid(self.model, &g, -f.abs(), s.panels) {
-                Ok(p) => {
-                    let m = p.delta2 * p.zeta_star - p.v_max;
-                    if m.is_finite() {
-                        (2.0 - m) / 50.0
-                    } else {
-                        10.0
-                    }
-                }
-                Err(_) => 10.0,
-            };
-        } else {
-            out[12] = -1.0;
         }
         if !zd.exists {
             return out;
@@ -681,9 +658,6 @@ pub fn design<const N: usize>(
         "friction_fraction".into(),
         settings.friction_fraction.into(),
     );
-    if let Some(f) = settings.min_sustained_push {
-        design.insert("min_sustained_push".into(), f.into());
-    }
     if let Some([b, f]) = settings.sustained_push {
         design.insert(
             "sustained_push".into(),
@@ -905,14 +879,6 @@ pub fn check<const N: usize>(
                     c.words()
                 ));
             }
-        }
-    }
-    if let Some(f) = s.min_sustained_push {
-        let p = super::analyze(model, gait, -f.abs())?;
-        if !p.exists {
-            v.push(format!(
-                "no periodic orbit under a sustained {f} N backward hip push"
-            ));
         }
     }
     Ok((m, v))

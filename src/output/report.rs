@@ -230,13 +230,18 @@ pub fn gait_report<const N: usize>(
             .and_then(|v| v.as_bool())
             .unwrap_or(true),
         knee_margin: num("knee_margin", base.knee_margin),
-        min_sustained_push: d.get("min_sustained_push").and_then(|v| v.as_float()),
+        // `min_sustained_push = F` (files from before the range) is the range [−|F|, 0].
         sustained_push: d
             .get("sustained_push")
             .and_then(|v| v.as_array())
             .and_then(|a| match a[..] {
                 [ref b, ref f] => Some([b.as_float()?, f.as_float()?]),
                 _ => None,
+            })
+            .or_else(|| {
+                let f = d.get("min_sustained_push")?;
+                let f = f.as_float().or(f.as_integer().map(|i| i as f64))?;
+                Some([-f.abs(), 0.0])
             }),
         friction_fraction: num("friction_fraction", base.friction_fraction),
         ..base

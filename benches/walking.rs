@@ -46,7 +46,7 @@ fn design_rabbit_push_aware() {
     black_box(design(&m, &start, &s).unwrap());
 }
 
-/// A design for sustained pushes both ways (−10..10 N: the shipped `rabbit-both-ways`).
+/// A design for sustained pushes both ways (−10..10 N: the shipped default `rabbit`).
 #[divan::bench(sample_count = 5)]
 fn design_rabbit_both_ways() {
     let m = rabbit();

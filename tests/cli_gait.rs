@@ -27,12 +27,7 @@ fn read_gait(name: &str) -> toml::Table {
 /// rad: the optimiser may stop at a slightly different iterate of the same optimum).
 #[test]
 fn shipped_gaits_are_reproducible_by_their_commands() {
-    for name in [
-        "rabbit",
-        "rabbit-efficient",
-        "rabbit-both-ways",
-        "three-link",
-    ] {
+    for name in ["rabbit", "rabbit-efficient", "three-link"] {
         let shipped = read_gait(name);
         let cmd = shipped["design"]["command"].as_str().unwrap().to_string();
         let args: Vec<&str> = cmd.split_whitespace().skip(1).collect();
@@ -66,6 +61,8 @@ fn shipped_gaits_are_reproducible_by_their_commands() {
 
 #[test]
 fn shipped_rabbit_gaits_meet_the_issue_requirements() {
+    // The default gait carries sustained pushes of 10 N both ways (issue 15), the energy-optimal
+    // one need not.
     for (name, min_push) in [("rabbit", 10.0), ("rabbit-efficient", 0.0)] {
         let v = ok_json(&["gait", "analyze", name, "--json"]);
         assert!(v["invariance_defect"].as_f64().unwrap() <= 1e-9);
@@ -89,6 +86,10 @@ fn shipped_rabbit_gaits_meet_the_issue_requirements() {
         let speed = v["speed"].as_f64().unwrap();
         assert!((speed / 0.75 - 1.0).abs() < 0.05, "{name}: {speed}");
         assert!(v["sustained_push_backward_N"].as_f64().unwrap() >= min_push);
+        for side in ["ground_limit_backward", "ground_limit_forward"] {
+            let f = v[side]["force"].as_f64().unwrap();
+            assert!(f >= min_push, "{name}: {side} {f} N");
+        }
     }
 }
 
@@ -251,10 +252,18 @@ fn reproduce_with_dopri5_gives_the_same_result() {
     let runs = s["runs"].as_array().unwrap();
     assert_eq!(runs[1]["fell"], true);
     assert_eq!(runs[2]["fell"], false);
-    // The same steps and fall time as the default run (ARK for the NDOB runs) prints.
-    assert_eq!(runs[2]["steps"], 28);
+    // The same steps and fall time as the default run (ARK for the NDOB runs).
+    let _ = std::fs::remove_dir_all(&dir);
+    let o = run(&["reproduce", "--out", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let d: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let ark = d["runs"].as_array().unwrap();
+    assert_eq!(d["settings"]["integrator"], "auto");
+    assert_eq!(runs[2]["steps"], ark[2]["steps"]);
     let fall = runs[1]["fall_time"].as_f64().unwrap();
-    assert!((fall - 4.827).abs() < 1e-3, "{fall}");
+    let fall_ark = ark[1]["fall_time"].as_f64().unwrap();
+    assert!((fall - fall_ark).abs() < 1e-3, "{fall} vs {fall_ark}");
     let _ = std::fs::remove_dir_all(&dir);
     let o = run(&[
         "reproduce",

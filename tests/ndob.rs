@@ -914,6 +914,34 @@ fn push_tolerance_brackets_the_limit() {
     std::fs::remove_file(&out).ok();
 }
 
+/// Issue 15, item 3: on the default gait the NDOB walks through the paper's trapezoid at 10 N
+/// backward and at 10 N forward, at ε_c = 0.05 and 0.1, and the nominal controller (ε_c = 0.1)
+/// still stops walking under the paper's −10 N push; on the energy-optimal gait the forward
+/// push breaks the NDOB run too (so the bracket tests something).
+#[test]
+fn the_default_gait_carries_the_paper_push_both_ways_with_the_ndob() {
+    use hzd_ndob::analysis::tolerance::{outcome, tolerance_scenario};
+    use hzd_ndob::scenario::{ModelCache, ObserverKind};
+    let models = ModelCache::default();
+    let base = tolerance_scenario("rabbit", "rabbit", &models).unwrap();
+    for eps_c in [0.05, 0.1] {
+        for force in [-10.0, 10.0] {
+            let end = outcome(&base, &models, eps_c, ObserverKind::Hybrid, force).unwrap();
+            assert!(end.is_none(), "NDOB, ε_c {eps_c}, {force} N: {end:?}");
+        }
+    }
+    let nominal = outcome(&base, &models, 0.1, ObserverKind::None, -10.0)
+        .unwrap()
+        .expect("the nominal controller walks through the paper's push");
+    assert_eq!(nominal.kind, "stopped_walking", "{nominal:?}");
+    let efficient = tolerance_scenario("rabbit", "rabbit-efficient", &models).unwrap();
+    let end = outcome(&efficient, &models, 0.1, ObserverKind::Hybrid, 10.0).unwrap();
+    assert!(
+        end.is_some(),
+        "the efficient gait carries +10 N with the NDOB"
+    );
+}
+
 /// An observer ε beyond any run's length is refused (issue 17: ε = 1e13 took 5 s for a 3 s
 /// run, 1e15 more than a minute); a slow but usable one is not.
 #[test]

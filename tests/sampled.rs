@@ -253,6 +253,7 @@ fn the_estimate_stays_continuous_across_impacts_to_first_order_in_the_period() {
         worst
     };
     let (g1, g2, g4) = (gap(2000.0), gap(4000.0), gap(8000.0));
+    eprintln!("max ‖d̂_sampled − d̂_continuous‖ at the impacts: {g1:.3}, {g2:.3}, {g4:.3} N·m at 2, 4, 8 kHz");
     assert!(g4 < 0.15, "{g1} {g2} {g4}");
     assert!(
         g1 / g2 > 1.5 && g2 / g4 > 1.5,

@@ -676,7 +676,7 @@ fn statistics_without_the_record(name: &str, output_rate: &str, tol: f64) {
     };
     let (none, no_samples) = run("0.0");
     assert!(no_samples.is_empty());
-    assert!(none.peak_torque_norm > 30.0 && none.rms_output_norm > 1e-4);
+    assert!(none.peak_torque_norm > 20.0 && none.rms_output_norm > 1e-4);
     assert!(none.rms_ed_during_push > 0.1);
     for rate in ["0.1", "200.0"] {
         let (s, _) = run(rate);

@@ -185,9 +185,9 @@ def test_gaits_read_design_analyze_and_write_as_the_cli(tmp_path):
         hz.Gait.design("rabbit", sped=0.7)
     with pytest.raises(hz.Error, match="degree = 20"):
         hz.Gait.design("rabbit", degree=20)
-    # Pushes both ways: the shipped rabbit-both-ways is this design.
+    # Pushes both ways: the shipped default rabbit is this design.
     both = hz.Gait.design("rabbit", sustained_push=(-10, 10))
-    shipped = hz.Gait.read("rabbit-both-ways").analyze(poincare=False)
+    shipped = hz.Gait.read("rabbit").analyze(poincare=False)
     assert abs(both.design_info["metrics"]["cost"] - shipped["metrics"]["cost"]) < 1e-6
     assert shipped["ground_limit_forward"]["force"] >= 10
     with pytest.raises(hz.Error, match="sustained_push"):

@@ -64,7 +64,7 @@ pub struct DesignArgs {
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 pub struct AnalyzeArgs {
-    /// Gait: built-in name (rabbit, rabbit-efficient, rabbit-both-ways, three-link) or a gait file.
+    /// Gait: built-in name (rabbit, rabbit-efficient, three-link) or a gait file.
     gait: String,
     /// Model (default: the one the gait file records).
     #[arg(long)]

@@ -17,7 +17,7 @@ pub struct ReproduceArgs {
     /// Output directory.
     #[arg(long, default_value = "out/reproduce")]
     out: PathBuf,
-    /// Gait (built-in name or file); the default is the push-aware RABBIT gait.
+    /// Gait (built-in name or file); the default is RABBIT's default gait (designed for sustained pushes both ways).
     #[arg(long, default_value = "rabbit")]
     gait: String,
     /// Push magnitude, N (negative pushes backward).

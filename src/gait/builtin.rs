@@ -9,10 +9,6 @@ pub const GAITS: &[(&str, &str)] = &[
         include_str!("../../models/gaits/rabbit-efficient.toml"),
     ),
     (
-        "rabbit-both-ways",
-        include_str!("../../models/gaits/rabbit-both-ways.toml"),
-    ),
-    (
         "three-link",
         include_str!("../../models/gaits/three-link.toml"),
     ),

@@ -156,7 +156,8 @@ mod tests {
         let AnyModel::N5(m) = AnyModel::load("rabbit").unwrap() else {
             panic!()
         };
-        let (file, path) = crate::gait::builtin::load("rabbit", "rabbit").unwrap();
+        let (file, path) =
+            crate::gait::builtin::load("rabbit-efficient", "rabbit-efficient").unwrap();
         let g = file.to_gait(&m, &path).unwrap();
         let p0 = pushed_orbit(&m, &g, 0.0).unwrap();
         assert!(p0.broken.is_none());

@@ -5,7 +5,8 @@
 //! control with a hybrid nonlinear disturbance observer.
 //!
 //! The data flow is one way: [`model`] (robot description and its algorithms) → gait →
-//! controller/observer → simulator → analysis → output.
+//! controller/observer → simulator (or [`runtime`]: the controller in someone else's loop) →
+//! analysis → output.
 
 pub mod analysis;
 pub mod control;
@@ -17,6 +18,7 @@ pub mod model;
 pub mod observer;
 #[cfg(feature = "experiments")]
 pub mod output;
+pub mod runtime;
 #[cfg(feature = "experiments")]
 pub mod scenario;
 pub mod sim;

@@ -158,6 +158,12 @@ impl<const N: usize> DiscreteObserver<N> {
         Ok(self.dhat)
     }
 
+    /// A sample at which the estimate is held (frozen): only this sample's terms are kept,
+    /// for the period after the hold.
+    pub fn hold(&mut self, now: &SampleTerms<N>) {
+        self.prev = Some(*now);
+    }
+
     /// The first sample after an impact: the jump map with the measurements the controller has
     /// — the last sample before the impact and this one (relabelled) — in place of a period's
     /// update (a period across an impact has no acceleration to difference). With the paper's

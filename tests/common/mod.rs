@@ -13,7 +13,7 @@ pub fn rabbit() -> Model<5> {
     }
 }
 
-/// The shipped push-aware RABBIT gait (`models/gaits/rabbit.toml`).
+/// The default RABBIT gait (`models/gaits/rabbit.toml`).
 pub fn shipped_gait(m: &Model<5>) -> hzd_ndob::gait::Gait<5> {
     builtin_gait(m, "rabbit")
 }

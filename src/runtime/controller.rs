@@ -1,0 +1,427 @@
+//! The HZD controller and the NDOB as a component: called every control period with the
+//! measured state, it returns the motor torques.
+
+use super::{Leg, LegSwap, RuntimeError};
+use crate::control::{unsaturated_into, ControlTerms, Controller};
+use crate::gait::Gait;
+use crate::model::{swing_foot, Data, Model, VecN};
+use crate::observer::discrete::SampleTerms;
+use crate::observer::{DiscreteObserver, Discretization, ImpactContext, Ndob};
+
+/// When the stance leg changes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SwitchRule {
+    /// Only when the caller says so ([`Measurement::touchdown`]: a contact sensor, or a
+    /// simulator's contact force).
+    Signal,
+    /// Also when the swing foot, ahead of the stance foot, comes within `height` m of the
+    /// stance foot's level (negative: below it, as a compliant foot sinks in) once the gait's
+    /// phase has passed `min_phase` (so that a scuff at lift-off is not a touch-down).
+    FootHeight {
+        /// Height of the swing foot above the stance foot's level that counts as contact, m.
+        height: f64,
+        /// Gait phase `s` before which no touch-down is detected.
+        min_phase: f64,
+    },
+}
+
+/// What the observer does at a stance switch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ImpactHandling {
+    /// The jump map at the switch sample (the paper's (29) keeps `d̂⁺ = d̂⁻`;
+    /// [`JumpMap::Continuous`](crate::observer::JumpMap::Continuous) runs the observer
+    /// straight through the impact), then the observer runs on.
+    Jump,
+    /// The jump map at the switch, then `d̂` frozen (the control keeps using it) until the
+    /// contact has settled (see [`HoldRule`]); the observer then restarts from the frozen
+    /// estimate with the period after the hold.
+    Hold(HoldRule),
+}
+
+/// When a hold ends: at the first sample, after the switch, at which every condition that
+/// can be checked holds — the new stance foot's speed below `foot_speed` (if the caller
+/// gives foot speeds) and the old stance foot's normal force below `unload_force` (if it
+/// gives contact forces) — and at the latest `max_time` s after the switch (the only
+/// condition when the caller gives neither).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoldRule {
+    /// The longest hold, s.
+    pub max_time: f64,
+    /// The new stance foot counts as settled below this speed, m/s.
+    pub foot_speed: f64,
+    /// The old stance foot counts as unloaded below this normal force, N.
+    pub unload_force: f64,
+}
+
+impl Default for HoldRule {
+    fn default() -> Self {
+        HoldRule {
+            max_time: 0.03,
+            foot_speed: 0.05,
+            unload_force: 1.0,
+        }
+    }
+}
+
+/// The observer's settings in the component.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObserverSettings {
+    /// ε, ν2 and the jump map (eqs. 16–17, 29).
+    pub ndob: Ndob,
+    /// How the observer is discretised over the control period.
+    pub discretization: Discretization,
+    /// What it does at a stance switch.
+    pub impact: ImpactHandling,
+}
+
+/// Everything the component is built from besides the model and the gait.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerSettings {
+    /// The HZD controller (ε_c, saturation).
+    pub controller: Controller,
+    /// The NDOB, or `None` for the nominal controller.
+    pub observer: Option<ObserverSettings>,
+    /// When the stance leg changes.
+    pub switch: SwitchRule,
+    /// The leg in stance at the first call.
+    pub initial_stance: Leg,
+}
+
+impl ControllerSettings {
+    /// The nominal controller with output time constant `eps_c` s; touch-down by the caller's
+    /// signal, the first leg in stance.
+    pub fn nominal(eps_c: f64) -> Result<Self, RuntimeError> {
+        Ok(ControllerSettings {
+            controller: Controller::from_time_constant(eps_c)?,
+            observer: None,
+            switch: SwitchRule::Signal,
+            initial_stance: Leg::First,
+        })
+    }
+
+    /// The controller with the hybrid NDOB (ε = `eps`, `nu2` as
+    /// [`nu2_over_gait`](crate::observer::nu2_over_gait) gives it), the paper's jump map at
+    /// the switch and the exact discretisation.
+    pub fn ndob(eps_c: f64, eps: f64, nu2: f64) -> Result<Self, RuntimeError> {
+        Ok(ControllerSettings {
+            observer: Some(ObserverSettings {
+                ndob: Ndob::new(eps, nu2, crate::observer::JumpMap::Paper)?,
+                discretization: Discretization::Exact,
+                impact: ImpactHandling::Jump,
+            }),
+            ..ControllerSettings::nominal(eps_c)?
+        })
+    }
+}
+
+/// What the caller measures at one control sample. `q`, `q̇` are in the fixed labelling (the
+/// model's coordinates with the first leg in stance, whichever leg is in stance now; from a
+/// floating base: [`super::pinned_from_floating`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement<const N: usize> {
+    /// Time, s (increasing from call to call).
+    pub t: f64,
+    /// Joint positions, fixed labelling.
+    pub q: VecN<N>,
+    /// Joint velocities, fixed labelling.
+    pub qd: VecN<N>,
+    /// The swing foot has touched down at this sample (the caller's contact signal).
+    pub touchdown: bool,
+    /// The first and the second leg's foot speed, m/s, if known (for [`HoldRule`]).
+    pub foot_speed: Option<[f64; 2]>,
+    /// The first and the second leg's normal contact force, N, if known (for [`HoldRule`]).
+    pub normal_force: Option<[f64; 2]>,
+}
+
+impl<const N: usize> Measurement<N> {
+    /// A measurement of `(q, q̇)` at `t` with no contact information.
+    pub fn new(t: f64, q: VecN<N>, qd: VecN<N>) -> Self {
+        Measurement {
+            t,
+            q,
+            qd,
+            touchdown: false,
+            foot_speed: None,
+            normal_force: None,
+        }
+    }
+}
+
+/// What one call returns besides the torques.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Status<const N: usize> {
+    /// The leg in stance after this sample.
+    pub stance: Leg,
+    /// The stance leg changed at this sample.
+    pub switched: bool,
+    /// The observer's estimate is held (frozen) at this sample.
+    pub holding: bool,
+    /// The gait's phase variable θ and phase s at this sample.
+    pub theta: f64,
+    /// `s = (θ − θ⁺)/(θ⁻ − θ⁺)`.
+    pub s: f64,
+    /// The output `y = H0 q − h_d(θ)` (the first N−1 entries).
+    pub y: VecN<N>,
+    /// The estimate d̂ the control used, in the model's coordinates for the stance leg.
+    pub dhat: VecN<N>,
+}
+
+/// The HZD controller `u = u_n − Π_d d̂` with the discrete NDOB, for an external loop: it owns
+/// the model, the gait, the stance leg and the observer's state, and allocates nothing per
+/// call. Feed it every control period with [`HzdController::step`].
+#[derive(Debug, Clone)]
+pub struct HzdController<const N: usize> {
+    model: Model<N>,
+    gait: Gait<N>,
+    settings: ControllerSettings,
+    swap: LegSwap<N>,
+    data: Data<N>,
+    terms: ControlTerms<N>,
+    observer: Option<DiscreteObserver<N>>,
+    stance: Leg,
+    /// The last sample: time, measured (q, q̇) in the model's coordinates for its stance leg.
+    last: Option<(f64, VecN<N>, VecN<N>)>,
+    /// The torque commanded at the last sample (model coordinates of the current stance).
+    commanded: VecN<N>,
+    /// The switch time while the estimate is held.
+    hold_since: Option<f64>,
+    status: Status<N>,
+}
+
+impl<const N: usize> HzdController<N> {
+    /// The component for `model` and `gait` (which must be the model's: the caller checks
+    /// the gait file's model name).
+    pub fn new(
+        model: &Model<N>,
+        gait: &Gait<N>,
+        settings: ControllerSettings,
+    ) -> Result<Self, RuntimeError> {
+        let swap = LegSwap::new(model).ok_or(RuntimeError::LegSwap)?;
+        if let SwitchRule::FootHeight { height, min_phase } = settings.switch {
+            if !(height.is_finite() && height.abs() < 1.0) {
+                return Err(RuntimeError::Setting(format!(
+                    "switch height {height} m must be finite and under 1 m in size"
+                )));
+            }
+            if !(0.0..1.0).contains(&min_phase) {
+                return Err(RuntimeError::Setting(format!(
+                    "switch min_phase {min_phase} must be in [0, 1)"
+                )));
+            }
+        }
+        if let Some(ObserverSettings {
+            impact: ImpactHandling::Hold(h),
+            ..
+        }) = settings.observer
+        {
+            for (what, v) in [
+                ("max_time", h.max_time),
+                ("foot_speed", h.foot_speed),
+                ("unload_force", h.unload_force),
+            ] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(RuntimeError::Setting(format!(
+                        "hold {what} = {v} must be finite and ≥ 0"
+                    )));
+                }
+            }
+        }
+        let observer = settings
+            .observer
+            .map(|o| DiscreteObserver::new(o.ndob, o.discretization, model, &[]));
+        let zero = VecN::<N>::zeros();
+        Ok(HzdController {
+            model: model.clone(),
+            gait: gait.clone(),
+            stance: settings.initial_stance,
+            settings,
+            swap,
+            data: Data::new(model),
+            terms: ControlTerms::zeroed(),
+            observer,
+            last: None,
+            commanded: zero,
+            hold_since: None,
+            status: Status {
+                stance: Leg::First,
+                switched: false,
+                holding: false,
+                theta: 0.0,
+                s: 0.0,
+                y: zero,
+                dhat: zero,
+            },
+        })
+    }
+
+    /// The model the component computes with.
+    pub fn model(&self) -> &Model<N> {
+        &self.model
+    }
+
+    /// The leg in stance.
+    pub fn stance(&self) -> Leg {
+        self.stance
+    }
+
+    /// What the last call did.
+    pub fn status(&self) -> &Status<N> {
+        &self.status
+    }
+
+    /// Forget the past: the next call starts afresh (d̂ = 0) with `stance` in stance.
+    pub fn reset(&mut self, stance: Leg) {
+        self.stance = stance;
+        self.last = None;
+        self.hold_since = None;
+        self.commanded = VecN::<N>::zeros();
+        if let (Some(o), Some(s)) = (self.observer.as_mut(), self.settings.observer) {
+            *o = DiscreteObserver::new(s.ndob, s.discretization, &self.model, &[]);
+        }
+    }
+
+    /// One control sample: the motor torques (first N−1 entries, the fixed labelling's motor
+    /// order: joint `i + 1`'s motor is entry `i`) to apply until the next call. A state that is
+    /// not finite, time that does not increase, or a touch-down of a swing foot behind the
+    /// stance foot is refused (the component's state is then unchanged).
+    pub fn step(&mut self, m: &Measurement<N>) -> Result<VecN<N>, RuntimeError> {
+        for (what, v) in [("q", &m.q), ("qd", &m.qd)] {
+            if let Some(index) = v.iter().position(|x| !x.is_finite()) {
+                return Err(RuntimeError::NotFinite {
+                    what,
+                    index,
+                    value: v[index],
+                });
+            }
+        }
+        if !m.t.is_finite() {
+            return Err(RuntimeError::NotFinite {
+                what: "t",
+                index: 0,
+                value: m.t,
+            });
+        }
+        if let Some((t0, _, _)) = self.last {
+            if m.t <= t0 {
+                return Err(RuntimeError::TimeNotIncreasing {
+                    previous: t0,
+                    now: m.t,
+                });
+            }
+        }
+        // Does the stance leg change here?
+        let (q_old, _) = self.swap.to_stance(self.stance, &m.q, &m.qd);
+        let foot = swing_foot(&self.model, &mut self.data, &q_old);
+        let detected = match self.settings.switch {
+            SwitchRule::Signal => false,
+            SwitchRule::FootHeight { height, min_phase } => {
+                let s = self.gait.phase(self.gait.theta(&q_old));
+                foot[1] <= height && foot[0] > 0.0 && s >= min_phase
+            }
+        };
+        let switched = m.touchdown || detected;
+        if switched && foot[0] <= 0.0 {
+            return Err(RuntimeError::SwitchBehind {
+                ahead: foot[0],
+                stance: self.stance,
+            });
+        }
+        let stance = if switched {
+            self.stance.other()
+        } else {
+            self.stance
+        };
+        let (q, qd) = self.swap.to_stance(stance, &m.q, &m.qd);
+        unsaturated_into(
+            &self.settings.controller,
+            &self.model,
+            &mut self.data,
+            &self.gait,
+            &q,
+            &qd,
+            &mut self.terms,
+        )?;
+        let now = SampleTerms {
+            qd,
+            m: self.terms.m,
+            h: self.terms.h,
+            m_inv: self.terms.m_inv,
+        };
+        let mut hold_since = self.hold_since;
+        let mut dhat = VecN::<N>::zeros();
+        if let (Some(o), Some(settings)) = (self.observer.as_mut(), self.settings.observer) {
+            let mut next = *o;
+            dhat = match (switched, self.last) {
+                (true, Some((_, q_minus, qd_minus))) => {
+                    let mut ctx = ImpactContext {
+                        model: &self.model,
+                        data: &mut self.data,
+                        q_minus,
+                        qd_minus,
+                        q_plus: q,
+                        qd_plus: qd,
+                        dhat_minus: o.estimate(),
+                    };
+                    let d = next.on_impact(&mut ctx, &now)?;
+                    if let ImpactHandling::Hold(_) = settings.impact {
+                        hold_since = Some(m.t);
+                    }
+                    d
+                }
+                _ => match (settings.impact, hold_since) {
+                    (ImpactHandling::Hold(rule), Some(t0)) if !settled(&rule, m, stance, t0) => {
+                        next.hold(&now);
+                        next.estimate()
+                    }
+                    _ => {
+                        hold_since = None;
+                        let h = self.last.map_or(0.0, |(t0, _, _)| m.t - t0);
+                        next.update(h, &now, &ControlTerms::<N>::actuate(&self.commanded))?
+                    }
+                },
+            };
+            let norm = dhat.norm();
+            if !norm.is_finite() {
+                return Err(RuntimeError::ObserverDiverged { norm });
+            }
+            *o = next;
+        }
+        let mut u = self.terms.u;
+        if self.observer.is_some() {
+            u -= self.terms.project(&dhat);
+        }
+        self.settings.controller.clamp(&self.model, &mut u);
+        self.stance = stance;
+        self.hold_since = hold_since;
+        self.commanded = u;
+        self.last = Some((m.t, q, qd));
+        self.status = Status {
+            stance,
+            switched,
+            holding: hold_since.is_some(),
+            theta: self.terms.outputs.theta,
+            s: self.terms.outputs.s,
+            y: self.terms.outputs.y,
+            dhat,
+        };
+        Ok(self.swap.torque_from_stance(stance, &u))
+    }
+}
+
+/// Has the contact settled `t − t0` s after the switch at `t0` (see [`HoldRule`])?
+fn settled<const N: usize>(rule: &HoldRule, m: &Measurement<N>, stance: Leg, t0: f64) -> bool {
+    // (To 1 ns: sample times k·h are not exact in floating point.)
+    if m.t - t0 >= rule.max_time - 1e-9 {
+        return true;
+    }
+    let (new, old) = match stance {
+        Leg::First => (0, 1),
+        Leg::Second => (1, 0),
+    };
+    let speed = m.foot_speed.map(|v| v[new] <= rule.foot_speed);
+    let unloaded = m.normal_force.map(|f| f[old] <= rule.unload_force);
+    match (speed, unloaded) {
+        (None, None) => false,
+        (a, b) => a.unwrap_or(true) && b.unwrap_or(true),
+    }
+}

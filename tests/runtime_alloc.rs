@@ -1,0 +1,81 @@
+//! `HzdController::step` allocates nothing (a counting global allocator, in a test binary of
+//! its own): 3,000 calls across impacts, with the NDOB and its hold rule.
+
+mod common;
+use common::*;
+use hzd_ndob::gait::analyze;
+use hzd_ndob::observer::nu2_over_gait;
+use hzd_ndob::runtime::*;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn a_control_step_allocates_nothing() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let mut s = ControllerSettings::ndob(0.1, 0.1, nu2_over_gait(&m, &g)).unwrap();
+    if let Some(o) = s.observer.as_mut() {
+        o.impact = ImpactHandling::Hold(HoldRule::default());
+    }
+    s.switch = SwitchRule::FootHeight {
+        height: 0.0,
+        min_phase: 0.5,
+    };
+    let mut c = HzdController::new(&m, &g, s).unwrap();
+    let swap = LegSwap::new(&m).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    // States along the orbit's first step, extrapolated, in the labelling of either leg, so
+    // that the foot-height rule switches and the hold runs; the touch-downs signalled at a
+    // step's start are refused (the swing foot is behind), and the errors allocate nothing
+    // either.
+    let states: Vec<_> = (0..300)
+        .map(|k| {
+            let t = k as f64 * 0.001;
+            (q0 + qd0 * t, qd0)
+        })
+        .collect();
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let mut t = 0.0;
+    let mut switches = 0;
+    for round in 0..10 {
+        for (q, qd) in &states {
+            let stance = if round % 2 == 0 {
+                Leg::First
+            } else {
+                Leg::Second
+            };
+            let (qa, qda) = swap.from_stance(stance, q, qd);
+            let mut meas = Measurement::new(t, qa, qda);
+            meas.touchdown = round > 0 && q == &states[0].0 && c.stance() != stance;
+            t += 0.001;
+            if c.step(&meas).is_ok() && c.status().switched {
+                switches += 1;
+            }
+        }
+    }
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert_eq!(
+        after - before,
+        0,
+        "{} allocations in 3,000 calls",
+        after - before
+    );
+    assert!(switches > 0, "the calls crossed no switch");
+}

@@ -438,3 +438,64 @@ fn bad_measurements_are_refused_and_change_nothing() {
     assert_eq!(a.step(&good).unwrap(), b.step(&good).unwrap());
     assert_eq!(a.status(), b.status());
 }
+
+/// The size-erased component (Python's and C's): built from names and TOML options, it gives
+/// the torques of the typed one; a typo in the options, a gait of another model, a wrong-sized
+/// state are errors in words.
+#[test]
+fn the_any_sized_component_is_the_typed_one_and_names_bad_options() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let opts = ControllerOptions::parse("eps_c = 0.1\nobserver = \"hybrid\"\neps = 0.1\n").unwrap();
+    let mut any = AnyController::build("rabbit", "rabbit", &opts).unwrap();
+    assert_eq!(any.nq(), 5);
+    let s = ControllerSettings::ndob(0.1, 0.1, nu2_over_gait(&m, &g)).unwrap();
+    let mut typed = HzdController::new(&m, &g, s).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    for k in 0..50 {
+        let t = k as f64 * 1e-3;
+        let (q, qd) = (q0 + qd0 * t, qd0);
+        let mut u = [0.0; 4];
+        any.step_slices(t, q.as_slice(), qd.as_slice(), false, None, None, &mut u)
+            .unwrap();
+        let v = typed.step(&Measurement::new(t, q, qd)).unwrap();
+        assert_eq!(&u[..], &v.as_slice()[..4]);
+    }
+    let mut u = [0.0; 3];
+    let e = any
+        .step_slices(
+            1.0,
+            q0.as_slice(),
+            qd0.as_slice(),
+            false,
+            None,
+            None,
+            &mut u,
+        )
+        .unwrap_err();
+    assert_eq!(e.to_string(), "u has 3 entries, the model needs 4");
+    for (text, says) in [
+        ("eps_c = 0.1\nepsc = 2", "unknown field `epsc`"),
+        (
+            "observer = \"ndob\"",
+            "observer = \"ndob\": expected one of",
+        ),
+        (
+            "impact = \"hold\"\nhold_max_time = -1",
+            "hold max_time = -1",
+        ),
+        ("eps = -1", "ε"),
+        ("discretization = \"rk4\"", "rk4"),
+    ] {
+        let e = ControllerOptions::parse(text)
+            .and_then(|o| AnyController::build("rabbit", "rabbit", &o))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(says), "{text}: {e}");
+    }
+    let e = AnyController::build("three-link", "rabbit", &ControllerOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("rabbit") && e.contains("three-link"), "{e}");
+}

@@ -29,7 +29,8 @@ import pandas as pd
 from . import _core
 from ._core import Error
 
-__all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep", "reproduce"]
+__all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep", "reproduce", "Controller",
+           "pinned_from_floating"]
 
 # The arrays in `dynamics` and `impact` results.
 _ARRAYS = {"q", "qd", "M", "h", "G", "B", "com", "qd_post", "impulse", "q_plus", "qd_plus",
@@ -405,3 +406,64 @@ class Sweep:
         if len(rows) != self.runs:
             raise Error(f"the Dask workers returned {len(rows)} rows for {self.runs} runs")
         return _table(self.columns, rows)
+
+
+class Controller:
+    """The HZD controller and the hybrid NDOB as a component for your own loop (MuJoCo, a
+    robot): `u = c.step(t, q, qd, touchdown=...)` every control period returns the N − 1
+    motor torques. `q`, `qd` are in the fixed labelling (the model's coordinates with the first
+    leg in stance, whichever leg is in stance now; from a floating base:
+    `pinned_from_floating`). Options (all optional; a wrong key is an `Error`): eps_c (0.1),
+    saturate, observer ("hybrid" | "none"), eps (0.1), jump ("paper" | "continuous"),
+    discretization ("exact" | "backward_euler" | "euler"), impact ("jump" | "hold"),
+    hold_max_time (0.03 s), hold_foot_speed (0.05 m/s), hold_unload_force (1 N), switch
+    ("signal" | "foot_height"), switch_height (0 m), switch_min_phase (0.5), initial_stance
+    ("first" | "second"). See docs/runtime.md."""
+
+    def __init__(self, model="rabbit", gait="rabbit", **options):
+        source = model._source if isinstance(model, Model) else os.fspath(model)
+        if isinstance(gait, Gait):
+            builtin = "<built-in>/models/gaits/"
+            if gait.path.startswith(builtin):
+                g = gait.path[len(builtin):-len(".toml")]
+            elif gait.path.startswith("<"):
+                raise Error("Controller: write a designed gait to a file first (Gait.write)")
+            else:
+                g = gait.path
+        else:
+            g = os.fspath(gait)
+        self._c = _core.Controller(source, g, json.dumps(options))
+        self.nq = self._c.nq
+
+    def step(self, t: float, q, qd, touchdown: bool = False, foot_speed=None,
+             normal_force=None) -> np.ndarray:
+        """One control sample: the N − 1 torques. `touchdown`: the swing foot has just touched
+        down; `foot_speed`, `normal_force`: (first, second) leg, for the hold rule."""
+        n = self.nq
+        return self._c.step(float(t), _vector("q", q, n), _vector("qd", qd, n), bool(touchdown),
+                            None if foot_speed is None else tuple(map(float, foot_speed)),
+                            None if normal_force is None else tuple(map(float, normal_force)))
+
+    @property
+    def status(self) -> Dict[str, Any]:
+        """What the last call did: stance, switched, holding, theta, s, dhat."""
+        stance, switched, holding, theta, s, dhat = self._c.status()
+        return dict(stance=stance, switched=switched, holding=holding, theta=theta, s=s,
+                    dhat=np.array(dhat))
+
+    def reset(self, stance: str = "first") -> None:
+        """Start afresh (d̂ = 0) with `stance` in stance."""
+        self._c.reset(stance)
+
+
+def pinned_from_floating(model, frame: str, base, base_rate, joints, joint_rates) -> Dict[str, Any]:
+    """A planar floating-base state (base frame `frame`: [x, z, pitch] and rates, the N − 1
+    joints and rates) as the model's pinned state in the fixed labelling: dict with q, qd and
+    both feet's world positions and velocities (`feet`, `feet_velocity`: 2×2, first leg first)."""
+    m = model if isinstance(model, Model) else Model(model)
+    n = m.nq
+    q, qd, feet, feet_v = _core.pinned_from_floating(
+        m._m, frame, tuple(_vector("base", base, 3)), tuple(_vector("base_rate", base_rate, 3)),
+        list(_vector("joints", joints, n - 1)), list(_vector("joint_rates", joint_rates, n - 1)))
+    return dict(q=np.array(q), qd=np.array(qd), feet=np.array(feet), feet_velocity=np.array(feet_v))
+

@@ -468,11 +468,129 @@ fn gait_design(py: Python<'_>, model: &str, options: &str) -> PyResult<(String, 
     .map_err(err)
 }
 
+/// The HZD controller and the NDOB as a component (`hzd_ndob::runtime::AnyController`).
+#[pyclass(module = "hzd_ndob._core")]
+struct Controller {
+    inner: hzd_ndob::runtime::AnyController,
+}
+
+#[pymethods]
+impl Controller {
+    /// From a model and a gait (names or paths) and the options as JSON text (the keys of
+    /// `hzd_ndob::runtime::ControllerOptions`).
+    #[new]
+    fn new(py: Python<'_>, model: &str, gait: &str, options: &str) -> PyResult<Self> {
+        let opts: hzd_ndob::runtime::ControllerOptions =
+            serde_json::from_str(options).map_err(|e| err(format!("Controller options: {e}")))?;
+        let (model, gait) = (model.to_string(), gait.to_string());
+        let inner = py
+            .allow_threads(|| hzd_ndob::runtime::AnyController::build(&model, &gait, &opts))
+            .map_err(err)?;
+        Ok(Controller { inner })
+    }
+
+    /// N.
+    #[getter]
+    fn nq(&self) -> usize {
+        self.inner.nq()
+    }
+
+    /// One control sample: the N − 1 motor torques (fixed labelling).
+    #[pyo3(signature = (t, q, qd, touchdown=false, foot_speed=None, normal_force=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: f64,
+        q: PyReadonlyArray1<'py, f64>,
+        qd: PyReadonlyArray1<'py, f64>,
+        touchdown: bool,
+        foot_speed: Option<[f64; 2]>,
+        normal_force: Option<[f64; 2]>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.inner.nq();
+        let mut u = vec![0.0; n - 1];
+        self.inner
+            .step_slices(
+                t,
+                q.as_slice()?,
+                qd.as_slice()?,
+                touchdown,
+                foot_speed,
+                normal_force,
+                &mut u,
+            )
+            .map_err(err)?;
+        Ok(PyArray1::from_vec(py, u))
+    }
+
+    /// What the last call did: (stance, switched, holding, theta, s, dhat).
+    fn status(&self) -> (String, bool, bool, f64, f64, Vec<f64>) {
+        let s = self.inner.status();
+        (
+            s.stance.name().to_string(),
+            s.switched,
+            s.holding,
+            s.theta,
+            s.s,
+            s.dhat,
+        )
+    }
+
+    /// Start afresh with `stance` ("first" or "second") in stance.
+    fn reset(&mut self, stance: &str) -> PyResult<()> {
+        let leg = match stance {
+            "first" => hzd_ndob::runtime::Leg::First,
+            "second" => hzd_ndob::runtime::Leg::Second,
+            other => {
+                return Err(err(format!(
+                    "stance = \"{other}\": expected \"first\" or \"second\""
+                )))
+            }
+        };
+        self.inner.reset(leg);
+        Ok(())
+    }
+}
+
+/// The pinned state (fixed labelling) of a floating-base state whose base is `frame`:
+/// (q, qd, feet, feet_velocity).
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn pinned_from_floating(
+    model: &Model,
+    frame: &str,
+    base: [f64; 3],
+    base_rate: [f64; 3],
+    joints: Vec<f64>,
+    joint_rates: Vec<f64>,
+) -> PyResult<(Vec<f64>, Vec<f64>, [[f64; 2]; 2], [[f64; 2]; 2])> {
+    let s = hzd_ndob::runtime::Floating {
+        base,
+        base_rate,
+        joints,
+        joint_rates,
+    };
+    with_model!(&model.inner, m => {
+        let f = hzd_ndob::runtime::base_frame(m, frame).map_err(err)?;
+        let p = hzd_ndob::runtime::pinned_from_floating(m, &mut Data::new(m), f, &s).map_err(err)?;
+        let v2 = |v: &[f64]| [v[0], v[1]];
+        Ok((
+            p.q.as_slice().to_vec(),
+            p.qd.as_slice().to_vec(),
+            [v2(p.feet[0].as_slice()), v2(p.feet[1].as_slice())],
+            [v2(p.feet_velocity[0].as_slice()), v2(p.feet_velocity[1].as_slice())],
+        ))
+    })
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("Error", m.py().get_type::<Error>())?;
     m.add_class::<Model>()?;
     m.add_class::<RunOutput>()?;
+    m.add_class::<Controller>()?;
+    m.add_function(wrap_pyfunction!(pinned_from_floating, m)?)?;
     m.add_function(wrap_pyfunction!(check_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(reproduce, m)?)?;
     m.add_function(wrap_pyfunction!(column_units, m)?)?;

@@ -241,3 +241,46 @@ def test_a_sweep_with_a_progress_bar_gives_the_same_table(tmp_path, capsys):
     assert shown.equals(plain)
     err = capsys.readouterr().err
     assert "14/14" in err, err
+
+
+def test_the_controller_component_walks_a_pinned_rabbit_and_refuses_bad_input():
+    # The component against the CLI's own numbers: at the orbit's start its torques are the
+    # nominal controller's, which the gait report gives as the orbit's first torques (u_n on
+    # the orbit, no disturbance, d̂ = 0 at the first sample).
+    m = hz.Model("rabbit")
+    c = hz.Controller(m, "rabbit", observer="hybrid", eps=0.1, impact="hold")
+    nominal = hz.Controller(m, hz.Gait.read("rabbit"), observer="none")
+    g = hz.run(ROOT / "examples" / "scenarios" / "paper-ndob-push.toml")
+    row = g.timeseries.iloc[0]
+    q = row[[k for k in g.timeseries.columns if k.startswith("q_")]].to_numpy(float)
+    qd = row[[k for k in g.timeseries.columns if k.startswith("qd_")]].to_numpy(float)
+    u_run = row[[k for k in g.timeseries.columns if k.startswith("u_")]].to_numpy(float)
+    u = c.step(0.0, q, qd)
+    assert u.shape == (4,)
+    np.testing.assert_allclose(u, nominal.step(0.0, q, qd), atol=1e-12)
+    np.testing.assert_allclose(u, u_run, atol=1e-9)
+    st = c.status
+    assert st["stance"] == "first" and not st["switched"] and st["dhat"].shape == (5,)
+    with pytest.raises(hz.Error, match="finite"):
+        c.step(0.001, np.full(5, np.nan), qd)
+    with pytest.raises(hz.Error, match="does not follow"):
+        c.step(0.0, q, qd)
+    with pytest.raises(hz.Error, match="ahead"):
+        c.step(0.001, q, qd, touchdown=True)
+    with pytest.raises(hz.Error, match="unknown field `epss`"):
+        hz.Controller(m, "rabbit", epss=0.1)
+    with pytest.raises(hz.Error, match="expected shape"):
+        c.step(0.001, q[:4], qd)
+    # A floating base back to pinned coordinates: the stance foot at the origin at rest.
+    # A floating base to pinned coordinates: the joints kept, the first foot where the torso
+    # frame (as the model's kinematics place it) says, and a shifted base shifts the feet.
+    p = hz.pinned_from_floating(m, "torso", [0.3, 0.9, 0.1], [0.7, 0.0, 0.2], q[1:], qd[1:])
+    np.testing.assert_allclose(p["q"][1:], q[1:])
+    np.testing.assert_allclose(p["qd"][1:], qd[1:])
+    torso = np.array(m.dynamics(p["q"], p["qd"])["frames"]["torso"])
+    np.testing.assert_allclose(p["feet"][0], np.array([0.3, 0.9]) - torso, atol=1e-12)
+    p2 = hz.pinned_from_floating(m, "torso", [1.3, 0.9, 0.1], [0.7, 0.0, 0.2], q[1:], qd[1:])
+    np.testing.assert_allclose(p2["feet"] - p["feet"], [[1.0, 0.0], [1.0, 0.0]], atol=1e-12)
+    np.testing.assert_allclose(p2["q"], p["q"])
+    with pytest.raises(hz.Error, match="no frame 'pelvis'"):
+        hz.pinned_from_floating(m, "pelvis", [0.0] * 3, [0.0] * 3, q[1:], qd[1:])

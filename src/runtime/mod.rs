@@ -10,6 +10,8 @@
 //!   coordinates for each stance leg.
 //! - [`pinned_from_floating`], [`floating_from_pinned`] (`floating.rs`): a planar floating
 //!   base `(x, z, φ)` + joints ↔ the pinned model's `(q_pivot, joints)`.
+//! - [`AnyController`], [`ControllerOptions`] (`any.rs`): the component for callers that
+//!   learn the size at run time (Python, the C ABI), its options as TOML text.
 //!
 //! ```
 //! use hzd_ndob::model::*;
@@ -26,10 +28,12 @@
 //! assert!(u.iter().take(4).all(|x| x.is_finite()));
 //! ```
 
+mod any;
 mod controller;
 mod floating;
 mod legs;
 
+pub use any::{AnyController, AnyStatus, ControllerOptions};
 pub use controller::{
     ControllerSettings, HoldRule, HzdController, ImpactHandling, Measurement, ObserverSettings,
     Status, SwitchRule,
@@ -89,6 +93,9 @@ pub enum RuntimeError {
         /// The model's frames.
         frames: String,
     },
+    /// The model or the gait could not be loaded (the loader's message).
+    #[error("{0}")]
+    Load(String),
     /// A setting out of its range.
     #[error("invalid setting: {0}")]
     Setting(String),

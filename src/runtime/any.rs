@@ -298,6 +298,15 @@ impl AnyController {
         })
     }
 
+    /// The last call's stance leg, whether it switched and holds, θ and s ([`AnyStatus`]
+    /// without the estimate; allocates nothing).
+    pub fn status_flags(&self) -> (Leg, bool, bool, f64, f64) {
+        with_controller!(self, c => {
+            let s = c.status();
+            (s.stance, s.switched, s.holding, s.theta, s.s)
+        })
+    }
+
     /// The estimate d̂ of the last call into `out` (N entries, the stance leg's coordinates).
     pub fn dhat_into(&self, out: &mut [f64]) -> Result<(), RuntimeError> {
         let n = self.nq();

@@ -115,6 +115,14 @@ class Model:
         text = self._m.impact_json(_vector("q", q, n).tolist(), _vector("qd", qd, n).tolist())
         return _arrays(json.loads(text))
 
+    def mjcf(self, foot_radius: float = 0.005, timestep: float = 0.0005,
+             solref=(0.002, 1.0)) -> str:
+        """The model as MuJoCo MJCF text: the same tree rooted at the first leg's foot on a
+        planar floating base (qpos = [x, z, q], q the model's coordinates, fixed labelling),
+        point-like sphere feet, a motor on each actuated joint (docs/runtime.md)."""
+        return self._m.mjcf(float(foot_radius), float(timestep),
+                            (float(solref[0]), float(solref[1])))
+
     def forward_dynamics(self, q, qd, u) -> np.ndarray:
         """q̈ from `M(q) q̈ + h(q, q̇) = B u` (u: the N − 1 actuated torques)."""
         try:

@@ -123,6 +123,17 @@ impl Model {
         })
     }
 
+    /// The model as MuJoCo MJCF text (`hzd_ndob::runtime::mjcf`).
+    #[pyo3(signature = (foot_radius=0.005, timestep=0.0005, solref=(0.002, 1.0)))]
+    fn mjcf(&self, foot_radius: f64, timestep: f64, solref: (f64, f64)) -> String {
+        let o = hzd_ndob::runtime::MjcfOptions {
+            foot_radius,
+            timestep,
+            solref: [solref.0, solref.1],
+        };
+        with_model!(&self.inner, m => hzd_ndob::runtime::mjcf(m, &o))
+    }
+
     /// q̈ from `M q̈ + h = B u` (u: the N−1 actuated torques).
     fn forward_dynamics<'py>(
         &self,

@@ -10,6 +10,8 @@
 //!   coordinates for each stance leg.
 //! - [`pinned_from_floating`], [`floating_from_pinned`] (`floating.rs`): a planar floating
 //!   base `(x, z, φ)` + joints ↔ the pinned model's `(q_pivot, joints)`.
+//! - [`mjcf`] (`mjcf.rs`): the model as a MuJoCo file, rooted at the first leg's foot on a
+//!   planar floating base, so that MuJoCo's state is `[x, z, q]` in the fixed labelling.
 //! - [`AnyController`], [`ControllerOptions`] (`any.rs`): the component for callers that
 //!   learn the size at run time (Python, the C ABI), its options as TOML text.
 //!
@@ -32,6 +34,7 @@ mod any;
 mod controller;
 mod floating;
 mod legs;
+mod mjcf;
 
 pub use any::{AnyController, AnyStatus, ControllerOptions};
 pub use controller::{
@@ -40,6 +43,7 @@ pub use controller::{
 };
 pub use floating::{base_frame, floating_from_pinned, pinned_from_floating, Floating, Pinned};
 pub use legs::{Leg, LegSwap};
+pub use mjcf::{mjcf, MjcfOptions};
 
 use thiserror::Error;
 

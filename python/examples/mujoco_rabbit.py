@@ -59,8 +59,8 @@ def run(gait: str = "rabbit", observer: str = "hybrid", push: float = -10.0,
         solref=(0.002, 1.0), timestep: float = 0.0005, duration: float = 10.0,
         impact: str = "hold", jump: str = "paper", foot_radius: float = 0.005,
         saturate: bool = True) -> dict:
-    """One MuJoCo run; returns fell, fall_time, why, steps, distance, speed, and the largest
-    ‖u‖ (N·m) and ‖d̂‖ (N·m) the controller used."""
+    """One MuJoCo run; returns fell, fall_time, why, steps, distance, speed, RMS ‖y‖ over the
+    controller's calls (rad), and the largest ‖u‖ (N·m) and ‖d̂‖ (N·m) it used."""
     m = hz.Model("rabbit")
     mm = mujoco.MjModel.from_xml_string(m.mjcf(foot_radius=foot_radius, timestep=timestep,
                                                solref=solref))
@@ -79,7 +79,7 @@ def run(gait: str = "rabbit", observer: str = "hybrid", push: float = -10.0,
     force6 = np.zeros(6)
     vel6 = np.zeros(6)
     fell, why = False, None
-    peak_u, peak_dhat = 0.0, 0.0
+    peak_u, peak_dhat, sum_y2, n_y = 0.0, 0.0, 0.0, 0
     while d.time < duration:
         t = d.time
         normal = [0.0, 0.0]
@@ -105,8 +105,10 @@ def run(gait: str = "rabbit", observer: str = "hybrid", push: float = -10.0,
             break
         if touchdown:
             stance, steps, last_switch = swing, steps + 1, t
+        st = c.status
         peak_u = max(peak_u, float(np.linalg.norm(u)))
-        peak_dhat = max(peak_dhat, float(np.linalg.norm(c.status["dhat"])))
+        peak_dhat = max(peak_dhat, float(np.linalg.norm(st["dhat"])))
+        sum_y2, n_y = sum_y2 + float(st["y"] @ st["y"]), n_y + 1
         d.ctrl[:] = u
         d.qfrc_applied[:] = 0.0
         f = paper_push(t, push)
@@ -126,7 +128,7 @@ def run(gait: str = "rabbit", observer: str = "hybrid", push: float = -10.0,
     dist = d.xpos[torso][0] - x0
     return dict(fell=fell, fall_time=d.time if fell else None, why=why, steps=steps,
                 distance=dist, speed=dist / d.time if d.time > 0 else 0.0, peak_u=peak_u,
-                peak_dhat=peak_dhat)
+                peak_dhat=peak_dhat, rms_y=(sum_y2 / max(n_y, 1)) ** 0.5)
 
 
 def main() -> int:
@@ -138,9 +140,10 @@ def main() -> int:
                 for push in (0.0, -10.0):
                     r = run(gait, obs, push, solref=(tc, 1.0), duration=15.0)
                     row.append(f"fell {r['fall_time']:.2f} s" if r["fell"]
-                               else f"walks {r['steps']} steps {r['speed']:.3f} m/s")
+                               else f"walks {r['steps']} steps {r['speed']:.3f} m/s "
+                                    f"RMS|y| {r['rms_y']:.2e}")
                 print(f"{gait:17s} {tc:6.3f}   {('NDOB' if obs == 'hybrid' else 'nominal'):10s}  "
-                      f"{row[0]:22s}  {row[1]}")
+                      f"{row[0]:40s}  {row[1]}")
     return 0
 
 

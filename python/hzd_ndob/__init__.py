@@ -454,10 +454,10 @@ class Controller:
 
     @property
     def status(self) -> Dict[str, Any]:
-        """What the last call did: stance, switched, holding, theta, s, dhat."""
-        stance, switched, holding, theta, s, dhat = self._c.status()
+        """What the last call did: stance, switched, holding, theta, s, dhat (N), y (N − 1)."""
+        stance, switched, holding, theta, s, dhat, y = self._c.status()
         return dict(stance=stance, switched=switched, holding=holding, theta=theta, s=s,
-                    dhat=np.array(dhat))
+                    dhat=np.array(dhat), y=np.array(y))
 
     def reset(self, stance: str = "first") -> None:
         """Start afresh (d̂ = 0) with `stance` in stance."""

@@ -535,8 +535,9 @@ impl Controller {
         Ok(PyArray1::from_vec(py, u))
     }
 
-    /// What the last call did: (stance, switched, holding, theta, s, dhat).
-    fn status(&self) -> (String, bool, bool, f64, f64, Vec<f64>) {
+    /// What the last call did: (stance, switched, holding, theta, s, dhat, y).
+    #[allow(clippy::type_complexity)]
+    fn status(&self) -> (String, bool, bool, f64, f64, Vec<f64>, Vec<f64>) {
         let s = self.inner.status();
         (
             s.stance.name().to_string(),
@@ -545,6 +546,7 @@ impl Controller {
             s.theta,
             s.s,
             s.dhat,
+            s.y,
         )
     }
 

@@ -205,6 +205,8 @@ pub struct AnyStatus {
     pub s: f64,
     /// The estimate d̂ (N entries, the stance leg's coordinates).
     pub dhat: Vec<f64>,
+    /// The outputs y (N − 1 entries), rad.
+    pub y: Vec<f64>,
 }
 
 impl AnyController {
@@ -294,6 +296,7 @@ impl AnyController {
                 theta: s.theta,
                 s: s.s,
                 dhat: s.dhat.as_slice().to_vec(),
+                y: s.y.as_slice()[..s.y.len() - 1].to_vec(),
             }
         })
     }

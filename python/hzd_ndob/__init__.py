@@ -30,7 +30,7 @@ from . import _core
 from ._core import Error
 
 __all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep", "reproduce", "Controller",
-           "pinned_from_floating"]
+           "pinned_from_floating", "floating_from_pinned"]
 
 # The arrays in `dynamics` and `impact` results.
 _ARRAYS = {"q", "qd", "M", "h", "G", "B", "com", "qd_post", "impulse", "q_plus", "qd_plus",
@@ -474,4 +474,18 @@ def pinned_from_floating(model, frame: str, base, base_rate, joints, joint_rates
         m._m, frame, tuple(_vector("base", base, 3)), tuple(_vector("base_rate", base_rate, 3)),
         list(_vector("joints", joints, n - 1)), list(_vector("joint_rates", joint_rates, n - 1)))
     return dict(q=np.array(q), qd=np.array(qd), feet=np.array(feet), feet_velocity=np.array(feet_v))
+
+
+def floating_from_pinned(model, frame: str, stance: str, q, qd, foot=(0.0, 0.0)) -> Dict[str, Any]:
+    """The floating-base state (base frame `frame`) of the model's coordinates (q, qd) for the
+    leg `stance` ("first" | "second") in stance, that foot at `foot` ([x, z]) and at rest: dict
+    with base ([x, z, pitch]), base_rate, joints and joint_rates (the N − 1 joints, fixed
+    labelling); `pinned_from_floating` inverts it."""
+    m = model if isinstance(model, Model) else Model(model)
+    n = m.nq
+    base, rate, joints, joint_rates = _core.floating_from_pinned(
+        m._m, frame, stance, list(_vector("q", q, n)), list(_vector("qd", qd, n)),
+        tuple(_vector("foot", foot, 2)))
+    return dict(base=np.array(base), base_rate=np.array(rate), joints=np.array(joints),
+                joint_rates=np.array(joint_rates))
 

@@ -597,6 +597,47 @@ fn pinned_from_floating(
     })
 }
 
+/// The floating-base state (base `frame`) of the model's coordinates `(q, qd)` for the stance
+/// leg `stance` ("first" or "second") with that foot at `foot` ([x, z]) and at rest:
+/// (base, base_rate, joints, joint_rates).
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn floating_from_pinned(
+    model: &Model,
+    frame: &str,
+    stance: &str,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    foot: [f64; 2],
+) -> PyResult<([f64; 3], [f64; 3], Vec<f64>, Vec<f64>)> {
+    let n = model.inner.nq();
+    check_len("q", &q, n)?;
+    check_len("qd", &qd, n)?;
+    let leg = match stance {
+        "first" => hzd_ndob::runtime::Leg::First,
+        "second" => hzd_ndob::runtime::Leg::Second,
+        other => {
+            return Err(err(format!(
+                "stance = \"{other}\": expected \"first\" or \"second\""
+            )))
+        }
+    };
+    with_model!(&model.inner, m => {
+        let f = hzd_ndob::runtime::base_frame(m, frame).map_err(err)?;
+        let s = hzd_ndob::runtime::floating_from_pinned(
+            m,
+            &mut Data::new(m),
+            f,
+            leg,
+            &VecN::from_column_slice(&q),
+            &VecN::from_column_slice(&qd),
+            nalgebra::Vector2::new(foot[0], foot[1]),
+        )
+        .map_err(err)?;
+        Ok((s.base, s.base_rate, s.joints, s.joint_rates))
+    })
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("Error", m.py().get_type::<Error>())?;
@@ -604,6 +645,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<RunOutput>()?;
     m.add_class::<Controller>()?;
     m.add_function(wrap_pyfunction!(pinned_from_floating, m)?)?;
+    m.add_function(wrap_pyfunction!(floating_from_pinned, m)?)?;
     m.add_function(wrap_pyfunction!(check_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(reproduce, m)?)?;
     m.add_function(wrap_pyfunction!(column_units, m)?)?;

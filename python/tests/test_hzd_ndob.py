@@ -284,3 +284,11 @@ def test_the_controller_component_walks_a_pinned_rabbit_and_refuses_bad_input():
     np.testing.assert_allclose(p2["q"], p["q"])
     with pytest.raises(hz.Error, match="no frame 'pelvis'"):
         hz.pinned_from_floating(m, "pelvis", [0.0] * 3, [0.0] * 3, q[1:], qd[1:])
+    # And back: the second leg in stance at x = 2 m, round trip to the fixed labelling.
+    f = hz.floating_from_pinned(m, "torso", "second", q, qd, foot=(2.0, 0.0))
+    back = hz.pinned_from_floating(m, "torso", f["base"], f["base_rate"], f["joints"],
+                                   f["joint_rates"])
+    np.testing.assert_allclose(back["feet"][1], [2.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(back["feet_velocity"][1], [0.0, 0.0], atol=1e-12)
+    with pytest.raises(hz.Error, match="expected \"first\" or \"second\""):
+        hz.floating_from_pinned(m, "torso", "left", q, qd)

@@ -36,6 +36,17 @@ struct Model {
     inner: AnyModel,
 }
 
+/// A leg by its name ("first" or "second").
+fn leg(stance: &str) -> PyResult<hzd_ndob::runtime::Leg> {
+    match stance {
+        "first" => Ok(hzd_ndob::runtime::Leg::First),
+        "second" => Ok(hzd_ndob::runtime::Leg::Second),
+        other => Err(err(format!(
+            "stance = \"{other}\": expected \"first\" or \"second\""
+        ))),
+    }
+}
+
 fn check_len(what: &str, v: &[f64], n: usize) -> PyResult<()> {
     if v.len() != n {
         return Err(err(format!(
@@ -552,15 +563,7 @@ impl Controller {
 
     /// Start afresh with `stance` ("first" or "second") in stance.
     fn reset(&mut self, stance: &str) -> PyResult<()> {
-        let leg = match stance {
-            "first" => hzd_ndob::runtime::Leg::First,
-            "second" => hzd_ndob::runtime::Leg::Second,
-            other => {
-                return Err(err(format!(
-                    "stance = \"{other}\": expected \"first\" or \"second\""
-                )))
-            }
-        };
+        let leg = leg(stance)?;
         self.inner.reset(leg);
         Ok(())
     }
@@ -613,15 +616,7 @@ fn floating_from_pinned(
     let n = model.inner.nq();
     check_len("q", &q, n)?;
     check_len("qd", &qd, n)?;
-    let leg = match stance {
-        "first" => hzd_ndob::runtime::Leg::First,
-        "second" => hzd_ndob::runtime::Leg::Second,
-        other => {
-            return Err(err(format!(
-                "stance = \"{other}\": expected \"first\" or \"second\""
-            )))
-        }
-    };
+    let leg = leg(stance)?;
     with_model!(&model.inner, m => {
         let f = hzd_ndob::runtime::base_frame(m, frame).map_err(err)?;
         let s = hzd_ndob::runtime::floating_from_pinned(

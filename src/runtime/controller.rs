@@ -311,7 +311,13 @@ impl<const N: usize> HzdController<N> {
         }
         // Does the stance leg change here?
         let (q_old, _) = self.swap.to_stance(self.stance, &m.q, &m.qd);
-        let foot = swing_foot(&self.model, &mut self.data, &q_old);
+        // (The swing foot's kinematics only when a switch is signalled or may be detected.)
+        let needs_foot = m.touchdown || !matches!(self.settings.switch, SwitchRule::Signal);
+        let foot = if needs_foot {
+            swing_foot(&self.model, &mut self.data, &q_old)
+        } else {
+            nalgebra::Vector2::zeros()
+        };
         let detected = match self.settings.switch {
             SwitchRule::Signal => false,
             SwitchRule::FootHeight { height, min_phase } => {

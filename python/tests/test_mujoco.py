@@ -17,6 +17,13 @@ mr = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(mr)
 
 
+@pytest.fixture(autouse=True)
+def _mujoco_log_in_a_temporary_folder(tmp_path, monkeypatch):
+    # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the working directory: keep it out of
+    # the checkout (every path in these tests is absolute).
+    monkeypatch.chdir(tmp_path)
+
+
 def test_the_mjcf_is_the_model():
     # MuJoCo's mass matrix for q (the block after the base's x, z) and its bias forces equal
     # the model's M and h = C q̇ + G at random states; the feet are where the model puts them.

@@ -28,7 +28,8 @@ struct Outcome {
 /// RABBIT pinned at its stance foot, integrated by RK4 (0.2 ms) with the torque held over each
 /// 1 ms control period, the touch-down located by bisection and the rigid impact map applied;
 /// the paper's push (`push` N at the hip); the component learns of an impact at the next sample
-/// (`signal`) or detects it itself.
+/// (`signal`) or detects it itself. With [`Labelling::Stance`] the loop measures in the
+/// stance leg's coordinates and maps the torques back itself.
 fn external_loop(
     ctrl: &mut HzdController<5>,
     gait: &Gait<5>,
@@ -73,13 +74,21 @@ fn external_loop(
     let n_samples = (duration * rate).round() as usize;
     for k in 0..n_samples {
         let t = k as f64 * h;
-        let (qa, qda) = swap.from_stance(stance, &q, &qd);
+        let fixed = ctrl.settings().labelling == Labelling::Fixed;
+        let (qa, qda) = match fixed {
+            true => swap.from_stance(stance, &q, &qd),
+            false => (q, qd),
+        };
         let mut meas = Measurement::new(t, qa, qda);
         meas.touchdown = signal && impacted;
         impacted = false;
         let Ok(u) = ctrl.step(&meas) else {
             stopped = Some(t);
             break;
+        };
+        let u = match fixed {
+            true => u,
+            false => swap.torque_from_stance(stance, &u),
         };
         peak_u = f64::max(peak_u, u.norm());
         let st = *ctrl.status();
@@ -498,4 +507,148 @@ fn the_any_sized_component_is_the_typed_one_and_names_bad_options() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("rabbit") && e.contains("three-link"), "{e}");
+}
+
+/// The component measuring in the stance leg's coordinates (the caller relabels, as the
+/// simulator's controller clock does) is the fixed-labelling component: the same walk of the
+/// paper's push, step for step, to rounding.
+#[test]
+fn the_stance_labelling_is_the_fixed_labelling_relabelled() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let s = ControllerSettings::ndob(0.1, 0.1, nu2_over_gait(&m, &g)).unwrap();
+    let mut fixed = HzdController::new(&m, &g, s.clone()).unwrap();
+    let a = external_loop(&mut fixed, &g, -10.0, 15.0, true);
+    let stance = ControllerSettings {
+        labelling: Labelling::Stance,
+        ..s
+    };
+    let mut relabelled = HzdController::new(&m, &g, stance).unwrap();
+    let b = external_loop(&mut relabelled, &g, -10.0, 15.0, true);
+    assert!(a.stopped.is_none() && b.stopped.is_none(), "{a:?} {b:?}");
+    assert_eq!(a.steps, b.steps);
+    assert_eq!(a.statuses.len(), b.statuses.len());
+    assert!(
+        (a.rms_y / b.rms_y - 1.0).abs() < 1e-9,
+        "{} {}",
+        a.rms_y,
+        b.rms_y
+    );
+    for (x, y) in a.statuses.iter().zip(&b.statuses) {
+        assert_eq!((x.stance, x.switched), (y.stance, y.switched));
+        assert!(
+            (x.dhat - y.dhat).amax() < 1e-6 * (1.0 + x.dhat.amax()),
+            "{x:?} {y:?}"
+        );
+    }
+}
+
+/// The measurement's optional parts: the torque applied over the period (`None` is the last
+/// one returned: giving that changes nothing, giving another moves the estimate by the
+/// observer's response to it), the true disturbance for the ideal compensation
+/// (`u = u_n − Π_d d`, eq. 25), and the settings that cannot go together.
+#[test]
+fn applied_torques_and_the_ideal_compensation_go_through_the_measurement() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let s = ControllerSettings::ndob(0.1, 0.1, nu2_over_gait(&m, &g)).unwrap();
+    let mut a = HzdController::new(&m, &g, s.clone()).unwrap();
+    let u0 = a.step(&Measurement::new(0.0, q0, qd0)).unwrap();
+    let (mut b, mut c) = (a.clone(), a.clone());
+    let next = Measurement::new(0.001, q0 + qd0 * 0.001, qd0 * 1.01);
+    let ua = a.step(&next).unwrap();
+    let ub = b
+        .step(&Measurement {
+            applied: Some(u0),
+            ..next
+        })
+        .unwrap();
+    assert_eq!(ua, ub);
+    let mut more = u0;
+    more[0] += 5.0;
+    c.step(&Measurement {
+        applied: Some(more),
+        ..next
+    })
+    .unwrap();
+    let shift = (c.status().dhat - a.status().dhat).norm();
+    assert!(shift > 0.1, "5 N·m more applied moved d̂ by {shift}");
+
+    // The ideal compensation: u = u_n − Π_d d with the d given.
+    let ideal = ControllerSettings {
+        ideal: true,
+        ..ControllerSettings::nominal(0.1).unwrap()
+    };
+    let mut k = HzdController::new(&m, &g, ideal.clone()).unwrap();
+    assert!(matches!(
+        k.step(&Measurement::new(0.0, q0, qd0)),
+        Err(RuntimeError::NoDisturbance)
+    ));
+    let d = VecN::<5>::new(3.0, -1.0, 0.5, 2.0, -0.7);
+    let u = k
+        .step(&Measurement {
+            disturbance: Some(d),
+            ..Measurement::new(0.0, q0, qd0)
+        })
+        .unwrap();
+    let ctrl = hzd_ndob::control::Controller::from_time_constant(0.1).unwrap();
+    let terms = hzd_ndob::control::nominal(&ctrl, &m, &mut Data::new(&m), &g, &q0, &qd0).unwrap();
+    let want = terms.u - terms.projection() * d;
+    assert!((u - want).amax() < 1e-12, "{u} vs {want}");
+    assert_eq!(k.status().dhat, d);
+
+    let both = ControllerSettings {
+        ideal: true,
+        ..s.clone()
+    };
+    let e = HzdController::new(&m, &g, both).unwrap_err();
+    assert!(e.to_string().contains("ideal"), "{e}");
+    let detect = ControllerSettings {
+        labelling: Labelling::Stance,
+        switch: SwitchRule::FootHeight {
+            height: 0.0,
+            min_phase: 0.5,
+        },
+        ..s
+    };
+    let e = HzdController::new(&m, &g, detect).unwrap_err();
+    assert!(e.to_string().contains("labelling = stance"), "{e}");
+}
+
+/// An estimate beyond the divergence bound (100 × weight × standing hip height, the bound the
+/// simulator's controller clock stops at) is refused, and the component is as before.
+#[test]
+fn an_estimate_beyond_the_divergence_bound_is_refused() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let s = ControllerSettings::ndob(0.1, 0.1, nu2_over_gait(&m, &g)).unwrap();
+    let mut a = HzdController::new(&m, &g, s).unwrap();
+    a.step(&Measurement::new(0.0, q0, qd0)).unwrap();
+    let before = a.clone();
+    // A velocity jump of 2000 rad/s in 1 ms: `M Δq̇ / h` is millions of N·m.
+    let mut qd = qd0;
+    qd[2] += 2000.0;
+    let e = a.step(&Measurement::new(0.001, q0, qd)).unwrap_err();
+    let bound = hzd_ndob::observer::divergence_bound(&m);
+    match e {
+        RuntimeError::ObserverDiverged { norm, bound: b } => {
+            assert_eq!(b, bound);
+            assert!(norm > bound && norm.is_finite(), "{norm} {bound}");
+        }
+        e => panic!("{e}"),
+    }
+    // The bound is the weight × standing hip height × 100 (RABBIT: 32 kg, hip 0.8 m).
+    assert!(
+        (bound - 100.0 * 32.0 * 9.81 * 0.8).abs() < 0.02 * bound,
+        "{bound}"
+    );
+    let good = Measurement::new(0.001, q0 + qd0 * 0.001, qd0);
+    assert_eq!(
+        a.clone().step(&good).unwrap(),
+        before.clone().step(&good).unwrap()
+    );
 }

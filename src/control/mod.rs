@@ -120,6 +120,19 @@ impl<const N: usize> ControlTerms<N> {
         p
     }
 
+    /// The control law (25), `u = u_n − Π_d(q) w` with the estimate `w` (`None`: the nominal
+    /// controller), clamped to the model's limits when `ctrl` saturates. The one place the
+    /// compensation is applied: the continuous loop, the controller clock and the component.
+    #[inline]
+    pub fn compensated(&self, ctrl: &Controller, model: &Model<N>, w: Option<&VecN<N>>) -> VecN<N> {
+        let mut u = self.u;
+        if let Some(w) = w {
+            u -= self.project(w);
+        }
+        ctrl.clamp(model, &mut u);
+        u
+    }
+
     /// `Π_d w` without forming Π_d (one solve).
     pub fn project(&self, w: &VecN<N>) -> VecN<N> {
         let mut v = self.jw * w;

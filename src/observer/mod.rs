@@ -17,7 +17,7 @@ pub use flow::Observer;
 pub use jump::{ImpactContext, JumpMap};
 
 use crate::gait::Gait;
-use crate::model::{crba, Data, MatN, Model, VecN};
+use crate::model::{crba, hip_position, Data, MatN, Model, VecN};
 use serde::Serialize;
 use thiserror::Error;
 
@@ -95,6 +95,14 @@ impl Ndob {
     ) -> VecN<N> {
         m_inv * (h - bu - dhat) / self.x()
     }
+}
+
+/// The estimate's norm beyond which an observer has diverged, N·m: 100 × the largest
+/// gravitational torque the robot can exert about its stance foot (total weight × standing hip
+/// height). The component and the simulator's controller clock both stop there.
+pub fn divergence_bound<const N: usize>(model: &Model<N>) -> f64 {
+    let reach = hip_position(model, &mut Data::new(model), &VecN::zeros())[1];
+    100.0 * model.total_mass * 9.81 * reach.abs().max(0.1)
 }
 
 /// ν2: the largest eigenvalue of M over the gait's constraint surface (401 points from θ⁺ to θ⁻),

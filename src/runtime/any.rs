@@ -2,7 +2,7 @@
 //! a model and a gait by name or path and options as TOML text, stepped with slices.
 
 use super::{
-    ControllerSettings, HoldRule, HzdController, ImpactHandling, Leg, Measurement,
+    ControllerSettings, HoldRule, HzdController, ImpactHandling, Labelling, Leg, Measurement,
     ObserverSettings, RuntimeError, SwitchRule,
 };
 use crate::control::Controller;
@@ -28,6 +28,7 @@ use serde::Deserialize;
 /// switch_height = 0.0         # m, with "foot_height"
 /// switch_min_phase = 0.5      # with "foot_height"
 /// initial_stance = "first"    # "first" or "second"
+/// labelling = "fixed"         # "fixed" (the component relabels) or "stance" (the caller does)
 /// ```
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -60,6 +61,8 @@ pub struct ControllerOptions {
     pub switch_min_phase: f64,
     /// The leg in stance at the first call.
     pub initial_stance: Leg,
+    /// The caller's coordinates ([`Labelling`]).
+    pub labelling: Labelling,
 }
 
 impl Default for ControllerOptions {
@@ -80,6 +83,7 @@ impl Default for ControllerOptions {
             switch_height: 0.0,
             switch_min_phase: 0.5,
             initial_stance: Leg::First,
+            labelling: Labelling::Fixed,
         }
     }
 }
@@ -155,6 +159,8 @@ impl ControllerOptions {
             observer,
             switch,
             initial_stance: self.initial_stance,
+            labelling: self.labelling,
+            ideal: false,
         })
     }
 }
@@ -278,6 +284,8 @@ impl AnyController {
                 touchdown,
                 foot_speed,
                 normal_force,
+                applied: None,
+                disturbance: None,
             };
             let out = c.step(&meas)?;
             u.copy_from_slice(&out.as_slice()[..n - 1]);

@@ -3,10 +3,12 @@
 
 use super::{Leg, LegSwap, RuntimeError};
 use crate::control::{unsaturated_into, ControlTerms, Controller};
+use crate::disturbance::Disturbance;
 use crate::gait::Gait;
 use crate::model::{swing_foot, Data, Model, VecN};
 use crate::observer::discrete::SampleTerms;
-use crate::observer::{DiscreteObserver, Discretization, ImpactContext, Ndob};
+use crate::observer::{divergence_bound, DiscreteObserver, Discretization, ImpactContext, Ndob};
+use serde::{Deserialize, Serialize};
 
 /// When the stance leg changes.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,6 +76,21 @@ pub struct ObserverSettings {
     pub impact: ImpactHandling,
 }
 
+/// The coordinates the caller measures `q`, `q̇` (and gives torques and forces) in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Labelling {
+    /// The fixed labelling: the model's coordinates with the first leg in stance, whichever
+    /// leg is in stance now (a floating-base simulator's or a robot's joints). The component
+    /// relabels inside.
+    #[default]
+    Fixed,
+    /// The model's coordinates for the leg in stance: the caller relabels at every switch
+    /// (`q⁺ = R q⁻ + c`), as a simulator of the pinned model does (hzd-ndob's own controller
+    /// clock). Switches then come only from the caller's signal ([`SwitchRule::Signal`]).
+    Stance,
+}
+
 /// Everything the component is built from besides the model and the gait.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerSettings {
@@ -85,6 +102,12 @@ pub struct ControllerSettings {
     pub switch: SwitchRule,
     /// The leg in stance at the first call.
     pub initial_stance: Leg,
+    /// The caller's coordinates.
+    pub labelling: Labelling,
+    /// Compensate the true disturbance the caller gives with each measurement
+    /// ([`Measurement::disturbance`]) in place of an estimate: the ideal compensation, for a
+    /// simulator that knows `d` (with `observer: None`).
+    pub ideal: bool,
 }
 
 impl ControllerSettings {
@@ -96,6 +119,8 @@ impl ControllerSettings {
             observer: None,
             switch: SwitchRule::Signal,
             initial_stance: Leg::First,
+            labelling: Labelling::Fixed,
+            ideal: false,
         })
     }
 
@@ -114,9 +139,10 @@ impl ControllerSettings {
     }
 }
 
-/// What the caller measures at one control sample. `q`, `q̇` are in the fixed labelling (the
-/// model's coordinates with the first leg in stance, whichever leg is in stance now; from a
-/// floating base: [`super::pinned_from_floating`]).
+/// What the caller measures at one control sample. `q`, `q̇` (and the torques and forces) are
+/// in the caller's labelling: by default the fixed labelling (the model's coordinates with the
+/// first leg in stance, whichever leg is in stance now; from a floating base:
+/// [`super::pinned_from_floating`]), see [`Labelling`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement<const N: usize> {
     /// Time, s (increasing from call to call).
@@ -131,6 +157,11 @@ pub struct Measurement<const N: usize> {
     pub foot_speed: Option<[f64; 2]>,
     /// The first and the second leg's normal contact force, N, if known (for [`HoldRule`]).
     pub normal_force: Option<[f64; 2]>,
+    /// The motor torques applied over the period that ends at this sample, if they are not
+    /// the ones the last call returned (a known actuation delay): the observer's `B u`.
+    pub applied: Option<VecN<N>>,
+    /// The true generalised disturbance `d` at this sample (for [`ControllerSettings::ideal`]).
+    pub disturbance: Option<VecN<N>>,
 }
 
 impl<const N: usize> Measurement<N> {
@@ -143,6 +174,8 @@ impl<const N: usize> Measurement<N> {
             touchdown: false,
             foot_speed: None,
             normal_force: None,
+            applied: None,
+            disturbance: None,
         }
     }
 }
@@ -178,6 +211,10 @@ pub struct HzdController<const N: usize> {
     data: Data<N>,
     terms: ControlTerms<N>,
     observer: Option<DiscreteObserver<N>>,
+    /// The observer as it starts (for [`HzdController::reset`]).
+    observer_start: Option<DiscreteObserver<N>>,
+    /// ‖d̂‖ beyond which the estimate has diverged ([`divergence_bound`]).
+    bound: f64,
     stance: Leg,
     /// The last sample: time, measured (q, q̇) in the model's coordinates for its stance leg.
     last: Option<(f64, VecN<N>, VecN<N>)>,
@@ -209,6 +246,16 @@ impl<const N: usize> HzdController<N> {
                 )));
             }
         }
+        if settings.labelling == Labelling::Stance && settings.switch != SwitchRule::Signal {
+            return Err(RuntimeError::Setting(
+                "labelling = stance needs switch = signal: the caller relabels at each switch, so it decides when they happen".into(),
+            ));
+        }
+        if settings.ideal && settings.observer.is_some() {
+            return Err(RuntimeError::Setting(
+                "the ideal compensation uses the true disturbance, not an observer: give one of them".into(),
+            ));
+        }
         if let Some(ObserverSettings {
             impact: ImpactHandling::Hold(h),
             ..
@@ -239,6 +286,8 @@ impl<const N: usize> HzdController<N> {
             data: Data::new(model),
             terms: ControlTerms::zeroed(),
             observer,
+            observer_start: observer,
+            bound: divergence_bound(model),
             last: None,
             commanded: zero,
             hold_since: None,
@@ -252,6 +301,27 @@ impl<const N: usize> HzdController<N> {
                 dhat: zero,
             },
         })
+    }
+
+    /// The component with the force-re-estimating jump map
+    /// ([`JumpMap::ForceReestimate`](crate::observer::JumpMap::ForceReestimate)) believing the
+    /// force acts where the first force of `disturbances` does (without it that map keeps `d̂`).
+    pub fn with_disturbances(mut self, disturbances: &[Disturbance<N>]) -> Self {
+        if let Some(s) = self.settings.observer {
+            let o = DiscreteObserver::new(s.ndob, s.discretization, &self.model, disturbances);
+            (self.observer, self.observer_start) = (Some(o), Some(o));
+        }
+        self
+    }
+
+    /// The settings it was built with.
+    pub fn settings(&self) -> &ControllerSettings {
+        &self.settings
+    }
+
+    /// The model's leg swap, as the component relabels with it.
+    pub fn leg_swap(&self) -> &LegSwap<N> {
+        &self.swap
     }
 
     /// The model the component computes with.
@@ -275,23 +345,85 @@ impl<const N: usize> HzdController<N> {
         self.last = None;
         self.hold_since = None;
         self.commanded = VecN::<N>::zeros();
-        if let (Some(o), Some(s)) = (self.observer.as_mut(), self.settings.observer) {
-            *o = DiscreteObserver::new(s.ndob, s.discretization, &self.model, &[]);
-        }
+        self.observer = self.observer_start;
     }
 
-    /// One control sample: the motor torques (first N−1 entries, the fixed labelling's motor
-    /// order: joint `i + 1`'s motor is entry `i`) to apply until the next call. A state that is
-    /// not finite, time that does not increase, or a touch-down of a swing foot behind the
-    /// stance foot is refused (the component's state is then unchanged).
+    /// One control sample: the motor torques (first N−1 entries, the caller's labelling's
+    /// motor order: joint `i + 1`'s motor is entry `i`) to apply until the next call. A state
+    /// that is not finite, time that does not increase, or a touch-down of a swing foot behind
+    /// the stance foot is refused (the component's state is then unchanged).
     pub fn step(&mut self, m: &Measurement<N>) -> Result<VecN<N>, RuntimeError> {
-        for (what, v) in [("q", &m.q), ("qd", &m.qd)] {
-            if let Some(index) = v.iter().position(|x| !x.is_finite()) {
-                return Err(RuntimeError::NotFinite {
-                    what,
-                    index,
-                    value: v[index],
+        self.check(m)?;
+        let fixed = self.settings.labelling == Labelling::Fixed;
+        let switched = if fixed {
+            self.switch_detected(m)?
+        } else {
+            m.touchdown
+        };
+        let stance = if switched {
+            self.stance.other()
+        } else {
+            self.stance
+        };
+        let (q, qd) = match fixed {
+            true => self.swap.to_stance(stance, &m.q, &m.qd),
+            false => (m.q, m.qd),
+        };
+        unsaturated_into(
+            &self.settings.controller,
+            &self.model,
+            &mut self.data,
+            &self.gait,
+            &q,
+            &qd,
+            &mut self.terms,
+        )?;
+        let mut hold_since = self.hold_since;
+        let (dhat, next) = self.estimate(m, switched, stance, &q, &qd, &mut hold_since)?;
+        if let Some(d) = &dhat {
+            let norm = d.norm();
+            if !(norm.is_finite() && norm <= self.bound) {
+                return Err(RuntimeError::ObserverDiverged {
+                    norm,
+                    bound: self.bound,
                 });
+            }
+        }
+        if let (Some(o), Some(next)) = (self.observer.as_mut(), next) {
+            *o = next;
+        }
+        // The control law (25).
+        let u = (self.terms).compensated(&self.settings.controller, &self.model, dhat.as_ref());
+        self.stance = stance;
+        self.hold_since = hold_since;
+        self.commanded = u;
+        self.last = Some((m.t, q, qd));
+        self.status = Status {
+            stance,
+            switched,
+            holding: hold_since.is_some(),
+            theta: self.terms.outputs.theta,
+            s: self.terms.outputs.s,
+            y: self.terms.outputs.y,
+            dhat: dhat.unwrap_or_else(VecN::<N>::zeros),
+        };
+        Ok(match fixed {
+            true => self.swap.torque_from_stance(stance, &u),
+            false => u,
+        })
+    }
+
+    /// The measurement's numbers are finite and its time follows the last call's.
+    fn check(&self, m: &Measurement<N>) -> Result<(), RuntimeError> {
+        let given = [("q", Some(&m.q)), ("qd", Some(&m.qd))];
+        let optional = [
+            ("applied", m.applied.as_ref()),
+            ("disturbance", m.disturbance.as_ref()),
+        ];
+        for (what, v) in given.into_iter().chain(optional) {
+            if let Some(index) = v.and_then(|v| v.iter().position(|x| !x.is_finite())) {
+                let value = v.map_or(f64::NAN, |v| v[index]);
+                return Err(RuntimeError::NotFinite { what, index, value });
             }
         }
         if !m.t.is_finite() {
@@ -309,7 +441,12 @@ impl<const N: usize> HzdController<N> {
                 });
             }
         }
-        // Does the stance leg change here?
+        Ok(())
+    }
+
+    /// Does the stance leg change at this sample (fixed labelling: by the caller's signal or
+    /// the swing foot's height)? A switch with the swing foot behind the stance foot is refused.
+    fn switch_detected(&mut self, m: &Measurement<N>) -> Result<bool, RuntimeError> {
         let (q_old, _) = self.swap.to_stance(self.stance, &m.q, &m.qd);
         // (The swing foot's kinematics only when a switch is signalled or may be detected.)
         let needs_foot = m.touchdown || !matches!(self.settings.switch, SwitchRule::Signal);
@@ -332,85 +469,79 @@ impl<const N: usize> HzdController<N> {
                 stance: self.stance,
             });
         }
-        let stance = if switched {
-            self.stance.other()
-        } else {
-            self.stance
+        Ok(switched)
+    }
+
+    /// The estimate the control law compensates at this sample (`None`: the nominal
+    /// controller), with `self.terms` at the measured `(q, q̇)` in the coordinates of `stance`:
+    /// the observer's update, its jump map at a switch, or its hold; or the true disturbance.
+    /// With the observer, its state after this sample (for the caller to keep once the
+    /// estimate has passed its checks).
+    #[allow(clippy::type_complexity)]
+    fn estimate(
+        &mut self,
+        m: &Measurement<N>,
+        switched: bool,
+        stance: Leg,
+        q: &VecN<N>,
+        qd: &VecN<N>,
+        hold_since: &mut Option<f64>,
+    ) -> Result<(Option<VecN<N>>, Option<DiscreteObserver<N>>), RuntimeError> {
+        let fixed = self.settings.labelling == Labelling::Fixed;
+        if self.settings.ideal {
+            let d = m.disturbance.ok_or(RuntimeError::NoDisturbance)?;
+            let d = match fixed {
+                true => self.swap.force_to_stance(stance, &d),
+                false => d,
+            };
+            return Ok((Some(d), None));
+        }
+        let (Some(o), Some(settings)) = (self.observer.as_ref(), self.settings.observer) else {
+            return Ok((None, None));
         };
-        let (q, qd) = self.swap.to_stance(stance, &m.q, &m.qd);
-        unsaturated_into(
-            &self.settings.controller,
-            &self.model,
-            &mut self.data,
-            &self.gait,
-            &q,
-            &qd,
-            &mut self.terms,
-        )?;
         let now = SampleTerms {
-            qd,
+            qd: *qd,
             m: self.terms.m,
             h: self.terms.h,
             m_inv: self.terms.m_inv,
         };
-        let mut hold_since = self.hold_since;
-        let mut dhat = VecN::<N>::zeros();
-        if let (Some(o), Some(settings)) = (self.observer.as_mut(), self.settings.observer) {
-            let mut next = *o;
-            dhat = match (switched, self.last) {
-                (true, Some((_, q_minus, qd_minus))) => {
-                    let mut ctx = ImpactContext {
-                        model: &self.model,
-                        data: &mut self.data,
-                        q_minus,
-                        qd_minus,
-                        q_plus: q,
-                        qd_plus: qd,
-                        dhat_minus: o.estimate(),
-                    };
-                    let d = next.on_impact(&mut ctx, &now)?;
-                    if let ImpactHandling::Hold(_) = settings.impact {
-                        hold_since = Some(m.t);
-                    }
-                    d
+        let mut next = *o;
+        let dhat = match (switched, self.last) {
+            (true, Some((_, q_minus, qd_minus))) => {
+                let mut ctx = ImpactContext {
+                    model: &self.model,
+                    data: &mut self.data,
+                    q_minus,
+                    qd_minus,
+                    q_plus: *q,
+                    qd_plus: *qd,
+                    dhat_minus: o.estimate(),
+                };
+                let d = next.on_impact(&mut ctx, &now)?;
+                if let ImpactHandling::Hold(_) = settings.impact {
+                    *hold_since = Some(m.t);
                 }
-                _ => match (settings.impact, hold_since) {
-                    (ImpactHandling::Hold(rule), Some(t0)) if !settled(&rule, m, stance, t0) => {
-                        next.hold(&now);
-                        next.estimate()
-                    }
-                    _ => {
-                        hold_since = None;
-                        let h = self.last.map_or(0.0, |(t0, _, _)| m.t - t0);
-                        next.update(h, &now, &ControlTerms::<N>::actuate(&self.commanded))?
-                    }
-                },
-            };
-            let norm = dhat.norm();
-            if !norm.is_finite() {
-                return Err(RuntimeError::ObserverDiverged { norm });
+                d
             }
-            *o = next;
-        }
-        let mut u = self.terms.u;
-        if self.observer.is_some() {
-            u -= self.terms.project(&dhat);
-        }
-        self.settings.controller.clamp(&self.model, &mut u);
-        self.stance = stance;
-        self.hold_since = hold_since;
-        self.commanded = u;
-        self.last = Some((m.t, q, qd));
-        self.status = Status {
-            stance,
-            switched,
-            holding: hold_since.is_some(),
-            theta: self.terms.outputs.theta,
-            s: self.terms.outputs.s,
-            y: self.terms.outputs.y,
-            dhat,
+            _ => match (settings.impact, *hold_since) {
+                (ImpactHandling::Hold(rule), Some(t0)) if !settled(&rule, m, stance, t0) => {
+                    next.hold(&now);
+                    next.estimate()
+                }
+                _ => {
+                    *hold_since = None;
+                    let h = self.last.map_or(0.0, |(t0, _, _)| m.t - t0);
+                    // What was applied over the period (in the coordinates of the stance then).
+                    let applied = match (m.applied, fixed) {
+                        (Some(a), true) => self.swap.torque_to_stance(self.stance, &a),
+                        (Some(a), false) => a,
+                        (None, _) => self.commanded,
+                    };
+                    next.update(h, &now, &ControlTerms::<N>::actuate(&applied))?
+                }
+            },
         };
-        Ok(self.swap.torque_from_stance(stance, &u))
+        Ok((Some(dhat), Some(next)))
     }
 }
 

@@ -87,6 +87,20 @@ impl<const N: usize> LegSwap<N> {
         }
     }
 
+    /// Motor torques of the fixed labelling (the first N−1 entries) in the model's coordinates
+    /// for `stance`: the torques the motors keep through a leg swap, `B⁺u⁺ = R⁻ᵀ B u`.
+    #[inline]
+    pub fn torque_to_stance(&self, stance: Leg, u: &VecN<N>) -> VecN<N> {
+        match stance {
+            Leg::First => *u,
+            Leg::Second => {
+                let bu = crate::control::ControlTerms::<N>::actuate(u);
+                let tau = self.force_to_stance(stance, &bu);
+                VecN::<N>::from_fn(|i, _| if i + 1 < N { tau[i + 1] } else { 0.0 })
+            }
+        }
+    }
+
     /// Generalised forces of the fixed labelling in the model's coordinates for `stance`
     /// (`τ_B = R⁻ᵀ τ_A`): what a plant pinned at that stance foot receives.
     #[inline]

@@ -38,8 +38,8 @@ mod mjcf;
 
 pub use any::{AnyController, AnyStatus, ControllerOptions};
 pub use controller::{
-    ControllerSettings, HoldRule, HzdController, ImpactHandling, Measurement, ObserverSettings,
-    Status, SwitchRule,
+    ControllerSettings, HoldRule, HzdController, ImpactHandling, Labelling, Measurement,
+    ObserverSettings, Status, SwitchRule,
 };
 pub use floating::{base_frame, floating_from_pinned, pinned_from_floating, Floating, Pinned};
 pub use legs::{Leg, LegSwap};
@@ -112,10 +112,16 @@ pub enum RuntimeError {
     /// A dynamics computation failed.
     #[error(transparent)]
     Dynamics(#[from] crate::model::DynamicsError),
-    /// The estimate is no longer finite.
-    #[error("the observer's estimate diverged (‖d̂‖ = {norm})")]
+    /// The estimate is no longer finite, or beyond the divergence bound
+    /// ([`divergence_bound`](crate::observer::divergence_bound)).
+    #[error("the observer's estimate diverged (‖d̂‖ = {norm:.3e} N·m, beyond {bound:.3e} N·m: 100 × the robot's weight × its standing hip height)")]
     ObserverDiverged {
         /// ‖d̂‖.
         norm: f64,
+        /// The bound, N·m.
+        bound: f64,
     },
+    /// The ideal compensation was asked for and the measurement has no disturbance.
+    #[error("the ideal compensation needs the true disturbance with every measurement (Measurement::disturbance)")]
+    NoDisturbance,
 }

@@ -31,6 +31,9 @@ pub enum LoopError {
     /// The disturbance is not a finite number (its numbers overflow).
     #[error("the disturbance is not finite at t = {0} s (its numbers overflow)")]
     Disturbance(f64),
+    /// The controller component of a controller clock cannot be built.
+    #[error("the controller component: {0}")]
+    Component(crate::runtime::RuntimeError),
 }
 
 /// Everything the closed loop computes at one state.
@@ -112,6 +115,8 @@ pub(crate) struct ClosedLoop<'a, const N: usize> {
     /// The controller and observer on a clock ([`LoopConfig::clock`]); the continuous
     /// observer is then absent, the torque held between samples.
     pub digital: Option<Digital<N>>,
+    /// Why the controller clock's component could not be built (the run then stops at once).
+    pub setup_error: Option<LoopError>,
 }
 
 impl<'a, const N: usize> ClosedLoop<'a, N> {
@@ -125,9 +130,14 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
         dist: Disturbances<'a, N>,
         observer_weight: f64,
     ) -> Self {
-        let digital = cfg
+        let (digital, setup_error) = match cfg
             .clock
-            .map(|c| Digital::new(c, cfg.compensation, model, &cfg.disturbances));
+            .map(|c| Digital::new(c, cfg.compensation, ctrl, model, gait, &cfg.disturbances))
+        {
+            None => (None, None),
+            Some(Ok(d)) => (Some(d), None),
+            Some(Err(e)) => (None, Some(LoopError::Component(e))),
+        };
         let observer = match cfg.compensation {
             Compensation::Ndob(o) if digital.is_none() => {
                 Some(Observer::new(o, observer_weight, model, &cfg.disturbances))
@@ -142,6 +152,7 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
             dist,
             observer,
             digital,
+            setup_error,
         }
     }
 
@@ -228,11 +239,7 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
             (Compensation::Ideal, _) => (VecN::<N>::zeros(), Some(d)),
             _ => (VecN::<N>::zeros(), None),
         };
-        let mut u = c.u;
-        if let Some(w) = comp {
-            u -= c.project(&w);
-        }
-        ctrl.clamp(model, &mut u);
+        let u = c.compensated(ctrl, model, comp.as_ref());
         let bu = ControlTerms::<N>::actuate(&u);
         let qdd = plant_m_inv * (bu + d - plant_h);
         let (zdot, dhat_dot) = match &self.observer {

@@ -10,7 +10,6 @@
 use super::closed_loop::{unpack, LoopError, LoopRhs};
 use super::config::SimSettings;
 use super::ode::DenseStep;
-use super::record::hip_position;
 use crate::model::*;
 use nalgebra::Vector2;
 use std::fmt;

@@ -9,7 +9,7 @@ use super::closed_loop::{ClosedLoop, LoopRhs};
 use super::config::{Integrator, LoopConfig, SimSettings};
 use super::falls::{Fall, FallRules};
 use super::ode::{DenseStep, Dopri5, Outcome};
-use super::record::{hip_position, Recorder, SimResult};
+use super::record::{Recorder, SimResult};
 use super::stepper::Stepper;
 use super::touchdown::{jump, SwitchingSurface, Walk};
 use crate::control::Controller;
@@ -86,7 +86,10 @@ fn run<S: Stepper, const N: usize>(
     let mut buf = vec![0.0; x.len()];
     let mut t = 0.0;
     // A digital controller takes its first sample at the start.
-    if sys.lp.digital.is_some() {
+    if let Some(error) = sys.lp.setup_error.take() {
+        let when = " at the start";
+        fall = Some((0.0, Fall::Controller { when, error }));
+    } else if sys.lp.digital.is_some() {
         let qd0 = VecN::<N>::from_column_slice(&x[N..2 * N]);
         if let Err(f) = sys.lp.sample(&mut sys.data, 0.0, &q0, &qd0, true) {
             fall = Some((0.0, f));

@@ -218,11 +218,7 @@ impl<const N: usize> Recorder<N> {
         let (final_q, final_qd, final_err) = unpack::<N>(x);
         // The estimate the observer holds at the end (measured, as the controller used it).
         let final_dhat = (sys.lp.observer.is_some()
-            || sys
-                .lp
-                .digital
-                .as_ref()
-                .is_some_and(|d| d.observer.is_some()))
+            || sys.lp.digital.as_ref().is_some_and(|d| d.has_observer()))
         .then(|| {
             sys.at(t, &final_q, &final_qd, &final_err)
                 .ok()
@@ -254,14 +250,4 @@ impl<const N: usize> Recorder<N> {
             rhs_evaluations,
         }
     }
-}
-
-/// The hip's position (world) at `q` on `model`.
-pub(crate) fn hip_position<const N: usize>(
-    model: &Model<N>,
-    data: &mut Data<N>,
-    q: &VecN<N>,
-) -> Vector2<f64> {
-    forward_kinematics(model, data, q);
-    frame_position(model, data, model.hip)
 }

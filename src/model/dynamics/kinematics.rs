@@ -66,6 +66,16 @@ pub fn frame_position<const N: usize>(
     data.origin[f.body] + rotate(&data.cs[f.body], &f.offset)
 }
 
+/// The hip's world position at `q` (fills `data` with the kinematics).
+pub fn hip_position<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    q: &VecN<N>,
+) -> Vector2<f64> {
+    forward_kinematics(model, data, q);
+    frame_position(model, data, model.hip)
+}
+
 /// World angle of a frame (after [`forward_kinematics`]).
 pub fn frame_angle<const N: usize>(model: &Model<N>, data: &Data<N>, frame: usize) -> f64 {
     let f = &model.frames[frame];

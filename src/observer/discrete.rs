@@ -25,7 +25,7 @@
 //! over the period: the test problem of [`Discretization::Euler`]'s bound.
 
 use super::jump::{force_attachment, jump, ImpactContext};
-use super::Ndob;
+use super::{Ndob, SampledObserver};
 use crate::disturbance::{Attachment, Disturbance};
 use crate::linalg::{exp_neg_times, symmetric_eigen};
 use crate::model::{cholesky_in_place, cholesky_solve, DynamicsError, MatN, Model, VecN};
@@ -87,7 +87,12 @@ pub struct DiscreteObserver<const N: usize> {
     dhat: VecN<N>,
     prev: Option<SampleTerms<N>>,
     at: Option<Attachment>,
+    /// The state before the last call, for [`SampledObserver::revert`].
+    before: Saved<N>,
 }
+
+/// What [`SampledObserver::revert`] restores.
+type Saved<const N: usize> = (VecN<N>, Option<SampleTerms<N>>, Option<Attachment>);
 
 impl<const N: usize> DiscreteObserver<N> {
     /// An observer starting at `d̂ = 0` for `model` (the controller's) under `disturbances`.
@@ -104,7 +109,12 @@ impl<const N: usize> DiscreteObserver<N> {
             dhat: VecN::<N>::zeros(),
             prev: None,
             at,
+            before: (VecN::<N>::zeros(), None, at),
         }
+    }
+
+    fn save(&mut self) {
+        self.before = (self.dhat, self.prev, self.at);
     }
 
     /// The current estimate d̂.
@@ -126,6 +136,7 @@ impl<const N: usize> DiscreteObserver<N> {
         now: &SampleTerms<N>,
         bu: &VecN<N>,
     ) -> Result<VecN<N>, DynamicsError> {
+        self.save();
         if let Some(p) = self.prev.filter(|_| h > 0.0) {
             let x = self.ndob.x();
             let dqd = now.qd - p.qd;
@@ -161,6 +172,7 @@ impl<const N: usize> DiscreteObserver<N> {
     /// A sample at which the estimate is held (frozen): only this sample's terms are kept,
     /// for the period after the hold.
     pub fn hold(&mut self, now: &SampleTerms<N>) {
+        self.save();
         self.prev = Some(*now);
     }
 
@@ -174,10 +186,46 @@ impl<const N: usize> DiscreteObserver<N> {
         ctx: &mut ImpactContext<N>,
         now: &SampleTerms<N>,
     ) -> Result<VecN<N>, DynamicsError> {
+        self.save();
         ctx.dhat_minus = self.dhat;
         self.dhat = jump(&self.ndob, &mut self.at, ctx)?;
         self.prev = Some(*now);
         Ok(self.dhat)
+    }
+}
+
+impl<const N: usize> SampledObserver<N> for DiscreteObserver<N> {
+    fn estimate(&self) -> VecN<N> {
+        self.dhat
+    }
+
+    fn update(
+        &mut self,
+        h: f64,
+        now: &SampleTerms<N>,
+        bu: &VecN<N>,
+    ) -> Result<VecN<N>, DynamicsError> {
+        DiscreteObserver::update(self, h, now, bu)
+    }
+
+    fn hold(&mut self, now: &SampleTerms<N>) {
+        DiscreteObserver::hold(self, now)
+    }
+
+    fn on_impact(
+        &mut self,
+        ctx: &mut ImpactContext<N>,
+        now: &SampleTerms<N>,
+    ) -> Result<VecN<N>, DynamicsError> {
+        DiscreteObserver::on_impact(self, ctx, now)
+    }
+
+    fn revert(&mut self) {
+        (self.dhat, self.prev, self.at) = self.before;
+    }
+
+    fn box_clone(&self) -> Box<dyn SampledObserver<N>> {
+        Box::new(*self)
     }
 }
 
@@ -204,6 +252,7 @@ mod tests {
             dhat: VecN::<3>::zeros(),
             prev: None,
             at: None,
+            before: (VecN::<3>::zeros(), None, None),
         };
         let bu = VecN::<3>::zeros();
         let mut last = 0.0;
@@ -262,6 +311,7 @@ mod tests {
             dhat: VecN::<3>::zeros(),
             prev: None,
             at: None,
+            before: (VecN::<3>::zeros(), None, None),
         };
         let qd0 = VecN::<3>::new(0.1, 0.2, -0.3);
         let m_inv = spd(&m);

@@ -6,6 +6,7 @@
 //! `L = X⁻¹M⁻¹`, up to ν2/(ε ν1) ≈ 3000 s⁻¹ for RABBIT at ε = 0.1: an implicit–explicit
 //! integrator takes that part implicitly ([`Observer::stiff`], [`Observer::solve_stage`]).
 
+use super::interface::{FlowInput, FlowObserver};
 use super::jump::{force_attachment, jump, ImpactContext};
 use super::Ndob;
 use crate::disturbance::{Attachment, Disturbance};
@@ -117,5 +118,44 @@ impl<const N: usize> Observer<N> {
     /// The jump at an impact: the estimate after it under the jump map ([`super::jump`]).
     pub fn on_impact(&mut self, ctx: &mut ImpactContext<N>) -> Result<VecN<N>, DynamicsError> {
         jump(&self.ndob, &mut self.at, ctx)
+    }
+}
+
+impl<const N: usize> FlowObserver<N> for Observer<N> {
+    #[inline]
+    fn rates(&self, input: &FlowInput<N>, dhat: &VecN<N>) -> (VecN<N>, VecN<N>) {
+        Observer::rates(self, input.m_inv, input.h, input.bu, dhat, input.qdd)
+    }
+
+    #[inline]
+    fn noise_offset(&self, noise_qd: &VecN<N>) -> VecN<N> {
+        noise_qd / self.x()
+    }
+
+    fn is_stiff(&self) -> bool {
+        true
+    }
+
+    #[inline]
+    fn stiff(&self, m_inv: &MatN<N>, err: &VecN<N>) -> VecN<N> {
+        Observer::stiff(self, m_inv, err)
+    }
+
+    #[inline]
+    fn solve_stage(&self, m: &MatN<N>, c: f64, r: &VecN<N>) -> Result<VecN<N>, DynamicsError> {
+        Observer::solve_stage(self, m, c, r)
+    }
+
+    #[inline]
+    fn error_scale(&self, velocity_scale: f64) -> f64 {
+        Observer::error_scale(self, velocity_scale)
+    }
+
+    fn jump(&mut self, ctx: &mut ImpactContext<N>) -> Result<VecN<N>, DynamicsError> {
+        self.on_impact(ctx)
+    }
+
+    fn box_clone(&self) -> Box<dyn FlowObserver<N>> {
+        Box::new(*self)
     }
 }

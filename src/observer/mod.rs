@@ -10,10 +10,12 @@
 
 pub mod discrete;
 mod flow;
+mod interface;
 pub mod jump;
 
-pub use discrete::{DiscreteObserver, Discretization};
+pub use discrete::{DiscreteObserver, Discretization, SampleTerms};
 pub use flow::Observer;
+pub use interface::{FlowInput, FlowObserver, ObserverFamily, SampledObserver};
 pub use jump::{ImpactContext, JumpMap};
 
 use crate::gait::Gait;
@@ -94,6 +96,37 @@ impl Ndob {
         dhat: &VecN<N>,
     ) -> VecN<N> {
         m_inv * (h - bu - dhat) / self.x()
+    }
+}
+
+/// The hybrid NDOB as an observer family: [`Observer`] in the flow, [`DiscreteObserver`] on a
+/// clock.
+impl<const N: usize> ObserverFamily<N> for Ndob {
+    fn name(&self) -> &str {
+        "hybrid NDOB"
+    }
+
+    fn flow(
+        &self,
+        model: &Model<N>,
+        disturbances: &[crate::disturbance::Disturbance<N>],
+        error_weight: f64,
+    ) -> Box<dyn FlowObserver<N>> {
+        Box::new(Observer::new(*self, error_weight, model, disturbances))
+    }
+
+    fn sampled(
+        &self,
+        model: &Model<N>,
+        disturbances: &[crate::disturbance::Disturbance<N>],
+        discretization: Discretization,
+    ) -> Box<dyn SampledObserver<N>> {
+        Box::new(DiscreteObserver::new(
+            *self,
+            discretization,
+            model,
+            disturbances,
+        ))
     }
 }
 

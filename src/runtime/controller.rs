@@ -7,7 +7,9 @@ use crate::disturbance::Disturbance;
 use crate::gait::Gait;
 use crate::model::{swing_foot, Data, Model, VecN};
 use crate::observer::discrete::SampleTerms;
-use crate::observer::{divergence_bound, DiscreteObserver, Discretization, ImpactContext, Ndob};
+use crate::observer::{
+    divergence_bound, DiscreteObserver, Discretization, ImpactContext, Ndob, SampledObserver,
+};
 use serde::{Deserialize, Serialize};
 
 /// When the stance leg changes.
@@ -210,9 +212,11 @@ pub struct HzdController<const N: usize> {
     swap: LegSwap<N>,
     data: Data<N>,
     terms: ControlTerms<N>,
-    observer: Option<DiscreteObserver<N>>,
+    observer: Option<Box<dyn SampledObserver<N>>>,
     /// The observer as it starts (for [`HzdController::reset`]).
-    observer_start: Option<DiscreteObserver<N>>,
+    observer_start: Option<Box<dyn SampledObserver<N>>>,
+    /// What the observer does at a switch.
+    impact: ImpactHandling,
     /// ‖d̂‖ beyond which the estimate has diverged ([`divergence_bound`]).
     bound: f64,
     stance: Leg,
@@ -261,21 +265,13 @@ impl<const N: usize> HzdController<N> {
             ..
         }) = settings.observer
         {
-            for (what, v) in [
-                ("max_time", h.max_time),
-                ("foot_speed", h.foot_speed),
-                ("unload_force", h.unload_force),
-            ] {
-                if !(v.is_finite() && v >= 0.0) {
-                    return Err(RuntimeError::Setting(format!(
-                        "hold {what} = {v} must be finite and ≥ 0"
-                    )));
-                }
-            }
+            check_hold(&h)?;
         }
-        let observer = settings
-            .observer
-            .map(|o| DiscreteObserver::new(o.ndob, o.discretization, model, &[]));
+        let observer = settings.observer.map(|o| {
+            let d = DiscreteObserver::new(o.ndob, o.discretization, model, &[]);
+            Box::new(d) as Box<dyn SampledObserver<N>>
+        });
+        let impact = settings.observer.map_or(ImpactHandling::Jump, |o| o.impact);
         let zero = VecN::<N>::zeros();
         Ok(HzdController {
             model: model.clone(),
@@ -285,8 +281,9 @@ impl<const N: usize> HzdController<N> {
             swap,
             data: Data::new(model),
             terms: ControlTerms::zeroed(),
+            observer_start: observer.clone(),
             observer,
-            observer_start: observer,
+            impact,
             bound: divergence_bound(model),
             last: None,
             commanded: zero,
@@ -309,9 +306,37 @@ impl<const N: usize> HzdController<N> {
     pub fn with_disturbances(mut self, disturbances: &[Disturbance<N>]) -> Self {
         if let Some(s) = self.settings.observer {
             let o = DiscreteObserver::new(s.ndob, s.discretization, &self.model, disturbances);
-            (self.observer, self.observer_start) = (Some(o), Some(o));
+            self.observer_start = Some(Box::new(o));
+            self.observer = self.observer_start.clone();
         }
         self
+    }
+
+    /// The component with `observer` in place of the settings' NDOB (any
+    /// [`SampledObserver`], e.g. from an [`ObserverFamily`](crate::observer::ObserverFamily)),
+    /// doing `impact` at a switch. Refused for the ideal compensation, which has no observer.
+    pub fn with_observer(
+        mut self,
+        observer: Box<dyn SampledObserver<N>>,
+        impact: ImpactHandling,
+    ) -> Result<Self, RuntimeError> {
+        if self.settings.ideal {
+            return Err(RuntimeError::Setting(
+                "the ideal compensation uses the true disturbance, not an observer: give one of them".into(),
+            ));
+        }
+        if let ImpactHandling::Hold(h) = impact {
+            check_hold(&h)?;
+        }
+        self.observer_start = Some(observer.clone());
+        self.observer = Some(observer);
+        self.impact = impact;
+        Ok(self)
+    }
+
+    /// Does the component run an observer?
+    pub fn has_observer(&self) -> bool {
+        self.observer.is_some()
     }
 
     /// The settings it was built with.
@@ -345,7 +370,7 @@ impl<const N: usize> HzdController<N> {
         self.last = None;
         self.hold_since = None;
         self.commanded = VecN::<N>::zeros();
-        self.observer = self.observer_start;
+        self.observer.clone_from(&self.observer_start);
     }
 
     /// One control sample: the motor torques (first N−1 entries, the caller's labelling's
@@ -379,18 +404,19 @@ impl<const N: usize> HzdController<N> {
             &mut self.terms,
         )?;
         let mut hold_since = self.hold_since;
-        let (dhat, next) = self.estimate(m, switched, stance, &q, &qd, &mut hold_since)?;
+        let dhat = self.estimate(m, switched, stance, &q, &qd, &mut hold_since)?;
         if let Some(d) = &dhat {
             let norm = d.norm();
             if !(norm.is_finite() && norm <= self.bound) {
+                // Refused: the observer as it was.
+                if let Some(o) = self.observer.as_mut() {
+                    o.revert();
+                }
                 return Err(RuntimeError::ObserverDiverged {
                     norm,
                     bound: self.bound,
                 });
             }
-        }
-        if let (Some(o), Some(next)) = (self.observer.as_mut(), next) {
-            *o = next;
         }
         // The control law (25).
         let u = (self.terms).compensated(&self.settings.controller, &self.model, dhat.as_ref());
@@ -475,9 +501,8 @@ impl<const N: usize> HzdController<N> {
     /// The estimate the control law compensates at this sample (`None`: the nominal
     /// controller), with `self.terms` at the measured `(q, q̇)` in the coordinates of `stance`:
     /// the observer's update, its jump map at a switch, or its hold; or the true disturbance.
-    /// With the observer, its state after this sample (for the caller to keep once the
-    /// estimate has passed its checks).
-    #[allow(clippy::type_complexity)]
+    /// The observer has made its update (which [`SampledObserver::revert`] undoes if the
+    /// caller refuses the estimate); on an error it is as it was.
     fn estimate(
         &mut self,
         m: &Measurement<N>,
@@ -486,7 +511,7 @@ impl<const N: usize> HzdController<N> {
         q: &VecN<N>,
         qd: &VecN<N>,
         hold_since: &mut Option<f64>,
-    ) -> Result<(Option<VecN<N>>, Option<DiscreteObserver<N>>), RuntimeError> {
+    ) -> Result<Option<VecN<N>>, RuntimeError> {
         let fixed = self.settings.labelling == Labelling::Fixed;
         if self.settings.ideal {
             let d = m.disturbance.ok_or(RuntimeError::NoDisturbance)?;
@@ -494,10 +519,10 @@ impl<const N: usize> HzdController<N> {
                 true => self.swap.force_to_stance(stance, &d),
                 false => d,
             };
-            return Ok((Some(d), None));
+            return Ok(Some(d));
         }
-        let (Some(o), Some(settings)) = (self.observer.as_ref(), self.settings.observer) else {
-            return Ok((None, None));
+        let Some(o) = self.observer.as_mut() else {
+            return Ok(None);
         };
         let now = SampleTerms {
             qd: *qd,
@@ -505,7 +530,6 @@ impl<const N: usize> HzdController<N> {
             h: self.terms.h,
             m_inv: self.terms.m_inv,
         };
-        let mut next = *o;
         let dhat = match (switched, self.last) {
             (true, Some((_, q_minus, qd_minus))) => {
                 let mut ctx = ImpactContext {
@@ -517,16 +541,16 @@ impl<const N: usize> HzdController<N> {
                     qd_plus: *qd,
                     dhat_minus: o.estimate(),
                 };
-                let d = next.on_impact(&mut ctx, &now)?;
-                if let ImpactHandling::Hold(_) = settings.impact {
+                let d = o.on_impact(&mut ctx, &now)?;
+                if let ImpactHandling::Hold(_) = self.impact {
                     *hold_since = Some(m.t);
                 }
                 d
             }
-            _ => match (settings.impact, *hold_since) {
+            _ => match (self.impact, *hold_since) {
                 (ImpactHandling::Hold(rule), Some(t0)) if !settled(&rule, m, stance, t0) => {
-                    next.hold(&now);
-                    next.estimate()
+                    o.hold(&now);
+                    o.estimate()
                 }
                 _ => {
                     *hold_since = None;
@@ -537,12 +561,28 @@ impl<const N: usize> HzdController<N> {
                         (Some(a), false) => a,
                         (None, _) => self.commanded,
                     };
-                    next.update(h, &now, &ControlTerms::<N>::actuate(&applied))?
+                    o.update(h, &now, &ControlTerms::<N>::actuate(&applied))?
                 }
             },
         };
-        Ok((Some(dhat), Some(next)))
+        Ok(Some(dhat))
     }
+}
+
+/// A hold rule's numbers are finite and not negative.
+fn check_hold(h: &HoldRule) -> Result<(), RuntimeError> {
+    for (what, v) in [
+        ("max_time", h.max_time),
+        ("foot_speed", h.foot_speed),
+        ("unload_force", h.unload_force),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(RuntimeError::Setting(format!(
+                "hold {what} = {v} must be finite and ≥ 0"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Has the contact settled `t − t0` s after the switch at `t0` (see [`HoldRule`])?

@@ -1395,7 +1395,12 @@ impl Scenario {
 
     /// Build and simulate on model `m` (which must be [`Scenario::model`]).
     pub fn run<const N: usize>(&self, m: &Model<N>) -> Result<ScenarioRun<N>, ScenarioError> {
-        let b = self.build(m)?;
+        Ok(self.run_built(m, self.build(m)?))
+    }
+
+    /// Simulate what [`Scenario::build`] made, changed as the caller likes — e.g. with an
+    /// observer of its own (`b.cfg.compensation = Compensation::Observer(…)`).
+    pub fn run_built<const N: usize>(&self, m: &Model<N>, b: Built<N>) -> ScenarioRun<N> {
         let r = simulate_loop(
             m,
             &b.gait,
@@ -1408,12 +1413,12 @@ impl Scenario {
         );
         let window = push_window(&b.cfg, &r);
         let stats = RunStats::of(&self.name(), &r);
-        Ok(ScenarioRun {
+        ScenarioRun {
             built: b,
             stats,
             push_window: window,
             result: r,
-        })
+        }
     }
 }
 

@@ -1,6 +1,6 @@
 //! The closed loop's right-hand side: nominal HZD control, compensation, disturbances, the
 //! plant's dynamics and the observer's flow, in the state `x = [q, q̇, ẽ]` (`ẽ = d̂ − d`, see
-//! [`Observer`]). [`LoopRhs`] is the [`SplitSystem`] the integrators step.
+//! [`crate::observer::Observer`]). [`LoopRhs`] is the [`SplitSystem`] the integrators step.
 
 use super::config::{Compensation, LoopConfig};
 use super::ode::Tolerances;
@@ -13,8 +13,13 @@ use crate::control::{
 use crate::disturbance::Disturbances;
 use crate::gait::Gait;
 use crate::model::*;
-use crate::observer::Observer;
+use crate::observer::{FlowInput, FlowObserver};
 use thiserror::Error;
+
+/// Where the observer's state starts in the simulator's state `[q, q̇, ẽ]`.
+pub(crate) const fn observer_offset<const N: usize>() -> usize {
+    2 * N
+}
 
 /// Why the closed loop cannot be evaluated at a state.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -111,7 +116,7 @@ pub(crate) struct ClosedLoop<'a, const N: usize> {
     pub gait: &'a Gait<N>,
     pub cfg: &'a LoopConfig<N>,
     pub dist: Disturbances<'a, N>,
-    pub observer: Option<Observer<N>>,
+    pub observer: Option<Box<dyn FlowObserver<N>>>,
     /// The controller and observer on a clock ([`LoopConfig::clock`]); the continuous
     /// observer is then absent, the torque held between samples.
     pub digital: Option<Digital<N>>,
@@ -132,15 +137,15 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
     ) -> Self {
         let (digital, setup_error) = match cfg
             .clock
-            .map(|c| Digital::new(c, cfg.compensation, ctrl, model, gait, &cfg.disturbances))
+            .map(|c| Digital::new(c, &cfg.compensation, ctrl, model, gait, &cfg.disturbances))
         {
             None => (None, None),
             Some(Ok(d)) => (Some(d), None),
             Some(Err(e)) => (None, Some(LoopError::Component(e))),
         };
-        let observer = match cfg.compensation {
-            Compensation::Ndob(o) if digital.is_none() => {
-                Some(Observer::new(o, observer_weight, model, &cfg.disturbances))
+        let observer = match cfg.compensation.family() {
+            Some(f) if cfg.clock.is_none() => {
+                Some(f.flow(model, &cfg.disturbances, observer_weight))
             }
             _ => None,
         };
@@ -228,8 +233,8 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
         if !d.iter().all(|v| v.is_finite()) {
             return Err(LoopError::Disturbance(t));
         }
-        let (dhat, comp) = match (cfg.compensation, &self.observer) {
-            (Compensation::Ndob(_), Some(o)) => {
+        let (dhat, comp) = match (&cfg.compensation, &self.observer) {
+            (_, Some(o)) => {
                 let e = match observed {
                     Observed::Estimate(v) => v,
                     Observed::Error(v) => o.estimate(&v, &d, noise.as_ref().map(|n| &n.1)),
@@ -244,7 +249,18 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
         let qdd = plant_m_inv * (bu + d - plant_h);
         let (zdot, dhat_dot) = match &self.observer {
             // (16) with the controller's model at the measured state.
-            Some(o) => o.rates(&c.m_inv, &c.h, &bu, &dhat, &qdd),
+            Some(o) => {
+                let input = FlowInput {
+                    q: &qm,
+                    qd: &qdm,
+                    m: &c.m,
+                    m_inv: &c.m_inv,
+                    h: &c.h,
+                    bu: &bu,
+                    qdd: &qdd,
+                };
+                o.rates(&input, &dhat)
+            }
             None => (VecN::<N>::zeros(), VecN::<N>::zeros()),
         };
         out.qdd = qdd;
@@ -306,7 +322,7 @@ pub(crate) fn unpack<const N: usize>(x: &[f64]) -> (VecN<N>, VecN<N>, VecN<N>) {
     let q = VecN::<N>::from_column_slice(&x[..N]);
     let qd = VecN::<N>::from_column_slice(&x[N..2 * N]);
     let err = if x.len() == 3 * N {
-        VecN::<N>::from_column_slice(&x[Observer::<N>::OFFSET..])
+        VecN::<N>::from_column_slice(&x[observer_offset::<N>()..])
     } else {
         VecN::<N>::zeros()
     };
@@ -493,7 +509,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         if dx.len() == 3 * N {
             // d/dt (d̂ − d) with `data` still holding the kinematics of q.
             let d_dot = self.lp.dist.total_rate(self.lp.model, &self.data, t, &qd);
-            dx[Observer::<N>::OFFSET..].copy_from_slice((e.dhat_dot - d_dot).as_slice());
+            dx[observer_offset::<N>()..].copy_from_slice((e.dhat_dot - d_dot).as_slice());
         }
         if self.lp.digital.is_some() {
             // Held torque: the last evaluation is the step's end (DOPRI5's last stage is at its
@@ -501,9 +517,9 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
             self.last = Some((t_step, [q, qd, err], e.qdd, None));
         }
         if let Some(fs) = f_stiff {
-            fs[..Observer::<N>::OFFSET].fill(0.0);
+            fs[..observer_offset::<N>()].fill(0.0);
             if let Some(o) = &self.lp.observer {
-                fs[Observer::<N>::OFFSET..]
+                fs[observer_offset::<N>()..]
                     .copy_from_slice(o.stiff(&e.terms.m_inv, &err).as_slice());
             }
             // A step end: the fall checks and the statistics will look at this state.
@@ -513,10 +529,10 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
     }
 
     /// The observer's components are held to the accuracy of the velocities they act on
-    /// ([`Observer::error_scale`]).
+    /// ([`FlowObserver::error_scale`]).
     fn error_scale(&self, tol: &Tolerances, x0: &[f64], x1: &[f64], k: usize) -> f64 {
         match &self.lp.observer {
-            Some(o) if k >= Observer::<N>::OFFSET => {
+            Some(o) if k >= observer_offset::<N>() => {
                 let v = k - N;
                 o.error_scale(tol.atol + tol.rtol * x0[v].abs().max(x1[v].abs()))
             }
@@ -524,11 +540,11 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         }
     }
 
-    /// The observer's implicit stage ([`Observer::solve_stage`]) with M at the stage's own q
+    /// The observer's implicit stage ([`FlowObserver::solve_stage`]) with M at the stage's own q
     /// (final already: f_I is zero on q) as the observer sees it. The kinematics and M stay
     /// in `data` for the stage's evaluation.
     fn solve_stage(&mut self, t: f64, c: f64, x: &mut [f64]) -> Result<(), LoopError> {
-        let Some(o) = self.lp.observer else {
+        let Some(o) = self.lp.observer.as_ref() else {
             return Ok(());
         };
         let t = self.clock(t);
@@ -541,7 +557,7 @@ impl<const N: usize> SplitSystem for LoopRhs<'_, N> {
         let m = *crba(self.lp.model, &mut self.data, &qm);
         self.prepared = Some(Prepared { t, q, noise });
         let v = o.solve_stage(&m, c, &r).map_err(LoopError::ObserverStage)?;
-        x[Observer::<N>::OFFSET..].copy_from_slice(v.as_slice());
+        x[observer_offset::<N>()..].copy_from_slice(v.as_slice());
         Ok(())
     }
 }

@@ -5,17 +5,32 @@ use super::noise::SensorNoise;
 use super::ode::Tolerances;
 use crate::disturbance::{Disturbance, DisturbanceError, Onset};
 use crate::model::Model;
-use crate::observer::{JumpMap, Ndob};
+use crate::observer::{JumpMap, Ndob, ObserverFamily};
+use std::sync::Arc;
 
 /// How the nominal controller is complemented.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Compensation {
+#[derive(Debug, Clone)]
+pub enum Compensation<const N: usize> {
     /// The nominal HZD controller alone.
     None,
     /// `u = u_n − Π_d d̂` with the NDOB's estimate (eq. 25).
     Ndob(Ndob),
     /// `u = u_n − Π_d d` with the true disturbance: the best any observer could do.
     Ideal,
+    /// `u = u_n − Π_d d̂` with the estimate of any other observer (its continuous form, or
+    /// its discrete one on a controller clock).
+    Observer(Arc<dyn ObserverFamily<N>>),
+}
+
+impl<const N: usize> Compensation<N> {
+    /// The observer that makes the estimate (`None`: no observer, or the ideal compensation).
+    pub fn family(&self) -> Option<&dyn ObserverFamily<N>> {
+        match self {
+            Compensation::Ndob(n) => Some(n),
+            Compensation::Observer(f) => Some(&**f),
+            Compensation::None | Compensation::Ideal => None,
+        }
+    }
 }
 
 /// The closed loop beyond the nominal controller: compensation, disturbances (summed), and
@@ -23,7 +38,7 @@ pub enum Compensation {
 #[derive(Debug, Clone)]
 pub struct LoopConfig<const N: usize> {
     /// How the nominal controller is complemented.
-    pub compensation: Compensation,
+    pub compensation: Compensation<N>,
     /// The disturbances, summed.
     pub disturbances: Vec<Disturbance<N>>,
     /// The simulated robot when it differs from the controller's model (model mismatch, e.g.
@@ -114,7 +129,7 @@ impl ControllerClock {
 
 impl<const N: usize> LoopConfig<N> {
     /// One disturbance (or none).
-    pub fn new(compensation: Compensation, disturbance: Option<Disturbance<N>>) -> Self {
+    pub fn new(compensation: Compensation<N>, disturbance: Option<Disturbance<N>>) -> Self {
         LoopConfig {
             compensation,
             disturbances: disturbance.into_iter().collect(),
@@ -127,7 +142,7 @@ impl<const N: usize> LoopConfig<N> {
     /// Check the profiles, and DH1: with an observer a disturbance may jump only at impacts
     /// (a phase-timed one may start with a jump when its phase is 0, i.e. at an impact).
     pub fn validate(&self) -> Result<(), DisturbanceError> {
-        let ndob = matches!(self.compensation, Compensation::Ndob(_));
+        let observer = self.compensation.family().is_some();
         for d in &self.disturbances {
             let p = d.profile();
             p.validate()?;
@@ -138,7 +153,7 @@ impl<const N: usize> LoopConfig<N> {
                     )));
                 }
             }
-            if !ndob {
+            if !observer {
                 continue;
             }
             let at_impact = matches!(d.onset(), Onset::Phase { phase, .. } if phase == 0.0);
@@ -154,7 +169,7 @@ impl<const N: usize> LoopConfig<N> {
                 return Err(DisturbanceError::JumpsMidStep(t));
             }
         }
-        if let Compensation::Ndob(o) = self.compensation {
+        if let Compensation::Ndob(o) = &self.compensation {
             if o.jump == JumpMap::ForceReestimate
                 && !self
                     .disturbances

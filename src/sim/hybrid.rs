@@ -5,7 +5,7 @@
 //! orchestrates them.
 
 use super::ark::Ark548;
-use super::closed_loop::{ClosedLoop, LoopRhs};
+use super::closed_loop::{observer_offset, ClosedLoop, LoopRhs};
 use super::config::{Integrator, LoopConfig, SimSettings};
 use super::falls::{Fall, FallRules};
 use super::ode::{DenseStep, Dopri5, Outcome};
@@ -16,7 +16,6 @@ use crate::control::Controller;
 use crate::disturbance::Disturbances;
 use crate::gait::Gait;
 use crate::model::*;
-use crate::observer::Observer;
 
 /// Simulate walking from `(q0, q̇0)` at the start of a step with the nominal controller.
 /// `nominal_step_time` (from the zero dynamics) sets the stop-walking timeout.
@@ -50,7 +49,7 @@ pub fn simulate_loop<const N: usize>(
     let dist = Disturbances::start(&cfg.disturbances, cfg.plant_or(model));
     let lp = ClosedLoop::new(ctrl, model, gait, cfg, dist, settings.observer_error_weight);
     let use_ark = match settings.integrator {
-        Integrator::Auto => lp.observer.is_some(),
+        Integrator::Auto => lp.observer.as_ref().is_some_and(|o| o.is_stiff()),
         Integrator::Dopri5 => false,
         Integrator::Ark548 => true,
     };
@@ -60,7 +59,7 @@ pub fn simulate_loop<const N: usize>(
     if use_ark {
         let mut a = Ark548::new(x.len(), settings.tol);
         a.second_order = N;
-        a.fast = Observer::<N>::OFFSET; // the observer's error is the fast block
+        a.fast = observer_offset::<N>(); // the observer's error is the fast block
         run(&mut a, sys, x, settings, rules)
     } else {
         let d = Dopri5::new(x.len(), settings.tol);

@@ -98,7 +98,7 @@ impl<const N: usize> Digital<N> {
     /// controller's) and `gait`.
     pub fn new(
         clock: ControllerClock,
-        compensation: Compensation,
+        compensation: &Compensation<N>,
         ctrl: &Controller,
         model: &Model<N>,
         gait: &Gait<N>,
@@ -108,7 +108,7 @@ impl<const N: usize> Digital<N> {
             controller: ctrl.clone(),
             observer: match compensation {
                 Compensation::Ndob(ndob) => Some(ObserverSettings {
-                    ndob,
+                    ndob: *ndob,
                     discretization: clock.discretization,
                     impact: ImpactHandling::Jump,
                 }),
@@ -117,15 +117,20 @@ impl<const N: usize> Digital<N> {
             switch: SwitchRule::Signal,
             initial_stance: Leg::First,
             labelling: Labelling::Stance,
-            ideal: compensation == Compensation::Ideal,
+            ideal: matches!(compensation, Compensation::Ideal),
         };
-        let component = HzdController::new(model, gait, settings)?.with_disturbances(disturbances);
+        let mut component =
+            HzdController::new(model, gait, settings)?.with_disturbances(disturbances);
+        if let Compensation::Observer(family) = compensation {
+            let observer = family.sampled(model, disturbances, clock.discretization);
+            component = component.with_observer(observer, ImpactHandling::Jump)?;
+        }
         let zero = VecN::<N>::zeros();
         Ok(Digital {
             clock,
             swap: *component.leg_swap(),
             component,
-            ideal: compensation == Compensation::Ideal,
+            ideal: matches!(compensation, Compensation::Ideal),
             dhat: zero,
             held: Held {
                 command: zero,
@@ -149,7 +154,7 @@ impl<const N: usize> Digital<N> {
 
     /// Does the controller run an observer?
     pub fn has_observer(&self) -> bool {
-        self.component.settings().observer.is_some()
+        self.component.has_observer()
     }
 
     /// The plant has just impacted at `t`: the motors keep their torques in the relabelled

@@ -2,14 +2,14 @@
 //! (eq. 6) on the plant, then each component's own jump — the disturbances' points of
 //! application and onsets, the observer's estimate (eq. 29 or another map).
 
-use super::closed_loop::{unpack, LoopRhs, Observed};
+use super::closed_loop::{observer_offset, unpack, LoopRhs, Observed};
 use super::config::ImpactDetection;
 use super::falls::Fall;
 use super::ode::Event;
 use super::record::ImpactRecord;
 use crate::gait::Gait;
 use crate::model::*;
-use crate::observer::{ImpactContext, Observer};
+use crate::observer::ImpactContext;
 
 /// The switching surface (swing-foot height, or `θ⁻ − θ` for a model with a phase touchdown),
 /// or, while a phase-timed disturbance waits for its onset, the earlier of touch-down and `θ`
@@ -143,7 +143,7 @@ pub(crate) fn jump<const N: usize>(
     let dhat_plus = match sys.lp.observer.as_mut() {
         None => VecN::<N>::zeros(),
         Some(o) => o
-            .on_impact(&mut ImpactContext {
+            .jump(&mut ImpactContext {
                 model,
                 data: &mut sys.data,
                 q_minus,
@@ -203,7 +203,7 @@ pub(crate) fn jump<const N: usize>(
         // The state is the estimate's error without its measurement noise X⁻¹ n_q̇ (which the
         // evaluations add back).
         let e_plus = o.error(&dhat_plus, &after.d, noise.as_ref().map(|n| &n.1));
-        x[Observer::<N>::OFFSET..].copy_from_slice(e_plus.as_slice());
+        x[observer_offset::<N>()..].copy_from_slice(e_plus.as_slice());
     }
     walk.step += 1;
     walk.step_start = te;

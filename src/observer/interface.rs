@@ -1,0 +1,186 @@
+//! The observer interface: what any disturbance observer supplies to the hybrid system, in its
+//! two forms — the flow the simulator integrates ([`FlowObserver`]) and the discrete update on a
+//! controller clock ([`SampledObserver`]) — and the family that builds both from its settings
+//! ([`ObserverFamily`]). The hybrid NDOB ([`Ndob`](super::Ndob): [`Observer`](super::Observer)
+//! and [`DiscreteObserver`](super::DiscreteObserver)) is one implementation.
+//!
+//! The control law (25) compensates `Π_d d̂` with whatever estimate the observer hands it; what
+//! happens to the estimate at an impact is the observer's own rule (its jump map, or a hold in
+//! the component).
+//!
+//! **The state in the simulator.** The simulator integrates the estimate's error
+//! `ẽ = d̂ − d(t, q)` in place of the observer's own variable (for the NDOB `z`; see
+//! [`Observer`](super::Observer)): an exact change of variables for every observer whose state
+//! is one N-vector that determines `d̂` (the NDOB's `z`, a momentum observer's residual), which
+//! keeps the integrator's error control on what matters, the estimation error. An observer's
+//! flow therefore gives `d/dt d̂`; the simulator subtracts `ḋ`, which it knows because it
+//! applies `d`. An observer never sees `d` itself.
+
+use super::discrete::SampleTerms;
+use super::jump::ImpactContext;
+use crate::disturbance::Disturbance;
+use crate::model::{DynamicsError, MatN, Model, VecN};
+use std::fmt::Debug;
+
+/// What an observer's flow sees at one instant besides its own estimate: the measured state,
+/// the controller model's dynamics there, the applied input and the resulting motion.
+#[derive(Debug, Clone, Copy)]
+pub struct FlowInput<'a, const N: usize> {
+    /// The measured positions.
+    pub q: &'a VecN<N>,
+    /// The measured velocities.
+    pub qd: &'a VecN<N>,
+    /// `M(q)` of the controller's model at the measured q.
+    pub m: &'a MatN<N>,
+    /// `M⁻¹`.
+    pub m_inv: &'a MatN<N>,
+    /// `h(q, q̇) = C q̇ + G` of the controller's model at the measured state.
+    pub h: &'a VecN<N>,
+    /// The applied generalised input `B u`.
+    pub bu: &'a VecN<N>,
+    /// The plant's accelerations `q̈` (what differentiating the measured `q̇` gives).
+    pub qdd: &'a VecN<N>,
+}
+
+/// A disturbance observer in continuous time: its estimate's rate, its stiff part (which the
+/// implicit–explicit integrator takes implicitly), and its jump at an impact.
+pub trait FlowObserver<const N: usize>: Debug + Send + Sync {
+    /// `(its own variable's rate, d/dt d̂)` at `input` with the estimate `dhat`: for the NDOB
+    /// `(ż, ż + X⁻¹q̈)` (16); an observer whose variable is `d̂` itself gives the rate twice.
+    fn rates(&self, input: &FlowInput<N>, dhat: &VecN<N>) -> (VecN<N>, VecN<N>);
+
+    /// What velocity-measurement noise `n_q̇` adds to the estimate at once (the NDOB's
+    /// `d̂ = z + X⁻¹q̇` is formed from the measured q̇: `X⁻¹ n_q̇`). Default: nothing.
+    fn noise_offset(&self, noise_qd: &VecN<N>) -> VecN<N> {
+        let _ = noise_qd;
+        VecN::<N>::zeros()
+    }
+
+    /// The estimate from the simulator's state `ẽ`, the true `d` and the velocity noise now:
+    /// `d̂ = ẽ + d + noise_offset(n_q̇)`.
+    #[inline]
+    fn estimate(&self, err: &VecN<N>, d: &VecN<N>, noise_qd: Option<&VecN<N>>) -> VecN<N> {
+        match noise_qd {
+            Some(n) => err + d + self.noise_offset(n),
+            None => err + d,
+        }
+    }
+
+    /// The simulator's state for an estimate: [`FlowObserver::estimate`] inverted (after a
+    /// jump).
+    #[inline]
+    fn error(&self, dhat: &VecN<N>, d: &VecN<N>, noise_qd: Option<&VecN<N>>) -> VecN<N> {
+        match noise_qd {
+            Some(n) => dhat - d - self.noise_offset(n),
+            None => dhat - d,
+        }
+    }
+
+    /// The state at the start of a run, `d̂(0) = 0` under the disturbance `d0` there.
+    fn initial_error(&self, d0: &VecN<N>) -> VecN<N> {
+        -d0
+    }
+
+    /// Is there a stiff part ([`FlowObserver::stiff`])? Then the simulator's automatic choice
+    /// of integrator is the implicit–explicit ARK.
+    fn is_stiff(&self) -> bool {
+        false
+    }
+
+    /// The stiff part of the error's rate, linear in `ẽ` with `M⁻¹(q)` (the NDOB's
+    /// `−X⁻¹M⁻¹ẽ`, eq. 19). Default: none.
+    fn stiff(&self, m_inv: &MatN<N>, err: &VecN<N>) -> VecN<N> {
+        let _ = (m_inv, err);
+        VecN::<N>::zeros()
+    }
+
+    /// An implicit stage: `v = r + c · stiff(v)` with `M` at the stage's q. Default (no stiff
+    /// part): `v = r`.
+    fn solve_stage(&self, m: &MatN<N>, c: f64, r: &VecN<N>) -> Result<VecN<N>, DynamicsError> {
+        let _ = (m, c);
+        Ok(*r)
+    }
+
+    /// The error scale of a component of `ẽ` in step-size control, given the scale of the
+    /// velocity it acts on (N·m against rad/s: each observer says how they compare).
+    fn error_scale(&self, velocity_scale: f64) -> f64;
+
+    /// The estimate just after an impact (its jump map), from what the observer sees of it.
+    fn jump(&mut self, ctx: &mut ImpactContext<N>) -> Result<VecN<N>, DynamicsError>;
+
+    /// A boxed copy (for a closed loop that is cloned).
+    fn box_clone(&self) -> Box<dyn FlowObserver<N>>;
+}
+
+/// A disturbance observer on a controller clock: it owns its state between samples.
+pub trait SampledObserver<const N: usize>: Debug + Send + Sync {
+    /// The current estimate `d̂`.
+    fn estimate(&self) -> VecN<N>;
+
+    /// The update at a sample `h` s after the previous one (`h = 0` at the first), with the
+    /// generalised input `bu` applied over the period: the new estimate.
+    fn update(
+        &mut self,
+        h: f64,
+        now: &SampleTerms<N>,
+        bu: &VecN<N>,
+    ) -> Result<VecN<N>, DynamicsError>;
+
+    /// A sample at which the estimate is held (frozen): keep what the next update needs.
+    fn hold(&mut self, now: &SampleTerms<N>);
+
+    /// The first sample after an impact (its jump map, in place of an update), with the last
+    /// sample before the impact and this one in `ctx`: the estimate after it.
+    fn on_impact(
+        &mut self,
+        ctx: &mut ImpactContext<N>,
+        now: &SampleTerms<N>,
+    ) -> Result<VecN<N>, DynamicsError>;
+
+    /// Forget the last [`update`](SampledObserver::update), [`hold`](SampledObserver::hold) or
+    /// [`on_impact`](SampledObserver::on_impact): the state before it (the component refuses a
+    /// sample whose estimate fails its checks, and keeps its state as it was).
+    fn revert(&mut self);
+
+    /// A boxed copy (for a component that is cloned).
+    fn box_clone(&self) -> Box<dyn SampledObserver<N>>;
+}
+
+impl<const N: usize> Clone for Box<dyn FlowObserver<N>> {
+    fn clone(&self) -> Self {
+        self.box_clone()
+    }
+}
+
+impl<const N: usize> Clone for Box<dyn SampledObserver<N>> {
+    fn clone(&self) -> Self {
+        self.box_clone()
+    }
+}
+
+/// An observer as settings: what builds its two forms for a run. Implement it (with
+/// [`FlowObserver`] and [`SampledObserver`]) to add an observer; the hybrid NDOB's is
+/// [`Ndob`](super::Ndob).
+pub trait ObserverFamily<const N: usize>: Debug + Send + Sync {
+    /// Its name, as results and messages show it.
+    fn name(&self) -> &str;
+
+    /// The continuous form for a run of `model` (the controller's) under `disturbances` (an
+    /// observer may take where a force acts from them, never its value), its estimate's error
+    /// held to `error_weight` of the velocities' tolerance in step-size control.
+    fn flow(
+        &self,
+        model: &Model<N>,
+        disturbances: &[Disturbance<N>],
+        error_weight: f64,
+    ) -> Box<dyn FlowObserver<N>>;
+
+    /// The discrete form on a controller clock, discretised as `discretization` says (an
+    /// observer with one discretisation may ignore it), starting at `d̂ = 0`.
+    fn sampled(
+        &self,
+        model: &Model<N>,
+        disturbances: &[Disturbance<N>],
+        discretization: super::Discretization,
+    ) -> Box<dyn SampledObserver<N>>;
+}

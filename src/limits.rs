@@ -4,7 +4,13 @@
 //! Each [`Limit`] says what the number is and its interval; [`Limit::check`] gives the error
 //! text (the caller adds where the value came from: a file's line and key, or a flag).
 
-use crate::disturbance::{MAX_DISTURBANCE, MAX_TIME};
+/// The largest disturbance magnitude, amplitude or direction entry accepted, N or N·m.
+pub const MAX_DISTURBANCE: f64 = 1e9;
+/// The largest profile time (start, end, …) and simulated time accepted, s.
+pub const MAX_TIME: f64 = 1e9;
+/// The largest observer ε accepted, s. (At ε = 1e5 the paper's push run takes 14.7k
+/// evaluations, at 0.1 26k; at 1e12 and beyond the evaluations exploded.)
+pub const MAX_EPS: f64 = 1e6;
 
 /// A number as the messages write it: plain for 0.001 ≤ |v| < 10⁴, else `1e-6`, `1e9`.
 pub fn fmt(v: f64) -> String {
@@ -106,8 +112,7 @@ pub const DURATION: Limit = Limit::closed("the simulated time (s)", 1e-6, MAX_TI
 /// The controller's output error time constant ε_c, s (`Kp = 1/ε_c²`, `Kd = 2/ε_c`).
 pub const EPS_C: Limit = Limit::open_closed("the controller time constant ε_c (s)", 0.0, 100.0);
 /// The observer's ε, s (`X = (ε/ν2) I`).
-pub const OBSERVER_EPS: Limit =
-    Limit::closed("the observer's ε (s)", 1e-6, crate::observer::MAX_EPS);
+pub const OBSERVER_EPS: Limit = Limit::closed("the observer's ε (s)", 1e-6, MAX_EPS);
 /// The integrator's relative tolerance (below 1e-13 the error estimate is rounding).
 pub const RTOL: Limit = Limit {
     what: "the relative tolerance",

@@ -63,10 +63,7 @@ pub enum Profile {
     },
 }
 
-/// The largest disturbance magnitude, amplitude or direction entry accepted, N or N·m.
-pub const MAX_DISTURBANCE: f64 = 1e9;
-/// The largest profile time (start, end, …) accepted, s.
-pub const MAX_TIME: f64 = 1e9;
+pub use crate::limits::{MAX_DISTURBANCE, MAX_TIME};
 /// The largest sinusoid frequency accepted, Hz (2π f t stays far from overflow over any run).
 pub const MAX_FREQUENCY: f64 = 1e6;
 

@@ -3,27 +3,10 @@
 //! rates, the profiles' corners, the onsets timed by step and phase, and the relocation of a
 //! force's point of application at each leg swap — so the simulator only asks.
 
-use super::{relocate, Attachment, Disturbance};
+use super::kind::{relocate, Active, Disturbance};
 use crate::gait::Gait;
 use crate::model::{Data, Model, VecN};
 use nalgebra::Vector2;
-
-/// A disturbance's state during a run: the body point it acts on now, and the simulation time
-/// its profile's clock started (`None`: not yet, it is zero).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Active {
-    /// Where a force acts now (followed through the leg swaps).
-    pub at: Attachment,
-    /// When its profile's clock started (`None`: not yet).
-    pub t_on: Option<f64>,
-}
-
-impl Active {
-    /// The profile's time at simulation time t (`None` before the onset).
-    pub fn local_time(&self, t: f64) -> Option<f64> {
-        self.t_on.map(|t0| t - t0)
-    }
-}
 
 /// When disturbances act, up to time `until`: the interval from the earliest start to the latest
 /// end of the supports of the disturbances `defs` whose clocks started at `onsets` (simulation

@@ -12,7 +12,6 @@
 //! the choice of base; the joints on the path to the new base are inverted).
 
 use super::error::ModelError;
-use super::spec::rpy_matrix;
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 use std::collections::HashMap;
@@ -417,6 +416,17 @@ pub fn mirror_pairs(robot: &Robot, swing_link: &str) -> Result<Vec<[String; 2]>,
     Ok((0..n / 2)
         .map(|i| [bodies[i].clone(), bodies[n - 1 - i].clone()])
         .collect())
+}
+
+/// The rotation of a URDF `rpy` (fixed axes x, y, z: `R = Rz Ry Rx`).
+pub(crate) fn rpy_matrix(rpy: &[f64; 3]) -> Matrix3<f64> {
+    let (sr, cr) = rpy[0].sin_cos();
+    let (sp, cp) = rpy[1].sin_cos();
+    let (sy, cy) = rpy[2].sin_cos();
+    let rx = Matrix3::new(1.0, 0.0, 0.0, 0.0, cr, -sr, 0.0, sr, cr);
+    let ry = Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp);
+    let rz = Matrix3::new(cy, -sy, 0.0, sy, cy, 0.0, 0.0, 0.0, 1.0);
+    rz * ry * rx
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! into a size-independent [`ModelSpec`] that [`crate::model::Model`] is built from.
 
 use super::error::ModelError;
-use super::reroot::{add_point_frame, mirror_pairs, reroot, LinkPoint};
+use super::reroot::{add_point_frame, mirror_pairs, reroot, rpy_matrix, LinkPoint};
 use super::urdf_scan;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -186,17 +186,6 @@ pub struct ModelSpec {
 }
 
 const AXIS_TOL: f64 = 1e-9;
-
-/// The rotation of a URDF `rpy` (fixed axes x, y, z: `R = Rz Ry Rx`).
-pub(crate) fn rpy_matrix(rpy: &[f64; 3]) -> Matrix3<f64> {
-    let (sr, cr) = rpy[0].sin_cos();
-    let (sp, cp) = rpy[1].sin_cos();
-    let (sy, cy) = rpy[2].sin_cos();
-    let rx = Matrix3::new(1.0, 0.0, 0.0, 0.0, cr, -sr, 0.0, sr, cr);
-    let ry = Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp);
-    let rz = Matrix3::new(cy, -sy, 0.0, sy, cy, 0.0, 0.0, 0.0, 1.0);
-    rz * ry * rx
-}
 
 /// Planar (counter-clockwise in x–z) angle of a URDF rotation that must be about y.
 fn planar_angle(rpy: &[f64; 3], joint: &str) -> Result<f64, ModelError> {

@@ -24,56 +24,18 @@
 //! the sample period's). The estimate's error obeys `e_k = G e_{k−1}` plus the change of `d`
 //! over the period: the test problem of [`Discretization::Euler`]'s bound.
 
+pub use super::interface::{Discretization, SampleTerms};
 use super::jump::{force_attachment, jump, ImpactContext};
 use super::{Ndob, SampledObserver};
 use crate::disturbance::{Attachment, Disturbance};
 use crate::linalg::{exp_neg_times, symmetric_eigen};
 use crate::model::{cholesky_in_place, cholesky_solve, DynamicsError, MatN, Model, VecN};
-use serde::{Deserialize, Serialize};
-
-/// How the observer is discretised on a controller clock (see the module's table).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Discretization {
-    /// Forward Euler of (16)–(17): `G = I − hL`, stable only for `h < 2 x λ_min(M)`.
-    Euler,
-    /// Backward Euler: `G = (I + hL)⁻¹` with `M`, `h` at the period's end; stable at any `h`.
-    BackwardEuler,
-    /// The exponential update `G = exp(−hL)` (exact for frozen M, h, Bu and linear q̇; M, h at
-    /// the period's end); stable at any `h`.
-    #[default]
-    Exact,
-}
-
-impl Discretization {
-    /// The file's word for it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Discretization::Euler => "euler",
-            Discretization::BackwardEuler => "backward_euler",
-            Discretization::Exact => "exact",
-        }
-    }
-}
 
 /// The largest sample period at which forward Euler is stable with `M` frozen:
 /// `2/λ_max(L) = 2 x λ_min(M)`, s.
 pub fn euler_period_bound<const N: usize>(ndob: &Ndob, m: &MatN<N>) -> f64 {
     let (l, _) = symmetric_eigen(m);
     2.0 * ndob.x() * l.min()
-}
-
-/// One sample's measurement and the controller model's dynamics there.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SampleTerms<const N: usize> {
-    /// Measured velocities.
-    pub qd: VecN<N>,
-    /// `M(q)` of the controller's model at the measured q.
-    pub m: MatN<N>,
-    /// `h(q, q̇) = C q̇ + G`.
-    pub h: VecN<N>,
-    /// `M⁻¹`.
-    pub m_inv: MatN<N>,
 }
 
 /// A running discrete-time NDOB: the estimate, the previous sample, and (for the
@@ -102,7 +64,7 @@ impl<const N: usize> DiscreteObserver<N> {
         model: &Model<N>,
         disturbances: &[Disturbance<N>],
     ) -> Self {
-        let at = force_attachment(&ndob, model, disturbances);
+        let at = force_attachment(ndob.jump, model, disturbances);
         DiscreteObserver {
             ndob,
             discretization,
@@ -188,7 +150,7 @@ impl<const N: usize> DiscreteObserver<N> {
     ) -> Result<VecN<N>, DynamicsError> {
         self.save();
         ctx.dhat_minus = self.dhat;
-        self.dhat = jump(&self.ndob, &mut self.at, ctx)?;
+        self.dhat = jump(self.ndob.jump, self.ndob.x(), &mut self.at, ctx)?;
         self.prev = Some(*now);
         Ok(self.dhat)
     }

@@ -34,7 +34,7 @@ impl<const N: usize> Observer<N> {
         model: &Model<N>,
         disturbances: &[Disturbance<N>],
     ) -> Self {
-        let at = force_attachment(&ndob, model, disturbances);
+        let at = force_attachment(ndob.jump, model, disturbances);
         Observer {
             ndob,
             error_weight,
@@ -117,7 +117,7 @@ impl<const N: usize> Observer<N> {
 
     /// The jump at an impact: the estimate after it under the jump map ([`super::jump`]).
     pub fn on_impact(&mut self, ctx: &mut ImpactContext<N>) -> Result<VecN<N>, DynamicsError> {
-        jump(&self.ndob, &mut self.at, ctx)
+        jump(self.ndob.jump, self.ndob.x(), &mut self.at, ctx)
     }
 }
 

@@ -16,11 +16,49 @@
 //! flow therefore gives `d/dt d̂`; the simulator subtracts `ḋ`, which it knows because it
 //! applies `d`. An observer never sees `d` itself.
 
-use super::discrete::SampleTerms;
 use super::jump::ImpactContext;
 use crate::disturbance::Disturbance;
 use crate::model::{DynamicsError, MatN, Model, VecN};
+use serde::{Deserialize, Serialize};
 use std::fmt::Debug;
+
+/// One sample's measurement and the controller model's dynamics there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampleTerms<const N: usize> {
+    /// Measured velocities.
+    pub qd: VecN<N>,
+    /// `M(q)` of the controller's model at the measured q.
+    pub m: MatN<N>,
+    /// `h(q, q̇) = C q̇ + G`.
+    pub h: VecN<N>,
+    /// `M⁻¹`.
+    pub m_inv: MatN<N>,
+}
+
+/// How the observer is discretised on a controller clock (see the module's table).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Discretization {
+    /// Forward Euler of (16)–(17): `G = I − hL`, stable only for `h < 2 x λ_min(M)`.
+    Euler,
+    /// Backward Euler: `G = (I + hL)⁻¹` with `M`, `h` at the period's end; stable at any `h`.
+    BackwardEuler,
+    /// The exponential update `G = exp(−hL)` (exact for frozen M, h, Bu and linear q̇; M, h at
+    /// the period's end); stable at any `h`.
+    #[default]
+    Exact,
+}
+
+impl Discretization {
+    /// The file's word for it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Discretization::Euler => "euler",
+            Discretization::BackwardEuler => "backward_euler",
+            Discretization::Exact => "exact",
+        }
+    }
+}
 
 /// What an observer's flow sees at one instant besides its own estimate: the measured state,
 /// the controller model's dynamics there, the applied input and the resulting motion.
@@ -181,6 +219,6 @@ pub trait ObserverFamily<const N: usize>: Debug + Send + Sync {
         &self,
         model: &Model<N>,
         disturbances: &[Disturbance<N>],
-        discretization: super::Discretization,
+        discretization: Discretization,
     ) -> Box<dyn SampledObserver<N>>;
 }

@@ -1,7 +1,6 @@
 //! The observer's jump maps at an impact (eq. 29 and its alternatives): what becomes of the
 //! estimate `d̂` when the legs swap. Changing or adding a jump map touches this file only.
 
-use super::Ndob;
 use crate::disturbance::{relocate, Attachment, Disturbance};
 use crate::model::{
     forward_kinematics, impact_map, point_jacobian, Data, DynamicsError, Model, VecN,
@@ -53,11 +52,11 @@ pub struct ImpactContext<'a, const N: usize> {
 /// Where the force-re-estimating map starts believing the (first) force acts, on the
 /// observer's `model`; `None` for the other maps (or without a force).
 pub fn force_attachment<const N: usize>(
-    ndob: &Ndob,
+    map: JumpMap,
     model: &Model<N>,
     disturbances: &[Disturbance<N>],
 ) -> Option<Attachment> {
-    match ndob.jump {
+    match map {
         JumpMap::ForceReestimate => disturbances
             .iter()
             .find(|d| matches!(d, Disturbance::Force { .. }))
@@ -66,11 +65,12 @@ pub fn force_attachment<const N: usize>(
     }
 }
 
-/// The estimate `d̂⁺` after an impact under the observer's jump map. `at` is where the
-/// force-re-estimating map believes the force acts; it follows the leg swap on the observer's
-/// model.
+/// The estimate `d̂⁺` after an impact under the jump map `map` of an NDOB with `X = x I`. `at` is
+/// where the force-re-estimating map believes the force acts; it follows the leg swap on the
+/// observer's model.
 pub fn jump<const N: usize>(
-    ndob: &Ndob,
+    map: JumpMap,
+    x: f64,
     at: &mut Option<Attachment>,
     ctx: &mut ImpactContext<N>,
 ) -> Result<VecN<N>, DynamicsError> {
@@ -83,7 +83,7 @@ pub fn jump<const N: usize>(
         qd_plus,
         dhat_minus,
     } = ctx;
-    Ok(match (ndob.jump, at.as_mut()) {
+    Ok(match (map, at.as_mut()) {
         (JumpMap::ForceReestimate, Some(old)) => {
             let new = relocate(model, data, old, q_minus, q_plus);
             let dhat = reestimate(model, data, old, &new, q_minus, q_plus, dhat_minus);
@@ -92,55 +92,44 @@ pub fn jump<const N: usize>(
         }
         (JumpMap::PaperPredicted, _) => {
             let p = impact_map(model, data, q_minus, qd_minus)?;
-            ndob.jump_predicted(dhat_minus, qd_minus, &p.qd_plus, qd_plus)
+            jump_predicted(map, x, dhat_minus, qd_minus, &p.qd_plus, qd_plus)
         }
         // (ForceReestimate without a force is refused when the loop is validated.)
-        _ => ndob.jump(dhat_minus, qd_minus, qd_plus),
+        _ => jump_predicted(map, x, dhat_minus, qd_minus, qd_plus, qd_plus),
     })
 }
 
-impl Ndob {
-    /// The estimate after an impact for the [`JumpMap::Paper`] and [`JumpMap::Continuous`] maps,
-    /// applied to `z = d̂ − p(q̇)` as the paper writes them: `d̂⁺ = z⁺ + p(q̇⁺)`.
-    /// ([`JumpMap::ForceReestimate`] needs the kinematics: see the simulator.)
-    pub fn jump<const N: usize>(
-        &self,
-        dhat_minus: &VecN<N>,
-        qd_minus: &VecN<N>,
-        qd_plus: &VecN<N>,
-    ) -> VecN<N> {
-        self.jump_predicted(dhat_minus, qd_minus, qd_plus, qd_plus)
-    }
+/// The estimate after an impact for the [`JumpMap::Paper`], [`JumpMap::PaperPredicted`] and
+/// [`JumpMap::Continuous`] maps of an NDOB with `X = x I`, applied to `z = d̂ − p(q̇)` as the
+/// paper writes them, with the post-impact velocity in (29) (`predicted_plus`: the model's
+/// `Δ_q̇(q⁻) q̇⁻` for [`JumpMap::PaperPredicted`], else the measured one) apart from the one the
+/// estimate is formed with (`measured_plus`): `d̂⁺ = z⁺ + p(q̇⁺_measured)`.
+pub fn jump_predicted<const N: usize>(
+    map: JumpMap,
+    x: f64,
+    dhat_minus: &VecN<N>,
+    qd_minus: &VecN<N>,
+    predicted_plus: &VecN<N>,
+    measured_plus: &VecN<N>,
+) -> VecN<N> {
+    let z_minus = dhat_minus - qd_minus / x;
+    let z_plus = match map {
+        JumpMap::Paper | JumpMap::PaperPredicted => {
+            jump_paper(x, &z_minus, qd_minus, predicted_plus)
+        }
+        JumpMap::Continuous | JumpMap::ForceReestimate => z_minus,
+    };
+    z_plus + measured_plus / x
+}
 
-    /// [`Ndob::jump`] with the post-impact velocity in (29) (`predicted_plus`, the model's
-    /// `Δ_q̇(q⁻) q̇⁻` for [`JumpMap::PaperPredicted`]) apart from the one the estimate is
-    /// formed with (`measured_plus`): `d̂⁺ = z⁺ + p(q̇⁺_measured)`.
-    pub fn jump_predicted<const N: usize>(
-        &self,
-        dhat_minus: &VecN<N>,
-        qd_minus: &VecN<N>,
-        predicted_plus: &VecN<N>,
-        measured_plus: &VecN<N>,
-    ) -> VecN<N> {
-        let z_minus = dhat_minus - self.p(qd_minus);
-        let z_plus = match self.jump {
-            JumpMap::Paper | JumpMap::PaperPredicted => {
-                self.jump_paper(&z_minus, qd_minus, predicted_plus)
-            }
-            JumpMap::Continuous | JumpMap::ForceReestimate => z_minus,
-        };
-        self.estimate(&z_plus, measured_plus)
-    }
-
-    /// The paper's jump (29): `z⁺ = z⁻ − X⁻¹(q̇⁺ − q̇⁻)` with `q̇⁺` relabelled.
-    pub fn jump_paper<const N: usize>(
-        &self,
-        z: &VecN<N>,
-        qd_minus: &VecN<N>,
-        qd_plus: &VecN<N>,
-    ) -> VecN<N> {
-        z - (qd_plus - qd_minus) / self.x()
-    }
+/// The paper's jump (29): `z⁺ = z⁻ − X⁻¹(q̇⁺ − q̇⁻)` with `q̇⁺` relabelled.
+pub fn jump_paper<const N: usize>(
+    x: f64,
+    z: &VecN<N>,
+    qd_minus: &VecN<N>,
+    qd_plus: &VecN<N>,
+) -> VecN<N> {
+    z - (qd_plus - qd_minus) / x
 }
 
 /// The force-re-estimating jump: `F̂ = argmin ‖Jₚᵀ(q⁻) F − d̂⁻‖`, restart at `Jₚᵀ(q⁺) F̂`.

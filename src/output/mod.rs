@@ -2,6 +2,7 @@
 
 pub mod animation;
 mod dir;
+mod error;
 pub mod paper;
 pub mod plots;
 pub mod report;
@@ -10,48 +11,10 @@ pub use crate::sim::RunSummary;
 use crate::sim::SimResult;
 pub(crate) use dir::TempFile;
 pub use dir::{check_writable, write_atomic, OutputDir, STAGING_PREFIX};
+pub use error::OutputError;
 use serde::Serialize;
 use std::io::Write;
-use std::path::{Path, PathBuf};
-
-/// Why an output file could not be written or read.
-#[derive(Debug, thiserror::Error)]
-pub enum OutputError {
-    /// The file could not be created, written or read.
-    #[error("{}: {reason}", path.display())]
-    File {
-        /// The file.
-        path: PathBuf,
-        /// What went wrong, in words.
-        reason: String,
-    },
-    /// Drawing a figure or an animation frame failed.
-    #[error("{}: drawing failed: {reason}", path.display())]
-    Draw {
-        /// The file being drawn.
-        path: PathBuf,
-        /// What went wrong, in words.
-        reason: String,
-    },
-}
-
-impl OutputError {
-    /// A file error on `path`.
-    pub fn file(path: &Path, e: impl std::fmt::Display) -> Self {
-        OutputError::File {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        }
-    }
-
-    /// A drawing error on `path`.
-    pub fn draw(path: &Path, e: impl std::fmt::Display) -> Self {
-        OutputError::Draw {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        }
-    }
-}
+use std::path::Path;
 
 /// A key or name as a column name MATLAB and pandas take: every run of characters other than
 /// letters, digits and `_` becomes one `_`, none at the ends, and a leading digit gets an `x`

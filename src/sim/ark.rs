@@ -14,7 +14,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the tableau
 
-use super::ode::{
+use super::integration::{
     event_probe, initial_step, locate, DenseStep, Event, Interp, OdeError, Outcome, StepControl,
     Tolerances,
 };

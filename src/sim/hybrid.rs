@@ -7,7 +7,8 @@
 use super::ark::Ark548;
 use super::closed_loop::{observer_offset, ClosedLoop, LoopRhs};
 use super::config::{Integrator, LoopConfig, SimSettings};
-use super::falls::{Fall, FallRules};
+use super::fall::Fall;
+use super::falls::FallRules;
 use super::ode::{DenseStep, Dopri5, Outcome};
 use super::record::{Recorder, SimResult};
 use super::stepper::Stepper;

@@ -9,22 +9,27 @@
 pub mod ark;
 mod closed_loop;
 pub mod config;
+mod eval;
+mod fall;
 pub mod falls;
 mod hybrid;
+mod integration;
 pub mod noise;
 pub mod ode;
 pub mod record;
 mod sampled;
 pub mod stats;
 pub mod stepper;
+mod tally;
 mod touchdown;
 
-pub use closed_loop::{closed_loop_eval, LoopError, LoopEval};
+pub use closed_loop::closed_loop_eval;
 pub use config::{
     Compensation, ControllerClock, ImpactDetection, Integrator, LoopConfig, SimSettings,
     MAX_SAMPLES, OBSERVER_ERROR_WEIGHT,
 };
-pub use falls::Fall;
+pub use eval::{LoopError, LoopEval};
+pub use fall::Fall;
 pub use hybrid::{simulate, simulate_loop};
 pub use record::{ImpactRecord, Sample, SimResult};
 pub use stats::{RunIntegrals, RunStats, RunSummary};

@@ -3,9 +3,10 @@
 
 use super::closed_loop::{unpack, LoopRhs};
 use super::config::SimSettings;
-use super::falls::Fall;
+use super::fall::Fall;
 use super::ode::DenseStep;
-use super::stats::{RunIntegrals, Tally};
+use super::tally::{RunIntegrals, Tally};
+pub use super::touchdown::ImpactRecord;
 use super::touchdown::Walk;
 use crate::model::*;
 use nalgebra::Vector2;
@@ -42,39 +43,6 @@ pub struct Sample<const N: usize> {
     pub dhat: VecN<N>,
     /// The applied force of the force disturbances (world frame), N.
     pub force: Vector2<f64>,
-}
-
-/// One impact.
-#[derive(Debug, Clone, Copy)]
-pub struct ImpactRecord<const N: usize> {
-    /// Time, s.
-    pub t: f64,
-    /// Index of the step that ended.
-    pub step: usize,
-    /// Positions just before the impact.
-    pub q_minus: VecN<N>,
-    /// Velocities just before the impact.
-    pub qd_minus: VecN<N>,
-    /// Positions just after, relabelled.
-    pub q_plus: VecN<N>,
-    /// Velocities just after, relabelled.
-    pub qd_plus: VecN<N>,
-    /// The ground impulse `[tangential, normal]`, N·s.
-    pub impulse: Vector2<f64>,
-    /// The step's length (swing foot ahead of the stance foot), m.
-    pub step_length: f64,
-    /// The step's duration, s.
-    pub step_time: f64,
-    /// θ̇ just before the impact, rad/s.
-    pub theta_dot_minus: f64,
-    /// d and d̂ just before and just after the impact (after relabelling).
-    pub d_minus: VecN<N>,
-    /// d just after the impact (relabelled).
-    pub d_plus: VecN<N>,
-    /// d̂ just before the impact.
-    pub dhat_minus: VecN<N>,
-    /// d̂ just after the impact (relabelled).
-    pub dhat_plus: VecN<N>,
 }
 
 /// The outcome of a simulation.

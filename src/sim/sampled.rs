@@ -20,11 +20,12 @@
 //! The plant's coordinates are those of the leg in stance (it relabels at each impact), so the
 //! component runs with [`Labelling::Stance`] and the touch-down as its signal.
 
-use super::closed_loop::ClosedLoop;
 use super::config::{Compensation, ControllerClock};
-use super::falls::Fall;
-use super::LoopError;
+use super::eval::LoopError;
+use super::fall::Fall;
+use super::noise::SensorNoise;
 use crate::control::Controller;
+use crate::disturbance::Disturbances;
 use crate::gait::Gait;
 use crate::model::*;
 use crate::observer::divergence_bound;
@@ -203,29 +204,30 @@ impl<const N: usize> Digital<N> {
     }
 }
 
-impl<const N: usize> ClosedLoop<'_, N> {
-    /// A sample of the digital controller at `t` with the plant in `(q, q̇)`: measure, run the
-    /// component, queue its torque. A regular sample (on the clock) advances the clock; a
-    /// contact switch's does not.
+impl<const N: usize> Digital<N> {
+    /// A sample at `t` with the plant (`plant`, under `dist`) in `(q, q̇)`: measure (with
+    /// `noise`), run the component, queue its torque. A regular sample (on the clock) advances
+    /// the clock; a contact switch's does not.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn sample(
         &mut self,
+        plant: &Model<N>,
+        dist: &Disturbances<N>,
+        noise: Option<&SensorNoise<N>>,
         data: &mut Data<N>,
         t: f64,
         q: &VecN<N>,
         qd: &VecN<N>,
         regular: bool,
     ) -> Result<(), Fall> {
-        let plant = self.cfg.plant_or(self.model);
-        let Some(dg) = self.digital.as_mut() else {
-            return Ok(());
-        };
+        let dg = self;
         if dg.last_t.is_some_and(|t0| t <= t0) {
             // A regular sample at the very instant of a contact switch's: that one ran.
             dg.next_k += u64::from(regular);
             return Ok(());
         }
         // What the sensors measure.
-        let (mut qm, qdm) = match self.cfg.noise.as_ref().map(|n| n.at(t)) {
+        let (mut qm, qdm) = match noise.map(|n| n.at(t)) {
             Some((nq, nqd)) => (q + nq, qd + nqd),
             None => (*q, *qd),
         };
@@ -234,7 +236,7 @@ impl<const N: usize> ClosedLoop<'_, N> {
         }
         let disturbance = dg.ideal.then(|| {
             forward_kinematics(plant, data, q);
-            self.dist.total(plant, data, t)
+            dist.total(plant, data, t)
         });
         let m = Measurement {
             touchdown: dg.impact_pending,

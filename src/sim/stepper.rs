@@ -3,7 +3,7 @@
 //! ([`Ark548`](super::ark::Ark548)) implement [`Stepper`]; the hybrid simulator is written
 //! against the trait, so another integrator is one more implementation of it.
 
-use super::ode::{DenseStep, Event, OdeError, Outcome, Tolerances};
+use super::integration::{DenseStep, Event, OdeError, Outcome, Tolerances};
 
 /// A system split into a non-stiff part and a stiff part affine in its fast components.
 ///

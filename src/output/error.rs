@@ -1,0 +1,42 @@
+//! Why an output file could not be written or read.
+
+use std::path::{Path, PathBuf};
+
+/// Why an output file could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// The file could not be created, written or read.
+    #[error("{}: {reason}", path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong, in words.
+        reason: String,
+    },
+    /// Drawing a figure or an animation frame failed.
+    #[error("{}: drawing failed: {reason}", path.display())]
+    Draw {
+        /// The file being drawn.
+        path: PathBuf,
+        /// What went wrong, in words.
+        reason: String,
+    },
+}
+
+impl OutputError {
+    /// A file error on `path`.
+    pub fn file(path: &Path, e: impl std::fmt::Display) -> Self {
+        OutputError::File {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        }
+    }
+
+    /// A drawing error on `path`.
+    pub fn draw(path: &Path, e: impl std::fmt::Display) -> Self {
+        OutputError::Draw {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        }
+    }
+}

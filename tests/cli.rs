@@ -387,3 +387,33 @@ fn dynamics_that_overflow_are_an_error_not_null() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("is not a finite number"));
 }
+
+/// One name for each choice: the command line offers the names scenario files and Python use
+/// (`force_reestimate`, `paper_predicted`, `ark548`), and still takes the former spellings
+/// (`force`, `paper-predicted`, `ark`) as aliases.
+#[test]
+fn the_command_line_names_choices_as_the_files_do() {
+    let o = run(&["reproduce", "--help"]);
+    assert!(o.status.success());
+    let help = String::from_utf8_lossy(&o.stdout);
+    for name in ["force_reestimate:", "paper_predicted:", "ark548:"] {
+        assert!(help.contains(name), "{name} not in the help:\n{help}");
+    }
+    for old in ["- force:", "- paper-predicted:", "- ark:"] {
+        assert!(!help.contains(old), "{old} still offered:\n{help}");
+    }
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-names-{}", std::process::id()));
+    let out = dir.to_str().unwrap();
+    for args in [
+        ["--jump", "paper_predicted", "--integrator", "ark548"],
+        ["--jump", "paper-predicted", "--integrator", "ark"],
+    ] {
+        let o = run(&[&["reproduce", "--out", out][..], &args[..]].concat());
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

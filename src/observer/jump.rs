@@ -11,7 +11,11 @@ use serde::{Deserialize, Serialize};
 /// What happens to the observer state at an impact.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[cfg_attr(
+    feature = "cli",
+    derive(clap::ValueEnum),
+    value(rename_all = "snake_case")
+)]
 pub enum JumpMap {
     /// The paper's map (29): `z⁺ = z⁻ − X⁻¹(Δ_q̇(q⁻) q̇⁻ − q̇⁻)`, so `d̂⁺ = d̂⁻`.
     #[default]
@@ -20,13 +24,14 @@ pub enum JumpMap {
     Continuous,
     /// Re-estimate the force at the known point of application: `F̂` from `d̂⁻ = Jₚᵀ(q⁻) F̂`
     /// (least squares), restart at `d̂⁺ = Jₚᵀ(q⁺) F̂`.
-    #[cfg_attr(feature = "cli", value(name = "force"))]
+    #[cfg_attr(feature = "cli", value(alias = "force"))]
     ForceReestimate,
     /// The paper's map (29) with `Δ_q̇(q⁻) q̇⁻` predicted by the controller's model from the
     /// measured state, the estimate then formed with the measured `q̇⁺`: the same as
     /// [`JumpMap::Paper`] on an exact model without noise, while with model error `d̂` jumps by
     /// `X⁻¹(q̇⁺ − Δ_q̇(q⁻) q̇⁻)` at every impact. ([`JumpMap::Paper`] applies (29) to the
     /// measured velocities, which keeps `d̂⁺ = d̂⁻` whatever the model.)
+    #[cfg_attr(feature = "cli", value(alias = "paper-predicted"))]
     PaperPredicted,
 }
 

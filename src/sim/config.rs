@@ -258,7 +258,7 @@ pub enum Integrator {
     /// Explicit Dormand–Prince 5(4) for everything.
     Dopri5,
     /// Kennedy–Carpenter ARK5(4)8L\[2\]SA, the observer's decay implicit.
-    #[cfg_attr(feature = "cli", value(name = "ark"))]
+    #[cfg_attr(feature = "cli", value(alias = "ark"))]
     Ark548,
 }
 

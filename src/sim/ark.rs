@@ -15,11 +15,10 @@
 #![allow(clippy::needless_range_loop)] // index loops read like the tableau
 
 use super::integration::{
-    event_probe, initial_step, locate, DenseStep, Event, Interp, OdeError, Outcome, StepControl,
-    Tolerances,
+    event_probe, locate, DenseStep, Event, Interp, OdeError, Outcome, Tolerances,
 };
 pub use super::stepper::SplitSystem;
-use super::stepper::{accept_step, Stepper};
+use super::stepper::{drive, AdaptiveMethod, Stepper};
 
 const S: usize = 8;
 const GAMMA: f64 = 41.0 / 200.0;
@@ -389,7 +388,7 @@ impl Stepper for Ark548 {
         t0: f64,
         x: &mut [f64],
         t_end: f64,
-        mut event: Option<&mut V>,
+        event: Option<&mut V>,
         observer: &mut O,
     ) -> Result<(f64, Outcome), OdeError>
     where
@@ -397,121 +396,135 @@ impl Stepper for Ark548 {
         V: Event + ?Sized,
         O: FnMut(&DenseStep, &mut Y) -> bool,
     {
-        let n = self.n;
-        assert_eq!(x.len(), n, "state dimension");
-        let mut t = t0;
-        self.eval_end(sys, t, x)?;
-        if self.h <= 0.0 {
-            self.h = initial_step(&self.tol, x, &self.f1);
-        }
-        let mut g0 = match event.as_deref_mut() {
-            Some(ev) => ev.value(t, x),
-            None => 0.0,
-        };
-        self.x0.copy_from_slice(x);
-        let mut steps = 0usize;
-        let mut control = StepControl::new();
-        while t < t_end {
-            steps += 1;
-            if steps > self.tol.max_steps {
-                return Err(OdeError::TooManySteps(self.tol.max_steps));
-            }
-            let mut h = self.h.min(self.tol.h_max);
-            let last = t + h >= t_end;
-            if last {
-                h = t_end - t;
-            }
-            self.load_first_stage();
-            let x0 = std::mem::take(&mut self.x0);
-            let err = self.trial(sys, t, &x0, h);
-            self.x0 = x0;
-            let Some(h_next) = control.judge(err?, h, t, &self.tol, &mut self.h)? else {
-                self.rejected += 1;
-                continue;
-            };
-            self.accepted += 1;
-            let mut g_end = None;
-            let t1 = if last { t_end } else { t + h };
-            // f at the step end: for the Hermite dense output and the next step's first stage.
-            std::mem::swap(&mut self.x1, &mut self.xe);
-            let xe = std::mem::take(&mut self.xe);
-            let r = self.eval_end(sys, t1, &xe);
-            self.xe = xe;
-            r?;
-            if let Some(ev) = event.as_deref_mut() {
-                let (x0, f0, xe, f1) = (
-                    std::mem::take(&mut self.x0),
-                    std::mem::take(&mut self.f0),
-                    std::mem::take(&mut self.xe),
-                    std::mem::take(&mut self.f1),
-                );
-                let interp = Interp::Hermite {
-                    x0: &x0,
-                    f0: &f0,
-                    x1: &xe,
-                    f1: &f1,
-                    nq: self.second_order,
-                };
-                let mut probe = std::mem::take(&mut self.probe);
-                let (found, g1) = locate(ev, &interp, t, t1, g0, &mut probe);
-                // The quintic/cubic Hermite is exactly `xe` at t1, so `g1` is the event's
-                // value at the step end: the next step's start.
-                g_end = Some(g1);
-                self.probe = probe;
-                let landed = found.map(|te| self.land(sys, ev, &interp, t, t1, &x0, &f0, te));
-                let accepted = match landed {
-                    Some(Ok(te)) => {
-                        let step = DenseStep {
-                            t0: t,
-                            t1: te,
-                            t_full: t1,
-                            interp,
-                        };
-                        Some(accept_step(observer, sys, &step, x, &self.x1).map(|_| te))
-                    }
-                    Some(Err(e)) => Some(Err(e)),
-                    None => None,
-                };
-                (self.x0, self.f0, self.xe, self.f1) = (x0, f0, xe, f1);
-                match accepted {
-                    Some(Err(e)) => return Err(e),
-                    Some(Ok(te)) => {
-                        self.h = h_next.max(self.tol.h_min);
-                        return Ok((te, Outcome::Event { t: te }));
-                    }
-                    None => {}
-                }
-            }
-            let step = DenseStep {
-                t0: t,
-                t1,
-                t_full: t1,
-                interp: Interp::Hermite {
-                    x0: &self.x0,
-                    f0: &self.f0,
-                    x1: &self.xe,
-                    f1: &self.f1,
-                    nq: self.second_order,
-                },
-            };
-            let keep_going = accept_step(observer, sys, &step, x, &self.xe)?;
-            std::mem::swap(&mut self.x0, &mut self.xe);
-            t = t1;
-            if let Some(ev) = event.as_deref_mut() {
-                g0 = g_end.unwrap_or_else(|| ev.value(t, x));
-            }
-            if !last {
-                self.h = h_next;
-            }
-            if !keep_going {
-                break;
-            }
-        }
-        Ok((t, Outcome::Done))
+        drive(self, sys, t0, x, t_end, event, observer)
     }
 
     fn evaluations(&self) -> usize {
         self.evaluations
+    }
+}
+
+/// The ARK's part of the shared loop: the IMEX stages from the step start `x0` (with f and
+/// f_I at the step end as the next first stage), the embedded error, the Hermite dense output,
+/// and an event landed by a true step refined by secant.
+impl AdaptiveMethod for Ark548 {
+    fn dim(&self) -> usize {
+        self.n
+    }
+
+    fn tolerances(&self) -> &Tolerances {
+        &self.tol
+    }
+
+    fn step_size(&mut self) -> &mut f64 {
+        &mut self.h
+    }
+
+    fn start<Y: SplitSystem + ?Sized>(
+        &mut self,
+        sys: &mut Y,
+        t: f64,
+        x: &[f64],
+    ) -> Result<(), OdeError> {
+        self.eval_end(sys, t, x)?;
+        self.x0.copy_from_slice(x);
+        Ok(())
+    }
+
+    fn first_rate(&self) -> &[f64] {
+        &self.f1
+    }
+
+    /// (From `x0`, which is `x` at every step start.)
+    fn trial_step<Y: SplitSystem + ?Sized>(
+        &mut self,
+        sys: &mut Y,
+        t: f64,
+        _x: &[f64],
+        h: f64,
+    ) -> Result<f64, OdeError> {
+        self.load_first_stage();
+        let x0 = std::mem::take(&mut self.x0);
+        let err = self.trial(sys, t, &x0, h);
+        self.x0 = x0;
+        err
+    }
+
+    fn count(&mut self, accepted: bool) {
+        match accepted {
+            true => self.accepted += 1,
+            false => self.rejected += 1,
+        }
+    }
+
+    fn build_output<Y: SplitSystem + ?Sized>(
+        &mut self,
+        sys: &mut Y,
+        _x: &[f64],
+        t1: f64,
+        _h: f64,
+    ) -> Result<(), OdeError> {
+        // f at the step end: for the Hermite dense output and the next step's first stage.
+        std::mem::swap(&mut self.x1, &mut self.xe);
+        let xe = std::mem::take(&mut self.xe);
+        let r = self.eval_end(sys, t1, &xe);
+        self.xe = xe;
+        r
+    }
+
+    fn find_event<Y: SplitSystem + ?Sized, V: Event + ?Sized>(
+        &mut self,
+        sys: &mut Y,
+        ev: &mut V,
+        t: f64,
+        t1: f64,
+        g0: f64,
+        _x: &[f64],
+    ) -> Result<(Option<f64>, Option<f64>), OdeError> {
+        let (x0, f0, xe, f1) = (
+            std::mem::take(&mut self.x0),
+            std::mem::take(&mut self.f0),
+            std::mem::take(&mut self.xe),
+            std::mem::take(&mut self.f1),
+        );
+        let interp = Interp::Hermite {
+            x0: &x0,
+            f0: &f0,
+            x1: &xe,
+            f1: &f1,
+            nq: self.second_order,
+        };
+        let mut probe = std::mem::take(&mut self.probe);
+        let (found, g1) = locate(ev, &interp, t, t1, g0, &mut probe);
+        self.probe = probe;
+        let landed = found.map(|te| self.land(sys, ev, &interp, t, t1, &x0, &f0, te));
+        (self.x0, self.f0, self.xe, self.f1) = (x0, f0, xe, f1);
+        // The quintic/cubic Hermite is exactly `xe` at t1, so `g1` is the event's value at the
+        // step end: the next step's start.
+        Ok((landed.transpose()?, Some(g1)))
+    }
+
+    fn interp(&self) -> Interp<'_> {
+        Interp::Hermite {
+            x0: &self.x0,
+            f0: &self.f0,
+            x1: &self.xe,
+            f1: &self.f1,
+            nq: self.second_order,
+        }
+    }
+
+    fn end_state(&self) -> &[f64] {
+        &self.xe
+    }
+
+    /// (`land` leaves the state at the event in `x1`.)
+    fn event_state(&self) -> &[f64] {
+        &self.x1
+    }
+
+    fn advance(&mut self) {
+        std::mem::swap(&mut self.x0, &mut self.xe);
     }
 }
 

@@ -5,9 +5,9 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the tableau
 
-use super::integration::{initial_step, locate, Interp, StepControl};
+use super::integration::{locate, Interp};
 pub use super::integration::{DenseStep, Direction, Event, OdeError, Outcome, Tolerances};
-use super::stepper::{accept_step, SplitSystem, Stepper};
+use super::stepper::{drive, AdaptiveMethod, SplitSystem, Stepper};
 
 // Dormand–Prince 5(4) tableau.
 const C2: f64 = 1.0 / 5.0;
@@ -217,7 +217,7 @@ impl Stepper for Dopri5 {
         t0: f64,
         x: &mut [f64],
         t_end: f64,
-        mut event: Option<&mut V>,
+        event: Option<&mut V>,
         observer: &mut O,
     ) -> Result<(f64, Outcome), OdeError>
     where
@@ -225,9 +225,35 @@ impl Stepper for Dopri5 {
         V: Event + ?Sized,
         O: FnMut(&DenseStep, &mut S) -> bool,
     {
-        let n = self.n;
-        assert_eq!(x.len(), n, "state dimension");
-        let mut t = t0;
+        drive(self, sys, t0, x, t_end, event, observer)
+    }
+
+    fn evaluations(&self) -> usize {
+        self.evaluations
+    }
+}
+
+/// DOPRI5's part of the shared loop: the explicit stages with FSAL, the 4th-order error
+/// estimate, the Dormand–Prince dense output, and an event landed by a fresh step to it.
+impl AdaptiveMethod for Dopri5 {
+    fn dim(&self) -> usize {
+        self.n
+    }
+
+    fn tolerances(&self) -> &Tolerances {
+        &self.tol
+    }
+
+    fn step_size(&mut self) -> &mut f64 {
+        &mut self.h
+    }
+
+    fn start<S: SplitSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        x: &[f64],
+    ) -> Result<(), OdeError> {
         let mut k0 = std::mem::take(&mut self.k[0]);
         let r = sys.eval(t, x, &mut k0, None);
         self.k[0] = k0;
@@ -236,81 +262,79 @@ impl Stepper for Dopri5 {
             reason: e.to_string(),
         })?;
         self.evaluations += 1;
-        if self.h <= 0.0 {
-            self.h = initial_step(&self.tol, x, &self.k[0]);
-        }
-        let mut g0 = match event.as_deref_mut() {
-            Some(ev) => ev.value(t, x),
-            None => 0.0,
-        };
-        let mut steps = 0usize;
-        let mut control = StepControl::new();
-        while t < t_end {
-            steps += 1;
-            if steps > self.tol.max_steps {
-                return Err(OdeError::TooManySteps(self.tol.max_steps));
-            }
-            let mut h = self.h.min(self.tol.h_max);
-            let last = t + h >= t_end;
-            if last {
-                h = t_end - t;
-            }
-            self.trial(sys, t, x, h)?;
-            let err = self.err_norm(x, h);
-            let Some(h_next) = control.judge(err, h, t, &self.tol, &mut self.h)? else {
-                self.rejected += 1;
-                continue;
-            };
-            self.accepted += 1;
-            self.build_dense(x, h);
-            let t1 = if last { t_end } else { t + h };
-            if let Some(ev) = event.as_deref_mut() {
-                if let (Some(te), _) =
-                    locate(ev, &Interp::Dopri(&self.rc), t, t1, g0, &mut self.probe)
-                {
-                    // Land exactly on the event with a fresh step (5th-order state).
-                    let he = te - t;
-                    if he > 0.0 {
-                        self.trial(sys, t, x, he)?;
-                    } else {
-                        self.y1.copy_from_slice(x);
-                    }
-                    let step = DenseStep {
-                        t0: t,
-                        t1: te,
-                        t_full: t1,
-                        interp: Interp::Dopri(&self.rc),
-                    };
-                    accept_step(observer, sys, &step, x, &self.y1)?;
-                    self.h = h_next.max(self.tol.h_min);
-                    return Ok((te, Outcome::Event { t: te }));
-                }
-            }
-            let step = DenseStep {
-                t0: t,
-                t1,
-                t_full: t1,
-                interp: Interp::Dopri(&self.rc),
-            };
-            let keep_going = accept_step(observer, sys, &step, x, &self.y1)?;
-            // FSAL: the last stage is the next first.
-            self.k.swap(0, 6);
-            t = t1;
-            if let Some(ev) = event.as_deref_mut() {
-                g0 = ev.value(t, x);
-            }
-            if !last {
-                self.h = h_next;
-            }
-            if !keep_going {
-                break;
-            }
-        }
-        Ok((t, Outcome::Done))
+        Ok(())
     }
 
-    fn evaluations(&self) -> usize {
-        self.evaluations
+    fn first_rate(&self) -> &[f64] {
+        &self.k[0]
+    }
+
+    fn trial_step<S: SplitSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        x: &[f64],
+        h: f64,
+    ) -> Result<f64, OdeError> {
+        self.trial(sys, t, x, h)?;
+        Ok(self.err_norm(x, h))
+    }
+
+    fn count(&mut self, accepted: bool) {
+        match accepted {
+            true => self.accepted += 1,
+            false => self.rejected += 1,
+        }
+    }
+
+    fn build_output<S: SplitSystem + ?Sized>(
+        &mut self,
+        _sys: &mut S,
+        x: &[f64],
+        _t1: f64,
+        h: f64,
+    ) -> Result<(), OdeError> {
+        self.build_dense(x, h);
+        Ok(())
+    }
+
+    fn find_event<S: SplitSystem + ?Sized, V: Event + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        ev: &mut V,
+        t: f64,
+        t1: f64,
+        g0: f64,
+        x: &[f64],
+    ) -> Result<(Option<f64>, Option<f64>), OdeError> {
+        let (Some(te), _) = locate(ev, &Interp::Dopri(&self.rc), t, t1, g0, &mut self.probe) else {
+            return Ok((None, None));
+        };
+        // Land exactly on the event with a fresh step (5th-order state).
+        let he = te - t;
+        if he > 0.0 {
+            self.trial(sys, t, x, he)?;
+        } else {
+            self.y1.copy_from_slice(x);
+        }
+        Ok((Some(te), None))
+    }
+
+    fn interp(&self) -> Interp<'_> {
+        Interp::Dopri(&self.rc)
+    }
+
+    fn end_state(&self) -> &[f64] {
+        &self.y1
+    }
+
+    fn event_state(&self) -> &[f64] {
+        &self.y1
+    }
+
+    fn advance(&mut self) {
+        // FSAL: the last stage is the next first.
+        self.k.swap(0, 6);
     }
 }
 

@@ -3,7 +3,9 @@
 //! ([`Ark548`](super::ark::Ark548)) implement [`Stepper`]; the hybrid simulator is written
 //! against the trait, so another integrator is one more implementation of it.
 
-use super::integration::{DenseStep, Event, OdeError, Outcome, Tolerances};
+use super::integration::{
+    initial_step, DenseStep, Event, Interp, OdeError, Outcome, StepControl, Tolerances,
+};
 
 /// A system split into a non-stiff part and a stiff part affine in its fast components.
 ///
@@ -78,4 +80,154 @@ where
         return Err(OdeError::NonFinite { t: step.t1 });
     }
     Ok(keep_going)
+}
+
+/// An adaptive Runge–Kutta method as the one step-size loop ([`drive`]) steps it: its trial
+/// steps and error norm, its dense output, and its landing on an event located on it. DOPRI5
+/// ([`Dopri5`](super::ode::Dopri5)) and the ARK5(4) ([`Ark548`](super::ark::Ark548)) supply
+/// these as data and stages; the loop — step-size control, the end of the interval, event
+/// location, the accepted step's tail — is written once.
+pub(crate) trait AdaptiveMethod {
+    /// The state's dimension.
+    fn dim(&self) -> usize;
+    /// The tolerances.
+    fn tolerances(&self) -> &Tolerances;
+    /// The step size to try next (0 before the first integration: then [`initial_step`]).
+    fn step_size(&mut self) -> &mut f64;
+    /// Evaluate the first stage at the start `(t, x)` of an integration.
+    fn start<S: SplitSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        x: &[f64],
+    ) -> Result<(), OdeError>;
+    /// The rate at the start (for the first step size).
+    fn first_rate(&self) -> &[f64];
+    /// A trial step of size `h` from `(t, x)`: its weighted RMS error.
+    fn trial_step<S: SplitSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        x: &[f64],
+        h: f64,
+    ) -> Result<f64, OdeError>;
+    /// Count a step (accepted or rejected).
+    fn count(&mut self, accepted: bool);
+    /// The step of size `h` from `x`, ending at `t1`, is accepted: build its dense output.
+    fn build_output<S: SplitSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        x: &[f64],
+        t1: f64,
+        h: f64,
+    ) -> Result<(), OdeError>;
+    /// The first accepted crossing of `ev` in the step `[t, t1]` (its value `g0` at `t`),
+    /// landed on: its time (the state there is [`AdaptiveMethod::event_state`]), and the
+    /// event's value at `t1` when the dense output gives it exactly (else it is evaluated).
+    #[allow(clippy::too_many_arguments)]
+    fn find_event<S: SplitSystem + ?Sized, V: Event + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        ev: &mut V,
+        t: f64,
+        t1: f64,
+        g0: f64,
+        x: &[f64],
+    ) -> Result<(Option<f64>, Option<f64>), OdeError>;
+    /// The accepted step's dense output.
+    fn interp(&self) -> Interp<'_>;
+    /// The state at the step's end.
+    fn end_state(&self) -> &[f64];
+    /// The state at a landed event.
+    fn event_state(&self) -> &[f64];
+    /// The step is taken: its end is the next step's start.
+    fn advance(&mut self);
+}
+
+/// The one adaptive step-size loop: integrate `sys` from `(t0, x)` until `t_end` or the first
+/// accepted crossing of `event`, `observer` seeing every accepted step with its dense output
+/// (returning false stops at that step's end). What [`Stepper::integrate_system`] does for
+/// every method.
+pub(crate) fn drive<M, S, V, O>(
+    m: &mut M,
+    sys: &mut S,
+    t0: f64,
+    x: &mut [f64],
+    t_end: f64,
+    mut event: Option<&mut V>,
+    observer: &mut O,
+) -> Result<(f64, Outcome), OdeError>
+where
+    M: AdaptiveMethod,
+    S: SplitSystem + ?Sized,
+    V: Event + ?Sized,
+    O: FnMut(&DenseStep, &mut S) -> bool,
+{
+    assert_eq!(x.len(), m.dim(), "state dimension");
+    let mut t = t0;
+    m.start(sys, t, x)?;
+    if *m.step_size() <= 0.0 {
+        *m.step_size() = initial_step(m.tolerances(), x, m.first_rate());
+    }
+    let mut g0 = match event.as_deref_mut() {
+        Some(ev) => ev.value(t, x),
+        None => 0.0,
+    };
+    let tol = *m.tolerances();
+    let mut steps = 0usize;
+    let mut control = StepControl::new();
+    while t < t_end {
+        steps += 1;
+        if steps > tol.max_steps {
+            return Err(OdeError::TooManySteps(tol.max_steps));
+        }
+        let mut h = m.step_size().min(tol.h_max);
+        let last = t + h >= t_end;
+        if last {
+            h = t_end - t;
+        }
+        let err = m.trial_step(sys, t, x, h);
+        let Some(h_next) = control.judge(err?, h, t, &tol, m.step_size())? else {
+            m.count(false);
+            continue;
+        };
+        m.count(true);
+        let t1 = if last { t_end } else { t + h };
+        m.build_output(sys, x, t1, h)?;
+        let mut g_end = None;
+        if let Some(ev) = event.as_deref_mut() {
+            let (found, g1) = m.find_event(sys, ev, t, t1, g0, x)?;
+            g_end = g1;
+            if let Some(te) = found {
+                let step = DenseStep {
+                    t0: t,
+                    t1: te,
+                    t_full: t1,
+                    interp: m.interp(),
+                };
+                accept_step(observer, sys, &step, x, m.event_state())?;
+                *m.step_size() = h_next.max(tol.h_min);
+                return Ok((te, Outcome::Event { t: te }));
+            }
+        }
+        let step = DenseStep {
+            t0: t,
+            t1,
+            t_full: t1,
+            interp: m.interp(),
+        };
+        let keep_going = accept_step(observer, sys, &step, x, m.end_state())?;
+        m.advance();
+        t = t1;
+        if let Some(ev) = event.as_deref_mut() {
+            g0 = g_end.unwrap_or_else(|| ev.value(t, x));
+        }
+        if !last {
+            *m.step_size() = h_next;
+        }
+        if !keep_going {
+            break;
+        }
+    }
+    Ok((t, Outcome::Done))
 }

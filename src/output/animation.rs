@@ -376,7 +376,7 @@ fn draw_text(pm: &mut tiny_skia::Pixmap, font: &ab_glyph::FontRef, text: &str, x
 
 /// Write the frames as an animated GIF (`size` pixels; looped), drawn with tiny-skia.
 pub fn write_gif(path: &Path, f: &Frames, size: (u32, u32)) -> Result<(), OutputError> {
-    use tiny_skia::{Color, FillRule, LineCap, Paint, PathBuilder, Pixmap, Stroke, Transform};
+    use tiny_skia::Pixmap;
     let (w, h) = size;
     let font = ab_glyph::FontRef::try_from_slice(dejavu::sans::regular())
         .map_err(|e| OutputError::draw(path, format!("the embedded font: {e}")))?;
@@ -394,127 +394,8 @@ pub fn write_gif(path: &Path, f: &Frames, size: (u32, u32)) -> Result<(), Output
     };
     let mut pm = Pixmap::new(w, h).ok_or_else(|| OutputError::draw(path, "empty image size"))?;
     let mut indices = vec![0u8; (w * h) as usize];
-    let paint = |r: u8, g: u8, b: u8| {
-        let mut p = Paint::default();
-        p.set_color_rgba8(r, g, b, 255);
-        p.anti_alias = true;
-        p
-    };
-    let stroke = |width: f32| Stroke {
-        width,
-        line_cap: LineCap::Round,
-        ..Stroke::default()
-    };
     for fr in &f.frames {
-        pm.fill(Color::WHITE);
-        let cx = fr.at[0];
-        let to = |p: [f64; 2]| {
-            (
-                w as f32 / 2.0 + ((p[0] - cx) as f32) * scale,
-                h as f32 - 30.0 - (p[1] as f32) * scale,
-            )
-        };
-        let line = |pm: &mut Pixmap, a: (f32, f32), b: (f32, f32), p: &Paint, width: f32| {
-            let mut pb = PathBuilder::new();
-            pb.move_to(a.0, a.1);
-            pb.line_to(b.0, b.1);
-            if let Some(path) = pb.finish() {
-                pm.stroke_path(&path, p, &stroke(width), Transform::identity(), None);
-            }
-        };
-        // Ground, with a tick every 0.25 m.
-        let gy = to([0.0, 0.0]).1;
-        line(&mut pm, (0.0, gy), (w as f32, gy), &paint(70, 70, 70), 2.0);
-        let half = w as f64 / 2.0 / scale as f64;
-        let mut x = ((cx - half) * 4.0).floor() / 4.0;
-        while x < cx + half {
-            let px = to([x, 0.0]).0;
-            line(
-                &mut pm,
-                (px, gy),
-                (px, gy + 7.0),
-                &paint(150, 150, 150),
-                1.0,
-            );
-            x += 0.25;
-        }
-        for (n, &(i, j)) in f.links.iter().enumerate() {
-            let torso = Some(n) == f.torso_link;
-            let p = match f.roles.get(n).copied() {
-                Some("stance") => paint(46, 125, 50),
-                Some("swing") => paint(224, 138, 0),
-                _ => paint(68, 68, 68),
-            };
-            line(
-                &mut pm,
-                to(fr.points[i]),
-                to(fr.points[j]),
-                &p,
-                if torso { 9.0 } else { 6.0 },
-            );
-        }
-        for p in &fr.points {
-            let (x, y) = to(*p);
-            if let Some(c) = PathBuilder::from_circle(x, y, 3.5) {
-                pm.fill_path(
-                    &c,
-                    &paint(0, 0, 0),
-                    FillRule::Winding,
-                    Transform::identity(),
-                    None,
-                );
-            }
-        }
-        // The force arrows point along the force and end at the point it pushes; F above, F̂
-        // below.
-        let mut arrow = |v: [f64; 2], dz: f64, rgb: (u8, u8, u8)| {
-            let len = (v[0].hypot(v[1]) * fscale) as f32 * scale;
-            if len < 2.0 {
-                return;
-            }
-            let tip = to([fr.at[0], fr.at[1] + dz]);
-            let tail = to([fr.at[0] - v[0] * fscale, fr.at[1] + dz - v[1] * fscale]);
-            let p = paint(rgb.0, rgb.1, rgb.2);
-            line(&mut pm, tail, tip, &p, 4.0);
-            let ang = (tip.1 - tail.1).atan2(tip.0 - tail.0);
-            let mut pb = PathBuilder::new();
-            pb.move_to(tip.0, tip.1);
-            for s in [-0.4f32, 0.4] {
-                pb.line_to(
-                    tip.0 - 13.0 * (ang + s).cos(),
-                    tip.1 - 13.0 * (ang + s).sin(),
-                );
-            }
-            pb.close();
-            if let Some(path) = pb.finish() {
-                pm.fill_path(&path, &p, FillRule::Winding, Transform::identity(), None);
-            }
-        };
-        arrow(fr.force, 0.04, (214, 39, 40));
-        if f.estimate {
-            arrow(fr.estimate, -0.04, (31, 119, 180));
-        }
-        let n = |v: [f64; 2]| v[0].hypot(v[1]);
-        let mut label = format!(
-            "t = {:.2} s   step {}   push {:.1} N (red)",
-            fr.t,
-            fr.step + 1,
-            n(fr.force)
-        );
-        if f.estimate {
-            label.push_str(&format!("   estimate {:.1} N (blue)", n(fr.estimate)));
-        }
-        draw_text(&mut pm, &font, &label, 10.0, 22.0);
-        draw_text(&mut pm, &font, &f.title, 10.0, 44.0);
-        if let (Some((t, why)), true) = (&f.fall, std::ptr::eq(fr, f.frames.last().unwrap_or(fr))) {
-            draw_text(
-                &mut pm,
-                &font,
-                &format!("fell at {t:.3} s: {why}"),
-                10.0,
-                66.0,
-            );
-        }
+        draw_frame(&mut pm, &font, f, fr, scale, fscale);
         for (k, px) in pm.data().chunks_exact(4).enumerate() {
             indices[k] = index_of(px[0], px[1], px[2]);
         }
@@ -529,4 +410,126 @@ pub fn write_gif(path: &Path, f: &Frames, size: (u32, u32)) -> Result<(), Output
     }
     let file = enc.into_inner().map_err(|e| OutputError::file(path, e))?;
     tmp.persist(file).map_err(|e| OutputError::file(path, e))
+}
+/// One animation frame drawn on `pm`: the ground with its ticks, the links (stance leg green,
+/// swing leg orange), the joints, the push `F` (red, above) and the estimate `F̂` (blue,
+/// below) as arrows ending at the point they push, the labels, and the fall on the last frame.
+fn draw_frame(
+    pm: &mut tiny_skia::Pixmap,
+    font: &ab_glyph::FontRef,
+    f: &Frames,
+    fr: &Frame,
+    scale: f32,
+    fscale: f64,
+) {
+    use tiny_skia::{Color, FillRule, LineCap, Paint, PathBuilder, Pixmap, Stroke, Transform};
+    let (w, h) = (pm.width(), pm.height());
+    let paint = |r: u8, g: u8, b: u8| {
+        let mut p = Paint::default();
+        p.set_color_rgba8(r, g, b, 255);
+        p.anti_alias = true;
+        p
+    };
+    let stroke = |width: f32| Stroke {
+        width,
+        line_cap: LineCap::Round,
+        ..Stroke::default()
+    };
+    pm.fill(Color::WHITE);
+    let cx = fr.at[0];
+    let to = |p: [f64; 2]| {
+        (
+            w as f32 / 2.0 + ((p[0] - cx) as f32) * scale,
+            h as f32 - 30.0 - (p[1] as f32) * scale,
+        )
+    };
+    let line = |pm: &mut Pixmap, a: (f32, f32), b: (f32, f32), p: &Paint, width: f32| {
+        let mut pb = PathBuilder::new();
+        pb.move_to(a.0, a.1);
+        pb.line_to(b.0, b.1);
+        if let Some(path) = pb.finish() {
+            pm.stroke_path(&path, p, &stroke(width), Transform::identity(), None);
+        }
+    };
+    // Ground, with a tick every 0.25 m.
+    let gy = to([0.0, 0.0]).1;
+    line(pm, (0.0, gy), (w as f32, gy), &paint(70, 70, 70), 2.0);
+    let half = w as f64 / 2.0 / scale as f64;
+    let mut x = ((cx - half) * 4.0).floor() / 4.0;
+    while x < cx + half {
+        let px = to([x, 0.0]).0;
+        line(pm, (px, gy), (px, gy + 7.0), &paint(150, 150, 150), 1.0);
+        x += 0.25;
+    }
+    for (n, &(i, j)) in f.links.iter().enumerate() {
+        let torso = Some(n) == f.torso_link;
+        let p = match f.roles.get(n).copied() {
+            Some("stance") => paint(46, 125, 50),
+            Some("swing") => paint(224, 138, 0),
+            _ => paint(68, 68, 68),
+        };
+        line(
+            pm,
+            to(fr.points[i]),
+            to(fr.points[j]),
+            &p,
+            if torso { 9.0 } else { 6.0 },
+        );
+    }
+    for p in &fr.points {
+        let (x, y) = to(*p);
+        if let Some(c) = PathBuilder::from_circle(x, y, 3.5) {
+            pm.fill_path(
+                &c,
+                &paint(0, 0, 0),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+        }
+    }
+    // The force arrows point along the force and end at the point it pushes; F above, F̂
+    // below.
+    let mut arrow = |v: [f64; 2], dz: f64, rgb: (u8, u8, u8)| {
+        let len = (v[0].hypot(v[1]) * fscale) as f32 * scale;
+        if len < 2.0 {
+            return;
+        }
+        let tip = to([fr.at[0], fr.at[1] + dz]);
+        let tail = to([fr.at[0] - v[0] * fscale, fr.at[1] + dz - v[1] * fscale]);
+        let p = paint(rgb.0, rgb.1, rgb.2);
+        line(pm, tail, tip, &p, 4.0);
+        let ang = (tip.1 - tail.1).atan2(tip.0 - tail.0);
+        let mut pb = PathBuilder::new();
+        pb.move_to(tip.0, tip.1);
+        for s in [-0.4f32, 0.4] {
+            pb.line_to(
+                tip.0 - 13.0 * (ang + s).cos(),
+                tip.1 - 13.0 * (ang + s).sin(),
+            );
+        }
+        pb.close();
+        if let Some(path) = pb.finish() {
+            pm.fill_path(&path, &p, FillRule::Winding, Transform::identity(), None);
+        }
+    };
+    arrow(fr.force, 0.04, (214, 39, 40));
+    if f.estimate {
+        arrow(fr.estimate, -0.04, (31, 119, 180));
+    }
+    let n = |v: [f64; 2]| v[0].hypot(v[1]);
+    let mut label = format!(
+        "t = {:.2} s   step {}   push {:.1} N (red)",
+        fr.t,
+        fr.step + 1,
+        n(fr.force)
+    );
+    if f.estimate {
+        label.push_str(&format!("   estimate {:.1} N (blue)", n(fr.estimate)));
+    }
+    draw_text(pm, font, &label, 10.0, 22.0);
+    draw_text(pm, font, &f.title, 10.0, 44.0);
+    if let (Some((t, why)), true) = (&f.fall, std::ptr::eq(fr, f.frames.last().unwrap_or(fr))) {
+        draw_text(pm, font, &format!("fell at {t:.3} s: {why}"), 10.0, 66.0);
+    }
 }

@@ -26,7 +26,7 @@
 
 use crate::control::Controller;
 use crate::disturbance::{Disturbance, Onset, Profile};
-use crate::gait::{analyze, Gait, GaitFile};
+use crate::gait::{analyze, Gait, GaitFile, ZeroDynamics};
 use crate::model::{
     forward_kinematics, frame_below_ground, swing_foot, AnyModel, Data, LinkScale, Model,
     Touchdown, VecN,
@@ -832,11 +832,8 @@ impl Scenario {
     fn check_values(&self) -> Result<(), ScenarioError> {
         use Seg::*;
         let f = &self.file;
-        // The ranges are the command line's too (crate::limits).
-        let within = |path: &[Seg], v: f64, limit: &crate::limits::Limit| {
-            limit.check(v).map(|_| ()).map_err(|m| self.error(path, m))
-        };
         use crate::limits;
+        let within = |path: &[Seg], v: f64, limit| self.within(path, v, limit);
         within(&[Key("duration")], f.duration, &limits::DURATION)?;
         within(
             &[Key("controller"), Key("eps_c")],
@@ -883,80 +880,107 @@ impl Scenario {
             ));
         }
         for (i, d) in f.disturbances.iter().enumerate() {
-            let here = |k: &'static str| vec![Key("disturbance"), Index(i), Key(k)];
-            if let Err(e) = d.profile.validate() {
-                return Err(self.error(&here("profile"), e.to_string()));
+            self.check_disturbance(i, d)?;
+        }
+        self.check_initial()
+    }
+
+    /// A number within its range (the command line's too: [`crate::limits`]), or the error at
+    /// `path`.
+    fn within(
+        &self,
+        path: &[Seg],
+        v: f64,
+        limit: &crate::limits::Limit,
+    ) -> Result<(), ScenarioError> {
+        limit.check(v).map(|_| ()).map_err(|m| self.error(path, m))
+    }
+
+    /// `[[disturbance]]` number `i`: its profile, onset and the keys of its kind.
+    fn check_disturbance(&self, i: usize, d: &DisturbanceSection) -> Result<(), ScenarioError> {
+        use Seg::*;
+        let here = |k: &'static str| vec![Key("disturbance"), Index(i), Key(k)];
+        if let Err(e) = d.profile.validate() {
+            return Err(self.error(&here("profile"), e.to_string()));
+        }
+        if let Some(o) = &d.onset {
+            if o.step == 0 {
+                return Err(self.error(
+                    &[Key("disturbance"), Index(i), Key("onset"), Key("step")],
+                    "steps count from 1 (the run's first step)",
+                ));
             }
-            if let Some(o) = &d.onset {
-                if o.step == 0 {
+            if !(o.phase.is_finite() && (0.0..1.0).contains(&o.phase)) {
+                return Err(self.error(
+                    &[Key("disturbance"), Index(i), Key("onset"), Key("phase")],
+                    format!("{} is not allowed: the gait phase is in [0, 1)", o.phase),
+                ));
+            }
+        }
+        match d.kind {
+            DisturbanceKind::Force => {
+                if d.frame.is_none() {
                     return Err(self.error(
-                        &[Key("disturbance"), Index(i), Key("onset"), Key("step")],
-                        "steps count from 1 (the run's first step)",
+                        &here("kind"),
+                        "a force needs `frame = \"…\"` (the frame it acts on)",
                     ));
                 }
-                if !(o.phase.is_finite() && (0.0..1.0).contains(&o.phase)) {
-                    return Err(self.error(
-                        &[Key("disturbance"), Index(i), Key("onset"), Key("phase")],
-                        format!("{} is not allowed: the gait phase is in [0, 1)", o.phase),
-                    ));
+                if d.vector.is_some() {
+                    return Err(self.error(&here("vector"), "`vector` is for kind = \"generalised\"; a force has `frame` and `direction`"));
+                }
+                if let Some(dir) = d.direction {
+                    let limit = crate::disturbance::MAX_DISTURBANCE;
+                    if !(dir.iter().all(|v| v.is_finite() && v.abs() <= limit)
+                        && dir[0].hypot(dir[1]) > 0.0)
+                    {
+                        return Err(self.error(
+                            &here("direction"),
+                            format!(
+                                "the direction must be a non-zero [x, z] vector with entries of at most {} in size",
+                                keys::num(limit)
+                            ),
+                        ));
+                    }
                 }
             }
-            match d.kind {
-                DisturbanceKind::Force => {
-                    if d.frame.is_none() {
-                        return Err(self.error(
-                            &here("kind"),
-                            "a force needs `frame = \"…\"` (the frame it acts on)",
-                        ));
-                    }
-                    if d.vector.is_some() {
-                        return Err(self.error(&here("vector"), "`vector` is for kind = \"generalised\"; a force has `frame` and `direction`"));
-                    }
-                    if let Some(dir) = d.direction {
-                        let limit = crate::disturbance::MAX_DISTURBANCE;
-                        if !(dir.iter().all(|v| v.is_finite() && v.abs() <= limit)
-                            && dir[0].hypot(dir[1]) > 0.0)
-                        {
-                            return Err(self.error(
-                                &here("direction"),
-                                format!(
-                                    "the direction must be a non-zero [x, z] vector with entries of at most {} in size",
-                                    keys::num(limit)
-                                ),
-                            ));
-                        }
-                    }
+            DisturbanceKind::Generalised => {
+                if d.frame.is_some() || d.direction.is_some() {
+                    return Err(self.error(
+                        &here(if d.frame.is_some() { "frame" } else { "direction" }),
+                        "`frame` and `direction` are for kind = \"force\"; a generalised disturbance has `vector`",
+                    ));
                 }
-                DisturbanceKind::Generalised => {
-                    if d.frame.is_some() || d.direction.is_some() {
+                match &d.vector {
+                    None => return Err(self.error(
+                        &here("kind"),
+                        "a generalised disturbance needs `vector = [...]` (one entry per joint)",
+                    )),
+                    Some(v)
+                        if v.iter().any(|x| {
+                            !(x.is_finite() && x.abs() <= crate::disturbance::MAX_DISTURBANCE)
+                        }) =>
+                    {
                         return Err(self.error(
-                            &here(if d.frame.is_some() { "frame" } else { "direction" }),
-                            "`frame` and `direction` are for kind = \"force\"; a generalised disturbance has `vector`",
-                        ));
+                            &here("vector"),
+                            format!(
+                                "every entry must be a number of at most {} in size",
+                                keys::num(crate::disturbance::MAX_DISTURBANCE)
+                            ),
+                        ))
                     }
-                    match &d.vector {
-                        None => {
-                            return Err(self.error(&here("kind"), "a generalised disturbance needs `vector = [...]` (one entry per joint)"))
-                        }
-                        Some(v)
-                            if v.iter().any(|x| {
-                                !(x.is_finite() && x.abs() <= crate::disturbance::MAX_DISTURBANCE)
-                            }) =>
-                        {
-                            return Err(self.error(
-                                &here("vector"),
-                                format!(
-                                    "every entry must be a number of at most {} in size",
-                                    keys::num(crate::disturbance::MAX_DISTURBANCE)
-                                ),
-                            ))
-                        }
-                        _ => {}
-                    }
+                    _ => {}
                 }
             }
         }
-        let ini = &f.initial;
+        Ok(())
+    }
+
+    /// `[initial]`: the keys of its kind.
+    fn check_initial(&self) -> Result<(), ScenarioError> {
+        use crate::limits;
+        use Seg::*;
+        let within = |path: &[Seg], v: f64, limit| self.within(path, v, limit);
+        let ini = &self.file.initial;
         let only = |names: &[(&'static str, bool)], kind: &str| -> Result<(), ScenarioError> {
             for (n, present) in names {
                 if *present {
@@ -1185,6 +1209,70 @@ impl Scenario {
             ObserverKind::Standard => Compensation::Ndob(ndob(JumpMap::Continuous)?),
             ObserverKind::Hybrid => Compensation::Ndob(ndob(f.observer.jump.unwrap_or_default())?),
         };
+        let disturbances = self.disturbances(m)?;
+        let plant = self.plant(m)?;
+        let noise = self.noise(m)?;
+        let c = &f.controller;
+        let clock = c.rate.map(|rate| ControllerClock {
+            rate,
+            delay: c.delay,
+            quantization: c.quantization,
+            impact: c.impact.unwrap_or_default(),
+            discretization: f.observer.discretization.unwrap_or_default(),
+            motor_lag: c.motor_lag,
+        });
+        let cfg = LoopConfig {
+            compensation,
+            disturbances,
+            plant,
+            noise,
+            clock,
+        };
+        if let Err(e) = cfg.validate() {
+            let at = if f.disturbances.is_empty() {
+                vec![Key("observer"), Key("jump")]
+            } else {
+                vec![Key("disturbance")]
+            };
+            return Err(self.error(&at, e.to_string()));
+        }
+        let (q0, qd0) = self.start(m, &zd, &gait_path)?;
+        let settings = SimSettings {
+            duration: f.duration,
+            tol: Tolerances {
+                rtol: f.integrator.rtol,
+                atol: f.integrator.atol,
+                ..Tolerances::default()
+            },
+            output_rate: f.output.rate,
+            integrator: f.integrator.method,
+            observer_error_weight: f.integrator.observer_error_weight,
+            ..SimSettings::default()
+        };
+        Ok(Built {
+            gait,
+            gait_path,
+            ctrl,
+            cfg,
+            q0,
+            qd0,
+            settings,
+            step_time: if zd.exists {
+                zd.step_time
+            } else {
+                f64::INFINITY
+            },
+            predicted_speed: zd.exists.then_some(zd.speed),
+        })
+    }
+
+    /// The `[[disturbance]]` tables as the simulator's disturbances on `m`.
+    fn disturbances<const N: usize>(
+        &self,
+        m: &Model<N>,
+    ) -> Result<Vec<Disturbance<N>>, ScenarioError> {
+        use Seg::*;
+        let f = &self.file;
         let mut disturbances = Vec::new();
         for (i, d) in f.disturbances.iter().enumerate() {
             let here = |k: &'static str| vec![Key("disturbance"), Index(i), Key(k)];
@@ -1237,7 +1325,13 @@ impl Scenario {
                 }
             });
         }
-        let plant = self.plant(m)?;
+        Ok(disturbances)
+    }
+
+    /// The `[noise]` table as sensor noise on `m`'s joints (`None`: no noise).
+    fn noise<const N: usize>(&self, m: &Model<N>) -> Result<Option<SensorNoise<N>>, ScenarioError> {
+        use Seg::*;
+        let f = &self.file;
         let noise = match &f.noise {
             None => None,
             Some(n) => {
@@ -1281,30 +1375,19 @@ impl Scenario {
                 Some(nz)
             }
         };
-        let c = &f.controller;
-        let clock = c.rate.map(|rate| ControllerClock {
-            rate,
-            delay: c.delay,
-            quantization: c.quantization,
-            impact: c.impact.unwrap_or_default(),
-            discretization: f.observer.discretization.unwrap_or_default(),
-            motor_lag: c.motor_lag,
-        });
-        let cfg = LoopConfig {
-            compensation,
-            disturbances,
-            plant,
-            noise,
-            clock,
-        };
-        if let Err(e) = cfg.validate() {
-            let at = if f.disturbances.is_empty() {
-                vec![Key("observer"), Key("jump")]
-            } else {
-                vec![Key("disturbance")]
-            };
-            return Err(self.error(&at, e.to_string()));
-        }
+        Ok(noise)
+    }
+
+    /// The start `(q0, q̇0)` the `[initial]` table asks for, on the orbit of `zd` (the zero
+    /// dynamics of the gait at `gait_path`) or off it, checked to put no frame under the ground.
+    fn start<const N: usize>(
+        &self,
+        m: &Model<N>,
+        zd: &ZeroDynamics<N>,
+        gait_path: &str,
+    ) -> Result<(VecN<N>, VecN<N>), ScenarioError> {
+        use Seg::*;
+        let f = &self.file;
         let ini = &f.initial;
         let vec_of =
             |k: &'static str, v: &Option<Vec<f64>>| -> Result<Option<VecN<N>>, ScenarioError> {
@@ -1364,33 +1447,7 @@ impl Scenario {
                 ));
             }
         }
-        let settings = SimSettings {
-            duration: f.duration,
-            tol: Tolerances {
-                rtol: f.integrator.rtol,
-                atol: f.integrator.atol,
-                ..Tolerances::default()
-            },
-            output_rate: f.output.rate,
-            integrator: f.integrator.method,
-            observer_error_weight: f.integrator.observer_error_weight,
-            ..SimSettings::default()
-        };
-        Ok(Built {
-            gait,
-            gait_path,
-            ctrl,
-            cfg,
-            q0,
-            qd0,
-            settings,
-            step_time: if zd.exists {
-                zd.step_time
-            } else {
-                f64::INFINITY
-            },
-            predicted_speed: zd.exists.then_some(zd.speed),
-        })
+        Ok((q0, qd0))
     }
 
     /// Build and simulate on model `m` (which must be [`Scenario::model`]).

@@ -343,16 +343,7 @@ impl Sweep {
                 message,
             }
         })?;
-        let at = |key: String, message: String| {
-            let (line, column) = locate(text, &key);
-            SweepError::At {
-                path: path.to_string(),
-                line,
-                column,
-                key,
-                message,
-            }
-        };
+        let at = |key: String, message: String| error_at(text, path, key, message);
         let dir = std::path::Path::new(path)
             .parent()
             .unwrap_or(std::path::Path::new(""));
@@ -381,142 +372,8 @@ impl Sweep {
         }
         let mut axes = Vec::new();
         for (i, a) in file.axes.iter().enumerate() {
-            let here = |k: &str| format!("axis[{i}].{k}");
-            let targets = match (&a.key, &a.set) {
-                (Some(k), None) => vec![SetSection {
-                    key: k.clone(),
-                    scale: 1.0,
-                    offset: 0.0,
-                }],
-                (None, Some(s)) if !s.is_empty() => s.clone(),
-                (Some(_), Some(_)) => {
-                    return Err(at(here("set"), "give `key` or `set`, not both".into()))
-                }
-                _ => {
-                    return Err(at(
-                        format!("axis[{i}]"),
-                        "an axis needs `key = \"…\"` (the scenario field) or `set = [{ key = \"…\", offset = …, scale = … }]`".into(),
-                    ))
-                }
-            };
-            for t in &targets {
-                parse_key(&t.key).map_err(|e| at(here("key"), e.to_string()))?;
-            }
-            let name = match &a.name {
-                Some(n) if column_name(n) == *n => n.clone(),
-                Some(n) => {
-                    return Err(at(
-                        here("name"),
-                        format!(
-                            "'{n}' is not a column name MATLAB and pandas take: use letters, digits and _, starting with a letter (e.g. '{}')",
-                            column_name(n)
-                        ),
-                    ))
-                }
-                None => column_name(&targets[0].key),
-            };
-            let label = a.label.clone().unwrap_or_else(|| readable(&name));
-            if axes.iter().any(|x: &Axis| x.name == name) || name == "run" {
-                return Err(at(
-                    here("name"),
-                    format!("'{name}' is used twice: give each axis its own `name`"),
-                ));
-            }
-            let mut values = match (&a.values, a.from, a.to, a.n) {
-                (Some(v), None, None, None) => {
-                    if v.is_empty() {
-                        return Err(at(here("values"), "give at least one value".into()));
-                    }
-                    Values::List(v.clone())
-                }
-                (None, Some(from), Some(to), n) => {
-                    if !(from.is_finite() && to.is_finite()) {
-                        return Err(at(here("from"), "the range must be finite".into()));
-                    }
-                    match (sample, n) {
-                        (None, Some(n)) if n >= 1 => Values::List(
-                            (0..n)
-                                .map(|k| {
-                                    let x = if n == 1 {
-                                        from
-                                    } else {
-                                        from + (to - from) * k as f64 / (n - 1) as f64
-                                    };
-                                    toml::Value::Float(x)
-                                })
-                                .collect(),
-                        ),
-                        (None, _) => {
-                            return Err(at(
-                                here("n"),
-                                "a grid axis needs `n` ≥ 1 values (or add [sample] to draw them at random)".into(),
-                            ))
-                        }
-                        (Some(_), None) => Values::Draw { from, to },
-                        (Some(_), Some(_)) => {
-                            return Err(at(
-                                here("n"),
-                                "with [sample] a range is drawn at random: `n` is [sample].n"
-                                    .into(),
-                            ))
-                        }
-                    }
-                }
-                _ => {
-                    return Err(at(
-                        format!("axis[{i}]"),
-                        "give `values = [...]` or a range `from`, `to` (and `n` for a grid)".into(),
-                    ))
-                }
-            };
-            if !values.is_numeric() && targets.iter().any(|t| t.scale != 1.0 || t.offset != 0.0) {
-                return Err(at(
-                    here("set"),
-                    "`scale` and `offset` need numeric values".into(),
-                ));
-            }
-            let integer = targets.iter().all(|t| {
-                let segs = parse_key(&t.key).unwrap_or_default();
-                let names: Vec<&str> = segs
-                    .iter()
-                    .filter_map(|s| match s {
-                        KeySeg::Key(k) => Some(k.as_str()),
-                        KeySeg::Index(_) => None,
-                    })
-                    .collect();
-                crate::scenario::INTEGER_FIELDS.contains(&names.as_slice())
-                    || matches!(get_key(&base_text, &t.key), Some(toml::Value::Integer(_)))
-            });
-            if let (true, Values::Draw { from, to }) = (integer, &values) {
-                if whole_range(*from, *to).is_none() {
-                    return Err(at(
-                        here("from"),
-                        format!(
-                            "'{}' takes whole numbers; there is none from {from} to {to}",
-                            targets[0].key
-                        ),
-                    ));
-                }
-            }
-            if integer {
-                if let Values::List(v) = &mut values {
-                    for x in v.iter_mut() {
-                        *x = whole_number(&targets[0].key, x).map_err(|e| {
-                            at(
-                                here(if a.values.is_some() { "values" } else { "n" }),
-                                format!("{e}: choose `from`, `to` and `n` so that the grid steps by whole numbers, or list the values"),
-                            )
-                        })?;
-                    }
-                }
-            }
-            axes.push(Axis {
-                name,
-                label,
-                targets,
-                values,
-                integer,
-            });
+            let axis = axis_of(i, a, sample, &axes, &base_text, &at)?;
+            axes.push(axis);
         }
         let mut sw = Sweep {
             path: path.to_string(),
@@ -529,10 +386,19 @@ impl Sweep {
             file,
         };
         sw.plan = sw.make_plan();
-        // Every axis value must make a valid scenario — applied alone to the base scenario,
-        // or else with the other axes at their first values: mistakes show here, before
-        // anything runs, at the axis that makes them.
-        for (i, a) in sw.axes.iter().enumerate() {
+        sw.check_axis_values(&at)?;
+        sw.check_heatmap(&at)?;
+        Ok(sw)
+    }
+
+    /// Every axis value makes a valid scenario — applied alone to the base scenario, or else with
+    /// the other axes at their first values: mistakes show here, before anything runs, at the
+    /// axis that makes them.
+    fn check_axis_values(
+        &self,
+        at: &impl Fn(String, String) -> SweepError,
+    ) -> Result<(), SweepError> {
+        for (i, a) in self.axes.iter().enumerate() {
             let probes: Vec<toml::Value> = match &a.values {
                 Values::List(v) => v.clone(),
                 Values::Draw { from, to } if a.integer => {
@@ -544,21 +410,21 @@ impl Sweep {
                 }
             };
             for v in probes {
-                let alone: Vec<Option<toml::Value>> = (0..sw.axes.len())
+                let alone: Vec<Option<toml::Value>> = (0..self.axes.len())
                     .map(|j| (j == i).then(|| v.clone()))
                     .collect();
                 let mut vals: Vec<Option<toml::Value>> =
-                    sw.plan[0].iter().cloned().map(Some).collect();
+                    self.plan[0].iter().cloned().map(Some).collect();
                 vals[i] = Some(v.clone());
-                let key = if a.targets.len() == 1 && sw.file.axes[i].key.is_some() {
+                let key = if a.targets.len() == 1 && self.file.axes[i].key.is_some() {
                     format!("axis[{i}].key")
                 } else {
                     format!("axis[{i}].set")
                 };
-                let Err(e) = sw.scenario_for(&alone) else {
+                let Err(e) = self.scenario_for(&alone) else {
                     continue;
                 };
-                sw.scenario_for(&vals).map_err(|_| {
+                self.scenario_for(&vals).map_err(|_| {
                     at(
                         key.clone(),
                         format!("with {} = {}: {}", a.name, cell(&v), scenario_message(&e)),
@@ -566,19 +432,24 @@ impl Sweep {
                 })?;
             }
         }
-        if let Some(h) = &sw.file.heatmap {
+        Ok(())
+    }
+
+    /// `[heatmap]` names axes it can draw.
+    fn check_heatmap(&self, at: &impl Fn(String, String) -> SweepError) -> Result<(), SweepError> {
+        if let Some(h) = &self.file.heatmap {
             for (k, name) in [
                 ("x", Some(&h.x)),
                 ("y", Some(&h.y)),
                 ("facet", h.facet.as_ref()),
             ] {
                 let Some(name) = name else { continue };
-                let Some(ax) = sw.axis(name) else {
+                let Some(ax) = self.axis(name) else {
                     return Err(at(
                         format!("heatmap.{k}"),
                         format!(
                             "'{name}' is not an axis; axes are: {}",
-                            sw.axes
+                            self.axes
                                 .iter()
                                 .map(|a| a.name.as_str())
                                 .collect::<Vec<_>>()
@@ -600,7 +471,7 @@ impl Sweep {
                 }
             }
         }
-        Ok(sw)
+        Ok(())
     }
 
     /// Each column of the table with its unit ("" for counts, names and flags): the results'
@@ -1092,6 +963,166 @@ pub fn merge(sweep: &Sweep, parts: &[(ShardInfo, SweepTable)]) -> Result<SweepTa
     Ok(SweepTable {
         columns,
         rows: rows.into_iter().flatten().collect(),
+    })
+}
+
+/// The error at `key` of the sweep file `path` (text `text`), located at its line.
+fn error_at(text: &str, path: &str, key: String, message: String) -> SweepError {
+    let (line, column) = locate(text, &key);
+    SweepError::At {
+        path: path.to_string(),
+        line,
+        column,
+        key,
+        message,
+    }
+}
+
+/// `[[axis]]` number `i` (`a`) as an axis: its targets, name, label and values (a grid, a list
+/// or a range drawn with `[sample]`), whole numbers where its key takes them. `axes` are the
+/// axes before it, `base_text` the base scenario's table, `at` makes an error at a key.
+fn axis_of(
+    i: usize,
+    a: &AxisSection,
+    sample: Option<&SampleSection>,
+    axes: &[Axis],
+    base_text: &toml::Table,
+    at: &impl Fn(String, String) -> SweepError,
+) -> Result<Axis, SweepError> {
+    let here = |k: &str| format!("axis[{i}].{k}");
+    let targets = match (&a.key, &a.set) {
+        (Some(k), None) => vec![SetSection {
+            key: k.clone(),
+            scale: 1.0,
+            offset: 0.0,
+        }],
+        (None, Some(s)) if !s.is_empty() => s.clone(),
+        (Some(_), Some(_)) => {
+            return Err(at(here("set"), "give `key` or `set`, not both".into()))
+        }
+        _ => {
+            return Err(at(
+                format!("axis[{i}]"),
+                "an axis needs `key = \"…\"` (the scenario field) or `set = [{ key = \"…\", offset = …, scale = … }]`".into(),
+            ))
+        }
+    };
+    for t in &targets {
+        parse_key(&t.key).map_err(|e| at(here("key"), e.to_string()))?;
+    }
+    let name = match &a.name {
+        Some(n) if column_name(n) == *n => n.clone(),
+        Some(n) => {
+            return Err(at(
+                here("name"),
+                format!(
+                    "'{n}' is not a column name MATLAB and pandas take: use letters, digits and _, starting with a letter (e.g. '{}')",
+                    column_name(n)
+                ),
+            ))
+        }
+        None => column_name(&targets[0].key),
+    };
+    let label = a.label.clone().unwrap_or_else(|| readable(&name));
+    if axes.iter().any(|x: &Axis| x.name == name) || name == "run" {
+        return Err(at(
+            here("name"),
+            format!("'{name}' is used twice: give each axis its own `name`"),
+        ));
+    }
+    let mut values =
+        match (&a.values, a.from, a.to, a.n) {
+            (Some(v), None, None, None) => {
+                if v.is_empty() {
+                    return Err(at(here("values"), "give at least one value".into()));
+                }
+                Values::List(v.clone())
+            }
+            (None, Some(from), Some(to), n) => {
+                if !(from.is_finite() && to.is_finite()) {
+                    return Err(at(here("from"), "the range must be finite".into()));
+                }
+                match (sample, n) {
+                    (None, Some(n)) if n >= 1 => Values::List(
+                        (0..n)
+                            .map(|k| {
+                                let x = if n == 1 {
+                                    from
+                                } else {
+                                    from + (to - from) * k as f64 / (n - 1) as f64
+                                };
+                                toml::Value::Float(x)
+                            })
+                            .collect(),
+                    ),
+                    (None, _) => return Err(at(
+                        here("n"),
+                        "a grid axis needs `n` ≥ 1 values (or add [sample] to draw them at random)"
+                            .into(),
+                    )),
+                    (Some(_), None) => Values::Draw { from, to },
+                    (Some(_), Some(_)) => {
+                        return Err(at(
+                            here("n"),
+                            "with [sample] a range is drawn at random: `n` is [sample].n".into(),
+                        ))
+                    }
+                }
+            }
+            _ => {
+                return Err(at(
+                    format!("axis[{i}]"),
+                    "give `values = [...]` or a range `from`, `to` (and `n` for a grid)".into(),
+                ))
+            }
+        };
+    if !values.is_numeric() && targets.iter().any(|t| t.scale != 1.0 || t.offset != 0.0) {
+        return Err(at(
+            here("set"),
+            "`scale` and `offset` need numeric values".into(),
+        ));
+    }
+    let integer = targets.iter().all(|t| {
+        let segs = parse_key(&t.key).unwrap_or_default();
+        let names: Vec<&str> = segs
+            .iter()
+            .filter_map(|s| match s {
+                KeySeg::Key(k) => Some(k.as_str()),
+                KeySeg::Index(_) => None,
+            })
+            .collect();
+        crate::scenario::INTEGER_FIELDS.contains(&names.as_slice())
+            || matches!(get_key(base_text, &t.key), Some(toml::Value::Integer(_)))
+    });
+    if let (true, Values::Draw { from, to }) = (integer, &values) {
+        if whole_range(*from, *to).is_none() {
+            return Err(at(
+                here("from"),
+                format!(
+                    "'{}' takes whole numbers; there is none from {from} to {to}",
+                    targets[0].key
+                ),
+            ));
+        }
+    }
+    if integer {
+        if let Values::List(v) = &mut values {
+            for x in v.iter_mut() {
+                *x = whole_number(&targets[0].key, x).map_err(|e| {
+                    at(
+                        here(if a.values.is_some() { "values" } else { "n" }),
+                        format!("{e}: choose `from`, `to` and `n` so that the grid steps by whole numbers, or list the values"),
+                    )
+                })?;
+            }
+        }
+    }
+    Ok(Axis {
+        name,
+        label,
+        targets,
+        values,
+        integer,
     })
 }
 

@@ -389,44 +389,7 @@ pub fn design<const N: usize>(
     settings: &DesignSettings,
 ) -> Result<DesignResult<N>, GaitError> {
     settings.check()?;
-    let m = start.degree();
-    // The output whose last coefficient moves the swing-foot height most.
-    let mut data = Data::new(model);
-    let mut end = start.coeffs[m];
-    end[N - 1] = start.theta_minus;
-    let h0 = swing_foot(model, &mut data, &(start.t_inv * end))[1];
-    let touchdown = (0..N - 1)
-        .map(|i| {
-            let mut e = end;
-            e[i] += 1e-6;
-            (
-                i,
-                ((swing_foot(model, &mut data, &(start.t_inv * e))[1] - h0) / 1e-6).abs(),
-            )
-        })
-        .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a })
-        .0;
-    let mut free = Vec::new();
-    for k in 2..=m {
-        for i in 0..N - 1 {
-            if !(k == m && i == touchdown) {
-                free.push((i, k));
-            }
-        }
-    }
-    let mut x0: Vec<f64> = free.iter().map(|&(i, k)| start.coeffs[k][i]).collect();
-    x0.push(start.theta_minus);
-    let bounds: Vec<(f64, f64)> = x0
-        .iter()
-        .enumerate()
-        .map(|(j, &v)| {
-            if j + 1 == x0.len() {
-                (0.02, 0.8)
-            } else {
-                (v - 1.0, v + 1.0)
-            }
-        })
-        .collect();
+    let (free, touchdown, x0, bounds) = decision_variables(model, start);
     let problem = Rc::new(RefCell::new(Problem {
         model,
         start: start.clone(),
@@ -453,21 +416,7 @@ pub fn design<const N: usize>(
         }
         p.values(x)[0]
     };
-    // Row 11 is the worst of the clearance and every knee: with more than one knee per leg
-    // (seven links and up) that maximum is too rough for SLSQP, which is given its parts.
-    let n_knees = default_knees(model).len();
-    let mut rows: Vec<usize> = if n_knees > 2 {
-        (1..=N_CONS)
-            .filter(|&r| r != 11)
-            .chain(N_CONS + 1..N_CONS + 2 + n_knees)
-            .collect()
-    } else {
-        (1..=N_CONS).collect()
-    };
-    if settings.sustained_push.is_some() {
-        let base = N_CONS + 2 + n_knees;
-        rows.extend(base..base + 6);
-    }
+    let rows = constraint_rows(model, settings);
     let cons: Vec<_> = rows
         .into_iter()
         .map(|r| {
@@ -552,92 +501,104 @@ pub fn design<const N: usize>(
         ));
         x1
     };
-    let (mut status, mut x, at_limit) = run(&x0, settings.max_evaluations);
+    let (mut status, x, at_limit) = run(&x0, settings.max_evaluations);
     if let Some(w) = feasibility_words {
         status = format!("{w}; then {status}");
     }
-    // Stalled: at the evaluation limit with no feasible progress over the last fifth (wandering
-    // outside the feasible set): once more from its result, with a fresh quasi-Newton Hessian,
-    // kept if cheaper and feasible.
-    let stalled =
-        at_limit && settling(&problem.borrow().feasible_costs).is_some_and(|(d, _, _)| d == 0.0);
-    if stalled {
-        let before = problem.borrow_mut().values(&x);
-        let (s, x1, _) = run(&x, settings.max_evaluations);
-        let after = problem.borrow_mut().values(&x1);
-        if after[1..].iter().all(|&c| c <= 1e-6)
-            && (after[0] < before[0] || before[1..].iter().any(|&c| c > 1e-6))
-        {
-            status = format!("{status}; stalled, so once more from there: {s}");
-            x = x1;
-        }
-    }
-    // Still infeasible (larger problems, e.g. seven links, can end near but outside a
-    // constraint): restart from there, with a fresh quasi-Newton Hessian.
-    for restart in 1..=RESTARTS {
-        let feasible = problem.borrow_mut().values(&x)[1..]
-            .iter()
-            .all(|&c| c <= 1e-6);
-        if feasible {
-            break;
-        }
-        {
-            // Aim inside the speed band, not at its edge, where the last run hovered.
-            let mut p = problem.borrow_mut();
-            p.speed_tolerance = 0.9 * SPEED_TOLERANCE;
-            p.cache_x.clear();
-            p.cache_grad_x.clear();
-        }
-        let (s, x1, _) = run(&x, settings.max_evaluations);
-        status = format!("{status}; infeasible, restart {restart}: {s}");
-        x = x1;
-    }
-    // Still infeasible, but near: restore feasibility by Gauss–Newton steps.
-    {
-        let mut p = problem.borrow_mut();
-        if let Some((steps, x1)) = restore(&mut p, &x, &bounds, false) {
-            status = format!("{status}; feasibility restored by {steps} Gauss–Newton steps");
-            x = x1;
-        }
-    }
-    // The loop's constraints are on a coarser θ grid than the final check; if the result misses
-    // only the speed band there, put the speed at the target (Gauss–Newton); if it fails
-    // otherwise, polish it with the check's grid in the loop.
-    let coarse = problem.borrow_mut().gait_of(&x)?;
-    let misses = check(model, &coarse, settings)?.1;
-    if !misses.is_empty() && misses.iter().all(|v| v.starts_with("speed")) {
-        let mut p = problem.borrow_mut();
-        if let Some((steps, x1)) = restore(&mut p, &x, &bounds, true) {
-            status = format!("{status}; the speed put at the target by {steps} Gauss–Newton steps");
-            x = x1;
-        }
-    }
-    let coarse = problem.borrow_mut().gait_of(&x)?;
-    if settings.panels < PANELS && !check(model, &coarse, settings)?.1.is_empty() {
-        {
-            let mut p = problem.borrow_mut();
-            p.settings.panels = PANELS;
-            p.speed_tolerance = 0.9 * SPEED_TOLERANCE;
-            p.cache_x.clear();
-            p.cache_grad_x.clear();
-        }
-        // Twice the budget: the fine grid's constraints are rougher to follow.
-        let (mut s2, mut x2, _) = run(&x, 2 * settings.max_evaluations);
-        if let Some((steps, x3)) = restore(&mut problem.borrow_mut(), &x2, &bounds, false) {
-            s2 = format!("{s2}; feasibility restored by {steps} Gauss–Newton steps");
-            x2 = x3;
-        }
-        let polished = problem.borrow_mut().gait_of(&x2)?;
-        if check(model, &polished, settings)?.1.len() < check(model, &coarse, settings)?.1.len() {
-            status = format!(
-                "{status}; polished on the {}-point check grid: {s2}",
-                2 * PANELS + 1
-            );
-            x = x2;
-        }
-    }
+    let x = improve(
+        &problem,
+        &run,
+        &bounds,
+        model,
+        settings,
+        &mut status,
+        x,
+        at_limit,
+    )?;
     let mut p = problem.borrow_mut();
     let mut gait = p.gait_of(&x)?;
+    gait.design = Some(design_record(settings));
+    let (metrics, violations) = check(model, &gait, settings)?;
+    Ok(DesignResult {
+        gait,
+        metrics,
+        status,
+        violations,
+        evaluations: p.evaluations,
+    })
+}
+
+/// The design's unknowns — every Bézier coefficient from the third on of every output, but the
+/// last one of the output that moves the swing foot's height most (`touchdown`: it is solved
+/// for so that the foot lands), and θ⁻ — with their start `x0` and bounds.
+#[allow(clippy::type_complexity)]
+fn decision_variables<const N: usize>(
+    model: &Model<N>,
+    start: &Gait<N>,
+) -> (Vec<(usize, usize)>, usize, Vec<f64>, Vec<(f64, f64)>) {
+    let m = start.degree();
+    // The output whose last coefficient moves the swing-foot height most.
+    let mut data = Data::new(model);
+    let mut end = start.coeffs[m];
+    end[N - 1] = start.theta_minus;
+    let h0 = swing_foot(model, &mut data, &(start.t_inv * end))[1];
+    let touchdown = (0..N - 1)
+        .map(|i| {
+            let mut e = end;
+            e[i] += 1e-6;
+            (
+                i,
+                ((swing_foot(model, &mut data, &(start.t_inv * e))[1] - h0) / 1e-6).abs(),
+            )
+        })
+        .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a })
+        .0;
+    let mut free = Vec::new();
+    for k in 2..=m {
+        for i in 0..N - 1 {
+            if !(k == m && i == touchdown) {
+                free.push((i, k));
+            }
+        }
+    }
+    let mut x0: Vec<f64> = free.iter().map(|&(i, k)| start.coeffs[k][i]).collect();
+    x0.push(start.theta_minus);
+    let bounds: Vec<(f64, f64)> = x0
+        .iter()
+        .enumerate()
+        .map(|(j, &v)| {
+            if j + 1 == x0.len() {
+                (0.02, 0.8)
+            } else {
+                (v - 1.0, v + 1.0)
+            }
+        })
+        .collect();
+    (free, touchdown, x0, bounds)
+}
+
+/// The constraint rows SLSQP is given: row 11 is the worst of the clearance and every knee, and
+/// with more than one knee per leg (seven links and up) that maximum is too rough for SLSQP,
+/// which is given its parts; with a sustained push, the pushed orbit's rows.
+fn constraint_rows<const N: usize>(model: &Model<N>, settings: &DesignSettings) -> Vec<usize> {
+    let n_knees = default_knees(model).len();
+    let mut rows: Vec<usize> = if n_knees > 2 {
+        (1..=N_CONS)
+            .filter(|&r| r != 11)
+            .chain(N_CONS + 1..N_CONS + 2 + n_knees)
+            .collect()
+    } else {
+        (1..=N_CONS).collect()
+    };
+    if settings.sustained_push.is_some() {
+        let base = N_CONS + 2 + n_knees;
+        rows.extend(base..base + 6);
+    }
+    rows
+}
+
+/// What the gait file records of how it was designed.
+fn design_record(settings: &DesignSettings) -> toml::Table {
     let mut design = toml::Table::new();
     design.insert(
         "method".into(),
@@ -668,15 +629,106 @@ pub fn design<const N: usize>(
         "objective".into(),
         "integral of |u|^2 dt / step length".into(),
     );
-    gait.design = Some(design);
-    let (metrics, violations) = check(model, &gait, settings)?;
-    Ok(DesignResult {
-        gait,
-        metrics,
-        status,
-        violations,
-        evaluations: p.evaluations,
-    })
+    design
+}
+
+/// After the first SLSQP run (`status`, ending at `x`, `at_limit` if at its evaluation limit):
+/// once more if it stalled, restarts while infeasible, Gauss–Newton steps to feasibility and to
+/// the target speed, and a polish on the final check's grid. Returns the point kept; `status`
+/// gets each stage's words.
+#[allow(clippy::too_many_arguments)]
+fn improve<const N: usize>(
+    problem: &Rc<RefCell<Problem<N>>>,
+    run: &impl Fn(&[f64], usize) -> (String, Vec<f64>, bool),
+    bounds: &[(f64, f64)],
+    model: &Model<N>,
+    settings: &DesignSettings,
+    status: &mut String,
+    mut x: Vec<f64>,
+    at_limit: bool,
+) -> Result<Vec<f64>, GaitError> {
+    // Stalled: at the evaluation limit with no feasible progress over the last fifth (wandering
+    // outside the feasible set): once more from its result, with a fresh quasi-Newton Hessian,
+    // kept if cheaper and feasible.
+    let stalled =
+        at_limit && settling(&problem.borrow().feasible_costs).is_some_and(|(d, _, _)| d == 0.0);
+    if stalled {
+        let before = problem.borrow_mut().values(&x);
+        let (s, x1, _) = run(&x, settings.max_evaluations);
+        let after = problem.borrow_mut().values(&x1);
+        if after[1..].iter().all(|&c| c <= 1e-6)
+            && (after[0] < before[0] || before[1..].iter().any(|&c| c > 1e-6))
+        {
+            *status = format!("{status}; stalled, so once more from there: {s}");
+            x = x1;
+        }
+    }
+    // Still infeasible (larger problems, e.g. seven links, can end near but outside a
+    // constraint): restart from there, with a fresh quasi-Newton Hessian.
+    for restart in 1..=RESTARTS {
+        let feasible = problem.borrow_mut().values(&x)[1..]
+            .iter()
+            .all(|&c| c <= 1e-6);
+        if feasible {
+            break;
+        }
+        {
+            // Aim inside the speed band, not at its edge, where the last run hovered.
+            let mut p = problem.borrow_mut();
+            p.speed_tolerance = 0.9 * SPEED_TOLERANCE;
+            p.cache_x.clear();
+            p.cache_grad_x.clear();
+        }
+        let (s, x1, _) = run(&x, settings.max_evaluations);
+        *status = format!("{status}; infeasible, restart {restart}: {s}");
+        x = x1;
+    }
+    // Still infeasible, but near: restore feasibility by Gauss–Newton steps.
+    {
+        let mut p = problem.borrow_mut();
+        if let Some((steps, x1)) = restore(&mut p, &x, bounds, false) {
+            *status = format!("{status}; feasibility restored by {steps} Gauss–Newton steps");
+            x = x1;
+        }
+    }
+    // The loop's constraints are on a coarser θ grid than the final check; if the result misses
+    // only the speed band there, put the speed at the target (Gauss–Newton); if it fails
+    // otherwise, polish it with the check's grid in the loop.
+    let coarse = problem.borrow_mut().gait_of(&x)?;
+    let misses = check(model, &coarse, settings)?.1;
+    if !misses.is_empty() && misses.iter().all(|v| v.starts_with("speed")) {
+        let mut p = problem.borrow_mut();
+        if let Some((steps, x1)) = restore(&mut p, &x, bounds, true) {
+            *status =
+                format!("{status}; the speed put at the target by {steps} Gauss–Newton steps");
+            x = x1;
+        }
+    }
+    let coarse = problem.borrow_mut().gait_of(&x)?;
+    if settings.panels < PANELS && !check(model, &coarse, settings)?.1.is_empty() {
+        {
+            let mut p = problem.borrow_mut();
+            p.settings.panels = PANELS;
+            p.speed_tolerance = 0.9 * SPEED_TOLERANCE;
+            p.cache_x.clear();
+            p.cache_grad_x.clear();
+        }
+        // Twice the budget: the fine grid's constraints are rougher to follow.
+        let (mut s2, mut x2, _) = run(&x, 2 * settings.max_evaluations);
+        if let Some((steps, x3)) = restore(&mut problem.borrow_mut(), &x2, bounds, false) {
+            s2 = format!("{s2}; feasibility restored by {steps} Gauss–Newton steps");
+            x2 = x3;
+        }
+        let polished = problem.borrow_mut().gait_of(&x2)?;
+        if check(model, &polished, settings)?.1.len() < check(model, &coarse, settings)?.1.len() {
+            *status = format!(
+                "{status}; polished on the {}-point check grid: {s2}",
+                2 * PANELS + 1
+            );
+            x = x2;
+        }
+    }
+    Ok(x)
 }
 
 /// Feasibility restoration from `x`, a point near feasibility that SLSQP ended on: Gauss–Newton

@@ -368,6 +368,130 @@ pub fn build_spec(
         mirror,
         ..desc.clone()
     };
+    let (link_index, parent_joint, children) = joint_tree(&robot, urdf_path)?;
+    let (pivot, pivot_name, pivot_axis) = pivot_of(&robot, &parent_joint, &children)?;
+
+    let inertial = link_inertials(&robot)?;
+    let (mut bodies, link_place) = bodies_from_pivot(
+        &robot,
+        &link_index,
+        &children,
+        pivot,
+        &pivot_name,
+        pivot_axis,
+    )?;
+    merge_inertials(&mut bodies, &link_place, &inertial)?;
+
+    let frames: Vec<FrameSpec> = link_place
+        .iter()
+        .enumerate()
+        .filter_map(|(li, p)| {
+            p.map(|(body, offset, angle)| {
+                let name = robot.links[li].name.clone();
+                // A link whose frame re-rooting moved keeps its frame at the URDF's link origin.
+                let (offset, angle) = match moved.get(&name) {
+                    Some((o, a)) => {
+                        let d = rot(angle, *o);
+                        ([offset[0] + d[0], offset[1] + d[1]], angle + a)
+                    }
+                    None => (offset, angle),
+                };
+                FrameSpec {
+                    name,
+                    body,
+                    offset,
+                    angle,
+                }
+            })
+        })
+        .collect();
+    let find_frame = |name: &str, role: &str| -> Result<usize, ModelError> {
+        frames
+            .iter()
+            .position(|f| f.name == name)
+            .ok_or_else(|| ModelError::UnknownFrame {
+                name: name.to_string(),
+                role: role.to_string(),
+                available: frames
+                    .iter()
+                    .map(|f| f.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    };
+    let frame_name = |f: &FrameRef| match f {
+        FrameRef::Name(n) => n.clone(),
+        FrameRef::Point(p) => p.link.clone(),
+    };
+    let swing_foot = find_frame(&frame_name(&desc.swing_foot), "swing_foot")?;
+    let hip = find_frame(&frame_name(&desc.hip), "hip")?;
+    let torso = desc
+        .torso
+        .as_deref()
+        .map(|t| find_frame(t, "torso"))
+        .transpose()?;
+
+    let (torque_limit, rotor_inertia, rotor_inertia_source) =
+        actuation(desc, &bodies, &transmissions)?;
+
+    let coordinates = coordinate_names(&bodies, rerooted.as_deref(), &inverted);
+    let mut spec = ModelSpec {
+        coordinates,
+        name: desc.name.clone().unwrap_or_else(|| robot.name.clone()),
+        bodies,
+        frames,
+        gravity: desc.gravity,
+        mu: desc.mu,
+        torque_limit,
+        rotor_inertia,
+        rotor_inertia_source,
+        swing_foot,
+        hip,
+        torso,
+        mirror: Vec::new(),
+        relabel_matrix: Vec::new(),
+        relabel_offset: Vec::new(),
+        touchdown: desc.touchdown,
+    };
+    let mirror = mirror_permutation(&spec, &desc.mirror)?;
+    let (r, c) = relabelling(&spec, &mirror)?;
+    spec.mirror = mirror;
+    spec.relabel_matrix = r;
+    spec.relabel_offset = c;
+    Ok(spec)
+}
+
+/// What each coordinate is, in words: the pivot (or, re-rooted, the pitch of the stance link)
+/// and each joint's URDF angle (`inverted`: turned round by re-rooting).
+fn coordinate_names(
+    bodies: &[BodySpec],
+    rerooted: Option<&str>,
+    inverted: &[String],
+) -> Vec<String> {
+    bodies
+        .iter()
+        .enumerate()
+        .map(|(i, b)| match (rerooted, i) {
+            (Some(link), 0) => format!(
+                "pitch of link '{link}' about +y, at the stance contact (+ turns the link's z axis towards +x)"
+            ),
+            (None, 0) => format!("URDF joint '{}', the stance-foot pivot", b.joint),
+            _ if inverted.contains(&b.joint) => format!(
+                "URDF joint '{}', its angle and sign (inverted by re-rooting: it turns its URDF parent relative to its child, about the reversed axis)",
+                b.joint
+            ),
+            _ => format!("URDF joint '{}', its angle and sign", b.joint),
+        })
+        .collect()
+}
+
+/// The URDF's tree: each link's index by name, its parent joint, and each link's child
+/// joints; names defined twice, unknown links, closed loops and unsupported joint types refused.
+#[allow(clippy::type_complexity)]
+fn joint_tree<'a>(
+    robot: &'a urdf_rs::Robot,
+    urdf_path: &str,
+) -> Result<(HashMap<&'a str, usize>, Vec<Option<usize>>, Vec<Vec<usize>>), ModelError> {
     let mut link_index: HashMap<&str, usize> = HashMap::new();
     for (i, l) in robot.links.iter().enumerate() {
         if link_index.insert(l.name.as_str(), i).is_some() {
@@ -427,6 +551,16 @@ pub fn build_spec(
             }
         }
     }
+    Ok((link_index, parent_joint, children))
+}
+
+/// The stance-foot pivot: the one revolute joint from the one massless root link (the ground),
+/// about ±y: its index, name and axis.
+fn pivot_of(
+    robot: &urdf_rs::Robot,
+    parent_joint: &[Option<usize>],
+    children: &[Vec<usize>],
+) -> Result<(usize, String, [f64; 3]), ModelError> {
     let roots: Vec<usize> = (0..robot.links.len())
         .filter(|&i| parent_joint[i].is_none())
         .collect();
@@ -481,8 +615,12 @@ pub fn build_spec(
             ),
         });
     }
+    Ok((pivot, pivot_name, pivot_axis))
+}
 
-    // Per-link inertial data in the link frame (planar).
+/// Each link's inertial data in its frame, planar (mass, x–z centre of mass, inertia about y),
+/// checked finite and not negative.
+fn link_inertials(robot: &urdf_rs::Robot) -> Result<Vec<LinkInertial>, ModelError> {
     let mut inertial = Vec::with_capacity(robot.links.len());
     for l in &robot.links {
         let i = &l.inertial;
@@ -526,8 +664,21 @@ pub fn build_spec(
             inertia: iyy,
         });
     }
+    Ok(inertial)
+}
 
-    // Depth-first traversal from the pivot: bodies in parent-before-child order.
+/// The bodies in parent-before-child order, by a depth-first traversal from the pivot (fixed
+/// joints merge their child into the parent's body), and where every link's frame sits: its
+/// body, offset and angle in the body frame.
+#[allow(clippy::type_complexity)]
+fn bodies_from_pivot(
+    robot: &urdf_rs::Robot,
+    link_index: &HashMap<&str, usize>,
+    children: &[Vec<usize>],
+    pivot: usize,
+    pivot_name: &str,
+    pivot_axis: [f64; 3],
+) -> Result<(Vec<BodySpec>, Vec<Option<(usize, [f64; 2], f64)>>), ModelError> {
     let mut bodies: Vec<BodySpec> = Vec::new();
     // For every link: (body, offset, angle) of its frame in the body frame.
     let mut link_place: Vec<Option<(usize, [f64; 2], f64)>> = vec![None; robot.links.len()];
@@ -561,7 +712,7 @@ pub fn build_spec(
                 return Err(ModelError::NonParallelAxis {
                     joint: joint.name.clone(),
                     axis,
-                    pivot: pivot_name.clone(),
+                    pivot: pivot_name.to_string(),
                     pivot_axis,
                 });
             }
@@ -595,8 +746,16 @@ pub fn build_spec(
     if !(2..=7).contains(&bodies.len()) {
         return Err(ModelError::UnsupportedSize(bodies.len()));
     }
+    Ok((bodies, link_place))
+}
 
-    // Merge link inertials into bodies.
+/// Each body's mass, centre of mass and inertia from its links' (placed by `link_place`); an
+/// error if the robot has no mass.
+fn merge_inertials(
+    bodies: &mut [BodySpec],
+    link_place: &[Option<(usize, [f64; 2], f64)>],
+    inertial: &[LinkInertial],
+) -> Result<(), ModelError> {
     let nb = bodies.len();
     let mut m = vec![0.0; nb];
     let mut first = vec![[0.0; 2]; nb];
@@ -627,56 +786,17 @@ pub fn build_spec(
     if total.is_nan() || total <= 0.0 {
         return Err(ModelError::NonPositiveMass(total));
     }
+    Ok(())
+}
 
-    let frames: Vec<FrameSpec> = link_place
-        .iter()
-        .enumerate()
-        .filter_map(|(li, p)| {
-            p.map(|(body, offset, angle)| {
-                let name = robot.links[li].name.clone();
-                // A link whose frame re-rooting moved keeps its frame at the URDF's link origin.
-                let (offset, angle) = match moved.get(&name) {
-                    Some((o, a)) => {
-                        let d = rot(angle, *o);
-                        ([offset[0] + d[0], offset[1] + d[1]], angle + a)
-                    }
-                    None => (offset, angle),
-                };
-                FrameSpec {
-                    name,
-                    body,
-                    offset,
-                    angle,
-                }
-            })
-        })
-        .collect();
-    let find_frame = |name: &str, role: &str| -> Result<usize, ModelError> {
-        frames
-            .iter()
-            .position(|f| f.name == name)
-            .ok_or_else(|| ModelError::UnknownFrame {
-                name: name.to_string(),
-                role: role.to_string(),
-                available: frames
-                    .iter()
-                    .map(|f| f.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })
-    };
-    let frame_name = |f: &FrameRef| match f {
-        FrameRef::Name(n) => n.clone(),
-        FrameRef::Point(p) => p.link.clone(),
-    };
-    let swing_foot = find_frame(&frame_name(&desc.swing_foot), "swing_foot")?;
-    let hip = find_frame(&frame_name(&desc.hip), "hip")?;
-    let torso = desc
-        .torso
-        .as_deref()
-        .map(|t| find_frame(t, "torso"))
-        .transpose()?;
-
+/// The actuated joints' torque limits (the description's, else the URDF's efforts, else none)
+/// and rotor inertias (the description's, else the URDF's transmissions, else none).
+fn actuation(
+    desc: &Description,
+    bodies: &[BodySpec],
+    transmissions: &[urdf_scan::Transmission],
+) -> Result<(Vec<f64>, Vec<f64>, RotorInertiaSource), ModelError> {
+    let nb = bodies.len();
     let torque_limit = match &desc.torque_limit {
         Some(TorqueLimit::All(v)) => vec![*v; nb - 1],
         Some(TorqueLimit::PerJoint(v)) => {
@@ -709,7 +829,7 @@ pub fn build_spec(
         }
         None if !transmissions.is_empty() => {
             let mut r = vec![0.0; nb - 1];
-            for t in &transmissions {
+            for t in transmissions {
                 let b = bodies
                     .iter()
                     .position(|b| b.joint == t.joint)
@@ -724,46 +844,7 @@ pub fn build_spec(
         }
         None => (vec![0.0; nb - 1], RotorInertiaSource::None),
     };
-
-    let coordinates = bodies
-        .iter()
-        .enumerate()
-        .map(|(i, b)| match (&rerooted, i) {
-            (Some(link), 0) => format!(
-                "pitch of link '{link}' about +y, at the stance contact (+ turns the link's z axis towards +x)"
-            ),
-            (None, 0) => format!("URDF joint '{}', the stance-foot pivot", b.joint),
-            _ if inverted.contains(&b.joint) => format!(
-                "URDF joint '{}', its angle and sign (inverted by re-rooting: it turns its URDF parent relative to its child, about the reversed axis)",
-                b.joint
-            ),
-            _ => format!("URDF joint '{}', its angle and sign", b.joint),
-        })
-        .collect();
-    let mut spec = ModelSpec {
-        coordinates,
-        name: desc.name.clone().unwrap_or_else(|| robot.name.clone()),
-        bodies,
-        frames,
-        gravity: desc.gravity,
-        mu: desc.mu,
-        torque_limit,
-        rotor_inertia,
-        rotor_inertia_source,
-        swing_foot,
-        hip,
-        torso,
-        mirror: Vec::new(),
-        relabel_matrix: Vec::new(),
-        relabel_offset: Vec::new(),
-        touchdown: desc.touchdown,
-    };
-    let mirror = mirror_permutation(&spec, &desc.mirror)?;
-    let (r, c) = relabelling(&spec, &mirror)?;
-    spec.mirror = mirror;
-    spec.relabel_matrix = r;
-    spec.relabel_offset = c;
-    Ok(spec)
+    Ok((torque_limit, rotor_inertia, rotor_inertia_source))
 }
 
 fn normalised_axis(joint: &urdf_rs::Joint) -> Result<[f64; 3], ModelError> {

@@ -349,6 +349,12 @@ impl<const N: usize> HzdController<N> {
         &self.swap
     }
 
+    /// ‖d̂‖ beyond which the component refuses an estimate
+    /// ([`divergence_bound`](crate::observer::divergence_bound) of its model), N·m.
+    pub fn divergence_bound(&self) -> f64 {
+        self.bound
+    }
+
     /// The model the component computes with.
     pub fn model(&self) -> &Model<N> {
         &self.model

@@ -28,7 +28,6 @@ use crate::control::Controller;
 use crate::disturbance::Disturbances;
 use crate::gait::Gait;
 use crate::model::*;
-use crate::observer::divergence_bound;
 use crate::runtime::{
     ControllerSettings, HzdController, ImpactHandling, Labelling, Leg, LegSwap, Measurement,
     ObserverSettings, RuntimeError, SwitchRule,
@@ -71,8 +70,6 @@ pub(crate) struct Digital<const N: usize> {
     pub clock: ControllerClock,
     /// The controller component (with its observer), in the plant's stance coordinates.
     pub component: HzdController<N>,
-    /// With the ideal compensation, the true disturbance goes with each measurement.
-    ideal: bool,
     /// The estimate the controller uses (the observer's, the true d with ideal compensation,
     /// else zero).
     pub dhat: VecN<N>,
@@ -90,8 +87,6 @@ pub(crate) struct Digital<const N: usize> {
     impact_pending: bool,
     /// The leg swap: torques through an impact.
     swap: LegSwap<N>,
-    /// ‖d̂‖ beyond which the observer has diverged.
-    bound: f64,
 }
 
 impl<const N: usize> Digital<N> {
@@ -131,7 +126,6 @@ impl<const N: usize> Digital<N> {
             clock,
             swap: *component.leg_swap(),
             component,
-            ideal: matches!(compensation, Compensation::Ideal),
             dhat: zero,
             held: Held {
                 command: zero,
@@ -144,7 +138,6 @@ impl<const N: usize> Digital<N> {
             next_k: 0,
             last_t: None,
             impact_pending: false,
-            bound: divergence_bound(model),
         })
     }
 
@@ -194,7 +187,7 @@ impl<const N: usize> Digital<N> {
             },
             RuntimeError::Dynamics(e) => Fall::ObserverUnstable {
                 norm: f64::NAN,
-                bound: self.bound,
+                bound: self.component.divergence_bound(),
                 reason: Some(e.to_string()),
             },
             e => Fall::Numerical {
@@ -220,10 +213,9 @@ impl<const N: usize> Digital<N> {
         qd: &VecN<N>,
         regular: bool,
     ) -> Result<(), Fall> {
-        let dg = self;
-        if dg.last_t.is_some_and(|t0| t <= t0) {
+        if self.last_t.is_some_and(|t0| t <= t0) {
             // A regular sample at the very instant of a contact switch's: that one ran.
-            dg.next_k += u64::from(regular);
+            self.next_k += u64::from(regular);
             return Ok(());
         }
         // What the sensors measure.
@@ -231,35 +223,35 @@ impl<const N: usize> Digital<N> {
             Some((nq, nqd)) => (q + nq, qd + nqd),
             None => (*q, *qd),
         };
-        if let Some(res) = dg.clock.quantization {
+        if let Some(res) = self.clock.quantization {
             qm = qm.map(|v| (v / res).round() * res);
         }
-        let disturbance = dg.ideal.then(|| {
+        let disturbance = self.component.settings().ideal.then(|| {
             forward_kinematics(plant, data, q);
             dist.total(plant, data, t)
         });
         let m = Measurement {
-            touchdown: dg.impact_pending,
-            applied: Some(dg.commanded),
+            touchdown: self.impact_pending,
+            applied: Some(self.commanded),
             disturbance,
             ..Measurement::new(t, qm, qdm)
         };
-        let u = dg.component.step(&m).map_err(|e| dg.fall(e))?;
-        dg.dhat = dg.component.status().dhat;
+        let u = self.component.step(&m).map_err(|e| self.fall(e))?;
+        self.dhat = self.component.status().dhat;
         // The delay: the command applied now is the one computed `delay` samples ago (at the
         // start, the first command stands in for the ones before it).
-        if dg.queue.is_empty() {
-            for _ in 0..dg.clock.delay {
-                dg.queue.push_back(u);
+        if self.queue.is_empty() {
+            for _ in 0..self.clock.delay {
+                self.queue.push_back(u);
             }
         }
-        dg.queue.push_back(u);
-        let applied = dg.queue.pop_front().unwrap_or(u);
-        dg.held.set(t, applied);
-        dg.commanded = applied;
-        dg.last_t = Some(t);
-        dg.impact_pending = false;
-        dg.next_k += u64::from(regular);
+        self.queue.push_back(u);
+        let applied = self.queue.pop_front().unwrap_or(u);
+        self.held.set(t, applied);
+        self.commanded = applied;
+        self.last_t = Some(t);
+        self.impact_pending = false;
+        self.next_k += u64::from(regular);
         Ok(())
     }
 }

@@ -852,11 +852,11 @@ fn output_error_dynamics_hold_for_a_phase_timed_push_on_a_swapped_leg() {
 #[test]
 fn push_tolerance_brackets_the_limit() {
     use hzd_ndob::analysis::tolerance::{push_limit, survives, tolerance_scenario};
-    use hzd_ndob::scenario::{ModelCache, ObserverKind};
+    use hzd_ndob::scenario::ModelCache;
     let models = ModelCache::default();
     let base = tolerance_scenario("three-link", "three-link", &models).unwrap();
     let tol = 0.1;
-    let limit = push_limit(&base, &models, 0.1, ObserverKind::None, -1.0, tol, 20.0).unwrap();
+    let limit = push_limit(&base, &models, 0.1, "none", -1.0, tol, 20.0).unwrap();
     let (nominal, runs) = (limit.limit, limit.runs);
     // The rule reported is the one that ended the weakest push not survived.
     let ended = limit.ended_by.expect("20 N is not survived");
@@ -864,23 +864,17 @@ fn push_tolerance_brackets_the_limit() {
         ended.force < -nominal && ended.force >= -(nominal + tol),
         "{ended:?}"
     );
-    let again = hzd_ndob::analysis::tolerance::outcome(
-        &base,
-        &models,
-        0.1,
-        ObserverKind::None,
-        ended.force,
-    )
-    .unwrap()
-    .unwrap();
+    let again = hzd_ndob::analysis::tolerance::outcome(&base, &models, 0.1, "none", ended.force)
+        .unwrap()
+        .unwrap();
     assert_eq!(again, ended);
     assert!(
         runs > 5 && nominal > 1.0 && nominal < 20.0,
         "{nominal} N in {runs} runs"
     );
-    assert!(survives(&base, &models, 0.1, ObserverKind::None, -nominal).unwrap());
-    assert!(!survives(&base, &models, 0.1, ObserverKind::None, -(nominal + tol)).unwrap());
-    let ndob = push_limit(&base, &models, 0.1, ObserverKind::Hybrid, -1.0, tol, 20.0)
+    assert!(survives(&base, &models, 0.1, "none", -nominal).unwrap());
+    assert!(!survives(&base, &models, 0.1, "none", -(nominal + tol)).unwrap());
+    let ndob = push_limit(&base, &models, 0.1, "hybrid", -1.0, tol, 20.0)
         .unwrap()
         .limit;
     assert!(ndob > nominal + 1.0, "NDOB {ndob} N vs nominal {nominal} N");
@@ -921,21 +915,21 @@ fn push_tolerance_brackets_the_limit() {
 #[test]
 fn the_default_gait_carries_the_paper_push_both_ways_with_the_ndob() {
     use hzd_ndob::analysis::tolerance::{outcome, tolerance_scenario};
-    use hzd_ndob::scenario::{ModelCache, ObserverKind};
+    use hzd_ndob::scenario::ModelCache;
     let models = ModelCache::default();
     let base = tolerance_scenario("rabbit", "rabbit", &models).unwrap();
     for eps_c in [0.05, 0.1] {
         for force in [-10.0, 10.0] {
-            let end = outcome(&base, &models, eps_c, ObserverKind::Hybrid, force).unwrap();
+            let end = outcome(&base, &models, eps_c, "hybrid", force).unwrap();
             assert!(end.is_none(), "NDOB, ε_c {eps_c}, {force} N: {end:?}");
         }
     }
-    let nominal = outcome(&base, &models, 0.1, ObserverKind::None, -10.0)
+    let nominal = outcome(&base, &models, 0.1, "none", -10.0)
         .unwrap()
         .expect("the nominal controller walks through the paper's push");
     assert_eq!(nominal.kind, "stopped_walking", "{nominal:?}");
     let efficient = tolerance_scenario("rabbit", "rabbit-efficient", &models).unwrap();
-    let end = outcome(&efficient, &models, 0.1, ObserverKind::Hybrid, 10.0).unwrap();
+    let end = outcome(&efficient, &models, 0.1, "hybrid", 10.0).unwrap();
     assert!(
         end.is_some(),
         "the efficient gait carries +10 N with the NDOB"

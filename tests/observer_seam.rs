@@ -2,19 +2,23 @@
 //! filter of the inverse-dynamics residual, `τ d/dt d̂ = M q̈ + h − B u − d̂` (the disturbance
 //! the measured motion implies, low-passed; at a sample, `M Δq̇/h` for `M q̈`), its estimate kept
 //! through an impact — runs through a scenario, the simulator (continuous and on a 1 kHz
-//! clock) and the controller component, with nothing in `src/` changed.
+//! clock) and the controller component, with nothing in `src/` changed; registered by name
+//! (`observer::register`), scenario files and the component's options (so Python and C) take
+//! it as they take `"hybrid"`.
 
 mod common;
 use common::*;
 use hzd_ndob::disturbance::Disturbance;
 use hzd_ndob::model::*;
 use hzd_ndob::observer::{
-    Discretization, FlowInput, FlowObserver, ImpactContext, ObserverFamily, SampleTerms,
-    SampledObserver,
+    register, Discretization, FlowInput, FlowObserver, ImpactContext, ObserverConfig,
+    ObserverError, ObserverFamily, SampleTerms, SampledObserver,
 };
+use hzd_ndob::runtime::{AnyController, ControllerOptions};
 use hzd_ndob::runtime::{ControllerSettings, HzdController, ImpactHandling, Measurement};
 use hzd_ndob::scenario::Scenario;
 use hzd_ndob::sim::{Compensation, ControllerClock, ImpactDetection};
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// The filter's settings: its time constant, s.
@@ -23,8 +27,8 @@ struct Residual {
     tau: f64,
 }
 
-impl FlowObserver<5> for Residual {
-    fn rates(&self, i: &FlowInput<5>, dhat: &VecN<5>) -> (VecN<5>, VecN<5>) {
+impl<const N: usize> FlowObserver<N> for Residual {
+    fn rates(&self, i: &FlowInput<N>, dhat: &VecN<N>) -> (VecN<N>, VecN<N>) {
         let rate = (i.m * i.qdd + i.h - i.bu - dhat) / self.tau;
         (rate, rate)
     }
@@ -34,35 +38,35 @@ impl FlowObserver<5> for Residual {
         velocity_scale / self.tau
     }
 
-    fn jump(&mut self, ctx: &mut ImpactContext<5>) -> Result<VecN<5>, DynamicsError> {
+    fn jump(&mut self, ctx: &mut ImpactContext<N>) -> Result<VecN<N>, DynamicsError> {
         Ok(ctx.dhat_minus)
     }
 
-    fn box_clone(&self) -> Box<dyn FlowObserver<5>> {
+    fn box_clone(&self) -> Box<dyn FlowObserver<N>> {
         Box::new(*self)
     }
 }
 
 /// Its discrete form: the exact update of the filter over a period with `w` frozen.
 #[derive(Debug, Clone, Copy)]
-struct SampledResidual {
+struct SampledResidual<const N: usize> {
     tau: f64,
-    dhat: VecN<5>,
-    prev: Option<VecN<5>>,
-    before: (VecN<5>, Option<VecN<5>>),
+    dhat: VecN<N>,
+    prev: Option<VecN<N>>,
+    before: (VecN<N>, Option<VecN<N>>),
 }
 
-impl SampledObserver<5> for SampledResidual {
-    fn estimate(&self) -> VecN<5> {
+impl<const N: usize> SampledObserver<N> for SampledResidual<N> {
+    fn estimate(&self) -> VecN<N> {
         self.dhat
     }
 
     fn update(
         &mut self,
         h: f64,
-        now: &SampleTerms<5>,
-        bu: &VecN<5>,
-    ) -> Result<VecN<5>, DynamicsError> {
+        now: &SampleTerms<N>,
+        bu: &VecN<N>,
+    ) -> Result<VecN<N>, DynamicsError> {
         self.before = (self.dhat, self.prev);
         if let Some(qd0) = self.prev.filter(|_| h > 0.0) {
             let w = now.h - bu + now.m * (now.qd - qd0) / h;
@@ -72,16 +76,16 @@ impl SampledObserver<5> for SampledResidual {
         Ok(self.dhat)
     }
 
-    fn hold(&mut self, now: &SampleTerms<5>) {
+    fn hold(&mut self, now: &SampleTerms<N>) {
         self.before = (self.dhat, self.prev);
         self.prev = Some(now.qd);
     }
 
     fn on_impact(
         &mut self,
-        _ctx: &mut ImpactContext<5>,
-        now: &SampleTerms<5>,
-    ) -> Result<VecN<5>, DynamicsError> {
+        _ctx: &mut ImpactContext<N>,
+        now: &SampleTerms<N>,
+    ) -> Result<VecN<N>, DynamicsError> {
         self.hold(now);
         Ok(self.dhat)
     }
@@ -90,27 +94,27 @@ impl SampledObserver<5> for SampledResidual {
         (self.dhat, self.prev) = self.before;
     }
 
-    fn box_clone(&self) -> Box<dyn SampledObserver<5>> {
+    fn box_clone(&self) -> Box<dyn SampledObserver<N>> {
         Box::new(*self)
     }
 }
 
-impl ObserverFamily<5> for Residual {
+impl<const N: usize> ObserverFamily<N> for Residual {
     fn name(&self) -> &str {
         "residual filter"
     }
 
-    fn flow(&self, _: &Model<5>, _: &[Disturbance<5>], _: f64) -> Box<dyn FlowObserver<5>> {
+    fn flow(&self, _: &Model<N>, _: &[Disturbance<N>], _: f64) -> Box<dyn FlowObserver<N>> {
         Box::new(*self)
     }
 
     fn sampled(
         &self,
-        _: &Model<5>,
-        _: &[Disturbance<5>],
+        _: &Model<N>,
+        _: &[Disturbance<N>],
         _: Discretization,
-    ) -> Box<dyn SampledObserver<5>> {
-        let zero = VecN::<5>::zeros();
+    ) -> Box<dyn SampledObserver<N>> {
+        let zero = VecN::<N>::zeros();
         Box::new(SampledResidual {
             tau: self.tau,
             dhat: zero,
@@ -223,4 +227,187 @@ fn an_observer_written_outside_the_crate_runs_in_the_component() {
         )
         .unwrap_err();
     assert!(e.to_string().contains("ideal"), "{e}");
+}
+
+/// The residual filter's settings as files and options write them: `tau`, s, in (0, 10].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct ResidualSettings {
+    tau: f64,
+}
+
+impl Default for ResidualSettings {
+    fn default() -> Self {
+        ResidualSettings { tau: 0.02 }
+    }
+}
+
+impl ObserverConfig for ResidualSettings {
+    fn check(&self) -> Result<(), ObserverError> {
+        if self.tau > 0.0 && self.tau <= 10.0 {
+            Ok(())
+        } else {
+            Err(ObserverError::Setting {
+                key: Some("tau".into()),
+                message: format!(
+                    "{} is not allowed: the filter's τ (s) must be in (0, 10]",
+                    self.tau
+                ),
+            })
+        }
+    }
+
+    fn family<const N: usize>(
+        &self,
+        _: &Model<N>,
+        _: &hzd_ndob::gait::Gait<N>,
+    ) -> Result<Arc<dyn ObserverFamily<N>>, ObserverError> {
+        Ok(Arc::new(Residual { tau: self.tau }))
+    }
+}
+
+/// Register the filter once for the tests of this file (they may run in any order).
+fn registered() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| register::<ResidualSettings>("residual").unwrap());
+}
+
+/// The paper's push scenario with `[observer]` and `[controller]` as given, as a file.
+fn paper_push_file(observer: &str, controller: &str) -> String {
+    let path = format!(
+        "{}/examples/scenarios/paper-ndob-push.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&path).unwrap();
+    let start = text.find("[observer]").unwrap();
+    let end = start + text[start..].find("\n[").unwrap();
+    let text = format!("{}{observer}{}", &text[..start], &text[end..]);
+    let at = text.find("[controller]").unwrap();
+    let end = at + text[at..].find("\n[").unwrap();
+    format!("{}{controller}{}", &text[..at], &text[end..])
+}
+
+/// By name in a scenario file: `kind = "residual"` with its `tau` runs the filter, in
+/// continuous time and on a 1 kHz clock, and walks the push as the hand-built run above does;
+/// its settings are read and checked by it, at their line.
+#[test]
+fn a_registered_observer_is_named_in_scenario_files() {
+    registered();
+    let m = rabbit();
+    for controller in [
+        "[controller]\neps_c = 0.1",
+        "[controller]\neps_c = 0.1\nrate = 1000.0",
+    ] {
+        let text = paper_push_file("[observer]\nkind = \"residual\"\ntau = 0.02", controller);
+        let sc = Scenario::parse(&text, "residual.toml").unwrap();
+        let run = sc.run(&m).unwrap();
+        eprintln!(
+            "{controller:?}: fell {}, {} steps, RMS ‖e_d‖ {:.3}",
+            run.result.fell, run.stats.run.steps, run.stats.rms_ed_during_push
+        );
+        assert!(
+            !run.result.fell,
+            "{controller}: the residual filter walks the push"
+        );
+        assert!(
+            run.stats.rms_ed_during_push < 1.0,
+            "{}",
+            run.stats.rms_ed_during_push
+        );
+    }
+    for (observer, key, says) in [
+        (
+            "kind = \"residual\"\ntau = -1.0",
+            "observer.tau",
+            "must be in (0, 10]",
+        ),
+        (
+            "kind = \"residual\"\neps = 0.1",
+            "observer.eps",
+            "it is one of \"hybrid\"",
+        ),
+        ("kind = \"residul\"", "observer.kind", "\"residual\""),
+    ] {
+        let text = paper_push_file(
+            &format!("[observer]\n{observer}"),
+            "[controller]\neps_c = 0.1",
+        );
+        let e = Scenario::parse(&text, "residual.toml").unwrap_err();
+        let line = text
+            .lines()
+            .position(|l| l.starts_with(&format!("{} =", &key[9..])))
+            .unwrap()
+            + 1;
+        match &e {
+            hzd_ndob::scenario::ScenarioError::At {
+                key: k,
+                line: l,
+                message,
+                ..
+            } => {
+                assert_eq!((k.as_str(), *l), (key, line), "{e}");
+                assert!(message.contains(says), "{e}");
+            }
+            e => panic!("{e:?}"),
+        }
+    }
+}
+
+/// By name in the component's options (the text Python and C pass): `observer = "residual"`
+/// with `tau` builds the component with the filter, which at rest converges to the load as
+/// the component built by hand does; a wrong setting is refused naming it.
+#[test]
+fn a_registered_observer_is_named_in_the_component_options() {
+    registered();
+    let opts = ControllerOptions::parse("observer = \"residual\"\ntau = 0.02").unwrap();
+    let mut any = AnyController::build("rabbit", "rabbit", &opts).unwrap();
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = hzd_ndob::gait::analyze(&m, &g, 0.0).unwrap();
+    let (q0, _) = zd.orbit_start();
+    let mut by_hand = HzdController::new(&m, &g, ControllerSettings::nominal(0.1).unwrap())
+        .unwrap()
+        .with_observer(
+            Residual { tau: 0.02 }.sampled(&m, &[], Discretization::Exact),
+            ImpactHandling::Jump,
+        )
+        .unwrap();
+    let rest = [0.0; 5];
+    let mut u = [0.0; 4];
+    for k in 0..300 {
+        let t = k as f64 * 1e-3;
+        any.step_slices(t, q0.as_slice(), &rest, false, None, None, &mut u)
+            .unwrap();
+        let v = by_hand
+            .step(&Measurement::new(t, q0, VecN::<5>::zeros()))
+            .unwrap();
+        assert_eq!(&u[..], &v.as_slice()[..4], "sample {k}");
+    }
+    for (text, says) in [
+        (
+            "observer = \"residual\"\ntau = 20.0",
+            "tau: 20 is not allowed",
+        ),
+        ("observer = \"residual\"\ntua = 0.02", "unknown field `tua`"),
+    ] {
+        let e = ControllerOptions::parse(text).unwrap_err().to_string();
+        assert!(e.contains(says), "{text}: {e}");
+    }
+}
+
+/// A name is a name: the ones taken, `none`, `ideal` and anything not a plain word are refused.
+#[test]
+fn observer_names_are_plain_and_unique() {
+    registered();
+    for name in ["hybrid", "residual", "none", "ideal"] {
+        let e = register::<ResidualSettings>(name).unwrap_err();
+        assert!(e.to_string().contains("taken"), "{name}: {e}");
+    }
+    for name in ["", "a b", "../x", "x\ny", &"x".repeat(65)] {
+        let e = register::<ResidualSettings>(name).unwrap_err();
+        assert!(e.to_string().contains("plain word"), "{name:?}: {e}");
+    }
+    let names = hzd_ndob::observer::observer_names();
+    assert_eq!(&names[..2], ["hybrid", "standard"]);
+    assert!(names.contains(&"residual".to_string()));
 }

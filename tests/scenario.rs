@@ -750,3 +750,40 @@ fn the_csv_files_have_units_sidecars() {
     assert_eq!(ts["hip_x"], "m");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A scenario derived by typed edits (`Scenario::derive`, as `reproduce`, `push-tolerance`,
+/// `rate-study` and `simulate` derive theirs) is the file it came from when nothing is edited,
+/// for every example, and an edit is checked as a file is: an ε out of range is refused at its
+/// key by the observer's own check.
+#[test]
+fn typed_derivations_round_trip_and_are_checked() {
+    let models = hzd_ndob::scenario::ModelCache::default();
+    let dir = format!("{}/examples/scenarios", env!("CARGO_MANIFEST_DIR"));
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let path = path.to_str().unwrap();
+        let sc = Scenario::read(path).unwrap();
+        let same = sc.derive(|_| (), &models).unwrap();
+        assert_eq!(same.file, sc.file, "{path}");
+        assert_eq!(same.observer(), sc.observer(), "{path}");
+        n += 1;
+    }
+    assert!(n >= 9, "{n} examples");
+    let base = Scenario::read(&format!("{dir}/paper-ndob-push.toml")).unwrap();
+    let e = base
+        .derive(
+            |f| {
+                f.observer
+                    .settings
+                    .insert("eps".into(), toml::Value::Float(1e-9));
+            },
+            &models,
+        )
+        .unwrap_err();
+    assert!(
+        matches!(&e, ScenarioError::At { key, line: 0, message, .. }
+            if key == "observer.eps" && message.contains("must be in [1e-6, 1e6]")),
+        "{e:?}"
+    );
+}

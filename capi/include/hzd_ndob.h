@@ -31,7 +31,8 @@ typedef struct hzd_controller hzd_controller;
 /* A controller for `model` and `gait` (built-in names, e.g. "rabbit", or file paths) with
  * `options` as TOML text ("" or NULL: the defaults; keys: eps_c, saturate, observer, eps,
  * jump, discretization, impact, hold_max_time, hold_foot_speed, hold_unload_force, switch,
- * switch_height, switch_min_phase, initial_stance). NULL on error, with the message written
+ * switch_height, switch_min_phase, initial_stance, labelling; `observer` and `jump` take the
+ * names scenario files take). NULL on error, with the message written
  * to `err` (NUL-terminated, truncated to `err_len`; `err` may be NULL). */
 hzd_controller *hzd_controller_new(const char *model, const char *gait, const char *options,
                                    char *err, size_t err_len);

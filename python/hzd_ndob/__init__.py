@@ -422,7 +422,9 @@ class Controller:
     motor torques. `q`, `qd` are in the fixed labelling (the model's coordinates with the first
     leg in stance, whichever leg is in stance now; from a floating base:
     `pinned_from_floating`). Options (all optional; a wrong key is an `Error`): eps_c (0.1),
-    saturate, observer ("hybrid" | "none"), eps (0.1), jump ("paper" | "continuous"),
+    saturate, observer ("hybrid" | "standard" | "none" | "ideal", the names scenario files take
+    for observer.kind), eps (0.1), jump ("paper" | "continuous" | "force_reestimate" |
+    "paper_predicted"),
     discretization ("exact" | "backward_euler" | "euler"), impact ("jump" | "hold"),
     hold_max_time (0.03 s), hold_foot_speed (0.05 m/s), hold_unload_force (1 N), switch
     ("signal" | "foot_height"), switch_height (0 m), switch_min_phase (0.5), initial_stance

@@ -4,8 +4,8 @@
 use crate::control::{ControlTerms, Controller};
 use crate::gait::Gait;
 use crate::model::{crba, mass_and_nonlinear_effects, spd_inverse, Data, Model};
-use crate::observer::{JumpMap, Ndob};
-use crate::scenario::{ModelCache, ObserverKind, Scenario, ScenarioError};
+use crate::observer::{JumpMap, Ndob, NdobSettings};
+use crate::scenario::{ModelCache, ModelSection, ObserverSection, Scenario, ScenarioError};
 use crate::sim::{Compensation, Integrator, LoopConfig, RunStats, SimResult};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -49,10 +49,9 @@ pub struct PaperSettings {
     pub push: f64,
     /// Controller time constant ε_c, s.
     pub eps_c: f64,
-    /// Observer ε.
-    pub eps: f64,
-    /// The observer's jump map.
-    pub jump: JumpMap,
+    /// The hybrid NDOB's settings (ε, the jump map), as `[observer]` of a scenario takes them.
+    #[serde(flatten)]
+    pub observer: NdobSettings,
     /// Output rate of the time series, Hz.
     pub output_rate: f64,
     /// The swing-phase integrator (the default: DOPRI5 without the observer, ARK with it).
@@ -67,20 +66,34 @@ impl Default for PaperSettings {
             duration: 15.0,
             push: -10.0,
             eps_c: 0.1,
-            eps: 0.1,
-            jump: JumpMap::Paper,
+            observer: NdobSettings::default(),
             output_rate: 200.0,
             integrator: Integrator::Auto,
         }
     }
 }
 
-/// A value for [`Scenario::with_changes`].
-fn value(v: impl Serialize) -> toml::Value {
-    toml::Value::try_from(v).expect("numbers, strings and unit enums are TOML values")
-}
-
 impl PaperSettings {
+    /// Hold every setting to its range ([`crate::limits`]; the observer's by
+    /// [`NdobSettings`]'s own check): the error names the setting.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        use crate::limits;
+        use crate::observer::{ObserverConfig, ObserverError};
+        self.observer.check().map_err(|e| match e {
+            ObserverError::Setting { message, .. } => ("eps", message),
+            e => ("eps", e.to_string()),
+        })?;
+        for (setting, v, limit) in [
+            ("eps_c", self.eps_c, limits::EPS_C),
+            ("push", self.push, limits::FORCE),
+            ("duration", self.duration, limits::DURATION),
+            ("output_rate", self.output_rate, limits::OUTPUT_RATE),
+        ] {
+            limit.check(v).map_err(|message| (setting, message))?;
+        }
+        Ok(())
+    }
+
     /// [`PAPER_SCENARIO`] with these settings: the NDOB run with the push.
     pub fn scenario(&self, models: &ModelCache) -> Result<Scenario, ScenarioError> {
         let base = Scenario::parse_with(PAPER_SCENARIO, PAPER_SCENARIO_PATH, models)?;
@@ -93,38 +106,33 @@ impl PaperSettings {
             message: e.to_string(),
         })?;
         let hip = crate::with_model!(&model, m => m.frames[m.hip].name.clone());
-        base.with_changes(
-            &[
-                ("model.name", value(&self.model)),
-                ("disturbance[0].frame", value(hip)),
-                ("gait.file", value(&self.gait)),
-                ("duration", value(self.duration)),
-                ("disturbance[0].profile.magnitude", value(self.push)),
-                ("controller.eps_c", value(self.eps_c)),
-                ("observer.eps", value(self.eps)),
-                ("observer.jump", value(self.jump)),
-                ("output.rate", value(self.output_rate)),
-                ("integrator.method", value(self.integrator)),
-            ],
+        base.derive(
+            |f| {
+                f.model = Some(ModelSection {
+                    name: self.model.clone(),
+                });
+                f.disturbances[0].frame = Some(hip);
+                f.gait.file = self.gait.clone();
+                f.duration = self.duration;
+                f.disturbances[0].profile.set_magnitude(self.push);
+                f.controller.eps_c = self.eps_c;
+                f.observer = ObserverSection::of("hybrid", &self.observer);
+                f.output.rate = self.output_rate;
+                f.integrator.method = self.integrator;
+            },
             models,
         )
     }
 }
 
-/// The change to `[observer]` of `base` that selects `kind`, keeping ε (and the jump map for
-/// the hybrid NDOB, the only kind that has one).
-pub fn observer_change(base: &Scenario, kind: ObserverKind) -> (&'static str, toml::Value) {
-    let mut t = base
-        .table()
-        .get("observer")
-        .and_then(|v| v.as_table())
-        .cloned()
-        .unwrap_or_default();
-    t.insert("kind".into(), value(kind));
-    if kind != ObserverKind::Hybrid {
-        t.remove("jump");
-    }
-    ("observer", toml::Value::Table(t))
+/// `base` with the compensation `kind` (`"none"`, `"ideal"` or an observer's name) in place of
+/// its own, keeping the observer's settings the new kind has.
+pub fn with_observer(
+    base: &Scenario,
+    kind: &str,
+    models: &ModelCache,
+) -> Result<Scenario, ScenarioError> {
+    base.derive(|f| f.observer = f.observer.with_kind(kind), models)
 }
 
 /// The scenario's model as `Model<N>`.
@@ -146,18 +154,23 @@ pub fn paper_scenarios(
 ) -> Result<Vec<Scenario>, ScenarioError> {
     let ndob_push = s.scenario(models)?;
     let runs = [
-        ("nominal, no push", ObserverKind::None, false),
-        ("nominal, push", ObserverKind::None, true),
-        ("NDOB, push", ObserverKind::Hybrid, true),
-        ("NDOB, no push", ObserverKind::Hybrid, false),
+        ("nominal, no push", "none", false),
+        ("nominal, push", "none", true),
+        ("NDOB, push", "hybrid", true),
+        ("NDOB, no push", "hybrid", false),
     ];
     runs.into_iter()
         .map(|(name, kind, push)| {
-            let mut changes = vec![("name", value(name)), observer_change(&ndob_push, kind)];
-            if !push {
-                changes.push(("disturbance", toml::Value::Array(Vec::new())));
-            }
-            ndob_push.with_changes(&changes, models)
+            ndob_push.derive(
+                |f| {
+                    f.name = Some(name.into());
+                    f.observer = f.observer.with_kind(kind);
+                    if !push {
+                        f.disturbances.clear();
+                    }
+                },
+                models,
+            )
         })
         .collect()
 }
@@ -300,11 +313,12 @@ pub fn compare_jump_maps<const N: usize>(
     let scenarios = jumps
         .iter()
         .map(|&jump| {
-            base.with_changes(
-                &[
-                    ("observer.jump", value(jump)),
-                    ("output.rate", value(1000.0)),
-                ],
+            let observer = NdobSettings { jump, ..s.observer };
+            base.derive(
+                |f| {
+                    f.observer = ObserverSection::of("hybrid", &observer);
+                    f.output.rate = 1000.0;
+                },
                 &models,
             )
         })

@@ -6,9 +6,9 @@
 //! the tracking degrades with the rate. Every run is the paper's scenario
 //! ([`PaperSettings::scenario`]) with `controller.rate` and `observer.discretization` changed.
 
-use super::paper::{observer_change, ExperimentError, PaperSettings};
+use super::paper::{ExperimentError, PaperSettings};
 use crate::observer::Discretization;
-use crate::scenario::{ModelCache, ObserverKind, Scenario};
+use crate::scenario::{ModelCache, Scenario};
 use crate::sim::RunStats;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -118,15 +118,16 @@ fn study_scenario(
     rate: f64,
     disc: Option<Discretization>,
 ) -> Result<Scenario, ExperimentError> {
-    let mut changes = vec![("controller.rate", toml::Value::Float(rate))];
-    match disc {
-        None => changes.push(observer_change(base, ObserverKind::None)),
-        Some(d) => changes.push((
-            "observer.discretization",
-            toml::Value::String(d.name().into()),
-        )),
-    }
-    Ok(base.with_changes(&changes, models)?)
+    Ok(base.derive(
+        |f| {
+            f.controller.rate = Some(rate);
+            match disc {
+                None => f.observer = f.observer.with_kind("none"),
+                Some(d) => f.observer.discretization = Some(d),
+            }
+        },
+        models,
+    )?)
 }
 
 /// The lowest rate of `rates` from which on every row of `d` walks and every nominal row falls.

@@ -4,17 +4,13 @@
 //! magnitude changed.
 
 use super::paper::{ExperimentError, PaperSettings};
-use crate::scenario::{ModelCache, ObserverKind, Scenario};
+use crate::scenario::{ModelCache, Scenario};
 use rayon::prelude::*;
 use serde::Serialize;
 
 /// The compensations a tolerance table compares: the nominal controller, the hybrid NDOB
 /// (ε = 0.1, the paper's jump map) and ideal compensation with the true disturbance.
-pub const OBSERVERS: [ObserverKind; 3] = [
-    ObserverKind::None,
-    ObserverKind::Hybrid,
-    ObserverKind::Ideal,
-];
+pub const OBSERVERS: [&str; 3] = ["none", "hybrid", "ideal"];
 
 /// One row of the tolerance table.
 #[derive(Debug, Clone, Serialize)]
@@ -22,7 +18,7 @@ pub struct ToleranceRow {
     /// Controller time constant ε_c, s.
     pub eps_c: f64,
     /// The compensation (`observer.kind` of the scenario).
-    pub observer: ObserverKind,
+    pub observer: String,
     /// Largest backward (negative x) push magnitude survived, N.
     pub backward: f64,
     /// Largest forward push magnitude survived, N (capped at the search bound).
@@ -78,24 +74,22 @@ pub fn tolerance_scenario(
 }
 
 /// How the run of `base` (a [`tolerance_scenario`]) with controller time constant `eps_c`,
-/// compensation `observer` and the trapezoid push of `force` N ends: `None` if the robot walks
+/// compensation `observer` (`"none"`, `"ideal"` or an observer's name, with the base's
+/// observer settings) and the trapezoid push of `force` N ends: `None` if the robot walks
 /// to the end, else the fall rule that ended it.
 pub fn outcome(
     base: &Scenario,
     models: &ModelCache,
     eps_c: f64,
-    observer: ObserverKind,
+    observer: &str,
     force: f64,
 ) -> Result<Option<Ending>, ExperimentError> {
-    let sc = base.with_changes(
-        &[
-            ("controller.eps_c", toml::Value::Float(eps_c)),
-            super::paper::observer_change(base, observer),
-            (
-                "disturbance[0].profile.magnitude",
-                toml::Value::Float(force),
-            ),
-        ],
+    let sc = base.derive(
+        |f| {
+            f.controller.eps_c = eps_c;
+            f.observer = f.observer.with_kind(observer);
+            f.disturbances[0].profile.set_magnitude(force);
+        },
         models,
     )?;
     Ok(crate::with_model!(sc.model(), m => {
@@ -117,7 +111,7 @@ pub fn survives(
     base: &Scenario,
     models: &ModelCache,
     eps_c: f64,
-    observer: ObserverKind,
+    observer: &str,
     force: f64,
 ) -> Result<bool, ExperimentError> {
     Ok(outcome(base, models, eps_c, observer, force)?.is_none())
@@ -129,7 +123,7 @@ pub fn push_limit(
     base: &Scenario,
     models: &ModelCache,
     eps_c: f64,
-    observer: ObserverKind,
+    observer: &str,
     direction: f64,
     tol: f64,
     max: f64,
@@ -190,7 +184,7 @@ pub fn tolerance_table(
         .zip(limits.chunks(2))
         .map(|(&(eps_c, observer), pair)| ToleranceRow {
             eps_c,
-            observer,
+            observer: observer.to_string(),
             backward: pair[0].limit,
             forward: pair[1].limit,
             backward_ended_by: pair[0].ended_by.clone(),

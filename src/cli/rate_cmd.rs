@@ -66,7 +66,10 @@ pub fn run(a: RateArgs) -> Result<i32> {
         model: file.model_source(&path),
         gait: a.gait.clone(),
         push: a.push,
-        eps: a.eps,
+        observer: hzd_ndob::observer::NdobSettings {
+            eps: a.eps,
+            ..Default::default()
+        },
         ..PaperSettings::default()
     };
     // The folder is checked before the runs; the files appear in it together at the end.

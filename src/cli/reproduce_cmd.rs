@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use hzd_ndob::analysis::paper::PaperSettings;
 use hzd_ndob::limits;
-use hzd_ndob::observer::JumpMap;
+use hzd_ndob::observer::{JumpMap, NdobSettings};
 use hzd_ndob::output::paper::reproduce;
 use hzd_ndob::output::write_json;
 use hzd_ndob::sim::Integrator;
@@ -42,9 +42,11 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
     let settings = PaperSettings {
         gait: a.gait.clone(),
         push: a.push,
-        eps: a.eps,
         eps_c: a.eps_c,
-        jump: a.jump,
+        observer: NdobSettings {
+            eps: a.eps,
+            jump: a.jump,
+        },
         integrator: a.integrator,
         ..PaperSettings::default()
     };
@@ -134,13 +136,11 @@ pub struct ToleranceArgs {
 }
 
 /// How the table names a compensation.
-fn observer_label(o: hzd_ndob::scenario::ObserverKind) -> &'static str {
-    use hzd_ndob::scenario::ObserverKind::*;
+fn observer_label(o: &str) -> &str {
     match o {
-        None => "nominal",
-        Standard => "standard",
-        Hybrid => "NDOB",
-        Ideal => "ideal",
+        "none" => "nominal",
+        "hybrid" => "NDOB",
+        other => other,
     }
 }
 
@@ -200,7 +200,7 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
                 "{:<20} {:>6} {:<8} {:>10} {:<16} {:>10} {:<16} {:>5}",
                 g.trim(),
                 r.eps_c,
-                observer_label(r.observer),
+                observer_label(&r.observer),
                 cap(r.backward),
                 why(&r.backward_ended_by),
                 cap(r.forward),

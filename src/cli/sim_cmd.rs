@@ -3,11 +3,11 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use hzd_ndob::analysis::paper::{observer_change, PaperSettings};
+use hzd_ndob::analysis::paper::PaperSettings;
 use hzd_ndob::limits;
 use hzd_ndob::model::Model;
 use hzd_ndob::output::{write_impacts, write_json, write_timeseries, OutputDir, RunSummary};
-use hzd_ndob::scenario::{ModelCache, ObserverKind, Scenario};
+use hzd_ndob::scenario::{InitialKind, ModelCache, Scenario};
 use hzd_ndob::with_model;
 use serde_json::json;
 use std::path::PathBuf;
@@ -70,19 +70,21 @@ pub fn run(a: SimArgs) -> Result<i32> {
         ..PaperSettings::default()
     }
     .scenario(&models)?;
-    let mut changes = vec![
-        ("name", toml::Value::String("simulate".into())),
-        observer_change(&paper, ObserverKind::None),
-        ("disturbance", toml::Value::Array(Vec::new())),
-        ("controller.saturate", toml::Value::Boolean(a.saturate)),
-        ("integrator.rtol", toml::Value::Float(a.rtol)),
-        ("integrator.atol", toml::Value::Float(a.rtol * 1e-2)),
-    ];
-    if a.speed_factor != 1.0 {
-        changes.push(("initial.kind", toml::Value::String("perturbed".into())));
-        changes.push(("initial.speed_factor", toml::Value::Float(a.speed_factor)));
-    }
-    let sc = paper.with_changes(&changes, &models)?;
+    let sc = paper.derive(
+        |f| {
+            f.name = Some("simulate".into());
+            f.observer = f.observer.with_kind("none");
+            f.disturbances.clear();
+            f.controller.saturate = a.saturate;
+            f.integrator.rtol = a.rtol;
+            f.integrator.atol = a.rtol * 1e-2;
+            if a.speed_factor != 1.0 {
+                f.initial.kind = InitialKind::Perturbed;
+                f.initial.speed_factor = Some(a.speed_factor);
+            }
+        },
+        &models,
+    )?;
     with_model!(sc.model(), m => sim::<_>(m, &sc, &a))
 }
 

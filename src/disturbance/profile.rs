@@ -138,6 +138,20 @@ impl Profile {
         }
     }
 
+    /// Set its magnitude (a sinusoid's amplitude), as the key `profile.magnitude` does; `false`
+    /// for a sum, which has no one magnitude.
+    pub fn set_magnitude(&mut self, value: f64) -> bool {
+        match self {
+            Profile::Trapezoid { magnitude, .. }
+            | Profile::Ramp { magnitude, .. }
+            | Profile::Pulse { magnitude, .. }
+            | Profile::Step { magnitude, .. } => *magnitude = value,
+            Profile::Sinusoid { amplitude, .. } => *amplitude = value,
+            Profile::Sum { .. } => return false,
+        }
+        true
+    }
+
     /// The first time after `t` where the profile or its slope changes abruptly (a corner of
     /// a trapezoid or ramp, a jump, a sinusoid's start), if any. The integrators stop there
     /// rather than step across it.

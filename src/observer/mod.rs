@@ -14,6 +14,7 @@ mod flow;
 mod interface;
 pub mod jump;
 mod ndob;
+pub mod registry;
 
 pub use discrete::DiscreteObserver;
 pub use flow::Observer;
@@ -22,3 +23,7 @@ pub use interface::{
 };
 pub use jump::{ImpactContext, JumpMap};
 pub use ndob::{divergence_bound, nu2_over_gait, Ndob, ObserverError, MAX_EPS};
+pub use registry::{
+    observer_names, register, NdobSettings, ObserverChoice, ObserverConfig, ObserverKind,
+    StandardNdobSettings,
+};

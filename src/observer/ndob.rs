@@ -19,6 +19,31 @@ pub enum ObserverError {
     #[error("observer ε = {0} s is too large: an observer slower than {max:e} s estimates nothing in a run (and its error weighting makes the integrator crawl); ε must be ≤ {max:e}", max = MAX_EPS)]
     /// ε is above [`MAX_EPS`].
     TooSlow(f64),
+    #[error("{}{message}", key.as_ref().map_or(String::new(), |k| format!("{k}: ")))]
+    /// A setting of an observer is wrong (a key it does not have, a value out of range).
+    Setting {
+        /// The key, when the error is about one.
+        key: Option<String>,
+        /// What is wrong.
+        message: String,
+    },
+    #[error("there is no observer called \"{name}\": the observers are {}, or \"none\" (the nominal controller) or \"ideal\" (compensating the true disturbance)", known.iter().map(|k| format!("\"{k}\"")).collect::<Vec<_>>().join(", "))]
+    /// No observer is registered by that name.
+    Unknown {
+        /// The name asked for.
+        name: String,
+        /// The names registered.
+        known: Vec<String>,
+    },
+    #[error("an observer's name is a plain word of letters, digits, '_' and '-' (at most 64): {0:?} is not")]
+    /// A name that cannot be registered.
+    Name(String),
+    #[error("the observer name \"{0}\" is taken")]
+    /// A name already registered (or `none`, `ideal`).
+    Taken(String),
+    #[error("no observer for a model of {0} joints (the sizes are 2 to 7)")]
+    /// A model size the registry does not build for.
+    Size(usize),
 }
 
 pub use crate::limits::MAX_EPS;

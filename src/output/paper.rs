@@ -86,18 +86,9 @@ const BLUE: RGBColor = RGBColor(30, 80, 200);
 /// Run the paper's experiment with `settings` (the model is the one the gait file records)
 /// and write everything into `out` (created if missing).
 pub fn reproduce(out: &Path, settings: &PaperSettings) -> Result<Reproduction, ReproduceError> {
-    use crate::limits;
-    for (setting, v, limit) in [
-        ("eps", settings.eps, limits::OBSERVER_EPS),
-        ("eps_c", settings.eps_c, limits::EPS_C),
-        ("push", settings.push, limits::FORCE),
-        ("duration", settings.duration, limits::DURATION),
-        ("output_rate", settings.output_rate, limits::OUTPUT_RATE),
-    ] {
-        limit
-            .check(v)
-            .map_err(|message| ReproduceError::Setting { setting, message })?;
-    }
+    settings
+        .check()
+        .map_err(|(setting, message)| ReproduceError::Setting { setting, message })?;
     let (file, path) = crate::gait::builtin::load(&settings.gait, &settings.gait)?;
     let model_source = file.model_source(&path);
     let AnyModel::N5(model) = AnyModel::load(&model_source)? else {

@@ -7,18 +7,25 @@ use super::{
 };
 use crate::control::Controller;
 use crate::model::{AnyModel, Model, VecN};
-use crate::observer::{nu2_over_gait, Discretization, JumpMap, Ndob};
+use crate::observer::registry::NOT_OBSERVERS;
+use crate::observer::{Discretization, ObserverError, ObserverFamily, ObserverKind};
 use serde::Deserialize;
+use std::sync::Arc;
 
 /// The component's options, as a TOML table (every key optional; an unknown key is an error
-/// naming it):
+/// naming it). `observer` takes the names scenario files take (`observer.kind`), and the
+/// observer's own settings are the keys the component does not have (for the NDOB `eps` and
+/// `jump`, whose names are the files' too):
 ///
 /// ```toml
 /// eps_c = 0.1                 # output time constant, s
 /// saturate = false            # clamp the torques to the model's limits
-/// observer = "hybrid"         # "hybrid" (the NDOB) or "none" (the nominal controller)
+/// observer = "hybrid"         # "hybrid" (the NDOB), "standard", another registered observer,
+///                             # "none" (the nominal controller) or "ideal" (the true d, given
+///                             # with each measurement)
 /// eps = 0.1                   # the NDOB's ε
-/// jump = "paper"              # the jump map at a switch: "paper" (29) or "continuous"
+/// jump = "paper"              # its jump map: "paper" (29), "continuous", "force_reestimate",
+///                             # "paper_predicted"
 /// discretization = "exact"    # "exact", "backward_euler" or "euler"
 /// impact = "jump"             # "jump" (the map, then on) or "hold" (frozen until settled)
 /// hold_max_time = 0.03        # s
@@ -31,30 +38,27 @@ use serde::Deserialize;
 /// labelling = "fixed"         # "fixed" (the component relabels) or "stance" (the caller does)
 /// ```
 #[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct ControllerOptions {
     /// Output time constant ε_c, s.
     pub eps_c: f64,
     /// Clamp the torques to the model's limits.
     pub saturate: bool,
-    /// `"hybrid"` or `"none"`.
+    /// `"hybrid"`, `"standard"`, another registered observer, `"none"` or `"ideal"`
+    /// ([`ObserverKind`]).
     pub observer: String,
-    /// The NDOB's ε.
-    pub eps: f64,
-    /// `"paper"` or `"continuous"`.
-    pub jump: String,
-    /// `"exact"`, `"backward_euler"` or `"euler"`.
+    /// How the observer is discretised over the period.
     pub discretization: Discretization,
-    /// `"jump"` or `"hold"`.
-    pub impact: String,
+    /// What the observer does at a switch.
+    pub impact: ImpactChoice,
     /// [`HoldRule::max_time`], s.
     pub hold_max_time: f64,
     /// [`HoldRule::foot_speed`], m/s.
     pub hold_foot_speed: f64,
     /// [`HoldRule::unload_force`], N.
     pub hold_unload_force: f64,
-    /// `"signal"` or `"foot_height"`.
-    pub switch: String,
+    /// When the stance leg changes.
+    pub switch: SwitchChoice,
     /// With `"foot_height"`: the height that counts as contact, m.
     pub switch_height: f64,
     /// With `"foot_height"`: the phase before which no touch-down is detected.
@@ -63,7 +67,50 @@ pub struct ControllerOptions {
     pub initial_stance: Leg,
     /// The caller's coordinates ([`Labelling`]).
     pub labelling: Labelling,
+    /// The observer's settings: every other key (the NDOB's `eps`, `jump`), read by the
+    /// observer `observer` names.
+    #[serde(flatten)]
+    pub observer_settings: toml::Table,
 }
+
+/// `impact`: what the observer does at a switch ([`ImpactHandling`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImpactChoice {
+    /// Its jump map, then on.
+    #[default]
+    Jump,
+    /// Frozen until the impact has settled ([`HoldRule`]).
+    Hold,
+}
+
+/// `switch`: when the stance leg changes ([`SwitchRule`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SwitchChoice {
+    /// The caller's touch-down signal.
+    #[default]
+    Signal,
+    /// The swing foot's height.
+    FootHeight,
+}
+
+/// The component's own keys (the others are the observer's).
+const OWN_KEYS: [&str; 13] = [
+    "eps_c",
+    "saturate",
+    "observer",
+    "discretization",
+    "impact",
+    "hold_max_time",
+    "hold_foot_speed",
+    "hold_unload_force",
+    "switch",
+    "switch_height",
+    "switch_min_phase",
+    "initial_stance",
+    "labelling",
+];
 
 impl Default for ControllerOptions {
     fn default() -> Self {
@@ -72,96 +119,139 @@ impl Default for ControllerOptions {
             eps_c: 0.1,
             saturate: false,
             observer: "hybrid".into(),
-            eps: 0.1,
-            jump: "paper".into(),
             discretization: Discretization::Exact,
-            impact: "jump".into(),
+            impact: ImpactChoice::Jump,
             hold_max_time: h.max_time,
             hold_foot_speed: h.foot_speed,
             hold_unload_force: h.unload_force,
-            switch: "signal".into(),
+            switch: SwitchChoice::Signal,
             switch_height: 0.0,
             switch_min_phase: 0.5,
             initial_stance: Leg::First,
             labelling: Labelling::Fixed,
+            observer_settings: toml::Table::new(),
         }
     }
 }
 
-fn choice<T: Copy>(key: &str, v: &str, options: &[(&str, T)]) -> Result<T, RuntimeError> {
-    options
-        .iter()
-        .find(|(name, _)| *name == v)
-        .map(|(_, t)| *t)
-        .ok_or_else(|| {
-            let names: Vec<&str> = options.iter().map(|(n, _)| *n).collect();
-            RuntimeError::Setting(format!("{key} = \"{v}\": expected one of {names:?}"))
-        })
-}
-
 impl ControllerOptions {
-    /// Parse the options' TOML text (empty: the defaults).
+    /// Parse the options' TOML text (empty: the defaults), the observer's settings read and
+    /// checked by it.
     pub fn parse(text: &str) -> Result<Self, RuntimeError> {
-        toml::from_str(text).map_err(|e| RuntimeError::Setting(format!("options: {}", e.message())))
+        let o: Self = toml::from_str(text)
+            .map_err(|e| RuntimeError::Setting(format!("options: {}", e.message())))?;
+        o.observer_kind()?;
+        Ok(o)
     }
 
-    /// The settings for `model` and `gait` (ν2 from the gait, as the simulator takes it).
+    /// `observer` with its settings, read and checked by the observer
+    /// ([`ObserverKind::parse`]): the one check of the observer's settings, the same as a
+    /// scenario file's.
+    pub fn observer_kind(&self) -> Result<ObserverKind, RuntimeError> {
+        ObserverKind::parse(&self.observer, &self.observer_settings).map_err(|e| {
+            RuntimeError::Setting(match e {
+                ObserverError::Unknown { name, known } => format!(
+                    "observer = \"{name}\": expected one of {}",
+                    known
+                        .iter()
+                        .map(String::as_str)
+                        .chain(NOT_OBSERVERS)
+                        .map(|k| format!("\"{k}\""))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+                ObserverError::Setting {
+                    key: Some(key),
+                    message,
+                } if message.starts_with("unknown field") => {
+                    let why = message.split_once(": ").map_or("", |(_, w)| w);
+                    format!(
+                        "options: unknown field `{key}`: not an option of the component ({}); {why}",
+                        OWN_KEYS.join(", "),
+                    )
+                }
+                e => format!("options: {e}"),
+            })
+        })
+    }
+
+    /// What the observer does at a switch.
+    fn impact_handling(&self) -> ImpactHandling {
+        match self.impact {
+            ImpactChoice::Jump => ImpactHandling::Jump,
+            ImpactChoice::Hold => ImpactHandling::Hold(HoldRule {
+                max_time: self.hold_max_time,
+                foot_speed: self.hold_foot_speed,
+                unload_force: self.hold_unload_force,
+            }),
+        }
+    }
+
+    /// The settings for `model` and `gait` (ν2 from the gait, as the simulator takes it), and
+    /// the observer when it is not the NDOB (for [`HzdController::with_observer`]).
+    #[allow(clippy::type_complexity)]
     pub fn settings<const N: usize>(
         &self,
         model: &Model<N>,
         gait: &crate::gait::Gait<N>,
-    ) -> Result<ControllerSettings, RuntimeError> {
+    ) -> Result<(ControllerSettings, Option<Arc<dyn ObserverFamily<N>>>), RuntimeError> {
         let mut controller = Controller::from_time_constant(self.eps_c)?;
         controller.saturate = self.saturate;
-        let observer = match choice(
-            "observer",
-            &self.observer,
-            &[("hybrid", true), ("none", false)],
-        )? {
-            false => None,
-            true => Some(ObserverSettings {
-                ndob: Ndob::new(
-                    self.eps,
-                    nu2_over_gait(model, gait),
-                    choice(
-                        "jump",
-                        &self.jump,
-                        &[
-                            ("paper", JumpMap::Paper),
-                            ("continuous", JumpMap::Continuous),
-                        ],
-                    )?,
-                )?,
-                discretization: self.discretization,
-                impact: match choice("impact", &self.impact, &[("jump", false), ("hold", true)])? {
-                    false => ImpactHandling::Jump,
-                    true => ImpactHandling::Hold(HoldRule {
-                        max_time: self.hold_max_time,
-                        foot_speed: self.hold_foot_speed,
-                        unload_force: self.hold_unload_force,
+        let impact = self.impact_handling();
+        let kind = self.observer_kind()?;
+        let (observer, family) = match &kind {
+            ObserverKind::None | ObserverKind::Ideal => (None, None),
+            ObserverKind::Observer(c) => match c.ndob(model, gait) {
+                Some(ndob) => (
+                    Some(ObserverSettings {
+                        ndob,
+                        discretization: self.discretization,
+                        impact,
                     }),
-                },
-            }),
+                    None,
+                ),
+                None => (
+                    None,
+                    Some(
+                        c.family(model, gait)
+                            .map_err(|e| RuntimeError::Setting(format!("observer: {e}")))?,
+                    ),
+                ),
+            },
         };
-        let switch = match choice(
-            "switch",
-            &self.switch,
-            &[("signal", false), ("foot_height", true)],
-        )? {
-            false => SwitchRule::Signal,
-            true => SwitchRule::FootHeight {
+        let switch = match self.switch {
+            SwitchChoice::Signal => SwitchRule::Signal,
+            SwitchChoice::FootHeight => SwitchRule::FootHeight {
                 height: self.switch_height,
                 min_phase: self.switch_min_phase,
             },
         };
-        Ok(ControllerSettings {
+        let settings = ControllerSettings {
             controller,
             observer,
             switch,
             initial_stance: self.initial_stance,
             labelling: self.labelling,
-            ideal: false,
-        })
+            ideal: kind == ObserverKind::Ideal,
+        };
+        Ok((settings, family))
+    }
+
+    /// The component for `model` and `gait` with these options.
+    pub fn build<const N: usize>(
+        &self,
+        model: &Model<N>,
+        gait: &crate::gait::Gait<N>,
+    ) -> Result<HzdController<N>, RuntimeError> {
+        let (settings, family) = self.settings(model, gait)?;
+        let c = HzdController::new(model, gait, settings)?;
+        match family {
+            None => Ok(c),
+            Some(f) => {
+                let sampled = f.sampled(model, &[], self.discretization);
+                c.with_observer(sampled, self.impact_handling())
+            }
+        }
     }
 }
 
@@ -230,8 +320,7 @@ impl AnyController {
                 let g = file
                     .to_gait($m, &path)
                     .map_err(|e| RuntimeError::Load(e.to_string()))?;
-                let s = options.settings($m, &g)?;
-                AnyController::$variant(HzdController::new($m, &g, s)?)
+                AnyController::$variant(options.build($m, &g)?)
             }};
         }
         Ok(match &m {

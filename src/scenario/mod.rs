@@ -12,7 +12,7 @@
 //! [controller]
 //! eps_c = 0.1
 //! [observer]
-//! kind = "hybrid"                  # none | standard | hybrid | ideal
+//! kind = "hybrid"                  # none | ideal | an observer: hybrid | standard | …
 //! eps = 0.1
 //! jump = "paper"                   # hybrid only: paper | force_reestimate | paper_predicted
 //! [[disturbance]]
@@ -31,7 +31,7 @@ use crate::model::{
     forward_kinematics, frame_below_ground, swing_foot, AnyModel, Data, LinkScale, Model,
     Touchdown, VecN,
 };
-use crate::observer::{nu2_over_gait, Discretization, JumpMap, Ndob};
+use crate::observer::Discretization;
 use crate::sim::noise::SensorNoise;
 use crate::sim::ode::Tolerances;
 use crate::sim::RunStats;
@@ -181,43 +181,56 @@ impl Default for ControllerSection {
 /// The most controller samples a run may take (`controller.rate × duration`).
 pub const MAX_CONTROLLER_SAMPLES: f64 = 2e7;
 
-/// Which compensation runs beside the nominal controller.
-#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum ObserverKind {
-    /// The nominal controller alone.
-    #[default]
-    None,
-    /// The standard NDOB (eqs. 16–17), its state continuous through impacts.
-    Standard,
-    /// The hybrid NDOB: the standard one with a jump map at impacts (eq. 29 by default).
-    Hybrid,
-    /// Compensation with the true disturbance (`u = u_n − Π_d d`): the best any observer does.
-    Ideal,
-}
+pub use crate::observer::ObserverKind;
 
-/// `[observer]`.
+/// `[observer]`: `kind` names what runs beside the nominal controller (`"none"`, `"ideal"`, or
+/// an observer of [`crate::observer::registry`]: `"hybrid"`, `"standard"`, …); every other key
+/// but `discretization` is that observer's setting, read and checked by it.
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct ObserverSection {
     /// Which observer (or none, or ideal compensation).
-    pub kind: ObserverKind,
-    /// ε of `X = (ε/ν2) I`.
-    pub eps: f64,
-    /// Only for `kind = "hybrid"` (default: the paper's map).
-    pub jump: Option<JumpMap>,
+    pub kind: String,
     /// With a controller clock (`controller.rate`): `"exact"` (default), `"euler"` or
     /// `"backward_euler"`.
     pub discretization: Option<Discretization>,
+    /// The observer's settings (the hybrid NDOB's: `eps`, default 0.1; `jump`, default the
+    /// paper's map).
+    #[serde(flatten)]
+    pub settings: toml::Table,
 }
 
 impl Default for ObserverSection {
     fn default() -> Self {
         ObserverSection {
-            kind: ObserverKind::None,
-            eps: 0.1,
-            jump: None,
+            kind: "none".into(),
             discretization: None,
+            settings: toml::Table::new(),
+        }
+    }
+}
+
+impl ObserverSection {
+    /// The section choosing the observer `kind` with `settings` (serialised to its keys).
+    pub fn of(kind: &str, settings: &impl Serialize) -> Self {
+        ObserverSection {
+            kind: kind.into(),
+            discretization: None,
+            settings: toml::Table::try_from(settings).unwrap_or_default(),
+        }
+    }
+
+    /// This section with `kind` in place of its own, keeping the settings the new kind has
+    /// (all of them for `"none"` and `"ideal"`, which read none) and the discretisation.
+    pub fn with_kind(&self, kind: &str) -> Self {
+        let mut settings = self.settings.clone();
+        if let Some(keys) = crate::observer::registry::observer_keys(kind) {
+            settings.retain(|k, _| keys.iter().any(|n| n == k));
+        }
+        ObserverSection {
+            kind: kind.into(),
+            discretization: self.discretization,
+            settings,
         }
     }
 }
@@ -464,6 +477,8 @@ pub struct Scenario {
     table: toml::Table,
     /// The model it names, loaded once (`Some` for every parsed scenario).
     model: Option<AnyModel>,
+    /// `[observer]` read and checked by the observer it names.
+    observer: ObserverKind,
 }
 
 /// A key path inside a TOML file, for messages: `disturbance[1].profile.magnitude`.
@@ -661,6 +676,24 @@ impl Scenario {
         Self::from_table(&t, &self.path, models)
     }
 
+    /// This scenario with its typed fields changed by `edit`, checked as a file is (as
+    /// [`Scenario::with_changes`]: messages name the key, relative paths are anchored at this
+    /// scenario's file). What `reproduce`, `push-tolerance`, `rate-study` and `simulate` derive
+    /// their runs with.
+    pub fn derive(
+        &self,
+        edit: impl FnOnce(&mut ScenarioFile),
+        models: &ModelCache,
+    ) -> Result<Self, ScenarioError> {
+        let mut file = self.file.clone();
+        edit(&mut file);
+        let table = toml::Table::try_from(&file).map_err(|e| ScenarioError::File {
+            path: self.path.clone(),
+            message: e.to_string(),
+        })?;
+        Self::from_table(&table, &self.path, models)
+    }
+
     /// The file as a TOML tree.
     pub fn table(&self) -> &toml::Table {
         &self.table
@@ -706,7 +739,9 @@ impl Scenario {
             },
             table,
             model: None,
+            observer: ObserverKind::None,
         };
+        sc.observer = sc.read_observer()?;
         sc.check_values()?;
         // Everything that needs the model: frames, sizes, the gait, the closed loop.
         let model = sc.load_model(models)?;
@@ -815,17 +850,52 @@ impl Scenario {
             }
         }
         if f.observer.discretization.is_some()
-            && !matches!(
-                f.observer.kind,
-                ObserverKind::Standard | ObserverKind::Hybrid
-            )
+            && !matches!(self.observer, ObserverKind::Observer(_))
         {
             return Err(self.error(
                 &[Key("observer"), Key("discretization")],
-                "is for an observer: kind = \"hybrid\" or \"standard\"",
+                format!(
+                    "is for an observer: kind = {}",
+                    crate::observer::observer_names()
+                        .iter()
+                        .map(|n| format!("\"{n}\""))
+                        .collect::<Vec<_>>()
+                        .join(" or ")
+                ),
             ));
         }
         Ok(())
+    }
+
+    /// `[observer]`, read by the observer `kind` names (its errors at the key they name).
+    fn read_observer(&self) -> Result<ObserverKind, ScenarioError> {
+        use crate::observer::ObserverError;
+        let o = &self.file.observer;
+        ObserverKind::parse(&o.kind, &o.settings).map_err(|e| match &e {
+            ObserverError::Setting { key, message } => match key {
+                Some(k) => self.error(&[Seg::Key("observer"), Seg::Key(k)], message.clone()),
+                None => self.error(&[Seg::Key("observer")], message.clone()),
+            },
+            ObserverError::Unknown { .. } => {
+                self.error(&[Seg::Key("observer"), Seg::Key("kind")], e.to_string())
+            }
+            _ => self.error(&[Seg::Key("observer")], e.to_string()),
+        })
+    }
+
+    /// The file with `[observer]`'s settings as the observer read them (its defaults filled
+    /// in): what a run's summary records.
+    pub fn file_resolved(&self) -> ScenarioFile {
+        let mut f = self.file.clone();
+        if let ObserverKind::Observer(c) = &self.observer {
+            f.observer.settings = c.settings();
+        }
+        f
+    }
+
+    /// What `[observer]` chose, read and checked.
+    pub fn observer(&self) -> &ObserverKind {
+        &self.observer
     }
 
     /// Range checks that need no model.
@@ -840,20 +910,7 @@ impl Scenario {
             f.controller.eps_c,
             &limits::EPS_C,
         )?;
-        if f.observer.kind != ObserverKind::None && f.observer.kind != ObserverKind::Ideal {
-            within(
-                &[Key("observer"), Key("eps")],
-                f.observer.eps,
-                &limits::OBSERVER_EPS,
-            )?;
-        }
         self.check_clock()?;
-        if f.observer.jump.is_some() && f.observer.kind != ObserverKind::Hybrid {
-            return Err(self.error(
-                &[Key("observer"), Key("jump")],
-                "a jump map is only for kind = \"hybrid\" (the standard NDOB has none)",
-            ));
-        }
         let it = &f.integrator;
         within(&[Key("integrator"), Key("rtol")], it.rtol, &limits::RTOL)?;
         within(&[Key("integrator"), Key("atol")], it.atol, &limits::ATOL)?;
@@ -1198,16 +1255,16 @@ impl Scenario {
         let mut ctrl = Controller::from_time_constant(f.controller.eps_c)
             .map_err(|e| self.error(&[Key("controller"), Key("eps_c")], e.to_string()))?;
         ctrl.saturate = f.controller.saturate;
-        let nu2 = nu2_over_gait(m, &gait);
-        let ndob = |jump| {
-            Ndob::new(f.observer.eps, nu2, jump)
-                .map_err(|e| self.error(&[Key("observer"), Key("eps")], e.to_string()))
-        };
-        let compensation = match f.observer.kind {
+        let compensation = match &self.observer {
             ObserverKind::None => Compensation::None,
             ObserverKind::Ideal => Compensation::Ideal,
-            ObserverKind::Standard => Compensation::Ndob(ndob(JumpMap::Continuous)?),
-            ObserverKind::Hybrid => Compensation::Ndob(ndob(f.observer.jump.unwrap_or_default())?),
+            ObserverKind::Observer(c) => match c.ndob(m, &gait) {
+                Some(ndob) => Compensation::Ndob(ndob),
+                None => Compensation::Observer(
+                    c.family(m, &gait)
+                        .map_err(|e| self.error(&[Key("observer")], e.to_string()))?,
+                ),
+            },
         };
         let disturbances = self.disturbances(m)?;
         let plant = self.plant(m)?;
@@ -1538,7 +1595,7 @@ impl<const N: usize> ScenarioRun<N> {
             "run": self.stats,
             "push_window": self.push_window,
             "disturbance_onsets": self.result.onsets,
-            "settings": sc.file,
+            "settings": sc.file_resolved(),
             "compute_seconds": compute_seconds,
         })
     }

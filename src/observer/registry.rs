@@ -1,0 +1,418 @@
+//! Observers by name: the one registry that scenario files (`[observer] kind = "…"`), the
+//! component's options (`observer = "…"`, hence Python and C) and the command line read.
+//!
+//! An observer registers its settings type, an [`ObserverConfig`]: serde reads it from the
+//! observer's keys (every key but `kind` and `discretization` of a scenario's `[observer]`; the
+//! component's options that are not its own), [`ObserverConfig::check`] holds every field to its
+//! range once, where it is read, and [`ObserverConfig::family`] builds the observer for a run on
+//! a model and a gait. The built-in ones are the hybrid NDOB (`"hybrid"`, [`NdobSettings`]) and
+//! the standard NDOB without a jump map (`"standard"`, [`StandardNdobSettings`]); another is one
+//! call to [`register`] (as `tests/observer_seam.rs` does from outside the crate).
+
+use super::{nu2_over_gait, JumpMap, Ndob, ObserverError, ObserverFamily};
+use crate::gait::Gait;
+use crate::model::Model;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::any::Any;
+use std::fmt::Debug;
+use std::sync::{Arc, OnceLock, RwLock};
+
+/// The names that choose no observer: the nominal controller (`"none"`) and the ideal
+/// compensation with the true disturbance (`"ideal"`). No observer may take them.
+pub const NOT_OBSERVERS: [&str; 2] = ["none", "ideal"];
+
+/// One observer's settings, as read from its keys: what a registration supplies.
+pub trait ObserverConfig:
+    DeserializeOwned + Serialize + Default + Debug + Clone + Send + Sync + 'static
+{
+    /// Hold every field to its range ([`crate::limits`]): the one check, made where the
+    /// settings are read. The error names the field.
+    fn check(&self) -> Result<(), ObserverError>;
+
+    /// The observer for runs of `model` on `gait` (the controller's model; e.g. the NDOB's ν2
+    /// over the gait).
+    fn family<const N: usize>(
+        &self,
+        model: &Model<N>,
+        gait: &Gait<N>,
+    ) -> Result<Arc<dyn ObserverFamily<N>>, ObserverError>;
+
+    /// The hybrid NDOB's settings, when these are the NDOB's (the simulator and the paper's
+    /// identities treat it by its formulas). Default: not an NDOB.
+    fn ndob<const N: usize>(&self, model: &Model<N>, gait: &Gait<N>) -> Option<Ndob> {
+        let _ = (model, gait);
+        None
+    }
+}
+
+/// [`ObserverConfig`] without its generic methods, so that settings of any type are one value.
+trait Erased: Debug + Send + Sync {
+    /// `Box<Result<Arc<dyn ObserverFamily<N>>, ObserverError>>` for the `N` of `model`
+    /// (a `&Model<N>`) and `gait` (a `&Gait<N>`).
+    fn family_any(&self, model: &dyn Any, gait: &dyn Any) -> Option<Box<dyn Any>>;
+    /// `Box<Option<Ndob>>` likewise.
+    fn ndob_any(&self, model: &dyn Any, gait: &dyn Any) -> Option<Box<dyn Any>>;
+    /// The settings as a TOML table (every field, defaults included).
+    fn table(&self) -> toml::Table;
+}
+
+/// Calls `$call` with the model and gait downcast to the first size `N` that fits.
+macro_rules! per_size {
+    ($model:expr, $gait:expr, |$m:ident, $g:ident| $call:expr) => {{
+        per_size!(@ $model, $gait, |$m, $g| $call; 2, 3, 4, 5, 6, 7)
+    }};
+    (@ $model:expr, $gait:expr, |$m:ident, $g:ident| $call:expr; $($n:literal),*) => {{
+        $(
+            if let (Some($m), Some($g)) = (
+                $model.downcast_ref::<Model<$n>>(),
+                $gait.downcast_ref::<Gait<$n>>(),
+            ) {
+                return Some(Box::new($call) as Box<dyn Any>);
+            }
+        )*
+        None
+    }};
+}
+
+impl<T: ObserverConfig> Erased for T {
+    fn family_any(&self, model: &dyn Any, gait: &dyn Any) -> Option<Box<dyn Any>> {
+        per_size!(model, gait, |m, g| self.family(m, g))
+    }
+
+    fn ndob_any(&self, model: &dyn Any, gait: &dyn Any) -> Option<Box<dyn Any>> {
+        per_size!(model, gait, |m, g| self.ndob(m, g))
+    }
+
+    fn table(&self) -> toml::Table {
+        toml::Table::try_from(self).unwrap_or_default()
+    }
+}
+
+/// An observer chosen by name with its settings, read and checked ([`parse`]).
+#[derive(Debug, Clone)]
+pub struct ObserverChoice {
+    name: String,
+    settings: Arc<dyn Erased>,
+}
+
+impl PartialEq for ObserverChoice {
+    fn eq(&self, other: &Self) -> bool {
+        self.name == other.name && self.settings.table() == other.settings.table()
+    }
+}
+
+impl ObserverChoice {
+    /// The name it was chosen by.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Its settings as a TOML table, defaults filled in.
+    pub fn settings(&self) -> toml::Table {
+        self.settings.table()
+    }
+
+    /// The observer for runs of `model` on `gait`.
+    pub fn family<const N: usize>(
+        &self,
+        model: &Model<N>,
+        gait: &Gait<N>,
+    ) -> Result<Arc<dyn ObserverFamily<N>>, ObserverError> {
+        let out = self
+            .settings
+            .family_any(model, gait)
+            .ok_or(ObserverError::Size(N))?;
+        *out.downcast::<Result<Arc<dyn ObserverFamily<N>>, ObserverError>>()
+            .map_err(|_| ObserverError::Size(N))?
+    }
+
+    /// The hybrid NDOB's settings on `model` and `gait`, if the choice is the NDOB.
+    pub fn ndob<const N: usize>(&self, model: &Model<N>, gait: &Gait<N>) -> Option<Ndob> {
+        let out = self.settings.ndob_any(model, gait)?;
+        out.downcast::<Option<Ndob>>().ok().and_then(|b| *b)
+    }
+}
+
+/// One registered observer.
+struct Entry {
+    name: String,
+    read: fn(&toml::Table) -> Result<Arc<dyn Erased>, ObserverError>,
+    keys: fn() -> Vec<String>,
+}
+
+/// The keys of settings `T` (those its defaults write).
+fn keys<T: ObserverConfig>() -> Vec<String> {
+    T::default().table().keys().cloned().collect()
+}
+
+/// Read and check settings of type `T`.
+fn read<T: ObserverConfig>(table: &toml::Table) -> Result<Arc<dyn Erased>, ObserverError> {
+    let de = |t: &toml::Table| toml::Value::Table(t.clone()).try_into::<T>();
+    let s: T = de(table).map_err(|e| match settings_error(e.message()) {
+        // A wrong value: the key whose value alone fails (the others take their defaults).
+        ObserverError::Setting { key: None, message } => ObserverError::Setting {
+            key: table
+                .iter()
+                .find(|(k, v)| de(&toml::Table::from_iter([((*k).clone(), (*v).clone())])).is_err())
+                .map(|(k, _)| k.clone()),
+            message,
+        },
+        e => e,
+    })?;
+    s.check()?;
+    Ok(Arc::new(s))
+}
+
+/// A serde message as an [`ObserverError::Setting`], with the key it names when it names one.
+fn settings_error(message: &str) -> ObserverError {
+    let message = message.trim().replace('\n', " ");
+    let key = message
+        .strip_prefix("unknown field `")
+        .and_then(|r| r.split('`').next())
+        .map(str::to_string);
+    ObserverError::Setting { key, message }
+}
+
+fn registry() -> &'static RwLock<Vec<Entry>> {
+    static REGISTRY: OnceLock<RwLock<Vec<Entry>>> = OnceLock::new();
+    REGISTRY.get_or_init(|| {
+        RwLock::new(vec![
+            Entry {
+                name: "hybrid".into(),
+                read: read::<NdobSettings>,
+                keys: keys::<NdobSettings>,
+            },
+            Entry {
+                name: "standard".into(),
+                read: read::<StandardNdobSettings>,
+                keys: keys::<StandardNdobSettings>,
+            },
+        ])
+    })
+}
+
+/// Register the observer `name` with settings `T`: from then on scenario files, the component's
+/// options (Python, C) and the command line accept it. Refused for a name taken (by an observer,
+/// `"none"` or `"ideal"`) or not a plain word (letters, digits, `_`, `-`).
+pub fn register<T: ObserverConfig>(name: &str) -> Result<(), ObserverError> {
+    let plain = !name.is_empty()
+        && name.len() <= 64
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if !plain {
+        return Err(ObserverError::Name(name.to_string()));
+    }
+    let mut r = registry().write().unwrap_or_else(|e| e.into_inner());
+    if NOT_OBSERVERS.contains(&name) || r.iter().any(|e| e.name == name) {
+        return Err(ObserverError::Taken(name.to_string()));
+    }
+    r.push(Entry {
+        name: name.to_string(),
+        read: read::<T>,
+        keys: keys::<T>,
+    });
+    Ok(())
+}
+
+/// The names of the registered observers, built-in first.
+pub fn observer_names() -> Vec<String> {
+    let r = registry().read().unwrap_or_else(|e| e.into_inner());
+    r.iter().map(|e| e.name.clone()).collect()
+}
+
+/// The keys of the settings of the observer `name` (`None`: no observer has that name).
+pub fn observer_keys(name: &str) -> Option<Vec<String>> {
+    let r = registry().read().unwrap_or_else(|e| e.into_inner());
+    r.iter().find(|e| e.name == name).map(|e| (e.keys)())
+}
+
+/// The observer `name` with the settings `table` (its keys only), read and checked.
+pub fn parse(name: &str, table: &toml::Table) -> Result<ObserverChoice, ObserverError> {
+    let r = registry().read().unwrap_or_else(|e| e.into_inner());
+    let entry = r
+        .iter()
+        .find(|e| e.name == name)
+        .ok_or_else(|| ObserverError::Unknown {
+            name: name.to_string(),
+            known: r.iter().map(|e| e.name.clone()).collect(),
+        })?;
+    let settings = (entry.read)(table).map_err(|e| match e {
+        ObserverError::Setting {
+            key: Some(key),
+            message,
+        } if message.starts_with("unknown field") => {
+            let having: Vec<&str> = r
+                .iter()
+                .filter(|o| (o.keys)().contains(&key))
+                .map(|o| o.name.as_str())
+                .collect();
+            let theirs = (entry.keys)().join(", ");
+            let message = match having.is_empty() {
+                true => format!("unknown field `{key}`: not a setting of the observer \"{name}\" (its settings: {theirs})"),
+                false => format!(
+                    "unknown field `{key}`: not a setting of the observer \"{name}\" (its settings: {theirs}); it is one of {}",
+                    having.iter().map(|h| format!("\"{h}\"")).collect::<Vec<_>>().join(", ")
+                ),
+            };
+            ObserverError::Setting {
+                key: Some(key),
+                message,
+            }
+        }
+        e => e,
+    })?;
+    Ok(ObserverChoice {
+        name: entry.name.clone(),
+        settings,
+    })
+}
+
+/// The hybrid NDOB's settings (`kind = "hybrid"`): ε and the jump map.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NdobSettings {
+    /// ε of `X = (ε/ν2) I`, s ([`crate::limits::OBSERVER_EPS`]).
+    pub eps: f64,
+    /// The jump map at an impact (default: the paper's (29)).
+    pub jump: JumpMap,
+}
+
+impl Default for NdobSettings {
+    fn default() -> Self {
+        NdobSettings {
+            eps: 0.1,
+            jump: JumpMap::Paper,
+        }
+    }
+}
+
+/// ε held to [`crate::limits::OBSERVER_EPS`].
+fn check_eps(eps: f64) -> Result<(), ObserverError> {
+    crate::limits::OBSERVER_EPS
+        .check(eps)
+        .map(|_| ())
+        .map_err(|message| ObserverError::Setting {
+            key: Some("eps".into()),
+            message,
+        })
+}
+
+impl ObserverConfig for NdobSettings {
+    fn check(&self) -> Result<(), ObserverError> {
+        check_eps(self.eps)
+    }
+
+    fn family<const N: usize>(
+        &self,
+        model: &Model<N>,
+        gait: &Gait<N>,
+    ) -> Result<Arc<dyn ObserverFamily<N>>, ObserverError> {
+        Ok(Arc::new(Ndob::new(
+            self.eps,
+            nu2_over_gait(model, gait),
+            self.jump,
+        )?))
+    }
+
+    fn ndob<const N: usize>(&self, model: &Model<N>, gait: &Gait<N>) -> Option<Ndob> {
+        Ndob::new(self.eps, nu2_over_gait(model, gait), self.jump).ok()
+    }
+}
+
+/// The standard NDOB's settings (`kind = "standard"`): ε; its estimate does not jump at an
+/// impact ([`JumpMap::Continuous`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StandardNdobSettings {
+    /// ε of `X = (ε/ν2) I`, s ([`crate::limits::OBSERVER_EPS`]).
+    pub eps: f64,
+}
+
+impl Default for StandardNdobSettings {
+    fn default() -> Self {
+        StandardNdobSettings { eps: 0.1 }
+    }
+}
+
+impl StandardNdobSettings {
+    fn hybrid(self) -> NdobSettings {
+        NdobSettings {
+            eps: self.eps,
+            jump: JumpMap::Continuous,
+        }
+    }
+}
+
+impl ObserverConfig for StandardNdobSettings {
+    fn check(&self) -> Result<(), ObserverError> {
+        check_eps(self.eps)
+    }
+
+    fn family<const N: usize>(
+        &self,
+        model: &Model<N>,
+        gait: &Gait<N>,
+    ) -> Result<Arc<dyn ObserverFamily<N>>, ObserverError> {
+        self.hybrid().family(model, gait)
+    }
+
+    fn ndob<const N: usize>(&self, model: &Model<N>, gait: &Gait<N>) -> Option<Ndob> {
+        self.hybrid().ndob(model, gait)
+    }
+}
+
+/// What runs beside the nominal controller, by the name files, options and flags give: no
+/// compensation (`"none"`), the ideal one with the true disturbance (`"ideal"`), or a
+/// registered observer.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ObserverKind {
+    /// The nominal controller alone.
+    None,
+    /// Compensation with the true disturbance (`u = u_n − Π_d d`): the best any observer does.
+    Ideal,
+    /// An observer's estimate compensated (`u = u_n − Π_d d̂`, eq. 25).
+    Observer(ObserverChoice),
+}
+
+impl ObserverKind {
+    /// `name` with the observer's keys `table`. With `"none"` or `"ideal"` no observer runs and
+    /// the keys are not read, but each must be a setting some observer has (a typo is refused).
+    pub fn parse(name: &str, table: &toml::Table) -> Result<Self, ObserverError> {
+        let kind = match name {
+            "none" => ObserverKind::None,
+            "ideal" => ObserverKind::Ideal,
+            _ => return parse(name, table).map(ObserverKind::Observer),
+        };
+        let known = setting_keys();
+        if let Some(k) = table.keys().find(|k| !known.contains(k)) {
+            return Err(ObserverError::Setting {
+                key: Some(k.clone()),
+                message: format!(
+                    "unknown field `{k}`: neither [observer] (kind, discretization) nor any observer has this setting (theirs: {})",
+                    known.join(", ")
+                ),
+            });
+        }
+        Ok(kind)
+    }
+
+    /// The name it was chosen by.
+    pub fn name(&self) -> &str {
+        match self {
+            ObserverKind::None => "none",
+            ObserverKind::Ideal => "ideal",
+            ObserverKind::Observer(c) => c.name(),
+        }
+    }
+}
+
+/// Every key of every registered observer's settings, sorted.
+fn setting_keys() -> Vec<String> {
+    let r = registry().read().unwrap_or_else(|e| e.into_inner());
+    let mut keys: Vec<String> = r.iter().flat_map(|e| (e.keys)()).collect();
+    keys.sort();
+    keys.dedup();
+    keys
+}

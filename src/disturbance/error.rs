@@ -27,10 +27,4 @@ pub enum DisturbanceError {
         /// The model's joints.
         n: usize,
     },
-    #[error("sensor noise: {0}")]
-    /// Invalid sensor-noise settings, in words.
-    Noise(String),
-    #[error("controller clock: {0}")]
-    /// Invalid controller-clock settings, in words.
-    Clock(String),
 }

@@ -1285,11 +1285,15 @@ impl Scenario {
             noise,
             clock,
         };
-        if let Err(e) = cfg.validate() {
-            let at = if f.disturbances.is_empty() {
-                vec![Key("observer"), Key("jump")]
-            } else {
-                vec![Key("disturbance")]
+        if let Err(e) = cfg.check() {
+            use crate::sim::ConfigError;
+            let at = match e {
+                ConfigError::Noise(_) => vec![Key("noise")],
+                ConfigError::Clock(_) => vec![Key("controller")],
+                ConfigError::Disturbance(_) if f.disturbances.is_empty() => {
+                    vec![Key("observer"), Key("jump")]
+                }
+                ConfigError::Disturbance(_) => vec![Key("disturbance")],
             };
             return Err(self.error(&at, e.to_string()));
         }

@@ -1,12 +1,13 @@
 //! What a simulation is asked to do: the closed loop beyond the nominal controller
 //! ([`LoopConfig`]) and the numerical settings ([`SimSettings`]).
 
-use super::noise::SensorNoise;
+use super::noise::{NoiseError, SensorNoise};
 use super::ode::Tolerances;
 use crate::disturbance::{Disturbance, DisturbanceError, Onset};
 use crate::model::Model;
 use crate::observer::{JumpMap, Ndob, ObserverFamily};
 use std::sync::Arc;
+use thiserror::Error;
 
 /// How the nominal controller is complemented.
 #[derive(Debug, Clone)]
@@ -88,6 +89,37 @@ pub struct ControllerClock {
     pub motor_lag: Option<f64>,
 }
 
+/// Invalid controller-clock settings.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ClockError {
+    /// The rate is not a positive number.
+    #[error("the controller rate {0} Hz must be a positive number")]
+    Rate(f64),
+    /// More delay than [`MAX_DELAY`].
+    #[error("a delay of {0} samples is more than {MAX_DELAY}")]
+    Delay(usize),
+    /// The encoder resolution is not a positive number.
+    #[error("the encoder resolution {0} rad must be a positive number")]
+    Quantization(f64),
+    /// The motor time constant is not a positive number.
+    #[error("the motor time constant {0} s must be a positive number")]
+    MotorLag(f64),
+}
+
+/// A closed loop that cannot run as configured: each concept's error.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ConfigError {
+    /// A disturbance's profile or onset, or DH1 with an observer.
+    #[error(transparent)]
+    Disturbance(#[from] DisturbanceError),
+    /// The sensor noise.
+    #[error("sensor noise: {0}")]
+    Noise(#[from] NoiseError),
+    /// The controller clock.
+    #[error("controller clock: {0}")]
+    Clock(#[from] ClockError),
+}
+
 impl ControllerClock {
     /// The period `1 / rate`, s.
     pub fn period(&self) -> f64 {
@@ -96,32 +128,19 @@ impl ControllerClock {
 
     /// Check the settings: a positive rate, a delay of at most [`MAX_DELAY`] samples, a positive
     /// resolution and lag.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.rate.is_finite() && self.rate > 0.0) {
-            return Err(format!(
-                "the controller rate {} Hz must be a positive number",
-                self.rate
-            ));
+    pub fn validate(&self) -> Result<(), ClockError> {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(self.rate) {
+            return Err(ClockError::Rate(self.rate));
         }
         if self.delay > MAX_DELAY {
-            return Err(format!(
-                "a delay of {} samples is more than {MAX_DELAY}",
-                self.delay
-            ));
+            return Err(ClockError::Delay(self.delay));
         }
-        if let Some(r) = self.quantization {
-            if !(r.is_finite() && r > 0.0) {
-                return Err(format!(
-                    "the encoder resolution {r} rad must be a positive number"
-                ));
-            }
+        if let Some(r) = self.quantization.filter(|&r| !positive(r)) {
+            return Err(ClockError::Quantization(r));
         }
-        if let Some(t) = self.motor_lag {
-            if !(t.is_finite() && t > 0.0) {
-                return Err(format!(
-                    "the motor time constant {t} s must be a positive number"
-                ));
-            }
+        if let Some(t) = self.motor_lag.filter(|&t| !positive(t)) {
+            return Err(ClockError::MotorLag(t));
         }
         Ok(())
     }
@@ -139,8 +158,22 @@ impl<const N: usize> LoopConfig<N> {
         }
     }
 
-    /// Check the profiles, and DH1: with an observer a disturbance may jump only at impacts
-    /// (a phase-timed one may start with a jump when its phase is 0, i.e. at an impact).
+    /// Check everything: the disturbances ([`LoopConfig::validate`]), the sensor noise and the
+    /// controller clock, each with its own error.
+    pub fn check(&self) -> Result<(), ConfigError> {
+        self.validate()?;
+        if let Some(n) = &self.noise {
+            n.validate()?;
+        }
+        if let Some(c) = &self.clock {
+            c.validate()?;
+        }
+        Ok(())
+    }
+
+    /// Check the disturbances' profiles, and DH1: with an observer a disturbance may jump only
+    /// at impacts (a phase-timed one may start with a jump when its phase is 0, i.e. at an
+    /// impact). ([`LoopConfig::check`] checks the noise and the clock too.)
     pub fn validate(&self) -> Result<(), DisturbanceError> {
         let observer = self.compensation.family().is_some();
         for d in &self.disturbances {
@@ -180,13 +213,6 @@ impl<const N: usize> LoopConfig<N> {
                     "the force-re-estimating jump map needs a force disturbance (its point of application)".into(),
                 ));
             }
-        }
-        if let Some(n) = &self.noise {
-            n.validate()
-                .map_err(|e| DisturbanceError::Noise(e.to_string()))?;
-        }
-        if let Some(c) = &self.clock {
-            c.validate().map_err(DisturbanceError::Clock)?;
         }
         Ok(())
     }
@@ -275,5 +301,85 @@ impl Default for SimSettings {
             integrator: Integrator::Auto,
             observer_error_weight: OBSERVER_ERROR_WEIGHT,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn clock() -> ControllerClock {
+        ControllerClock {
+            rate: 1000.0,
+            delay: 0,
+            quantization: None,
+            impact: ImpactDetection::NextSample,
+            discretization: crate::observer::Discretization::Exact,
+            motor_lag: None,
+        }
+    }
+
+    /// Each concept's mistake is its own error, and `check` reports it with the concept named.
+    #[test]
+    fn a_closed_loop_is_checked_by_concept() {
+        let bad = [
+            (
+                ControllerClock {
+                    rate: 0.0,
+                    ..clock()
+                },
+                ClockError::Rate(0.0),
+            ),
+            (
+                ControllerClock {
+                    delay: MAX_DELAY + 1,
+                    ..clock()
+                },
+                ClockError::Delay(MAX_DELAY + 1),
+            ),
+            (
+                ControllerClock {
+                    quantization: Some(-1e-3),
+                    ..clock()
+                },
+                ClockError::Quantization(-1e-3),
+            ),
+            (
+                ControllerClock {
+                    motor_lag: Some(f64::NAN),
+                    ..clock()
+                },
+                ClockError::MotorLag(f64::NAN),
+            ),
+        ];
+        assert_eq!(clock().validate(), Ok(()));
+        for (c, want) in bad {
+            let got = c.validate().unwrap_err();
+            assert_eq!(got.to_string(), want.to_string());
+            let cfg = LoopConfig::<5> {
+                clock: Some(c),
+                ..LoopConfig::default()
+            };
+            let e = cfg.check().unwrap_err();
+            assert!(matches!(e, ConfigError::Clock(_)), "{e:?}");
+            assert!(e.to_string().starts_with("controller clock: "), "{e}");
+            assert_eq!(
+                cfg.validate(),
+                Ok(()),
+                "validate is the disturbances' check"
+            );
+        }
+        let cfg = LoopConfig::<5> {
+            noise: Some(SensorNoise {
+                q_std: crate::model::VecN::<5>::zeros(),
+                qd_std: crate::model::VecN::<5>::zeros(),
+                rate: -1.0,
+                seed: 1,
+            }),
+            ..LoopConfig::default()
+        };
+        let e = cfg.check().unwrap_err();
+        assert_eq!(e, ConfigError::Noise(NoiseError::Rate(-1.0)));
+        assert!(e.to_string().starts_with("sensor noise: "), "{e}");
     }
 }

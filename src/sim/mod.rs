@@ -25,8 +25,8 @@ mod touchdown;
 
 pub use closed_loop::closed_loop_eval;
 pub use config::{
-    Compensation, ControllerClock, ImpactDetection, Integrator, LoopConfig, SimSettings,
-    MAX_SAMPLES, OBSERVER_ERROR_WEIGHT,
+    ClockError, Compensation, ConfigError, ControllerClock, ImpactDetection, Integrator,
+    LoopConfig, SimSettings, MAX_SAMPLES, OBSERVER_ERROR_WEIGHT,
 };
 pub use eval::{LoopError, LoopEval};
 pub use fall::Fall;

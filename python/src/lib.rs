@@ -279,9 +279,8 @@ fn reproduce(
     let settings = hzd_ndob::analysis::paper::PaperSettings {
         gait: gait.to_string(),
         push,
-        eps,
         eps_c,
-        jump,
+        observer: hzd_ndob::observer::NdobSettings { eps, jump },
         integrator,
         ..Default::default()
     };

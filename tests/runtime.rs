@@ -652,3 +652,37 @@ fn an_estimate_beyond_the_divergence_bound_is_refused() {
         before.clone().step(&good).unwrap()
     );
 }
+
+/// The component's options go through the checks scenario files and flags use (one range per
+/// setting): ε_c and ε out of their ranges are refused with the same words, and `observer` and
+/// `jump` take the files' names.
+#[test]
+fn component_options_share_the_files_checks_and_names() {
+    for (text, says) in [
+        ("eps_c = 0.0", "ε_c (s) must be in (0, 100]"),
+        ("eps_c = 1e9", "ε_c (s) must be in (0, 100]"),
+        (
+            "eps = 1e-300",
+            "the observer's ε (s) must be in [1e-6, 1e6]",
+        ),
+        (
+            "observer = \"standard\"\njump = \"paper\"",
+            "not a setting of the observer \"standard\"",
+        ),
+    ] {
+        let e = ControllerOptions::parse(text)
+            .and_then(|o| AnyController::build("rabbit", "rabbit", &o))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(says), "{text}: {e}");
+    }
+    for text in [
+        "observer = \"standard\"",
+        "observer = \"none\"\neps = 0.2",
+        "jump = \"force_reestimate\"",
+        "jump = \"paper_predicted\"",
+    ] {
+        let o = ControllerOptions::parse(text).unwrap();
+        AnyController::build("rabbit", "rabbit", &o).unwrap_or_else(|e| panic!("{text}: {e}"));
+    }
+}

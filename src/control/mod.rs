@@ -39,13 +39,12 @@ pub struct Controller {
 }
 
 impl Controller {
-    /// Gains from the time constant ε_c (s).
+    /// Gains from the time constant ε_c (s), held to [`crate::limits::EPS_C`] (the one check
+    /// of ε_c for files, flags, Python and C).
     pub fn from_time_constant(eps_c: f64) -> Result<Self, ControlError> {
-        if !(eps_c.is_finite() && eps_c > 0.0) {
-            return Err(ControlError::Setting(format!(
-                "controller time constant ε_c = {eps_c} must be positive"
-            )));
-        }
+        crate::limits::EPS_C
+            .check(eps_c)
+            .map_err(ControlError::Setting)?;
         Ok(Controller {
             eps_c,
             kp: 1.0 / (eps_c * eps_c),

@@ -92,8 +92,8 @@ pub struct ControllerClock {
 /// Invalid controller-clock settings.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ClockError {
-    /// The rate is not a positive number.
-    #[error("the controller rate {0} Hz must be a positive number")]
+    /// The rate is outside [`crate::limits::CONTROLLER_RATE`].
+    #[error("the controller rate {0} Hz must be in {interval}", interval = crate::limits::CONTROLLER_RATE.interval())]
     Rate(f64),
     /// More delay than [`MAX_DELAY`].
     #[error("a delay of {0} samples is more than {MAX_DELAY}")]
@@ -126,11 +126,11 @@ impl ControllerClock {
         1.0 / self.rate
     }
 
-    /// Check the settings: a positive rate, a delay of at most [`MAX_DELAY`] samples, a positive
+    /// Check the settings: a rate in [`crate::limits::CONTROLLER_RATE`], a delay of at most [`MAX_DELAY`] samples, a positive
     /// resolution and lag.
     pub fn validate(&self) -> Result<(), ClockError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
-        if !positive(self.rate) {
+        if !crate::limits::CONTROLLER_RATE.contains(self.rate) {
             return Err(ClockError::Rate(self.rate));
         }
         if self.delay > MAX_DELAY {

@@ -161,6 +161,33 @@ pub fn max_threads() -> usize {
     4 * std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
+/// The longest name accepted (a scenario's or a sweep's), in characters.
+pub const MAX_NAME: usize = 100;
+
+/// A name that may become a folder's name (a scenario's or sweep's `name`, the default
+/// `out/<name>`): one path component — not empty, at most [`MAX_NAME`] characters, no `/` or
+/// `\`, no control character (a newline), not `.` or `..` and not starting with `.`. Else what
+/// is wrong in words. A name is a name, never a path.
+pub fn check_name(name: &str) -> Result<&str, String> {
+    let why = if name.trim().is_empty() {
+        "is empty"
+    } else if name.chars().count() > MAX_NAME {
+        "is longer than 100 characters"
+    } else if name.contains(['/', '\\']) {
+        "contains a '/' or '\\': a name is not a path (give the folder with --out)"
+    } else if name.chars().any(char::is_control) {
+        "contains a control character (a newline, a tab)"
+    } else if name.starts_with('.') {
+        "starts with '.' (a hidden or parent folder)"
+    } else {
+        return Ok(name);
+    };
+    Err(format!(
+        "{:?} {why}",
+        name.chars().take(MAX_NAME + 1).collect::<String>()
+    ))
+}
+
 /// A thread count if it is from 1 to [`max_threads`], else what is wrong in words.
 pub fn check_threads(n: usize) -> Result<usize, String> {
     let max = max_threads();

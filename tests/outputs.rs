@@ -146,6 +146,28 @@ fn the_out_folder_is_checked_before_the_simulation() {
 #[test]
 fn reproduce_touches_only_its_own_files() {
     let work = temp("reproduce");
+    // A folder of the user's (no manifest of an earlier run) is refused, untouched.
+    std::fs::write(work.join("notes.txt"), "mine").unwrap();
+    let o = bin()
+        .args(["reproduce", "--out"])
+        .arg(&work)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("did not write") && e.contains("notes.txt"),
+        "{e}"
+    );
+    assert_eq!(listing(&work).len(), 1);
+    // Into a folder it wrote before, a file of the user's beside its outputs stays.
+    std::fs::remove_file(work.join("notes.txt")).unwrap();
+    let o = bin()
+        .args(["reproduce", "--out"])
+        .arg(&work)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     std::fs::write(work.join("notes.txt"), "mine").unwrap();
     let o = bin()
         .args(["reproduce", "--out"])
@@ -165,5 +187,59 @@ fn reproduce_touches_only_its_own_files() {
         std::fs::read_to_string(work.join("notes.txt")).unwrap(),
         "mine"
     );
+    std::fs::remove_dir_all(&work).unwrap();
+}
+
+/// `run --out DIR` never deletes a file it did not write, even at the name of an output it can
+/// write (the user's `animation.gif`, `torques.png` put beside a run's outputs), and a
+/// scenario's `name` cannot steer its default folder out of `out/`.
+#[test]
+fn run_never_removes_a_users_file_and_a_name_is_not_a_path() {
+    let work = temp("users-file");
+    let scenario = work.join("s.toml");
+    std::fs::write(
+        &scenario,
+        "duration = 0.3\n[gait]\nfile = \"rabbit\"\n[output]\nanimation = \"none\"\n",
+    )
+    .unwrap();
+    let out = work.join("out");
+    let run = || {
+        bin()
+            .args(["run", scenario.to_str().unwrap(), "--out"])
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    let o = run();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::write(out.join("animation.gif"), "mine").unwrap();
+    std::fs::write(out.join("animation.html"), "mine too").unwrap();
+    let o = run();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(out.join("animation.gif")).unwrap(),
+        "mine"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("animation.html")).unwrap(),
+        "mine too"
+    );
+    assert!(out.join("timeseries.csv").is_file());
+    for name in ["../escaped", "/tmp/abs", ".hidden", "a\\nb"] {
+        std::fs::write(
+            &scenario,
+            format!("name = \"{name}\"\nduration = 0.3\n[gait]\nfile = \"rabbit\"\n"),
+        )
+        .unwrap();
+        let o = bin()
+            .args(["run", scenario.to_str().unwrap()])
+            .current_dir(&work)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{name}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(":1:") && e.contains("name: "), "{name}: {e}");
+    }
+    assert!(!work.join("escaped").exists() && !work.join("out/.hidden").exists());
     std::fs::remove_dir_all(&work).unwrap();
 }

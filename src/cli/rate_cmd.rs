@@ -119,7 +119,7 @@ pub fn run(a: RateArgs) -> Result<i32> {
         (1500, 500),
     )
     .map_err(|e| anyhow::anyhow!(dir.located(e)))?;
-    dir.commit(&[])?;
+    dir.commit()?;
     println!(
         "computed in {compute:.1} s; wrote {}/rate-study.{{csv,json,png,svg}}",
         a.out.display()

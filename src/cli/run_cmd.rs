@@ -34,25 +34,6 @@ pub fn run(a: RunArgs) -> Result<i32> {
     with_model!(model, m => go(m, &sc, &out, &a))
 }
 
-/// Every file `run` can write into its folder (a rerun removes those it does not write again).
-fn owned_files() -> Vec<String> {
-    let mut v: Vec<String> = [
-        "timeseries.csv",
-        "timeseries.units.json",
-        "impacts.csv",
-        "impacts.units.json",
-        "summary.json",
-        "animation.html",
-        "animation.gif",
-    ]
-    .map(String::from)
-    .to_vec();
-    for n in hzd_ndob::output::plots::RUN_FIGURES {
-        v.extend([format!("{n}.png"), format!("{n}.svg")]);
-    }
-    v
-}
-
 fn go<const N: usize>(
     m: &Model<N>,
     sc: &Scenario,
@@ -105,7 +86,7 @@ fn go<const N: usize>(
     write_json(&dir.file("summary.json"), &summary).with_context(|| writing("summary.json"))?;
     // The previous run's figures or animation that this run does not write would sit beside
     // its outputs, showing another run: the commit removes them.
-    dir.commit(&owned_files())?;
+    dir.commit()?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
         return Ok(0);

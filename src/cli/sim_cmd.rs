@@ -108,7 +108,7 @@ fn sim<const N: usize>(m: &Model<N>, sc: &Scenario, a: &SimArgs) -> Result<i32> 
             &json!({"model": m.name, "gait": path, "eps_c": a.eps_c, "predicted_speed": speed, "predicted_step_time": run.built.step_time, "run": summary}),
         )
         .with_context(|| writing("summary.json"))?;
-        dir.commit(&[])?;
+        dir.commit()?;
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);

@@ -46,20 +46,8 @@ fn out_dir(sw: &Sweep, out: &Option<PathBuf>) -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("out").join(sw.name()))
 }
 
-/// Every file a complete sweep writes (a rerun removes those it does not write again).
-fn owned_files() -> Vec<String> {
-    [
-        "runs.csv",
-        "runs.units.json",
-        "sweep.json",
-        "survival.png",
-        "survival.svg",
-    ]
-    .map(String::from)
-    .to_vec()
-}
-
 /// The table, `sweep.json` and the survival map of a complete sweep, into `dir`.
+/// (`seconds` is `None` for a merge of shards, which keeps the shards' files beside it.)
 fn finish(sw: &Sweep, table: &SweepTable, dir: OutputDir, seconds: Option<f64>) -> Result<()> {
     let out = dir.dir().to_path_buf();
     table
@@ -109,7 +97,11 @@ fn finish(sw: &Sweep, table: &SweepTable, dir: OutputDir, seconds: Option<f64>) 
         }),
     )
     .with_context(|| format!("writing {}", out.join("sweep.json").display()))?;
-    dir.commit(&owned_files())?;
+    if seconds.is_some() {
+        dir.commit()?;
+    } else {
+        dir.commit_adding()?;
+    }
     println!(
         "{}: {} runs, {walked} walked to the end{}",
         sw.name(),
@@ -184,7 +176,7 @@ pub fn sweep(a: SweepArgs) -> Result<i32> {
             &sw.shard_info(shard, &table),
         )
         .context("writing the shard's record")?;
-        dir.commit(&[])?;
+        dir.commit_adding()?;
         println!(
             "{}: shard {}/{}: runs {}..{} of {} in {seconds:.1} s; wrote {} (merge with `hzd-ndob merge-shards {} <all shard csv files>`)",
             sw.name(),

@@ -1,6 +1,13 @@
 //! An output folder written as a whole ([`OutputDir`]) and single files written atomically
 //! ([`write_atomic`]): a failure part-way (a full disk, an error, a kill) leaves no partial
 //! file, and the previous outputs as they were.
+//!
+//! The tool touches only what it wrote: a folder keeps a manifest ([`MANIFEST`]) of the files a
+//! run put there, a folder the tool did not make is used only when it is empty or holds such a
+//! manifest, and a commit replaces or removes only files the manifest lists. Every file is
+//! created exclusively (`O_CREAT | O_EXCL`: never through a symlink planted at its name), under
+//! a name no other process can guess in advance, and moved into place by `rename`, which
+//! replaces a name and never writes through it.
 
 use super::OutputError;
 use std::path::{Path, PathBuf};
@@ -9,15 +16,96 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 /// The prefix of the staging folders and temporary files this crate writes.
 pub const STAGING_PREFIX: &str = ".hzd-ndob-writing-";
 
+/// The manifest an output folder keeps: the files the last committed run wrote there, one
+/// name per line after its header.
+pub const MANIFEST: &str = ".hzd-ndob-manifest";
+
+/// The manifest's first line.
+const MANIFEST_HEADER: &str = "# hzd-ndob outputs: the files below were written by hzd-ndob and are replaced by its next run into this folder";
+
 /// A process-wide counter, so that two writers in one process never share a name.
 static COUNTER: AtomicUsize = AtomicUsize::new(0);
 
-fn staging_name() -> String {
+/// A fresh staging name: the pid (for orphan clean-up), a counter and 64 bits no other process can
+/// predict (the clock and the address space mixed), so that nobody can plant a file or a
+/// symlink at it beforehand (and [`create_new`] refuses one that is there anyway).
+pub fn fresh_name() -> String {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u128(
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos()),
+    );
+    h.write_usize(&COUNTER as *const AtomicUsize as usize);
     format!(
-        "{STAGING_PREFIX}{}-{}",
+        "{STAGING_PREFIX}{}-{}-{:016x}",
         std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
+        COUNTER.fetch_add(1, Ordering::Relaxed),
+        h.finish()
     )
+}
+
+/// Create the file `path` for writing, exclusively: an error if anything — a file, a folder, a
+/// symlink, dangling or not — is already there, so nothing is ever written through a link.
+pub fn create_new(path: &Path) -> std::io::Result<std::fs::File> {
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)
+}
+
+/// The names a folder's manifest lists (`None`: no manifest). A manifest that is a symlink or
+/// not a regular file counts as none.
+fn read_manifest(dir: &Path) -> Result<Option<Vec<String>>, OutputError> {
+    let p = dir.join(MANIFEST);
+    match std::fs::symlink_metadata(&p) {
+        Ok(m) if m.is_file() => {}
+        Ok(_) => return Ok(None),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(OutputError::file(&p, e)),
+    }
+    let text = std::fs::read_to_string(&p).map_err(|e| OutputError::file(&p, e))?;
+    let mut lines = text.lines();
+    if lines.next() != Some(MANIFEST_HEADER) {
+        return Ok(None);
+    }
+    Ok(Some(
+        lines
+            .filter(|l| !l.is_empty() && !l.contains('/') && *l != "." && *l != "..")
+            .map(String::from)
+            .collect(),
+    ))
+}
+
+/// Whether `name` is a sweep's journal (`runs.partial.csv`, `runs.shard-i-of-n.partial.csv`),
+/// which a sweep keeps beside its outputs until it finishes.
+fn is_journal(name: &str) -> bool {
+    name == "runs.partial.csv"
+        || name
+            .strip_prefix("runs.shard-")
+            .and_then(|r| r.strip_suffix(".partial.csv"))
+            .and_then(|r| r.split_once("-of-"))
+            .is_some_and(|(i, n)| {
+                !i.is_empty()
+                    && !n.is_empty()
+                    && (i.bytes().chain(n.bytes())).all(|b| b.is_ascii_digit())
+            })
+}
+
+/// The entries of `dir` that are not this tool's bookkeeping (staging folders, the manifest,
+/// a sweep's journal).
+fn user_entries(dir: &Path) -> Result<Vec<String>, OutputError> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(|e| OutputError::file(dir, e))? {
+        let e = e.map_err(|e| OutputError::file(dir, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !name.starts_with(STAGING_PREFIX) && name != MANIFEST && !is_journal(&name) {
+            v.push(name);
+        }
+    }
+    v.sort();
+    Ok(v)
 }
 
 /// Whether a staging name was made by a process that no longer runs (Linux: `/proc/<pid>`;
@@ -41,6 +129,9 @@ fn is_orphan(name: &str) -> bool {
 pub struct OutputDir {
     dir: PathBuf,
     staging: PathBuf,
+    /// The files the previous run listed in the manifest (the only ones a commit may replace
+    /// or remove).
+    previous: Vec<String>,
     /// Whether `create` made the folder (then dropping without a commit removes it again, if
     /// empty: a failed run leaves nothing).
     created: bool,
@@ -49,13 +140,37 @@ pub struct OutputDir {
 
 impl OutputDir {
     /// The folder `dir` (created if missing), checked writable by creating the staging folder.
+    /// A folder that exists is used only if it is empty or holds the manifest of an earlier
+    /// run ([`MANIFEST`]): else it is refused, naming what is in it, and nothing is touched.
     /// Staging folders left by killed runs of this tool are removed.
     pub fn create(dir: &Path) -> Result<Self, OutputError> {
+        if std::fs::symlink_metadata(dir).is_ok() && !dir.exists() {
+            return Err(OutputError::file(
+                dir,
+                "is a symlink to nothing: give a folder (or a symlink to one)",
+            ));
+        }
         if dir.exists() && !dir.is_dir() {
             return Err(OutputError::file(dir, "is a file, not a folder"));
         }
         let created = !dir.exists();
         std::fs::create_dir_all(dir).map_err(|e| OutputError::file(dir, e))?;
+        let previous = match read_manifest(dir)? {
+            Some(names) => names,
+            None => {
+                let theirs = user_entries(dir)?;
+                if let Some(first) = theirs.first() {
+                    return Err(OutputError::file(
+                        dir,
+                        format!(
+                            "holds {} file(s) hzd-ndob did not write (e.g. '{first}') and no {MANIFEST} of an earlier run: give an empty or new folder (nothing of yours is replaced)",
+                            theirs.len()
+                        ),
+                    ));
+                }
+                Vec::new()
+            }
+        };
         if let Ok(entries) = std::fs::read_dir(dir) {
             for e in entries.flatten() {
                 let name = e.file_name().to_string_lossy().into_owned();
@@ -64,13 +179,14 @@ impl OutputDir {
                 }
             }
         }
-        let staging = dir.join(staging_name());
+        let staging = dir.join(fresh_name());
         std::fs::create_dir(&staging).map_err(|e| {
             OutputError::file(dir, format!("cannot write outputs into this folder: {e}"))
         })?;
         Ok(OutputDir {
             dir: dir.to_path_buf(),
             staging,
+            previous,
             created,
             committed: false,
         })
@@ -111,11 +227,21 @@ impl OutputDir {
         }
     }
 
-    /// Move every staged file into the folder, replacing the previous run's, then remove the
-    /// files named in `owned` (every file the command can write) that this run did not write,
-    /// so no output of an earlier run stays beside this one's. Other files are never touched.
-    /// Returns the names written, sorted.
-    pub fn commit(mut self, owned: &[String]) -> Result<Vec<String>, OutputError> {
+    /// Move every staged file into the folder, replacing the previous run's, remove the files
+    /// the previous run's manifest lists that this run did not write, and write the new
+    /// manifest. A staged name that a file not in the manifest already has (a file of the
+    /// user's) stops the commit before anything moves. Returns the names written, sorted.
+    pub fn commit(self) -> Result<Vec<String>, OutputError> {
+        self.commit_as(true)
+    }
+
+    /// [`OutputDir::commit`] keeping the previous run's files (they stay in the manifest):
+    /// for outputs that add to a folder, as the shards of one sweep do.
+    pub fn commit_adding(self) -> Result<Vec<String>, OutputError> {
+        self.commit_as(false)
+    }
+
+    fn commit_as(mut self, replace: bool) -> Result<Vec<String>, OutputError> {
         self.committed = true;
         let mut names: Vec<String> = std::fs::read_dir(&self.staging)
             .map_err(|e| OutputError::file(&self.staging, e))?
@@ -126,19 +252,56 @@ impl OutputDir {
             .collect::<Result<_, _>>()?;
         names.sort();
         for n in &names {
+            let to = self.dir.join(n);
+            if std::fs::symlink_metadata(&to).is_ok() && !self.previous.contains(n) {
+                return Err(OutputError::file(
+                    &to,
+                    format!("exists and was not written by hzd-ndob (not in {MANIFEST}): not replaced; move it away or give another folder"),
+                ));
+            }
+        }
+        // The manifest lists the union until the stale files are gone, so a kill in between
+        // leaves every file the tool wrote listed.
+        let mut listed: Vec<String> = names.clone();
+        listed.extend(self.previous.iter().filter(|p| !names.contains(p)).cloned());
+        self.write_manifest(&listed)?;
+        for n in &names {
             let (from, to) = (self.staging.join(n), self.dir.join(n));
             std::fs::rename(&from, &to).map_err(|e| OutputError::file(&to, e))?;
         }
-        for n in owned {
+        if !replace {
+            return Ok(names);
+        }
+        for n in &self.previous {
             let p = self.dir.join(n);
-            if !names.contains(n) && p.is_file() {
+            let is_file = std::fs::symlink_metadata(&p).is_ok_and(|m| !m.is_dir());
+            if !names.contains(n) && is_file {
                 std::fs::remove_file(&p).map_err(|e| {
                     OutputError::file(&p, format!("removing the previous run's file: {e}"))
                 })?;
             }
         }
+        self.write_manifest(&names)?;
         Ok(names)
         // (Drop removes the now empty staging folder.)
+    }
+
+    /// Replace the manifest by one listing `names` (written in the staging folder, renamed into
+    /// place).
+    fn write_manifest(&self, names: &[String]) -> Result<(), OutputError> {
+        use std::io::Write;
+        let tmp = self.staging.join(MANIFEST);
+        let _ = std::fs::remove_file(&tmp);
+        let mut f = create_new(&tmp).map_err(|e| OutputError::file(&tmp, e))?;
+        let mut text = format!("{MANIFEST_HEADER}\n");
+        for n in names {
+            text.push_str(n);
+            text.push('\n');
+        }
+        f.write_all(text.as_bytes())
+            .map_err(|e| OutputError::file(&tmp, e))?;
+        let to = self.dir.join(MANIFEST);
+        std::fs::rename(&tmp, &to).map_err(|e| OutputError::file(&to, e))
     }
 }
 
@@ -181,8 +344,8 @@ impl TempFile {
         let name = path
             .file_name()
             .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
-        let tmp = path.with_file_name(format!("{}-{name}", staging_name()));
-        let f = std::fs::File::create(&tmp)?;
+        let tmp = path.with_file_name(format!("{}-{name}", fresh_name()));
+        let f = create_new(&tmp)?;
         let t = TempFile {
             tmp,
             path: path.to_path_buf(),
@@ -246,51 +409,86 @@ mod tests {
         std::fs::remove_dir_all(&d).unwrap();
     }
 
+    fn names(d: &Path) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
     #[test]
-    fn a_folder_is_replaced_as_a_whole_and_only_owned_files_are_removed() {
+    fn a_folder_is_replaced_as_a_whole_and_only_the_tools_files_are_touched() {
         let d = temp("folder");
         std::fs::create_dir_all(&d).unwrap();
-        for f in ["timeseries.csv", "fig.png", "notes.txt"] {
-            std::fs::write(d.join(f), "old").unwrap();
-        }
         // An orphaned staging folder of a killed run (pid beyond any real one) is cleaned up.
-        let orphan = d.join(format!("{STAGING_PREFIX}4294967-0"));
+        let orphan = d.join(format!("{STAGING_PREFIX}4294967-0-0"));
         std::fs::create_dir(&orphan).unwrap();
-        // A run that fails part-way changes nothing.
+        // A run that fails part-way changes nothing (and its staging folder goes).
         {
             let o = OutputDir::create(&d).unwrap();
             assert!(!orphan.exists());
             std::fs::write(o.file("timeseries.csv"), "half").unwrap();
         }
-        let names = |d: &Path| {
-            let mut v: Vec<String> = std::fs::read_dir(d)
-                .unwrap()
-                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-                .collect();
-            v.sort();
-            v
-        };
-        assert_eq!(names(&d), ["fig.png", "notes.txt", "timeseries.csv"]);
+        assert!(names(&d).is_empty());
+        // Two runs: the second replaces the first's files and removes the one it did not write.
+        let o = OutputDir::create(&d).unwrap();
+        for f in ["timeseries.csv", "fig.png"] {
+            std::fs::write(o.file(f), "old").unwrap();
+        }
+        assert_eq!(o.commit().unwrap(), ["fig.png", "timeseries.csv"]);
+        assert_eq!(names(&d), [MANIFEST, "fig.png", "timeseries.csv"]);
+        // A file of the user's beside them is never touched.
+        std::fs::write(d.join("notes.txt"), "mine").unwrap();
         let o = OutputDir::create(&d).unwrap();
         let e = o.located(OutputError::file(&o.file("fig.png"), "disk full"));
         assert_eq!(
             e.to_string(),
             format!("{}: disk full", d.join("fig.png").display())
         );
-        drop(o);
-        assert_eq!(
-            std::fs::read_to_string(d.join("timeseries.csv")).unwrap(),
-            "old"
-        );
-        // A run that completes replaces its files and removes its own stale ones only.
-        let o = OutputDir::create(&d).unwrap();
         std::fs::write(o.file("timeseries.csv"), "new").unwrap();
-        let owned = ["timeseries.csv", "fig.png"].map(String::from);
-        assert_eq!(o.commit(&owned).unwrap(), ["timeseries.csv"]);
-        assert_eq!(names(&d), ["notes.txt", "timeseries.csv"]);
+        assert_eq!(o.commit().unwrap(), ["timeseries.csv"]);
+        assert_eq!(names(&d), [MANIFEST, "notes.txt", "timeseries.csv"]);
         assert_eq!(
             std::fs::read_to_string(d.join("timeseries.csv")).unwrap(),
             "new"
+        );
+        assert_eq!(
+            std::fs::read_to_string(d.join("notes.txt")).unwrap(),
+            "mine"
+        );
+        // A user's file at the name of an output this run writes stops the commit whole.
+        std::fs::write(d.join("fig.png"), "mine too").unwrap();
+        let o = OutputDir::create(&d).unwrap();
+        std::fs::write(o.file("timeseries.csv"), "newer").unwrap();
+        std::fs::write(o.file("fig.png"), "newer").unwrap();
+        let e = o.commit().unwrap_err().to_string();
+        assert!(
+            e.contains("fig.png") && e.contains("not written by hzd-ndob"),
+            "{e}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(d.join("fig.png")).unwrap(),
+            "mine too"
+        );
+        assert_eq!(
+            std::fs::read_to_string(d.join("timeseries.csv")).unwrap(),
+            "new"
+        );
+        // Adding (a sweep's shards into one folder) keeps what is there.
+        std::fs::remove_file(d.join("fig.png")).unwrap();
+        let o = OutputDir::create(&d).unwrap();
+        std::fs::write(o.file("runs.shard-1-of-2.csv"), "1").unwrap();
+        o.commit_adding().unwrap();
+        assert_eq!(
+            names(&d),
+            [
+                MANIFEST,
+                "notes.txt",
+                "runs.shard-1-of-2.csv",
+                "timeseries.csv"
+            ]
         );
         // A file is checked writable before the work.
         check_writable(&d.join("sub/gait.toml")).unwrap();
@@ -303,6 +501,68 @@ mod tests {
         // A folder it made is gone again when nothing was committed.
         drop(OutputDir::create(&d.join("new")).unwrap());
         assert!(!d.join("new").exists());
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    /// A folder of the user's (files, no manifest) is refused before anything is written, and
+    /// a dangling symlink as the folder says what it is.
+    #[test]
+    fn a_folder_the_tool_did_not_write_is_refused() {
+        let d = temp("theirs");
+        std::fs::create_dir_all(&d).unwrap();
+        for f in ["torques.png", "animation.gif"] {
+            std::fs::write(d.join(f), "mine").unwrap();
+        }
+        let e = OutputDir::create(&d).unwrap_err().to_string();
+        assert!(
+            e.contains("did not write") && e.contains("animation.gif"),
+            "{e}"
+        );
+        assert_eq!(names(&d), ["animation.gif", "torques.png"]);
+        // A sweep's journal alone is the tool's.
+        let j = temp("journal");
+        std::fs::create_dir_all(&j).unwrap();
+        std::fs::write(j.join("runs.shard-2-of-8.partial.csv"), "x").unwrap();
+        OutputDir::create(&j).unwrap().commit().unwrap();
+        std::fs::write(j.join("runs.shard-x-of-8.partial.csv"), "x").unwrap();
+        std::fs::remove_file(j.join(MANIFEST)).unwrap();
+        assert!(OutputDir::create(&j).is_err());
+        #[cfg(unix)]
+        {
+            let link = d.join("out");
+            std::os::unix::fs::symlink(d.join("nowhere"), &link).unwrap();
+            let e = OutputDir::create(&link).unwrap_err().to_string();
+            assert!(e.contains("symlink to nothing"), "{e}");
+        }
+        std::fs::remove_dir_all(&d).unwrap();
+        std::fs::remove_dir_all(&j).unwrap();
+    }
+
+    /// Files are created exclusively: a symlink planted at a temporary's name (or any other
+    /// name) is never written through.
+    #[cfg(unix)]
+    #[test]
+    fn nothing_is_written_through_a_planted_symlink() {
+        let d = temp("symlink");
+        std::fs::create_dir_all(&d).unwrap();
+        let victim = d.join("victim.txt");
+        std::fs::write(&victim, "precious").unwrap();
+        let planted = d.join("planted");
+        std::os::unix::fs::symlink(&victim, &planted).unwrap();
+        assert!(create_new(&planted).is_err());
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
+        // A fresh name cannot be guessed from the pid and a counter alone.
+        let (a, b) = (fresh_name(), fresh_name());
+        assert_ne!(a, b);
+        assert!(a.starts_with(&format!("{STAGING_PREFIX}{}-", std::process::id())));
+        assert_eq!(a.rsplit('-').next().unwrap().len(), 16, "{a}");
+        // A symlink at the target's own name is replaced, its target untouched.
+        let target = d.join("gait.toml");
+        std::os::unix::fs::symlink(&victim, &target).unwrap();
+        write_atomic::<std::io::Error>(&target, |w| w.write_all(b"new\n")).unwrap();
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "new\n");
+        assert!(!std::fs::symlink_metadata(&target).unwrap().is_symlink());
         std::fs::remove_dir_all(&d).unwrap();
     }
 }

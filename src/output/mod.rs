@@ -10,7 +10,9 @@ pub mod report;
 pub use crate::sim::RunSummary;
 use crate::sim::SimResult;
 pub(crate) use dir::TempFile;
-pub use dir::{check_writable, write_atomic, OutputDir, STAGING_PREFIX};
+pub use dir::{
+    check_writable, create_new, fresh_name, write_atomic, OutputDir, MANIFEST, STAGING_PREFIX,
+};
 pub use error::OutputError;
 use serde::Serialize;
 use std::io::Write;

@@ -152,7 +152,7 @@ pub fn reproduce(out: &Path, settings: &PaperSettings) -> Result<Reproduction, R
         .map_err(|e| dir.located(e))?;
     write_figure(&dir.file("fig6"), &fig6(&results), (1, 2), (1400, 600))
         .map_err(|e| dir.located(e))?;
-    dir.commit(&[])?;
+    dir.commit()?;
     Ok(rep)
 }
 

@@ -904,6 +904,9 @@ impl Scenario {
         let f = &self.file;
         use crate::limits;
         let within = |path: &[Seg], v: f64, limit| self.within(path, v, limit);
+        if let Some(name) = &f.name {
+            limits::check_name(name).map_err(|m| self.error(&[Key("name")], m))?;
+        }
         within(&[Key("duration")], f.duration, &limits::DURATION)?;
         within(
             &[Key("controller"), Key("eps_c")],

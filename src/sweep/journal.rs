@@ -73,6 +73,12 @@ impl Journal {
         let head = magic(sweep, shard);
         let mut found = Resumed::default();
         if resume && path.exists() {
+            if !std::fs::symlink_metadata(path).is_ok_and(|m| m.is_file()) {
+                return Err(SweepError::File {
+                    path: path.display().to_string(),
+                    message: "is not a regular file (a symlink, a folder): not a journal this tool wrote; remove it or run without --resume".into(),
+                });
+            }
             // (Lossy: a kill can cut a character in two.)
             let bytes = std::fs::read(path).map_err(file_err)?;
             let text = String::from_utf8_lossy(&bytes);
@@ -82,7 +88,7 @@ impl Journal {
                 return Err(SweepError::File {
                     path: path.display().to_string(),
                     message: format!(
-                        "this interrupted sweep is not the one asked for (its first line: \"{first}\"; expected \"{head}\"): the sweep, its scenario, model or gait files changed, or another --shard wrote it; remove it or run without --resume"
+                        "this interrupted sweep is not the one asked for (its first line is not \"{head}\"): the sweep, its scenario, model or gait files changed, or another --shard wrote it; remove it or run without --resume"
                     ),
                 });
             }
@@ -117,12 +123,19 @@ impl Journal {
             }
         }
         // The journal is rewritten with the verified rows only, so a cut line never stays.
-        let mut f = std::fs::File::create(path).map_err(file_err)?;
+        // Written under a fresh name and renamed over the old one: never through a symlink
+        // planted at the journal's name (the rename replaces the link itself).
         let mut text = format!("{head}\n");
         for row in found.rows.values() {
             text.push_str(&line(row));
         }
+        let tmp = path.with_file_name(format!("{}-journal", crate::output::fresh_name()));
+        let mut f = crate::output::create_new(&tmp).map_err(file_err)?;
         f.write_all(text.as_bytes()).map_err(file_err)?;
+        std::fs::rename(&tmp, path).map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            file_err(e)
+        })?;
         Ok((
             Journal {
                 path: path.to_path_buf(),

@@ -344,6 +344,9 @@ impl Sweep {
             }
         })?;
         let at = |key: String, message: String| error_at(text, path, key, message);
+        if let Some(name) = &file.name {
+            crate::limits::check_name(name).map_err(|m| at("name".into(), m))?;
+        }
         let dir = std::path::Path::new(path)
             .parent()
             .unwrap_or(std::path::Path::new(""));

@@ -12,6 +12,7 @@ pub mod analysis;
 pub mod control;
 pub mod disturbance;
 pub mod gait;
+pub mod input;
 pub mod limits;
 pub mod linalg;
 pub mod model;

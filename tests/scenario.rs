@@ -787,3 +787,36 @@ fn typed_derivations_round_trip_and_are_checked() {
         "{e:?}"
     );
 }
+
+/// An input that is not of its kind is named with the place of the error, never quoted: a
+/// "gait" or "model description" file holding a secret does not echo it, a pipe is refused
+/// without being opened (it would block), a device without being read.
+#[test]
+fn inputs_are_regular_files_and_never_quoted() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-inputs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let secret = dir.join("secret.toml");
+    std::fs::write(&secret, "API_TOKEN=abc123secret\nmore = \"abc123secret\"\n").unwrap();
+    let fifo = dir.join("fifo.toml");
+    let have_fifo = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .is_ok_and(|s| s.success());
+    let mut cases = vec![
+        format!("[gait]\nfile = {:?}\n", secret.to_str().unwrap()),
+        format!("[model]\nname = {:?}\n[gait]\nfile = \"rabbit\"\n", secret.to_str().unwrap()),
+        "[gait]\nfile = \"/dev/zero\"\n".to_string(),
+    ];
+    if have_fifo {
+        cases.push(format!("[gait]\nfile = {:?}\n", fifo.to_str().unwrap()));
+    }
+    for text in cases {
+        let e = Scenario::parse(&text, "s.toml").unwrap_err().to_string();
+        assert!(!e.contains("abc123"), "{e}");
+        assert!(
+            e.contains("line 1, column") || e.contains("not a regular file"),
+            "{text}: {e}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -62,16 +62,18 @@ impl GaitFile {
     pub fn parse(text: &str, path: &str) -> Result<Self, GaitError> {
         toml::from_str(text).map_err(|e| GaitError::File {
             path: path.to_string(),
-            reason: e.to_string().trim().replace('\n', " "),
+            reason: crate::input::toml_error(text, &e),
         })
     }
 
     /// Read a file.
     pub fn read(path: &str) -> Result<Self, GaitError> {
-        let text = std::fs::read_to_string(path).map_err(|e| GaitError::File {
-            path: path.to_string(),
-            reason: e.to_string(),
-        })?;
+        let text = crate::input::read_text(Path::new(path), crate::input::MAX_TEXT_FILE).map_err(
+            |reason| GaitError::File {
+                path: path.to_string(),
+                reason,
+            },
+        )?;
         Self::parse(&text, path)
     }
 

@@ -232,7 +232,7 @@ impl Description {
     pub fn from_toml(text: &str, path: &str) -> Result<Self, ModelError> {
         let d: Description = toml::from_str(text).map_err(|e| ModelError::Description {
             path: path.to_string(),
-            reason: e.to_string().trim().replace('\n', " "),
+            reason: crate::input::toml_error(text, &e),
         })?;
         let bad = |reason: String| ModelError::Description {
             path: path.to_string(),
@@ -270,9 +270,16 @@ impl Description {
 /// (whose description is the `.toml` of the same stem beside it).
 pub fn load_path(path: &Path) -> Result<ModelSpec, ModelError> {
     let read = |p: &Path| {
-        std::fs::read_to_string(p).map_err(|e| ModelError::Io {
+        let is_urdf = !p
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+        let limit = match is_urdf {
+            true => crate::input::MAX_URDF_FILE,
+            false => crate::input::MAX_TEXT_FILE,
+        };
+        crate::input::read_text(p, limit).map_err(|reason| ModelError::Io {
             path: p.display().to_string(),
-            reason: e.to_string(),
+            reason,
         })
     };
     let ext = path

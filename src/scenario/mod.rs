@@ -752,10 +752,11 @@ impl Scenario {
 
     /// Read a scenario file.
     pub fn read(path: &str) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::File {
-            path: path.to_string(),
-            message: e.to_string(),
-        })?;
+        let text = crate::input::read_text(std::path::Path::new(path), crate::input::MAX_TEXT_FILE)
+            .map_err(|message| ScenarioError::File {
+                path: path.to_string(),
+                message,
+            })?;
         Self::parse(&text, path)
     }
 

@@ -324,10 +324,11 @@ fn num(x: f64) -> String {
 impl Sweep {
     /// Read and check a sweep file, its base scenario, and every axis value.
     pub fn read(path: &str) -> Result<Self, SweepError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SweepError::File {
-            path: path.to_string(),
-            message: e.to_string(),
-        })?;
+        let text = crate::input::read_text(std::path::Path::new(path), crate::input::MAX_TEXT_FILE)
+            .map_err(|message| SweepError::File {
+                path: path.to_string(),
+                message,
+            })?;
         Self::parse(&text, path)
     }
 
@@ -351,7 +352,11 @@ impl Sweep {
             .parent()
             .unwrap_or(std::path::Path::new(""));
         let scenario_path = dir.join(&file.scenario).to_string_lossy().into_owned();
-        let base_src = std::fs::read_to_string(&scenario_path).map_err(|e| {
+        let base_src = crate::input::read_text(
+            std::path::Path::new(&scenario_path),
+            crate::input::MAX_TEXT_FILE,
+        )
+        .map_err(|e| {
             at(
                 "scenario".into(),
                 format!("cannot read {scenario_path}: {e}"),

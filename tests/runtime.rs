@@ -686,3 +686,45 @@ fn component_options_share_the_files_checks_and_names() {
         AnyController::build("rabbit", "rabbit", &o).unwrap_or_else(|e| panic!("{text}: {e}"));
     }
 }
+
+/// A finite but absurd state (q̇ = 1e200) gives no NaN torques with success: the component
+/// refuses the sample (the nominal controller naming the torque, the NDOB's divergence bound
+/// first) and keeps its state.
+#[test]
+fn absurd_states_give_an_error_not_nan_torques() {
+    use hzd_ndob::runtime::RuntimeError;
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = hzd_ndob::gait::analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    for ndob in [false, true] {
+        let s = match ndob {
+            true => ControllerSettings::ndob(0.1, 0.1, nu2_over_gait(&m, &g)).unwrap(),
+            false => ControllerSettings::nominal(0.1).unwrap(),
+        };
+        let mut c = HzdController::new(&m, &g, s).unwrap();
+        c.step(&Measurement::new(0.0, q0, qd0)).unwrap();
+        let before = *c.status();
+        let e = c
+            .step(&Measurement::new(1e-3, q0, VecN::<5>::from_element(1e200)))
+            .unwrap_err();
+        match ndob {
+            false => assert!(matches!(e, RuntimeError::TorqueNotFinite { .. }), "{e}"),
+            true => assert!(
+                matches!(
+                    e,
+                    RuntimeError::TorqueNotFinite { .. } | RuntimeError::ObserverDiverged { .. }
+                ),
+                "{e}"
+            ),
+        }
+        assert!(
+            e.to_string().contains("finite") || e.to_string().contains("diverged"),
+            "{e}"
+        );
+        assert_eq!(*c.status(), before);
+        // It goes on from where it was.
+        let u = c.step(&Measurement::new(2e-3, q0, qd0)).unwrap();
+        assert!(u.iter().all(|x| x.is_finite()));
+    }
+}

@@ -804,7 +804,10 @@ fn inputs_are_regular_files_and_never_quoted() {
         .is_ok_and(|s| s.success());
     let mut cases = vec![
         format!("[gait]\nfile = {:?}\n", secret.to_str().unwrap()),
-        format!("[model]\nname = {:?}\n[gait]\nfile = \"rabbit\"\n", secret.to_str().unwrap()),
+        format!(
+            "[model]\nname = {:?}\n[gait]\nfile = \"rabbit\"\n",
+            secret.to_str().unwrap()
+        ),
         "[gait]\nfile = \"/dev/zero\"\n".to_string(),
     ];
     if have_fifo {

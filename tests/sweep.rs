@@ -686,3 +686,28 @@ fn columns_are_identifiers_and_labels_are_readable() {
         "{msg}"
     );
 }
+
+/// `--shard` with huge numbers is refused or splits without overflow.
+#[test]
+fn shards_of_any_size_do_not_overflow() {
+    use hzd_ndob::sweep::Shard;
+    for s in [
+        "18446744073709551615/18446744073709551615",
+        "1/1000001",
+        "0/3",
+        "4/3",
+    ] {
+        assert!(Shard::parse(s).is_err(), "{s}");
+    }
+    let last = Shard::parse("1000000/1000000").unwrap();
+    let r = last.range(usize::MAX);
+    assert_eq!(r.end, usize::MAX);
+    assert!(r.start < r.end);
+    let mut end = 0;
+    for i in 1..=7 {
+        let r = Shard::parse(&format!("{i}/7")).unwrap().range(100);
+        assert_eq!(r.start, end);
+        end = r.end;
+    }
+    assert_eq!(end, 100);
+}

@@ -5,7 +5,11 @@
  * Coordinates: q, qd in the fixed labelling (the model's coordinates with the first leg in
  * stance, whichever leg is in stance now), N entries; torques: the N-1 motors, same labelling.
  * No call allocates on success; a failing call returns a code and keeps the message for
- * hzd_controller_last_error. No call unwinds into C. See docs/runtime.md. */
+ * hzd_controller_last_error. No call unwinds into C. See docs/runtime.md.
+ *
+ * Threads: a controller is NOT thread-safe. Call the functions on one controller from one
+ * thread at a time (or guard it with your own mutex); different controllers may be used from
+ * different threads at once, as they share nothing. */
 #ifndef HZD_NDOB_H
 #define HZD_NDOB_H
 
@@ -20,7 +24,8 @@ enum {
     HZD_OK = 0,
     HZD_ERR_NULL = 1,          /* a NULL pointer where one is needed */
     HZD_ERR_SIZE = 2,          /* an array of the wrong length */
-    HZD_ERR_NOT_FINITE = 3,    /* NaN or infinity in the state or the time */
+    HZD_ERR_NOT_FINITE = 3,    /* NaN or infinity in the state or the time, or in the torques
+                                  a state beyond the model's floating-point range gives */
     HZD_ERR_TIME = 4,          /* the time did not increase */
     HZD_ERR_SWITCH_BEHIND = 5, /* a touch-down of a swing foot behind the stance foot */
     HZD_ERR_OTHER = 6          /* anything else (the message says what) */

@@ -31,7 +31,7 @@ pub struct HzdController {
 fn code(e: &RuntimeError) -> c_int {
     match e {
         RuntimeError::WrongSize { .. } => HZD_ERR_SIZE,
-        RuntimeError::NotFinite { .. } => HZD_ERR_NOT_FINITE,
+        RuntimeError::NotFinite { .. } | RuntimeError::TorqueNotFinite { .. } => HZD_ERR_NOT_FINITE,
         RuntimeError::TimeNotIncreasing { .. } => HZD_ERR_TIME,
         RuntimeError::SwitchBehind { .. } => HZD_ERR_SWITCH_BEHIND,
         _ => HZD_ERR_OTHER,

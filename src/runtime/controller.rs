@@ -426,6 +426,20 @@ impl<const N: usize> HzdController<N> {
         }
         // The control law (25).
         let u = (self.terms).compensated(&self.settings.controller, &self.model, dhat.as_ref());
+        let out = match fixed {
+            true => self.swap.torque_from_stance(stance, &u),
+            false => u,
+        };
+        if let Some(index) = out.iter().position(|x| !x.is_finite()) {
+            // Refused: the observer as it was.
+            if let Some(o) = self.observer.as_mut() {
+                o.revert();
+            }
+            return Err(RuntimeError::TorqueNotFinite {
+                index,
+                value: out[index],
+            });
+        }
         self.stance = stance;
         self.hold_since = hold_since;
         self.commanded = u;
@@ -439,10 +453,7 @@ impl<const N: usize> HzdController<N> {
             y: self.terms.outputs.y,
             dhat: dhat.unwrap_or_else(VecN::<N>::zeros),
         };
-        Ok(match fixed {
-            true => self.swap.torque_from_stance(stance, &u),
-            false => u,
-        })
+        Ok(out)
     }
 
     /// The measurement's numbers are finite and its time follows the last call's.

@@ -124,4 +124,13 @@ pub enum RuntimeError {
     /// The ideal compensation was asked for and the measurement has no disturbance.
     #[error("the ideal compensation needs the true disturbance with every measurement (Measurement::disturbance)")]
     NoDisturbance,
+    /// The torques came out NaN or infinite: the measured state is beyond what the model's
+    /// dynamics evaluate in floating point (e.g. |q̇| ≈ 1e200).
+    #[error("torque u[{index}] = {value} is not a finite number: the measured state is beyond what the model's dynamics can evaluate (velocities of order 1e150 and up overflow); no torque returned")]
+    TorqueNotFinite {
+        /// The torque's index, in the caller's labelling (as it would have been returned).
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
 }

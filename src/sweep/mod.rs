@@ -81,8 +81,8 @@ pub enum SweepError {
     #[error("{0}")]
     /// Shards that do not fit together, in words.
     Merge(String),
-    /// A `--shard` that is not `i/n` with 1 ≤ i ≤ n.
-    #[error("--shard '{0}': give i/n with 1 ≤ i ≤ n, e.g. 3/8")]
+    /// A `--shard` that is not `i/n` with 1 ≤ i ≤ n ≤ 1,000,000.
+    #[error("--shard '{0}': give i/n with 1 ≤ i ≤ n ≤ 1000000, e.g. 3/8")]
     Shard(String),
 }
 
@@ -216,7 +216,10 @@ impl Shard {
     /// The whole sweep.
     pub const ALL: Shard = Shard { index: 1, count: 1 };
 
-    /// Parse `i/n` (1 ≤ i ≤ n).
+    /// The most shards a sweep is split into.
+    pub const MAX_COUNT: usize = 1_000_000;
+
+    /// Parse `i/n` (1 ≤ i ≤ n ≤ [`Shard::MAX_COUNT`]).
     pub fn parse(s: &str) -> Result<Self, SweepError> {
         let bad = || SweepError::Shard(s.to_string());
         let (i, n) = s.split_once('/').ok_or_else(bad)?;
@@ -224,17 +227,16 @@ impl Shard {
             i.trim().parse().map_err(|_| bad())?,
             n.trim().parse().map_err(|_| bad())?,
         );
-        if n == 0 || i == 0 || i > n {
+        if n == 0 || i == 0 || i > n || n > Self::MAX_COUNT {
             return Err(bad());
         }
         Ok(Shard { index: i, count: n })
     }
 
-    /// The run indices of this shard among `total`.
+    /// The run indices of this shard among `total` (in 128 bits: no overflow for any size).
     pub fn range(&self, total: usize) -> std::ops::Range<usize> {
-        let a = (self.index - 1) * total / self.count;
-        let b = self.index * total / self.count;
-        a..b
+        let at = |k: usize| (k as u128 * total as u128 / self.count.max(1) as u128) as usize;
+        at(self.index - 1)..at(self.index)
     }
 }
 

@@ -711,3 +711,30 @@ fn shards_of_any_size_do_not_overflow() {
     }
     assert_eq!(end, 100);
 }
+
+/// A sweep reads its scenario's gait file once: replacing the file after the sweep was read
+/// (as a user editing it mid-sweep would) changes none of its rows.
+#[test]
+fn a_sweep_runs_the_gait_it_read_whatever_happens_to_the_file() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-sweep-gait-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let gait = dir.join("gait.toml");
+    let shipped = format!("{}/models/gaits/rabbit.toml", env!("CARGO_MANIFEST_DIR"));
+    std::fs::copy(&shipped, &gait).unwrap();
+    let base = std::fs::read_to_string(scenario_path()).unwrap().replacen(
+        "file = \"rabbit\"",
+        "file = \"gait.toml\"",
+        1,
+    );
+    assert!(base.contains("gait.toml"));
+    std::fs::write(dir.join("s.toml"), base).unwrap();
+    let text = "scenario = \"s.toml\"\n[[axis]]\nkey = \"duration\"\nvalues = [1.0, 1.5]\n";
+    let path = dir.join("sw.toml");
+    let sw = Sweep::parse(text, path.to_str().unwrap()).unwrap();
+    let before = sw.run(Shard::ALL, Some(1), &|| {}).unwrap();
+    std::fs::write(&gait, "not a gait any more").unwrap();
+    let after = sw.run(Shard::ALL, Some(1), &|| {}).unwrap();
+    assert_eq!(before.rows, after.rows);
+    assert!(Sweep::parse(text, path.to_str().unwrap()).is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -39,11 +39,30 @@ pub fn fresh_name() -> String {
     );
     h.write_usize(&COUNTER as *const AtomicUsize as usize);
     format!(
-        "{STAGING_PREFIX}{}-{}-{:016x}",
+        "{STAGING_PREFIX}{}-{}-{}-{:016x}",
         std::process::id(),
+        host_tag(),
         COUNTER.fetch_add(1, Ordering::Relaxed),
         h.finish()
     )
+}
+
+/// This machine's tag in staging names: 8 hex digits of a hash of its host name (`x` when the
+/// name is unknown), so that a folder shared between machines (one `--out` for the shards of a
+/// cluster job) never has a live run's staging folder judged orphaned by another machine.
+fn host_tag() -> String {
+    use std::hash::{Hash, Hasher};
+    let name = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .or_else(|_| std::fs::read_to_string("/etc/hostname"))
+        .map(|s| s.trim().to_string())
+        .unwrap_or_default();
+    if name.is_empty() {
+        return "x".into();
+    }
+    // A fixed hasher (not RandomState): every process on the machine computes the same tag.
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    name.hash(&mut h);
+    format!("{:08x}", h.finish() as u32)
 }
 
 /// Create the file `path` for writing, exclusively: an error if anything — a file, a folder, a
@@ -108,17 +127,22 @@ fn user_entries(dir: &Path) -> Result<Vec<String>, OutputError> {
     Ok(v)
 }
 
-/// Whether a staging name was made by a process that no longer runs (Linux: `/proc/<pid>`;
-/// elsewhere nothing is judged dead).
+/// Whether a staging name was made on this machine by a process that no longer runs (Linux:
+/// `/proc/<pid>`; elsewhere, or made on another machine, or by an unknown host, nothing is
+/// judged dead).
 fn is_orphan(name: &str) -> bool {
-    let Some(pid) = name
-        .strip_prefix(STAGING_PREFIX)
-        .and_then(|r| r.split('-').next())
-        .and_then(|p| p.parse::<u32>().ok())
-    else {
+    let mut parts = name.strip_prefix(STAGING_PREFIX).unwrap_or("").split('-');
+    let (Some(pid), Some(host)) = (
+        parts.next().and_then(|p| p.parse::<u32>().ok()),
+        parts.next(),
+    ) else {
         return false;
     };
-    Path::new("/proc/self").exists() && !Path::new(&format!("/proc/{pid}")).exists()
+    let here = host_tag();
+    here != "x"
+        && host == here
+        && Path::new("/proc/self").exists()
+        && !Path::new(&format!("/proc/{pid}")).exists()
 }
 
 /// An output folder whose files are written into a private staging folder inside it and moved
@@ -422,13 +446,18 @@ mod tests {
     fn a_folder_is_replaced_as_a_whole_and_only_the_tools_files_are_touched() {
         let d = temp("folder");
         std::fs::create_dir_all(&d).unwrap();
-        // An orphaned staging folder of a killed run (pid beyond any real one) is cleaned up.
-        let orphan = d.join(format!("{STAGING_PREFIX}4294967-0-0"));
+        // An orphaned staging folder of a killed run here (pid beyond any real one) is cleaned
+        // up; one of another machine (a cluster's shared folder) is not.
+        let orphan = d.join(format!("{STAGING_PREFIX}4294967-{}-0-0", host_tag()));
         std::fs::create_dir(&orphan).unwrap();
+        let elsewhere = d.join(format!("{STAGING_PREFIX}4294967-notthis-0-0"));
+        std::fs::create_dir(&elsewhere).unwrap();
         // A run that fails part-way changes nothing (and its staging folder goes).
         {
             let o = OutputDir::create(&d).unwrap();
             assert!(!orphan.exists());
+            assert!(elsewhere.exists());
+            std::fs::remove_dir(&elsewhere).unwrap();
             std::fs::write(o.file("timeseries.csv"), "half").unwrap();
         }
         assert!(names(&d).is_empty());

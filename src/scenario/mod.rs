@@ -449,6 +449,9 @@ impl Default for OutputSection {
 #[derive(Debug, Default)]
 pub struct ModelCache {
     models: std::sync::Mutex<std::collections::HashMap<String, AnyModel>>,
+    /// Gait files by name and resolved path, read once: the scenarios of a sweep all run the
+    /// gait as it was when the sweep was read, whatever happens to the file meanwhile.
+    gaits: std::sync::Mutex<std::collections::HashMap<(String, String), (GaitFile, String)>>,
 }
 
 impl ModelCache {
@@ -461,6 +464,22 @@ impl ModelCache {
         let model = AnyModel::load(name)?;
         m.insert(name.to_string(), model.clone());
         Ok(model)
+    }
+
+    /// The gait file `name` (a built-in name, or the file at `resolved`), read on first use.
+    pub fn gait(
+        &self,
+        name: &str,
+        resolved: &str,
+    ) -> Result<(GaitFile, String), crate::gait::GaitError> {
+        let key = (name.to_string(), resolved.to_string());
+        let mut g = self.gaits.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(file) = g.get(&key) {
+            return Ok(file.clone());
+        }
+        let file = crate::gait::builtin::load(name, resolved)?;
+        g.insert(key, file.clone());
+        Ok(file)
     }
 }
 
@@ -479,6 +498,8 @@ pub struct Scenario {
     model: Option<AnyModel>,
     /// `[observer]` read and checked by the observer it names.
     observer: ObserverKind,
+    /// The gait file, read once when the scenario is read (every build uses this copy).
+    gait_file: Option<(GaitFile, String)>,
 }
 
 /// A key path inside a TOML file, for messages: `disturbance[1].profile.magnitude`.
@@ -740,7 +761,14 @@ impl Scenario {
             table,
             model: None,
             observer: ObserverKind::None,
+            gait_file: None,
         };
+        let name = &sc.file.gait.file;
+        sc.gait_file = Some(
+            models
+                .gait(name, &sc.resolve(name, false))
+                .map_err(|e| sc.error(&[Seg::Key("gait"), Seg::Key("file")], e.to_string()))?,
+        );
         sc.observer = sc.read_observer()?;
         sc.check_values()?;
         // Everything that needs the model: frames, sizes, the gait, the closed loop.
@@ -1157,6 +1185,9 @@ impl Scenario {
 
     /// The gait file the scenario names, and its path.
     fn gait_file(&self) -> Result<(GaitFile, String), ScenarioError> {
+        if let Some(g) = &self.gait_file {
+            return Ok(g.clone());
+        }
         let name = &self.file.gait.file;
         crate::gait::builtin::load(name, &self.resolve(name, false))
             .map_err(|e| self.error(&[Seg::Key("gait"), Seg::Key("file")], e.to_string()))

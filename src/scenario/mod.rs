@@ -577,16 +577,7 @@ fn key_string(path: &[Seg]) -> String {
     s
 }
 
-/// 1-based line and column of a byte offset.
-pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let col = before
-        .rfind('\n')
-        .map_or(before.len(), |i| before.len() - i - 1)
-        + 1;
-    (line, col)
-}
+pub(crate) use crate::input::line_col;
 
 /// The dotted key path of the innermost item whose span contains byte `offset`.
 fn key_path_at(text: &str, offset: usize) -> Option<String> {

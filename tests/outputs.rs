@@ -22,9 +22,12 @@ fn scenario(dir: &Path, duration: f64, rate: f64) -> PathBuf {
     p
 }
 
+/// Every file of `dir` with its bytes, but the folder's lock (whose content names the last
+/// writer).
 fn listing(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
         .unwrap()
+        .filter(|e| e.as_ref().unwrap().file_name() != hzd_ndob::output::LOCK)
         .map(|e| {
             let e = e.unwrap();
             let name = e.file_name().to_string_lossy().into_owned();
@@ -241,5 +244,39 @@ fn run_never_removes_a_users_file_and_a_name_is_not_a_path() {
         assert!(e.contains(":1:") && e.contains("name: "), "{name}: {e}");
     }
     assert!(!work.join("escaped").exists() && !work.join("out/.hidden").exists());
+    std::fs::remove_dir_all(&work).unwrap();
+}
+
+/// One writer per output folder: while another writer holds it (here this test, through the
+/// library), a run into it is refused with words and exit 2, and touches nothing; after, it
+/// runs.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_second_writer_into_one_folder_is_refused() {
+    let work = temp("second");
+    let out = work.join("out");
+    let sc = scenario(&work, 0.5, 50.0);
+    let holder = hzd_ndob::output::OutputDir::create(&out).unwrap();
+    let second = bin()
+        .args(["run", sc.to_str().unwrap(), "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("another hzd-ndob run is writing into this folder"),
+        "{err}"
+    );
+    // The holder made the folder and wrote nothing: it goes with the holder.
+    drop(holder);
+    assert!(!out.exists());
+    let third = bin()
+        .args(["run", sc.to_str().unwrap(), "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(third.status.success());
+    assert!(listing(&out).iter().any(|(n, _)| n == "summary.json"));
     std::fs::remove_dir_all(&work).unwrap();
 }

@@ -73,7 +73,7 @@ pub fn run(a: RateArgs) -> Result<i32> {
         ..PaperSettings::default()
     };
     // The folder is checked before the runs; the files appear in it together at the end.
-    let dir = hzd_ndob::output::OutputDir::create(&a.out)?;
+    let mut dir = hzd_ndob::output::OutputDir::create(&a.out)?;
     let t0 = std::time::Instant::now();
     let study = rate_study(&settings, &rates)?;
     let compute = t0.elapsed().as_secs_f64();

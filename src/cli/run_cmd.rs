@@ -41,7 +41,7 @@ fn go<const N: usize>(
     a: &RunArgs,
 ) -> Result<i32> {
     // The folder is checked before the simulation; the files appear in it together at the end.
-    let dir = OutputDir::create(out)?;
+    let mut dir = OutputDir::create(out)?;
     let t0 = std::time::Instant::now();
     let run = sc.run(m)?;
     let compute = t0.elapsed().as_secs_f64();

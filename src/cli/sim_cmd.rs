@@ -97,7 +97,7 @@ fn sim<const N: usize>(m: &Model<N>, sc: &Scenario, a: &SimArgs) -> Result<i32> 
     let (r, path) = (&run.result, &run.built.gait_path);
     let speed = run.built.predicted_speed.unwrap_or(f64::NAN);
     let summary = RunSummary::of(r);
-    if let Some(dir) = dir {
+    if let Some(mut dir) = dir {
         let writing = |f: &str| format!("writing {}", dir.dir().join(f).display());
         write_timeseries(&dir.file("timeseries.csv"), &m.joint_names, r)
             .with_context(|| writing("timeseries.csv"))?;

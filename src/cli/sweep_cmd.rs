@@ -48,7 +48,7 @@ fn out_dir(sw: &Sweep, out: &Option<PathBuf>) -> PathBuf {
 
 /// The table, `sweep.json` and the survival map of a complete sweep, into `dir`.
 /// (`seconds` is `None` for a merge of shards, which keeps the shards' files beside it.)
-fn finish(sw: &Sweep, table: &SweepTable, dir: OutputDir, seconds: Option<f64>) -> Result<()> {
+fn finish(sw: &Sweep, table: &SweepTable, dir: &mut OutputDir, seconds: Option<f64>) -> Result<()> {
     let out = dir.dir().to_path_buf();
     table
         .write_csv(&dir.file("runs.csv"))
@@ -97,11 +97,7 @@ fn finish(sw: &Sweep, table: &SweepTable, dir: OutputDir, seconds: Option<f64>) 
         }),
     )
     .with_context(|| format!("writing {}", out.join("sweep.json").display()))?;
-    if seconds.is_some() {
-        dir.commit()?;
-    } else {
-        dir.commit_adding()?;
-    }
+    dir.commit()?;
     println!(
         "{}: {} runs, {walked} walked to the end{}",
         sw.name(),
@@ -129,7 +125,11 @@ pub fn sweep(a: SweepArgs) -> Result<i32> {
     let out = out_dir(&sw, &a.out);
     // The folder is checked before the runs; the files appear in it together at the end. The
     // journal beside them holds each row as it finishes, for --resume.
-    let dir = OutputDir::create(&out)?;
+    let mut dir = if shard == Shard::ALL {
+        OutputDir::create(&out)?
+    } else {
+        OutputDir::create_adding(&out, Some(shard.index as u64))?
+    };
     let jpath = Journal::path(&out, shard);
     let (journal, resumed) = Journal::open(&jpath, &sw, shard, a.resume)?;
     let n = shard.range(sw.len()).len();
@@ -163,7 +163,7 @@ pub fn sweep(a: SweepArgs) -> Result<i32> {
     bar.finish_and_clear();
     let seconds = t0.elapsed().as_secs_f64();
     if shard == Shard::ALL {
-        finish(&sw, &table, dir, Some(seconds))?;
+        finish(&sw, &table, &mut dir, Some(seconds))?;
         println!("  {n} runs in {seconds:.1} s");
     } else {
         let stem = format!("runs.shard-{}-of-{}", shard.index, shard.count);
@@ -176,7 +176,7 @@ pub fn sweep(a: SweepArgs) -> Result<i32> {
             &sw.shard_info(shard, &table),
         )
         .context("writing the shard's record")?;
-        dir.commit_adding()?;
+        dir.commit()?;
         println!(
             "{}: shard {}/{}: runs {}..{} of {} in {seconds:.1} s; wrote {} (merge with `hzd-ndob merge-shards {} <all shard csv files>`)",
             sw.name(),
@@ -213,6 +213,11 @@ pub fn merge_shards(a: MergeArgs) -> Result<i32> {
     }
     let table = merge(&sw, &parts)?;
     let out = out_dir(&sw, &a.out);
-    finish(&sw, &table, OutputDir::create(&out)?, None)?;
+    finish(
+        &sw,
+        &table,
+        &mut OutputDir::create_adding(&out, None)?,
+        None,
+    )?;
     Ok(0)
 }

@@ -4,98 +4,18 @@
 //!
 //! The tool touches only what it wrote: a folder keeps a manifest ([`MANIFEST`]) of the files a
 //! run put there, a folder the tool did not make is used only when it is empty or holds such a
-//! manifest, and a commit replaces or removes only files the manifest lists. Every file is
-//! created exclusively (`O_CREAT | O_EXCL`: never through a symlink planted at its name), under
-//! a name no other process can guess in advance, and moved into place by `rename`, which
-//! replaces a name and never writes through it.
+//! manifest, and a commit replaces or removes only files the manifest lists, as one step that is
+//! undone whole if it cannot finish ([`super::commit`]). One writer at a time
+//! ([`super::lock`]). Every file is created exclusively (`O_CREAT | O_EXCL`: never through a
+//! symlink planted at its name), under a name no other process can guess in advance, and moved
+//! into place by `rename`, which replaces a name and never writes through it.
 
+use super::commit::{self, Manifest, ASIDE, MANIFEST, RECORD};
+use super::fresh::host_tag;
+pub use super::fresh::{create_new, fresh_name, STAGING_PREFIX};
+use super::lock::{FolderLock, Role, LOCK};
 use super::OutputError;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-/// The prefix of the staging folders and temporary files this crate writes.
-pub const STAGING_PREFIX: &str = ".hzd-ndob-writing-";
-
-/// The manifest an output folder keeps: the files the last committed run wrote there, one
-/// name per line after its header.
-pub const MANIFEST: &str = ".hzd-ndob-manifest";
-
-/// The manifest's first line.
-const MANIFEST_HEADER: &str = "# hzd-ndob outputs: the files below were written by hzd-ndob and are replaced by its next run into this folder";
-
-/// A process-wide counter, so that two writers in one process never share a name.
-static COUNTER: AtomicUsize = AtomicUsize::new(0);
-
-/// A fresh staging name: the pid (for orphan clean-up), a counter and 64 bits no other process can
-/// predict (the clock and the address space mixed), so that nobody can plant a file or a
-/// symlink at it beforehand (and [`create_new`] refuses one that is there anyway).
-pub fn fresh_name() -> String {
-    use std::hash::{BuildHasher, Hasher};
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    h.write_u128(
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos()),
-    );
-    h.write_usize(&COUNTER as *const AtomicUsize as usize);
-    format!(
-        "{STAGING_PREFIX}{}-{}-{}-{:016x}",
-        std::process::id(),
-        host_tag(),
-        COUNTER.fetch_add(1, Ordering::Relaxed),
-        h.finish()
-    )
-}
-
-/// This machine's tag in staging names: 8 hex digits of a hash of its host name (`x` when the
-/// name is unknown), so that a folder shared between machines (one `--out` for the shards of a
-/// cluster job) never has a live run's staging folder judged orphaned by another machine.
-fn host_tag() -> String {
-    use std::hash::{Hash, Hasher};
-    let name = std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .or_else(|_| std::fs::read_to_string("/etc/hostname"))
-        .map(|s| s.trim().to_string())
-        .unwrap_or_default();
-    if name.is_empty() {
-        return "x".into();
-    }
-    // A fixed hasher (not RandomState): every process on the machine computes the same tag.
-    let mut h = std::collections::hash_map::DefaultHasher::new();
-    name.hash(&mut h);
-    format!("{:08x}", h.finish() as u32)
-}
-
-/// Create the file `path` for writing, exclusively: an error if anything — a file, a folder, a
-/// symlink, dangling or not — is already there, so nothing is ever written through a link.
-pub fn create_new(path: &Path) -> std::io::Result<std::fs::File> {
-    std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(path)
-}
-
-/// The names a folder's manifest lists (`None`: no manifest). A manifest that is a symlink or
-/// not a regular file counts as none.
-fn read_manifest(dir: &Path) -> Result<Option<Vec<String>>, OutputError> {
-    let p = dir.join(MANIFEST);
-    match std::fs::symlink_metadata(&p) {
-        Ok(m) if m.is_file() => {}
-        Ok(_) => return Ok(None),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(OutputError::file(&p, e)),
-    }
-    let text = std::fs::read_to_string(&p).map_err(|e| OutputError::file(&p, e))?;
-    let mut lines = text.lines();
-    if lines.next() != Some(MANIFEST_HEADER) {
-        return Ok(None);
-    }
-    Ok(Some(
-        lines
-            .filter(|l| !l.is_empty() && !l.contains('/') && *l != "." && *l != "..")
-            .map(String::from)
-            .collect(),
-    ))
-}
 
 /// Whether `name` is a sweep's journal (`runs.partial.csv`, `runs.shard-i-of-n.partial.csv`),
 /// which a sweep keeps beside its outputs until it finishes.
@@ -113,13 +33,17 @@ fn is_journal(name: &str) -> bool {
 }
 
 /// The entries of `dir` that are not this tool's bookkeeping (staging folders, the manifest,
-/// a sweep's journal).
+/// the lock, a sweep's journal).
 fn user_entries(dir: &Path) -> Result<Vec<String>, OutputError> {
     let mut v = Vec::new();
     for e in std::fs::read_dir(dir).map_err(|e| OutputError::file(dir, e))? {
         let e = e.map_err(|e| OutputError::file(dir, e))?;
         let name = e.file_name().to_string_lossy().into_owned();
-        if !name.starts_with(STAGING_PREFIX) && name != MANIFEST && !is_journal(&name) {
+        if !name.starts_with(STAGING_PREFIX)
+            && name != MANIFEST
+            && name != LOCK
+            && !is_journal(&name)
+        {
             v.push(name);
         }
     }
@@ -148,14 +72,14 @@ fn is_orphan(name: &str) -> bool {
 /// An output folder whose files are written into a private staging folder inside it and moved
 /// into place together by [`OutputDir::commit`]. Until then the folder holds the previous
 /// outputs untouched; dropped without a commit (an error on the way), the staging folder is
-/// removed. Made before the work starts, it checks that the folder can be written.
+/// removed. Made before the work starts, it checks that the folder can be written, and holds
+/// the folder's lock until dropped.
 #[derive(Debug)]
 pub struct OutputDir {
     dir: PathBuf,
     staging: PathBuf,
-    /// The files the previous run listed in the manifest (the only ones a commit may replace
-    /// or remove).
-    previous: Vec<String>,
+    role: Role,
+    lock: FolderLock,
     /// Whether `create` made the folder (then dropping without a commit removes it again, if
     /// empty: a failed run leaves nothing).
     created: bool,
@@ -163,11 +87,23 @@ pub struct OutputDir {
 }
 
 impl OutputDir {
-    /// The folder `dir` (created if missing), checked writable by creating the staging folder.
-    /// A folder that exists is used only if it is empty or holds the manifest of an earlier
-    /// run ([`MANIFEST`]): else it is refused, naming what is in it, and nothing is touched.
-    /// Staging folders left by killed runs of this tool are removed.
+    /// The folder `dir` (created if missing) for a run that replaces its outputs, checked
+    /// writable by creating the staging folder. A folder that exists is used only if it is
+    /// empty or holds the manifest of an earlier run ([`MANIFEST`]): else it is refused, naming
+    /// what is in it, and nothing is touched. A folder another run is writing into is refused.
+    /// What killed runs of this tool left (staging folders, a commit cut short) is cleaned up.
     pub fn create(dir: &Path) -> Result<Self, OutputError> {
+        Self::open(dir, Role::Replacing)
+    }
+
+    /// [`OutputDir::create`] for outputs that add to the folder's (a sweep's shard `slot`, or
+    /// with `None` the merge of shards): [`OutputDir::commit`] then keeps the previous files,
+    /// and several such writers can share the folder (never two with the same slot).
+    pub fn create_adding(dir: &Path, slot: Option<u64>) -> Result<Self, OutputError> {
+        Self::open(dir, Role::Adding { slot })
+    }
+
+    fn open(dir: &Path, role: Role) -> Result<Self, OutputError> {
         if std::fs::symlink_metadata(dir).is_ok() && !dir.exists() {
             return Err(OutputError::file(
                 dir,
@@ -179,30 +115,14 @@ impl OutputDir {
         }
         let created = !dir.exists();
         std::fs::create_dir_all(dir).map_err(|e| OutputError::file(dir, e))?;
-        let previous = match read_manifest(dir)? {
-            Some(names) => names,
-            None => {
-                let theirs = user_entries(dir)?;
-                if let Some(first) = theirs.first() {
-                    return Err(OutputError::file(
-                        dir,
-                        format!(
-                            "holds {} file(s) hzd-ndob did not write (e.g. '{first}') and no {MANIFEST} of an earlier run: give an empty or new folder (nothing of yours is replaced)",
-                            theirs.len()
-                        ),
-                    ));
-                }
-                Vec::new()
-            }
-        };
-        if let Ok(entries) = std::fs::read_dir(dir) {
-            for e in entries.flatten() {
-                let name = e.file_name().to_string_lossy().into_owned();
-                if name.starts_with(STAGING_PREFIX) && is_orphan(&name) {
-                    let _ = std::fs::remove_dir_all(e.path());
-                }
-            }
+        // Read-only checks first: a folder of the user's is left exactly as it was.
+        Self::check_ours(dir)?;
+        let lock = FolderLock::take(dir, role)?;
+        {
+            let _commits = lock.commit()?;
+            Self::clean_up(dir)?;
         }
+        Self::check_ours(dir)?;
         let staging = dir.join(fresh_name());
         std::fs::create_dir(&staging).map_err(|e| {
             OutputError::file(dir, format!("cannot write outputs into this folder: {e}"))
@@ -210,10 +130,60 @@ impl OutputDir {
         Ok(OutputDir {
             dir: dir.to_path_buf(),
             staging,
-            previous,
+            role,
+            lock,
             created,
             committed: false,
         })
+    }
+
+    /// Refuse a folder with files of the user's and no manifest.
+    fn check_ours(dir: &Path) -> Result<Manifest, OutputError> {
+        if let Some(m) = commit::read_manifest(dir)? {
+            return Ok(m);
+        }
+        let theirs = user_entries(dir)?;
+        if let Some(first) = theirs.first() {
+            return Err(OutputError::file(
+                dir,
+                format!(
+                    "holds {} file(s) hzd-ndob did not write (e.g. '{first}') and no {MANIFEST} of an earlier run: give an empty or new folder (nothing of yours is replaced)",
+                    theirs.len()
+                ),
+            ));
+        }
+        Ok(Manifest::default())
+    }
+
+    /// Remove the staging folders of writers that died, first undoing a commit one of them cut
+    /// short. The caller holds the commit lock, so (where the locks work) a commit record is
+    /// always a dead writer's; a staging folder without one is judged by its pid, and only on
+    /// the machine that made it (a cluster's live shard elsewhere is never touched).
+    fn clean_up(dir: &Path) -> Result<(), OutputError> {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return Ok(());
+        };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let path = e.path();
+            if !name.starts_with(STAGING_PREFIX) || !path.is_dir() {
+                continue;
+            }
+            let record = path.join(RECORD).exists();
+            if (record && FolderLock::WORKS) || is_orphan(&name) {
+                commit::recover(dir, &path)?;
+                let _ = std::fs::remove_dir_all(&path);
+            }
+        }
+        Ok(())
+    }
+
+    /// Die here, as a killed process would: the lock goes, the staging folder (and a commit
+    /// record in it) stays.
+    #[cfg(test)]
+    fn die(mut self) {
+        self.staging = PathBuf::new();
+        self.committed = true;
     }
 
     /// The folder the outputs end up in.
@@ -251,87 +221,79 @@ impl OutputDir {
         }
     }
 
-    /// Move every staged file into the folder, replacing the previous run's, remove the files
-    /// the previous run's manifest lists that this run did not write, and write the new
-    /// manifest. A staged name that a file not in the manifest already has (a file of the
-    /// user's) stops the commit before anything moves. Returns the names written, sorted.
-    pub fn commit(self) -> Result<Vec<String>, OutputError> {
-        self.commit_as(true)
-    }
-
-    /// [`OutputDir::commit`] keeping the previous run's files (they stay in the manifest):
-    /// for outputs that add to a folder, as the shards of one sweep do.
-    pub fn commit_adding(self) -> Result<Vec<String>, OutputError> {
-        self.commit_as(false)
-    }
-
-    fn commit_as(mut self, replace: bool) -> Result<Vec<String>, OutputError> {
+    /// Move every staged file into the folder and write the new manifest, in one step that is
+    /// undone whole on an error (and by the next writer after a kill). A run that replaces the
+    /// outputs ([`OutputDir::create`]) also removes the files the previous manifest lists that
+    /// it did not write; one that adds ([`OutputDir::create_adding`]) keeps them. A staged name
+    /// that a file not in the manifest already has (a file of the user's) stops the commit
+    /// before anything moves. Returns the names written, sorted. Once only.
+    pub fn commit(&mut self) -> Result<Vec<String>, OutputError> {
+        if self.committed {
+            return Err(OutputError::file(&self.dir, "already committed"));
+        }
         self.committed = true;
+        let _commits = self.lock.commit()?;
+        // Read under the commit lock: another shard's commit since `create` is kept.
+        let before = commit::read_manifest(&self.dir)?;
+        let before_names = before.as_ref().map_or_else(Vec::new, |m| m.names.clone());
         let mut names: Vec<String> = std::fs::read_dir(&self.staging)
             .map_err(|e| OutputError::file(&self.staging, e))?
             .map(|e| {
                 e.map(|e| e.file_name().to_string_lossy().into_owned())
                     .map_err(|e| OutputError::file(&self.staging, e))
             })
+            .filter(|n| {
+                n.as_ref()
+                    .map_or(true, |n| n != ASIDE && n != RECORD && n != MANIFEST)
+            })
             .collect::<Result<_, _>>()?;
         names.sort();
         for n in &names {
             let to = self.dir.join(n);
-            if std::fs::symlink_metadata(&to).is_ok() && !self.previous.contains(n) {
+            if std::fs::symlink_metadata(&to).is_ok() && !before_names.contains(n) {
                 return Err(OutputError::file(
                     &to,
                     format!("exists and was not written by hzd-ndob (not in {MANIFEST}): not replaced; move it away or give another folder"),
                 ));
             }
         }
-        // The manifest lists the union until the stale files are gone, so a kill in between
-        // leaves every file the tool wrote listed.
-        let mut listed: Vec<String> = names.clone();
-        listed.extend(self.previous.iter().filter(|p| !names.contains(p)).cloned());
-        self.write_manifest(&listed)?;
-        for n in &names {
-            let (from, to) = (self.staging.join(n), self.dir.join(n));
-            std::fs::rename(&from, &to).map_err(|e| OutputError::file(&to, e))?;
-        }
-        if !replace {
-            return Ok(names);
-        }
-        for n in &self.previous {
-            let p = self.dir.join(n);
-            let is_file = std::fs::symlink_metadata(&p).is_ok_and(|m| !m.is_dir());
-            if !names.contains(n) && is_file {
-                std::fs::remove_file(&p).map_err(|e| {
-                    OutputError::file(&p, format!("removing the previous run's file: {e}"))
-                })?;
+        let (retire, listed): (Vec<String>, Vec<String>) = match self.role {
+            Role::Replacing => (
+                before_names
+                    .iter()
+                    .filter(|p| !names.contains(p))
+                    .cloned()
+                    .collect(),
+                names.clone(),
+            ),
+            Role::Adding { .. } => {
+                let mut l = names.clone();
+                l.extend(before_names.iter().filter(|p| !names.contains(p)).cloned());
+                (Vec::new(), l)
             }
-        }
-        self.write_manifest(&names)?;
+        };
+        commit::run(
+            &self.dir,
+            &self.staging,
+            before,
+            names.clone(),
+            retire,
+            &listed,
+        )?;
+        let _ = std::fs::remove_dir_all(&self.staging);
         Ok(names)
-        // (Drop removes the now empty staging folder.)
-    }
-
-    /// Replace the manifest by one listing `names` (written in the staging folder, renamed into
-    /// place).
-    fn write_manifest(&self, names: &[String]) -> Result<(), OutputError> {
-        use std::io::Write;
-        let tmp = self.staging.join(MANIFEST);
-        let _ = std::fs::remove_file(&tmp);
-        let mut f = create_new(&tmp).map_err(|e| OutputError::file(&tmp, e))?;
-        let mut text = format!("{MANIFEST_HEADER}\n");
-        for n in names {
-            text.push_str(n);
-            text.push('\n');
-        }
-        f.write_all(text.as_bytes())
-            .map_err(|e| OutputError::file(&tmp, e))?;
-        let to = self.dir.join(MANIFEST);
-        std::fs::rename(&tmp, &to).map_err(|e| OutputError::file(&to, e))
     }
 }
 
 impl Drop for OutputDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.staging);
+        // Where the tool has no outputs, its lock goes too (removed while held; a writer that
+        // opened it meanwhile sees it gone and opens the new one: `FolderLock::take`).
+        if self.role == Role::Replacing && !self.dir.join(MANIFEST).exists() {
+            let _ = std::fs::remove_file(self.dir.join(LOCK));
+        }
+        // A folder this run made goes again if empty.
         if self.created && !self.committed {
             let _ = std::fs::remove_dir(&self.dir);
         }
@@ -462,15 +424,16 @@ mod tests {
         }
         assert!(names(&d).is_empty());
         // Two runs: the second replaces the first's files and removes the one it did not write.
-        let o = OutputDir::create(&d).unwrap();
+        let mut o = OutputDir::create(&d).unwrap();
         for f in ["timeseries.csv", "fig.png"] {
             std::fs::write(o.file(f), "old").unwrap();
         }
         assert_eq!(o.commit().unwrap(), ["fig.png", "timeseries.csv"]);
-        assert_eq!(names(&d), [MANIFEST, "fig.png", "timeseries.csv"]);
+        assert_eq!(names(&d), [LOCK, MANIFEST, "fig.png", "timeseries.csv"]);
         // A file of the user's beside them is never touched.
         std::fs::write(d.join("notes.txt"), "mine").unwrap();
-        let o = OutputDir::create(&d).unwrap();
+        drop(o);
+        let mut o = OutputDir::create(&d).unwrap();
         let e = o.located(OutputError::file(&o.file("fig.png"), "disk full"));
         assert_eq!(
             e.to_string(),
@@ -478,7 +441,7 @@ mod tests {
         );
         std::fs::write(o.file("timeseries.csv"), "new").unwrap();
         assert_eq!(o.commit().unwrap(), ["timeseries.csv"]);
-        assert_eq!(names(&d), [MANIFEST, "notes.txt", "timeseries.csv"]);
+        assert_eq!(names(&d), [LOCK, MANIFEST, "notes.txt", "timeseries.csv"]);
         assert_eq!(
             std::fs::read_to_string(d.join("timeseries.csv")).unwrap(),
             "new"
@@ -489,7 +452,8 @@ mod tests {
         );
         // A user's file at the name of an output this run writes stops the commit whole.
         std::fs::write(d.join("fig.png"), "mine too").unwrap();
-        let o = OutputDir::create(&d).unwrap();
+        drop(o);
+        let mut o = OutputDir::create(&d).unwrap();
         std::fs::write(o.file("timeseries.csv"), "newer").unwrap();
         std::fs::write(o.file("fig.png"), "newer").unwrap();
         let e = o.commit().unwrap_err().to_string();
@@ -507,12 +471,14 @@ mod tests {
         );
         // Adding (a sweep's shards into one folder) keeps what is there.
         std::fs::remove_file(d.join("fig.png")).unwrap();
-        let o = OutputDir::create(&d).unwrap();
+        drop(o);
+        let mut o = OutputDir::create_adding(&d, Some(1)).unwrap();
         std::fs::write(o.file("runs.shard-1-of-2.csv"), "1").unwrap();
-        o.commit_adding().unwrap();
+        o.commit().unwrap();
         assert_eq!(
             names(&d),
             [
+                LOCK,
                 MANIFEST,
                 "notes.txt",
                 "runs.shard-1-of-2.csv",
@@ -531,6 +497,103 @@ mod tests {
         drop(OutputDir::create(&d.join("new")).unwrap());
         assert!(!d.join("new").exists());
         std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    /// Every file of a folder but the lock, with its content.
+    fn snapshot(d: &Path) -> Vec<(String, String)> {
+        names(d)
+            .into_iter()
+            .filter(|n| n != LOCK)
+            .map(|n| {
+                let text = std::fs::read_to_string(d.join(&n)).unwrap_or_else(|_| "<dir>".into());
+                (n, text)
+            })
+            .collect()
+    }
+
+    /// A commit that fails at any of its moves leaves the previous outputs whole; one killed
+    /// there is undone by the next writer, before anything else.
+    #[test]
+    fn a_commit_cut_short_leaves_the_previous_outputs_whole() {
+        let d = temp("cut");
+        let stage = |files: &[&str], tag: &str| {
+            let o = OutputDir::create(&d).unwrap();
+            for f in files {
+                std::fs::write(o.file(f), format!("{tag} {f}")).unwrap();
+            }
+            o
+        };
+        stage(&["a.csv", "b.png", "c.json"], "old")
+            .commit()
+            .unwrap();
+        std::fs::write(d.join("notes.txt"), "mine").unwrap();
+        let before = snapshot(&d);
+        // The next run writes a.csv, b.png, d.txt and retires c.json: 1 + 2 + 2 + 1 moves.
+        let new = ["a.csv", "b.png", "d.txt"];
+        for kill in [false, true] {
+            for k in 0..6 {
+                let mut o = stage(&new, "new");
+                commit::faults::fail_at(k, kill);
+                let e = o.commit().unwrap_err().to_string();
+                assert!(e.contains("injected fault"), "{e}");
+                if kill {
+                    assert_ne!(snapshot(&d), before, "move {k}");
+                    o.die();
+                    drop(OutputDir::create(&d).unwrap());
+                } else {
+                    assert!(e.contains("nothing changed"), "{e}");
+                    drop(o);
+                }
+                assert_eq!(snapshot(&d), before, "kill {kill}, move {k}");
+            }
+        }
+        // Uninjected, it goes through.
+        stage(&new, "new").commit().unwrap();
+        let after: Vec<String> = snapshot(&d).into_iter().map(|(n, _)| n).collect();
+        assert_eq!(after, [MANIFEST, "a.csv", "b.png", "d.txt", "notes.txt"]);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    /// One writer per folder: a second is refused with words, shards share it (never one
+    /// shard twice) and their commits all stay listed.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn one_writer_per_folder_and_shards_beside_each_other() {
+        let d = temp("lock");
+        let a = OutputDir::create(&d).unwrap();
+        let e = OutputDir::create(&d).unwrap_err().to_string();
+        assert!(
+            e.contains("another hzd-ndob run is writing into this folder")
+                && e.contains(&format!("pid {}", std::process::id())),
+            "{e}"
+        );
+        assert!(OutputDir::create_adding(&d, Some(1)).is_err());
+        drop(a);
+        let mut s1 = OutputDir::create_adding(&d, Some(1)).unwrap();
+        let mut s2 = OutputDir::create_adding(&d, Some(2)).unwrap();
+        let e = OutputDir::create_adding(&d, Some(1))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("as shard 1"), "{e}");
+        assert!(OutputDir::create(&d).is_err());
+        std::fs::write(s1.file("runs.shard-1-of-2.csv"), "1").unwrap();
+        std::fs::write(s2.file("runs.shard-2-of-2.csv"), "2").unwrap();
+        s2.commit().unwrap();
+        s1.commit().unwrap();
+        drop((s1, s2));
+        let m = commit::read_manifest(&d).unwrap().unwrap();
+        assert_eq!(m.names, ["runs.shard-1-of-2.csv", "runs.shard-2-of-2.csv"]);
+        // A lock file planted as a symlink is not followed.
+        let e2 = temp("lock-link");
+        std::fs::create_dir_all(&e2).unwrap();
+        std::os::unix::fs::symlink(d.join("runs.shard-1-of-2.csv"), e2.join(LOCK)).unwrap();
+        assert!(OutputDir::create(&e2).is_err());
+        assert_eq!(
+            std::fs::read_to_string(d.join("runs.shard-1-of-2.csv")).unwrap(),
+            "1"
+        );
+        std::fs::remove_dir_all(&d).unwrap();
+        std::fs::remove_dir_all(&e2).unwrap();
     }
 
     /// A folder of the user's (files, no manifest) is refused before anything is written, and

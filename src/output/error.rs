@@ -32,6 +32,20 @@ impl OutputError {
         }
     }
 
+    /// The same error with its reason rewritten by `f` (which gets the old one).
+    pub fn with_reason(self, f: impl FnOnce(&str) -> String) -> Self {
+        match self {
+            OutputError::File { path, reason } => OutputError::File {
+                reason: f(&reason),
+                path,
+            },
+            OutputError::Draw { path, reason } => OutputError::Draw {
+                reason: f(&reason),
+                path,
+            },
+        }
+    }
+
     /// A drawing error on `path`.
     pub fn draw(path: &Path, e: impl std::fmt::Display) -> Self {
         OutputError::Draw {

@@ -1,19 +1,22 @@
 //! Writing results: CSV time series and impact logs, JSON summaries.
 
 pub mod animation;
+mod commit;
 mod dir;
 mod error;
+mod fresh;
+mod lock;
 pub mod paper;
 pub mod plots;
 pub mod report;
 
 pub use crate::sim::RunSummary;
 use crate::sim::SimResult;
+pub use commit::MANIFEST;
 pub(crate) use dir::TempFile;
-pub use dir::{
-    check_writable, create_new, fresh_name, write_atomic, OutputDir, MANIFEST, STAGING_PREFIX,
-};
+pub use dir::{check_writable, create_new, fresh_name, write_atomic, OutputDir, STAGING_PREFIX};
 pub use error::OutputError;
+pub use lock::LOCK;
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;

@@ -102,7 +102,7 @@ pub fn reproduce(out: &Path, settings: &PaperSettings) -> Result<Reproduction, R
         ..settings.clone()
     };
     // The folder is checked before the runs; the files appear in it together at the end.
-    let dir = OutputDir::create(out)?;
+    let mut dir = OutputDir::create(out)?;
     let t0 = std::time::Instant::now();
     let (runs, identities, ndob) = run_paper::<5>(&settings)?;
     let jump_maps = compare_jump_maps::<5>(&settings)?;

@@ -109,8 +109,12 @@ impl Limit {
 
 /// Simulated time, s.
 pub const DURATION: Limit = Limit::closed("the simulated time (s)", 1e-6, MAX_TIME);
-/// The controller's output error time constant ε_c, s (`Kp = 1/ε_c²`, `Kd = 2/ε_c`).
-pub const EPS_C: Limit = Limit::open_closed("the controller time constant ε_c (s)", 0.0, 100.0);
+/// The controller's output error time constant ε_c, s (`Kp = 1/ε_c²`, `Kd = 2/ε_c`). The
+/// integration's cost grows as 1/ε_c (the output dynamics' stiffness): measured on the paper's
+/// push (3 s, `hzd-ndob run`), 10.3k evaluations at 0.03, 24k at 0.01, 151k (0.24 s) at 1e-3,
+/// 957k (1.5 s) at 1e-4. Below 1e-3 s (Kp = 1e6) no actuator follows; the bound keeps a 15 s
+/// run near a second. (Before, any positive value was taken: 1e-300 made Kp infinite.)
+pub const EPS_C: Limit = Limit::closed("the controller time constant ε_c (s)", 1e-3, 100.0);
 /// The observer's ε, s (`X = (ε/ν2) I`).
 pub const OBSERVER_EPS: Limit = Limit::closed("the observer's ε (s)", 1e-6, MAX_EPS);
 /// The integrator's relative tolerance (below 1e-13 the error estimate is rounding).
@@ -123,9 +127,12 @@ pub const RTOL: Limit = Limit {
 };
 /// The integrator's absolute tolerance.
 pub const ATOL: Limit = Limit::closed("the absolute tolerance", 1e-16, 1.0);
-/// The weight of the observer's error in the integrator's error norm.
-pub const OBSERVER_ERROR_WEIGHT: Limit =
-    Limit::open_closed("the observer's error weight", 0.0, 1e6);
+/// The weight of the observer's error in the integrator's error norm. Its cost grows as the
+/// weighted tolerance nears rounding: measured on the paper's push (3 s, rtol 1e-8), 6.4k
+/// evaluations at 1e-2, 31k at 1e-6 (73.5k, 0.1 s, at rtol 1e-13), 169k at 1e-9, 956k at 1e-10
+/// (and 96 s at 1e-12, issue 32). The bound 1e-6 keeps every rtol within ~10× the default's
+/// cost.
+pub const OBSERVER_ERROR_WEIGHT: Limit = Limit::closed("the observer's error weight", 1e-6, 1e6);
 /// The time series' rate, Hz (0: none).
 pub const OUTPUT_RATE: Limit = Limit::closed("the output rate (Hz; 0: no time series)", 0.0, 1e6);
 /// A controller clock's rate, Hz.

@@ -239,37 +239,92 @@ pub fn symmetric_eigen<const N: usize>(a: &MatN<N>) -> (VecN<N>, MatN<N>) {
     )
 }
 
-/// `exp(−c S) v` for a symmetric positive semi-definite `S` (`c ≥ 0`): the truncated Taylor
-/// series with scaling (Al-Mohy & Higham, *Computing the action of the matrix exponential*,
-/// SIAM J. Sci. Comput. 33, 2011): `s` substeps of `cS/s`, with `‖cS/s‖ ≤ 1` bounded by the
-/// largest absolute row sum, each summed to degree 18 (truncation below `1/19! ≈ 8e-18`
-/// relative) or until the terms vanish. Matrix–vector products only; allocation-free.
+/// `exp(−c S) v` for a symmetric positive semi-definite `S` (`c ≥ 0`, finite). Where
+/// `‖cS‖ ≤ 16` (the largest absolute row sum), the truncated Taylor series of the action with
+/// scaling (Al-Mohy & Higham, *Computing the action of the matrix exponential*, SIAM J. Sci.
+/// Comput. 33, 2011): `s ≤ 16` substeps of `cS/s`, `‖cS/s‖ ≤ 1`, each summed to degree 18
+/// (truncation below `1/19! ≈ 8e-18` relative) or until the terms vanish, matrix–vector
+/// products only. Beyond, scaling and squaring (Higham, *The scaling and squaring method for the
+/// matrix exponential revisited*, SIAM J. Matrix Anal. Appl. 26, 2005): the exponential of
+/// `cS/2^j`, `‖cS/2^j‖ ≤ 1/2`, by the same series, squared `j` times — at most 1,100 squarings
+/// whatever `c`, so the cost is bounded (a few tens of µs at 7×7) where the substeps' would
+/// grow with `c`. Allocation-free. A non-finite `c` gives NaN.
 pub fn exp_neg_times<const N: usize>(s_mat: &MatN<N>, c: f64, v: &VecN<N>) -> VecN<N> {
-    let norm = (0..N)
-        .map(|i| (0..N).map(|j| s_mat[(i, j)].abs()).sum::<f64>())
-        .fold(0.0, f64::max)
-        * c;
-    let steps = norm.ceil().max(1.0);
-    let a = s_mat * (-c / steps);
-    let mut y = *v;
-    for _ in 0..steps as usize {
-        let mut term = y;
-        let mut sum = y;
-        for k in 1..=18 {
-            term = a * term / k as f64;
-            sum += term;
-            if term.amax() <= 1e-18 * sum.amax() {
-                break;
-            }
-        }
-        y = sum;
+    /// The largest `‖cS‖` done by substeps of the action.
+    const MAX_SUBSTEPS: f64 = 16.0;
+    if !c.is_finite() {
+        return VecN::<N>::from_element(f64::NAN);
     }
-    y
+    let row_sum = (0..N)
+        .map(|i| (0..N).map(|j| s_mat[(i, j)].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let norm = row_sum * c;
+    if norm <= MAX_SUBSTEPS {
+        let steps = norm.ceil().max(1.0);
+        let a = s_mat * (-c / steps);
+        let mut y = *v;
+        for _ in 0..steps as usize {
+            let mut term = y;
+            let mut sum = y;
+            for k in 1..=18 {
+                term = a * term / k as f64;
+                sum += term;
+                if term.amax() <= 1e-18 * sum.amax() {
+                    break;
+                }
+            }
+            y = sum;
+        }
+        return y;
+    }
+    // 2^j ≥ 2‖cS‖, computed without forming cS (which can overflow): j from the exponents.
+    let j = ((row_sum.log2() + c.log2()).ceil() as i32 + 1).clamp(0, 1100);
+    // c / 2^j in two factors, each a power of two ≥ 2^−1022 (exact), so no underflow on the way.
+    let (j1, j2) = (j.min(1000), (j - 1000).max(0));
+    let scale = c * 2f64.powi(-j1) * 2f64.powi(-j2);
+    let a = s_mat * (-scale);
+    let mut term = MatN::<N>::identity();
+    let mut e = term;
+    for k in 1..=18 {
+        term = a * term / k as f64;
+        e += term;
+        if term.amax() <= 1e-18 * e.amax() {
+            break;
+        }
+    }
+    for _ in 0..j {
+        e = e * e;
+    }
+    e * v
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Past the substeps' range the scaling and squaring agrees with the eigen decomposition,
+    /// and any finite `c` (up to 1e308) returns, at a bounded cost.
+    #[test]
+    fn exp_neg_times_scales_and_squares_for_large_arguments() {
+        let b = MatN::<5>::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 / 11.0 - 0.4);
+        let s = b * b.transpose()
+            + MatN::<5>::from_diagonal(&VecN::<5>::new(1e-3, 0.01, 0.05, 0.1, 0.3));
+        let v = VecN::<5>::new(1.0, -2.0, 0.5, 3.0, -1.0);
+        let (l, q) = symmetric_eigen(&s);
+        for c in [20.0, 60.0, 500.0, 3e3, 1e4] {
+            let want = q * VecN::<5>::from_fn(|i, _| (q.transpose() * v)[i] * (-c * l[i]).exp());
+            let got = exp_neg_times(&s, c, &v);
+            assert!(
+                (got - want).amax() <= 1e-11 * v.amax(),
+                "c = {c}: {got} vs {want}"
+            );
+        }
+        for c in [1e30, 1e200, 1e308, f64::MAX] {
+            let got = exp_neg_times(&s, c, &v);
+            assert!(got.amax() < 1e-300, "c = {c}: {got}");
+        }
+        assert!(exp_neg_times(&s, f64::INFINITY, &v)[0].is_nan());
+    }
 
     #[test]
     fn exp_neg_times_matches_the_eigen_decomposition() {

@@ -332,6 +332,17 @@ fn flags_and_scenario_keys_share_their_ranges() {
             "eps = 1e15 ",
             "the observer's ε (s) must be in [1e-6, 1e6]",
         ),
+        // The lower bounds where the cost stays bounded (docs/validation.md).
+        (
+            "eps_c = 0.1 ",
+            "eps_c = 1e-300 ",
+            "controller.eps_c: 1e-300 is not allowed: the controller time constant ε_c (s) must be in [0.001, 100]",
+        ),
+        (
+            "observer_error_weight = 0.1 ",
+            "observer_error_weight = 1e-12 ",
+            "integrator.observer_error_weight: 1e-12 is not allowed: the observer's error weight must be in [1e-6, 1e6]",
+        ),
     ] {
         let p = dir.join("s.toml");
         std::fs::write(&p, text.replacen(from, to, 1)).unwrap();

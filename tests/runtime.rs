@@ -659,8 +659,9 @@ fn an_estimate_beyond_the_divergence_bound_is_refused() {
 #[test]
 fn component_options_share_the_files_checks_and_names() {
     for (text, says) in [
-        ("eps_c = 0.0", "ε_c (s) must be in (0, 100]"),
-        ("eps_c = 1e9", "ε_c (s) must be in (0, 100]"),
+        ("eps_c = 0.0", "ε_c (s) must be in [0.001, 100]"),
+        ("eps_c = 1e-300", "ε_c (s) must be in [0.001, 100]"),
+        ("eps_c = 1e9", "ε_c (s) must be in [0.001, 100]"),
         (
             "eps = 1e-300",
             "the observer's ε (s) must be in [1e-6, 1e6]",
@@ -726,5 +727,34 @@ fn absurd_states_give_an_error_not_nan_torques() {
         // It goes on from where it was.
         let u = c.step(&Measurement::new(2e-3, q0, qd0)).unwrap();
         assert!(u.iter().all(|x| x.is_finite()));
+    }
+}
+
+/// The exact discretisation's cost is bounded whatever the gap between two samples (scaling and
+/// squaring past a bound: `linalg::exp_neg_times`): a gap of 1e4 s took 2 s a call before and
+/// t = 1e308 never returned. Each returns, with finite torques (after a long gap the estimate
+/// is the period's input) or a typed error; ε = 1e-6, the bottom of its range, likewise.
+#[test]
+fn any_gap_between_samples_returns() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    for (eps, gap) in [(0.1, 1e4), (0.1, 1e100), (0.1, 1e308), (1e-6, 1e-3)] {
+        let s = ControllerSettings::ndob(0.1, eps, nu2_over_gait(&m, &g)).unwrap();
+        let mut c = HzdController::new(&m, &g, s).unwrap();
+        c.step(&Measurement::new(0.0, q0, qd0)).unwrap();
+        match c.step(&Measurement::new(gap, q0, qd0)) {
+            Ok(u) => assert!(u.iter().all(|x| x.is_finite()), "gap {gap}: {u}"),
+            Err(e) => assert!(!e.to_string().is_empty()),
+        }
+        for k in 2..50 {
+            let t = if gap < 1.0 {
+                k as f64 * gap
+            } else {
+                gap * (1.0 + 1e-15 * k as f64)
+            };
+            let _ = c.step(&Measurement::new(t, q0, qd0));
+        }
     }
 }

@@ -421,3 +421,16 @@ fn positions_only_kinematics_match_the_full_pass() {
     check_positions(&rabbit(), 5);
     check_positions(&three_link(), 6);
 }
+
+/// A finite state whose dynamics overflow (q̇ = 1e200, h ∝ q̇²) is an error, not a NaN q̈.
+#[test]
+fn forward_dynamics_refuses_an_overflowing_state() {
+    let m = rabbit();
+    let mut d = Data::new(&m);
+    let q = VecN::<5>::new(0.3, -0.2, 0.1, 0.5, -0.1);
+    let tau = VecN::<5>::zeros();
+    assert!(forward_dynamics(&m, &mut d, &q, &VecN::<5>::from_element(1.0), &tau).is_ok());
+    let e = forward_dynamics(&m, &mut d, &q, &VecN::<5>::from_element(1e200), &tau).unwrap_err();
+    assert!(matches!(e, DynamicsError::NotFinite), "{e}");
+    assert!(e.to_string().contains("overflow"), "{e}");
+}

@@ -416,6 +416,20 @@ fn a_start_under_the_ground_is_refused() {
     );
 }
 
+/// A start whose dynamics overflow (q̇ = 1e200) is refused at its key: before, q̇ = 1e308 was
+/// accepted and the run wrote `"distance": null` (issue 32).
+#[test]
+fn a_start_whose_dynamics_overflow_is_refused() {
+    let t = example("perturbed-start").replacen(
+        "dq = [0.0, 0.0, 0.0, 0.0, 0.02]",
+        "dq = [0.0, 0.0, 0.0, 0.0, 0.02]\ndqd = [1e200, 0.0, 0.0, 0.0, 0.0]",
+        1,
+    );
+    let (at, key, msg) = error_of(&t);
+    assert_eq!((key.as_str(), at), ("initial.dqd", line_of(&t, "dqd = [")));
+    assert!(msg.contains("the dynamics overflow"), "{msg}");
+}
+
 /// `impacts.csv` is lossless: every number reads back to the same double the run holds (it was
 /// written with 9 fixed decimals; issue 17, item 13).
 #[test]

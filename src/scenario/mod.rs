@@ -28,8 +28,8 @@ use crate::control::Controller;
 use crate::disturbance::{Disturbance, Onset, Profile};
 use crate::gait::{analyze, Gait, GaitFile, ZeroDynamics};
 use crate::model::{
-    forward_kinematics, frame_below_ground, swing_foot, AnyModel, Data, LinkScale, Model,
-    Touchdown, VecN,
+    forward_dynamics, forward_kinematics, frame_below_ground, swing_foot, AnyModel, Data,
+    LinkScale, Model, Touchdown, VecN,
 };
 use crate::observer::Discretization;
 use crate::sim::noise::SensorNoise;
@@ -1531,6 +1531,21 @@ impl Scenario {
                 return Err(self.error(
                     &[Key("initial"), Key(key)],
                     format!("the start puts '{frame}' {depth:.4} m below the ground"),
+                ));
+            }
+        }
+        // A start whose dynamics overflow (q̇ = 1e200: h ∝ q̇²) is no state to simulate from.
+        if ini.kind != InitialKind::Orbit {
+            let mut data = Data::new(m);
+            if forward_dynamics(m, &mut data, &q0, &qd0, &VecN::<N>::zeros()).is_err() {
+                let key = if ini.kind == InitialKind::Explicit {
+                    "qd"
+                } else {
+                    "dqd"
+                };
+                return Err(self.error(
+                    &[Key("initial"), Key(key)],
+                    "the dynamics overflow at this start (q̈ is not finite): the velocities are too large to simulate",
                 ));
             }
         }

@@ -13,6 +13,11 @@ pub enum DynamicsError {
     #[error("the impact matrix is singular at this state")]
     /// The impact system is singular.
     SingularImpact,
+    #[error(
+        "the dynamics overflow at this state (q̈ is not finite: velocities or torques too large)"
+    )]
+    /// The result is not finite although the inputs were (an absurd state, q̇ = 1e200).
+    NotFinite,
 }
 
 /// Cholesky factorisation `A = L Lᵀ` of a symmetric positive definite `A` into `l` (lower

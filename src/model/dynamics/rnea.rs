@@ -119,7 +119,8 @@ pub fn nonlinear_effects_after_kinematics<const N: usize>(
 }
 
 /// Forward dynamics `q̈ = M⁻¹(τ − h)` for a generalised force `τ` (= `B u + d`):
-/// CRBA + RNEA + Cholesky, sharing one kinematics pass.
+/// CRBA + RNEA + Cholesky, sharing one kinematics pass. A state whose dynamics overflow (q̇ =
+/// 1e200: h ∝ q̇²) is an error ([`DynamicsError::NotFinite`]), never a NaN row.
 pub fn forward_dynamics<'a, const N: usize>(
     model: &Model<N>,
     data: &'a mut Data<N>,
@@ -138,5 +139,8 @@ pub fn forward_dynamics<'a, const N: usize>(
     data.qdd = tau - data.h;
     let l = data.chol;
     cholesky_solve(&l, &mut data.qdd);
+    if !data.qdd.iter().all(|x| x.is_finite()) {
+        return Err(DynamicsError::NotFinite);
+    }
     Ok(&data.qdd)
 }

@@ -272,3 +272,31 @@ fn a_joint_name_used_twice_is_refused() {
         "{e}"
     );
 }
+
+/// A URDF of very many elements is refused by count before the parser builds its tree (a
+/// 32 MiB file of empty elements held ~4.8 GB there; issue 32), and one just within the bound
+/// is read.
+#[test]
+fn a_urdf_of_too_many_elements_is_refused_before_parsing() {
+    use hzd_ndob::model::urdf_scan::MAX_ELEMENTS;
+    let close = RABBIT_URDF.rfind("</robot>").expect("the URDF ends");
+    let padded = |n: usize| {
+        format!(
+            "{}{}{}",
+            &RABBIT_URDF[..close],
+            "<material name=\"m\"/>".repeat(n),
+            &RABBIT_URDF[close..]
+        )
+    };
+    let e = err(&padded(MAX_ELEMENTS), RABBIT_TOML);
+    assert!(
+        e.contains("test.urdf") && e.contains(&format!("more than {MAX_ELEMENTS} elements")),
+        "{e}"
+    );
+    let used = RABBIT_URDF.matches('<').count();
+    let within = padded(MAX_ELEMENTS / 2 - used);
+    match load(&within, RABBIT_TOML) {
+        Ok(_) => {}
+        Err(e) => assert!(!e.to_string().contains("elements"), "{e}"),
+    }
+}

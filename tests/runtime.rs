@@ -432,6 +432,21 @@ fn bad_measurements_are_refused_and_change_nothing() {
             ..
         })
     ));
+    // The contact information too (NaN was taken as "not settled" before).
+    for (speed, force) in [
+        (Some([f64::NAN, 0.0]), None),
+        (None, Some([0.0, f64::INFINITY])),
+    ] {
+        let mut bad = good;
+        bad.foot_speed = speed;
+        bad.normal_force = force;
+        let e = b.step(&bad).unwrap_err();
+        assert!(matches!(e, RuntimeError::NotFinite { .. }), "{e}");
+        assert!(
+            e.to_string().contains("foot_speed[0]") || e.to_string().contains("normal_force[1]"),
+            "{e}"
+        );
+    }
     let mut back = good;
     back.t = 0.0;
     assert!(matches!(

@@ -50,6 +50,41 @@ def _vector(name: str, x: Any, n: int) -> np.ndarray:
     return a
 
 
+def _plain(name: str, v: Any) -> Any:
+    """An option or scenario value as plain Python (numpy scalars and arrays as numbers and
+    lists), or `Error` naming it: NaN and infinities are refused, as are types no file can
+    hold."""
+    if isinstance(v, np.generic):
+        v = v.item()
+    elif isinstance(v, np.ndarray):
+        v = v.tolist()
+    if isinstance(v, bool) or v is None or isinstance(v, str):
+        return v
+    if isinstance(v, int):
+        return v
+    if isinstance(v, float):
+        if not np.isfinite(v):
+            raise Error(f"{name}: {v} is not a finite number")
+        return v
+    if isinstance(v, (list, tuple)):
+        return [_plain(f"{name}[{i}]", x) for i, x in enumerate(v)]
+    if isinstance(v, dict):
+        return {_key(name, k): _plain(f"{name}.{k}", x) for k, x in v.items()}
+    raise Error(f"{name}: a value must be a number, string, bool, list or table, got {v!r}")
+
+
+def _key(name: str, k: Any) -> str:
+    if not isinstance(k, str):
+        raise Error(f"{name}: a key must be a string, got {k!r}")
+    return k
+
+
+def _options(what: str, options: Dict[str, Any]) -> str:
+    """Keyword options as the JSON text the core reads (checked by `_plain`)."""
+    return json.dumps({k: _plain(f"{what} option {k}", v) for k, v in options.items()},
+                      allow_nan=False)
+
+
 def _matrix(name: str, x: Any, cols: int, rows: Optional[int] = None) -> np.ndarray:
     try:
         a = np.ascontiguousarray(x, dtype=np.float64)
@@ -173,7 +208,7 @@ class Gait:
         friction_fraction, min_normal_fraction, max_evaluations. Raises `Error` if the result
         violates a constraint."""
         source = model._source if isinstance(model, Model) else os.fspath(model)
-        text, info = _core.gait_design(source, json.dumps(dict(speed=speed, **options)))
+        text, info = _core.gait_design(source, _options("gait design", dict(speed=speed, **options)))
         g = cls(text, "<designed>", source)
         g.design_info = json.loads(info)
         if g.design_info["violations"]:
@@ -227,34 +262,61 @@ class Run:
         return f"hz.Run({self.summary['scenario']!r}: {r['steps']} steps, {how})"
 
 
+def _toml_str(s: str) -> str:
+    """`s` as a TOML basic string: any Unicode, with the quote, the backslash and the control
+    characters TOML forbids escaped (JSON's escapes are not all TOML's: non-BMP characters)."""
+    out = ['"']
+    for ch in s:
+        c = ord(ch)
+        if 0xD800 <= c <= 0xDFFF:
+            raise Error(f"{s!r} holds a lone surrogate (not Unicode text)")
+        if ch == '"':
+            out.append('\\"')
+        elif ch == "\\":
+            out.append("\\\\")
+        elif c < 0x20 or c == 0x7F:
+            out.append(f"\\u{c:04x}")
+        else:
+            out.append(ch)
+    out.append('"')
+    return "".join(out)
+
+
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (int, float)):
         return repr(float(v)) if isinstance(v, float) else str(v)
     if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
+        return _toml_str(v)
+    if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+        return "{ " + ", ".join(f"{_toml_str(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
     raise Error(f"a scenario value must be a number, string, bool, list or table, got {v!r}")
 
 
 def _toml(d: Dict[str, Any]) -> str:
-    """A scenario dict as TOML (tables and arrays of tables as sections)."""
+    """A scenario dict as TOML (tables and arrays of tables as sections; every key quoted, so a
+    key is only ever a key). Values go through `_plain` first (numpy scalars, NaN refused)."""
+    d = _plain("scenario", d)
     lines, tables = [], []
     for k, v in d.items():
+        if v is None:
+            raise Error(f"scenario.{k}: None is not a value (leave the key out)")
         if isinstance(v, dict):
             tables.append((k, v, False))
         elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
             tables.append((k, v, True))
         else:
-            lines.append(f"{k} = {_toml_value(v)}")
+            lines.append(f"{_toml_str(k)} = {_toml_value(v)}")
     for k, v, many in tables:
         for t in (v if many else [v]):
-            lines.append(f"\n[[{k}]]" if many else f"\n[{k}]")
-            lines.extend(f"{kk} = {_toml_value(vv)}" for kk, vv in t.items())
+            lines.append(f"\n[[{_toml_str(k)}]]" if many else f"\n[{_toml_str(k)}]")
+            for kk, vv in t.items():
+                if vv is None:
+                    raise Error(f"scenario.{k}.{kk}: None is not a value (leave the key out)")
+                lines.append(f"{_toml_str(kk)} = {_toml_value(vv)}")
     return "\n".join(lines) + "\n"
 
 
@@ -442,7 +504,7 @@ class Controller:
                 g = gait.path
         else:
             g = os.fspath(gait)
-        self._c = _core.Controller(source, g, json.dumps(options))
+        self._c = _core.Controller(source, g, _options("Controller", options))
         self.nq = self._c.nq
 
     def step(self, t: float, q, qd, touchdown: bool = False, foot_speed=None,
@@ -450,9 +512,11 @@ class Controller:
         """One control sample: the N − 1 torques. `touchdown`: the swing foot has just touched
         down; `foot_speed`, `normal_force`: (first, second) leg, for the hold rule."""
         n = self.nq
+        if not isinstance(touchdown, (bool, np.bool_)):
+            raise Error(f"touchdown: must be True or False, got {touchdown!r}")
         return self._c.step(float(t), _vector("q", q, n), _vector("qd", qd, n), bool(touchdown),
-                            None if foot_speed is None else tuple(map(float, foot_speed)),
-                            None if normal_force is None else tuple(map(float, normal_force)))
+                            None if foot_speed is None else tuple(_vector("foot_speed", foot_speed, 2)),
+                            None if normal_force is None else tuple(_vector("normal_force", normal_force, 2)))
 
     @property
     def status(self) -> Dict[str, Any]:

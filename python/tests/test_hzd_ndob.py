@@ -292,3 +292,37 @@ def test_the_controller_component_walks_a_pinned_rabbit_and_refuses_bad_input():
     np.testing.assert_allclose(back["feet_velocity"][1], [0.0, 0.0], atol=1e-12)
     with pytest.raises(hz.Error, match="expected \"first\" or \"second\""):
         hz.floating_from_pinned(m, "torso", "left", q, qd)
+
+
+def test_options_of_any_numeric_type_and_nan_as_errors(tmp_path):
+    """Issue 32: option values may be numpy scalars; NaN and infinities, and a `touchdown` that
+    is not a bool, are `hz.Error`; `Scenario.from_dict` quotes every key (a key is only ever a
+    key) and writes any Unicode."""
+    m = hz.Model("rabbit")
+    a = hz.Controller(m, "rabbit", eps=np.float32(0.25), eps_c=np.float64(0.1))
+    b = hz.Controller(m, "rabbit", eps=0.25, eps_c=0.1)
+    g = hz.Gait.read("rabbit")
+    q, qd = np.array(Q), np.array(QD)
+    assert np.array_equal(a.step(0.0, q, qd), b.step(0.0, q, qd))
+    for bad in [np.nan, float("inf"), np.float32("nan")]:
+        with pytest.raises(hz.Error, match="Controller option eps: .* is not a finite number"):
+            hz.Controller(m, "rabbit", eps=bad)
+    with pytest.raises(hz.Error, match="Controller option eps: a value must be"):
+        hz.Controller(m, "rabbit", eps=object())
+    with pytest.raises(hz.Error, match="touchdown: must be True or False, got 'no'"):
+        a.step(0.001, q, qd, touchdown="no")
+    with pytest.raises(hz.Error, match="foot_speed: every entry must be a finite number"):
+        a.step(0.001, q, qd, foot_speed=[np.nan, 0.0])
+    # A key with a newline, a quote or a bracket stays one key (here an unknown one, refused by
+    # name); text outside the BMP goes through as it is.
+    base = {"name": "x", "duration": 0.2, "model": {"name": "rabbit"}, "gait": {"file": "rabbit"},
+            "controller": {"eps_c": np.float64(0.1)}, "observer": {"kind": "none"},
+            "output": {"rate": 0.0, "plots": False, "animation": "none"}}
+    ok = hz.Scenario.from_dict(dict(base, description="walks \U0001F916 \u00e9\u007f"))
+    assert "\U0001F916" in ok.text
+    for key in ['duration = 1e9\n[x', 'a"b', "a]b"]:
+        with pytest.raises(hz.Error, match="unknown field"):
+            hz.Scenario.from_dict(dict(base, **{key: 1}))
+    with pytest.raises(hz.Error, match=r"scenario.controller.eps_c: nan is not a finite number"):
+        hz.Scenario.from_dict(dict(base, controller={"eps_c": float("nan")}))
+    del g

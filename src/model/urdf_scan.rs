@@ -1,6 +1,7 @@
 //! What `urdf-rs` does not read from a URDF: `<transmission>` elements (a motor's inertia and
 //! gear ratio, from which the reflected rotor inertia follows) — and a guard on the nesting
-//! depth, so that a hostile file is refused before the recursive parser could exhaust its stack.
+//! depth and the element count, so that a hostile file is refused before the recursive parser
+//! could exhaust its stack or the memory (its tree takes ~150× the text's size).
 //!
 //! Transmissions are read in both ROS conventions (`ros-controls/ros_control`'s
 //! `transmission_interface` and the older one): `<mechanicalReduction>` directly in the
@@ -12,6 +13,11 @@ use quick_xml::Reader;
 
 /// Deepest element nesting accepted (a URDF needs about 5).
 pub const MAX_DEPTH: usize = 64;
+
+/// Most elements accepted in one URDF: a planar biped's has a few hundred, a full humanoid's with
+/// collision primitives some thousands. (A 32 MiB file of empty elements held ~4.8 GB in the
+/// parser's tree before this bound.)
+pub const MAX_ELEMENTS: usize = 100_000;
 
 /// One `<transmission>`: the joint it drives and what it says about the motor.
 #[derive(Debug, Clone, PartialEq)]
@@ -41,6 +47,7 @@ pub fn scan(text: &str, path: &str) -> Result<Vec<Transmission>, ModelError> {
     };
     let mut reader = Reader::from_str(text);
     let mut depth = 0usize;
+    let mut elements = 0usize;
     let mut out = Vec::new();
     // The transmission being read, the element whose text is wanted, and the text.
     let mut current: Option<Transmission> = None;
@@ -51,6 +58,12 @@ pub fn scan(text: &str, path: &str) -> Result<Vec<Transmission>, ModelError> {
             .map_err(|e| bad(format!("at byte {}: {e}", reader.buffer_position())))?;
         match event {
             Event::Start(ref e) | Event::Empty(ref e) => {
+                elements += 1;
+                if elements > MAX_ELEMENTS {
+                    return Err(bad(format!(
+                        "has more than {MAX_ELEMENTS} elements (a robot's URDF has hundreds to a few thousand): refused before it is parsed"
+                    )));
+                }
                 let name = e.local_name();
                 let tag = name.as_ref();
                 let attr = |key: &str| -> Result<Option<String>, ModelError> {

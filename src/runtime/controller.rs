@@ -458,14 +458,21 @@ impl<const N: usize> HzdController<N> {
 
     /// The measurement's numbers are finite and its time follows the last call's.
     fn check(&self, m: &Measurement<N>) -> Result<(), RuntimeError> {
-        let given = [("q", Some(&m.q)), ("qd", Some(&m.qd))];
-        let optional = [
-            ("applied", m.applied.as_ref()),
-            ("disturbance", m.disturbance.as_ref()),
+        let all: [(&'static str, Option<&[f64]>); 6] = [
+            ("q", Some(m.q.as_slice())),
+            ("qd", Some(m.qd.as_slice())),
+            ("applied", m.applied.as_ref().map(|v| v.as_slice())),
+            ("disturbance", m.disturbance.as_ref().map(|v| v.as_slice())),
+            ("foot_speed", m.foot_speed.as_ref().map(|v| v.as_slice())),
+            (
+                "normal_force",
+                m.normal_force.as_ref().map(|v| v.as_slice()),
+            ),
         ];
-        for (what, v) in given.into_iter().chain(optional) {
-            if let Some(index) = v.and_then(|v| v.iter().position(|x| !x.is_finite())) {
-                let value = v.map_or(f64::NAN, |v| v[index]);
+        for (what, v) in all {
+            if let Some((index, &value)) =
+                v.and_then(|v| v.iter().enumerate().find(|(_, x)| !x.is_finite()))
+            {
                 return Err(RuntimeError::NotFinite { what, index, value });
             }
         }

@@ -624,6 +624,15 @@ fn an_interrupted_sweep_resumes_to_the_same_table() {
         err.contains("runs.partial.csv") && err.contains("not the one asked for"),
         "{err}"
     );
+    // An empty one says so (it was "not the one asked for" before).
+    std::fs::write(&journal, "").unwrap();
+    let o = sweep(&out, &["--resume"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("runs.partial.csv: is empty") && err.contains("without --resume"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&work).unwrap();
 }
 

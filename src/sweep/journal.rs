@@ -81,6 +81,12 @@ impl Journal {
             }
             // (Lossy: a kill can cut a character in two.)
             let bytes = std::fs::read(path).map_err(file_err)?;
+            if bytes.iter().all(u8::is_ascii_whitespace) {
+                return Err(SweepError::File {
+                    path: path.display().to_string(),
+                    message: "is empty: it records no run to resume (this tool writes its first line before any run); remove it, or run without --resume to start afresh".into(),
+                });
+            }
             let text = String::from_utf8_lossy(&bytes);
             let mut lines = text.split_inclusive('\n');
             let first = lines.next().unwrap_or("").trim_end();

@@ -248,20 +248,24 @@ impl OutputDir {
             })
             .collect::<Result<_, _>>()?;
         names.sort();
+        let is_folder =
+            |n: &str| std::fs::symlink_metadata(self.dir.join(n)).is_ok_and(|m| m.is_dir());
         for n in &names {
             let to = self.dir.join(n);
-            if std::fs::symlink_metadata(&to).is_ok() && !before_names.contains(n) {
+            let there = std::fs::symlink_metadata(&to).is_ok();
+            if there && (!before_names.contains(n) || is_folder(n)) {
                 return Err(OutputError::file(
                     &to,
-                    format!("exists and was not written by hzd-ndob (not in {MANIFEST}): not replaced; move it away or give another folder"),
+                    format!("exists and was not written by hzd-ndob (not in {MANIFEST}, or a folder): not replaced; move it away or give another folder"),
                 ));
             }
         }
         let (retire, listed): (Vec<String>, Vec<String>) = match self.role {
+            // (A folder at a listed name is not the tool's: outputs are files. It stays.)
             Role::Replacing => (
                 before_names
                     .iter()
-                    .filter(|p| !names.contains(p))
+                    .filter(|p| !names.contains(p) && !is_folder(p))
                     .cloned()
                     .collect(),
                 names.clone(),

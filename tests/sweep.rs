@@ -747,3 +747,31 @@ fn a_sweep_runs_the_gait_it_read_whatever_happens_to_the_file() {
     assert!(Sweep::parse(text, path.to_str().unwrap()).is_err());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A sweep of more than `MAX_RUNS` runs is refused before its plan is made, at the axis that
+/// asks too much or at the product (a grid of 1e8 values aborted on its allocation before).
+#[test]
+fn a_sweep_beyond_the_runs_limit_is_refused_before_its_plan() {
+    use hzd_ndob::sweep::MAX_RUNS;
+    let big = small("").replacen("n = 3", &format!("n = {}", MAX_RUNS * 100), 1);
+    let (_, key, msg) = error_of(&big);
+    assert_eq!(key, "axis[2].n", "{msg}");
+    assert!(msg.contains("too many"), "{msg}");
+    // Axes each within the limit whose product is not: 2 × (MAX_RUNS / 2 + 1) runs. (Not
+    // through `error_of`: an accepted sweep of a million runs prints a million values.)
+    let product = small("").replacen("n = 3", &format!("n = {}", MAX_RUNS / 2 + 1), 1);
+    match parse(&product) {
+        Err(SweepError::At { key, message, .. }) => {
+            assert_eq!(key, "axis", "{message}");
+            assert!(
+                message.contains(&format!("more than {MAX_RUNS} runs")),
+                "{message}"
+            );
+        }
+        Err(e) => panic!("{e}"),
+        Ok(sw) => panic!("accepted with {} runs", sw.len()),
+    }
+    let draws = small("[sample]\nn = 2000000\nseed = 1\n");
+    let (_, key, msg) = error_of(&draws);
+    assert_eq!(key, "sample.n", "{msg}");
+}

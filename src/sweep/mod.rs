@@ -212,6 +212,10 @@ pub struct Shard {
     pub count: usize,
 }
 
+/// Most runs in one sweep (the grid's product times the draws): a million, about 100 MB of
+/// plan and table. (A grid of 1e8 values aborted on its allocation before.)
+pub const MAX_RUNS: usize = 1_000_000;
+
 impl Shard {
     /// The whole sweep.
     pub const ALL: Shard = Shard { index: 1, count: 1 };
@@ -379,11 +383,36 @@ impl Sweep {
             if s.n == 0 {
                 return Err(at("sample.n".into(), "draw at least one sample".into()));
             }
+            if s.n > MAX_RUNS {
+                return Err(at(
+                    "sample.n".into(),
+                    format!("{} draws is too many: a sweep has at most {MAX_RUNS} runs (split it into several sweeps)", s.n),
+                ));
+            }
         }
         let mut axes = Vec::new();
         for (i, a) in file.axes.iter().enumerate() {
             let axis = axis_of(i, a, sample, &axes, &base_text, &at)?;
             axes.push(axis);
+        }
+        // The runs in all, before the plan is made (a product of axes can exceed any memory).
+        let runs = axes
+            .iter()
+            .filter_map(|a| match &a.values {
+                Values::List(v) => Some(v.len()),
+                _ => None,
+            })
+            .chain(sample.map(|s| s.n))
+            .try_fold(1usize, |acc, k| {
+                acc.checked_mul(k).filter(|&r| r <= MAX_RUNS)
+            });
+        if runs.is_none() {
+            return Err(at(
+                "axis".into(),
+                format!(
+                    "the axes' values make more than {MAX_RUNS} runs: split the sweep into several"
+                ),
+            ));
         }
         let mut sw = Sweep {
             path: path.to_string(),
@@ -1040,52 +1069,59 @@ fn axis_of(
             format!("'{name}' is used twice: give each axis its own `name`"),
         ));
     }
-    let mut values =
-        match (&a.values, a.from, a.to, a.n) {
-            (Some(v), None, None, None) => {
-                if v.is_empty() {
-                    return Err(at(here("values"), "give at least one value".into()));
-                }
-                Values::List(v.clone())
+    let mut values = match (&a.values, a.from, a.to, a.n) {
+        (Some(v), None, None, None) => {
+            if v.is_empty() {
+                return Err(at(here("values"), "give at least one value".into()));
             }
-            (None, Some(from), Some(to), n) => {
-                if !(from.is_finite() && to.is_finite()) {
-                    return Err(at(here("from"), "the range must be finite".into()));
-                }
-                match (sample, n) {
-                    (None, Some(n)) if n >= 1 => Values::List(
-                        (0..n)
-                            .map(|k| {
-                                let x = if n == 1 {
-                                    from
-                                } else {
-                                    from + (to - from) * k as f64 / (n - 1) as f64
-                                };
-                                toml::Value::Float(x)
-                            })
-                            .collect(),
-                    ),
-                    (None, _) => return Err(at(
+            Values::List(v.clone())
+        }
+        (None, Some(from), Some(to), n) => {
+            if !(from.is_finite() && to.is_finite()) {
+                return Err(at(here("from"), "the range must be finite".into()));
+            }
+            if n.is_some_and(|n| n > MAX_RUNS) {
+                return Err(at(
+                        here("n"),
+                        format!("{} values is too many: a sweep has at most {MAX_RUNS} runs (split it into several sweeps)", n.unwrap_or(0)),
+                    ));
+            }
+            match (sample, n) {
+                (None, Some(n)) if n >= 1 => Values::List(
+                    (0..n)
+                        .map(|k| {
+                            let x = if n == 1 {
+                                from
+                            } else {
+                                from + (to - from) * k as f64 / (n - 1) as f64
+                            };
+                            toml::Value::Float(x)
+                        })
+                        .collect(),
+                ),
+                (None, _) => {
+                    return Err(at(
                         here("n"),
                         "a grid axis needs `n` ≥ 1 values (or add [sample] to draw them at random)"
                             .into(),
-                    )),
-                    (Some(_), None) => Values::Draw { from, to },
-                    (Some(_), Some(_)) => {
-                        return Err(at(
-                            here("n"),
-                            "with [sample] a range is drawn at random: `n` is [sample].n".into(),
-                        ))
-                    }
+                    ))
+                }
+                (Some(_), None) => Values::Draw { from, to },
+                (Some(_), Some(_)) => {
+                    return Err(at(
+                        here("n"),
+                        "with [sample] a range is drawn at random: `n` is [sample].n".into(),
+                    ))
                 }
             }
-            _ => {
-                return Err(at(
-                    format!("axis[{i}]"),
-                    "give `values = [...]` or a range `from`, `to` (and `n` for a grid)".into(),
-                ))
-            }
-        };
+        }
+        _ => {
+            return Err(at(
+                format!("axis[{i}]"),
+                "give `values = [...]` or a range `from`, `to` (and `n` for a grid)".into(),
+            ))
+        }
+    };
     if !values.is_numeric() && targets.iter().any(|t| t.scale != 1.0 || t.offset != 0.0) {
         return Err(at(
             here("set"),

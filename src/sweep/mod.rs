@@ -1017,17 +1017,12 @@ fn error_at(text: &str, path: &str, key: String, message: String) -> SweepError 
     }
 }
 
-/// `[[axis]]` number `i` (`a`) as an axis: its targets, name, label and values (a grid, a list
-/// or a range drawn with `[sample]`), whole numbers where its key takes them. `axes` are the
-/// axes before it, `base_text` the base scenario's table, `at` makes an error at a key.
-fn axis_of(
+/// The fields axis `i` sets (its `key`, or its `set`), each key checked.
+fn axis_targets(
     i: usize,
     a: &AxisSection,
-    sample: Option<&SampleSection>,
-    axes: &[Axis],
-    base_text: &toml::Table,
     at: &impl Fn(String, String) -> SweepError,
-) -> Result<Axis, SweepError> {
+) -> Result<Vec<SetSection>, SweepError> {
     let here = |k: &str| format!("axis[{i}].{k}");
     let targets = match (&a.key, &a.set) {
         (Some(k), None) => vec![SetSection {
@@ -1049,6 +1044,22 @@ fn axis_of(
     for t in &targets {
         parse_key(&t.key).map_err(|e| at(here("key"), e.to_string()))?;
     }
+    Ok(targets)
+}
+
+/// `[[axis]]` number `i` (`a`) as an axis: its targets, name, label and values (a grid, a list
+/// or a range drawn with `[sample]`), whole numbers where its key takes them. `axes` are the
+/// axes before it, `base_text` the base scenario's table, `at` makes an error at a key.
+fn axis_of(
+    i: usize,
+    a: &AxisSection,
+    sample: Option<&SampleSection>,
+    axes: &[Axis],
+    base_text: &toml::Table,
+    at: &impl Fn(String, String) -> SweepError,
+) -> Result<Axis, SweepError> {
+    let here = |k: &str| format!("axis[{i}].{k}");
+    let targets = axis_targets(i, a, at)?;
     let name = match &a.name {
         Some(n) if column_name(n) == *n => n.clone(),
         Some(n) => {

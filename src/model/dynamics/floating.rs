@@ -1,0 +1,190 @@
+//! The planar floating-base dynamics of a model: the robot free in the plane, as it is on real
+//! ground between and during contacts (issue 29). Coordinates `(p, q)`: `p` the world position
+//! of the first leg's pivot (its foot point), `q` the model's N coordinates in the fixed
+//! labelling (`q[0]` that leg's absolute angle, the base's pitch) — N + 2 in all. A point of
+//! body i is at `p + r_i(q)`, `r_i` its pinned position less the pivot's, so its velocity is
+//! `ṗ + J_i(q) q̇` with the pinned model's Jacobian; the first foot's Jacobian in `q` is zero.
+//!
+//! With the Lagrangian `½ m|ṗ|² + m ṗ·J_c q̇ + ½ q̇ᵀ M q̇ − m g (p_z + c_z(q))` (`m` the mass,
+//! `J_c` the pinned centre-of-mass Jacobian) the equations of motion are
+//!
+//! ```text
+//! m p̈ + m J_c q̈ + m J̇_c q̇ + m g e_z = F               (F: the external forces' sum)
+//! m J_cᵀ p̈ + M q̈ + h(q, q̇)         = τ + Σ_k J_kᵀ λ_k   (λ_k: the force at point k)
+//! ```
+//!
+//! (the cross terms `J̇_cᵀ ṗ` and `∂(ṗᵀ J_c q̇)/∂q` cancel, `J_c` being a gradient). Eliminating
+//! `p̈` leaves the shape dynamics with the Schur complement `M̃ = M − m J_cᵀ J_c` (positive
+//! definite as the full mass matrix is), in which gravity cancels (`G = m g J_cᵀ e_z`): in flight
+//! the shape moves as if weightless and the centre of mass falls freely. Fixed-size N×N algebra
+//! only, allocation-free. (The elimination of the base's translation is the standard one of
+//! floating-base dynamics: Featherstone, *Rigid Body Dynamics Algorithms*, 2008, §9.3; Wieber,
+//! "Holonomy and nonholonomy in the dynamics of articulated motion", 2006.)
+
+use super::*;
+use crate::model::{MatN, Model, VecN};
+use nalgebra::{SMatrix, Vector2};
+
+/// A floating-base state: the first leg's foot point `p` (world, m) and rate, and the model's
+/// coordinates `q` (fixed labelling) and rates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FloatingState<const N: usize> {
+    /// World `[x, z]` of the first leg's pivot (its foot point), m.
+    pub p: Vector2<f64>,
+    /// Its velocity, m/s.
+    pub pd: Vector2<f64>,
+    /// The model's coordinates in the fixed labelling, rad.
+    pub q: VecN<N>,
+    /// Their rates, rad/s.
+    pub qd: VecN<N>,
+}
+
+/// The accelerations of a floating-base state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FloatingAcceleration<const N: usize> {
+    /// `p̈`, m/s².
+    pub pdd: Vector2<f64>,
+    /// `q̈`, rad/s².
+    pub qdd: VecN<N>,
+}
+
+/// The external forces on a floating robot: the generalised force on `q` and the world
+/// forces, each at a point of a body, that act besides it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FloatingForces<const N: usize> {
+    /// On the coordinates `q` (motor torques `B u`, a generalised disturbance), N·m.
+    pub tau: VecN<N>,
+    /// World forces `[F_x, F_z]` (N), each with its body and its world point less `p` (the
+    /// point's `r(q)`, as [`FloatingPoint::at`] gives it).
+    pub points: Vec<(FloatingPoint, Vector2<f64>)>,
+}
+
+/// A point fixed on a body, located relative to the first foot's pivot (its `r(q)`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FloatingPoint {
+    /// The body.
+    pub body: usize,
+    /// `r`: the point's world position less `p` (after kinematics), m.
+    pub r: Vector2<f64>,
+}
+
+impl FloatingPoint {
+    /// The frame `frame`'s origin (after kinematics of `q`).
+    pub fn at<const N: usize>(model: &Model<N>, data: &Data<N>, frame: usize) -> Self {
+        FloatingPoint {
+            body: model.frames[frame].body,
+            r: frame_position(model, data, frame) - data.origin[0],
+        }
+    }
+}
+
+/// The world position of `point` of state `s` (after kinematics of `s.q`).
+pub fn floating_point_position<const N: usize>(
+    s: &FloatingState<N>,
+    point: &FloatingPoint,
+) -> Vector2<f64> {
+    s.p + point.r
+}
+
+/// The world velocity of `point` (after kinematics of `s.q`): `ṗ + J q̇`.
+pub fn floating_point_velocity<const N: usize>(
+    model: &Model<N>,
+    data: &Data<N>,
+    s: &FloatingState<N>,
+    point: &FloatingPoint,
+) -> Vector2<f64> {
+    let j = point_jacobian(model, data, point.body, &(point.r + data.origin[0]));
+    s.pd + j * s.qd
+}
+
+/// Forward dynamics of the floating robot under `forces` (see the module for the equations):
+/// `q̈` from `M̃ q̈ = τ + Σ J_kᵀ λ_k − J_cᵀ F + m J_cᵀ (g e_z + J̇_c q̇) − h`, then
+/// `p̈ = F/m − g e_z − J_c q̈ − J̇_c q̇`. Leaves the kinematics of `s.q` in `data`.
+pub fn floating_forward_dynamics<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    s: &FloatingState<N>,
+    forces: &FloatingForces<N>,
+) -> Result<FloatingAcceleration<N>, DynamicsError> {
+    forward_kinematics(model, data, &s.q);
+    crba_after_kinematics(model, data);
+    nonlinear_effects_after_kinematics(model, data, &s.qd);
+    forward_velocity(model, data, &s.qd);
+    let m = model.total_mass;
+    let jc = com_jacobian(model, data);
+    let jc_dot_qd = com_jdot_qd(model, data, &s.qd);
+    let mut rhs = forces.tau - data.h;
+    let mut total = Vector2::zeros();
+    for (pt, f) in &forces.points {
+        let j = point_jacobian(model, data, pt.body, &(pt.r + data.origin[0]));
+        rhs += j.transpose() * f;
+        total += f;
+    }
+    let ge = Vector2::new(0.0, model.gravity);
+    rhs += jc.transpose() * (m * (ge + jc_dot_qd) - total);
+    let m_tilde: MatN<N> = data.m - (jc.transpose() * jc) * m;
+    let mut l = MatN::<N>::zeros();
+    if !cholesky_in_place(&m_tilde, &mut l) {
+        return Err(DynamicsError::NotPositiveDefinite);
+    }
+    let mut qdd = rhs;
+    cholesky_solve(&l, &mut qdd);
+    let pdd = total / m - ge - jc * qdd - jc_dot_qd;
+    if !(qdd.iter().all(|x| x.is_finite()) && pdd.iter().all(|x| x.is_finite())) {
+        return Err(DynamicsError::NotFinite);
+    }
+    Ok(FloatingAcceleration { pdd, qdd })
+}
+
+/// The floating robot's kinetic energy `½ m|ṗ|² + m ṗ·J_c q̇ + ½ q̇ᵀ M q̇` (from CRBA and the
+/// centre-of-mass Jacobian; leaves the kinematics of `s.q` in `data`).
+pub fn floating_kinetic_energy<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    s: &FloatingState<N>,
+) -> f64 {
+    crba(model, data, &s.q);
+    let jc: SMatrix<f64, 2, N> = com_jacobian(model, data);
+    let m = model.total_mass;
+    0.5 * m * s.pd.norm_squared() + m * s.pd.dot(&(jc * s.qd)) + 0.5 * s.qd.dot(&(data.m * s.qd))
+}
+
+/// The floating robot's potential energy `m g z_com` (zero at the ground, z = 0; leaves the
+/// kinematics of `s.q` in `data`).
+pub fn floating_potential_energy<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    s: &FloatingState<N>,
+) -> f64 {
+    forward_kinematics(model, data, &s.q);
+    let c = center_of_mass(model, data) - data.origin[0] + s.p;
+    model.total_mass * model.gravity * c[1]
+}
+
+/// The robot's centre of mass in the world, and its angular momentum about it (kg·m²/s, in the
+/// sense in which the model's angles grow: counterclockwise with x forward and z up), from the bodies' own inertias and the
+/// motions of their centres — independent of the equations above, for checking them (without
+/// rotor inertia, which the reflected-inertia model adds to the energy alone). Leaves the
+/// kinematics of `s.q` in `data`.
+pub fn floating_momentum<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    s: &FloatingState<N>,
+) -> (Vector2<f64>, f64) {
+    forward_kinematics(model, data, &s.q);
+    let c = center_of_mass(model, data) - data.origin[0] + s.p;
+    let mut h = 0.0;
+    for i in 0..N {
+        let omega: f64 = (0..=i)
+            .filter(|&k| model.ancestor[i][k])
+            .map(|k| model.sign[k] * s.qd[k])
+            .sum();
+        let j = point_jacobian(model, data, i, &data.com[i]);
+        let v = s.pd + j * s.qd;
+        let r = data.com[i] - data.origin[0] + s.p - c;
+        // The planar r × v, in the sense of the angles (a point turning at ω about o moves at
+        // ω (o − p)^⊥ with ⊥ = (−z, x): `perp` of the kinematics).
+        h += model.inertia[i] * omega + model.mass[i] * (r[0] * v[1] - r[1] * v[0]);
+    }
+    (c, h)
+}

@@ -1,0 +1,187 @@
+//! The floating-base dynamics (`model::floating_forward_dynamics`, issue 29) against
+//! independent facts: holding the first foot with the pinned model's own ground force gives the
+//! pinned model's accelerations; in flight energy and the angular momentum about the centre of
+//! mass are conserved and the centre of mass falls freely; a force at the other foot changes
+//! the momenta by exactly its impulse and its moment.
+
+mod common;
+use common::*;
+use hzd_ndob::model::*;
+use nalgebra::Vector2;
+
+/// A state of RABBIT off its orbit, with every rate non-zero.
+fn state(seed: u64) -> FloatingState<5> {
+    let mut r = rng(seed);
+    FloatingState {
+        p: Vector2::new(0.3, 0.4),
+        pd: Vector2::new(0.7, 1.1),
+        q: VecN::<5>::new(0.2, 0.3, -0.4, -0.3, 0.4) + random_vec(&mut r, 0.1),
+        qd: random_vec(&mut r, 1.5),
+    }
+}
+
+/// The first foot's point (body 0's pivot).
+fn first_foot() -> FloatingPoint {
+    FloatingPoint {
+        body: 0,
+        r: Vector2::zeros(),
+    }
+}
+
+#[test]
+fn holding_the_first_foot_gives_the_pinned_dynamics() {
+    let m = rabbit();
+    let mut d = Data::new(&m);
+    for seed in 0..5 {
+        let mut s = state(seed);
+        s.pd = Vector2::zeros();
+        let mut r = rng(100 + seed);
+        let u: Vec<f64> = (0..4)
+            .map(|_| 20.0 * (rand::Rng::random::<f64>(&mut r) - 0.5))
+            .collect();
+        let tau = m.actuation(&u);
+        let qdd_pin = *forward_dynamics(&m, &mut d, &s.q, &s.qd, &tau).unwrap();
+        let grf = stance_force(&m, &mut d, &s.q, &s.qd, &qdd_pin);
+        let f = FloatingForces {
+            tau,
+            points: vec![(first_foot(), grf)],
+        };
+        let a = floating_forward_dynamics(&m, &mut d, &s, &f).unwrap();
+        let scale = qdd_pin.amax().max(1.0);
+        assert!(
+            (a.qdd - qdd_pin).amax() < 1e-10 * scale,
+            "seed {seed}: {} vs {}",
+            a.qdd,
+            qdd_pin
+        );
+        assert!(a.pdd.amax() < 1e-10 * scale, "seed {seed}: p̈ = {}", a.pdd);
+    }
+}
+
+/// `(p, ṗ, q, q̇)` as one vector for the integrator, and back.
+fn pack(s: &FloatingState<5>) -> nalgebra::SVector<f64, 14> {
+    let mut x = nalgebra::SVector::<f64, 14>::zeros();
+    x.fixed_rows_mut::<2>(0).copy_from(&s.p);
+    x.fixed_rows_mut::<2>(2).copy_from(&s.pd);
+    x.fixed_rows_mut::<5>(4).copy_from(&s.q);
+    x.fixed_rows_mut::<5>(9).copy_from(&s.qd);
+    x
+}
+
+fn unpack(x: &nalgebra::SVector<f64, 14>) -> FloatingState<5> {
+    FloatingState {
+        p: x.fixed_rows::<2>(0).into(),
+        pd: x.fixed_rows::<2>(2).into(),
+        q: x.fixed_rows::<5>(4).into(),
+        qd: x.fixed_rows::<5>(9).into(),
+    }
+}
+
+/// Classical RK4 of the floating robot under forces that depend on the state.
+fn integrate(
+    m: &Model<5>,
+    s0: FloatingState<5>,
+    t_end: f64,
+    dt: f64,
+    forces: &dyn Fn(&Model<5>, &mut Data<5>, &FloatingState<5>) -> FloatingForces<5>,
+) -> FloatingState<5> {
+    let mut d = Data::new(m);
+    let mut f = |x: &nalgebra::SVector<f64, 14>| {
+        let s = unpack(x);
+        forward_kinematics(m, &mut d, &s.q);
+        let fs = forces(m, &mut d, &s);
+        let a = floating_forward_dynamics(m, &mut d, &s, &fs).unwrap();
+        let mut dx = nalgebra::SVector::<f64, 14>::zeros();
+        dx.fixed_rows_mut::<2>(0).copy_from(&s.pd);
+        dx.fixed_rows_mut::<2>(2).copy_from(&a.pdd);
+        dx.fixed_rows_mut::<5>(4).copy_from(&s.qd);
+        dx.fixed_rows_mut::<5>(9).copy_from(&a.qdd);
+        dx
+    };
+    let mut x = pack(&s0);
+    let steps = (t_end / dt).round() as usize;
+    for _ in 0..steps {
+        let k1 = f(&x);
+        let k2 = f(&(x + k1 * (dt / 2.0)));
+        let k3 = f(&(x + k2 * (dt / 2.0)));
+        let k4 = f(&(x + k3 * dt));
+        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
+    }
+    unpack(&x)
+}
+
+fn no_force(_: &Model<5>, _: &mut Data<5>, _: &FloatingState<5>) -> FloatingForces<5> {
+    FloatingForces {
+        tau: VecN::<5>::zeros(),
+        points: Vec::new(),
+    }
+}
+
+#[test]
+fn in_flight_energy_and_angular_momentum_are_conserved_and_the_com_falls_freely() {
+    let mut m = rabbit();
+    // Angular momentum is the bodies' alone without the reflected rotor inertia (which the
+    // energy includes: that check runs on the model as shipped too).
+    m.rotor_inertia = [0.0; 5];
+    for model in [m.clone(), rabbit()] {
+        let mut d = Data::new(&model);
+        let s0 = state(7);
+        let e = |d: &mut Data<5>, s: &FloatingState<5>| {
+            floating_kinetic_energy(&model, d, s) + floating_potential_energy(&model, d, s)
+        };
+        let (c0, h0) = floating_momentum(&model, &mut d, &s0);
+        let e0 = e(&mut d, &s0);
+        forward_kinematics(&model, &mut d, &s0.q);
+        forward_velocity(&model, &mut d, &s0.qd);
+        let v0 = s0.pd + com_velocity(&model, &d);
+        let t = 0.4;
+        let s1 = integrate(&model, s0, t, 1e-4, &no_force);
+        let (c1, h1) = floating_momentum(&model, &mut d, &s1);
+        let e1 = e(&mut d, &s1);
+        assert!((e1 - e0).abs() < 1e-9 * e0.abs(), "energy {e0} → {e1}");
+        let fall = c0 + v0 * t - Vector2::new(0.0, 0.5 * model.gravity * t * t);
+        assert!((c1 - fall).amax() < 1e-10, "com {c1} vs {fall}");
+        if model.rotor_inertia == [0.0; 5] {
+            assert!((h1 - h0).abs() < 1e-9 * h0.abs().max(1.0), "H {h0} → {h1}");
+        }
+    }
+}
+
+#[test]
+fn a_force_at_the_other_foot_changes_the_momenta_by_its_impulse_and_moment() {
+    let mut m = rabbit();
+    m.rotor_inertia = [0.0; 5];
+    let force = Vector2::new(40.0, 300.0);
+    let at_swing_foot = |m: &Model<5>, d: &mut Data<5>, _: &FloatingState<5>| FloatingForces {
+        tau: VecN::<5>::zeros(),
+        points: vec![(FloatingPoint::at(m, d, m.swing_foot), force)],
+    };
+    let mut d = Data::new(&m);
+    let s0 = state(3);
+    // Over a short interval: Δ(m v_c) = (F − m g) Δt, and ΔH = ∫ (r_F − c) × F dt by
+    // Simpson's rule (the arm at the start, the middle and the end).
+    let dt = 1e-3;
+    let mid = integrate(&m, s0, dt / 2.0, 1e-5, &at_swing_foot);
+    let s1 = integrate(&m, s0, dt, 1e-5, &at_swing_foot);
+    let momentum = |d: &mut Data<5>, s: &FloatingState<5>| {
+        forward_kinematics(&m, d, &s.q);
+        forward_velocity(&m, d, &s.qd);
+        m.total_mass * (s.pd + com_velocity(&m, d))
+    };
+    let (l0, l1) = (momentum(&mut d, &s0), momentum(&mut d, &s1));
+    let want = (force - Vector2::new(0.0, m.total_mass * m.gravity)) * dt;
+    assert!(((l1 - l0) - want).amax() < 1e-9, "{} vs {want}", l1 - l0);
+    let (_, h0) = floating_momentum(&m, &mut d, &s0);
+    let (_, h1) = floating_momentum(&m, &mut d, &s1);
+    let mut moment = |s: &FloatingState<5>| {
+        let (c, _) = floating_momentum(&m, &mut d, s);
+        let arm = floating_point_position(s, &FloatingPoint::at(&m, &d, m.swing_foot)) - c;
+        arm[0] * force[1] - arm[1] * force[0]
+    };
+    let want = dt / 6.0 * (moment(&s0) + 4.0 * moment(&mid) + moment(&s1));
+    assert!(
+        ((h1 - h0) - want).abs() < 1e-9 * want.abs(),
+        "ΔH {} vs {want}",
+        h1 - h0
+    );
+}

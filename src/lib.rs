@@ -19,6 +19,7 @@ pub mod model;
 pub mod observer;
 #[cfg(feature = "experiments")]
 pub mod output;
+pub mod plant;
 pub mod runtime;
 #[cfg(feature = "experiments")]
 pub mod scenario;

@@ -173,3 +173,34 @@ fn ndob_push_run(
         black_box(r)
     });
 }
+
+/// The 15 s paper push with the NDOB (holding its estimate through the impacts) on the floating
+/// plant on stiff compliant ground (an 8 MN/m spring, Hunt–Crossley damping, LuGre friction):
+/// RK4 at 0.1 ms, the controller component called every step (issue 29; compare MuJoCo's
+/// `mj_step` loop, ≈ 180 ms for the same 15 s at 0.5 ms steps).
+#[divan::bench(sample_count = 5)]
+fn floating_ndob_push_run_15s_compliant(bencher: divan::Bencher) {
+    use hzd_ndob::plant::{walk, CompliantContact, Ground};
+    use hzd_ndob::runtime::{ControllerSettings, HoldRule, HzdController, ImpactHandling};
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let ground = Ground {
+        contact: CompliantContact::stiff(),
+        dt: 1e-4,
+    };
+    let mut s =
+        ControllerSettings::ndob(0.1, 0.1, hzd_ndob::observer::nu2_over_gait(&m, &g)).unwrap();
+    if let Some(o) = s.observer.as_mut() {
+        o.impact = ImpactHandling::Hold(HoldRule::default());
+    }
+    let push = hzd_ndob::disturbance::Profile::paper_push(-10.0);
+    bencher.bench_local(|| {
+        let mut c = HzdController::new(&m, &g, s.clone()).unwrap();
+        let r = walk(&m, &mut c, &q0, &qd0, zd.step_time, &ground, 15.0, &|t| {
+            push.value(t)
+        });
+        assert!(!r.unwrap().fell);
+    });
+}

@@ -44,7 +44,7 @@ fn holding_the_first_foot_gives_the_pinned_dynamics() {
         let grf = stance_force(&m, &mut d, &s.q, &s.qd, &qdd_pin);
         let f = FloatingForces {
             tau,
-            points: vec![(first_foot(), grf)],
+            points: &[(first_foot(), grf)],
         };
         let a = floating_forward_dynamics(&m, &mut d, &s, &f).unwrap();
         let scale = qdd_pin.amax().max(1.0);
@@ -77,19 +77,27 @@ fn unpack(x: &nalgebra::SVector<f64, 14>) -> FloatingState<5> {
     }
 }
 
+/// The generalised force on q and at most one world force at a point.
+type Applied = (VecN<5>, Option<(FloatingPoint, Vector2<f64>)>);
+
 /// Classical RK4 of the floating robot under forces that depend on the state.
 fn integrate(
     m: &Model<5>,
     s0: FloatingState<5>,
     t_end: f64,
     dt: f64,
-    forces: &dyn Fn(&Model<5>, &mut Data<5>, &FloatingState<5>) -> FloatingForces<5>,
+    forces: &dyn Fn(&Model<5>, &mut Data<5>, &FloatingState<5>) -> Applied,
 ) -> FloatingState<5> {
     let mut d = Data::new(m);
     let mut f = |x: &nalgebra::SVector<f64, 14>| {
         let s = unpack(x);
         forward_kinematics(m, &mut d, &s.q);
-        let fs = forces(m, &mut d, &s);
+        let (tau, point) = forces(m, &mut d, &s);
+        let points: Vec<_> = point.into_iter().collect();
+        let fs = FloatingForces {
+            tau,
+            points: &points,
+        };
         let a = floating_forward_dynamics(m, &mut d, &s, &fs).unwrap();
         let mut dx = nalgebra::SVector::<f64, 14>::zeros();
         dx.fixed_rows_mut::<2>(0).copy_from(&s.pd);
@@ -110,11 +118,8 @@ fn integrate(
     unpack(&x)
 }
 
-fn no_force(_: &Model<5>, _: &mut Data<5>, _: &FloatingState<5>) -> FloatingForces<5> {
-    FloatingForces {
-        tau: VecN::<5>::zeros(),
-        points: Vec::new(),
-    }
+fn no_force(_: &Model<5>, _: &mut Data<5>, _: &FloatingState<5>) -> Applied {
+    (VecN::<5>::zeros(), None)
 }
 
 #[test]
@@ -152,9 +157,11 @@ fn a_force_at_the_other_foot_changes_the_momenta_by_its_impulse_and_moment() {
     let mut m = rabbit();
     m.rotor_inertia = [0.0; 5];
     let force = Vector2::new(40.0, 300.0);
-    let at_swing_foot = |m: &Model<5>, d: &mut Data<5>, _: &FloatingState<5>| FloatingForces {
-        tau: VecN::<5>::zeros(),
-        points: vec![(FloatingPoint::at(m, d, m.swing_foot), force)],
+    let at_swing_foot = |m: &Model<5>, d: &mut Data<5>, _: &FloatingState<5>| {
+        (
+            VecN::<5>::zeros(),
+            Some((FloatingPoint::at(m, d, m.swing_foot), force)),
+        )
     };
     let mut d = Data::new(&m);
     let s0 = state(3);
@@ -184,4 +191,71 @@ fn a_force_at_the_other_foot_changes_the_momenta_by_its_impulse_and_moment() {
         "ΔH {} vs {want}",
         h1 - h0
     );
+}
+
+/// Stiff compliant ground (a linear spring of 8 MN/m with Hunt–Crossley damping, μ = 0.7).
+fn stiff_ground() -> hzd_ndob::plant::Ground {
+    hzd_ndob::plant::Ground {
+        contact: hzd_ndob::plant::CompliantContact::stiff(),
+        dt: 1e-4,
+    }
+}
+
+/// The floating plant on stiff compliant ground (issue 29: a first check of the plant, not yet
+/// the MuJoCo comparison): unpushed, RABBIT walks under the nominal controller from the orbit's
+/// start at the rigid orbit's speed (within 3 %); under the paper's push the nominal controller
+/// stops walking and the NDOB (holding its estimate through the compliant impacts) walks on.
+#[test]
+fn rabbit_walks_on_stiff_compliant_ground_and_the_ndob_keeps_the_papers_contrast() {
+    use hzd_ndob::disturbance::Profile;
+    use hzd_ndob::plant::walk;
+    use hzd_ndob::runtime::{ControllerSettings, HoldRule, HzdController, ImpactHandling};
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = hzd_ndob::gait::analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let ground = stiff_ground();
+    let nominal = || HzdController::new(&m, &g, ControllerSettings::nominal(0.1).unwrap()).unwrap();
+    let ndob = || {
+        let mut s =
+            ControllerSettings::ndob(0.1, 0.1, hzd_ndob::observer::nu2_over_gait(&m, &g)).unwrap();
+        if let Some(o) = s.observer.as_mut() {
+            o.impact = ImpactHandling::Hold(HoldRule::default());
+        }
+        HzdController::new(&m, &g, s).unwrap()
+    };
+    let r = walk(
+        &m,
+        &mut nominal(),
+        &q0,
+        &qd0,
+        zd.step_time,
+        &ground,
+        5.0,
+        &|_| 0.0,
+    )
+    .unwrap();
+    let speed = r.distance / r.time;
+    let rigid = zd.step_length / zd.step_time;
+    eprintln!("unpushed nominal: {r:?}, {speed:.4} m/s (rigid {rigid:.4})");
+    assert!(!r.fell && r.steps >= 9, "{r:?}");
+    assert!((speed / rigid - 1.0).abs() < 0.03, "{speed} vs {rigid}");
+    let push = Profile::paper_push(-10.0);
+    let f = |t: f64| push.value(t);
+    let r = walk(
+        &m,
+        &mut nominal(),
+        &q0,
+        &qd0,
+        zd.step_time,
+        &ground,
+        15.0,
+        &f,
+    )
+    .unwrap();
+    eprintln!("pushed nominal: {r:?}");
+    assert!(r.fell && r.time > 2.0, "{r:?}");
+    let r = walk(&m, &mut ndob(), &q0, &qd0, zd.step_time, &ground, 15.0, &f).unwrap();
+    eprintln!("pushed NDOB: {r:?}");
+    assert!(!r.fell, "{r:?}");
 }

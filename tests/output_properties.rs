@@ -9,33 +9,12 @@
 
 #![cfg(unix)]
 
+mod common;
+
 use hzd_ndob::output::{OutputDir, LOCK, MANIFEST, STAGING_PREFIX};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-fn config(cases: u32) -> Config {
-    let seed = match std::env::var("HZD_NDOB_PROPTEST_SEED").as_deref() {
-        Err(_) => 32,
-        Ok("random") => std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(1, |d| d.as_nanos() as u64),
-        Ok(s) => s
-            .parse()
-            .expect("HZD_NDOB_PROPTEST_SEED: a number or \"random\""),
-    };
-    let cases = std::env::var("HZD_NDOB_PROPTEST_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(cases);
-    Config {
-        cases,
-        rng_seed: RngSeed::Fixed(seed),
-        failure_persistence: None,
-        ..Config::default()
-    }
-}
 
 /// The names a case plants or writes: outputs, a file of the user's, the tool's bookkeeping.
 const NAMES: [&str; 9] = [
@@ -237,7 +216,7 @@ fn check(c: &Case) -> Result<(), TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(config(300))]
+    #![proptest_config(common::proptest_config(32, 300))]
 
     #[test]
     fn an_output_run_touches_only_the_tools_files(c in case()) {

@@ -12,33 +12,8 @@ use hzd_ndob::model::*;
 use hzd_ndob::scenario::{ModelCache, Scenario};
 use proptest::prelude::*;
 use proptest::sample::Index;
-use proptest::test_runner::{Config, RngSeed};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-
-/// The seed and the number of cases (see the module).
-fn config(cases: u32) -> Config {
-    let seed = match std::env::var("HZD_NDOB_PROPTEST_SEED").as_deref() {
-        Err(_) => 17,
-        Ok("random") => std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(1, |d| d.as_nanos() as u64),
-        Ok(s) => s
-            .parse()
-            .expect("HZD_NDOB_PROPTEST_SEED: a number or \"random\""),
-    };
-    let cases = std::env::var("HZD_NDOB_PROPTEST_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(cases);
-    eprintln!("HZD_NDOB_PROPTEST_SEED={seed} HZD_NDOB_PROPTEST_CASES={cases}");
-    Config {
-        cases,
-        rng_seed: RngSeed::Fixed(seed),
-        failure_persistence: None,
-        ..Config::default()
-    }
-}
 
 /// How long one case may take (the runs are cut to 0.3 s of simulated time).
 const BOUND: Duration = Duration::from_secs(20);
@@ -169,7 +144,7 @@ const SCENARIOS: [&str; 8] = [
 ];
 
 proptest! {
-    #![proptest_config(config(160))]
+    #![proptest_config(common::proptest_config(17, 160))]
 
     /// A scenario either is refused with an error or runs (cut to 0.3 s) to a result whose
     /// statistics and samples are finite, within the bound.

@@ -98,7 +98,7 @@ fn validation_names_the_line_the_key_and_what_is_allowed() {
             "observer_error_weight = 0.0",
             "observer_error_weight = 0.0",
             "integrator.observer_error_weight",
-            "(0, 1e6]",
+            "[1e-6, 1e6]",
         ),
         (
             "rate = 200.0",

@@ -56,6 +56,22 @@ pub struct ContactError {
 }
 
 impl CompliantContact {
+    /// A stiff ground (the tests' and the benchmark's; not fitted to any surface or to
+    /// MuJoCo): a linear spring of 8 MN/m (RABBIT's weight sinks a foot by 39 µm) with
+    /// Hunt–Crossley damping d = 100 s/m, μ = 0.7, LuGre bristles σ₀ = 1 MN/m without bristle
+    /// damping, viscous σ₂ = 2000 N·s/m.
+    pub fn stiff() -> Self {
+        CompliantContact {
+            stiffness: 8e6,
+            exponent: 1.0,
+            damping: 100.0,
+            mu: 0.7,
+            bristle_stiffness: 1e6,
+            bristle_damping: 0.0,
+            viscous: 2000.0,
+        }
+    }
+
     /// Check every parameter's range (finite; `k`, `μ`, `σ₀` > 0; `n` in [1, 2]; dampings ≥ 0).
     pub fn check(&self) -> Result<(), ContactError> {
         let positive = "a finite number > 0";

@@ -1,7 +1,10 @@
 //! The plants the hybrid loop can drive besides the paper's pinned model (issue 29, in
-//! progress): for now the compliant point-foot contact law ([`CompliantContact`]), which the
-//! floating plant (on `model::floating_forward_dynamics`) will apply at each foot.
+//! progress): the compliant point-foot contact law ([`CompliantContact`]) and the floating
+//! plant on it ([`walk`]: `model::floating_forward_dynamics` with a contact at each foot,
+//! driven by the controller component).
 
 mod contact;
+mod floating;
 
 pub use contact::{CompliantContact, ContactError, ContactForce};
+pub use floating::{walk, FloatingError, FloatingRun, Ground};

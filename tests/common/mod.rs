@@ -86,3 +86,30 @@ pub fn bin() -> std::process::Command {
 pub fn run(args: &[&str]) -> std::process::Output {
     bin().args(args).output().unwrap()
 }
+
+/// Property tests' seed and number of cases: the seed fixed (`seed`) so CI sees the same
+/// cases, `HZD_NDOB_PROPTEST_SEED=random` (or a number) to explore others,
+/// `HZD_NDOB_PROPTEST_CASES` for the cases per property (`cases` by default).
+pub fn proptest_config(seed: u64, cases: u32) -> proptest::test_runner::Config {
+    use proptest::test_runner::{Config, RngSeed};
+    let seed = match std::env::var("HZD_NDOB_PROPTEST_SEED").as_deref() {
+        Err(_) => seed,
+        Ok("random") => std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(1, |d| d.as_nanos() as u64),
+        Ok(s) => s
+            .parse()
+            .expect("HZD_NDOB_PROPTEST_SEED: a number or \"random\""),
+    };
+    let cases = std::env::var("HZD_NDOB_PROPTEST_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(cases);
+    eprintln!("HZD_NDOB_PROPTEST_SEED={seed} HZD_NDOB_PROPTEST_CASES={cases}");
+    Config {
+        cases,
+        rng_seed: RngSeed::Fixed(seed),
+        failure_persistence: None,
+        ..Config::default()
+    }
+}

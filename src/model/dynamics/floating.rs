@@ -49,14 +49,14 @@ pub struct FloatingAcceleration<const N: usize> {
 }
 
 /// The external forces on a floating robot: the generalised force on `q` and the world
-/// forces, each at a point of a body, that act besides it.
+/// forces, each at a point of a body, that act besides it (borrowed: no allocation per call).
 #[derive(Debug, Clone, PartialEq)]
-pub struct FloatingForces<const N: usize> {
+pub struct FloatingForces<'a, const N: usize> {
     /// On the coordinates `q` (motor torques `B u`, a generalised disturbance), N·m.
     pub tau: VecN<N>,
     /// World forces `[F_x, F_z]` (N), each with its body and its world point less `p` (the
     /// point's `r(q)`, as [`FloatingPoint::at`] gives it).
-    pub points: Vec<(FloatingPoint, Vector2<f64>)>,
+    pub points: &'a [(FloatingPoint, Vector2<f64>)],
 }
 
 /// A point fixed on a body, located relative to the first foot's pivot (its `r(q)`).
@@ -104,7 +104,7 @@ pub fn floating_forward_dynamics<const N: usize>(
     model: &Model<N>,
     data: &mut Data<N>,
     s: &FloatingState<N>,
-    forces: &FloatingForces<N>,
+    forces: &FloatingForces<'_, N>,
 ) -> Result<FloatingAcceleration<N>, DynamicsError> {
     forward_kinematics(model, data, &s.q);
     crba_after_kinematics(model, data);
@@ -115,7 +115,7 @@ pub fn floating_forward_dynamics<const N: usize>(
     let jc_dot_qd = com_jdot_qd(model, data, &s.qd);
     let mut rhs = forces.tau - data.h;
     let mut total = Vector2::zeros();
-    for (pt, f) in &forces.points {
+    for (pt, f) in forces.points {
         let j = point_jacobian(model, data, pt.body, &(pt.r + data.origin[0]));
         rhs += j.transpose() * f;
         total += f;

@@ -1,0 +1,300 @@
+//! The floating plant on compliant ground, driven by the controller component as a robot's
+//! computer drives a robot (issue 29, in progress): the robot free in the plane
+//! ([`floating_forward_dynamics`]), a [`CompliantContact`] at each foot, a horizontal force at
+//! the hip, and [`HzdController`] called every step with what a robot measures — the joints,
+//! the base's pitch (`q[0]`, with the fixed labelling's coordinates), each foot's speed and
+//! normal force, and a touch-down signal from the swing foot's force. Falls are physical: the
+//! hip below half its standing height, no step for 3× the gait's step time, the controller
+//! refusing the state.
+//!
+//! Integration: classical RK4 at a fixed step `dt` with the torques held over it, the bristle
+//! deflections frozen within the step and then advanced exactly (their equation is linear in
+//! `z` for the step's foot speed and normal force: `z ← z_ss + (z − z_ss) e^{−r dt}`), which
+//! keeps the stiff relaxation `r = σ₀|v|/(μ F_n)` of a lightly loaded foot stable. (Not yet:
+//! rigid contact with friction, event location, the IMEX integrator, scenario files.)
+
+use super::{CompliantContact, ContactError};
+use crate::model::{
+    floating_forward_dynamics, floating_point_velocity, forward_kinematics, frame_position, Data,
+    DynamicsError, FloatingForces, FloatingPoint, FloatingState, Model, VecN,
+};
+use crate::runtime::{HzdController, Leg, Measurement, RuntimeError};
+use nalgebra::Vector2;
+
+/// The ground and the integration step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ground {
+    /// The contact at each foot.
+    pub contact: CompliantContact,
+    /// RK4's step, s (the controller is called every step).
+    pub dt: f64,
+}
+
+/// How a floating run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FloatingRun {
+    /// Whether the robot fell (stopped walking) before the end.
+    pub fell: bool,
+    /// The time reached, s (the fall's, if it fell).
+    pub time: f64,
+    /// Why it fell, in words.
+    pub why: Option<String>,
+    /// Steps (touch-downs) taken.
+    pub steps: usize,
+    /// How far the hip went, m.
+    pub distance: f64,
+    /// The largest penetration of a foot, m.
+    pub max_depth: f64,
+}
+
+/// What stops a floating run from starting.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FloatingError {
+    /// A contact parameter is out of range.
+    #[error(transparent)]
+    Contact(#[from] ContactError),
+    /// The step is not a positive number below 10 ms.
+    #[error("the integration step dt = {0} s is not allowed: it must be in (0, 0.01]")]
+    Step(f64),
+    /// A foot starts below the ground.
+    #[error("the start puts the {0} foot {1:.4} m below the ground")]
+    Below(&'static str, f64),
+    /// The duration or the start state is not one to simulate.
+    #[error("{0}")]
+    Start(String),
+    /// The dynamics failed at the start.
+    #[error("the dynamics at the start: {0}")]
+    Dynamics(#[from] DynamicsError),
+}
+
+/// The plant's state: the robot and the two feet's bristle deflections.
+#[derive(Debug, Clone, Copy)]
+struct State<const N: usize> {
+    robot: FloatingState<N>,
+    bristle: [f64; 2],
+}
+
+/// The feet's points (the first leg's pivot, the second leg's foot frame) after kinematics.
+fn feet<const N: usize>(model: &Model<N>, data: &Data<N>) -> [FloatingPoint; 2] {
+    [
+        FloatingPoint {
+            body: 0,
+            r: Vector2::zeros(),
+        },
+        FloatingPoint::at(model, data, model.swing_foot),
+    ]
+}
+
+/// Each foot's point, world position and velocity, after kinematics of `s.q`.
+fn contacts<const N: usize>(
+    model: &Model<N>,
+    data: &Data<N>,
+    s: &State<N>,
+) -> [(FloatingPoint, Vector2<f64>, Vector2<f64>); 2] {
+    feet(model, data).map(|pt| {
+        let at = s.robot.p + pt.r;
+        let v = floating_point_velocity(model, data, &s.robot, &pt);
+        (pt, at, v)
+    })
+}
+
+/// The robot's accelerations under torques `tau`, the contacts and the hip force.
+fn accelerations<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    ground: &Ground,
+    s: &State<N>,
+    tau: &VecN<N>,
+    hip_force: f64,
+) -> Result<FloatingState<N>, DynamicsError> {
+    forward_kinematics(model, data, &s.robot.q);
+    let hip = FloatingPoint::at(model, data, model.hip);
+    let mut points = [(hip, Vector2::new(hip_force, 0.0)); 3];
+    for (k, (pt, at, v)) in contacts(model, data, s).into_iter().enumerate() {
+        let f = ground.contact.force(at[1], [v[0], v[1]], s.bristle[k]);
+        points[k + 1] = (pt, Vector2::new(f.force[0], f.force[1]));
+    }
+    let forces = FloatingForces {
+        tau: *tau,
+        points: &points,
+    };
+    let a = floating_forward_dynamics(model, data, &s.robot, &forces)?;
+    Ok(FloatingState {
+        p: s.robot.pd,
+        pd: a.pdd,
+        q: s.robot.qd,
+        qd: a.qdd,
+    })
+}
+
+fn axpy<const N: usize>(s: &FloatingState<N>, k: &FloatingState<N>, h: f64) -> FloatingState<N> {
+    FloatingState {
+        p: s.p + k.p * h,
+        pd: s.pd + k.pd * h,
+        q: s.q + k.q * h,
+        qd: s.qd + k.qd * h,
+    }
+}
+
+/// One RK4 step of the robot (bristles frozen), then the bristles advanced exactly.
+fn step<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    ground: &Ground,
+    s: &State<N>,
+    tau: &VecN<N>,
+    hip_force: f64,
+) -> Result<State<N>, DynamicsError> {
+    let dt = ground.dt;
+    let mut rate = |r: &FloatingState<N>| {
+        let at = State {
+            robot: *r,
+            bristle: s.bristle,
+        };
+        accelerations(model, data, ground, &at, tau, hip_force)
+    };
+    let k1 = rate(&s.robot)?;
+    let k2 = rate(&axpy(&s.robot, &k1, dt / 2.0))?;
+    let k3 = rate(&axpy(&s.robot, &k2, dt / 2.0))?;
+    let k4 = rate(&axpy(&s.robot, &k3, dt))?;
+    let mut robot = s.robot;
+    for (k, w) in [(&k1, 1.0), (&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
+        robot = axpy(&robot, k, dt * w / 6.0);
+    }
+    let mut next = State {
+        robot,
+        bristle: s.bristle,
+    };
+    forward_kinematics(model, data, &robot.q);
+    let c = &ground.contact;
+    for (k, (_, at, v)) in contacts(model, data, &next).into_iter().enumerate() {
+        let f = c.force(at[1], [v[0], v[1]], 0.0);
+        let z = next.bristle[k];
+        next.bristle[k] = if f.force[1] <= 0.0 {
+            0.0
+        } else {
+            let r = c.bristle_stiffness * v[0].abs() / (c.mu * f.force[1]);
+            if r * dt < 1e-12 {
+                z + v[0] * dt
+            } else {
+                let ss = v[0] / r;
+                ss + (z - ss) * (-r * dt).exp()
+            }
+        };
+    }
+    Ok(next)
+}
+
+/// Walk `model` on `ground` from the pinned state `(q0, qd0)` (fixed labelling, the first leg
+/// in stance, its foot at the origin) for `duration` s under the controller, with the
+/// horizontal force `hip_force(t)` (N) at the hip. `step_time` is the gait's (for the
+/// touch-down signal's guard and the stopped-walking rule).
+#[allow(clippy::too_many_arguments)]
+pub fn walk<const N: usize>(
+    model: &Model<N>,
+    controller: &mut HzdController<N>,
+    q0: &VecN<N>,
+    qd0: &VecN<N>,
+    step_time: f64,
+    ground: &Ground,
+    duration: f64,
+    hip_force: &dyn Fn(f64) -> f64,
+) -> Result<FloatingRun, FloatingError> {
+    ground.contact.check()?;
+    if !(ground.dt > 0.0 && ground.dt <= 0.01) {
+        return Err(FloatingError::Step(ground.dt));
+    }
+    crate::limits::DURATION
+        .check(duration)
+        .map_err(|e| FloatingError::Start(format!("duration: {e}")))?;
+    if !(q0.iter().chain(qd0.iter()).all(|x| x.is_finite())) {
+        return Err(FloatingError::Start("the start state is not finite".into()));
+    }
+    let mut data = Data::new(model);
+    let mut s = State {
+        robot: FloatingState {
+            p: Vector2::zeros(),
+            pd: Vector2::zeros(),
+            q: *q0,
+            qd: *qd0,
+        },
+        bristle: [0.0; 2],
+    };
+    forward_kinematics(model, &mut data, q0);
+    let hip0 = frame_position(model, &data, model.hip)[1] - data.origin[0][1];
+    let x0 = s.robot.p[0] + frame_position(model, &data, model.hip)[0] - data.origin[0][0];
+    for (k, (_, at, _)) in contacts(model, &data, &s).into_iter().enumerate() {
+        if at[1] < -1e-9 {
+            return Err(FloatingError::Below(["first", "second"][k], -at[1]));
+        }
+    }
+    let (mut t, mut k, mut steps, mut last_switch, mut stance) =
+        (0.0, 0u64, 0usize, 0.0, Leg::First);
+    let mut max_depth: f64 = 0.0;
+    let mut why = None;
+    while t < duration {
+        forward_kinematics(model, &mut data, &s.robot.q);
+        let mut normal = [0.0; 2];
+        let mut speed = [0.0; 2];
+        for (k, (_, at, v)) in contacts(model, &data, &s).into_iter().enumerate() {
+            let f = ground.contact.force(at[1], [v[0], v[1]], s.bristle[k]);
+            normal[k] = f.force[1];
+            speed[k] = v.norm();
+            max_depth = max_depth.max(-at[1]);
+        }
+        let hip = s.robot.p + frame_position(model, &data, model.hip) - data.origin[0];
+        if hip[1] < 0.5 * hip0 {
+            why = Some("the hip fell below half its standing height".to_string());
+            break;
+        }
+        if t - last_switch > 3.0 * step_time {
+            why = Some("stopped walking (no step for 3× the gait's step time)".to_string());
+            break;
+        }
+        let swing = match stance {
+            Leg::First => 1,
+            Leg::Second => 0,
+        };
+        let touchdown = normal[swing] > 1.0 && t - last_switch > 0.5 * step_time;
+        let mut m = Measurement::new(t, s.robot.q, s.robot.qd);
+        m.touchdown = touchdown;
+        m.foot_speed = Some(speed);
+        m.normal_force = Some(normal);
+        let u = match controller.step(&m) {
+            Ok(u) => u,
+            Err(e @ RuntimeError::SwitchBehind { .. }) => {
+                why = Some(format!("stopped walking: {e}"));
+                break;
+            }
+            Err(e) => {
+                why = Some(format!("the controller refused the state: {e}"));
+                break;
+            }
+        };
+        if touchdown {
+            stance = controller.status().stance;
+            steps += 1;
+            last_switch = t;
+        }
+        let tau = model.actuation(&u.as_slice()[..N - 1]);
+        match step(model, &mut data, ground, &s, &tau, hip_force(t)) {
+            Ok(next) => s = next,
+            Err(e) => {
+                why = Some(format!("numerical failure: {e}"));
+                break;
+            }
+        }
+        k += 1;
+        t = k as f64 * ground.dt;
+    }
+    forward_kinematics(model, &mut data, &s.robot.q);
+    let hip_x = s.robot.p[0] + frame_position(model, &data, model.hip)[0] - data.origin[0][0];
+    Ok(FloatingRun {
+        fell: why.is_some(),
+        time: t.min(duration),
+        why,
+        steps,
+        distance: hip_x - x0,
+        max_depth,
+    })
+}

@@ -21,6 +21,16 @@ pub fn fmt(v: f64) -> String {
     }
 }
 
+/// A measured value as the messages write it: 4 decimals, or 4 significant digits in
+/// scientific notation from 10⁴ on (a diverged phase of 4e149 is "4.100e149", not 150 digits).
+pub fn fmt4(v: f64) -> String {
+    if v.is_finite() && v.abs() >= 1e4 {
+        format!("{v:.3e}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
 /// An interval a setting must lie in, with the setting's name in words.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limit {
@@ -219,6 +229,14 @@ pub fn parse_threads(s: &str) -> Result<usize, String> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn measured_values_stay_short() {
+        assert_eq!(super::fmt4(0.123456), "0.1235");
+        assert_eq!(super::fmt4(-529.24351), "-529.2435");
+        assert_eq!(super::fmt4(4.1e149), "4.100e149");
+        assert_eq!(super::fmt4(f64::NAN), "NaN");
+    }
+
     use super::*;
 
     #[test]

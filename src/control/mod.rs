@@ -13,7 +13,7 @@ pub enum ControlError {
     #[error("the mass matrix is not positive definite (NaN in the state?)")]
     /// M(q) is not positive definite.
     MassMatrix,
-    #[error("the decoupling matrix A(q) is singular at θ = {theta:.4} (OH1 fails)")]
+    #[error("the decoupling matrix A(q) is singular at θ = {} (OH1 fails)", crate::limits::fmt4(*theta))]
     /// A(q) is singular.
     Decoupling {
         /// The phase variable where it is singular.

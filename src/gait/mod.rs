@@ -61,7 +61,7 @@ pub enum GaitError {
     #[error("after impact θ̇⁺ = c0 q̇⁺ = {0:.4} ≤ 0: the phase would run backwards")]
     /// θ̇⁺ ≤ 0 after impact.
     PhaseReverses(f64),
-    #[error("the decoupling matrix A(q) = ∂h/∂q M⁻¹ B is singular at θ = {theta:.4} (OH1 fails)")]
+    #[error("the decoupling matrix A(q) = ∂h/∂q M⁻¹ B is singular at θ = {} (OH1 fails)", crate::limits::fmt4(*theta))]
     /// The decoupling matrix is singular.
     Decoupling {
         /// The phase variable there, rad.

@@ -175,11 +175,21 @@ fn ndob_push_run(
 }
 
 /// The 15 s paper push with the NDOB (holding its estimate through the impacts) on the floating
-/// plant on stiff compliant ground (an 8 MN/m spring, Hunt–Crossley damping, LuGre friction):
-/// RK4 at 0.1 ms, the controller component called every step (issue 29; compare MuJoCo's
-/// `mj_step` loop, ≈ 180 ms for the same 15 s at 0.5 ms steps).
+/// plant on stiff compliant ground (`CompliantContact::stiff()`): RK4 at 0.1 ms, the controller
+/// component every step (issue 29; compare MuJoCo's `mj_step` loop, ≈ 180 ms for the same 15 s
+/// at 0.5 ms steps).
 #[divan::bench(sample_count = 5)]
 fn floating_ndob_push_run_15s_compliant(bencher: divan::Bencher) {
+    floating_ndob_push_run(bencher, 1e-4);
+}
+
+/// The same with the controller on a 1 kHz clock (torques held between samples).
+#[divan::bench(sample_count = 5)]
+fn floating_ndob_push_run_15s_compliant_1khz(bencher: divan::Bencher) {
+    floating_ndob_push_run(bencher, 1e-3);
+}
+
+fn floating_ndob_push_run(bencher: divan::Bencher, control_period: f64) {
     use hzd_ndob::plant::{walk, CompliantContact, Ground};
     use hzd_ndob::runtime::{ControllerSettings, HoldRule, HzdController, ImpactHandling};
     let m = rabbit();
@@ -189,6 +199,7 @@ fn floating_ndob_push_run_15s_compliant(bencher: divan::Bencher) {
     let ground = Ground {
         contact: CompliantContact::stiff(),
         dt: 1e-4,
+        control_period,
     };
     let mut s =
         ControllerSettings::ndob(0.1, 0.1, hzd_ndob::observer::nu2_over_gait(&m, &g)).unwrap();

@@ -193,18 +193,21 @@ fn a_force_at_the_other_foot_changes_the_momenta_by_its_impulse_and_moment() {
     );
 }
 
-/// Stiff compliant ground (a linear spring of 8 MN/m with Hunt–Crossley damping, μ = 0.7).
-fn stiff_ground() -> hzd_ndob::plant::Ground {
+/// Stiff compliant ground (a linear spring of 8 MN/m with Hunt–Crossley damping, μ = 0.7),
+/// RK4 at 0.1 ms, the controller every `period` s.
+fn stiff_ground(period: f64) -> hzd_ndob::plant::Ground {
     hzd_ndob::plant::Ground {
         contact: hzd_ndob::plant::CompliantContact::stiff(),
         dt: 1e-4,
+        control_period: period,
     }
 }
 
 /// The floating plant on stiff compliant ground (issue 29: a first check of the plant, not yet
-/// the MuJoCo comparison): unpushed, RABBIT walks under the nominal controller from the orbit's
-/// start at the rigid orbit's speed (within 3 %); under the paper's push the nominal controller
-/// stops walking and the NDOB (holding its estimate through the compliant impacts) walks on.
+/// the MuJoCo comparison), with the controller every 0.1 ms step and on a 1 kHz clock:
+/// unpushed, RABBIT walks under the nominal controller from the orbit's start near the rigid
+/// orbit's speed; under the paper's push the nominal controller stops walking and
+/// the NDOB (holding its estimate through the compliant impacts) walks on.
 #[test]
 fn rabbit_walks_on_stiff_compliant_ground_and_the_ndob_keeps_the_papers_contrast() {
     use hzd_ndob::disturbance::Profile;
@@ -214,7 +217,6 @@ fn rabbit_walks_on_stiff_compliant_ground_and_the_ndob_keeps_the_papers_contrast
     let g = shipped_gait(&m);
     let zd = hzd_ndob::gait::analyze(&m, &g, 0.0).unwrap();
     let (q0, qd0) = zd.orbit_start();
-    let ground = stiff_ground();
     let nominal = || HzdController::new(&m, &g, ControllerSettings::nominal(0.1).unwrap()).unwrap();
     let ndob = || {
         let mut s =
@@ -224,38 +226,27 @@ fn rabbit_walks_on_stiff_compliant_ground_and_the_ndob_keeps_the_papers_contrast
         }
         HzdController::new(&m, &g, s).unwrap()
     };
-    let r = walk(
-        &m,
-        &mut nominal(),
-        &q0,
-        &qd0,
-        zd.step_time,
-        &ground,
-        5.0,
-        &|_| 0.0,
-    )
-    .unwrap();
-    let speed = r.distance / r.time;
-    let rigid = zd.step_length / zd.step_time;
-    eprintln!("unpushed nominal: {r:?}, {speed:.4} m/s (rigid {rigid:.4})");
-    assert!(!r.fell && r.steps >= 9, "{r:?}");
-    assert!((speed / rigid - 1.0).abs() < 0.03, "{speed} vs {rigid}");
     let push = Profile::paper_push(-10.0);
-    let f = |t: f64| push.value(t);
-    let r = walk(
-        &m,
-        &mut nominal(),
-        &q0,
-        &qd0,
-        zd.step_time,
-        &ground,
-        15.0,
-        &f,
-    )
-    .unwrap();
-    eprintln!("pushed nominal: {r:?}");
-    assert!(r.fell && r.time > 2.0, "{r:?}");
-    let r = walk(&m, &mut ndob(), &q0, &qd0, zd.step_time, &ground, 15.0, &f).unwrap();
-    eprintln!("pushed NDOB: {r:?}");
-    assert!(!r.fell, "{r:?}");
+    let pushed = |t: f64| push.value(t);
+    let still = |_: f64| 0.0;
+    // The speed's tolerance: 3 % controlled every step (measured −2.2 %), 5 % on the 1 kHz
+    // clock, whose held torques slow the walk (measured −3.5 %).
+    for (period, tol) in [(1e-4, 0.03), (1e-3, 0.05)] {
+        let ground = stiff_ground(period);
+        let run = |c: &mut HzdController<5>, duration: f64, f: &dyn Fn(f64) -> f64| {
+            walk(&m, c, &q0, &qd0, zd.step_time, &ground, duration, f).unwrap()
+        };
+        let r = run(&mut nominal(), 5.0, &still);
+        let speed = r.distance / r.time;
+        let rigid = zd.step_length / zd.step_time;
+        eprintln!("{period} s: unpushed nominal: {r:?}, {speed:.4} m/s (rigid {rigid:.4})");
+        assert!(!r.fell && r.steps >= 9, "{r:?}");
+        assert!((speed / rigid - 1.0).abs() < tol, "{speed} vs {rigid}");
+        let r = run(&mut nominal(), 15.0, &pushed);
+        eprintln!("{period} s: pushed nominal: {r:?}");
+        assert!(r.fell && r.time > 2.0, "{r:?}");
+        let r = run(&mut ndob(), 15.0, &pushed);
+        eprintln!("{period} s: pushed NDOB: {r:?}");
+        assert!(!r.fell, "{r:?}");
+    }
 }

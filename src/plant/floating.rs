@@ -1,7 +1,7 @@
 //! The floating plant on compliant ground, driven by the controller component as a robot's
 //! computer drives a robot (issue 29, in progress): the robot free in the plane
 //! ([`floating_forward_dynamics`]), a [`CompliantContact`] at each foot, a horizontal force at
-//! the hip, and [`HzdController`] called every step with what a robot measures — the joints,
+//! the hip, and [`HzdController`] called on a clock with what a robot measures — the joints,
 //! the base's pitch (`q[0]`, with the fixed labelling's coordinates), each foot's speed and
 //! normal force, and a touch-down signal from the swing foot's force. Falls are physical: the
 //! hip below half its standing height, no step for 3× the gait's step time, the controller
@@ -21,13 +21,17 @@ use crate::model::{
 use crate::runtime::{HzdController, Leg, Measurement, RuntimeError};
 use nalgebra::Vector2;
 
-/// The ground and the integration step.
+/// The ground, the integration step and the controller's period.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ground {
     /// The contact at each foot.
     pub contact: CompliantContact,
-    /// RK4's step, s (the controller is called every step).
+    /// RK4's step, s.
     pub dt: f64,
+    /// The controller's period, s: it is called every `round(control_period / dt)` steps (at
+    /// least every step), sees the state of that instant, and its torques are held until the
+    /// next call — as on a robot's clock.
+    pub control_period: f64,
 }
 
 /// How a floating run ended.
@@ -59,6 +63,9 @@ pub enum FloatingError {
     /// A foot starts below the ground.
     #[error("the start puts the {0} foot {1:.4} m below the ground")]
     Below(&'static str, f64),
+    /// The controller's period is not in [dt, 0.1] s.
+    #[error("the controller period {0} s is not allowed: it must be in [dt, 0.1]")]
+    Period(f64),
     /// The duration or the start state is not one to simulate.
     #[error("{0}")]
     Start(String),
@@ -204,6 +211,10 @@ pub fn walk<const N: usize>(
     if !(ground.dt > 0.0 && ground.dt <= 0.01) {
         return Err(FloatingError::Step(ground.dt));
     }
+    if !(ground.control_period >= ground.dt && ground.control_period <= 0.1) {
+        return Err(FloatingError::Period(ground.control_period));
+    }
+    let every = ((ground.control_period / ground.dt).round() as u64).max(1);
     crate::limits::DURATION
         .check(duration)
         .map_err(|e| FloatingError::Start(format!("duration: {e}")))?;
@@ -228,8 +239,9 @@ pub fn walk<const N: usize>(
             return Err(FloatingError::Below(["first", "second"][k], -at[1]));
         }
     }
-    let (mut t, mut k, mut steps, mut last_switch, mut stance) =
+    let (mut t, mut n, mut steps, mut last_switch, mut stance) =
         (0.0, 0u64, 0usize, 0.0, Leg::First);
+    let mut tau = VecN::<N>::zeros();
     let mut max_depth: f64 = 0.0;
     let mut why = None;
     while t < duration {
@@ -251,32 +263,34 @@ pub fn walk<const N: usize>(
             why = Some("stopped walking (no step for 3× the gait's step time)".to_string());
             break;
         }
-        let swing = match stance {
-            Leg::First => 1,
-            Leg::Second => 0,
-        };
-        let touchdown = normal[swing] > 1.0 && t - last_switch > 0.5 * step_time;
-        let mut m = Measurement::new(t, s.robot.q, s.robot.qd);
-        m.touchdown = touchdown;
-        m.foot_speed = Some(speed);
-        m.normal_force = Some(normal);
-        let u = match controller.step(&m) {
-            Ok(u) => u,
-            Err(e @ RuntimeError::SwitchBehind { .. }) => {
-                why = Some(format!("stopped walking: {e}"));
-                break;
+        if n % every == 0 {
+            let swing = match stance {
+                Leg::First => 1,
+                Leg::Second => 0,
+            };
+            let touchdown = normal[swing] > 1.0 && t - last_switch > 0.5 * step_time;
+            let mut m = Measurement::new(t, s.robot.q, s.robot.qd);
+            m.touchdown = touchdown;
+            m.foot_speed = Some(speed);
+            m.normal_force = Some(normal);
+            let u = match controller.step(&m) {
+                Ok(u) => u,
+                Err(e @ RuntimeError::SwitchBehind { .. }) => {
+                    why = Some(format!("stopped walking: {e}"));
+                    break;
+                }
+                Err(e) => {
+                    why = Some(format!("the controller refused the state: {e}"));
+                    break;
+                }
+            };
+            if touchdown {
+                stance = controller.status().stance;
+                steps += 1;
+                last_switch = t;
             }
-            Err(e) => {
-                why = Some(format!("the controller refused the state: {e}"));
-                break;
-            }
-        };
-        if touchdown {
-            stance = controller.status().stance;
-            steps += 1;
-            last_switch = t;
+            tau = model.actuation(&u.as_slice()[..N - 1]);
         }
-        let tau = model.actuation(&u.as_slice()[..N - 1]);
         match step(model, &mut data, ground, &s, &tau, hip_force(t)) {
             Ok(next) => s = next,
             Err(e) => {
@@ -284,8 +298,8 @@ pub fn walk<const N: usize>(
                 break;
             }
         }
-        k += 1;
-        t = k as f64 * ground.dt;
+        n += 1;
+        t = n as f64 * ground.dt;
     }
     forward_kinematics(model, &mut data, &s.robot.q);
     let hip_x = s.robot.p[0] + frame_position(model, &data, model.hip)[0] - data.origin[0][0];

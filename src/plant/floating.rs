@@ -15,8 +15,8 @@
 
 use super::{CompliantContact, ContactError};
 use crate::model::{
-    floating_forward_dynamics, floating_point_velocity, forward_kinematics, frame_position, Data,
-    DynamicsError, FloatingForces, FloatingPoint, FloatingState, Model, VecN,
+    floating_forward_dynamics_after_kinematics, floating_point_velocity, forward_kinematics,
+    frame_position, Data, DynamicsError, FloatingForces, FloatingPoint, FloatingState, Model, VecN,
 };
 use crate::runtime::{HzdController, Leg, Measurement, RuntimeError};
 use nalgebra::Vector2;
@@ -125,7 +125,7 @@ fn accelerations<const N: usize>(
         tau: *tau,
         points: &points,
     };
-    let a = floating_forward_dynamics(model, data, &s.robot, &forces)?;
+    let a = floating_forward_dynamics_after_kinematics(model, data, &s.robot, &forces)?;
     Ok(FloatingState {
         p: s.robot.pd,
         pd: a.pdd,
@@ -143,7 +143,8 @@ fn axpy<const N: usize>(s: &FloatingState<N>, k: &FloatingState<N>, h: f64) -> F
     }
 }
 
-/// One RK4 step of the robot (bristles frozen), then the bristles advanced exactly.
+/// One RK4 step of the robot (bristles frozen), then the bristles advanced exactly. Leaves the
+/// kinematics of the new state in `data` (the next step's measurement reads them).
 fn step<const N: usize>(
     model: &Model<N>,
     data: &mut Data<N>,
@@ -244,8 +245,8 @@ pub fn walk<const N: usize>(
     let mut tau = VecN::<N>::zeros();
     let mut max_depth: f64 = 0.0;
     let mut why = None;
+    // `data` holds the kinematics of `s.q` here: from the start, then from each `step`.
     while t < duration {
-        forward_kinematics(model, &mut data, &s.robot.q);
         let mut normal = [0.0; 2];
         let mut speed = [0.0; 2];
         for (k, (_, at, v)) in contacts(model, &data, &s).into_iter().enumerate() {

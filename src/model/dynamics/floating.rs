@@ -107,6 +107,17 @@ pub fn floating_forward_dynamics<const N: usize>(
     forces: &FloatingForces<'_, N>,
 ) -> Result<FloatingAcceleration<N>, DynamicsError> {
     forward_kinematics(model, data, &s.q);
+    floating_forward_dynamics_after_kinematics(model, data, s, forces)
+}
+
+/// [`floating_forward_dynamics`] when `data` already holds the kinematics of `s.q` (a caller
+/// that needed them to place its forces), without its first pass.
+pub fn floating_forward_dynamics_after_kinematics<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    s: &FloatingState<N>,
+    forces: &FloatingForces<'_, N>,
+) -> Result<FloatingAcceleration<N>, DynamicsError> {
     crba_after_kinematics(model, data);
     nonlinear_effects_after_kinematics(model, data, &s.qd);
     forward_velocity(model, data, &s.qd);

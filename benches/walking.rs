@@ -190,16 +190,17 @@ fn floating_ndob_push_run_15s_compliant_1khz(bencher: divan::Bencher) {
 }
 
 fn floating_ndob_push_run(bencher: divan::Bencher, control_period: f64) {
-    use hzd_ndob::plant::{walk, CompliantContact, Ground};
+    use hzd_ndob::plant::{walk, CompliantContact, Ground, GroundContact, Method};
     use hzd_ndob::runtime::{ControllerSettings, HoldRule, HzdController, ImpactHandling};
     let m = rabbit();
     let g = shipped(&m);
     let zd = analyze(&m, &g, 0.0).unwrap();
     let (q0, qd0) = zd.orbit_start();
     let ground = Ground {
-        contact: CompliantContact::stiff(),
+        contact: GroundContact::Compliant(CompliantContact::stiff()),
         dt: 1e-4,
         control_period,
+        method: Method::Rk4,
     };
     let mut s =
         ControllerSettings::ndob(0.1, 0.1, hzd_ndob::observer::nu2_over_gait(&m, &g)).unwrap();

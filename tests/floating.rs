@@ -8,6 +8,7 @@ mod common;
 use common::*;
 use hzd_ndob::model::*;
 use nalgebra::Vector2;
+use rand::Rng;
 
 /// A state of RABBIT off its orbit, with every rate non-zero.
 fn state(seed: u64) -> FloatingState<5> {
@@ -197,7 +198,10 @@ fn a_force_at_the_other_foot_changes_the_momenta_by_its_impulse_and_moment() {
 /// RK4 at 0.1 ms, the controller every `period` s.
 fn stiff_ground(period: f64) -> hzd_ndob::plant::Ground {
     hzd_ndob::plant::Ground {
-        contact: hzd_ndob::plant::CompliantContact::stiff(),
+        contact: hzd_ndob::plant::GroundContact::Compliant(
+            hzd_ndob::plant::CompliantContact::stiff(),
+        ),
+        method: hzd_ndob::plant::Method::Rk4,
         dt: 1e-4,
         control_period: period,
     }
@@ -248,5 +252,258 @@ fn rabbit_walks_on_stiff_compliant_ground_and_the_ndob_keeps_the_papers_contrast
         let r = run(&mut ndob(), 15.0, &pushed);
         eprintln!("{period} s: pushed NDOB: {r:?}");
         assert!(!r.fell, "{r:?}");
+    }
+}
+
+/// The full (N + 2)×(N + 2) floating-base mass matrix `[[m I, m J_c], [m J_cᵀ, M]]` of the
+/// Lagrangian in `model::dynamics::floating`, built directly (not through the Schur complement).
+fn full_mass_matrix(m: &Model<5>, data: &mut Data<5>, q: &VecN<5>) -> nalgebra::DMatrix<f64> {
+    forward_kinematics(m, data, q);
+    crba(m, data, q);
+    let jc = com_jacobian(m, data);
+    let mass = m.total_mass;
+    let mut full = nalgebra::DMatrix::<f64>::zeros(7, 7);
+    full[(0, 0)] = mass;
+    full[(1, 1)] = mass;
+    for k in 0..5 {
+        for r in 0..2 {
+            full[(r, 2 + k)] = mass * jc[(r, k)];
+            full[(2 + k, r)] = mass * jc[(r, k)];
+        }
+        for l in 0..5 {
+            full[(2 + k, 2 + l)] = data.m[(k, l)];
+        }
+    }
+    full
+}
+
+/// The factored inverse inertia (`FloatingInertia`) against the inverse of the full floating
+/// mass matrix, inverted by LU: the point-to-point inverse inertia `[I J_a] M_f⁻¹ [I J_b]ᵀ` and
+/// the accelerations' response to a force, at random configurations.
+#[test]
+fn the_floating_inverse_inertia_is_the_inverse_of_the_full_mass_matrix() {
+    let m = rabbit();
+    let mut data = Data::new(&m);
+    let mut rng = rng(29);
+    for _ in 0..20 {
+        let q = random_vec::<5>(&mut rng, 1.0);
+        let full = full_mass_matrix(&m, &mut data, &q);
+        let inv = full.clone().lu().try_inverse().unwrap();
+        let s = FloatingState {
+            p: Vector2::zeros(),
+            pd: Vector2::zeros(),
+            q,
+            qd: VecN::<5>::zeros(),
+        };
+        let forces = FloatingForces {
+            tau: VecN::<5>::zeros(),
+            points: &[],
+        };
+        forward_kinematics(&m, &mut data, &q);
+        let (_, inertia) = floating_forward_dynamics_factored(&m, &mut data, &s, &forces).unwrap();
+        let foot = point_jacobian(&m, &data, 0, &data.origin[0]);
+        let hip = frame_jacobian(&m, &data, m.hip);
+        let widen = |j: &nalgebra::SMatrix<f64, 2, 5>| {
+            let mut w = nalgebra::DMatrix::<f64>::zeros(2, 7);
+            w[(0, 0)] = 1.0;
+            w[(1, 1)] = 1.0;
+            for r in 0..2 {
+                for k in 0..5 {
+                    w[(r, 2 + k)] = j[(r, k)];
+                }
+            }
+            w
+        };
+        for (a, b) in [(&foot, &hip), (&hip, &hip), (&hip, &foot)] {
+            let want = widen(a) * &inv * widen(b).transpose();
+            let got = inertia.point_inverse_inertia(a, b);
+            for r in 0..2 {
+                for c in 0..2 {
+                    assert!(
+                        (got[(r, c)] - want[(r, c)]).abs() < 1e-10 * (1.0 + want.amax()),
+                        "{got} vs {want}"
+                    );
+                }
+            }
+        }
+        let f = Vector2::new(3.0, -7.0);
+        let d = inertia.response(&hip, &f);
+        let gen = widen(&hip).transpose() * nalgebra::DVector::from_column_slice(f.as_slice());
+        let want = &inv * gen;
+        for i in 0..7 {
+            let got = if i < 2 { d.pdd[i] } else { d.qdd[i - 2] };
+            assert!(
+                (got - want[i]).abs() < 1e-10 * (1.0 + want.amax()),
+                "{i}: {got} vs {}",
+                want[i]
+            );
+        }
+    }
+}
+
+/// MuJoCo's soft contact at one foot, from the LCP's definition: each active edge of the
+/// pyramid meets its reference acceleration up to its regulariser, `J_e a = a_ref,e − R_e f_e`
+/// (the accelerations `a` with the contact forces added through the full mass matrix, not the
+/// solver's operator), inactive edges carry no force and accelerate away, and the force lies
+/// in the friction cone.
+#[test]
+fn the_soft_contact_meets_its_reference_acceleration_on_every_active_edge() {
+    use hzd_ndob::plant::{pyramid_edges, soft_forces, SoftContact, Touch};
+    let m = rabbit();
+    let mut data = Data::new(&m);
+    let mut rng = rng(30);
+    let c = SoftContact::mujoco_default(m.mu);
+    let (k, b) = c.gains();
+    let mut sliding = 0;
+    for trial in 0..40 {
+        let q = random_vec::<5>(&mut rng, 0.5);
+        let qd = random_vec::<5>(&mut rng, 1.0);
+        let pd = Vector2::new(
+            0.3 * rng.random_range(-1.0..1.0f64),
+            -0.3 * rng.random_range(0.0..1.0f64),
+        );
+        let dist = -1e-3 * (0.1 + rng.random_range(0.0..1.0f64));
+        let s = FloatingState {
+            p: Vector2::new(0.0, c.foot_radius + dist),
+            pd,
+            q,
+            qd,
+        };
+        let tau = random_vec::<5>(&mut rng, 20.0);
+        let forces = FloatingForces { tau, points: &[] };
+        forward_kinematics(&m, &mut data, &q);
+        let (a0, inertia) = floating_forward_dynamics_factored(&m, &mut data, &s, &forces).unwrap();
+        let at = data.origin[0] + Vector2::new(0.0, -c.foot_radius - 0.5 * dist);
+        let j = point_jacobian(&m, &data, 0, &at);
+        let t = Touch {
+            j,
+            v: pd + j * qd,
+            a0: a0.pdd + j * a0.qdd,
+            dist,
+            invweight: 0.078,
+        };
+        let sf = soft_forces(&c, &inertia, &[t]).unwrap();
+        let f = sf.world[0];
+        assert!(
+            f[1] >= 0.0 && f[0].abs() <= c.mu * f[1] * (1.0 + 1e-12),
+            "{trial}: {f}"
+        );
+        if sf.edges[1] == 0.0 || sf.edges[0] == 0.0 {
+            sliding += 1;
+        }
+        // The accelerations with the force, through the full mass matrix.
+        let full = full_mass_matrix(&m, &mut data, &q);
+        let mut gen = nalgebra::DVector::<f64>::zeros(7);
+        gen[0] = f[0];
+        gen[1] = f[1];
+        let jt = j.transpose() * f;
+        for i in 0..5 {
+            gen[2 + i] = jt[i];
+        }
+        let da = full.lu().solve(&gen).unwrap();
+        let d = inertia.response(&j, &f);
+        for i in 0..7 {
+            let got = if i < 2 { d.pdd[i] } else { d.qdd[i - 2] };
+            assert!((got - da[i]).abs() < 1e-9 * (1.0 + da.amax()));
+        }
+        let mut qdd = VecN::<5>::zeros();
+        for i in 0..5 {
+            qdd[i] = da[2 + i];
+        }
+        let acc = t.a0 + Vector2::new(da[0], da[1]) + j * qdd;
+        let imp = c.impedance(dist);
+        let reg = c.regulariser(dist, t.invweight);
+        for (e, (w, share)) in pyramid_edges(c.mu).iter().enumerate() {
+            let aref = -b * w.dot(&t.v) - k * imp * dist;
+            let slack = w.dot(&acc) - aref;
+            let fe = sf.edges[e];
+            let scale = 1e-9 * (1.0 + aref.abs() + w.dot(&t.a0).abs());
+            assert!(fe >= 0.0, "{trial}: edge {e} pulls: {fe}");
+            if fe > 0.0 {
+                let want = -reg * share * fe;
+                assert!(
+                    (slack - want).abs() < scale,
+                    "{trial}: edge {e}: {slack} vs {want}"
+                );
+            } else {
+                assert!(
+                    slack >= -scale,
+                    "{trial}: edge {e} without force penetrates: {slack}"
+                );
+            }
+        }
+    }
+    eprintln!("{sliding} of 40 random contacts slide");
+}
+
+/// RABBIT on MuJoCo's soft contact (the paper's push, the NDOB holding its estimate through
+/// the impacts), with MuJoCo's integrator and step and with RK4: on stiff contact
+/// (`solref` 0.002 s) the paper's contrast holds, the nominal controller stops and the NDOB
+/// walks; at MuJoCo's default (0.02 s) the NDOB stops too (issue 29's MuJoCo measurements).
+#[test]
+fn on_mujocos_soft_contact_the_contrast_holds_when_stiff_and_is_gone_at_the_default() {
+    use hzd_ndob::disturbance::Profile;
+    use hzd_ndob::plant::{walk, Ground, GroundContact, Method, SoftContact};
+    use hzd_ndob::runtime::{ControllerSettings, HoldRule, HzdController, ImpactHandling};
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = hzd_ndob::gait::analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let ndob = |on: bool| {
+        let s = if on {
+            let mut s =
+                ControllerSettings::ndob(0.1, 0.1, hzd_ndob::observer::nu2_over_gait(&m, &g))
+                    .unwrap();
+            if let Some(o) = s.observer.as_mut() {
+                o.impact = ImpactHandling::Hold(HoldRule::default());
+            }
+            s
+        } else {
+            ControllerSettings::nominal(0.1).unwrap()
+        };
+        HzdController::new(&m, &g, s).unwrap()
+    };
+    let push = Profile::paper_push(-10.0);
+    for method in [Method::SemiImplicitEuler, Method::Rk4] {
+        let run = |tc: f64, on: bool, f: f64| {
+            let mut c = SoftContact::mujoco_default(m.mu);
+            c.timeconst = tc;
+            let ground = Ground {
+                contact: GroundContact::Soft(c),
+                dt: 5e-4,
+                control_period: 5e-4,
+                method,
+            };
+            walk(
+                &m,
+                &mut ndob(on),
+                &q0,
+                &qd0,
+                zd.step_time,
+                &ground,
+                15.0,
+                &|t| f * push.value(t) / -10.0,
+            )
+            .unwrap()
+        };
+        let still = run(0.002, false, 0.0);
+        let rigid = zd.step_length / zd.step_time;
+        let speed = still.distance / still.time;
+        eprintln!(
+            "{method:?}: unpushed nominal at 0.002 s: {still:?}, {speed:.4} m/s (rigid {rigid:.4})"
+        );
+        assert!(
+            !still.fell && (speed / rigid - 1.0).abs() < 0.03,
+            "{still:?}"
+        );
+        let r = run(0.002, false, -10.0);
+        assert!(
+            r.fell && r.time > 3.0,
+            "{method:?}: nominal at 0.002 s: {r:?}"
+        );
+        let r = run(0.002, true, -10.0);
+        assert!(!r.fell, "{method:?}: NDOB at 0.002 s: {r:?}");
+        let r = run(0.02, true, -10.0);
+        assert!(r.fell && r.time > 3.0, "{method:?}: NDOB at 0.02 s: {r:?}");
     }
 }

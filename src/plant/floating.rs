@@ -13,25 +13,68 @@
 //! keeps the stiff relaxation `r = σ₀|v|/(μ F_n)` of a lightly loaded foot stable. (Not yet:
 //! rigid contact with friction, event location, the IMEX integrator, scenario files.)
 
-use super::{CompliantContact, ContactError};
+use super::{soft_forces, CompliantContact, ContactError, SoftContact, Touch};
 use crate::model::{
-    floating_forward_dynamics_after_kinematics, floating_point_velocity, forward_kinematics,
-    frame_position, Data, DynamicsError, FloatingForces, FloatingPoint, FloatingState, Model, VecN,
+    floating_forward_dynamics_after_kinematics, floating_forward_dynamics_factored,
+    floating_point_velocity, forward_kinematics, frame_position, point_jacobian, Data,
+    DynamicsError, FloatingForces, FloatingPoint, FloatingState, Model, VecN,
 };
 use crate::runtime::{HzdController, Leg, Measurement, RuntimeError};
 use nalgebra::Vector2;
+
+/// The law of the contact at each foot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GroundContact {
+    /// Hunt–Crossley normal force and LuGre bristle friction at the foot point.
+    Compliant(CompliantContact),
+    /// MuJoCo's soft contact (`solref`, `solimp`, pyramidal friction cone) at foot spheres.
+    Soft(SoftContact),
+}
+
+impl GroundContact {
+    /// Check the law's parameters for the step `dt`.
+    pub fn check(&self, dt: f64) -> Result<(), ContactError> {
+        match self {
+            GroundContact::Compliant(c) => c.check(),
+            GroundContact::Soft(c) => c.check(dt),
+        }
+    }
+
+    /// The height of the foot point above the ground when the foot just touches it (the foot
+    /// sphere's radius; 0 for a point foot).
+    pub fn foot_height(&self) -> f64 {
+        match self {
+            GroundContact::Compliant(_) => 0.0,
+            GroundContact::Soft(c) => c.foot_radius,
+        }
+    }
+}
+
+/// How the plant's state is advanced over one step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// Classical fourth-order Runge–Kutta, the torques held over the step.
+    #[default]
+    Rk4,
+    /// Semi-implicit (symplectic) Euler — `q̇ += dt q̈`, then `q += dt q̇` — MuJoCo's `Euler`
+    /// and `implicitfast` on a model without velocity-dependent passive or actuator forces:
+    /// for side-by-side comparisons with MuJoCo at its step.
+    SemiImplicitEuler,
+}
 
 /// The ground, the integration step and the controller's period.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ground {
     /// The contact at each foot.
-    pub contact: CompliantContact,
-    /// RK4's step, s.
+    pub contact: GroundContact,
+    /// The integration step, s.
     pub dt: f64,
     /// The controller's period, s: it is called every `round(control_period / dt)` steps (at
     /// least every step), sees the state of that instant, and its torques are held until the
     /// next call — as on a robot's clock.
     pub control_period: f64,
+    /// The integration method.
+    pub method: Method,
 }
 
 /// How a floating run ended.
@@ -81,6 +124,14 @@ struct State<const N: usize> {
     bristle: [f64; 2],
 }
 
+/// What stays fixed over a run: the model, the ground, the feet's bodies' inverse weights.
+struct Plant<'a, const N: usize> {
+    model: &'a Model<N>,
+    ground: &'a Ground,
+    /// MuJoCo's `body_invweight0` of each foot's body (the soft contact's regulariser).
+    invweight: [f64; 2],
+}
+
 /// The feet's points (the first leg's pivot, the second leg's foot frame) after kinematics.
 fn feet<const N: usize>(model: &Model<N>, data: &Data<N>) -> [FloatingPoint; 2] {
     [
@@ -105,33 +156,153 @@ fn contacts<const N: usize>(
     })
 }
 
-/// The robot's accelerations under torques `tau`, the contacts and the hip force.
-fn accelerations<const N: usize>(
-    model: &Model<N>,
-    data: &mut Data<N>,
-    ground: &Ground,
-    s: &State<N>,
-    tau: &VecN<N>,
-    hip_force: f64,
-) -> Result<FloatingState<N>, DynamicsError> {
-    forward_kinematics(model, data, &s.robot.q);
-    let hip = FloatingPoint::at(model, data, model.hip);
-    let mut points = [(hip, Vector2::new(hip_force, 0.0)); 3];
-    for (k, (pt, at, v)) in contacts(model, data, s).into_iter().enumerate() {
-        let f = ground.contact.force(at[1], [v[0], v[1]], s.bristle[k]);
-        points[k + 1] = (pt, Vector2::new(f.force[0], f.force[1]));
+impl<const N: usize> Plant<'_, N> {
+    /// The robot's rates under torques `tau`, the contacts and the hip force, and the contact
+    /// force on each foot (world `[F_x, F_z]`).
+    fn rates(
+        &self,
+        data: &mut Data<N>,
+        s: &State<N>,
+        tau: &VecN<N>,
+        hip_force: f64,
+    ) -> Result<(FloatingState<N>, [Vector2<f64>; 2]), DynamicsError> {
+        let model = self.model;
+        forward_kinematics(model, data, &s.robot.q);
+        let hip = FloatingPoint::at(model, data, model.hip);
+        let push = (hip, Vector2::new(hip_force, 0.0));
+        let mut on_feet = [Vector2::zeros(); 2];
+        let a = match &self.ground.contact {
+            GroundContact::Compliant(c) => {
+                let mut points = [push; 3];
+                for (k, (pt, at, v)) in contacts(model, data, s).into_iter().enumerate() {
+                    let f = c.force(at[1], [v[0], v[1]], s.bristle[k]);
+                    on_feet[k] = Vector2::new(f.force[0], f.force[1]);
+                    points[k + 1] = (pt, on_feet[k]);
+                }
+                let forces = FloatingForces {
+                    tau: *tau,
+                    points: &points,
+                };
+                floating_forward_dynamics_after_kinematics(model, data, &s.robot, &forces)?
+            }
+            GroundContact::Soft(c) => {
+                let forces = FloatingForces {
+                    tau: *tau,
+                    points: &[push],
+                };
+                let (mut a, inertia) =
+                    floating_forward_dynamics_factored(model, data, &s.robot, &forces)?;
+                let mut touches = [Touch::<N>::none(); 2];
+                let mut foot_of = [0usize; 2];
+                let mut n = 0;
+                for (k, pt) in feet(model, data).into_iter().enumerate() {
+                    let centre = s.robot.p + pt.r;
+                    let dist = centre[1] - c.foot_radius;
+                    if dist < 0.0 {
+                        // MuJoCo's contact point: midway in the penetration.
+                        let at = Vector2::new(centre[0], 0.5 * dist) - s.robot.p + data.origin[0];
+                        let j = point_jacobian(model, data, pt.body, &at);
+                        touches[n] = Touch {
+                            j,
+                            v: s.robot.pd + j * s.robot.qd,
+                            a0: a.pdd + j * a.qdd,
+                            dist,
+                            invweight: self.invweight[k],
+                        };
+                        foot_of[n] = k;
+                        n += 1;
+                    }
+                }
+                let f = soft_forces(c, &inertia, &touches[..n]).ok_or(DynamicsError::NotFinite)?;
+                for slot in 0..n {
+                    on_feet[foot_of[slot]] = f.world[slot];
+                    let d = inertia.response(&touches[slot].j, &f.world[slot]);
+                    a.pdd += d.pdd;
+                    a.qdd += d.qdd;
+                }
+                a
+            }
+        };
+        Ok((
+            FloatingState {
+                p: s.robot.pd,
+                pd: a.pdd,
+                q: s.robot.qd,
+                qd: a.qdd,
+            },
+            on_feet,
+        ))
     }
-    let forces = FloatingForces {
-        tau: *tau,
-        points: &points,
-    };
-    let a = floating_forward_dynamics_after_kinematics(model, data, &s.robot, &forces)?;
-    Ok(FloatingState {
-        p: s.robot.pd,
-        pd: a.pdd,
-        q: s.robot.qd,
-        qd: a.qdd,
-    })
+
+    /// One step of the robot (bristles frozen), then the bristles advanced exactly. Leaves
+    /// the kinematics of the new state in `data`; returns the contact forces averaged over the
+    /// step with the method's weights (the step's impulse over `dt`: what a force sensor that
+    /// integrates over the step reads; for Euler the forces at the step's start, MuJoCo's
+    /// `efc_force` after its step).
+    fn step(
+        &self,
+        data: &mut Data<N>,
+        s: &State<N>,
+        tau: &VecN<N>,
+        hip_force: f64,
+    ) -> Result<(State<N>, [Vector2<f64>; 2]), DynamicsError> {
+        let dt = self.ground.dt;
+        let mut rate = |r: &FloatingState<N>| {
+            let at = State {
+                robot: *r,
+                bristle: s.bristle,
+            };
+            self.rates(data, &at, tau, hip_force)
+        };
+        let (k1, f1) = rate(&s.robot)?;
+        let (robot, forces) = match self.ground.method {
+            Method::Rk4 => {
+                let (k2, f2) = rate(&axpy(&s.robot, &k1, dt / 2.0))?;
+                let (k3, f3) = rate(&axpy(&s.robot, &k2, dt / 2.0))?;
+                let (k4, f4) = rate(&axpy(&s.robot, &k3, dt))?;
+                let mut robot = s.robot;
+                for (k, w) in [(&k1, 1.0), (&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
+                    robot = axpy(&robot, k, dt * w / 6.0);
+                }
+                let mean = |i: usize| (f1[i] + (f2[i] + f3[i]) * 2.0 + f4[i]) / 6.0;
+                (robot, [mean(0), mean(1)])
+            }
+            Method::SemiImplicitEuler => {
+                let pd = s.robot.pd + k1.pd * dt;
+                let qd = s.robot.qd + k1.qd * dt;
+                let robot = FloatingState {
+                    p: s.robot.p + pd * dt,
+                    pd,
+                    q: s.robot.q + qd * dt,
+                    qd,
+                };
+                (robot, f1)
+            }
+        };
+        let mut next = State {
+            robot,
+            bristle: s.bristle,
+        };
+        forward_kinematics(self.model, data, &robot.q);
+        if let GroundContact::Compliant(c) = &self.ground.contact {
+            for (k, (_, at, v)) in contacts(self.model, data, &next).into_iter().enumerate() {
+                let f = c.force(at[1], [v[0], v[1]], 0.0);
+                let z = next.bristle[k];
+                next.bristle[k] = if f.force[1] <= 0.0 {
+                    0.0
+                } else {
+                    let r = c.bristle_stiffness * v[0].abs() / (c.mu * f.force[1]);
+                    if r * dt < 1e-12 {
+                        z + v[0] * dt
+                    } else {
+                        let ss = v[0] / r;
+                        ss + (z - ss) * (-r * dt).exp()
+                    }
+                };
+            }
+        }
+        Ok((next, forces))
+    }
 }
 
 fn axpy<const N: usize>(s: &FloatingState<N>, k: &FloatingState<N>, h: f64) -> FloatingState<N> {
@@ -141,56 +312,6 @@ fn axpy<const N: usize>(s: &FloatingState<N>, k: &FloatingState<N>, h: f64) -> F
         q: s.q + k.q * h,
         qd: s.qd + k.qd * h,
     }
-}
-
-/// One RK4 step of the robot (bristles frozen), then the bristles advanced exactly. Leaves the
-/// kinematics of the new state in `data` (the next step's measurement reads them).
-fn step<const N: usize>(
-    model: &Model<N>,
-    data: &mut Data<N>,
-    ground: &Ground,
-    s: &State<N>,
-    tau: &VecN<N>,
-    hip_force: f64,
-) -> Result<State<N>, DynamicsError> {
-    let dt = ground.dt;
-    let mut rate = |r: &FloatingState<N>| {
-        let at = State {
-            robot: *r,
-            bristle: s.bristle,
-        };
-        accelerations(model, data, ground, &at, tau, hip_force)
-    };
-    let k1 = rate(&s.robot)?;
-    let k2 = rate(&axpy(&s.robot, &k1, dt / 2.0))?;
-    let k3 = rate(&axpy(&s.robot, &k2, dt / 2.0))?;
-    let k4 = rate(&axpy(&s.robot, &k3, dt))?;
-    let mut robot = s.robot;
-    for (k, w) in [(&k1, 1.0), (&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
-        robot = axpy(&robot, k, dt * w / 6.0);
-    }
-    let mut next = State {
-        robot,
-        bristle: s.bristle,
-    };
-    forward_kinematics(model, data, &robot.q);
-    let c = &ground.contact;
-    for (k, (_, at, v)) in contacts(model, data, &next).into_iter().enumerate() {
-        let f = c.force(at[1], [v[0], v[1]], 0.0);
-        let z = next.bristle[k];
-        next.bristle[k] = if f.force[1] <= 0.0 {
-            0.0
-        } else {
-            let r = c.bristle_stiffness * v[0].abs() / (c.mu * f.force[1]);
-            if r * dt < 1e-12 {
-                z + v[0] * dt
-            } else {
-                let ss = v[0] / r;
-                ss + (z - ss) * (-r * dt).exp()
-            }
-        };
-    }
-    Ok(next)
 }
 
 /// Walk `model` on `ground` from the pinned state `(q0, qd0)` (fixed labelling, the first leg
@@ -208,10 +329,10 @@ pub fn walk<const N: usize>(
     duration: f64,
     hip_force: &dyn Fn(f64) -> f64,
 ) -> Result<FloatingRun, FloatingError> {
-    ground.contact.check()?;
     if !(ground.dt > 0.0 && ground.dt <= 0.01) {
         return Err(FloatingError::Step(ground.dt));
     }
+    ground.contact.check(ground.dt)?;
     if !(ground.control_period >= ground.dt && ground.control_period <= 0.1) {
         return Err(FloatingError::Period(ground.control_period));
     }
@@ -223,23 +344,36 @@ pub fn walk<const N: usize>(
         return Err(FloatingError::Start("the start state is not finite".into()));
     }
     let mut data = Data::new(model);
+    let height = ground.contact.foot_height();
     let mut s = State {
         robot: FloatingState {
-            p: Vector2::zeros(),
+            p: Vector2::new(0.0, height),
             pd: Vector2::zeros(),
             q: *q0,
             qd: *qd0,
         },
         bristle: [0.0; 2],
     };
+    let feet_bodies = [0, model.frames[model.swing_foot].body];
+    let plant = Plant {
+        model,
+        ground,
+        invweight: feet_bodies.map(|b| super::body_invweight0(model, &mut data, b)),
+    };
     forward_kinematics(model, &mut data, q0);
-    let hip0 = frame_position(model, &data, model.hip)[1] - data.origin[0][1];
+    let hip0 = s.robot.p[1] + frame_position(model, &data, model.hip)[1] - data.origin[0][1];
     let x0 = s.robot.p[0] + frame_position(model, &data, model.hip)[0] - data.origin[0][0];
     for (k, (_, at, _)) in contacts(model, &data, &s).into_iter().enumerate() {
-        if at[1] < -1e-9 {
-            return Err(FloatingError::Below(["first", "second"][k], -at[1]));
+        if at[1] - height < -1e-9 {
+            return Err(FloatingError::Below(["first", "second"][k], height - at[1]));
         }
     }
+    // The soft contact's forces over the last step (see `Plant::step`), first those at the
+    // start with no torque.
+    let mut last_forces = plant
+        .rates(&mut data, &s, &VecN::<N>::zeros(), hip_force(0.0))?
+        .1;
+    forward_kinematics(model, &mut data, q0);
     let (mut t, mut n, mut steps, mut last_switch, mut stance) =
         (0.0, 0u64, 0usize, 0.0, Leg::First);
     let mut tau = VecN::<N>::zeros();
@@ -250,10 +384,12 @@ pub fn walk<const N: usize>(
         let mut normal = [0.0; 2];
         let mut speed = [0.0; 2];
         for (k, (_, at, v)) in contacts(model, &data, &s).into_iter().enumerate() {
-            let f = ground.contact.force(at[1], [v[0], v[1]], s.bristle[k]);
-            normal[k] = f.force[1];
+            normal[k] = match &ground.contact {
+                GroundContact::Compliant(c) => c.force(at[1], [v[0], v[1]], s.bristle[k]).force[1],
+                GroundContact::Soft(_) => last_forces[k][1],
+            };
             speed[k] = v.norm();
-            max_depth = max_depth.max(-at[1]);
+            max_depth = max_depth.max(height - at[1]);
         }
         let hip = s.robot.p + frame_position(model, &data, model.hip) - data.origin[0];
         if hip[1] < 0.5 * hip0 {
@@ -292,8 +428,11 @@ pub fn walk<const N: usize>(
             }
             tau = model.actuation(&u.as_slice()[..N - 1]);
         }
-        match step(model, &mut data, ground, &s, &tau, hip_force(t)) {
-            Ok(next) => s = next,
+        match plant.step(&mut data, &s, &tau, hip_force(t)) {
+            Ok((next, forces)) => {
+                s = next;
+                last_forces = forces;
+            }
             Err(e) => {
                 why = Some(format!("numerical failure: {e}"));
                 break;

@@ -5,6 +5,8 @@
 
 mod contact;
 mod floating;
+mod soft;
 
 pub use contact::{CompliantContact, ContactError, ContactForce};
-pub use floating::{walk, FloatingError, FloatingRun, Ground};
+pub use floating::{walk, FloatingError, FloatingRun, Ground, GroundContact, Method};
+pub use soft::{body_invweight0, pyramid_edges, soft_forces, SoftContact, SoftForces, Touch};

@@ -118,6 +118,19 @@ pub fn floating_forward_dynamics_after_kinematics<const N: usize>(
     s: &FloatingState<N>,
     forces: &FloatingForces<'_, N>,
 ) -> Result<FloatingAcceleration<N>, DynamicsError> {
+    floating_forward_dynamics_factored(model, data, s, forces).map(|(a, _)| a)
+}
+
+/// [`floating_forward_dynamics_after_kinematics`], returning with the accelerations the
+/// factored inverse inertia of the state ([`FloatingInertia`]): what a contact solver needs to
+/// add the forces it computes from the accelerations without them. Leaves the kinematics,
+/// velocities, `M` and `h` of the state in `data`.
+pub fn floating_forward_dynamics_factored<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    s: &FloatingState<N>,
+    forces: &FloatingForces<'_, N>,
+) -> Result<(FloatingAcceleration<N>, FloatingInertia<N>), DynamicsError> {
     crba_after_kinematics(model, data);
     nonlinear_effects_after_kinematics(model, data, &s.qd);
     forward_velocity(model, data, &s.qd);
@@ -144,7 +157,58 @@ pub fn floating_forward_dynamics_after_kinematics<const N: usize>(
     if !(qdd.iter().all(|x| x.is_finite()) && pdd.iter().all(|x| x.is_finite())) {
         return Err(DynamicsError::NotFinite);
     }
-    Ok(FloatingAcceleration { pdd, qdd })
+    Ok((
+        FloatingAcceleration { pdd, qdd },
+        FloatingInertia { l, jc, mass: m },
+    ))
+}
+
+/// The floating robot's inverse inertia at one configuration, factored: how its accelerations
+/// answer world forces at points (linear in them, velocity terms apart). A force `f` at a point
+/// with Jacobian `J` (2×N, [`point_jacobian`]) changes `q̈` by `M̃⁻¹ (J − J_c)ᵀ f` and `p̈` by
+/// `f/m − J_c Δq̈` — the last rows of the equations in the module's comment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FloatingInertia<const N: usize> {
+    /// The Cholesky factor of `M̃ = M − m J_cᵀ J_c`.
+    l: MatN<N>,
+    /// The pinned centre-of-mass Jacobian.
+    jc: SMatrix<f64, 2, N>,
+    /// The total mass.
+    mass: f64,
+}
+
+impl<const N: usize> FloatingInertia<N> {
+    /// The change of the accelerations from the world force `f` at a point with Jacobian `j`.
+    pub fn response(&self, j: &SMatrix<f64, 2, N>, f: &Vector2<f64>) -> FloatingAcceleration<N> {
+        let mut qdd = (j - self.jc).transpose() * f;
+        cholesky_solve(&self.l, &mut qdd);
+        FloatingAcceleration {
+            pdd: f / self.mass - self.jc * qdd,
+            qdd,
+        }
+    }
+
+    /// The operational-space inverse inertia `Λ_ab` (2×2, m/(N·s²)) between two points: the
+    /// world acceleration of point `a` per unit world force at point `b`,
+    /// `I/m + (J_a − J_c) M̃⁻¹ (J_b − J_c)ᵀ` (symmetric in `a`, `b`; positive definite for
+    /// `a = b`). Khatib's Λ⁻¹ ("A unified approach for motion and force control of robot
+    /// manipulators", IEEE J. Robot. Autom. 3(1), 1987) for the floating robot.
+    pub fn point_inverse_inertia(
+        &self,
+        ja: &SMatrix<f64, 2, N>,
+        jb: &SMatrix<f64, 2, N>,
+    ) -> nalgebra::Matrix2<f64> {
+        let mut out = nalgebra::Matrix2::identity() / self.mass;
+        let da = ja - self.jc;
+        for c in 0..2 {
+            let mut x: VecN<N> = (jb - self.jc).row(c).transpose();
+            cholesky_solve(&self.l, &mut x);
+            let col = da * x;
+            out[(0, c)] += col[0];
+            out[(1, c)] += col[1];
+        }
+        out
+    }
 }
 
 /// The floating robot's kinetic energy `½ m|ṗ|² + m ṗ·J_c q̇ + ½ q̇ᵀ M q̇` (from CRBA and the

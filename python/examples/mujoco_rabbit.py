@@ -58,14 +58,15 @@ def orbit_start(gait: str):
 def run(gait: str = "rabbit", observer: str = "hybrid", push: float = -10.0,
         solref=(0.002, 1.0), timestep: float = 0.0005, duration: float = 10.0,
         impact: str = "hold", jump: str = "paper", foot_radius: float = 0.005,
-        saturate: bool = True) -> dict:
+        saturate: bool = True, start=None) -> dict:
     """One MuJoCo run; returns fell, fall_time, why, steps, distance, speed, RMS ‖y‖ over the
-    controller's calls (rad), and the largest ‖u‖ (N·m) and ‖d̂‖ (N·m) it used."""
+    controller's calls (rad), and the largest ‖u‖ (N·m) and ‖d̂‖ (N·m) it used. `start`:
+    (q, qd, step_time) instead of the orbit's start from a short simulator run."""
     m = hz.Model("rabbit")
     mm = mujoco.MjModel.from_xml_string(m.mjcf(foot_radius=foot_radius, timestep=timestep,
                                                solref=solref))
     d = mujoco.MjData(mm)
-    q0, qd0, step_time = orbit_start(gait)
+    q0, qd0, step_time = orbit_start(gait) if start is None else start
     d.qpos[:] = np.r_[0.0, foot_radius, q0]
     d.qvel[:] = np.r_[0.0, 0.0, qd0]
     mujoco.mj_forward(mm, d)

@@ -30,7 +30,7 @@ from . import _core
 from ._core import Error
 
 __all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep", "reproduce", "Controller",
-           "pinned_from_floating", "floating_from_pinned"]
+           "pinned_from_floating", "floating_from_pinned", "floating_walk"]
 
 # The arrays in `dynamics` and `impact` results.
 _ARRAYS = {"q", "qd", "M", "h", "G", "B", "com", "qd_post", "impulse", "q_plus", "qd_plus",
@@ -528,6 +528,35 @@ class Controller:
     def reset(self, stance: str = "first") -> None:
         """Start afresh (d̂ = 0) with `stance` in stance."""
         self._c.reset(stance)
+
+
+def floating_walk(model="rabbit", gait="rabbit", *, ground=None, duration: float = 15.0,
+                  push: float = 0.0, start=None, **options) -> Dict[str, Any]:
+    """RABBIT (or `model`) on real ground inside hzd-ndob: the floating plant (base x, z and
+    pitch plus the joints, both feet on the ground) driven by the controller component as a
+    robot's computer drives a robot, under the paper's trapezoid of `push` N at the hip
+    (0 → push over 2–3 s, held to 6 s, 0 at 7 s).
+
+    `ground` (dict; all optional): `contact` — `{"law": "mujoco", "solref": [0.02, 1],
+    "solimp": [0.9, 0.95, 0.001, 0.5, 2], "mu": <model's>, "foot_radius": 0.005}` (MuJoCo's soft
+    contact, MuJoCo's defaults) or `{"law": "compliant", "stiffness", "exponent", "damping",
+    "mu", "bristle_stiffness", "bristle_damping", "viscous"}`; `dt` (0.5 ms for mujoco, 0.1 ms
+    for compliant), `control_period` (every step), `method` ("rk4" | "semi_implicit_euler",
+    MuJoCo's). `start`: (q, qd) in the fixed labelling, default the orbit's start. `options`:
+    the `Controller`'s, with `impact="hold"` by default here (a compliant impact lasts
+    milliseconds: an observer not held through it absorbs it). Returns dict: fell, time, why,
+    steps, distance, speed, max_depth, start, step_time, compute_seconds. See docs/theory.md and
+    docs/runtime.md."""
+    options.setdefault("impact", "hold")
+    source = model._source if isinstance(model, Model) else os.fspath(model)
+    g = gait.path if isinstance(gait, Gait) else os.fspath(gait)
+    gj = json.dumps(_plain("ground", ground or {}), allow_nan=False)
+    q0 = qd0 = None
+    if start is not None:
+        q0, qd0 = (list(map(float, np.asarray(x, dtype=float))) for x in start)
+    out = _core.floating_walk(source, g, _options("floating_walk", options), gj,
+                              float(duration), float(push), q0, qd0)
+    return json.loads(out)
 
 
 def pinned_from_floating(model, frame: str, base, base_rate, joints, joint_rates) -> Dict[str, Any]:

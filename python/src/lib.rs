@@ -632,6 +632,67 @@ fn floating_from_pinned(
     })
 }
 
+/// One run of the floating plant (`hzd_ndob::plant::walk`): the controller of `options`
+/// (`ControllerOptions` as JSON) on the ground of `ground` (`GroundSpec` as JSON) for
+/// `duration` s under the paper's trapezoid of `push` N at the hip, from `(q0, qd0)` (fixed
+/// labelling; default the orbit's start). Returns JSON: fell, time, why, steps, distance,
+/// speed, max_depth, start {q, qd}, step_time, compute_seconds.
+#[pyfunction]
+#[pyo3(signature = (model, gait, options, ground, duration, push, q0=None, qd0=None))]
+#[allow(clippy::too_many_arguments)]
+fn floating_walk(
+    py: Python<'_>,
+    model: &str,
+    gait: &str,
+    options: &str,
+    ground: &str,
+    duration: f64,
+    push: f64,
+    q0: Option<Vec<f64>>,
+    qd0: Option<Vec<f64>>,
+) -> PyResult<String> {
+    let opts: hzd_ndob::runtime::ControllerOptions =
+        serde_json::from_str(options).map_err(|e| err(format!("controller options: {e}")))?;
+    let spec: hzd_ndob::plant::GroundSpec =
+        serde_json::from_str(ground).map_err(|e| err(format!("ground: {e}")))?;
+    let (model, gait) = (model.to_string(), gait.to_string());
+    py.allow_threads(|| -> Result<String, String> {
+        let m = AnyModel::load(&model).map_err(|e| e.to_string())?;
+        with_model!(&m, m => {
+            let ground = spec.ground(m.mu).map_err(|e| e.to_string())?;
+            let (file, path) = hzd_ndob::gait::builtin::load(&gait, &gait).map_err(|e| e.to_string())?;
+            let g = file.to_gait(m, &path).map_err(|e| e.to_string())?;
+            let zd = hzd_ndob::gait::analyze(m, &g, 0.0).map_err(|e| e.to_string())?;
+            let (oq, oqd) = zd.orbit_start();
+            let n = oq.len();
+            let vec = |name: &str, v: &Option<Vec<f64>>, d: VecN<_>| match v {
+                None => Ok(d),
+                Some(v) if v.len() == n => Ok(VecN::from_column_slice(v)),
+                Some(v) => Err(format!("{name}: expected {n} numbers, got {}", v.len())),
+            };
+            let q = vec("q0", &q0, oq)?;
+            let qd = vec("qd0", &qd0, oqd)?;
+            let mut c = opts.build(m, &g).map_err(|e| e.to_string())?;
+            let profile = hzd_ndob::disturbance::Profile::paper_push(push);
+            let t0 = std::time::Instant::now();
+            let r = hzd_ndob::plant::walk(m, &mut c, &q, &qd, zd.step_time, &ground, duration, &|t| {
+                profile.value(t)
+            })
+            .map_err(|e| e.to_string())?;
+            let speed = if r.time > 0.0 { r.distance / r.time } else { 0.0 };
+            Ok(serde_json::json!({
+                "fell": r.fell, "time": r.time, "why": r.why, "steps": r.steps,
+                "distance": r.distance, "speed": speed, "max_depth": r.max_depth,
+                "start": {"q": q.as_slice(), "qd": qd.as_slice()},
+                "step_time": zd.step_time,
+                "compute_seconds": t0.elapsed().as_secs_f64(),
+            })
+            .to_string())
+        })
+    })
+    .map_err(err)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("Error", m.py().get_type::<Error>())?;
@@ -640,6 +701,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Controller>()?;
     m.add_function(wrap_pyfunction!(pinned_from_floating, m)?)?;
     m.add_function(wrap_pyfunction!(floating_from_pinned, m)?)?;
+    m.add_function(wrap_pyfunction!(floating_walk, m)?)?;
     m.add_function(wrap_pyfunction!(check_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(reproduce, m)?)?;
     m.add_function(wrap_pyfunction!(column_units, m)?)?;

@@ -326,3 +326,19 @@ def test_options_of_any_numeric_type_and_nan_as_errors(tmp_path):
     with pytest.raises(hz.Error, match=r"scenario.controller.eps_c: nan is not a finite number"):
         hz.Scenario.from_dict(dict(base, controller={"eps_c": float("nan")}))
     del g
+
+
+def test_floating_walk_refuses_a_ground_it_cannot_use_with_the_key():
+    with pytest.raises(hz.Error, match="unknown field `solrf`"):
+        hz.floating_walk(ground={"contact": {"law": "mujoco", "solrf": [0.02, 1.0]}})
+    with pytest.raises(hz.Error, match=r"contact.solref\[0\]: 0.0005 .* twice the integration step"):
+        hz.floating_walk(ground={"contact": {"law": "mujoco", "solref": [0.0005, 1.0]}})
+    with pytest.raises(hz.Error, match="contact.mu"):
+        hz.floating_walk(ground={"contact": {"law": "compliant", "mu": 0.0}})
+    with pytest.raises(hz.Error, match="ground.dt"):
+        hz.floating_walk(ground={"dt": float("nan")})
+    with pytest.raises(hz.Error, match="q0: expected 5 numbers"):
+        hz.floating_walk(start=([0.0] * 4, [0.0] * 4), duration=0.1)
+    # A short unpushed run on MuJoCo's default contact walks and reports its numbers.
+    r = hz.floating_walk(duration=1.0)
+    assert not r["fell"] and r["steps"] >= 1 and 0.3 < r["speed"] < 1.0, r

@@ -69,3 +69,29 @@ def test_stiff_contact_keeps_the_papers_verdict_and_the_hold_rule_matters():
     r = mr.run("rabbit", "hybrid", 0.0, impact="jump", **kw)
     assert r["peak_dhat"] > 10 * walks["hybrid"]["peak_dhat"], (r, walks["hybrid"])
     assert r["fell"] or r["speed"] < 0.9 * walks["hybrid"]["speed"], r
+
+
+@pytest.mark.parametrize("timeconst", [0.002, 0.005, 0.02])
+def test_the_native_floating_plant_on_mujocos_contact_gives_mujocos_verdicts(timeconst):
+    # Issue 29's validation: hzd_ndob.floating_walk on MuJoCo's soft contact (the same solref,
+    # solimp, μ and foot spheres, MuJoCo's semi-implicit Euler at its 0.5 ms step) against
+    # MuJoCo itself running the project's MJCF with the same controller from the same start:
+    # 10 s unpushed and under the paper's push, nominal and NDOB (hold rule). Same verdict and
+    # step count in every row, mean speed within 3 %, a fall within 0.1 s of MuJoCo's.
+    ground = {"contact": {"law": "mujoco", "solref": [timeconst, 1.0]}, "dt": 0.0005,
+              "method": "semi_implicit_euler"}
+    for obs in ("none", "hybrid"):
+        for push in (0.0, -10.0):
+            ours = hz.floating_walk("rabbit", "rabbit", ground=ground, duration=10.0, push=push,
+                                    observer=obs, eps=0.1, impact="hold", jump="paper",
+                                    saturate=True)
+            start = (np.array(ours["start"]["q"]), np.array(ours["start"]["qd"]),
+                     ours["step_time"])
+            theirs = mr.run("rabbit", obs, push, solref=(timeconst, 1.0), timestep=0.0005,
+                            duration=10.0, start=start)
+            row = (timeconst, obs, push, ours, theirs)
+            assert ours["fell"] == theirs["fell"], row
+            assert ours["steps"] == theirs["steps"], row
+            assert abs(ours["speed"] / theirs["speed"] - 1.0) < 0.03, row
+            if ours["fell"]:
+                assert abs(ours["time"] - theirs["fall_time"]) < 0.1, row

@@ -51,7 +51,8 @@ impl GroundContact {
 }
 
 /// How the plant's state is advanced over one step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Method {
     /// Classical fourth-order Runge–Kutta, the torques held over the step.
     #[default]
@@ -75,6 +76,21 @@ pub struct Ground {
     pub control_period: f64,
     /// The integration method.
     pub method: Method,
+}
+
+impl Ground {
+    /// Check the step (in (0, 0.01] s), the contact's parameters for it and the controller's
+    /// period (in [dt, 0.1] s).
+    pub fn check(&self) -> Result<(), FloatingError> {
+        if !(self.dt > 0.0 && self.dt <= 0.01) {
+            return Err(FloatingError::Step(self.dt));
+        }
+        self.contact.check(self.dt)?;
+        if !(self.control_period >= self.dt && self.control_period <= 0.1) {
+            return Err(FloatingError::Period(self.control_period));
+        }
+        Ok(())
+    }
 }
 
 /// How a floating run ended.
@@ -329,13 +345,7 @@ pub fn walk<const N: usize>(
     duration: f64,
     hip_force: &dyn Fn(f64) -> f64,
 ) -> Result<FloatingRun, FloatingError> {
-    if !(ground.dt > 0.0 && ground.dt <= 0.01) {
-        return Err(FloatingError::Step(ground.dt));
-    }
-    ground.contact.check(ground.dt)?;
-    if !(ground.control_period >= ground.dt && ground.control_period <= 0.1) {
-        return Err(FloatingError::Period(ground.control_period));
-    }
+    ground.check()?;
     let every = ((ground.control_period / ground.dt).round() as u64).max(1);
     crate::limits::DURATION
         .check(duration)

@@ -6,7 +6,9 @@
 mod contact;
 mod floating;
 mod soft;
+mod spec;
 
 pub use contact::{CompliantContact, ContactError, ContactForce};
 pub use floating::{walk, FloatingError, FloatingRun, Ground, GroundContact, Method};
 pub use soft::{body_invweight0, pyramid_edges, soft_forces, SoftContact, SoftForces, Touch};
+pub use spec::{ContactSpec, GroundSpec};

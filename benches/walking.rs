@@ -189,6 +189,46 @@ fn floating_ndob_push_run_15s_compliant_1khz(bencher: divan::Bencher) {
     floating_ndob_push_run(bencher, 1e-3);
 }
 
+/// 15 s with the NDOB (hold rule) on MuJoCo's soft contact at its default `solref` (0.02 s),
+/// MuJoCo's semi-implicit Euler at its 0.5 ms step, the controller every step — the loop
+/// `python/examples/mujoco_rabbit.py` runs around MuJoCo (unpushed: pushed, the robot stops at
+/// 4.87 s on this ground, so a 15 s run needs no push).
+#[divan::bench(sample_count = 10)]
+fn floating_ndob_15s_mujoco_contact_euler(bencher: divan::Bencher) {
+    floating_soft_run(bencher, hzd_ndob::plant::Method::SemiImplicitEuler);
+}
+
+/// The same with RK4 at 0.5 ms.
+#[divan::bench(sample_count = 10)]
+fn floating_ndob_15s_mujoco_contact_rk4(bencher: divan::Bencher) {
+    floating_soft_run(bencher, hzd_ndob::plant::Method::Rk4);
+}
+
+fn floating_soft_run(bencher: divan::Bencher, method: hzd_ndob::plant::Method) {
+    use hzd_ndob::plant::{walk, Ground, GroundContact, SoftContact};
+    use hzd_ndob::runtime::{ControllerSettings, HoldRule, HzdController, ImpactHandling};
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let ground = Ground {
+        contact: GroundContact::Soft(SoftContact::mujoco_default(m.mu)),
+        dt: 5e-4,
+        control_period: 5e-4,
+        method,
+    };
+    let mut s =
+        ControllerSettings::ndob(0.1, 0.1, hzd_ndob::observer::nu2_over_gait(&m, &g)).unwrap();
+    if let Some(o) = s.observer.as_mut() {
+        o.impact = ImpactHandling::Hold(HoldRule::default());
+    }
+    bencher.bench_local(|| {
+        let mut c = HzdController::new(&m, &g, s.clone()).unwrap();
+        let r = walk(&m, &mut c, &q0, &qd0, zd.step_time, &ground, 15.0, &|_| 0.0);
+        assert!(!r.unwrap().fell);
+    });
+}
+
 fn floating_ndob_push_run(bencher: divan::Bencher, control_period: f64) {
     use hzd_ndob::plant::{walk, CompliantContact, Ground, GroundContact, Method};
     use hzd_ndob::runtime::{ControllerSettings, HoldRule, HzdController, ImpactHandling};

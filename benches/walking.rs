@@ -222,9 +222,15 @@ fn floating_soft_run(bencher: divan::Bencher, method: hzd_ndob::plant::Method) {
     if let Some(o) = s.observer.as_mut() {
         o.impact = ImpactHandling::Hold(HoldRule::default());
     }
+    let e = hzd_ndob::plant::Experiment {
+        step_time: zd.step_time,
+        duration: 15.0,
+        disturbances: &[],
+        output_rate: 0.0,
+    };
     bencher.bench_local(|| {
         let mut c = HzdController::new(&m, &g, s.clone()).unwrap();
-        let r = walk(&m, &mut c, &q0, &qd0, zd.step_time, &ground, 15.0, &|_| 0.0);
+        let r = walk(&m, &mut c, &q0, &qd0, &ground, &e);
         assert!(!r.unwrap().fell);
     });
 }
@@ -247,12 +253,21 @@ fn floating_ndob_push_run(bencher: divan::Bencher, control_period: f64) {
     if let Some(o) = s.observer.as_mut() {
         o.impact = ImpactHandling::Hold(HoldRule::default());
     }
-    let push = hzd_ndob::disturbance::Profile::paper_push(-10.0);
+    let push = [hzd_ndob::disturbance::Disturbance::Force {
+        frame: m.hip,
+        direction: nalgebra::Vector2::new(1.0, 0.0),
+        profile: hzd_ndob::disturbance::Profile::paper_push(-10.0),
+        onset: hzd_ndob::disturbance::Onset::Time,
+    }];
+    let e = hzd_ndob::plant::Experiment {
+        step_time: zd.step_time,
+        duration: 15.0,
+        disturbances: &push,
+        output_rate: 0.0,
+    };
     bencher.bench_local(|| {
         let mut c = HzdController::new(&m, &g, s.clone()).unwrap();
-        let r = walk(&m, &mut c, &q0, &qd0, zd.step_time, &ground, 15.0, &|t| {
-            push.value(t)
-        });
+        let r = walk(&m, &mut c, &q0, &qd0, &ground, &e);
         assert!(!r.unwrap().fell);
     });
 }

@@ -194,6 +194,16 @@ fn a_force_at_the_other_foot_changes_the_momenta_by_its_impulse_and_moment() {
     );
 }
 
+/// The paper's horizontal push at the hip: 0 → `force` N over 2–3 s, held to 6 s, 0 at 7 s.
+fn paper_push(m: &Model<5>, force: f64) -> hzd_ndob::disturbance::Disturbance<5> {
+    hzd_ndob::disturbance::Disturbance::Force {
+        frame: m.hip,
+        direction: Vector2::new(1.0, 0.0),
+        profile: hzd_ndob::disturbance::Profile::paper_push(force),
+        onset: hzd_ndob::disturbance::Onset::Time,
+    }
+}
+
 /// Stiff compliant ground (a linear spring of 8 MN/m with Hunt–Crossley damping, μ = 0.7),
 /// RK4 at 0.1 ms, the controller every `period` s.
 fn stiff_ground(period: f64) -> hzd_ndob::plant::Ground {
@@ -214,8 +224,7 @@ fn stiff_ground(period: f64) -> hzd_ndob::plant::Ground {
 /// the NDOB (holding its estimate through the compliant impacts) walks on.
 #[test]
 fn rabbit_walks_on_stiff_compliant_ground_and_the_ndob_keeps_the_papers_contrast() {
-    use hzd_ndob::disturbance::Profile;
-    use hzd_ndob::plant::walk;
+    use hzd_ndob::plant::{walk, Experiment};
     use hzd_ndob::runtime::{ControllerSettings, HoldRule, HzdController, ImpactHandling};
     let m = rabbit();
     let g = shipped_gait(&m);
@@ -230,15 +239,22 @@ fn rabbit_walks_on_stiff_compliant_ground_and_the_ndob_keeps_the_papers_contrast
         }
         HzdController::new(&m, &g, s).unwrap()
     };
-    let push = Profile::paper_push(-10.0);
-    let pushed = |t: f64| push.value(t);
-    let still = |_: f64| 0.0;
+    let pushed = [paper_push(&m, -10.0)];
+    let still: [hzd_ndob::disturbance::Disturbance<5>; 0] = [];
     // The speed's tolerance: 3 % controlled every step (measured −2.2 %), 5 % on the 1 kHz
     // clock, whose held torques slow the walk (measured −3.5 %).
     for (period, tol) in [(1e-4, 0.03), (1e-3, 0.05)] {
         let ground = stiff_ground(period);
-        let run = |c: &mut HzdController<5>, duration: f64, f: &dyn Fn(f64) -> f64| {
-            walk(&m, c, &q0, &qd0, zd.step_time, &ground, duration, f).unwrap()
+        let run = |c: &mut HzdController<5>,
+                   duration: f64,
+                   disturbances: &[hzd_ndob::disturbance::Disturbance<5>]| {
+            let e = Experiment {
+                step_time: zd.step_time,
+                duration,
+                disturbances,
+                output_rate: 0.0,
+            };
+            walk(&m, c, &q0, &qd0, &ground, &e).unwrap()
         };
         let r = run(&mut nominal(), 5.0, &still);
         let speed = r.distance / r.time;
@@ -442,8 +458,7 @@ fn the_soft_contact_meets_its_reference_acceleration_on_every_active_edge() {
 /// walks; at MuJoCo's default (0.02 s) the NDOB stops too (issue 29's MuJoCo measurements).
 #[test]
 fn on_mujocos_soft_contact_the_contrast_holds_when_stiff_and_is_gone_at_the_default() {
-    use hzd_ndob::disturbance::Profile;
-    use hzd_ndob::plant::{walk, Ground, GroundContact, Method, SoftContact};
+    use hzd_ndob::plant::{walk, Experiment, Ground, GroundContact, Method, SoftContact};
     use hzd_ndob::runtime::{ControllerSettings, HoldRule, HzdController, ImpactHandling};
     let m = rabbit();
     let g = shipped_gait(&m);
@@ -463,7 +478,6 @@ fn on_mujocos_soft_contact_the_contrast_holds_when_stiff_and_is_gone_at_the_defa
         };
         HzdController::new(&m, &g, s).unwrap()
     };
-    let push = Profile::paper_push(-10.0);
     for method in [Method::SemiImplicitEuler, Method::Rk4] {
         let run = |tc: f64, on: bool, f: f64| {
             let mut c = SoftContact::mujoco_default(m.mu);
@@ -474,17 +488,14 @@ fn on_mujocos_soft_contact_the_contrast_holds_when_stiff_and_is_gone_at_the_defa
                 control_period: 5e-4,
                 method,
             };
-            walk(
-                &m,
-                &mut ndob(on),
-                &q0,
-                &qd0,
-                zd.step_time,
-                &ground,
-                15.0,
-                &|t| f * push.value(t) / -10.0,
-            )
-            .unwrap()
+            let pushes = [paper_push(&m, f)];
+            let e = Experiment {
+                step_time: zd.step_time,
+                duration: 15.0,
+                disturbances: if f == 0.0 { &[] } else { &pushes },
+                output_rate: 0.0,
+            };
+            walk(&m, &mut ndob(on), &q0, &qd0, &ground, &e).unwrap()
         };
         let still = run(0.002, false, 0.0);
         let rigid = zd.step_length / zd.step_time;
@@ -506,4 +517,87 @@ fn on_mujocos_soft_contact_the_contrast_holds_when_stiff_and_is_gone_at_the_defa
         let r = run(0.02, true, -10.0);
         assert!(r.fell && r.time > 3.0, "{method:?}: NDOB at 0.02 s: {r:?}");
     }
+}
+
+/// A floating run's records against independent computations: the time series at its rate,
+/// the disturbance d each sample reports equal to the pinned model's `Jᵀ F` at the stance
+/// foot (the pinned kinematics of the relabelled state, not the floating plant's Jacobians), the
+/// touch-downs a walk's (steps of half to 1.5× the gait's length, half to 3× its time: the push slows
+/// them), and the statistics finite.
+#[test]
+fn a_floating_run_records_what_the_pinned_model_would_receive() {
+    use hzd_ndob::plant::{walk, Experiment, Ground, GroundContact, Method, SoftContact};
+    use hzd_ndob::runtime::{
+        ControllerSettings, HoldRule, HzdController, ImpactHandling, Leg, LegSwap,
+    };
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = hzd_ndob::gait::analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let mut s =
+        ControllerSettings::ndob(0.1, 0.1, hzd_ndob::observer::nu2_over_gait(&m, &g)).unwrap();
+    if let Some(o) = s.observer.as_mut() {
+        o.impact = ImpactHandling::Hold(HoldRule::default());
+    }
+    let mut c = HzdController::new(&m, &g, s).unwrap();
+    let mut soft = SoftContact::mujoco_default(m.mu);
+    soft.timeconst = 0.002;
+    let ground = Ground {
+        contact: GroundContact::Soft(soft),
+        dt: 5e-4,
+        control_period: 1e-3,
+        method: Method::Rk4,
+    };
+    let pushes = [paper_push(&m, -10.0)];
+    let e = Experiment {
+        step_time: zd.step_time,
+        duration: 8.0,
+        disturbances: &pushes,
+        output_rate: 100.0,
+    };
+    let r = walk(&m, &mut c, &q0, &qd0, &ground, &e).unwrap();
+    eprintln!(
+        "fell {:?}, steps {}, RMS ‖y‖ {:.3e}, RMS ‖e_d‖ {:.3}, peak ‖u‖ {:.1}, window {:?}",
+        r.why, r.steps, r.rms_output_norm, r.rms_ed_during_push, r.peak_torque_norm, r.push_window
+    );
+    assert!(!r.fell, "{r:?}");
+    assert_eq!(r.samples.len(), 800);
+    assert_eq!(r.push_window, Some((2.0, 7.0)));
+    let legs = LegSwap::new(&m).unwrap();
+    let mut data = Data::new(&m);
+    let mut second = 0;
+    for x in &r.samples {
+        let f = pushes[0].force(x.t);
+        assert_eq!(x.force, f);
+        let (qs, _) = legs.to_stance(x.stance, &x.q, &x.qd);
+        forward_kinematics(&m, &mut data, &qs);
+        let want = frame_jacobian(&m, &data, m.hip).transpose() * f;
+        assert!(
+            (x.d - want).norm() < 1e-9 * (1.0 + want.norm()),
+            "{}: {} vs {want}",
+            x.t,
+            x.d
+        );
+        second += usize::from(x.stance == Leg::Second);
+    }
+    assert!(
+        second > 200,
+        "{second} samples with the second leg in stance"
+    );
+    assert_eq!(r.touchdowns.len(), r.steps);
+    for td in &r.touchdowns[1..] {
+        assert!(
+            td.step_length > 0.5 * zd.step_length && td.step_length < 1.5 * zd.step_length,
+            "{td:?}"
+        );
+        assert!(
+            td.step_time > 0.5 * zd.step_time && td.step_time < 3.0 * zd.step_time,
+            "{td:?}"
+        );
+    }
+    assert!(
+        r.rms_output_norm.is_finite()
+            && r.rms_ed_during_push.is_finite()
+            && r.peak_torque_norm > 0.0
+    );
 }

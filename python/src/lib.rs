@@ -673,12 +673,20 @@ fn floating_walk(
             let q = vec("q0", &q0, oq)?;
             let qd = vec("qd0", &qd0, oqd)?;
             let mut c = opts.build(m, &g).map_err(|e| e.to_string())?;
-            let profile = hzd_ndob::disturbance::Profile::paper_push(push);
+            let pushes = [hzd_ndob::disturbance::Disturbance::Force {
+                frame: m.hip,
+                direction: nalgebra::Vector2::new(1.0, 0.0),
+                profile: hzd_ndob::disturbance::Profile::paper_push(push),
+                onset: hzd_ndob::disturbance::Onset::Time,
+            }];
+            let e = hzd_ndob::plant::Experiment {
+                step_time: zd.step_time,
+                duration,
+                disturbances: if push == 0.0 { &[] } else { &pushes },
+                output_rate: 0.0,
+            };
             let t0 = std::time::Instant::now();
-            let r = hzd_ndob::plant::walk(m, &mut c, &q, &qd, zd.step_time, &ground, duration, &|t| {
-                profile.value(t)
-            })
-            .map_err(|e| e.to_string())?;
+            let r = hzd_ndob::plant::walk(m, &mut c, &q, &qd, &ground, &e).map_err(|e| e.to_string())?;
             let speed = if r.time > 0.0 { r.distance / r.time } else { 0.0 };
             Ok(serde_json::json!({
                 "fell": r.fell, "time": r.time, "why": r.why, "steps": r.steps,

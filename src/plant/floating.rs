@@ -1,25 +1,23 @@
-//! The floating plant on compliant ground, driven by the controller component as a robot's
-//! computer drives a robot (issue 29, in progress): the robot free in the plane
-//! ([`floating_forward_dynamics`]), a [`CompliantContact`] at each foot, a horizontal force at
-//! the hip, and [`HzdController`] called on a clock with what a robot measures — the joints,
-//! the base's pitch (`q[0]`, with the fixed labelling's coordinates), each foot's speed and
-//! normal force, and a touch-down signal from the swing foot's force. Falls are physical: the
-//! hip below half its standing height, no step for 3× the gait's step time, the controller
-//! refusing the state.
+//! The floating plant (issue 29): the robot free in the plane ([`floating_forward_dynamics`]),
+//! a contact law at each foot ([`GroundContact`]: [`CompliantContact`] or MuJoCo's
+//! [`SoftContact`]), world forces at frames, advanced over one fixed step with the torques
+//! held ([`Method`]: RK4 or MuJoCo's semi-implicit Euler). The run around it is
+//! [`walk`](super::walk).
 //!
-//! Integration: classical RK4 at a fixed step `dt` with the torques held over it, the bristle
-//! deflections frozen within the step and then advanced exactly (their equation is linear in
-//! `z` for the step's foot speed and normal force: `z ← z_ss + (z − z_ss) e^{−r dt}`), which
-//! keeps the stiff relaxation `r = σ₀|v|/(μ F_n)` of a lightly loaded foot stable. (Not yet:
-//! rigid contact with friction, event location, the IMEX integrator, scenario files.)
+//! With the compliant law the bristle deflections are frozen within the step and then advanced
+//! exactly (their equation is linear in `z` for the step's foot speed and normal force:
+//! `z ← z_ss + (z − z_ss) e^{−r dt}`), which keeps the stiff relaxation `r = σ₀|v|/(μ F_n)` of
+//! a lightly loaded foot stable. (Not yet: rigid contact with friction, event location, the
+//! IMEX integrator.)
+//!
+//! [`floating_forward_dynamics`]: crate::model::floating_forward_dynamics
 
 use super::{soft_forces, CompliantContact, ContactError, SoftContact, Touch};
 use crate::model::{
     floating_forward_dynamics_after_kinematics, floating_forward_dynamics_factored,
-    floating_point_velocity, forward_kinematics, frame_position, point_jacobian, Data,
-    DynamicsError, FloatingForces, FloatingPoint, FloatingState, Model, VecN,
+    floating_point_velocity, forward_kinematics, point_jacobian, Data, DynamicsError,
+    FloatingForces, FloatingPoint, FloatingState, Model, VecN,
 };
-use crate::runtime::{HzdController, Leg, Measurement, RuntimeError};
 use nalgebra::Vector2;
 
 /// The law of the contact at each foot.
@@ -93,23 +91,6 @@ impl Ground {
     }
 }
 
-/// How a floating run ended.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FloatingRun {
-    /// Whether the robot fell (stopped walking) before the end.
-    pub fell: bool,
-    /// The time reached, s (the fall's, if it fell).
-    pub time: f64,
-    /// Why it fell, in words.
-    pub why: Option<String>,
-    /// Steps (touch-downs) taken.
-    pub steps: usize,
-    /// How far the hip went, m.
-    pub distance: f64,
-    /// The largest penetration of a foot, m.
-    pub max_depth: f64,
-}
-
 /// What stops a floating run from starting.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FloatingError {
@@ -131,25 +112,39 @@ pub enum FloatingError {
     /// The dynamics failed at the start.
     #[error("the dynamics at the start: {0}")]
     Dynamics(#[from] DynamicsError),
+    /// A disturbance the floating plant cannot apply.
+    #[error("disturbance[{index}]: {why}")]
+    Disturbance {
+        /// Its index in the list.
+        index: usize,
+        /// Why, in words.
+        why: String,
+    },
 }
+
+/// The most force disturbances a floating run applies.
+pub const MAX_FORCES: usize = 4;
 
 /// The plant's state: the robot and the two feet's bristle deflections.
 #[derive(Debug, Clone, Copy)]
-struct State<const N: usize> {
-    robot: FloatingState<N>,
-    bristle: [f64; 2],
+pub(super) struct State<const N: usize> {
+    pub robot: FloatingState<N>,
+    pub bristle: [f64; 2],
 }
 
 /// What stays fixed over a run: the model, the ground, the feet's bodies' inverse weights.
-struct Plant<'a, const N: usize> {
-    model: &'a Model<N>,
-    ground: &'a Ground,
+pub(super) struct Plant<'a, const N: usize> {
+    pub model: &'a Model<N>,
+    pub ground: &'a Ground,
     /// MuJoCo's `body_invweight0` of each foot's body (the soft contact's regulariser).
-    invweight: [f64; 2],
+    pub invweight: [f64; 2],
 }
 
+/// World forces held over a step, each at a frame's origin (at most [`MAX_FORCES`]).
+pub(super) type Pushes<'a> = &'a [(usize, Vector2<f64>)];
+
 /// The feet's points (the first leg's pivot, the second leg's foot frame) after kinematics.
-fn feet<const N: usize>(model: &Model<N>, data: &Data<N>) -> [FloatingPoint; 2] {
+pub(super) fn feet<const N: usize>(model: &Model<N>, data: &Data<N>) -> [FloatingPoint; 2] {
     [
         FloatingPoint {
             body: 0,
@@ -160,7 +155,7 @@ fn feet<const N: usize>(model: &Model<N>, data: &Data<N>) -> [FloatingPoint; 2] 
 }
 
 /// Each foot's point, world position and velocity, after kinematics of `s.q`.
-fn contacts<const N: usize>(
+pub(super) fn contacts<const N: usize>(
     model: &Model<N>,
     data: &Data<N>,
     s: &State<N>,
@@ -173,38 +168,47 @@ fn contacts<const N: usize>(
 }
 
 impl<const N: usize> Plant<'_, N> {
-    /// The robot's rates under torques `tau`, the contacts and the hip force, and the contact
-    /// force on each foot (world `[F_x, F_z]`).
-    fn rates(
+    /// The robot's rates under torques `tau`, the contacts and the forces `pushes`, and the
+    /// contact force on each foot (world `[F_x, F_z]`).
+    pub fn rates(
         &self,
         data: &mut Data<N>,
         s: &State<N>,
         tau: &VecN<N>,
-        hip_force: f64,
+        pushes: Pushes<'_>,
     ) -> Result<(FloatingState<N>, [Vector2<f64>; 2]), DynamicsError> {
         let model = self.model;
         forward_kinematics(model, data, &s.robot.q);
-        let hip = FloatingPoint::at(model, data, model.hip);
-        let push = (hip, Vector2::new(hip_force, 0.0));
+        let none = (
+            FloatingPoint {
+                body: 0,
+                r: Vector2::zeros(),
+            },
+            Vector2::zeros(),
+        );
+        let mut points = [none; MAX_FORCES + 2];
+        let n = pushes.len().min(MAX_FORCES);
+        for (slot, (frame, f)) in points.iter_mut().zip(&pushes[..n]) {
+            *slot = (FloatingPoint::at(model, data, *frame), *f);
+        }
         let mut on_feet = [Vector2::zeros(); 2];
         let a = match &self.ground.contact {
             GroundContact::Compliant(c) => {
-                let mut points = [push; 3];
                 for (k, (pt, at, v)) in contacts(model, data, s).into_iter().enumerate() {
                     let f = c.force(at[1], [v[0], v[1]], s.bristle[k]);
                     on_feet[k] = Vector2::new(f.force[0], f.force[1]);
-                    points[k + 1] = (pt, on_feet[k]);
+                    points[n + k] = (pt, on_feet[k]);
                 }
                 let forces = FloatingForces {
                     tau: *tau,
-                    points: &points,
+                    points: &points[..n + 2],
                 };
                 floating_forward_dynamics_after_kinematics(model, data, &s.robot, &forces)?
             }
             GroundContact::Soft(c) => {
                 let forces = FloatingForces {
                     tau: *tau,
-                    points: &[push],
+                    points: &points[..n],
                 };
                 let (mut a, inertia) =
                     floating_forward_dynamics_factored(model, data, &s.robot, &forces)?;
@@ -255,12 +259,12 @@ impl<const N: usize> Plant<'_, N> {
     /// step with the method's weights (the step's impulse over `dt`: what a force sensor that
     /// integrates over the step reads; for Euler the forces at the step's start, MuJoCo's
     /// `efc_force` after its step).
-    fn step(
+    pub fn step(
         &self,
         data: &mut Data<N>,
         s: &State<N>,
         tau: &VecN<N>,
-        hip_force: f64,
+        pushes: Pushes<'_>,
     ) -> Result<(State<N>, [Vector2<f64>; 2]), DynamicsError> {
         let dt = self.ground.dt;
         let mut rate = |r: &FloatingState<N>| {
@@ -268,7 +272,7 @@ impl<const N: usize> Plant<'_, N> {
                 robot: *r,
                 bristle: s.bristle,
             };
-            self.rates(data, &at, tau, hip_force)
+            self.rates(data, &at, tau, pushes)
         };
         let (k1, f1) = rate(&s.robot)?;
         let (robot, forces) = match self.ground.method {
@@ -328,137 +332,4 @@ fn axpy<const N: usize>(s: &FloatingState<N>, k: &FloatingState<N>, h: f64) -> F
         q: s.q + k.q * h,
         qd: s.qd + k.qd * h,
     }
-}
-
-/// Walk `model` on `ground` from the pinned state `(q0, qd0)` (fixed labelling, the first leg
-/// in stance, its foot at the origin) for `duration` s under the controller, with the
-/// horizontal force `hip_force(t)` (N) at the hip. `step_time` is the gait's (for the
-/// touch-down signal's guard and the stopped-walking rule).
-#[allow(clippy::too_many_arguments)]
-pub fn walk<const N: usize>(
-    model: &Model<N>,
-    controller: &mut HzdController<N>,
-    q0: &VecN<N>,
-    qd0: &VecN<N>,
-    step_time: f64,
-    ground: &Ground,
-    duration: f64,
-    hip_force: &dyn Fn(f64) -> f64,
-) -> Result<FloatingRun, FloatingError> {
-    ground.check()?;
-    let every = ((ground.control_period / ground.dt).round() as u64).max(1);
-    crate::limits::DURATION
-        .check(duration)
-        .map_err(|e| FloatingError::Start(format!("duration: {e}")))?;
-    if !(q0.iter().chain(qd0.iter()).all(|x| x.is_finite())) {
-        return Err(FloatingError::Start("the start state is not finite".into()));
-    }
-    let mut data = Data::new(model);
-    let height = ground.contact.foot_height();
-    let mut s = State {
-        robot: FloatingState {
-            p: Vector2::new(0.0, height),
-            pd: Vector2::zeros(),
-            q: *q0,
-            qd: *qd0,
-        },
-        bristle: [0.0; 2],
-    };
-    let feet_bodies = [0, model.frames[model.swing_foot].body];
-    let plant = Plant {
-        model,
-        ground,
-        invweight: feet_bodies.map(|b| super::body_invweight0(model, &mut data, b)),
-    };
-    forward_kinematics(model, &mut data, q0);
-    let hip0 = s.robot.p[1] + frame_position(model, &data, model.hip)[1] - data.origin[0][1];
-    let x0 = s.robot.p[0] + frame_position(model, &data, model.hip)[0] - data.origin[0][0];
-    for (k, (_, at, _)) in contacts(model, &data, &s).into_iter().enumerate() {
-        if at[1] - height < -1e-9 {
-            return Err(FloatingError::Below(["first", "second"][k], height - at[1]));
-        }
-    }
-    // The soft contact's forces over the last step (see `Plant::step`), first those at the
-    // start with no torque.
-    let mut last_forces = plant
-        .rates(&mut data, &s, &VecN::<N>::zeros(), hip_force(0.0))?
-        .1;
-    forward_kinematics(model, &mut data, q0);
-    let (mut t, mut n, mut steps, mut last_switch, mut stance) =
-        (0.0, 0u64, 0usize, 0.0, Leg::First);
-    let mut tau = VecN::<N>::zeros();
-    let mut max_depth: f64 = 0.0;
-    let mut why = None;
-    // `data` holds the kinematics of `s.q` here: from the start, then from each `step`.
-    while t < duration {
-        let mut normal = [0.0; 2];
-        let mut speed = [0.0; 2];
-        for (k, (_, at, v)) in contacts(model, &data, &s).into_iter().enumerate() {
-            normal[k] = match &ground.contact {
-                GroundContact::Compliant(c) => c.force(at[1], [v[0], v[1]], s.bristle[k]).force[1],
-                GroundContact::Soft(_) => last_forces[k][1],
-            };
-            speed[k] = v.norm();
-            max_depth = max_depth.max(height - at[1]);
-        }
-        let hip = s.robot.p + frame_position(model, &data, model.hip) - data.origin[0];
-        if hip[1] < 0.5 * hip0 {
-            why = Some("the hip fell below half its standing height".to_string());
-            break;
-        }
-        if t - last_switch > 3.0 * step_time {
-            why = Some("stopped walking (no step for 3× the gait's step time)".to_string());
-            break;
-        }
-        if n % every == 0 {
-            let swing = match stance {
-                Leg::First => 1,
-                Leg::Second => 0,
-            };
-            let touchdown = normal[swing] > 1.0 && t - last_switch > 0.5 * step_time;
-            let mut m = Measurement::new(t, s.robot.q, s.robot.qd);
-            m.touchdown = touchdown;
-            m.foot_speed = Some(speed);
-            m.normal_force = Some(normal);
-            let u = match controller.step(&m) {
-                Ok(u) => u,
-                Err(e @ RuntimeError::SwitchBehind { .. }) => {
-                    why = Some(format!("stopped walking: {e}"));
-                    break;
-                }
-                Err(e) => {
-                    why = Some(format!("the controller refused the state: {e}"));
-                    break;
-                }
-            };
-            if touchdown {
-                stance = controller.status().stance;
-                steps += 1;
-                last_switch = t;
-            }
-            tau = model.actuation(&u.as_slice()[..N - 1]);
-        }
-        match plant.step(&mut data, &s, &tau, hip_force(t)) {
-            Ok((next, forces)) => {
-                s = next;
-                last_forces = forces;
-            }
-            Err(e) => {
-                why = Some(format!("numerical failure: {e}"));
-                break;
-            }
-        }
-        n += 1;
-        t = n as f64 * ground.dt;
-    }
-    forward_kinematics(model, &mut data, &s.robot.q);
-    let hip_x = s.robot.p[0] + frame_position(model, &data, model.hip)[0] - data.origin[0][0];
-    Ok(FloatingRun {
-        fell: why.is_some(),
-        time: t.min(duration),
-        why,
-        steps,
-        distance: hip_x - x0,
-        max_depth,
-    })
 }

@@ -7,8 +7,10 @@ mod contact;
 mod floating;
 mod soft;
 mod spec;
+mod walk;
 
 pub use contact::{CompliantContact, ContactError, ContactForce};
-pub use floating::{walk, FloatingError, FloatingRun, Ground, GroundContact, Method};
+pub use floating::{FloatingError, Ground, GroundContact, Method, MAX_FORCES};
 pub use soft::{body_invweight0, pyramid_edges, soft_forces, SoftContact, SoftForces, Touch};
 pub use spec::{ContactSpec, GroundSpec};
+pub use walk::{walk, Experiment, FloatingRun, FloatingSample, FloatingTouchdown};

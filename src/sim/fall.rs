@@ -116,6 +116,32 @@ pub enum Fall {
 }
 
 impl Fall {
+    /// The fall a refusal of the controller component means (`bound`: its divergence bound):
+    /// a control law that cannot be evaluated, a diverged or failed observer, or else a
+    /// numerical failure at the sample.
+    pub fn of_refusal(e: crate::runtime::RuntimeError, bound: f64) -> Fall {
+        use crate::runtime::RuntimeError;
+        match e {
+            RuntimeError::Control(error) => Fall::Controller {
+                when: " at a controller sample",
+                error: LoopError::Controller(error),
+            },
+            RuntimeError::ObserverDiverged { norm, bound } => Fall::ObserverUnstable {
+                norm,
+                bound,
+                reason: None,
+            },
+            RuntimeError::Dynamics(e) => Fall::ObserverUnstable {
+                norm: f64::NAN,
+                bound,
+                reason: Some(e.to_string()),
+            },
+            e => Fall::Numerical {
+                reason: format!("at a controller sample: {e}"),
+            },
+        }
+    }
+
     /// A stable machine-readable name (`summary.json`'s `fall_kind`, a sweep's column).
     pub fn kind(&self) -> &'static str {
         match self {

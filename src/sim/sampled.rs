@@ -21,7 +21,6 @@
 //! component runs with [`Labelling::Stance`] and the touch-down as its signal.
 
 use super::config::{Compensation, ControllerClock};
-use super::eval::LoopError;
 use super::fall::Fall;
 use super::noise::SensorNoise;
 use crate::control::Controller;
@@ -175,25 +174,7 @@ impl<const N: usize> Digital<N> {
 
     /// The fall a refusal of the component at a sample means.
     fn fall(&self, e: RuntimeError) -> Fall {
-        match e {
-            RuntimeError::Control(error) => Fall::Controller {
-                when: " at a controller sample",
-                error: LoopError::Controller(error),
-            },
-            RuntimeError::ObserverDiverged { norm, bound } => Fall::ObserverUnstable {
-                norm,
-                bound,
-                reason: None,
-            },
-            RuntimeError::Dynamics(e) => Fall::ObserverUnstable {
-                norm: f64::NAN,
-                bound: self.component.divergence_bound(),
-                reason: Some(e.to_string()),
-            },
-            e => Fall::Numerical {
-                reason: format!("at a controller sample: {e}"),
-            },
-        }
+        Fall::of_refusal(e, self.component.divergence_bound())
     }
 }
 

@@ -223,6 +223,18 @@ struct RunOutput {
 fn run_scenario(sc: &Scenario) -> Result<RunOutput, String> {
     with_model!(sc.model(), m => {
         let t0 = std::time::Instant::now();
+        if sc.is_floating() {
+            let run = sc.run_floating(m).map_err(|e| e.to_string())?;
+            let compute = t0.elapsed().as_secs_f64();
+            let (mut ts, mut im) = (Vec::new(), Vec::new());
+            hzd_ndob::output::floating_timeseries_csv(&mut ts, &m.joint_names, &run.run).map_err(|e| e.to_string())?;
+            hzd_ndob::output::floating_impacts_csv(&mut im, &run.run).map_err(|e| e.to_string())?;
+            return Ok(RunOutput {
+                summary_json: run.summary(sc, m, compute).to_string(),
+                timeseries_csv: String::from_utf8_lossy(&ts).into_owned(),
+                impacts_csv: String::from_utf8_lossy(&im).into_owned(),
+            });
+        }
         let run = sc.run(m).map_err(|e| e.to_string())?;
         let compute = t0.elapsed().as_secs_f64();
         let (mut ts, mut im) = (Vec::new(), Vec::new());

@@ -342,3 +342,24 @@ def test_floating_walk_refuses_a_ground_it_cannot_use_with_the_key():
     # A short unpushed run on MuJoCo's default contact walks and reports its numbers.
     r = hz.floating_walk(duration=1.0)
     assert not r["fell"] and r["steps"] >= 1 and 0.3 < r["speed"] < 1.0, r
+
+
+def test_a_floating_scenario_runs_from_python_as_from_the_cli(tmp_path):
+    # The floating plant from a scenario file: the same numbers as hz.floating_walk with the
+    # same ground and controller, its own time-series columns with their units.
+    text = (ROOT / "examples" / "scenarios" / "floating-mujoco-push.toml").read_text()
+    path = tmp_path / "f.toml"
+    path.write_text(text.replace("duration = 15.0", "duration = 8.0"))
+    r = hz.run(path)
+    assert r.summary["plant"] == "floating" and not r.fell
+    ts = r.timeseries
+    assert list(ts.columns[:5]) == ["t", "step", "stance", "base_x", "base_z"]
+    assert len(ts) == 1600 and set(ts["stance"]) == {1, 2}
+    assert r.units["base_z"] == "m" and r.units["grf_first_n"] == "N"
+    assert list(r.impacts.columns) == ["step", "t", "step_time", "step_length", "stance"]
+    w = hz.floating_walk(ground={"contact": {"law": "mujoco", "solref": [0.002, 1.0]},
+                                 "dt": 0.0005, "method": "semi_implicit_euler"},
+                         duration=8.0, push=-10.0, observer="hybrid", eps=0.1, impact="hold",
+                         saturate=True)
+    assert w["steps"] == r.summary["run"]["steps"] == len(r.impacts)
+    assert w["distance"] == r.summary["run"]["distance"]

@@ -5,7 +5,10 @@ use clap::Args;
 use hzd_ndob::model::Model;
 use hzd_ndob::output::animation::{frames, push_point, write_gif, write_html};
 use hzd_ndob::output::plots::write_run_figures;
-use hzd_ndob::output::{write_impacts, write_json, write_timeseries, OutputDir};
+use hzd_ndob::output::{
+    write_floating_impacts, write_floating_timeseries, write_impacts, write_json, write_timeseries,
+    OutputDir,
+};
 use hzd_ndob::scenario::{AnimationKind, Scenario};
 use hzd_ndob::sim::Compensation;
 use hzd_ndob::with_model;
@@ -40,6 +43,9 @@ fn go<const N: usize>(
     out: &std::path::Path,
     a: &RunArgs,
 ) -> Result<i32> {
+    if sc.is_floating() {
+        return go_floating(m, sc, out, a);
+    }
     // The folder is checked before the simulation; the files appear in it together at the end.
     let mut dir = OutputDir::create(out)?;
     let t0 = std::time::Instant::now();
@@ -120,6 +126,58 @@ fn go<const N: usize>(
         } else {
             format!(", {{{}}}.{{png,svg}}", figures.join(","))
         }
+    );
+    Ok(0)
+}
+
+/// A scenario on the floating plant: its time series, touch-downs and summary (no figures or
+/// animation yet).
+fn go_floating<const N: usize>(
+    m: &Model<N>,
+    sc: &Scenario,
+    out: &std::path::Path,
+    a: &RunArgs,
+) -> Result<i32> {
+    let mut dir = OutputDir::create(out)?;
+    let t0 = std::time::Instant::now();
+    let run = sc.run_floating(m)?;
+    let compute = t0.elapsed().as_secs_f64();
+    let writing = |f: &str| format!("writing {}", out.join(f).display());
+    write_floating_timeseries(&dir.file("timeseries.csv"), &m.joint_names, &run.run)
+        .with_context(|| writing("timeseries.csv"))?;
+    write_floating_impacts(&dir.file("impacts.csv"), &run.run)
+        .with_context(|| writing("impacts.csv"))?;
+    let summary = run.summary(sc, m, compute);
+    write_json(&dir.file("summary.json"), &summary).with_context(|| writing("summary.json"))?;
+    dir.commit()?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+        return Ok(0);
+    }
+    let r = &run.stats.run;
+    println!(
+        "{}: {} on {} on the floating plant: {} steps, {:.3} m in {:.3} s ({:.4} m/s), peak ‖u‖ {:.2} N·m, RMS ‖y‖ {:.2e}, RMS ‖e_d‖ during the disturbance {:.3}, feet at most {:.2} mm deep",
+        sc.name(),
+        m.name,
+        run.gait_path,
+        r.steps,
+        r.distance,
+        r.simulated_time,
+        r.average_speed,
+        run.stats.peak_torque_norm,
+        run.stats.rms_output_norm,
+        run.stats.rms_ed_during_push,
+        run.run.max_depth * 1e3
+    );
+    match (&r.fall_reason, r.fall_time) {
+        (Some(why), Some(t)) => println!("  FELL at {t:.3} s: {why}"),
+        _ => println!("  walked to the end"),
+    }
+    println!(
+        "  {} plant evaluations, computed in {:.1} ms; wrote {}/{{timeseries,impacts}}.{{csv,units.json}}, summary.json (no figures or animation for the floating plant yet)",
+        r.rhs_evaluations,
+        compute * 1e3,
+        out.display(),
     );
     Ok(0)
 }

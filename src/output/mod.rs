@@ -4,6 +4,7 @@ pub mod animation;
 mod commit;
 mod dir;
 mod error;
+mod floating;
 mod fresh;
 mod lock;
 pub mod paper;
@@ -16,6 +17,10 @@ pub use commit::MANIFEST;
 pub(crate) use dir::TempFile;
 pub use dir::{check_writable, create_new, fresh_name, write_atomic, OutputDir, STAGING_PREFIX};
 pub use error::OutputError;
+pub use floating::{
+    floating_impacts_csv, floating_timeseries_columns, floating_timeseries_csv,
+    write_floating_impacts, write_floating_timeseries, FLOATING_IMPACT_COLUMNS,
+};
 pub use lock::LOCK;
 use serde::Serialize;
 use std::io::Write;
@@ -92,6 +97,9 @@ pub fn column_unit(column: &str) -> &'static str {
     let exact = [
         ("t", "s"),
         ("step", ""),
+        ("stance", ""),
+        ("base_x", "m"),
+        ("base_z", "m"),
         ("theta", "rad"),
         ("theta_dot", "rad/s"),
         ("grf_t", "N"),
@@ -120,6 +128,7 @@ pub fn column_unit(column: &str) -> &'static str {
         ("dhat_", "N·m"),
         ("ed_", "N·m"),
         ("d_", "N·m"),
+        ("grf_", "N"),
     ];
     prefixes
         .iter()
@@ -178,13 +187,23 @@ pub fn timeseries_csv<const N: usize>(
             .chain(s.dhat.iter().copied())
             .chain(ed.iter().copied())
             .chain(s.force.iter().copied());
-        for v in values {
-            f.write_all(b",")?;
-            f.write_all(fb.format(v).as_bytes())?;
-        }
-        writeln!(f)?;
+        write_numbers(&mut f, &mut fb, values)?;
     }
     f.flush()
+}
+
+/// The rest of a CSV row: each value after a comma in its shortest form that reads back to the
+/// same f64 (ryu), then the line's end.
+pub(crate) fn write_numbers(
+    f: &mut impl Write,
+    fb: &mut ryu::Buffer,
+    values: impl IntoIterator<Item = f64>,
+) -> std::io::Result<()> {
+    for v in values {
+        f.write_all(b",")?;
+        f.write_all(fb.format(v).as_bytes())?;
+    }
+    writeln!(f)
 }
 
 /// One row per impact: `step, t, step_time, step_length, theta_dot_minus, impulse_t, impulse_n,

@@ -13,4 +13,6 @@ pub use contact::{CompliantContact, ContactError, ContactForce};
 pub use floating::{FloatingError, Ground, GroundContact, Method, MAX_FORCES};
 pub use soft::{body_invweight0, pyramid_edges, soft_forces, SoftContact, SoftForces, Touch};
 pub use spec::{ContactSpec, GroundSpec};
-pub use walk::{walk, Experiment, FloatingRun, FloatingSample, FloatingTouchdown};
+pub use walk::{
+    check_disturbances, walk, Experiment, FloatingRun, FloatingSample, FloatingTouchdown,
+};

@@ -35,6 +35,8 @@ pub struct Experiment<'a, const N: usize> {
 pub struct FloatingSample<const N: usize> {
     /// Time, s.
     pub t: f64,
+    /// Touch-downs before this instant.
+    pub step: usize,
     /// The leg in stance for the controller.
     pub stance: Leg,
     /// The first leg's pivot (its foot point) in the world, m.
@@ -147,6 +149,12 @@ fn forces<const N: usize>(list: &[Disturbance<N>]) -> Result<Vec<Force<'_>>, Flo
         });
     }
     Ok(out)
+}
+
+/// Whether the floating plant can apply these disturbances (forces at frames with their
+/// profiles in simulation time, at most [`MAX_FORCES`]), or why not.
+pub fn check_disturbances<const N: usize>(list: &[Disturbance<N>]) -> Result<(), FloatingError> {
+    forces(list).map(|_| ())
 }
 
 /// Walk `model` on `ground` from the pinned state `(q0, qd0)` (fixed labelling, the first leg
@@ -290,9 +298,10 @@ impl<'a, const N: usize> Runner<'a, N> {
         (held, self.pushes.len())
     }
 
-    /// The disturbance the pinned model at the `stance` foot receives from the forces at `t`
-    /// (after kinematics of the state): `R⁻ᵀ (J_f − J_stance)ᵀ F`, J in the fixed labelling.
-    fn pinned_disturbance(&self, legs: &LegSwap<N>, stance: Leg, t: f64) -> VecN<N> {
+    /// The disturbance the pinned model at the `stance` foot receives from the forces at `t`,
+    /// in the fixed labelling's coordinates (after kinematics of the state): `(J_f −
+    /// J_stance)ᵀ F`, J the fixed labelling's Jacobians.
+    fn fixed_disturbance(&self, stance: Leg, t: f64) -> VecN<N> {
         let (model, data) = (self.plant.model, &self.data);
         let foot = match stance {
             Leg::First => None,
@@ -306,7 +315,44 @@ impl<'a, const N: usize> Runner<'a, N> {
             }
             d += j.transpose() * (dir * profile.value(t));
         }
-        legs.force_to_stance(stance, &d)
+        d
+    }
+
+    /// [`Self::fixed_disturbance`] in the stance leg's coordinates (`R⁻ᵀ d`): what the
+    /// observer estimates.
+    fn pinned_disturbance(&self, legs: &LegSwap<N>, stance: Leg, t: f64) -> VecN<N> {
+        legs.force_to_stance(stance, &self.fixed_disturbance(stance, t))
+    }
+
+    /// Record the instant `t` of state `s` (torques `u` held, contact forces `feet`, world
+    /// hip `hip`) with the controller's last status.
+    fn record(
+        &mut self,
+        controller: &HzdController<N>,
+        legs: &LegSwap<N>,
+        s: &State<N>,
+        u: VecN<N>,
+        feet: [Vector2<f64>; 2],
+        hip: Vector2<f64>,
+    ) {
+        let t = self.t;
+        let st = controller.status();
+        let (held, n) = self.held(t);
+        self.out.samples.push(FloatingSample {
+            t,
+            step: self.out.steps,
+            stance: st.stance,
+            base: s.robot.p,
+            q: s.robot.q,
+            qd: s.robot.qd,
+            u,
+            y: st.y,
+            dhat: st.dhat,
+            d: self.pinned_disturbance(legs, st.stance, t),
+            feet,
+            hip: Vector2::new(hip[0] - self.x0, hip[1]),
+            force: held[..n].iter().map(|(_, f)| f).sum(),
+        });
     }
 
     fn fall(&mut self, fall: Fall) {
@@ -379,6 +425,9 @@ impl<'a, const N: usize> Runner<'a, N> {
                 m.touchdown = touchdown;
                 m.foot_speed = Some(speed);
                 m.normal_force = Some(normal);
+                // The true disturbance, for the ideal compensation (others ignore it).
+                let after = if touchdown { stance.other() } else { stance };
+                m.disturbance = Some(self.fixed_disturbance(after, t));
                 let out = match controller.step(&m) {
                     Ok(out) => out,
                     Err(RuntimeError::SwitchBehind { ahead, .. }) => {
@@ -426,22 +475,7 @@ impl<'a, const N: usize> Runner<'a, N> {
                 }
             }
             if t >= next_out - 1e-12 {
-                let st = controller.status();
-                let (held, n) = self.held(t);
-                self.out.samples.push(FloatingSample {
-                    t,
-                    stance: st.stance,
-                    base: s.robot.p,
-                    q: s.robot.q,
-                    qd: s.robot.qd,
-                    u,
-                    y: st.y,
-                    dhat: st.dhat,
-                    d: self.pinned_disturbance(legs, st.stance, t),
-                    feet,
-                    hip: Vector2::new(hip[0] - self.x0, hip[1]),
-                    force: held[..n].iter().map(|(_, f)| f).sum(),
-                });
+                self.record(controller, legs, &s, u, feet, hip);
                 next_out += dt_out;
             }
             let (held, n) = self.held(t);

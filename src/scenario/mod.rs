@@ -42,7 +42,11 @@ use crate::sim::{
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+mod floating;
 pub mod keys;
+mod plant;
+pub use floating::FloatingScenarioRun;
+pub use plant::{PlantImpact, PlantKind, PlantSection};
 
 /// A scenario that cannot be read, or cannot be run as written.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -124,6 +128,9 @@ pub struct ScenarioFile {
     #[serde(default)]
     /// `[output]`.
     pub output: OutputSection,
+    /// `[plant]`: the pinned model (default) or the floating plant on real ground.
+    #[serde(default)]
+    pub plant: PlantSection,
 }
 
 /// `[model]`: a built-in model name or a model description file.
@@ -764,7 +771,7 @@ impl Scenario {
         sc.check_values()?;
         // Everything that needs the model: frames, sizes, the gait, the closed loop.
         let model = sc.load_model(models)?;
-        crate::with_model!(&model, m => sc.build(m).map(|_| ()))?;
+        crate::with_model!(&model, m => sc.build(m).and_then(|_| sc.check_floating(m)))?;
         sc.model = Some(model);
         Ok(sc)
     }
@@ -786,6 +793,20 @@ impl Scenario {
                 .file_stem()
                 .map_or("scenario".into(), |s| s.to_string_lossy().into_owned())
         })
+    }
+
+    /// The error at `section.key` for the first key of `given` that is set, if any: a
+    /// setting that only means something with another one.
+    fn refuse_given(
+        &self,
+        section: &'static str,
+        given: &[(&'static str, bool)],
+        message: &str,
+    ) -> Result<(), ScenarioError> {
+        match given.iter().find(|(_, g)| *g) {
+            Some((k, _)) => Err(self.error(&[Seg::Key(section), Seg::Key(k)], message)),
+            None => Ok(()),
+        }
     }
 
     fn error(&self, path: &[Seg], message: impl Into<String>) -> ScenarioError {
@@ -811,12 +832,11 @@ impl Scenario {
                 ("impact", c.impact.is_some()),
                 ("motor_lag", c.motor_lag.is_some()),
             ];
-            if let Some((k, _)) = given.iter().find(|(_, g)| *g) {
-                return Err(self.error(
-                    &[Key("controller"), Key(k)],
-                    "is a setting of a controller clock: give controller.rate (Hz) too",
-                ));
-            }
+            self.refuse_given(
+                "controller",
+                &given,
+                "is a setting of a controller clock: give controller.rate (Hz) too",
+            )?;
             if f.observer.discretization.is_some() {
                 return Err(self.error(
                     &[Key("observer"), Key("discretization")],

@@ -669,7 +669,7 @@ impl Sweep {
         let vals: Vec<Option<toml::Value>> = vals.iter().cloned().map(Some).collect();
         let result = self
             .scenario_for(&vals)
-            .and_then(|sc| crate::with_model!(sc.model(), m => sc.run(m).map(|r| r.stats)));
+            .and_then(|sc| crate::with_model!(sc.model(), m => sc.run_stats(m)));
         match result {
             Ok(s) => {
                 let r = &s.run;

@@ -1,0 +1,173 @@
+//! Scenario files on the floating plant (`[plant] kind = "floating"`, issue 29): checked with
+//! the key named before anything runs, the same run as the plant's own API, the files `run`
+//! writes, and sweeps over the ground.
+
+mod common;
+use common::*;
+use hzd_ndob::scenario::Scenario;
+
+const BASE: &str = include_str!("../examples/scenarios/floating-mujoco-push.toml");
+
+fn err(text: &str) -> String {
+    match Scenario::parse(text, "s.toml") {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn a_floating_scenario_is_checked_with_the_key_named() {
+    assert!(Scenario::parse(BASE, "s.toml").is_ok());
+    let e = err(&BASE.replace("solref = [0.002, 1.0]", "solref = [0.0002, 1.0]"));
+    assert!(
+        e.contains("plant.contact")
+            && e.contains("solref[0]")
+            && e.contains("twice the integration step"),
+        "{e}"
+    );
+    let e = err(&BASE.replace("foot_radius = 0.005", "foot_radus = 0.005"));
+    assert!(e.contains("foot_radus"), "{e}");
+    let e = err(&BASE.replace("law = \"mujoco\"", "law = \"rubber\""));
+    assert!(e.contains("rubber"), "{e}");
+    let e = err(&BASE.replace("dt = 0.0005", "dt = 0.05"));
+    assert!(e.contains("plant.dt") && e.contains("(0, 0.01]"), "{e}");
+    let e = err(&BASE.replace("kind = \"floating\"", "kind = \"pinned\""));
+    assert!(
+        e.contains("plant.") && e.contains("setting of the floating plant"),
+        "{e}"
+    );
+    let e = err(&format!("{BASE}\n[noise]\nq_std = 0.001\nseed = 1\n"));
+    assert!(
+        e.contains("noise") && e.contains("not supported on the floating plant"),
+        "{e}"
+    );
+    let e = err(&format!("{BASE}\n[integrator]\nrtol = 1e-6\n"));
+    assert!(e.contains("integrator") && e.contains("plant.dt"), "{e}");
+    let generalised = BASE.replace(
+        "kind = \"force\"\nframe = \"hip\"\ndirection = [1.0, 0.0]",
+        "kind = \"generalised\"\nvector = [1.0, 0.0, 0.0, 0.0, 0.0]",
+    );
+    let e = err(&generalised);
+    assert!(
+        e.contains("disturbance[0]") && e.contains("generalised"),
+        "{e}"
+    );
+    let e = err(&BASE.replace("kind = \"hybrid\"", "kind = \"hybrid\"\nepss = 0.1"));
+    assert!(e.contains("epss"), "{e}");
+    let e = err(&BASE.replace(
+        "profile = {",
+        "onset = { step = 2, phase = 0.5 }\nprofile = {",
+    ));
+    assert!(e.contains("disturbance[0]") && e.contains("onset"), "{e}");
+}
+
+/// The scenario runs what the plant's API runs with the same ground, controller and push: the
+/// same steps and distance to the bit; its statistics are the run's.
+#[test]
+fn a_floating_scenario_runs_the_plant_the_api_runs() {
+    use hzd_ndob::plant::{walk, Experiment, Ground, GroundContact, Method, SoftContact};
+    use hzd_ndob::runtime::ControllerOptions;
+    let m = rabbit();
+    let text = BASE.replace("duration = 15.0", "duration = 8.0");
+    let sc = Scenario::parse(&text, "s.toml").unwrap();
+    assert!(sc.is_floating());
+    let r = sc.run_floating(&m).unwrap();
+    let g = shipped_gait(&m);
+    let zd = hzd_ndob::gait::analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let opts = ControllerOptions::parse(
+        "eps_c = 0.1\nsaturate = true\nobserver = \"hybrid\"\neps = 0.1\nimpact = \"hold\"",
+    )
+    .unwrap();
+    let mut c = opts.build(&m, &g).unwrap();
+    let mut soft = SoftContact::mujoco_default(m.mu);
+    soft.timeconst = 0.002;
+    let ground = Ground {
+        contact: GroundContact::Soft(soft),
+        dt: 5e-4,
+        control_period: 5e-4,
+        method: Method::SemiImplicitEuler,
+    };
+    let push = [hzd_ndob::disturbance::Disturbance::Force {
+        frame: m.hip,
+        direction: nalgebra::Vector2::new(1.0, 0.0),
+        profile: hzd_ndob::disturbance::Profile::paper_push(-10.0),
+        onset: hzd_ndob::disturbance::Onset::Time,
+    }];
+    let e = Experiment {
+        step_time: zd.step_time,
+        duration: 8.0,
+        disturbances: &push,
+        output_rate: 0.0,
+    };
+    let direct = walk(&m, &mut c, &q0, &qd0, &ground, &e).unwrap();
+    assert_eq!(r.ground, ground);
+    assert_eq!(
+        (r.run.steps, r.run.distance, r.run.fell),
+        (direct.steps, direct.distance, direct.fell)
+    );
+    assert!(!r.run.fell && r.run.steps > 10, "{:?}", r.stats);
+    assert_eq!(r.stats.run.steps, r.run.steps);
+    assert_eq!(r.stats.rms_ed_during_push, r.run.rms_ed_during_push);
+    assert_eq!(r.run.samples.len(), 1600);
+    // The nominal controller on the same ground stops walking under the push.
+    let nominal = text.replace("kind = \"hybrid\"\neps = 0.1", "kind = \"none\"");
+    let n = Scenario::parse(&nominal, "s.toml")
+        .unwrap()
+        .run_stats(&m)
+        .unwrap();
+    assert!(n.run.fell && n.run.fall_time.unwrap() > 3.0, "{n:?}");
+}
+
+#[test]
+fn run_writes_a_floating_runs_files_and_a_sweep_varies_the_ground() {
+    let root = std::env::temp_dir().join(format!("hzd-ndob-floating-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let dir = &root;
+    let sc = dir.join("f.toml");
+    std::fs::write(&sc, BASE.replace("duration = 15.0", "duration = 3.0")).unwrap();
+    let out = dir.join("out");
+    let o = run(&["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ts = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let head = ts.lines().next().unwrap();
+    assert!(head.starts_with("t,step,stance,base_x,base_z,q_"), "{head}");
+    assert_eq!(ts.lines().count(), 1 + 600);
+    let units: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("timeseries.units.json")).unwrap())
+            .unwrap();
+    assert_eq!(units["base_z"], "m");
+    assert_eq!(units["grf_second_n"], "N");
+    let im = std::fs::read_to_string(out.join("impacts.csv")).unwrap();
+    assert!(
+        im.starts_with("step,t,step_time,step_length,stance\n1,"),
+        "{im}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["plant"], "floating");
+    assert_eq!(summary["run"]["fell"], false);
+    assert_eq!(summary["settings"]["plant"]["contact"]["solref"][0], 0.002);
+    // A sweep over the contact's time constant and the observer.
+    let sweep = dir.join("s.toml");
+    std::fs::write(
+        &sweep,
+        "name = \"g\"\nscenario = \"f.toml\"\n[[axis]]\nkey = \"plant.contact.solref[0]\"\nvalues = [0.002, 0.02]\n[[axis]]\nkey = \"observer.kind\"\nvalues = [\"none\", \"hybrid\"]\n",
+    )
+    .unwrap();
+    let sout = dir.join("sweep");
+    let o = run(&[
+        "sweep",
+        sweep.to_str().unwrap(),
+        "--out",
+        sout.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = std::fs::read_to_string(sout.join("runs.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 5, "{rows}");
+    for line in rows.lines().skip(1) {
+        assert!(line.ends_with(','), "a run failed: {line}");
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -171,3 +171,48 @@ fn run_writes_a_floating_runs_files_and_a_sweep_varies_the_ground() {
     }
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// `push-tolerance --scenario` bisects the first disturbance of any scenario, the floating
+/// plant's too: on stiff soft contact the NDOB survives a stronger backward push than the
+/// nominal controller; a scenario without a disturbance is refused in words.
+#[test]
+fn push_tolerance_runs_on_the_floating_plant() {
+    let o = run(&[
+        "push-tolerance",
+        "--scenario",
+        "examples/scenarios/floating-mujoco-push.toml",
+        "--eps-c",
+        "0.1",
+        "--tol",
+        "0.5",
+        "--max",
+        "20",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let backward = |label: &str| -> f64 {
+        let line = text
+            .lines()
+            .find(|l| l.contains(&format!(" {label} ")))
+            .unwrap();
+        let cols: Vec<&str> = line.split_whitespace().collect();
+        cols[3].parse().unwrap()
+    };
+    let (nominal, ndob) = (backward("nominal"), backward("NDOB"));
+    assert!(nominal > 3.0 && ndob > nominal + 1.5, "{text}");
+    let root = std::env::temp_dir().join(format!("hzd-ndob-floating-tol-{}", std::process::id()));
+    std::fs::create_dir_all(&root).unwrap();
+    let quiet = root.join("quiet.toml");
+    let text = std::fs::read_to_string("examples/scenarios/floating-mujoco-push.toml").unwrap();
+    let cut = text.find("[[disturbance]]").unwrap();
+    std::fs::write(&quiet, &text[..cut]).unwrap();
+    let o = run(&["push-tolerance", "--scenario", quiet.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("no [[disturbance]]"), "{e}");
+    std::fs::remove_dir_all(&root).unwrap();
+}

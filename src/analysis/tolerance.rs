@@ -93,14 +93,14 @@ pub fn outcome(
         models,
     )?;
     Ok(crate::with_model!(sc.model(), m => {
-        let r = sc.run(m)?.result;
-        match (r.fell, r.fall) {
-            (false, _) => None,
-            (true, fall) => Some(Ending {
+        let r = sc.run_stats(m)?.run;
+        match r.fell {
+            false => None,
+            true => Some(Ending {
                 force,
-                kind: fall.as_ref().map_or("fell", |f| f.kind()),
+                kind: r.fall_kind.unwrap_or("fell"),
                 reason: r.fall_reason.unwrap_or_else(|| "fell".into()),
-                time: r.fall_time.unwrap_or(r.t_end),
+                time: r.fall_time.unwrap_or(r.simulated_time),
             }),
         }
     }))

@@ -118,9 +118,16 @@ pub struct ToleranceArgs {
     /// Model (built-in name or description file; default: the one each gait file records).
     #[arg(long)]
     model: Option<String>,
-    /// Gaits (built-in names or files), comma separated.
-    #[arg(long, default_value = "rabbit,rabbit-efficient")]
-    gaits: String,
+    /// Gaits (built-in names or files), comma separated [default: rabbit,rabbit-efficient, or
+    /// the scenario's].
+    #[arg(long)]
+    gaits: Option<String>,
+    /// A base scenario instead of the paper's: its first disturbance is the push whose
+    /// magnitude is bisected (its profile's shape, frame and direction kept), its duration and
+    /// plant (the floating plant too) are the runs'. Gaits given with --gaits are then built-in
+    /// names or paths relative to the scenario's file.
+    #[arg(long)]
+    scenario: Option<String>,
     /// Controller time constants ε_c, comma separated.
     #[arg(long, default_value = "0.05,0.1,0.2")]
     eps_c: String,
@@ -173,16 +180,52 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
     }
     let t0 = std::time::Instant::now();
     let mut all = Vec::new();
-    println!("largest trapezoid hip push survived (2→3 s, held to 6 s, 0 at 7 s; 15 s runs), bisection to {} N:", a.tol);
+    match &a.scenario {
+        None => println!("largest trapezoid hip push survived (2→3 s, held to 6 s, 0 at 7 s; 15 s runs), bisection to {} N:", a.tol),
+        Some(p) => println!("largest magnitude of {p}'s first disturbance survived, bisection to {} N:", a.tol),
+    }
     println!(
         "{:<20} {:>6} {:<8} {:>10} {:<16} {:>10} {:<16} {:>5}",
         "gait", "ε_c", "control", "backward", "ended by", "forward", "ended by", "runs"
     );
     let models = ModelCache::default();
-    for g in a.gaits.split(',') {
-        let (file, path) = super::load_gait_file(g.trim())?;
-        let model = a.model.clone().unwrap_or_else(|| file.model_source(&path));
-        let base = tolerance_scenario(&model, g.trim(), &models)?;
+    let given = match &a.scenario {
+        None => None,
+        Some(p) => {
+            let sc = hzd_ndob::scenario::Scenario::read(p)?;
+            if sc.file.disturbances.is_empty() {
+                bail!("--scenario {p}: it has no [[disturbance]]: the first one is the push the search varies");
+            }
+            Some(sc)
+        }
+    };
+    let gaits = match (&a.gaits, &given) {
+        (Some(g), _) => g.clone(),
+        (None, Some(sc)) => sc.file.gait.file.clone(),
+        (None, None) => "rabbit,rabbit-efficient".into(),
+    };
+    for g in gaits.split(',') {
+        let (base, path) = match &given {
+            None => {
+                let (file, path) = super::load_gait_file(g.trim())?;
+                let model = a.model.clone().unwrap_or_else(|| file.model_source(&path));
+                (tolerance_scenario(&model, g.trim(), &models)?, path)
+            }
+            Some(sc) => {
+                let base = sc.derive(
+                    |f| {
+                        f.gait.file = g.trim().to_string();
+                        f.output.rate = 0.0;
+                        if let Some(m) = &a.model {
+                            f.model = Some(hzd_ndob::scenario::ModelSection { name: m.clone() });
+                        }
+                    },
+                    &models,
+                )?;
+                let path = base.gait_path();
+                (base, path)
+            }
+        };
         let rows = tolerance_table(&base, &eps, a.tol, a.max)?;
         for r in &rows {
             let cap = |v: f64| {

@@ -601,3 +601,61 @@ fn a_floating_run_records_what_the_pinned_model_would_receive() {
             && r.peak_torque_norm > 0.0
     );
 }
+
+/// The torso rule: a start with the torso tilted 1.2 rad back (the swing leg turned with it
+/// to stay clear of the ground) ends at once with the torso's tilt, as the pinned simulator's
+/// rule says.
+#[test]
+fn a_floating_run_falls_when_the_torso_tilts_past_its_limit() {
+    use hzd_ndob::plant::{walk, Experiment, Ground, GroundContact, Method, SoftContact};
+    use hzd_ndob::runtime::{ControllerSettings, HzdController};
+    use hzd_ndob::sim::Fall;
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = hzd_ndob::gait::analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let torso = m.torso.unwrap();
+    let mut data = Data::new(&m);
+    let tilt_of = |q: &VecN<5>, data: &mut Data<5>| {
+        forward_kinematics(&m, data, q);
+        frame_angle(&m, data, torso)
+    };
+    let base = tilt_of(&q0, &mut data);
+    // Turn the stance hip by 1.2 rad more than the torso's current tilt, and the swing hip
+    // back by as much, whichever sign keeps the swing foot above the ground.
+    let mut start = None;
+    for s2 in [1.0, -1.0] {
+        for s3 in [1.0, -1.0] {
+            let mut q = q0;
+            q[2] += s2 * (1.2 + base.abs());
+            q[3] += s3 * (1.2 + base.abs());
+            let tilt = tilt_of(&q, &mut data);
+            let foot = frame_position(&m, &data, m.swing_foot)[1] - data.origin[0][1];
+            if tilt.abs() > 1.1 && foot > 0.01 {
+                start = Some(q);
+            }
+        }
+    }
+    let q = start.expect("a tilted start with the swing foot up");
+    let ground = Ground {
+        contact: GroundContact::Soft(SoftContact::mujoco_default(m.mu)),
+        dt: 5e-4,
+        control_period: 5e-4,
+        method: Method::Rk4,
+    };
+    let mut c = HzdController::new(&m, &g, ControllerSettings::nominal(0.1).unwrap()).unwrap();
+    let e = Experiment {
+        step_time: zd.step_time,
+        duration: 1.0,
+        disturbances: &[],
+        output_rate: 0.0,
+    };
+    let r = walk(&m, &mut c, &q, &qd0, &ground, &e).unwrap();
+    match r.fall {
+        Some(Fall::TorsoTilt { tilt, limit }) => {
+            assert!(tilt.abs() > 1.1 && limit == 1.0 && r.time == 0.0, "{r:?}")
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(r.why.unwrap().starts_with("torso tilted"));
+}

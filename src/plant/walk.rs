@@ -2,8 +2,9 @@
 //! (issue 29): [`HzdController`] called on a clock with what a robot measures — the joints,
 //! the base's pitch (`q[0]`, with the fixed labelling's coordinates), each foot's speed and
 //! normal force, and a touch-down signal from the swing foot's force — its torques held until
-//! the next call. Falls are physical: the hip below half its standing height, no step for 3×
-//! the gait's step time, a touch-down behind the stance foot, the controller refusing the state.
+//! the next call. Falls are physical, with the pinned simulator's limits: the hip below half its
+//! standing height, the torso tilted more than 1 rad, no step for 3× the gait's step time, a
+//! touch-down behind the stance foot, the controller refusing the state.
 
 use super::floating::{contacts, Plant, State, MAX_FORCES};
 use super::{FloatingError, Ground, GroundContact};
@@ -355,6 +356,37 @@ impl<'a, const N: usize> Runner<'a, N> {
         });
     }
 
+    /// The pinned simulator's fall rules with its default limits, at the state in `data`
+    /// (world hip `hip`, the step lasting `lasted` s): the hip below half its standing height,
+    /// the torso tilted past 1 rad (the fixed labelling's `q[0]` is the base's absolute pitch,
+    /// so frame angles are the world's), a step lasting 3× the gait's.
+    fn physical_fall(&self, hip: Vector2<f64>, lasted: f64) -> Option<Fall> {
+        let rules = crate::sim::SimSettings::default();
+        let model = self.plant.model;
+        if hip[1] < rules.hip_min_fraction * self.hip0 {
+            return Some(Fall::HipTooLow {
+                height: hip[1],
+                limit: rules.hip_min_fraction * self.hip0,
+            });
+        }
+        if let Some(torso) = model.torso {
+            let tilt = crate::sim::falls::torso_tilt(model, &self.data, torso);
+            if tilt.abs() > rules.torso_limit {
+                return Some(Fall::TorsoTilt {
+                    tilt,
+                    limit: rules.torso_limit,
+                });
+            }
+        }
+        let step_time = self.experiment.step_time;
+        (lasted > rules.step_timeout_factor * step_time).then(|| Fall::Timeout {
+            step: self.out.steps + 1,
+            lasted,
+            factor: rules.step_timeout_factor,
+            step_time,
+        })
+    }
+
     fn fall(&mut self, fall: Fall) {
         self.out.why = Some(fall.to_string());
         self.out.fall = Some(fall);
@@ -399,20 +431,8 @@ impl<'a, const N: usize> Runner<'a, N> {
             }
             let hip =
                 s.robot.p + frame_position(model, &self.data, model.hip) - self.data.origin[0];
-            if hip[1] < 0.5 * self.hip0 {
-                self.fall(Fall::HipTooLow {
-                    height: hip[1],
-                    limit: 0.5 * self.hip0,
-                });
-                break;
-            }
-            if t - last_switch > 3.0 * exp.step_time {
-                self.fall(Fall::Timeout {
-                    step: self.out.steps + 1,
-                    lasted: t - last_switch,
-                    factor: 3.0,
-                    step_time: exp.step_time,
-                });
+            if let Some(fall) = self.physical_fall(hip, t - last_switch) {
+                self.fall(fall);
                 break;
             }
             if self.n % self.every == 0 {

@@ -277,7 +277,7 @@ impl FallRules {
 
 /// The torso's tilt from vertical, wrapped to (−π, π] (its frame's z axis points along the
 /// torso, upright at q = 0).
-fn torso_tilt<const N: usize>(model: &Model<N>, data: &Data<N>, torso: usize) -> f64 {
+pub(crate) fn torso_tilt<const N: usize>(model: &Model<N>, data: &Data<N>, torso: usize) -> f64 {
     let a = frame_angle(model, data, torso);
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }

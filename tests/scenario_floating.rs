@@ -144,6 +144,19 @@ fn run_writes_a_floating_runs_files_and_a_sweep_varies_the_ground() {
         im.starts_with("step,t,step_time,step_length,stance\n1,"),
         "{im}"
     );
+    for fig in [
+        "joint_angles",
+        "torques",
+        "outputs",
+        "disturbance",
+        "ground_reaction",
+        "hip",
+    ] {
+        let png = std::fs::read(out.join(format!("{fig}.png"))).unwrap();
+        assert!(png.starts_with(b"\x89PNG") && png.len() > 5000, "{fig}.png");
+        let svg = std::fs::read_to_string(out.join(format!("{fig}.svg"))).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("t (s)"), "{fig}.svg");
+    }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["plant"], "floating");

@@ -6,8 +6,8 @@ use hzd_ndob::model::Model;
 use hzd_ndob::output::animation::{frames, push_point, write_gif, write_html};
 use hzd_ndob::output::plots::write_run_figures;
 use hzd_ndob::output::{
-    write_floating_impacts, write_floating_timeseries, write_impacts, write_json, write_timeseries,
-    OutputDir,
+    write_floating_figures, write_floating_impacts, write_floating_timeseries, write_impacts,
+    write_json, write_timeseries, OutputDir,
 };
 use hzd_ndob::scenario::{AnimationKind, Scenario};
 use hzd_ndob::sim::Compensation;
@@ -130,7 +130,7 @@ fn go<const N: usize>(
     Ok(0)
 }
 
-/// A scenario on the floating plant: its time series, touch-downs and summary (no figures or
+/// A scenario on the floating plant: its time series, touch-downs, summary and figures (no
 /// animation yet).
 fn go_floating<const N: usize>(
     m: &Model<N>,
@@ -147,6 +147,12 @@ fn go_floating<const N: usize>(
         .with_context(|| writing("timeseries.csv"))?;
     write_floating_impacts(&dir.file("impacts.csv"), &run.run)
         .with_context(|| writing("impacts.csv"))?;
+    let figures = if sc.file.output.plots {
+        write_floating_figures(dir.staging(), &m.joint_names, &run.run, run.run.push_window)
+            .map_err(|e| anyhow::anyhow!("writing the figures: {}", dir.located(e)))?
+    } else {
+        Vec::new()
+    };
     let summary = run.summary(sc, m, compute);
     write_json(&dir.file("summary.json"), &summary).with_context(|| writing("summary.json"))?;
     dir.commit()?;
@@ -174,10 +180,15 @@ fn go_floating<const N: usize>(
         _ => println!("  walked to the end"),
     }
     println!(
-        "  {} plant evaluations, computed in {:.1} ms; wrote {}/{{timeseries,impacts}}.{{csv,units.json}}, summary.json (no figures or animation for the floating plant yet)",
+        "  {} plant evaluations, computed in {:.1} ms; wrote {}/{{timeseries,impacts}}.{{csv,units.json}}, summary.json{} (no animation for the floating plant yet)",
         r.rhs_evaluations,
         compute * 1e3,
         out.display(),
+        if figures.is_empty() {
+            String::new()
+        } else {
+            format!(", {{{}}}.{{png,svg}}", figures.join(","))
+        }
     );
     Ok(0)
 }

@@ -123,3 +123,118 @@ pub fn write_floating_impacts<const N: usize>(
     write_atomic(path, |w| floating_impacts_csv(w, r))?;
     write_units(path, &FLOATING_IMPACT_COLUMNS.map(String::from))
 }
+
+/// The figures of a floating run, each as `<name>.png` + `<name>.svg` in `dir`:
+/// `joint_angles` (the fixed labelling), `torques`, `outputs`, `disturbance` (d against d̂ per
+/// joint, the stance leg's coordinates), `ground_reaction` (each foot's tangential and normal
+/// force) and `hip` (its height, and the push). `shade`: the interval the disturbances act in;
+/// a fall is marked on the hip's height. Returns the names written.
+pub fn write_floating_figures<const N: usize>(
+    dir: &Path,
+    joints: &[String],
+    r: &FloatingRun<N>,
+    shade: Option<(f64, f64)>,
+) -> Result<Vec<String>, super::OutputError> {
+    use super::plots::{write_figures, Figure, Panel, Series, PALETTE};
+    use crate::plant::FloatingSample;
+    use plotters::style::colors::BLACK;
+    let series = |label: String, i: usize, f: &dyn Fn(&FloatingSample<N>) -> f64| Series {
+        label,
+        color: PALETTE[i % PALETTE.len()],
+        points: r.samples.iter().map(|s| (s.t, f(s))).collect(),
+    };
+    let panel = |title: &str, y: &str, series: Vec<Series>| Panel {
+        title: title.into(),
+        x_label: "t (s)".into(),
+        y_label: y.into(),
+        series,
+        shade,
+        marks: Vec::new(),
+        log: (false, false),
+    };
+    let per_joint =
+        |title: &str, y: &str, from: usize, f: &dyn Fn(&FloatingSample<N>, usize) -> f64| {
+            panel(
+                title,
+                y,
+                (from..N)
+                    .map(|i| series(joints[i].clone(), i, &|s| f(s, i)))
+                    .collect(),
+            )
+        };
+    let dist: Vec<Panel> = (0..N)
+        .map(|i| Panel {
+            series: vec![
+                Series {
+                    color: BLACK,
+                    ..series("d".into(), 0, &|s| s.d[i])
+                },
+                series("d̂".into(), 3, &|s| s.dhat[i]),
+            ],
+            ..panel(&joints[i], "d, d̂ (N·m)", Vec::new())
+        })
+        .collect();
+    let feet = |k: usize, name: &str| {
+        panel(
+            &format!("{name} leg's foot: contact force"),
+            "force (N)",
+            vec![
+                series("tangential".into(), 0, &|s| s.feet[k][0]),
+                series("normal".into(), 1, &|s| s.feet[k][1]),
+            ],
+        )
+    };
+    let mut hip = panel(
+        "hip height and the disturbances' force",
+        "m, N",
+        vec![
+            series("hip height (m)".into(), 0, &|s| s.hip[1]),
+            series("force x (N) / 100".into(), 3, &|s| s.force[0] / 100.0),
+        ],
+    );
+    if let (true, Some(s)) = (r.fell, r.samples.last()) {
+        hip.marks = vec![(s.t, s.hip[1], format!("   fell at {:.2} s", r.time))];
+    }
+    let figures: Vec<Figure> = vec![
+        (
+            "joint_angles",
+            vec![per_joint(
+                "joint angles (fixed labelling)",
+                "q (rad)",
+                0,
+                &|s, i| s.q[i],
+            )],
+            (1, 1),
+            (1000, 500),
+        ),
+        (
+            "torques",
+            vec![per_joint("motor torques", "u (N·m)", 1, &|s, i| {
+                s.u[i - 1]
+            })],
+            (1, 1),
+            (1000, 500),
+        ),
+        (
+            "outputs",
+            vec![panel(
+                "virtual-constraint outputs",
+                "y (rad)",
+                (0..N - 1)
+                    .map(|i| series(format!("y{}", i + 1), i, &|s| s.y[i]))
+                    .collect(),
+            )],
+            (1, 1),
+            (1000, 500),
+        ),
+        ("disturbance", dist, (N, 1), (1000, 220 * N as u32)),
+        (
+            "ground_reaction",
+            vec![feet(0, "first"), feet(1, "second")],
+            (2, 1),
+            (1000, 600),
+        ),
+        ("hip", vec![hip], (1, 1), (1000, 500)),
+    ];
+    write_figures(dir, &figures)
+}

@@ -19,7 +19,8 @@ pub use dir::{check_writable, create_new, fresh_name, write_atomic, OutputDir, S
 pub use error::OutputError;
 pub use floating::{
     floating_impacts_csv, floating_timeseries_columns, floating_timeseries_csv,
-    write_floating_impacts, write_floating_timeseries, FLOATING_IMPACT_COLUMNS,
+    write_floating_figures, write_floating_impacts, write_floating_timeseries,
+    FLOATING_IMPACT_COLUMNS,
 };
 pub use lock::LOCK;
 use serde::Serialize;

@@ -445,7 +445,6 @@ pub fn write_run_figures<const N: usize>(
         )
     };
     // The figures are independent: collected here, drawn in parallel at the end.
-    type Figure = (&'static str, Vec<Panel>, (usize, usize), (u32, u32));
     let mut figures: Vec<Figure> = Vec::new();
     let mut put = |name: &'static str, panels: &[Panel], layout, size| -> Result<(), OutputError> {
         figures.push((name, panels.to_vec(), layout, size));
@@ -530,6 +529,15 @@ pub fn write_run_figures<const N: usize>(
         (1, 1),
         (1000, 500),
     )?;
+    write_figures(dir, &figures)
+}
+
+/// A figure to draw: its name, panels, layout `(rows, columns)` and size in pixels.
+pub(crate) type Figure = (&'static str, Vec<Panel>, (usize, usize), (u32, u32));
+
+/// Draw independent figures in parallel, each as `<name>.png` + `<name>.svg` in `dir`; returns
+/// their names.
+pub(crate) fn write_figures(dir: &Path, figures: &[Figure]) -> Result<Vec<String>, OutputError> {
     use rayon::prelude::*;
     figures
         .par_iter()

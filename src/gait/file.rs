@@ -231,6 +231,12 @@ impl GaitFile {
 /// `to` relative to the directory `from` (both taken from the current directory when
 /// relative), with `/` separators; `to` made absolute if the two share no root.
 fn relative_path(from: &Path, to: &Path) -> String {
+    // A bare file name's directory is the empty path: the current one.
+    let from = if from.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        from
+    };
     let abs = |p: &Path| {
         let p = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
         // Drop `.` and resolve `..` lexically.
@@ -279,6 +285,15 @@ mod tests {
             GaitFile::parse(super::super::builtin::gait_text("rabbit").unwrap(), "g").unwrap();
         f.record_model_source("rabbit", "out/g.toml");
         assert_eq!(f.gait.model_file, None);
+        // `--out g.toml`: the gait file's directory is the current one (issue 31: it was
+        // recorded as an absolute path).
+        assert_eq!(
+            relative_path(Path::new(""), Path::new("robots/bot.toml")),
+            "robots/bot.toml"
+        );
+        let mut bare = f.clone();
+        bare.record_model_source("robots/bot.toml", "g.toml");
+        assert_eq!(bare.gait.model_file.as_deref(), Some("robots/bot.toml"));
         assert_eq!(f.model_source("out/g.toml"), "rabbit");
         f.record_model_source("robots/bot.toml", "out/gaits/g.toml");
         assert_eq!(f.gait.model_file.as_deref(), Some("../../robots/bot.toml"));

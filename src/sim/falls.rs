@@ -150,10 +150,7 @@ impl FallRules {
             Rule::LiftOff => Fall::LiftOff {
                 normal_force: v.grf[1],
             },
-            Rule::Slipped => Fall::Slipped {
-                ratio: v.grf[0].abs() / v.grf[1],
-                mu: plant.mu,
-            },
+            Rule::Slipped => friction_fall(v.grf, plant.mu),
             Rule::StoppedWalking => Fall::StoppedWalking {
                 theta_dot: v.theta_dot,
             },
@@ -275,9 +272,41 @@ impl FallRules {
     }
 }
 
+/// The fall the friction rule names at a ground reaction `[F_t, F_n]`: a slip while the ground
+/// pushes (`F_n > 0`), else a lift-off — right after an impact the normal force can start
+/// negative, where a friction ratio means nothing (issue 31: it was reported as a slip with a
+/// negative ratio).
+fn friction_fall(grf: nalgebra::Vector2<f64>, mu: f64) -> Fall {
+    if grf[1] > 0.0 {
+        Fall::Slipped {
+            ratio: grf[0].abs() / grf[1],
+            mu,
+        }
+    } else {
+        Fall::LiftOff {
+            normal_force: grf[1],
+        }
+    }
+}
+
 /// The torso's tilt from vertical, wrapped to (−π, π] (its frame's z axis points along the
 /// torso, upright at q = 0).
 pub(crate) fn torso_tilt<const N: usize>(model: &Model<N>, data: &Data<N>, torso: usize) -> f64 {
     let a = frame_angle(model, data, torso);
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_pulling_ground_is_a_lift_off_not_a_slip() {
+        let f = friction_fall(nalgebra::Vector2::new(30.0, -14.09), 0.7);
+        assert_eq!(f, Fall::LiftOff { normal_force: -14.09 });
+        assert_eq!(f.to_string(), "the stance foot lifted off (normal force -14.09 N)");
+        let f = friction_fall(nalgebra::Vector2::new(-30.0, 40.0), 0.7);
+        assert_eq!(f, Fall::Slipped { ratio: 0.75, mu: 0.7 });
+        assert!(friction_fall(nalgebra::Vector2::new(1.0, 0.0), 0.7).kind() == "lift_off");
+    }
 }

@@ -528,3 +528,69 @@ fn a_compass_biped_and_seven_link_walkers_design_a_first_gait_and_walk() {
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// URDFs as Drake writes planar models (issue 31): the floating base as joints — massless
+/// links on prismatic x and z joints, then a `continuous` pitch joint — `<limit>`s without the
+/// `velocity` the model never uses, and joint `<dynamics>`: the same robot as the floating-joint
+/// URDF (its mass matrix at random states to 1e-12), with the missing velocities and the
+/// unmodelled damping reported by joint and line in `model info`.
+#[test]
+fn a_drake_style_planar_urdf_loads_and_reports_what_it_leaves_out() {
+    let dir = tmp("drake");
+    let reference = five(&RABBIT.write(&dir.join("ref"), "walker"));
+    let p = RABBIT.write(&dir, "walker");
+    let urdf = dir.join("walker.urdf");
+    let text = std::fs::read_to_string(&urdf).unwrap();
+    let planar_base = "<link name=\"base\"/>\n  <joint name=\"planar_x\" type=\"prismatic\"><parent link=\"base\"/><child link=\"base_x\"/><axis xyz=\"1 0 0\"/><limit effort=\"0\"/></joint>\n  <link name=\"base_x\"/>\n  <joint name=\"planar_z\" type=\"prismatic\"><parent link=\"base_x\"/><child link=\"base_z\"/><axis xyz=\"0 0 1\"/><limit effort=\"0\"/></joint>\n  <link name=\"base_z\"/>\n  <joint name=\"planar_roty\" type=\"continuous\"><parent link=\"base_z\"/><child link=\"torso\"/><axis xyz=\"0 1 0\"/></joint>";
+    let text = text
+        .replace(
+            "<link name=\"base\"/>\n  <joint name=\"floating_base\" type=\"floating\"><parent link=\"base\"/><child link=\"torso\"/></joint>",
+            planar_base,
+        )
+        .replace(" velocity=\"20\"", "")
+        .replace(
+            "<child link=\"l_shin\"/>",
+            "<child link=\"l_shin\"/><dynamics damping=\"0.1\" friction=\"0\"/>",
+        );
+    assert!(text.contains("planar_roty") && !text.contains("velocity"));
+    std::fs::write(&urdf, &text).unwrap();
+    let m = five(&p);
+    assert_eq!(m.joint_names, reference.joint_names);
+    let mut rng = common::rng(31);
+    let (mut a, mut b) = (Data::new(&m), Data::new(&reference));
+    for _ in 0..10 {
+        let q = common::random_vec::<5>(&mut rng, 0.5);
+        crba(&m, &mut a, &q);
+        crba(&reference, &mut b, &q);
+        assert!((a.m - b.m).amax() < 1e-12);
+    }
+    assert_eq!(m.torque_limit, reference.torque_limit);
+    let limits: Vec<&String> = m
+        .ignored
+        .iter()
+        .filter(|s| s.contains("<limit> has no velocity"))
+        .collect();
+    assert_eq!(limits.len(), 6, "{:?}", m.ignored);
+    assert!(m
+        .ignored
+        .iter()
+        .any(|s| s.starts_with("joint 'l_hip': <limit> has no velocity (line ")));
+    let damping: Vec<&String> = m
+        .ignored
+        .iter()
+        .filter(|s| s.contains("<dynamics"))
+        .collect();
+    assert_eq!(damping.len(), 1, "{:?}", m.ignored);
+    assert!(
+        damping[0].starts_with("joint 'l_knee': <dynamics damping=\"0.1\" friction=\"0\"> (line "),
+        "{}",
+        damping[0]
+    );
+    let o = run(&["model", "info", "--model", p.to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && out.contains("left out of the URDF: joint 'l_knee': <dynamics"),
+        "{out}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

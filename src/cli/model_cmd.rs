@@ -328,6 +328,7 @@ fn info<const N: usize>(m: &Model<N>, as_json: bool) {
         "relabel_matrix": mat(&m.relabel_matrix),
         "relabel_offset": vecv(&m.relabel_offset),
         "touchdown": m.touchdown,
+        "ignored": m.ignored,
     });
     if as_json {
         println!("{}", serde_json::to_string_pretty(&v).expect("JSON"));
@@ -346,6 +347,9 @@ fn info<const N: usize>(m: &Model<N>, as_json: bool) {
         "swing foot '{}', hip '{}' (at q = 0: x = {:.4} m, z = {:.4} m)",
         m.frames[m.swing_foot].name, m.frames[m.hip].name, hip0[0], hip0[1]
     );
+    for note in &m.ignored {
+        println!("left out of the URDF: {note}");
+    }
     println!();
     println!(
         "  {:<2} {:<14} {:<14} {:<9} {:>8} {:>17} {:>10} {:>9}  mirror",

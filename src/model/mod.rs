@@ -80,6 +80,8 @@ pub struct Model<const N: usize> {
     pub rotor_inertia_source: spec::RotorInertiaSource,
     /// What each coordinate is, in words (relative to the URDF).
     pub coordinates: Vec<String>,
+    /// What of the URDF the model leaves out, in words ([`ModelSpec::ignored`]).
+    pub ignored: Vec<String>,
     /// Torque limits of the actuated joints, N·m (length N−1).
     pub torque_limit: Vec<f64>,
     /// Every frame (URDF link).
@@ -185,6 +187,7 @@ impl<const N: usize> Model<N> {
             }),
             rotor_inertia_source: spec.rotor_inertia_source,
             coordinates: spec.coordinates.clone(),
+            ignored: spec.ignored.clone(),
             torque_limit: spec.torque_limit.clone(),
             frames: spec
                 .frames

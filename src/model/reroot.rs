@@ -107,8 +107,9 @@ fn link_list(robot: &Robot) -> String {
 }
 
 /// Drop a floating base above the robot: while the root link is massless and hangs the rest on
-/// one floating, planar or prismatic joint (or, below such a joint, one revolute pitch joint —
-/// the x/z-slider-and-pitch chain of planar walkers), remove it.
+/// one floating, planar or prismatic joint (or, below such a joint, one revolute or continuous
+/// pitch joint — the x/z-slider-and-pitch chain of planar walkers, as Drake's planar models
+/// write it), remove it.
 fn strip_floating_base(robot: &mut Robot) {
     let mut stripped = false;
     loop {
@@ -132,7 +133,11 @@ fn strip_floating_base(robot: &mut Robot) {
         let floating = matches!(
             robot.joints[j].joint_type,
             JointType::Floating | JointType::Planar | JointType::Prismatic
-        ) || (stripped && robot.joints[j].joint_type == JointType::Revolute);
+        ) || (stripped
+            && matches!(
+                robot.joints[j].joint_type,
+                JointType::Revolute | JointType::Continuous
+            ));
         if !floating {
             return;
         }

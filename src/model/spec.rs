@@ -183,6 +183,9 @@ pub struct ModelSpec {
     pub relabel_offset: Vec<f64>,
     /// What ends a step.
     pub touchdown: Touchdown,
+    /// What of the URDF the model leaves out, in words (a `<limit>` without `velocity`, joint
+    /// damping and friction), each with its joint and line.
+    pub ignored: Vec<String>,
 }
 
 const AXIS_TOL: f64 = 1e-9;
@@ -334,11 +337,13 @@ pub fn build_spec(
     desc: &Description,
 ) -> Result<ModelSpec, ModelError> {
     // The nesting depth first: the URDF parser recurses.
-    let transmissions = urdf_scan::scan(urdf_text, urdf_path)?;
-    let mut robot = urdf_rs::read_from_string(urdf_text).map_err(|e| ModelError::Urdf {
-        path: urdf_path.to_string(),
-        reason: e.to_string().trim().replace('\n', " "),
-    })?;
+    let scan = urdf_scan::scan(urdf_text, urdf_path)?;
+    let transmissions = scan.transmissions;
+    let mut robot = urdf_rs::read_from_string(scan.patched.as_deref().unwrap_or(urdf_text))
+        .map_err(|e| ModelError::Urdf {
+            path: urdf_path.to_string(),
+            reason: e.to_string().trim().replace('\n', " "),
+        })?;
     // Points named in the description become frames (massless links on fixed joints).
     let mut named = |frame: &FrameRef, default: &str| -> Result<(String, String), ModelError> {
         Ok(match frame {
@@ -459,6 +464,7 @@ pub fn build_spec(
         relabel_matrix: Vec::new(),
         relabel_offset: Vec::new(),
         touchdown: desc.touchdown,
+        ignored: scan.ignored,
     };
     let mirror = mirror_permutation(&spec, &desc.mirror)?;
     let (r, c) = relabelling(&spec, &mirror)?;

@@ -1,7 +1,10 @@
 //! What `urdf-rs` does not read from a URDF: `<transmission>` elements (a motor's inertia and
 //! gear ratio, from which the reflected rotor inertia follows) — and a guard on the nesting
 //! depth and the element count, so that a hostile file is refused before the recursive parser
-//! could exhaust its stack or the memory (its tree takes ~150× the text's size).
+//! could exhaust its stack or the memory (its tree takes ~150× the text's size). It also reads
+//! URDFs as the field's tools do (Drake, Pinocchio): a `<limit>` without the `velocity` the
+//! model never uses gets `velocity="0"` for the parser, and that and any joint `<dynamics>`
+//! (damping, friction: not modelled) are reported, with the joint and the line.
 //!
 //! Transmissions are read in both ROS conventions (`ros-controls/ros_control`'s
 //! `transmission_interface` and the older one): `<mechanicalReduction>` directly in the
@@ -39,8 +42,29 @@ impl Transmission {
     }
 }
 
-/// Check the nesting depth and read every `<transmission>` of URDF text.
-pub fn scan(text: &str, path: &str) -> Result<Vec<Transmission>, ModelError> {
+/// What [`scan`] read.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Scan {
+    /// The `<transmission>` elements.
+    pub transmissions: Vec<Transmission>,
+    /// The text for the parser: the URDF with `velocity="0"` added to each `<limit>` without
+    /// one (`None`: the URDF as it is).
+    pub patched: Option<String>,
+    /// What of the URDF the model leaves out, in words (the joint and the line each).
+    pub ignored: Vec<String>,
+}
+
+/// The 1-based line of byte `pos` of `text`.
+fn line_at(text: &str, pos: usize) -> usize {
+    1 + text.as_bytes()[..pos.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+}
+
+/// Check the nesting depth and read every `<transmission>` of URDF text, and what the model
+/// leaves out ([`Scan`]).
+pub fn scan(text: &str, path: &str) -> Result<Scan, ModelError> {
     let bad = |reason: String| ModelError::Urdf {
         path: path.to_string(),
         reason,
@@ -52,6 +76,11 @@ pub fn scan(text: &str, path: &str) -> Result<Vec<Transmission>, ModelError> {
     // The transmission being read, the element whose text is wanted, and the text.
     let mut current: Option<Transmission> = None;
     let mut field: Option<&'static str> = None;
+    // The robot's joint being read (outside transmissions), the byte offsets where a
+    // `velocity` goes, and what is left out.
+    let mut joint = String::new();
+    let mut inserts: Vec<usize> = Vec::new();
+    let mut ignored = Vec::new();
     loop {
         let event = reader
             .read_event()
@@ -73,7 +102,34 @@ pub fn scan(text: &str, path: &str) -> Result<Vec<Transmission>, ModelError> {
                         .transpose()
                         .map_err(|x| bad(x.to_string()))
                 };
+                let end = reader.buffer_position() as usize;
                 match (tag, current.as_mut()) {
+                    (b"joint", None) => joint = attr("name")?.unwrap_or_default(),
+                    (b"limit", None) if attr("velocity")?.is_none() => {
+                        // Before the tag's `/>` or `>`.
+                        let close = if matches!(event, Event::Empty(_)) {
+                            2
+                        } else {
+                            1
+                        };
+                        inserts.push(end.saturating_sub(close));
+                        ignored.push(format!(
+                            "joint '{joint}': <limit> has no velocity (line {}); the model does not use it (read as 0)",
+                            line_at(text, end)
+                        ));
+                    }
+                    (b"dynamics", None) => {
+                        let num = |k: &str| -> Result<f64, ModelError> {
+                            Ok(attr(k)?.and_then(|v| v.trim().parse().ok()).unwrap_or(0.0))
+                        };
+                        let (damping, friction) = (num("damping")?, num("friction")?);
+                        if damping != 0.0 || friction != 0.0 {
+                            ignored.push(format!(
+                                "joint '{joint}': <dynamics damping=\"{damping}\" friction=\"{friction}\"> (line {}) is not modelled: the joints move without damping or friction",
+                                line_at(text, end)
+                            ));
+                        }
+                    }
                     (b"transmission", None) => {
                         current = Some(Transmission {
                             name: attr("name")?.unwrap_or_default(),
@@ -142,5 +198,22 @@ pub fn scan(text: &str, path: &str) -> Result<Vec<Transmission>, ModelError> {
             _ => {}
         }
     }
-    Ok(out)
+    Ok(Scan {
+        transmissions: out,
+        patched: (!inserts.is_empty()).then(|| with_velocities(text, &inserts)),
+        ignored,
+    })
+}
+
+/// `text` with ` velocity="0"` at each byte offset of `inserts` (ascending).
+fn with_velocities(text: &str, inserts: &[usize]) -> String {
+    let mut t = String::with_capacity(text.len() + 16 * inserts.len());
+    let mut at = 0;
+    for &i in inserts {
+        t.push_str(&text[at..i]);
+        t.push_str(" velocity=\"0\"");
+        at = i;
+    }
+    t.push_str(&text[at..]);
+    t
 }

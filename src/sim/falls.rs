@@ -303,10 +303,24 @@ mod tests {
     #[test]
     fn a_pulling_ground_is_a_lift_off_not_a_slip() {
         let f = friction_fall(nalgebra::Vector2::new(30.0, -14.09), 0.7);
-        assert_eq!(f, Fall::LiftOff { normal_force: -14.09 });
-        assert_eq!(f.to_string(), "the stance foot lifted off (normal force -14.09 N)");
+        assert_eq!(
+            f,
+            Fall::LiftOff {
+                normal_force: -14.09
+            }
+        );
+        assert_eq!(
+            f.to_string(),
+            "the stance foot lifted off (normal force -14.09 N)"
+        );
         let f = friction_fall(nalgebra::Vector2::new(-30.0, 40.0), 0.7);
-        assert_eq!(f, Fall::Slipped { ratio: 0.75, mu: 0.7 });
+        assert_eq!(
+            f,
+            Fall::Slipped {
+                ratio: 0.75,
+                mu: 0.7
+            }
+        );
         assert!(friction_fall(nalgebra::Vector2::new(1.0, 0.0), 0.7).kind() == "lift_off");
     }
 }

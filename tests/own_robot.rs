@@ -594,3 +594,36 @@ fn a_drake_style_planar_urdf_loads_and_reports_what_it_leaves_out() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// `hip = "torso"` (a frame's name) gives a frame called `hip` too, at the torso's origin, as
+/// `hip = { link, point }` does (issue 31: only the point form made one, so `frame = "hip"` in
+/// a scenario was refused).
+#[test]
+fn the_hip_given_by_a_frames_name_is_a_frame_called_hip() {
+    let dir = tmp("hip-alias");
+    let p = RABBIT.write(&dir, "walker");
+    let desc = std::fs::read_to_string(&p).unwrap();
+    let by_point = five(&p);
+    std::fs::write(
+        &p,
+        desc.replace(
+            "hip = { link = \"torso\", point = [0.0, 0.0, 0.0] }",
+            "hip = \"torso\"",
+        ),
+    )
+    .unwrap();
+    let by_name = five(&p);
+    let hip = by_name.frame_id("hip").expect("a frame called hip");
+    let mut d = Data::new(&by_name);
+    let mut e = Data::new(&by_point);
+    let q = VecN::<5>::from_column_slice(&[0.2, -0.3, 0.4, -0.1, 0.3]);
+    forward_kinematics(&by_name, &mut d, &q);
+    forward_kinematics(&by_point, &mut e, &q);
+    let (a, b) = (
+        frame_position(&by_name, &d, hip),
+        frame_position(&by_point, &e, by_point.frame_id("hip").unwrap()),
+    );
+    assert!((a - b).norm() < 1e-12, "{a} vs {b}");
+    assert!((frame_position(&by_name, &d, by_name.hip) - a).norm() < 1e-12);
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -190,6 +190,25 @@ pub struct ModelSpec {
 
 const AXIS_TOL: f64 = 1e-9;
 
+/// The hip and the torso given by another frame's name (`hip = "torso"`) are also frames under
+/// their role's name, as they are when given by a point: scenario files say `frame = "hip"`
+/// either way. (Not the swing foot: the fall rules tell a foot by its index.)
+fn alias_roles(frames: &mut Vec<FrameSpec>, desc: &Description) {
+    let torso = desc.torso.clone().map(FrameRef::Name);
+    for (role, given) in [("hip", Some(&desc.hip)), ("torso", torso.as_ref())] {
+        if let Some(FrameRef::Name(n)) = given {
+            if n != role && !frames.iter().any(|f| f.name == role) {
+                if let Some(f) = frames.iter().find(|f| &f.name == n).cloned() {
+                    frames.push(FrameSpec {
+                        name: role.to_string(),
+                        ..f
+                    });
+                }
+            }
+        }
+    }
+}
+
 /// Planar (counter-clockwise in x–z) angle of a URDF rotation that must be about y.
 fn planar_angle(rpy: &[f64; 3], joint: &str) -> Result<f64, ModelError> {
     let r = rpy_matrix(rpy);
@@ -394,7 +413,7 @@ pub fn build_spec(
     )?;
     merge_inertials(&mut bodies, &link_place, &inertial)?;
 
-    let frames: Vec<FrameSpec> = link_place
+    let mut frames: Vec<FrameSpec> = link_place
         .iter()
         .enumerate()
         .filter_map(|(li, p)| {
@@ -417,6 +436,7 @@ pub fn build_spec(
             })
         })
         .collect();
+    alias_roles(&mut frames, desc);
     let find_frame = |name: &str, role: &str| -> Result<usize, ModelError> {
         frames
             .iter()

@@ -58,8 +58,8 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         rep.compute_seconds,
     );
     println!(
-        "RABBIT, gait {path}, push {} N at the hip (2→3 s ramp, held to 6 s, 0 at 7 s), ε = {}, ε_c = {} s, ν2 = {:.2}",
-        a.push, a.eps, a.eps_c, rep.nu2
+        "{}, gait {path}, push {} N at the hip (2→3 s ramp, held to 6 s, 0 at 7 s), ε = {}, ε_c = {} s, ν2 = {:.2}",
+        rep.model, a.push, a.eps, a.eps_c, rep.nu2
     );
     println!(
         "{:<18} {:>6} {:>9} {:>6} {:>9} {:>9} {:>10} {:>10} {:>11}",

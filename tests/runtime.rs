@@ -326,6 +326,23 @@ fn contact_information_ends_a_hold_when_the_contact_has_settled() {
     meas.normal_force = Some([0.5, 300.0]);
     c.step(&meas).unwrap();
     assert!(!c.status().holding, "settled: the hold ends");
+    // With normal forces but no foot speeds, the old foot's unloading does not end the hold
+    // (issue 31: it ended after one sample): it lasts its 30 ms.
+    let mut c = HzdController::new(&m, &g, c.settings().clone()).unwrap();
+    c.step(&Measurement::new(0.0, q0, qd0)).unwrap();
+    let mut meas = Measurement::new(0.001, qa, qda);
+    meas.touchdown = true;
+    meas.normal_force = Some([0.0, 300.0]);
+    c.step(&meas).unwrap();
+    meas.touchdown = false;
+    for k in 2..=30 {
+        meas.t = 0.001 * k as f64;
+        c.step(&meas).unwrap();
+        assert!(c.status().holding, "sample {k}: held without foot speeds");
+    }
+    meas.t = 0.031;
+    c.step(&meas).unwrap();
+    assert!(!c.status().holding, "30 ms after the switch: max_time");
 }
 
 /// The leg swap: the fixed labelling and the second leg's coordinates map into each other,

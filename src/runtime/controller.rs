@@ -42,11 +42,11 @@ pub enum ImpactHandling {
     Hold(HoldRule),
 }
 
-/// When a hold ends: at the first sample, after the switch, at which every condition that
-/// can be checked holds — the new stance foot's speed below `foot_speed` (if the caller
-/// gives foot speeds) and the old stance foot's normal force below `unload_force` (if it
-/// gives contact forces) — and at the latest `max_time` s after the switch (the only
-/// condition when the caller gives neither).
+/// When a hold ends: at the first sample, after the switch, at which the new stance foot's
+/// speed is below `foot_speed` (the caller gives foot speeds) and, if the caller gives
+/// contact forces, the old stance foot's normal force is below `unload_force` — and at the
+/// latest `max_time` s after the switch (the only condition without foot speeds: the old
+/// foot's unloading alone does not show that the new contact has settled).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HoldRule {
     /// The longest hold, s.
@@ -619,10 +619,12 @@ fn settled<const N: usize>(rule: &HoldRule, m: &Measurement<N>, stance: Leg, t0:
         Leg::First => (0, 1),
         Leg::Second => (1, 0),
     };
-    let speed = m.foot_speed.map(|v| v[new] <= rule.foot_speed);
+    // The new stance foot's speed is what shows the new contact has settled: without it the
+    // hold lasts `max_time` (the old foot unloads at once; that alone ended a hold after one
+    // sample, issue 31).
+    let Some(speed) = m.foot_speed else {
+        return false;
+    };
     let unloaded = m.normal_force.map(|f| f[old] <= rule.unload_force);
-    match (speed, unloaded) {
-        (None, None) => false,
-        (a, b) => a.unwrap_or(true) && b.unwrap_or(true),
-    }
+    speed[new] <= rule.foot_speed && unloaded.unwrap_or(true)
 }

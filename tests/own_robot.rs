@@ -379,13 +379,22 @@ fn the_readme_walks_a_new_robot_from_urdf_to_push_tolerance() {
     assert!(dir.join("out/walker/push/summary.json").exists());
     // The paper's experiment on this five-link robot names it, not RABBIT (issue 31).
     let o = common::bin()
-        .args(["reproduce", "--gait", "out/walker/gait.toml", "--out", "out/rep"])
+        .args([
+            "reproduce",
+            "--gait",
+            "out/walker/gait.toml",
+            "--out",
+            "out/rep",
+        ])
         .current_dir(&dir)
         .output()
         .unwrap();
     let head = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(head.starts_with("walker, gait out/walker/gait.toml"), "{head}");
+    assert!(
+        head.starts_with("walker, gait out/walker/gait.toml"),
+        "{head}"
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
 

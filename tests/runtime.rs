@@ -790,3 +790,40 @@ fn any_gap_between_samples_returns() {
         }
     }
 }
+
+/// `saturate` takes a bool (the model's limits) or one limit for every motor (issue 31: a number
+/// was refused); a limit that is not a positive number is refused with the key.
+#[test]
+fn saturate_takes_the_models_limits_or_a_number() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    // Far off the orbit: the nominal control law asks for large torques.
+    let q = q0 + VecN::<5>::from_column_slice(&[0.0, 0.3, -0.3, 0.3, -0.3]);
+    let torques = |opts: &str| {
+        let o = ControllerOptions::parse(opts).unwrap();
+        let mut c = o.build(&m, &g).unwrap();
+        c.step(&Measurement::new(0.0, q, qd0)).unwrap()
+    };
+    let free = torques("observer = \"none\"");
+    assert!(free.amax() > 20.0, "{free}");
+    let limited = torques("observer = \"none\"\nsaturate = 20");
+    for i in 0..4 {
+        assert!(
+            (limited[i] - free[i].clamp(-20.0, 20.0)).abs() < 1e-12,
+            "{limited} vs {free}"
+        );
+    }
+    let model = torques("observer = \"none\"\nsaturate = true");
+    for i in 0..4 {
+        let lim = m.torque_limit[i];
+        assert!((model[i] - free[i].clamp(-lim, lim)).abs() < 1e-12);
+    }
+    let e = ControllerOptions::parse("saturate = -3")
+        .unwrap()
+        .build(&m, &g)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("saturate = -3") && e.contains("positive"), "{e}");
+}

@@ -484,7 +484,7 @@ class Controller:
     motor torques. `q`, `qd` are in the fixed labelling (the model's coordinates with the first
     leg in stance, whichever leg is in stance now; from a floating base:
     `pinned_from_floating`). Options (all optional; a wrong key is an `Error`): eps_c (0.1),
-    saturate, observer ("hybrid" | "standard" | "none" | "ideal", the names scenario files take
+    saturate (False; True: the model's limits; a number: ± that many N·m), observer ("hybrid" | "standard" | "none" | "ideal", the names scenario files take
     for observer.kind), eps (0.1), jump ("paper" | "continuous" | "force_reestimate" |
     "paper_predicted"),
     discretization ("exact" | "backward_euler" | "euler"), impact ("jump" | "hold"),

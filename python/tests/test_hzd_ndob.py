@@ -363,3 +363,14 @@ def test_a_floating_scenario_runs_from_python_as_from_the_cli(tmp_path):
                          saturate=True)
     assert w["steps"] == r.summary["run"]["steps"] == len(r.impacts)
     assert w["distance"] == r.summary["run"]["distance"]
+
+
+def test_the_controllers_saturate_takes_a_number():
+    c = hz.Controller("rabbit", "rabbit", observer="none", saturate=20.0)
+    m = hz.Model("rabbit")
+    q0 = np.array([0.0294, -0.415, 0.521, 0.0386, 0.170]) + np.array([0, 0.3, -0.3, 0.3, -0.3])
+    u = c.step(0.0, q0, np.zeros(5))
+    assert np.all(np.abs(u) <= 20.0 + 1e-12) and np.max(np.abs(u)) == pytest.approx(20.0)
+    with pytest.raises(hz.Error, match="saturate = -3"):
+        hz.Controller("rabbit", "rabbit", saturate=-3)
+    del m

@@ -36,6 +36,8 @@ pub struct Controller {
     pub kd: f64,
     /// Clamp each torque to ± its limit.
     pub saturate: bool,
+    /// With `saturate`: one limit for every motor, N·m, in place of the model's.
+    pub limit: Option<f64>,
 }
 
 impl Controller {
@@ -50,16 +52,18 @@ impl Controller {
             kp: 1.0 / (eps_c * eps_c),
             kd: 2.0 / eps_c,
             saturate: false,
+            limit: None,
         })
     }
 }
 
 impl Controller {
-    /// Clamp torques `u` (first N−1 entries) to the model's limits if `saturate` is set.
+    /// Clamp torques `u` (first N−1 entries) to the model's limits (or to `limit`) if
+    /// `saturate` is set.
     pub fn clamp<const N: usize>(&self, model: &Model<N>, u: &mut VecN<N>) {
         if self.saturate {
             for i in 0..N - 1 {
-                let lim = model.torque_limit[i];
+                let lim = self.limit.unwrap_or(model.torque_limit[i]);
                 u[i] = u[i].clamp(-lim, lim);
             }
         }

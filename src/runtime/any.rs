@@ -19,7 +19,8 @@ use std::sync::Arc;
 ///
 /// ```toml
 /// eps_c = 0.1                 # output time constant, s
-/// saturate = false            # clamp the torques to the model's limits
+/// saturate = false            # clamp the torques to the model's limits (true), or to ± a
+///                             # limit in N·m for every motor (a number)
 /// observer = "hybrid"         # "hybrid" (the NDOB), "standard", another registered observer,
 ///                             # "none" (the nominal controller) or "ideal" (the true d, given
 ///                             # with each measurement)
@@ -42,8 +43,8 @@ use std::sync::Arc;
 pub struct ControllerOptions {
     /// Output time constant ε_c, s.
     pub eps_c: f64,
-    /// Clamp the torques to the model's limits.
-    pub saturate: bool,
+    /// Clamp the torques to the model's limits (`true`) or to ± a limit for every motor.
+    pub saturate: Saturate,
     /// `"hybrid"`, `"standard"`, another registered observer, `"none"` or `"ideal"`
     /// ([`ObserverKind`]).
     pub observer: String,
@@ -71,6 +72,22 @@ pub struct ControllerOptions {
     /// observer `observer` names.
     #[serde(flatten)]
     pub observer_settings: toml::Table,
+}
+
+/// `saturate`: `false`, `true` (the model's limits) or one limit for every motor, N·m.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum Saturate {
+    /// Off, or the model's limits.
+    Model(bool),
+    /// ± this for every motor, N·m.
+    Limit(f64),
+}
+
+impl Default for Saturate {
+    fn default() -> Self {
+        Saturate::Model(false)
+    }
 }
 
 /// `impact`: what the observer does at a switch ([`ImpactHandling`]).
@@ -117,7 +134,7 @@ impl Default for ControllerOptions {
         let h = HoldRule::default();
         ControllerOptions {
             eps_c: 0.1,
-            saturate: false,
+            saturate: Saturate::default(),
             observer: "hybrid".into(),
             discretization: Discretization::Exact,
             impact: ImpactChoice::Jump,
@@ -196,7 +213,18 @@ impl ControllerOptions {
         gait: &crate::gait::Gait<N>,
     ) -> Result<(ControllerSettings, Option<Arc<dyn ObserverFamily<N>>>), RuntimeError> {
         let mut controller = Controller::from_time_constant(self.eps_c)?;
-        controller.saturate = self.saturate;
+        match self.saturate {
+            Saturate::Model(on) => controller.saturate = on,
+            Saturate::Limit(l) if l.is_finite() && l > 0.0 => {
+                controller.saturate = true;
+                controller.limit = Some(l);
+            }
+            Saturate::Limit(l) => {
+                return Err(RuntimeError::Setting(format!(
+                    "saturate = {l}: a torque limit must be a positive number of N·m (or true: the model's limits)"
+                )))
+            }
+        }
         let impact = self.impact_handling();
         let kind = self.observer_kind()?;
         let (observer, family) = match &kind {

@@ -36,7 +36,7 @@ mod floating;
 mod legs;
 mod mjcf;
 
-pub use any::{AnyController, AnyStatus, ControllerOptions, ImpactChoice, SwitchChoice};
+pub use any::{AnyController, AnyStatus, ControllerOptions, ImpactChoice, Saturate, SwitchChoice};
 pub use controller::{
     ControllerSettings, HoldRule, HzdController, ImpactHandling, Labelling, Measurement,
     ObserverSettings, Status, SwitchRule,

@@ -137,7 +137,7 @@ impl super::Scenario {
         let f = &self.file;
         ControllerOptions {
             eps_c: f.controller.eps_c,
-            saturate: f.controller.saturate,
+            saturate: crate::runtime::Saturate::Model(f.controller.saturate),
             observer: f.observer.kind.clone(),
             discretization: f.observer.discretization.unwrap_or_default(),
             impact: match f.plant.impact.unwrap_or_default() {

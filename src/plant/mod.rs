@@ -1,7 +1,8 @@
-//! The plants the hybrid loop can drive besides the paper's pinned model (issue 29, in
-//! progress): the compliant point-foot contact law ([`CompliantContact`]) and the floating
-//! plant on it ([`walk`]: `model::floating_forward_dynamics` with a contact at each foot,
-//! driven by the controller component).
+//! The plants besides the paper's pinned model (issue 29): the floating plant
+//! (`model::floating_forward_dynamics` with a contact law at each foot) driven by the
+//! controller component ([`walk`]), on a compliant point-foot contact ([`CompliantContact`]:
+//! Hunt–Crossley and LuGre) or MuJoCo's soft contact ([`SoftContact`]), the ground as a user
+//! writes it ([`GroundSpec`]). Not yet: rigid contact with Coulomb friction.
 
 mod contact;
 mod floating;

@@ -255,9 +255,12 @@ pub fn soft_forces<const N: usize>(
             a[(i, i)] = (reg * share).max(1e-15);
         }
     }
+    let count = touches.len().min(2);
+    let mobility: [SMatrix<f64, N, 2>; 2] =
+        std::array::from_fn(|i| inertia.mobility(&touches[i.min(count - 1)].j));
     for (ti, t) in touches.iter().take(2).enumerate() {
-        for (si, s) in touches.iter().take(2).enumerate() {
-            let lam = inertia.point_inverse_inertia(&t.j, &s.j);
+        for (si, x) in mobility.iter().take(count).enumerate() {
+            let lam = inertia.point_inverse_inertia_with(&t.j, x);
             for ei in 0..3 {
                 for fi in 0..3 {
                     let (i, j) = (3 * ti + ei, 3 * si + fi);

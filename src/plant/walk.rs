@@ -325,20 +325,19 @@ impl<'a, const N: usize> Runner<'a, N> {
         legs.force_to_stance(stance, &self.fixed_disturbance(stance, t))
     }
 
-    /// Record the instant `t` of state `s` (torques `u` held, contact forces `feet`, world
-    /// hip `hip`) with the controller's last status.
+    /// Record the instant `t` of state `s` (torques `u` held and the disturbances' world
+    /// force, contact forces `feet`, world hip `hip`) with the controller's last status.
     fn record(
         &mut self,
         controller: &HzdController<N>,
         legs: &LegSwap<N>,
         s: &State<N>,
-        u: VecN<N>,
+        (u, force): (VecN<N>, Vector2<f64>),
         feet: [Vector2<f64>; 2],
         hip: Vector2<f64>,
     ) {
         let t = self.t;
         let st = controller.status();
-        let (held, n) = self.held(t);
         self.out.samples.push(FloatingSample {
             t,
             step: self.out.steps,
@@ -352,7 +351,7 @@ impl<'a, const N: usize> Runner<'a, N> {
             d: self.pinned_disturbance(legs, st.stance, t),
             feet,
             hip: Vector2::new(hip[0] - self.x0, hip[1]),
-            force: held[..n].iter().map(|(_, f)| f).sum(),
+            force,
         });
     }
 
@@ -408,6 +407,7 @@ impl<'a, const N: usize> Runner<'a, N> {
         let (mut next_out, mut last_switch, mut stance) = (0.0, 0.0, Leg::First);
         let mut u = VecN::<N>::zeros();
         let mut tau = VecN::<N>::zeros();
+        let ideal = controller.settings().ideal;
         // `data` holds the kinematics of `s.q` here: from the start, then from each `step`.
         while self.t < exp.duration {
             let t = self.t;
@@ -445,9 +445,11 @@ impl<'a, const N: usize> Runner<'a, N> {
                 m.touchdown = touchdown;
                 m.foot_speed = Some(speed);
                 m.normal_force = Some(normal);
-                // The true disturbance, for the ideal compensation (others ignore it).
-                let after = if touchdown { stance.other() } else { stance };
-                m.disturbance = Some(self.fixed_disturbance(after, t));
+                // The true disturbance, for the ideal compensation (only it reads it).
+                if ideal {
+                    let after = if touchdown { stance.other() } else { stance };
+                    m.disturbance = Some(self.fixed_disturbance(after, t));
+                }
                 let out = match controller.step(&m) {
                     Ok(out) => out,
                     Err(RuntimeError::SwitchBehind { ahead, .. }) => {
@@ -494,11 +496,12 @@ impl<'a, const N: usize> Runner<'a, N> {
                     }
                 }
             }
+            let (held, n) = self.held(t);
             if t >= next_out - 1e-12 {
-                self.record(controller, legs, &s, u, feet, hip);
+                let force = held[..n].iter().map(|(_, f)| f).sum();
+                self.record(controller, legs, &s, (u, force), feet, hip);
                 next_out += dt_out;
             }
-            let (held, n) = self.held(t);
             match self.plant.step(&mut self.data, &s, &tau, &held[..n]) {
                 Ok((next, forces)) => {
                     self.s = next;

@@ -198,16 +198,33 @@ impl<const N: usize> FloatingInertia<N> {
         ja: &SMatrix<f64, 2, N>,
         jb: &SMatrix<f64, 2, N>,
     ) -> nalgebra::Matrix2<f64> {
-        let mut out = nalgebra::Matrix2::identity() / self.mass;
-        let da = ja - self.jc;
+        self.point_inverse_inertia_with(ja, &self.mobility(jb))
+    }
+
+    /// `M̃⁻¹ (J − J_c)ᵀ` (N×2): the shape's acceleration per unit world force at the point of
+    /// Jacobian `j` — solved once per point, then shared by every `Λ_ab` it enters.
+    pub fn mobility(&self, j: &SMatrix<f64, 2, N>) -> SMatrix<f64, N, 2> {
+        let mut x: SMatrix<f64, N, 2> = (j - self.jc).transpose();
         for c in 0..2 {
-            let mut x: VecN<N> = (jb - self.jc).row(c).transpose();
-            cholesky_solve(&self.l, &mut x);
-            let col = da * x;
-            out[(0, c)] += col[0];
-            out[(1, c)] += col[1];
+            let mut col: VecN<N> = x.column(c).into_owned();
+            cholesky_solve(&self.l, &mut col);
+            x.set_column(c, &col);
         }
-        out
+        x
+    }
+
+    /// [`Self::point_inverse_inertia`] from `J_a` and the [`Self::mobility`] of point `b`.
+    pub fn point_inverse_inertia_with(
+        &self,
+        ja: &SMatrix<f64, 2, N>,
+        xb: &SMatrix<f64, N, 2>,
+    ) -> nalgebra::Matrix2<f64> {
+        nalgebra::Matrix2::identity() / self.mass + (ja - self.jc) * xb
+    }
+
+    /// The total mass, kg.
+    pub fn mass(&self) -> f64 {
+        self.mass
     }
 }
 

@@ -648,7 +648,7 @@ fn floating_from_pinned(
 /// (`ControllerOptions` as JSON) on the ground of `ground` (`GroundSpec` as JSON) for
 /// `duration` s under the paper's trapezoid of `push` N at the hip, from `(q0, qd0)` (fixed
 /// labelling; default the orbit's start). Returns JSON: fell, time, why, steps, distance,
-/// speed, max_depth, start {q, qd}, step_time, compute_seconds.
+/// speed, max_depth, slip_time, start {q, qd}, step_time, compute_seconds.
 #[pyfunction]
 #[pyo3(signature = (model, gait, options, ground, duration, push, q0=None, qd0=None))]
 #[allow(clippy::too_many_arguments)]
@@ -703,6 +703,7 @@ fn floating_walk(
             Ok(serde_json::json!({
                 "fell": r.fell, "time": r.time, "why": r.why, "steps": r.steps,
                 "distance": r.distance, "speed": speed, "max_depth": r.max_depth,
+                "slip_time": r.slip_time,
                 "start": {"q": q.as_slice(), "qd": qd.as_slice()},
                 "step_time": zd.step_time,
                 "compute_seconds": t0.elapsed().as_secs_f64(),

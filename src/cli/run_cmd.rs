@@ -162,7 +162,7 @@ fn go_floating<const N: usize>(
     }
     let r = &run.stats.run;
     println!(
-        "{}: {} on {} on the floating plant: {} steps, {:.3} m in {:.3} s ({:.4} m/s), peak ‖u‖ {:.2} N·m, RMS ‖y‖ {:.2e}, RMS ‖e_d‖ during the disturbance {:.3}, feet at most {:.2} mm deep",
+        "{}: {} on {} on the floating plant: {} steps, {:.3} m in {:.3} s ({:.4} m/s), peak ‖u‖ {:.2} N·m, RMS ‖y‖ {:.2e}, RMS ‖e_d‖ during the disturbance {:.3}, feet at most {:.2} mm deep, a foot slid {:.3} s",
         sc.name(),
         m.name,
         run.gait_path,
@@ -173,7 +173,8 @@ fn go_floating<const N: usize>(
         run.stats.peak_torque_norm,
         run.stats.rms_output_norm,
         run.stats.rms_ed_during_push,
-        run.run.max_depth * 1e3
+        run.run.max_depth * 1e3,
+        run.run.slip_time
     );
     match (&r.fall_reason, r.fall_time) {
         (Some(why), Some(t)) => println!("  FELL at {t:.3} s: {why}"),

@@ -12,7 +12,9 @@
 //!
 //! [`floating_forward_dynamics`]: crate::model::floating_forward_dynamics
 
-use super::{soft_forces, CompliantContact, ContactError, SoftContact, Touch};
+use super::{
+    soft_forces, CompliantContact, ContactError, FootMode, RigidContact, SoftContact, Touch,
+};
 use crate::model::{
     floating_forward_dynamics_after_kinematics, floating_forward_dynamics_factored,
     floating_point_velocity, forward_kinematics, point_jacobian, Data, DynamicsError,
@@ -27,6 +29,8 @@ pub enum GroundContact {
     Compliant(CompliantContact),
     /// MuJoCo's soft contact (`solref`, `solimp`, pyramidal friction cone) at foot spheres.
     Soft(SoftContact),
+    /// Rigid ground with Coulomb friction: stick, slip, lift-off and impacts, located.
+    Rigid(RigidContact),
 }
 
 impl GroundContact {
@@ -35,6 +39,7 @@ impl GroundContact {
         match self {
             GroundContact::Compliant(c) => c.check(),
             GroundContact::Soft(c) => c.check(dt),
+            GroundContact::Rigid(c) => c.check(),
         }
     }
 
@@ -42,7 +47,7 @@ impl GroundContact {
     /// sphere's radius; 0 for a point foot).
     pub fn foot_height(&self) -> f64 {
         match self {
-            GroundContact::Compliant(_) => 0.0,
+            GroundContact::Compliant(_) | GroundContact::Rigid(_) => 0.0,
             GroundContact::Soft(c) => c.foot_radius,
         }
     }
@@ -84,6 +89,9 @@ impl Ground {
             return Err(FloatingError::Step(self.dt));
         }
         self.contact.check(self.dt)?;
+        if matches!(self.contact, GroundContact::Rigid(_)) && self.method != Method::Rk4 {
+            return Err(FloatingError::RigidMethod);
+        }
         if !(self.control_period >= self.dt && self.control_period <= 0.1) {
             return Err(FloatingError::Period(self.control_period));
         }
@@ -112,6 +120,15 @@ pub enum FloatingError {
     /// The dynamics failed at the start.
     #[error("the dynamics at the start: {0}")]
     Dynamics(#[from] DynamicsError),
+    /// The rigid contact with another method than RK4.
+    #[error(
+        "plant.method = \"semi_implicit_euler\" is for the soft and compliant contacts: the rigid \
+         contact is integrated with RK4 between its located events (leave plant.method out)"
+    )]
+    RigidMethod,
+    /// The contact cannot start (no consistent contact mode at the start state).
+    #[error("the contact at the start: {0}")]
+    StartContact(String),
     /// A disturbance the floating plant cannot apply.
     #[error("disturbance[{index}]: {why}")]
     Disturbance {
@@ -122,14 +139,49 @@ pub enum FloatingError {
     },
 }
 
+/// Why a step of the floating plant failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// The dynamics (a singular inertia, a non-finite rate).
+    #[error(transparent)]
+    Dynamics(#[from] DynamicsError),
+    /// The rigid contact's modes (no consistent one, chattering), in words.
+    #[error("{0}")]
+    Contact(String),
+}
+
 /// The most force disturbances a floating run applies.
 pub const MAX_FORCES: usize = 4;
 
-/// The plant's state: the robot and the two feet's bristle deflections.
+/// The plant's state: the robot, the two feet's bristle deflections (compliant contact), and
+/// their modes and anchors (rigid contact: a sticking foot's x, a free foot's touch-down
+/// height).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct State<const N: usize> {
     pub robot: FloatingState<N>,
     pub bristle: [f64; 2],
+    pub modes: [FootMode; 2],
+    pub anchor: [f64; 2],
+}
+
+impl<const N: usize> State<N> {
+    /// The robot with relaxed bristles and free feet.
+    pub fn new(robot: FloatingState<N>) -> Self {
+        State {
+            robot,
+            bristle: [0.0; 2],
+            modes: [FootMode::Free; 2],
+            anchor: [0.0; 2],
+        }
+    }
+}
+
+/// A step's outcome: the state, the contact forces a sensor reads over it, and the dynamics'
+/// evaluations it took.
+pub(super) struct Stepped<const N: usize> {
+    pub state: State<N>,
+    pub forces: [Vector2<f64>; 2],
+    pub evaluations: usize,
 }
 
 /// What stays fixed over a run: the model, the ground, the feet's bodies' inverse weights.
@@ -167,6 +219,28 @@ pub(super) fn contacts<const N: usize>(
     })
 }
 
+/// The pushes as forces at points (after kinematics), in a fixed-size list with room for the
+/// feet's two, and how many there are.
+pub(super) fn push_points<const N: usize>(
+    model: &Model<N>,
+    data: &Data<N>,
+    pushes: Pushes<'_>,
+) -> ([(FloatingPoint, Vector2<f64>); MAX_FORCES + 2], usize) {
+    let none = (
+        FloatingPoint {
+            body: 0,
+            r: Vector2::zeros(),
+        },
+        Vector2::zeros(),
+    );
+    let mut points = [none; MAX_FORCES + 2];
+    let n = pushes.len().min(MAX_FORCES);
+    for (slot, (frame, f)) in points.iter_mut().zip(&pushes[..n]) {
+        *slot = (FloatingPoint::at(model, data, *frame), *f);
+    }
+    (points, n)
+}
+
 impl<const N: usize> Plant<'_, N> {
     /// The robot's rates under torques `tau`, the contacts and the forces `pushes`, and the
     /// contact force on each foot (world `[F_x, F_z]`).
@@ -176,21 +250,10 @@ impl<const N: usize> Plant<'_, N> {
         s: &State<N>,
         tau: &VecN<N>,
         pushes: Pushes<'_>,
-    ) -> Result<(FloatingState<N>, [Vector2<f64>; 2]), DynamicsError> {
+    ) -> Result<(FloatingState<N>, [Vector2<f64>; 2]), StepError> {
         let model = self.model;
         forward_kinematics(model, data, &s.robot.q);
-        let none = (
-            FloatingPoint {
-                body: 0,
-                r: Vector2::zeros(),
-            },
-            Vector2::zeros(),
-        );
-        let mut points = [none; MAX_FORCES + 2];
-        let n = pushes.len().min(MAX_FORCES);
-        for (slot, (frame, f)) in points.iter_mut().zip(&pushes[..n]) {
-            *slot = (FloatingPoint::at(model, data, *frame), *f);
-        }
+        let (mut points, n) = push_points(model, data, pushes);
         let mut on_feet = [Vector2::zeros(); 2];
         let a = match &self.ground.contact {
             GroundContact::Compliant(c) => {
@@ -242,6 +305,10 @@ impl<const N: usize> Plant<'_, N> {
                 }
                 a
             }
+            GroundContact::Rigid(c) => {
+                let e = self.rigid_eval(c, data, s, tau, pushes)?;
+                return Ok((e.rates, e.forces));
+            }
         };
         Ok((
             FloatingState {
@@ -265,13 +332,18 @@ impl<const N: usize> Plant<'_, N> {
         s: &State<N>,
         tau: &VecN<N>,
         pushes: Pushes<'_>,
-    ) -> Result<(State<N>, [Vector2<f64>; 2]), DynamicsError> {
+    ) -> Result<Stepped<N>, StepError> {
+        if let GroundContact::Rigid(c) = &self.ground.contact {
+            let (state, forces, evaluations) = self.rigid_step(c, data, s, tau, pushes)?;
+            return Ok(Stepped {
+                state,
+                forces,
+                evaluations,
+            });
+        }
         let dt = self.ground.dt;
         let mut rate = |r: &FloatingState<N>| {
-            let at = State {
-                robot: *r,
-                bristle: s.bristle,
-            };
+            let at = State { robot: *r, ..*s };
             self.rates(data, &at, tau, pushes)
         };
         let (k1, f1) = rate(&s.robot)?;
@@ -299,10 +371,7 @@ impl<const N: usize> Plant<'_, N> {
                 (robot, f1)
             }
         };
-        let mut next = State {
-            robot,
-            bristle: s.bristle,
-        };
+        let mut next = State { robot, ..*s };
         forward_kinematics(self.model, data, &robot.q);
         if let GroundContact::Compliant(c) = &self.ground.contact {
             for (k, (_, at, v)) in contacts(self.model, data, &next).into_iter().enumerate() {
@@ -321,11 +390,43 @@ impl<const N: usize> Plant<'_, N> {
                 };
             }
         }
-        Ok((next, forces))
+        let evaluations = match self.ground.method {
+            Method::Rk4 => 4,
+            Method::SemiImplicitEuler => 1,
+        };
+        Ok(Stepped {
+            state: next,
+            forces,
+            evaluations,
+        })
+    }
+
+    /// The state to start from at `s`: on rigid ground the feet on it (within 1e-9 m) get
+    /// their modes (an impact first if one moves into the ground); the others unchanged.
+    pub fn start(
+        &self,
+        data: &mut Data<N>,
+        s: &State<N>,
+        tau: &VecN<N>,
+        pushes: Pushes<'_>,
+    ) -> Result<(State<N>, [Vector2<f64>; 2]), StepError> {
+        let mut s = *s;
+        if let GroundContact::Rigid(c) = &self.ground.contact {
+            forward_kinematics(self.model, data, &s.robot.q);
+            let on = contacts(self.model, data, &s).map(|(_, at, _)| at[1] <= 1e-9);
+            s = self.rigid_impact(c, data, &s, on, tau, pushes)?;
+        }
+        let forces = self.rates(data, &s, tau, pushes)?.1;
+        forward_kinematics(self.model, data, &s.robot.q);
+        Ok((s, forces))
     }
 }
 
-fn axpy<const N: usize>(s: &FloatingState<N>, k: &FloatingState<N>, h: f64) -> FloatingState<N> {
+pub(super) fn axpy<const N: usize>(
+    s: &FloatingState<N>,
+    k: &FloatingState<N>,
+    h: f64,
+) -> FloatingState<N> {
     FloatingState {
         p: s.p + k.p * h,
         pd: s.pd + k.pd * h,

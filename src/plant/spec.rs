@@ -1,12 +1,15 @@
 //! The ground as a user writes it (a scenario's `[plant]` table, the Python API's keywords):
 //! typed and checked once here, into a [`Ground`].
 
-use super::{CompliantContact, FloatingError, Ground, GroundContact, Method, SoftContact};
+use super::{
+    CompliantContact, FloatingError, Ground, GroundContact, Method, RigidContact, SoftContact,
+};
 use serde::{Deserialize, Serialize};
 
 /// The contact law and its parameters, as written: `law = "mujoco"` (MuJoCo's soft contact,
 /// MuJoCo's defaults for what is left out) or `law = "compliant"` (Hunt–Crossley and LuGre,
-/// [`CompliantContact::stiff`]'s values for what is left out). `mu` left out: the model's.
+/// [`CompliantContact::stiff`]'s values for what is left out) or `law = "rigid"` (rigid ground
+/// with Coulomb friction). `mu` left out: the model's.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(tag = "law", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ContactSpec {
@@ -41,6 +44,24 @@ pub enum ContactSpec {
         /// σ₂, N·s/m.
         viscous: Option<f64>,
     },
+    /// Rigid ground with Coulomb friction.
+    Rigid {
+        /// Friction coefficient.
+        mu: Option<f64>,
+    },
+}
+
+impl ContactSpec {
+    /// The integration step a law gets when `dt` is left out, s: MuJoCo's step of the
+    /// project's MJCF (0.5 ms) for `mujoco`, 0.1 ms for the stiff `compliant` ground, 1 ms (a
+    /// robot's 1 kHz clock; its events are located within the step) for `rigid`.
+    pub fn default_dt(&self) -> f64 {
+        match self {
+            ContactSpec::Mujoco { .. } => 5e-4,
+            ContactSpec::Compliant { .. } => 1e-4,
+            ContactSpec::Rigid { .. } => 1e-3,
+        }
+    }
 }
 
 fn default_solref() -> [f64; 2] {
@@ -66,8 +87,8 @@ impl Default for ContactSpec {
     }
 }
 
-/// The floating plant's ground as written: the contact, the step (default 0.5 ms, the
-/// project's MJCF step, for `mujoco`; 0.1 ms for `compliant`), the controller's period
+/// The floating plant's ground as written: the contact, the step (default
+/// [`ContactSpec::default_dt`]), the controller's period
 /// (default: every step) and the method (default RK4).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -88,22 +109,19 @@ impl GroundSpec {
     /// The [`Ground`] this describes for a model of friction coefficient `model_mu`, checked
     /// (every parameter with its key and range).
     pub fn ground(&self, model_mu: f64) -> Result<Ground, FloatingError> {
-        let (contact, default_dt) = match self.contact {
+        let contact = match self.contact {
             ContactSpec::Mujoco {
                 solref,
                 solimp,
                 mu,
                 foot_radius,
-            } => (
-                GroundContact::Soft(SoftContact {
-                    timeconst: solref[0],
-                    dampratio: solref[1],
-                    solimp,
-                    mu: mu.unwrap_or(model_mu),
-                    foot_radius,
-                }),
-                5e-4,
-            ),
+            } => GroundContact::Soft(SoftContact {
+                timeconst: solref[0],
+                dampratio: solref[1],
+                solimp,
+                mu: mu.unwrap_or(model_mu),
+                foot_radius,
+            }),
             ContactSpec::Compliant {
                 stiffness,
                 exponent,
@@ -114,21 +132,21 @@ impl GroundSpec {
                 viscous,
             } => {
                 let d = CompliantContact::stiff();
-                (
-                    GroundContact::Compliant(CompliantContact {
-                        stiffness: stiffness.unwrap_or(d.stiffness),
-                        exponent: exponent.unwrap_or(d.exponent),
-                        damping: damping.unwrap_or(d.damping),
-                        mu: mu.unwrap_or(model_mu),
-                        bristle_stiffness: bristle_stiffness.unwrap_or(d.bristle_stiffness),
-                        bristle_damping: bristle_damping.unwrap_or(d.bristle_damping),
-                        viscous: viscous.unwrap_or(d.viscous),
-                    }),
-                    1e-4,
-                )
+                GroundContact::Compliant(CompliantContact {
+                    stiffness: stiffness.unwrap_or(d.stiffness),
+                    exponent: exponent.unwrap_or(d.exponent),
+                    damping: damping.unwrap_or(d.damping),
+                    mu: mu.unwrap_or(model_mu),
+                    bristle_stiffness: bristle_stiffness.unwrap_or(d.bristle_stiffness),
+                    bristle_damping: bristle_damping.unwrap_or(d.bristle_damping),
+                    viscous: viscous.unwrap_or(d.viscous),
+                })
             }
+            ContactSpec::Rigid { mu } => GroundContact::Rigid(RigidContact {
+                mu: mu.unwrap_or(model_mu),
+            }),
         };
-        let dt = self.dt.unwrap_or(default_dt);
+        let dt = self.dt.unwrap_or(self.contact.default_dt());
         let g = Ground {
             contact,
             dt,

@@ -7,7 +7,7 @@
 //! touch-down behind the stance foot, the controller refusing the state.
 
 use super::floating::{contacts, Plant, State, MAX_FORCES};
-use super::{FloatingError, Ground, GroundContact};
+use super::{FloatingError, Ground, GroundContact, StepError};
 use crate::disturbance::{support_window, Disturbance, Onset, Profile};
 use crate::model::{
     forward_kinematics, frame_jacobian, frame_position, Data, FloatingState, Model, VecN,
@@ -95,6 +95,9 @@ pub struct FloatingRun<const N: usize> {
     pub distance: f64,
     /// The largest penetration of a foot, m.
     pub max_depth: f64,
+    /// How long a loaded foot slid, s: in a slip mode on rigid ground; elsewhere with a normal
+    /// force above 1 N and a speed along the ground above 1 mm/s.
+    pub slip_time: f64,
     /// The largest ‖u‖ the controller returned, N·m.
     pub peak_torque_norm: f64,
     /// RMS ‖y‖ over the controller's calls (each for its period), rad.
@@ -221,15 +224,12 @@ impl<'a, const N: usize> Runner<'a, N> {
     ) -> Result<Self, FloatingError> {
         let mut data = Data::new(model);
         let height = ground.contact.foot_height();
-        let s = State {
-            robot: FloatingState {
-                p: Vector2::new(0.0, height),
-                pd: Vector2::zeros(),
-                q: *q0,
-                qd: *qd0,
-            },
-            bristle: [0.0; 2],
-        };
+        let s = State::new(FloatingState {
+            p: Vector2::new(0.0, height),
+            pd: Vector2::zeros(),
+            q: *q0,
+            qd: *qd0,
+        });
         let feet_bodies = [0, model.frames[model.swing_foot].body];
         let plant = Plant {
             model,
@@ -248,10 +248,12 @@ impl<'a, const N: usize> Runner<'a, N> {
         for (slot, (frame, dir, profile)) in held.iter_mut().zip(pushes) {
             *slot = (*frame, dir * profile.value(0.0));
         }
-        let last_forces = plant
-            .rates(&mut data, &s, &VecN::<N>::zeros(), &held[..n])?
-            .1;
-        forward_kinematics(model, &mut data, q0);
+        let (s, last_forces) = plant
+            .start(&mut data, &s, &VecN::<N>::zeros(), &held[..n])
+            .map_err(|e| match e {
+                StepError::Dynamics(e) => FloatingError::Dynamics(e),
+                StepError::Contact(why) => FloatingError::StartContact(why),
+            })?;
         let window = support_window(
             experiment.disturbances,
             experiment.disturbances.iter().map(|_| Some(0.0)),
@@ -278,6 +280,7 @@ impl<'a, const N: usize> Runner<'a, N> {
                 steps: 0,
                 distance: 0.0,
                 max_depth: 0.0,
+                slip_time: 0.0,
                 peak_torque_norm: 0.0,
                 rms_output_norm: 0.0,
                 rms_ed_during_push: 0.0,
@@ -416,21 +419,40 @@ impl<'a, const N: usize> Runner<'a, N> {
             let mut speed = [0.0; 2];
             let mut feet = [Vector2::zeros(); 2];
             let mut foot_x = [0.0; 2];
+            let mut sliding = false;
             for (k, (_, at, v)) in contacts(model, &self.data, &s).into_iter().enumerate() {
                 feet[k] = match &ground.contact {
                     GroundContact::Compliant(c) => {
                         let f = c.force(at[1], [v[0], v[1]], s.bristle[k]).force;
                         Vector2::new(f[0], f[1])
                     }
-                    GroundContact::Soft(_) => self.last_forces[k],
+                    GroundContact::Soft(_) | GroundContact::Rigid(_) => self.last_forces[k],
                 };
                 normal[k] = feet[k][1];
                 speed[k] = v.norm();
+                sliding |= match &ground.contact {
+                    GroundContact::Rigid(_) => s.modes[k].slip().is_some(),
+                    _ => normal[k] > 1.0 && v[0].abs() > 1e-3,
+                };
                 foot_x[k] = at[0];
                 self.out.max_depth = self.out.max_depth.max(height - at[1]);
             }
             let hip =
                 s.robot.p + frame_position(model, &self.data, model.hip) - self.data.origin[0];
+            if sliding {
+                self.out.slip_time += dt;
+            }
+            let spin = s.robot.qd.amax();
+            if spin * dt > 0.1 {
+                self.fall(Fall::Numerical {
+                    reason: format!(
+                        "a joint turns at {spin:.3e} rad/s, faster than the step of {dt} s \
+                         resolves (the controller's torques reached {:.3e} N·m)",
+                        self.out.peak_torque_norm
+                    ),
+                });
+                break;
+            }
             if let Some(fall) = self.physical_fall(hip, t - last_switch) {
                 self.fall(fall);
                 break;
@@ -503,13 +525,10 @@ impl<'a, const N: usize> Runner<'a, N> {
                 next_out += dt_out;
             }
             match self.plant.step(&mut self.data, &s, &tau, &held[..n]) {
-                Ok((next, forces)) => {
-                    self.s = next;
-                    self.last_forces = forces;
-                    self.out.evaluations += match ground.method {
-                        super::Method::Rk4 => 4,
-                        super::Method::SemiImplicitEuler => 1,
-                    };
+                Ok(stepped) => {
+                    self.s = stepped.state;
+                    self.last_forces = stepped.forces;
+                    self.out.evaluations += stepped.evaluations;
                 }
                 Err(e) => {
                     self.fall(Fall::Numerical {

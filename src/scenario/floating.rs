@@ -20,7 +20,7 @@ use super::{ScenarioError, Seg};
 use crate::disturbance::Disturbance;
 use crate::gait::analyze;
 use crate::model::Model;
-use crate::plant::{walk, ContactSpec, Experiment, FloatingError, FloatingRun, Ground, GroundSpec};
+use crate::plant::{walk, Experiment, FloatingError, FloatingRun, Ground, GroundSpec};
 use crate::runtime::{ControllerOptions, HzdController, ImpactChoice};
 use crate::sim::{RunStats, RunSummary};
 
@@ -90,10 +90,7 @@ impl super::Scenario {
                 "sets the pinned model's integrator: the floating plant's are plant.dt and plant.method",
             ));
         }
-        let dt = p.dt.unwrap_or(match p.contact.unwrap_or_default() {
-            ContactSpec::Mujoco { .. } => 5e-4,
-            ContactSpec::Compliant { .. } => 1e-4,
-        });
+        let dt = p.dt.unwrap_or(p.contact.unwrap_or_default().default_dt());
         let spec = GroundSpec {
             contact: p.contact.unwrap_or_default(),
             dt: Some(dt),
@@ -104,6 +101,7 @@ impl super::Scenario {
             let at: &[Seg] = match &e {
                 FloatingError::Contact(_) => &[Key("plant"), Key("contact")],
                 FloatingError::Step(_) => &[Key("plant"), Key("dt")],
+                FloatingError::RigidMethod => &[Key("plant"), Key("method")],
                 FloatingError::Period(_) => &[Key("controller"), Key("rate")],
                 _ => &[Key("plant")],
             };
@@ -247,6 +245,7 @@ impl<const N: usize> FloatingScenarioRun<N> {
             "predicted_speed": self.predicted_speed,
             "run": self.stats,
             "max_depth": self.run.max_depth,
+            "slip_time": self.run.slip_time,
             "push_window": self.run.push_window,
             "settings": sc.file_resolved(),
             "compute_seconds": compute_seconds,

@@ -229,3 +229,58 @@ fn push_tolerance_runs_on_the_floating_plant() {
     assert!(e.contains("no [[disturbance]]"), "{e}");
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// `law = "rigid"` in a scenario runs the rigid plant the API runs (1 ms step, the 1 kHz
+/// clock); RK4 is its only method, and its μ is checked with the key named.
+#[test]
+fn a_rigid_ground_scenario_runs_the_plant_the_api_runs() {
+    use hzd_ndob::plant::{walk, Experiment, Ground, GroundContact, Method, RigidContact};
+    use hzd_ndob::runtime::ControllerOptions;
+    let m = rabbit();
+    let base = include_str!("../examples/scenarios/floating-rigid-slippery.toml");
+    let text = base.replace("duration = 15.0", "duration = 6.0");
+    let sc = Scenario::parse(&text, "s.toml").unwrap();
+    let r = sc.run_floating(&m).unwrap();
+    let ground = Ground {
+        contact: GroundContact::Rigid(RigidContact { mu: 0.3 }),
+        dt: 1e-3,
+        control_period: 1e-3,
+        method: Method::Rk4,
+    };
+    assert_eq!(r.ground, ground);
+    let g = shipped_gait(&m);
+    let zd = hzd_ndob::gait::analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let opts = ControllerOptions::parse(
+        "eps_c = 0.1\nobserver = \"hybrid\"\neps = 0.1\nimpact = \"jump\"",
+    )
+    .unwrap();
+    let mut c = opts.build(&m, &g).unwrap();
+    let push = [hzd_ndob::disturbance::Disturbance::Force {
+        frame: m.hip,
+        direction: nalgebra::Vector2::new(1.0, 0.0),
+        profile: hzd_ndob::disturbance::Profile::paper_push(-10.0),
+        onset: hzd_ndob::disturbance::Onset::Time,
+    }];
+    let e = Experiment {
+        step_time: zd.step_time,
+        duration: 6.0,
+        disturbances: &push,
+        output_rate: 0.0,
+    };
+    let direct = walk(&m, &mut c, &q0, &qd0, &ground, &e).unwrap();
+    assert_eq!(
+        (r.run.steps, r.run.distance, r.run.slip_time),
+        (direct.steps, direct.distance, direct.slip_time)
+    );
+    assert!(!r.run.fell && r.run.slip_time > 0.1, "{:?}", r.run.why);
+    let e = err(&text.replace(
+        "impact = \"jump\"",
+        "impact = \"jump\"\nmethod = \"semi_implicit_euler\"",
+    ));
+    assert!(e.contains("plant.method") && e.contains("RK4"), "{e}");
+    let e = err(&text.replace("mu = 0.3", "mu = -0.3"));
+    assert!(e.contains("plant.contact") && e.contains("mu"), "{e}");
+    let e = err(&text.replace("mu = 0.3", "mu = 0.3\nsolref = [0.02, 1.0]"));
+    assert!(e.contains("solref"), "{e}");
+}

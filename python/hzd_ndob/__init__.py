@@ -539,15 +539,19 @@ def floating_walk(model="rabbit", gait="rabbit", *, ground=None, duration: float
 
     `ground` (dict; all optional): `contact` — `{"law": "mujoco", "solref": [0.02, 1],
     "solimp": [0.9, 0.95, 0.001, 0.5, 2], "mu": <model's>, "foot_radius": 0.005}` (MuJoCo's soft
-    contact, MuJoCo's defaults) or `{"law": "compliant", "stiffness", "exponent", "damping",
-    "mu", "bristle_stiffness", "bristle_damping", "viscous"}`; `dt` (0.5 ms for mujoco, 0.1 ms
-    for compliant), `control_period` (every step), `method` ("rk4" | "semi_implicit_euler",
-    MuJoCo's). `start`: (q, qd) in the fixed labelling, default the orbit's start. `options`:
-    the `Controller`'s, with `impact="hold"` by default here (a compliant impact lasts
-    milliseconds: an observer not held through it absorbs it). Returns dict: fell, time, why,
-    steps, distance, speed, max_depth, start, step_time, compute_seconds. See docs/theory.md and
-    docs/runtime.md."""
-    options.setdefault("impact", "hold")
+    contact, MuJoCo's defaults), `{"law": "compliant", "stiffness", "exponent", "damping",
+    "mu", "bristle_stiffness", "bristle_damping", "viscous"}` or `{"law": "rigid", "mu"}` (rigid
+    ground with Coulomb friction: stick, slip, lift-off and impacts, located); `dt` (0.5 ms for
+    mujoco, 0.1 ms for compliant, 1 ms for rigid), `control_period` (every step), `method`
+    ("rk4" | "semi_implicit_euler", MuJoCo's; rigid: rk4 only). `start`: (q, qd) in the fixed
+    labelling, default the orbit's start. `options`: the `Controller`'s, with `impact="hold"` by
+    default on the soft and compliant contacts (a compliant impact lasts milliseconds: an
+    observer not held through it absorbs it) and the paper's `impact="jump"` on rigid ground
+    (its impact is instantaneous). Returns dict: fell, time, why, steps, distance, speed,
+    max_depth, slip_time (how long a loaded foot slid, s), start, step_time, compute_seconds.
+    See docs/theory.md and docs/runtime.md."""
+    law = ((ground or {}).get("contact") or {}).get("law") if isinstance(ground, dict) else None
+    options.setdefault("impact", "jump" if law == "rigid" else "hold")
     source = model._source if isinstance(model, Model) else os.fspath(model)
     g = gait.path if isinstance(gait, Gait) else os.fspath(gait)
     gj = json.dumps(_plain("ground", ground or {}), allow_nan=False)

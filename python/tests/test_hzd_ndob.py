@@ -344,6 +344,23 @@ def test_floating_walk_refuses_a_ground_it_cannot_use_with_the_key():
     assert not r["fell"] and r["steps"] >= 1 and 0.3 < r["speed"] < 1.0, r
 
 
+def test_floating_walk_on_rigid_ground_sticks_or_slips_by_its_friction():
+    # With the gait's friction the feet stick and the walk is the pinned orbit's speed; at
+    # mu = 0.3 they slide after touch-downs and the robot walks on, slower.
+    firm = hz.floating_walk(ground={"contact": {"law": "rigid"}}, duration=5.0)
+    slippery = hz.floating_walk(ground={"contact": {"law": "rigid", "mu": 0.3}}, duration=5.0)
+    a = hz.Gait.read("rabbit").analyze()
+    rigid_speed = a["step_length"] / a["step_time"]
+    assert not firm["fell"] and firm["slip_time"] == 0.0, firm
+    assert firm["speed"] == pytest.approx(rigid_speed, rel=0.01)
+    assert not slippery["fell"] and slippery["slip_time"] > 0.01, slippery
+    assert slippery["distance"] < firm["distance"]
+    with pytest.raises(hz.Error, match="plant.method|RK4"):
+        hz.floating_walk(ground={"contact": {"law": "rigid"}, "method": "semi_implicit_euler"})
+    with pytest.raises(hz.Error, match="contact.mu"):
+        hz.floating_walk(ground={"contact": {"law": "rigid", "mu": 0.0}})
+
+
 def test_a_floating_scenario_runs_from_python_as_from_the_cli(tmp_path):
     # The floating plant from a scenario file: the same numbers as hz.floating_walk with the
     # same ground and controller, its own time-series columns with their units.

@@ -236,21 +236,42 @@ fn floating_soft_run(bencher: divan::Bencher, method: hzd_ndob::plant::Method) {
 }
 
 fn floating_ndob_push_run(bencher: divan::Bencher, control_period: f64) {
-    use hzd_ndob::plant::{walk, CompliantContact, Ground, GroundContact, Method};
-    use hzd_ndob::runtime::{ControllerSettings, HoldRule, HzdController, ImpactHandling};
-    let m = rabbit();
-    let g = shipped(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let (q0, qd0) = zd.orbit_start();
+    use hzd_ndob::plant::{CompliantContact, Ground, GroundContact, Method};
     let ground = Ground {
         contact: GroundContact::Compliant(CompliantContact::stiff()),
         dt: 1e-4,
         control_period,
         method: Method::Rk4,
     };
+    floating_push_run(bencher, &ground, true);
+}
+
+/// The 15 s paper push with the NDOB (the paper's jump map) on the floating plant on rigid
+/// ground with Coulomb friction (μ = 0.7: the feet stick), RK4 at 1 ms with the transitions
+/// located, the controller on the 1 kHz clock (issue 29: compare `ndob_push_run_15s_sampled_1khz`,
+/// the pinned model on the same clock).
+#[divan::bench(sample_count = 10)]
+fn floating_ndob_push_run_15s_rigid_1khz(bencher: divan::Bencher) {
+    use hzd_ndob::plant::{Ground, GroundContact, Method, RigidContact};
+    let ground = Ground {
+        contact: GroundContact::Rigid(RigidContact { mu: 0.7 }),
+        dt: 1e-3,
+        control_period: 1e-3,
+        method: Method::Rk4,
+    };
+    floating_push_run(bencher, &ground, false);
+}
+
+fn floating_push_run(bencher: divan::Bencher, ground: &hzd_ndob::plant::Ground, hold: bool) {
+    use hzd_ndob::plant::walk;
+    use hzd_ndob::runtime::{ControllerSettings, HoldRule, HzdController, ImpactHandling};
+    let m = rabbit();
+    let g = shipped(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
     let mut s =
         ControllerSettings::ndob(0.1, 0.1, hzd_ndob::observer::nu2_over_gait(&m, &g)).unwrap();
-    if let Some(o) = s.observer.as_mut() {
+    if let Some(o) = s.observer.as_mut().filter(|_| hold) {
         o.impact = ImpactHandling::Hold(HoldRule::default());
     }
     let push = [hzd_ndob::disturbance::Disturbance::Force {
@@ -267,7 +288,7 @@ fn floating_ndob_push_run(bencher: divan::Bencher, control_period: f64) {
     };
     bencher.bench_local(|| {
         let mut c = HzdController::new(&m, &g, s.clone()).unwrap();
-        let r = walk(&m, &mut c, &q0, &qd0, &ground, &e);
+        let r = walk(&m, &mut c, &q0, &qd0, ground, &e);
         assert!(!r.unwrap().fell);
     });
 }

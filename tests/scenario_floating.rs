@@ -284,3 +284,32 @@ fn a_rigid_ground_scenario_runs_the_plant_the_api_runs() {
     let e = err(&text.replace("mu = 0.3", "mu = 0.3\nsolref = [0.02, 1.0]"));
     assert!(e.contains("solref"), "{e}");
 }
+
+/// The rigid-ground study of docs/runtime.md (`examples/sweeps/rigid-friction.toml`, all 42
+/// runs): on `rabbit` the nominal controller falls at every μ and the NDOB walks from μ = 0.3 up
+/// (its feet slipping at 0.3 and 0.35); at μ = 0.2 everything falls; the efficient gait falls
+/// under the push everywhere.
+#[test]
+fn the_rigid_friction_study_keeps_the_contrast_down_to_mu_0_3() {
+    let root = std::env::temp_dir().join(format!("hzd-ndob-rigid-sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let o = run(&[
+        "sweep",
+        "examples/sweeps/rigid-friction.toml",
+        "--out",
+        root.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = std::fs::read_to_string(root.join("runs.csv")).unwrap();
+    let mut n = 0;
+    for line in rows.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let (gait, observer, mu, fell) = (f[1], f[2], f[3].parse::<f64>().unwrap(), f[4]);
+        let walks = fell == "false";
+        let expect = gait == "rabbit" && observer != "none" && mu >= 0.3;
+        assert_eq!(walks, expect, "{line}");
+        n += 1;
+    }
+    assert_eq!(n, 42);
+    std::fs::remove_dir_all(&root).unwrap();
+}

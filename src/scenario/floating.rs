@@ -7,7 +7,7 @@
 //! kind = "floating"          # "pinned" (default) | "floating"
 //! dt = 0.0005                # the step, s (default: 0.5 ms for mujoco, 0.1 ms for compliant)
 //! method = "rk4"             # "rk4" | "semi_implicit_euler" (MuJoCo's)
-//! impact = "hold"            # the observer through a compliant impact: "hold" | "jump"
+//! impact = "hold"            # the observer at an impact: "hold" | "jump" (rigid's default)
 //! [plant.contact]
 //! law = "mujoco"             # MuJoCo's soft contact | "compliant" (Hunt–Crossley, LuGre)
 //! solref = [0.02, 1.0]
@@ -138,7 +138,11 @@ impl super::Scenario {
             saturate: crate::runtime::Saturate::Model(f.controller.saturate),
             observer: f.observer.kind.clone(),
             discretization: f.observer.discretization.unwrap_or_default(),
-            impact: match f.plant.impact.unwrap_or_default() {
+            impact: match f.plant.impact.unwrap_or(match f.plant.contact {
+                // An instantaneous impact: the paper's jump map.
+                Some(crate::plant::ContactSpec::Rigid { .. }) => PlantImpact::Jump,
+                _ => PlantImpact::Hold,
+            }) {
                 PlantImpact::Hold => ImpactChoice::Hold,
                 PlantImpact::Jump => ImpactChoice::Jump,
             },

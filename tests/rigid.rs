@@ -237,3 +237,33 @@ fn rigid_ground_settings_out_of_range_are_refused() {
     let e = g.check().unwrap_err().to_string();
     assert!(e.contains("plant.method") && e.contains("RK4"), "{e}");
 }
+
+/// A fall's time is located inside its step: the nominal controller on slippery ground under
+/// the paper's push stops stepping, and the timeout is reported at exactly 3 step times after
+/// the last touch-down, not at the next step's start.
+#[test]
+fn a_timeout_is_reported_at_its_exact_time() {
+    let r = floating_run(false, -10.0, 15.0, &rigid(0.3, 1e-3));
+    let last = r.touchdowns.last().unwrap().t;
+    let m = rabbit();
+    let step_time = hzd_ndob::gait::analyze(&m, &shipped_gait(&m), 0.0)
+        .unwrap()
+        .step_time;
+    match r.fall {
+        Some(hzd_ndob::sim::Fall::Timeout {
+            lasted,
+            factor,
+            step_time: st,
+            ..
+        }) => {
+            assert!((st - step_time).abs() < 1e-12 && factor == 3.0);
+            assert!((lasted - factor * st).abs() < 1e-12);
+            assert!(
+                (r.time - (last + factor * st)).abs() < 1e-12,
+                "{} vs {last}",
+                r.time
+            );
+        }
+        other => panic!("{other:?} {:?}", r.why),
+    }
+}

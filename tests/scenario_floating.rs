@@ -285,10 +285,10 @@ fn a_rigid_ground_scenario_runs_the_plant_the_api_runs() {
     assert!(e.contains("solref"), "{e}");
 }
 
-/// The rigid-ground study of docs/runtime.md (`examples/sweeps/rigid-friction.toml`, all 42
-/// runs): on `rabbit` the nominal controller falls at every μ and the NDOB walks from μ = 0.3 up
-/// (its feet slipping at 0.3 and 0.35); at μ = 0.2 everything falls; the efficient gait falls
-/// under the push everywhere.
+/// The rigid-ground study of docs/runtime.md (`examples/sweeps/rigid-friction.toml`, all 84
+/// runs): under the paper's −10 N the nominal controller falls at every μ and the NDOB and the
+/// ideal compensation walk from μ = 0.3 up (their feet slipping at 0.3 and 0.35); for every
+/// controller and push, more friction never turns a walk into a fall.
 #[test]
 fn the_rigid_friction_study_keeps_the_contrast_down_to_mu_0_3() {
     let root = std::env::temp_dir().join(format!("hzd-ndob-rigid-sweep-{}", std::process::id()));
@@ -301,15 +301,27 @@ fn the_rigid_friction_study_keeps_the_contrast_down_to_mu_0_3() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rows = std::fs::read_to_string(root.join("runs.csv")).unwrap();
-    let mut n = 0;
+    let mut runs = Vec::new();
     for line in rows.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
-        let (gait, observer, mu, fell) = (f[1], f[2], f[3].parse::<f64>().unwrap(), f[4]);
-        let walks = fell == "false";
-        let expect = gait == "rabbit" && observer != "none" && mu >= 0.3;
-        assert_eq!(walks, expect, "{line}");
-        n += 1;
+        let (observer, mu, push) = (
+            f[1],
+            f[2].parse::<f64>().unwrap(),
+            f[3].parse::<f64>().unwrap(),
+        );
+        let walks = f[4] == "false";
+        if push == -10.0 {
+            assert_eq!(walks, observer != "none" && mu >= 0.3, "{line}");
+        }
+        runs.push((observer.to_string(), push, mu, walks));
     }
-    assert_eq!(n, 42);
+    assert_eq!(runs.len(), 84);
+    for a in &runs {
+        for b in &runs {
+            if a.0 == b.0 && a.1 == b.1 && b.2 > a.2 && a.3 {
+                assert!(b.3, "walks at μ {} but not at {}: {a:?}", a.2, b.2);
+            }
+        }
+    }
     std::fs::remove_dir_all(&root).unwrap();
 }

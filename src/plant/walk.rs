@@ -3,8 +3,9 @@
 //! the base's pitch (`q[0]`, with the fixed labelling's coordinates), each foot's speed and
 //! normal force, and a touch-down signal from the swing foot's force — its torques held until
 //! the next call. Falls are physical, with the pinned simulator's limits: the hip below half its
-//! standing height, the torso tilted more than 1 rad, no step for 3× the gait's step time, a
-//! touch-down behind the stance foot, the controller refusing the state.
+//! standing height, the torso tilted more than 1 rad (both located inside the step by linear
+//! interpolation), no step for 3× the gait's step time (at its exact time), a touch-down behind
+//! the stance foot, the controller refusing the state.
 
 use super::floating::{contacts, Plant, State, MAX_FORCES};
 use super::{FloatingError, Ground, GroundContact, StepError};
@@ -193,6 +194,14 @@ pub fn walk<const N: usize>(
     Ok(run.finish())
 }
 
+/// What the feet's sensors read: each foot's contact force (world), normal force, speed and x.
+struct Feet {
+    feet: [Vector2<f64>; 2],
+    normal: [f64; 2],
+    speed: [f64; 2],
+    foot_x: [f64; 2],
+}
+
 /// A floating run in progress.
 struct Runner<'a, const N: usize> {
     plant: Plant<'a, N>,
@@ -209,6 +218,8 @@ struct Runner<'a, const N: usize> {
     window: Option<(f64, f64)>,
     t: f64,
     n: u64,
+    /// A physical fall's time, located inside its step.
+    located: Option<f64>,
     out: FloatingRun<N>,
     sums: [f64; 2],
 }
@@ -272,6 +283,7 @@ impl<'a, const N: usize> Runner<'a, N> {
             window,
             t: 0.0,
             n: 0,
+            located: None,
             out: FloatingRun {
                 fell: false,
                 time: 0.0,
@@ -358,27 +370,23 @@ impl<'a, const N: usize> Runner<'a, N> {
         });
     }
 
-    /// The pinned simulator's fall rules with its default limits, at the state in `data`
-    /// (world hip `hip`, the step lasting `lasted` s): the hip below half its standing height,
-    /// the torso tilted past 1 rad (the fixed labelling's `q[0]` is the base's absolute pitch,
-    /// so frame angles are the world's), a step lasting 3× the gait's.
-    fn physical_fall(&self, hip: Vector2<f64>, lasted: f64) -> Option<Fall> {
+    /// The pinned simulator's fall rules with its default limits (world hip `hip`, the torso's
+    /// tilt `tilt`, the step lasting `lasted` s): the hip below half its standing height, the
+    /// torso tilted past 1 rad (the fixed labelling's `q[0]` is the base's absolute pitch, so
+    /// frame angles are the world's), a step lasting 3× the gait's.
+    fn physical_fall(&self, hip: Vector2<f64>, tilt: Option<f64>, lasted: f64) -> Option<Fall> {
         let rules = crate::sim::SimSettings::default();
-        let model = self.plant.model;
         if hip[1] < rules.hip_min_fraction * self.hip0 {
             return Some(Fall::HipTooLow {
                 height: hip[1],
                 limit: rules.hip_min_fraction * self.hip0,
             });
         }
-        if let Some(torso) = model.torso {
-            let tilt = crate::sim::falls::torso_tilt(model, &self.data, torso);
-            if tilt.abs() > rules.torso_limit {
-                return Some(Fall::TorsoTilt {
-                    tilt,
-                    limit: rules.torso_limit,
-                });
-            }
+        if let Some(tilt) = tilt.filter(|t| t.abs() > rules.torso_limit) {
+            return Some(Fall::TorsoTilt {
+                tilt,
+                limit: rules.torso_limit,
+            });
         }
         let step_time = self.experiment.step_time;
         (lasted > rules.step_timeout_factor * step_time).then(|| Fall::Timeout {
@@ -389,9 +397,97 @@ impl<'a, const N: usize> Runner<'a, N> {
         })
     }
 
+    /// The fall's time inside the step that ended at `t` (of `dt`), and the fall at it: the
+    /// crossing of its rule by linear interpolation between the step's start (`before`: the
+    /// hip's height and the torso's tilt there) and its end, the value at the limit; a timeout's
+    /// exactly (`last_switch` + its multiple of the step time).
+    fn locate(
+        fall: Fall,
+        before: Option<(f64, Option<f64>)>,
+        (t, dt): (f64, f64),
+        last_switch: f64,
+    ) -> (f64, Fall) {
+        let within = |g0: f64, g1: f64| {
+            if g0 > 0.0 && g1 < 0.0 {
+                t - dt + dt * g0 / (g0 - g1)
+            } else {
+                t
+            }
+        };
+        match (fall, before) {
+            (Fall::HipTooLow { height, limit }, Some((h0, _))) => (
+                within(h0 - limit, height - limit),
+                Fall::HipTooLow {
+                    height: limit,
+                    limit,
+                },
+            ),
+            (Fall::TorsoTilt { tilt, limit }, Some((_, Some(t0)))) => (
+                within(limit - t0.abs(), limit - tilt.abs()),
+                Fall::TorsoTilt {
+                    tilt: limit.copysign(tilt),
+                    limit,
+                },
+            ),
+            (
+                Fall::Timeout {
+                    step,
+                    factor,
+                    step_time,
+                    ..
+                },
+                _,
+            ) => (
+                (last_switch + factor * step_time).min(t),
+                Fall::Timeout {
+                    step,
+                    lasted: factor * step_time,
+                    factor,
+                    step_time,
+                },
+            ),
+            (fall, _) => (t, fall),
+        }
+    }
+
     fn fall(&mut self, fall: Fall) {
         self.out.why = Some(fall.to_string());
         self.out.fall = Some(fall);
+    }
+
+    /// What the feet's sensors read at `s` (after kinematics of `s.q`), with the run's depth
+    /// and slip tallies updated.
+    fn sense(&mut self, s: &State<N>) -> Feet {
+        let (model, ground) = (self.plant.model, self.plant.ground);
+        let height = ground.contact.foot_height();
+        let mut out = Feet {
+            feet: [Vector2::zeros(); 2],
+            normal: [0.0; 2],
+            speed: [0.0; 2],
+            foot_x: [0.0; 2],
+        };
+        let mut sliding = false;
+        for (k, (_, at, v)) in contacts(model, &self.data, s).into_iter().enumerate() {
+            out.feet[k] = match &ground.contact {
+                GroundContact::Compliant(c) => {
+                    let f = c.force(at[1], [v[0], v[1]], s.bristle[k]).force;
+                    Vector2::new(f[0], f[1])
+                }
+                GroundContact::Soft(_) | GroundContact::Rigid(_) => self.last_forces[k],
+            };
+            out.normal[k] = out.feet[k][1];
+            out.speed[k] = v.norm();
+            sliding |= match &ground.contact {
+                GroundContact::Rigid(_) => s.modes[k].slip().is_some(),
+                _ => out.normal[k] > 1.0 && v[0].abs() > 1e-3,
+            };
+            out.foot_x[k] = at[0];
+            self.out.max_depth = self.out.max_depth.max(height - at[1]);
+        }
+        if sliding {
+            self.out.slip_time += ground.dt;
+        }
+        out
     }
 
     /// The loop: measure, maybe control, step; until the end or a fall.
@@ -401,13 +497,13 @@ impl<'a, const N: usize> Runner<'a, N> {
         let exp = self.experiment;
         let dt = ground.dt;
         let period = self.every as f64 * dt;
-        let height = ground.contact.foot_height();
         let dt_out = if exp.output_rate > 0.0 {
             1.0 / exp.output_rate
         } else {
             f64::INFINITY
         };
         let (mut next_out, mut last_switch, mut stance) = (0.0, 0.0, Leg::First);
+        let mut before = None;
         let mut u = VecN::<N>::zeros();
         let mut tau = VecN::<N>::zeros();
         let ideal = controller.settings().ideal;
@@ -415,33 +511,14 @@ impl<'a, const N: usize> Runner<'a, N> {
         while self.t < exp.duration {
             let t = self.t;
             let s = self.s;
-            let mut normal = [0.0; 2];
-            let mut speed = [0.0; 2];
-            let mut feet = [Vector2::zeros(); 2];
-            let mut foot_x = [0.0; 2];
-            let mut sliding = false;
-            for (k, (_, at, v)) in contacts(model, &self.data, &s).into_iter().enumerate() {
-                feet[k] = match &ground.contact {
-                    GroundContact::Compliant(c) => {
-                        let f = c.force(at[1], [v[0], v[1]], s.bristle[k]).force;
-                        Vector2::new(f[0], f[1])
-                    }
-                    GroundContact::Soft(_) | GroundContact::Rigid(_) => self.last_forces[k],
-                };
-                normal[k] = feet[k][1];
-                speed[k] = v.norm();
-                sliding |= match &ground.contact {
-                    GroundContact::Rigid(_) => s.modes[k].slip().is_some(),
-                    _ => normal[k] > 1.0 && v[0].abs() > 1e-3,
-                };
-                foot_x[k] = at[0];
-                self.out.max_depth = self.out.max_depth.max(height - at[1]);
-            }
+            let Feet {
+                feet,
+                normal,
+                speed,
+                foot_x,
+            } = self.sense(&s);
             let hip =
                 s.robot.p + frame_position(model, &self.data, model.hip) - self.data.origin[0];
-            if sliding {
-                self.out.slip_time += dt;
-            }
             let spin = s.robot.qd.amax();
             if spin * dt > 0.1 {
                 self.fall(Fall::Numerical {
@@ -453,10 +530,16 @@ impl<'a, const N: usize> Runner<'a, N> {
                 });
                 break;
             }
-            if let Some(fall) = self.physical_fall(hip, t - last_switch) {
+            let tilt = model
+                .torso
+                .map(|torso| crate::sim::falls::torso_tilt(model, &self.data, torso));
+            if let Some(fall) = self.physical_fall(hip, tilt, t - last_switch) {
+                let (at, fall) = Self::locate(fall, before, (t, dt), last_switch);
+                self.located = Some(at);
                 self.fall(fall);
                 break;
             }
+            before = Some((hip[1], tilt));
             if self.n % self.every == 0 {
                 let swing = match stance {
                     Leg::First => 1,
@@ -547,7 +630,7 @@ impl<'a, const N: usize> Runner<'a, N> {
         forward_kinematics(model, &mut self.data, &self.s.robot.q);
         let hip_x = self.s.robot.p[0] + frame_position(model, &self.data, model.hip)[0]
             - self.data.origin[0][0];
-        let time = self.t.min(self.experiment.duration);
+        let time = self.located.unwrap_or(self.t).min(self.experiment.duration);
         let mut out = self.out;
         out.fell = out.fall.is_some();
         out.time = time;
@@ -563,5 +646,46 @@ impl<'a, const N: usize> Runner<'a, N> {
         };
         out.push_window = self.window;
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fall_is_located_where_its_rule_crosses_the_limit() {
+        // The hip from 0.42 to 0.38 m over a step of 1 ms ending at 2.0 s, limit 0.40: crossed
+        // half way. The tilt from 0.99 to −1.02 rad: its margin to 1 rad goes from 0.01 to
+        // −0.02, crossing zero a third of the way.
+        let hip = Fall::HipTooLow {
+            height: 0.38,
+            limit: 0.40,
+        };
+        let (t, f) = Runner::<5>::locate(hip.clone(), Some((0.42, None)), (2.0, 1e-3), 0.0);
+        assert!((t - 1.9995).abs() < 1e-12, "{t}");
+        assert_eq!(
+            f,
+            Fall::HipTooLow {
+                height: 0.40,
+                limit: 0.40
+            }
+        );
+        let tilt = Fall::TorsoTilt {
+            tilt: -1.02,
+            limit: 1.0,
+        };
+        let (t, f) = Runner::<5>::locate(tilt, Some((0.5, Some(0.99))), (2.0, 1e-3), 0.0);
+        assert!((t - (1.999 + 1e-3 / 3.0)).abs() < 1e-12, "{t}");
+        assert_eq!(
+            f,
+            Fall::TorsoTilt {
+                tilt: -1.0,
+                limit: 1.0
+            }
+        );
+        // At the start (no step before) the fall is where it is.
+        let (t, _) = Runner::<5>::locate(hip, None, (0.0, 1e-3), 0.0);
+        assert_eq!(t, 0.0);
     }
 }

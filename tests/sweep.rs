@@ -248,8 +248,12 @@ fn sweep_mistakes_name_the_line_the_key_and_what_is_wrong() {
         msg.contains("axes are: duration, observer_kind, push_N, hold_s"),
         "{msg}"
     );
+    // A list of names is a grid's category axis; with [sample] it can only be the facet.
     let t = small("[heatmap]\nx = \"observer.kind\"\ny = \"push_N\"\n");
-    assert!(error_of(&t).2.contains("non-numeric"));
+    assert!(parse(&t).is_ok());
+    let t = small("[sample]\nn = 4\nseed = 1\n[heatmap]\nx = \"observer.kind\"\ny = \"push_N\"\n")
+        .replace("n = 3\n", "");
+    assert!(error_of(&t).2.contains("non-numeric"), "{:?}", error_of(&t));
     // The base scenario's own mistakes keep their file and line.
     let e = Sweep::parse(
         &small("").replace("paper-nominal-push", "no-such"),
@@ -774,4 +778,48 @@ fn a_sweep_beyond_the_runs_limit_is_refused_before_its_plan() {
     let draws = small("[sample]\nn = 2000000\nseed = 1\n");
     let (_, key, msg) = error_of(&draws);
     assert_eq!(key, "sample.n", "{msg}");
+}
+
+/// A survival map over a category axis (the observer's kind on y) and one without y (one row
+/// over the push, a panel per observer): each cell the fraction of its runs that walk, the
+/// categories named in their axis' order.
+#[test]
+fn a_survival_map_takes_a_category_axis_or_one_row() {
+    let two = parse(&small("[heatmap]\nx = \"push_N\"\ny = \"observer.kind\"\n")).unwrap();
+    let t = two.run(Shard { index: 1, count: 1 }, None, &|| {}).unwrap();
+    assert_eq!(t.rows.len(), 6);
+    let panels = two.survival_panels(&t).unwrap();
+    assert_eq!(panels.len(), 1);
+    let p = &panels[0];
+    assert_eq!(p.y_names, ["none", "hybrid"]);
+    assert!(p.x_names.is_empty());
+    assert_eq!(p.cells.len(), 6);
+    let col = |n: &str| t.columns.iter().position(|c| c == n).unwrap();
+    for r in &t.rows {
+        let y = p
+            .y_names
+            .iter()
+            .position(|n| *n == r[col("observer_kind")])
+            .unwrap() as f64;
+        let x: f64 = r[col("push_N")].parse().unwrap();
+        let cell = p.cells.iter().find(|c| c.0 == x && c.1 == y).unwrap();
+        assert_eq!(cell.2, if r[col("fell")] == "false" { 1.0 } else { 0.0 });
+    }
+    let one = parse(&small(
+        "[heatmap]\nx = \"push_N\"\nfacet = \"observer.kind\"\n",
+    ))
+    .unwrap();
+    let panels = one.survival_panels(&t).unwrap();
+    assert_eq!(panels.len(), 2);
+    for p in &panels {
+        assert_eq!(p.y_names, [""]);
+        assert_eq!(p.cells.len(), 3);
+        assert!(p.cells.iter().all(|c| c.1 == 0.0));
+    }
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-sweep-cat-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    hzd_ndob::output::plots::write_survival_map(&dir.join("survival"), &panels).unwrap();
+    let svg = std::fs::read_to_string(dir.join("survival.svg")).unwrap();
+    assert!(svg.contains("observer kind: hybrid") && svg.contains("push (N)"));
+    std::fs::remove_dir_all(&dir).unwrap();
 }

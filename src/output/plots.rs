@@ -560,6 +560,10 @@ pub struct SurvivalPanel {
     pub cells: Vec<(f64, f64, f64)>,
     /// Cells of a grid (drawn as tiles), else scattered samples (drawn as dots).
     pub grid: bool,
+    /// The x axis' category names, its values' indices in the cells (empty: numeric values).
+    pub x_names: Vec<String>,
+    /// The same for y (one empty name: a one-row map).
+    pub y_names: Vec<String>,
 }
 
 /// Red (none walked) through yellow to green (all walked).
@@ -630,20 +634,25 @@ where
                 .x_label_area_size(44)
                 .y_label_area_size(64)
                 .build_cartesian_2d(-0.5..nx as f64 - 0.5, -0.5..ny as f64 - 0.5)?;
-            let category = |v: &[f64], at: f64| {
+            let category = |v: &[f64], names: &[String], at: f64| {
                 let i = at.round();
                 if (at - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < v.len() {
-                    value_label(v[i as usize])
+                    let value = v[i as usize];
+                    match names.get(value as usize) {
+                        Some(name) if !names.is_empty() => name.clone(),
+                        _ => value_label(value),
+                    }
                 } else {
                     String::new()
                 }
             };
-            let (fx, fy) = (|x: &f64| category(&xs, *x), |y: &f64| category(&ys, *y));
+            let fx = |x: &f64| category(&xs, &p.x_names, *x);
+            let fy = |y: &f64| category(&ys, &p.y_names, *y);
             chart
                 .configure_mesh()
                 .disable_mesh()
                 .x_labels(nx.min(12))
-                .y_labels(ny.min(12))
+                .y_labels(if p.y_names == [""] { 0 } else { ny.min(12) })
                 .x_label_formatter(&fx)
                 .y_label_formatter(&fy)
                 .x_desc(p.x_label.as_str())

@@ -140,8 +140,8 @@ pub struct SampleSection {
 pub struct HeatmapSection {
     /// The axis on x.
     pub x: String,
-    /// The axis on y.
-    pub y: String,
+    /// The axis on y (left out: a one-row map over x).
+    pub y: Option<String>,
     /// One panel per value of this axis (e.g. `observer.kind`).
     pub facet: Option<String>,
 }
@@ -479,7 +479,7 @@ impl Sweep {
         if let Some(h) = &self.file.heatmap {
             for (k, name) in [
                 ("x", Some(&h.x)),
-                ("y", Some(&h.y)),
+                ("y", h.y.as_ref()),
                 ("facet", h.facet.as_ref()),
             ] {
                 let Some(name) = name else { continue };
@@ -496,10 +496,10 @@ impl Sweep {
                         ),
                     ));
                 };
-                if k != "facet" && !ax.values.is_numeric() {
+                if k != "facet" && !ax.values.is_numeric() && self.file.sample.is_some() {
                     return Err(at(
                         format!("heatmap.{k}"),
-                        format!("'{name}' has non-numeric values: it can be the facet, not an axis of the map"),
+                        format!("'{name}' has non-numeric values: with [sample] it can be the facet, not an axis of the map (a grid sweep draws it as categories)"),
                     ));
                 }
                 if k == "facet" && matches!(ax.values, Values::Draw { .. }) {
@@ -749,35 +749,58 @@ impl Sweep {
     }
 
     /// Survival panels for the `[heatmap]` (one per facet value), from a table of this sweep.
+    /// A numeric axis is placed by its values, another (a grid's list of names) by its
+    /// categories in the order the table gives them; without `y`, one row over x.
     pub fn survival_panels(&self, table: &SweepTable) -> Option<Vec<SurvivalPanel>> {
         let h = self.file.heatmap.as_ref()?;
-        let (xa, ya) = (self.axis(&h.x)?, self.axis(&h.y)?);
+        let xa = self.axis(&h.x)?;
+        let ya = match &h.y {
+            Some(y) => Some(self.axis(y)?),
+            None => None,
+        };
         let fa = h.facet.as_ref().and_then(|f| self.axis(f));
         let col = |n: &str| table.columns.iter().position(|c| c == n);
-        let (xi, yi) = (col(&xa.name)?, col(&ya.name)?);
+        let xi = col(&xa.name)?;
+        let yi = match ya {
+            Some(a) => Some(col(&a.name)?),
+            None => None,
+        };
         let fi = fa.and_then(|a| col(&a.name));
         let fell = col("fell")?;
         let grid = self.file.sample.is_none();
-        // Facets in the order of their axis values.
-        let mut facets: Vec<String> = Vec::new();
-        for r in &table.rows {
-            let f = fi.map(|i| r[i].clone()).unwrap_or_default();
-            if !facets.contains(&f) {
-                facets.push(f);
+        // The values of column `i` in the order of the rows (its axis' order).
+        let in_order = |i: usize| {
+            let mut v: Vec<String> = Vec::new();
+            for r in &table.rows {
+                if !v.contains(&r[i]) {
+                    v.push(r[i].clone());
+                }
             }
-        }
+            v
+        };
+        let names = |a: &Axis, i: usize| match a.values.is_numeric() {
+            true => Vec::new(),
+            false => in_order(i),
+        };
+        let x_names = names(xa, xi);
+        let y_names = match (ya, yi) {
+            (Some(a), Some(i)) => names(a, i),
+            _ => vec![String::new()],
+        };
+        let coord = |r: &[String], i: Option<usize>, names: &[String]| match i {
+            None => Some(0.0),
+            Some(i) if names.is_empty() => r[i].parse::<f64>().ok(),
+            Some(i) => names.iter().position(|n| *n == r[i]).map(|p| p as f64),
+        };
+        let facets = fi.map_or_else(|| vec![String::new()], in_order);
         let mut panels = Vec::new();
         for f in facets {
-            let rows: Vec<&Vec<String>> = table
-                .rows
-                .iter()
-                .filter(|r| fi.is_none_or(|i| r[i] == f))
-                .collect();
             // (x, y) → (walked, runs)
             let mut cells: BTreeMap<(u64, u64), (f64, f64, usize, usize)> = BTreeMap::new();
             let (mut walked, mut total) = (0, 0);
-            for r in &rows {
-                let (Ok(x), Ok(y)) = (r[xi].parse::<f64>(), r[yi].parse::<f64>()) else {
+            for r in table.rows.iter().filter(|r| fi.is_none_or(|i| r[i] == f)) {
+                let (Some(x), Some(y)) = (coord(r, Some(xi), &x_names), coord(r, yi, &y_names))
+                else {
                     continue;
                 };
                 if r[fell].is_empty() {
@@ -799,12 +822,14 @@ impl Sweep {
             panels.push(SurvivalPanel {
                 title,
                 x_label: xa.label.clone(),
-                y_label: ya.label.clone(),
+                y_label: ya.map(|a| a.label.clone()).unwrap_or_default(),
                 cells: cells
                     .values()
                     .map(|&(x, y, w, n)| (x, y, w as f64 / n as f64))
                     .collect(),
                 grid,
+                x_names: x_names.clone(),
+                y_names: y_names.clone(),
             });
         }
         Some(panels)

@@ -354,3 +354,61 @@ fn min_sustained_push_is_the_backward_side_of_the_range() {
     assert!(err.contains("cannot be used with"), "{err}");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// `gait analyze` judges the closed loop at the ε_c in use: RABBIT's shipped gait at
+/// ε_c = 0.3 s has a full-order spectral radius above 1, is reported unstable (not "all
+/// constraints hold") with the largest stable ε_c below; the map is stable there and unstable
+/// just above it, and the simulated robot agrees — from a perturbed start it walks 10 s at 90 %
+/// of that ε_c and falls at 0.3 s.
+#[test]
+fn analyze_reports_an_unstable_closed_loop_with_its_stable_range() {
+    let v = ok_json(&["gait", "analyze", "rabbit", "--eps-c", "0.3", "--json"]);
+    assert_eq!(v["closed_loop_stable"], false, "{v}");
+    let e = v["stable_eps_c_below"].as_f64().unwrap();
+    assert!(e > 0.15 && e < 0.3, "{e}");
+    let o = run(&["gait", "analyze", "rabbit", "--eps-c", "0.3"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("UNSTABLE at ε_c = 0.3"), "{text}");
+    assert!(!text.contains("all constraints hold"), "{text}");
+    let at = |eps: f64| {
+        ok_json(&[
+            "gait",
+            "analyze",
+            "rabbit",
+            "--eps-c",
+            &eps.to_string(),
+            "--json",
+        ])
+    };
+    assert_eq!(at(e)["closed_loop_stable"], true);
+    assert_eq!(at(1.03 * e)["closed_loop_stable"], false);
+    let walk = |eps: f64| {
+        let text = format!(
+            "name = \"s\"\nduration = 10.0\n[model]\nname = \"rabbit\"\n[gait]\nfile = \"rabbit\"\n\
+             [initial]\nkind = \"perturbed\"\nspeed_factor = 1.02\ndq = [0.0, 0.0, 0.0, 0.0, 0.01]\n\
+             [controller]\neps_c = {eps}\n[observer]\nkind = \"none\"\n[output]\nrate = 0.0\nplots = false\nanimation = \"none\"\n"
+        );
+        let sc = hzd_ndob::scenario::Scenario::parse(&text, "s.toml").unwrap();
+        let m: &hzd_ndob::model::Model<5> = sc.model().get().unwrap();
+        sc.run(m).unwrap().result
+    };
+    let stable = walk(0.9 * e);
+    assert!(!stable.fell, "{:?}", stable.fall_reason);
+    let unstable = walk(0.3);
+    assert!(unstable.fell, "walked 10 s at an unstable ε_c");
+    // push-tolerance's zero there says where to look.
+    let o = run(&[
+        "push-tolerance",
+        "--gaits",
+        "rabbit",
+        "--eps-c",
+        "0.3",
+        "--tol",
+        "1",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("0.0 N") && text.contains("gait analyze rabbit --eps-c 0.3"),
+        "{text}"
+    );
+}

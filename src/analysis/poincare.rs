@@ -149,3 +149,43 @@ pub fn analyze_poincare<const N: usize>(
         eigenvalues: eig,
     })
 }
+
+/// The largest controller time constant ε_c (s) below `unstable` at which the closed loop's
+/// full-order Poincaré map is stable (spectral radius < 1): from `unstable` halved until stable
+/// (at most six times: as ε_c → 0 the radius tends to δ²_zero), then bisected to 2 %. `None`
+/// if no ε_c down to `unstable`/64 is stable, or the map cannot be analysed there (a fall near
+/// the orbit counts as unstable).
+pub fn stable_eps_c_limit<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    zd: &ZeroDynamics<N>,
+    unstable: f64,
+) -> Option<f64> {
+    let stable = |eps: f64| {
+        let Ok(ctrl) = Controller::from_time_constant(eps) else {
+            return false;
+        };
+        analyze_poincare(model, gait, &ctrl, &orbit_state(zd), zd.step_time)
+            .is_ok_and(|p| p.spectral_radius() < 1.0)
+    };
+    let mut hi = unstable;
+    let mut lo = None;
+    for _ in 0..6 {
+        let e = hi / 2.0;
+        if stable(e) {
+            lo = Some(e);
+            break;
+        }
+        hi = e;
+    }
+    let mut lo = lo?;
+    while hi / lo > 1.02 {
+        let mid = 0.5 * (lo + hi);
+        if stable(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(lo)
+}

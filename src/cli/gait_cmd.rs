@@ -262,6 +262,16 @@ fn analyze_cmd<const N: usize>(
             list.join(", ")
         );
         println!("    (spectral radius {radius:.5}; one ≈ 0 is the time-shift direction)");
+        if r.closed_loop_stable == Some(false) {
+            let range = match r.stable_eps_c_below {
+                Some(e) => format!("it is stable for ε_c up to {e:.4} s (--eps-c to analyse there; a scenario's controller.eps_c to walk)"),
+                None => format!("no ε_c down to {:.4} s makes it stable", a.eps_c / 64.0),
+            };
+            println!(
+                "  UNSTABLE at ε_c = {}: the closed loop leaves this orbit (spectral radius {radius:.4} ≥ 1), so the robot cannot walk this gait with this controller; {range}",
+                a.eps_c
+            );
+        }
     }
     let fwd_text = if fwd.is_finite() {
         format!("{fwd:.2} N forward")
@@ -279,7 +289,12 @@ fn analyze_cmd<const N: usize>(
         ground(&r.ground_limit_backward),
         ground(&r.ground_limit_forward)
     );
-    if violations.is_empty() {
+    if violations.is_empty() && r.closed_loop_stable == Some(false) {
+        println!(
+            "  the design's constraints hold, but the closed loop is unstable at ε_c = {} (above)",
+            a.eps_c
+        );
+    } else if violations.is_empty() {
         println!("  all constraints hold");
     } else {
         for x in violations {

@@ -250,6 +250,31 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
                 why(&r.forward_ended_by),
                 r.runs
             );
+            let check = format!(
+                "`hzd-ndob gait analyze {} --eps-c {}` reports the closed loop's spectral radius and the stable ε_c",
+                g.trim(),
+                r.eps_c
+            );
+            if r.backward == 0.0 && r.forward == 0.0 {
+                println!(
+                    "  no push survived either way: the robot does not walk 15 s unpushed at ε_c = {} ({}); is its closed loop stable there? {check}",
+                    r.eps_c,
+                    why(&r.backward_ended_by)
+                );
+            } else {
+                for (side, v, e) in [
+                    ("backward", r.backward, &r.backward_ended_by),
+                    ("forward", r.forward, &r.forward_ended_by),
+                ] {
+                    if v == 0.0 {
+                        println!(
+                            "  {side}: even a {:.2} N push ends the walk ({}); on an unstable closed loop any disturbance grows: {check}",
+                            e.as_ref().map_or(a.tol, |e| e.force.abs()),
+                            why(e)
+                        );
+                    }
+                }
+            }
         }
         all.push(json!({"gait": path, "rows": rows}));
     }

@@ -184,6 +184,12 @@ pub struct GaitReport {
     pub spectral_radius: Option<f64>,
     /// ε_c of the full-order map, s.
     pub full_order_eps_c: f64,
+    /// Whether the closed loop is stable at that ε_c (spectral radius < 1; none if not
+    /// computed).
+    pub closed_loop_stable: Option<bool>,
+    /// When it is not: the largest ε_c below at which it is, s (bisected to 2 %; none if none
+    /// down to 1/64 of it).
+    pub stable_eps_c_below: Option<f64>,
     /// Largest sustained backward hip push with a periodic orbit, N.
     #[serde(rename = "sustained_push_backward_N")]
     pub sustained_push_backward: f64,
@@ -263,6 +269,7 @@ pub fn gait_report<const N: usize>(
             zd.step_time,
         )?)
     };
+    let stable = map.as_ref().map(|p| p.spectral_radius() < 1.0);
     Ok(GaitReport {
         gait: path.to_string(),
         model: m.name.clone(),
@@ -283,6 +290,11 @@ pub fn gait_report<const N: usize>(
             .map(|p| p.eigenvalues.iter().map(|e| [e.re, e.im]).collect()),
         spectral_radius: map.as_ref().map(|p| p.spectral_radius()),
         full_order_eps_c: eps_c,
+        closed_loop_stable: stable,
+        stable_eps_c_below: match stable {
+            Some(false) => crate::analysis::poincare::stable_eps_c_limit(m, &gait, &zd, eps_c),
+            _ => None,
+        },
         sustained_push_backward: back,
         sustained_push_forward: fwd,
         ground_limit_backward: ground_back,

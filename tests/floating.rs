@@ -194,16 +194,6 @@ fn a_force_at_the_other_foot_changes_the_momenta_by_its_impulse_and_moment() {
     );
 }
 
-/// The paper's horizontal push at the hip: 0 → `force` N over 2–3 s, held to 6 s, 0 at 7 s.
-fn paper_push(m: &Model<5>, force: f64) -> hzd_ndob::disturbance::Disturbance<5> {
-    hzd_ndob::disturbance::Disturbance::Force {
-        frame: m.hip,
-        direction: Vector2::new(1.0, 0.0),
-        profile: hzd_ndob::disturbance::Profile::paper_push(force),
-        onset: hzd_ndob::disturbance::Onset::Time,
-    }
-}
-
 /// Stiff compliant ground (a linear spring of 8 MN/m with Hunt–Crossley damping, μ = 0.7),
 /// RK4 at 0.1 ms, the controller every `period` s.
 fn stiff_ground(period: f64) -> hzd_ndob::plant::Ground {

@@ -16,15 +16,6 @@ use hzd_ndob::runtime::{ControllerSettings, HzdController};
 use hzd_ndob::scenario::Scenario;
 use nalgebra::Vector2;
 
-fn paper_push(m: &Model<5>, force: f64) -> hzd_ndob::disturbance::Disturbance<5> {
-    hzd_ndob::disturbance::Disturbance::Force {
-        frame: m.hip,
-        direction: Vector2::new(1.0, 0.0),
-        profile: hzd_ndob::disturbance::Profile::paper_push(force),
-        onset: hzd_ndob::disturbance::Onset::Time,
-    }
-}
-
 fn rigid(mu: f64, dt: f64) -> Ground {
     Ground {
         contact: GroundContact::Rigid(RigidContact { mu }),

@@ -88,12 +88,7 @@ fn a_floating_scenario_runs_the_plant_the_api_runs() {
         control_period: 5e-4,
         method: Method::SemiImplicitEuler,
     };
-    let push = [hzd_ndob::disturbance::Disturbance::Force {
-        frame: m.hip,
-        direction: nalgebra::Vector2::new(1.0, 0.0),
-        profile: hzd_ndob::disturbance::Profile::paper_push(-10.0),
-        onset: hzd_ndob::disturbance::Onset::Time,
-    }];
+    let push = [paper_push(&m, -10.0)];
     let e = Experiment {
         step_time: zd.step_time,
         duration: 8.0,
@@ -256,12 +251,7 @@ fn a_rigid_ground_scenario_runs_the_plant_the_api_runs() {
     )
     .unwrap();
     let mut c = opts.build(&m, &g).unwrap();
-    let push = [hzd_ndob::disturbance::Disturbance::Force {
-        frame: m.hip,
-        direction: nalgebra::Vector2::new(1.0, 0.0),
-        profile: hzd_ndob::disturbance::Profile::paper_push(-10.0),
-        onset: hzd_ndob::disturbance::Onset::Time,
-    }];
+    let push = [paper_push(&m, -10.0)];
     let e = Experiment {
         step_time: zd.step_time,
         duration: 6.0,

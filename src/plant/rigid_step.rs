@@ -107,6 +107,26 @@ impl<const N: usize> Plant<'_, N> {
         }
     }
 
+    /// The accelerations at `robot` without the contacts (torques `tau`, the pushes) and the
+    /// factored inverse inertia; leaves the kinematics, velocities, M and h in `data`.
+    fn unconstrained(
+        &self,
+        data: &mut Data<N>,
+        robot: &FloatingState<N>,
+        tau: &VecN<N>,
+        pushes: Pushes<'_>,
+    ) -> Result<(FloatingAcceleration<N>, FloatingInertia<N>), StepError> {
+        forward_kinematics(self.model, data, &robot.q);
+        let (points, n) = push_points(self.model, data, pushes);
+        let forces = FloatingForces {
+            tau: *tau,
+            points: &points[..n],
+        };
+        Ok(floating_forward_dynamics_factored(
+            self.model, data, robot, &forces,
+        )?)
+    }
+
     /// The rates at `s` in its feet's modes, the contact forces and the guards.
     pub(super) fn rigid_eval(
         &self,
@@ -116,14 +136,7 @@ impl<const N: usize> Plant<'_, N> {
         tau: &VecN<N>,
         pushes: Pushes<'_>,
     ) -> Result<RigidEval<N>, StepError> {
-        let model = self.model;
-        forward_kinematics(model, data, &s.robot.q);
-        let (points, n) = push_points(model, data, pushes);
-        let forces = FloatingForces {
-            tau: *tau,
-            points: &points[..n],
-        };
-        let (mut a, inertia) = floating_forward_dynamics_factored(model, data, &s.robot, &forces)?;
+        let (mut a, inertia) = self.unconstrained(data, &s.robot, tau, pushes)?;
         let fs = self.feet_state(data, s, (&a, &inertia), s.modes.map(|m| m.in_contact()));
         let f = if s.modes.iter().any(|m| m.in_contact()) {
             fs.problem.forces(c.mu, s.modes).ok_or_else(|| {
@@ -341,13 +354,7 @@ impl<const N: usize> Plant<'_, N> {
         pushes: Pushes<'_>,
     ) -> Result<State<N>, StepError> {
         let model = self.model;
-        forward_kinematics(model, data, &s.robot.q);
-        let (points, n) = push_points(model, data, pushes);
-        let forces = FloatingForces {
-            tau: *tau,
-            points: &points[..n],
-        };
-        let (a, inertia) = floating_forward_dynamics_factored(model, data, &s.robot, &forces)?;
+        let (a, inertia) = self.unconstrained(data, &s.robot, tau, pushes)?;
         let mut fresh = *s;
         // A foot that sticks anew is anchored where it is.
         let pts = feet(model, data);

@@ -113,3 +113,9 @@ pub fn proptest_config(seed: u64, cases: u32) -> proptest::test_runner::Config {
         ..Config::default()
     }
 }
+
+/// The paper's horizontal push at the hip: 0 → `force` N over 2–3 s, held to 6 s, 0 at 7 s.
+pub fn paper_push(m: &Model<5>, force: f64) -> hzd_ndob::disturbance::Disturbance<5> {
+    let profile = hzd_ndob::disturbance::Profile::paper_push(force);
+    hzd_ndob::disturbance::Disturbance::horizontal_force(m, "hip", profile).unwrap()
+}

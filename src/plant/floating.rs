@@ -326,6 +326,8 @@ impl<const N: usize> Plant<'_, N> {
     /// step with the method's weights (the step's impulse over `dt`: what a force sensor that
     /// integrates over the step reads; for Euler the forces at the step's start, MuJoCo's
     /// `efc_force` after its step).
+    /// On rigid ground: `rigid_step` from a fresh evaluation (a run keeps the last step's end
+    /// and calls `rigid_step` with it).
     pub fn step(
         &self,
         data: &mut Data<N>,
@@ -334,10 +336,10 @@ impl<const N: usize> Plant<'_, N> {
         pushes: Pushes<'_>,
     ) -> Result<Stepped<N>, StepError> {
         if let GroundContact::Rigid(c) = &self.ground.contact {
-            let (state, forces, evaluations) = self.rigid_step(c, data, s, tau, pushes)?;
+            let (state, end, evaluations) = self.rigid_step(c, data, s, (tau, pushes), None)?;
             return Ok(Stepped {
                 state,
-                forces,
+                forces: end.forces,
                 evaluations,
             });
         }

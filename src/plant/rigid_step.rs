@@ -2,7 +2,7 @@
 //! in the feet's modes, each transition located and handled — an impact ([`rigid_impact`]) or
 //! new modes — before the rest of the step.
 
-use super::floating::{axpy, feet, push_points, Plant, Pushes, State, StepError};
+use super::floating::{axpy, feet, push_points, Plant, Pushes, State, StepError, MAX_FORCES};
 use super::{ContactFoot, ContactProblem, FootMode, Level, RigidContact, REST_SPEED};
 use crate::model::{
     floating_forward_dynamics_factored, forward_kinematics, point_jacobian, point_jdot_qd, Data,
@@ -17,6 +17,15 @@ pub(super) struct RigidEval<const N: usize> {
     pub rates: FloatingState<N>,
     pub forces: [Vector2<f64>; 2],
     pub guards: [f64; 2],
+    /// What it was computed from, so that the same state under other torques and pushes
+    /// needs no new dynamics ([`Plant::rigid_reuse`]): the accelerations without contacts, the
+    /// inverse inertia, the feet, the torques and the pushes.
+    free: FloatingAcceleration<N>,
+    inertia: FloatingInertia<N>,
+    feet: FeetState<N>,
+    tau: VecN<N>,
+    pushes: [(usize, Vector2<f64>); MAX_FORCES],
+    n_pushes: usize,
 }
 
 impl<const N: usize> RigidEval<N> {
@@ -36,6 +45,7 @@ const TOUCH_DEPTH: f64 = 1e-9;
 const MAX_EVENTS: usize = 24;
 
 /// The feet's kinematics at a state, with the contact problem's biases and Λ.
+#[derive(Debug, Clone, Copy)]
 struct FeetState<const N: usize> {
     j: [SMatrix<f64, 2, N>; 2],
     at: [Vector2<f64>; 2],
@@ -136,8 +146,72 @@ impl<const N: usize> Plant<'_, N> {
         tau: &VecN<N>,
         pushes: Pushes<'_>,
     ) -> Result<RigidEval<N>, StepError> {
-        let (mut a, inertia) = self.unconstrained(data, &s.robot, tau, pushes)?;
-        let fs = self.feet_state(data, s, (&a, &inertia), s.modes.map(|m| m.in_contact()));
+        let (free, inertia) = self.unconstrained(data, &s.robot, tau, pushes)?;
+        let feet = self.feet_state(data, s, (&free, &inertia), s.modes.map(|m| m.in_contact()));
+        let mut held = [(0usize, Vector2::zeros()); MAX_FORCES];
+        let n_pushes = pushes.len().min(MAX_FORCES);
+        held[..n_pushes].copy_from_slice(&pushes[..n_pushes]);
+        self.constrained(
+            c,
+            s,
+            RigidEval {
+                rates: s.robot,
+                forces: [Vector2::zeros(); 2],
+                guards: [0.0; 2],
+                free,
+                inertia,
+                feet,
+                tau: *tau,
+                pushes: held,
+                n_pushes,
+            },
+        )
+    }
+
+    /// [`Self::rigid_eval`] at the state `s` of `e` (`data` holding its kinematics) under other
+    /// torques and pushes (the same frames), without new dynamics: the accelerations and the
+    /// feet's biases are linear in them (`FloatingInertia::torque_response`, `response`), the
+    /// contact forces are solved anew. `None` if the pushes' frames differ.
+    pub(super) fn rigid_reuse(
+        &self,
+        c: &RigidContact,
+        data: &Data<N>,
+        s: &State<N>,
+        e: &RigidEval<N>,
+        (tau, pushes): (&VecN<N>, Pushes<'_>),
+    ) -> Option<Result<RigidEval<N>, StepError>> {
+        let n = pushes.len();
+        if n != e.n_pushes || pushes.iter().zip(&e.pushes).any(|(a, b)| a.0 != b.0) {
+            return None;
+        }
+        let model = self.model;
+        let mut d = e.inertia.torque_response(&(tau - e.tau));
+        for ((frame, f), (_, f0)) in pushes.iter().zip(&e.pushes) {
+            let pt = crate::model::FloatingPoint::at(model, data, *frame);
+            let j = point_jacobian(model, data, pt.body, &(pt.r + data.origin[0]));
+            let r = e.inertia.response(&j, &(f - f0));
+            d.pdd += r.pdd;
+            d.qdd += r.qdd;
+        }
+        let mut next = *e;
+        next.free.pdd += d.pdd;
+        next.free.qdd += d.qdd;
+        for k in 0..2 {
+            next.feet.problem.feet[k].bias += d.pdd + next.feet.j[k] * d.qdd;
+        }
+        next.tau = *tau;
+        next.pushes[..n].copy_from_slice(pushes);
+        Some(self.constrained(c, s, next))
+    }
+
+    /// The contact forces of `e`'s feet in `s`'s modes, the rates with them and the guards.
+    fn constrained(
+        &self,
+        c: &RigidContact,
+        s: &State<N>,
+        mut e: RigidEval<N>,
+    ) -> Result<RigidEval<N>, StepError> {
+        let fs = &e.feet;
         let f = if s.modes.iter().any(|m| m.in_contact()) {
             fs.problem.forces(c.mu, s.modes).ok_or_else(|| {
                 StepError::Contact("the feet's contact constraints are singular".into())
@@ -145,11 +219,11 @@ impl<const N: usize> Plant<'_, N> {
         } else {
             [Vector2::zeros(); 2]
         };
-        let mut guards = [0.0; 2];
+        let mut a = e.free;
         let force_tol = self.tolerances(Level::Acceleration).0;
-        for k in 0..2 {
+        for (k, fk) in f.iter().enumerate() {
             if s.modes[k].in_contact() {
-                let d = inertia.response(&fs.j[k], &f[k]);
+                let d = e.inertia.response(&fs.j[k], fk);
                 a.pdd += d.pdd;
                 a.qdd += d.qdd;
             }
@@ -157,22 +231,20 @@ impl<const N: usize> Plant<'_, N> {
             // just chosen does not end at once.
             let v = fs.problem.feet[k].v;
             let margin = 2.0 * force_tol;
-            guards[k] = match s.modes[k] {
+            e.guards[k] = match s.modes[k] {
                 FootMode::Free => fs.at[k][1] - s.anchor[k],
-                FootMode::Stick => (f[k][1] + margin).min(c.mu * f[k][1] - f[k][0].abs() + margin),
-                m => (f[k][1] + margin).min(m.slip().unwrap_or(0.0) * v[0] + 0.5 * REST_SPEED),
+                FootMode::Stick => (fk[1] + margin).min(c.mu * fk[1] - fk[0].abs() + margin),
+                m => (fk[1] + margin).min(m.slip().unwrap_or(0.0) * v[0] + 0.5 * REST_SPEED),
             };
         }
-        Ok(RigidEval {
-            rates: FloatingState {
-                p: s.robot.pd,
-                pd: a.pdd,
-                q: s.robot.qd,
-                qd: a.qdd,
-            },
-            forces: f,
-            guards,
-        })
+        e.rates = FloatingState {
+            p: s.robot.pd,
+            pd: a.pdd,
+            q: s.robot.qd,
+            qd: a.qdd,
+        };
+        e.forces = f;
+        Ok(e)
     }
 
     /// One RK4 step of `h` in the feet's current modes, and the evaluation at its end.
@@ -224,19 +296,24 @@ impl<const N: usize> Plant<'_, N> {
         c: &RigidContact,
         data: &mut Data<N>,
         s: &State<N>,
-        tau: &VecN<N>,
-        pushes: Pushes<'_>,
-    ) -> Result<(State<N>, [Vector2<f64>; 2], usize), StepError> {
+        (tau, pushes): (&VecN<N>, Pushes<'_>),
+        last: Option<&RigidEval<N>>,
+    ) -> Result<(State<N>, RigidEval<N>, usize), StepError> {
         let mut s = *s;
         let mut left = self.ground.dt;
-        let mut evals = 1;
-        let mut k1 = self.rigid_eval(c, data, &s, tau, pushes)?;
+        // The last step's end is this step's start: its evaluation serves under the new
+        // torques and pushes (`data` holds its kinematics).
+        let (mut k1, mut evals) =
+            match last.and_then(|e| self.rigid_reuse(c, data, &s, e, (tau, pushes))) {
+                Some(k1) => (k1?, 0),
+                None => (self.rigid_eval(c, data, &s, tau, pushes)?, 1),
+            };
         for _ in 0..MAX_EVENTS {
             let (s1, e1) = self.rigid_rk4(c, data, &s, &k1, (tau, pushes), left)?;
             evals += 4;
             let (foot, g) = e1.worst();
             if g >= 0.0 {
-                return Ok((s1, e1.forces, evals));
+                return Ok((s1, e1, evals));
             }
             // Illinois on h ∈ (lo, hi]: the earliest crossing of a guard.
             let (mut lo, mut g_lo) = (0.0, k1.worst().1.max(0.0));
@@ -274,7 +351,7 @@ impl<const N: usize> Plant<'_, N> {
             k1 = self.rigid_eval(c, data, &s, tau, pushes)?;
             evals += 1;
             if left <= 1e-12 {
-                return Ok((s, k1.forces, evals));
+                return Ok((s, k1, evals));
             }
         }
         Err(StepError::Contact(format!(
@@ -452,4 +529,79 @@ pub fn rigid_impact<const N: usize>(
         next.qd += d.qdd;
     }
     Ok((next, modes, impulses))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::AnyModel;
+    use crate::plant::{Ground, GroundContact, Method};
+
+    /// The last step's end evaluation reused under other torques and pushes is the fresh
+    /// evaluation there: the same rates, forces and guards to rounding.
+    #[test]
+    fn a_reused_evaluation_is_the_fresh_one() {
+        let AnyModel::N5(m) = AnyModel::load("rabbit").unwrap() else {
+            panic!("RABBIT has five coordinates")
+        };
+        let c = RigidContact { mu: 0.7 };
+        let ground = Ground {
+            contact: GroundContact::Rigid(c),
+            dt: 1e-3,
+            control_period: 1e-3,
+            method: Method::Rk4,
+        };
+        let plant = Plant {
+            model: &m,
+            ground: &ground,
+            invweight: [1.0; 2],
+        };
+        let mut data = Data::new(&m);
+        let q = VecN::<5>::new(0.03, -0.41, 0.52, 0.04, 0.17);
+        let qd = VecN::<5>::new(0.8, -0.5, 0.3, 0.6, -0.4);
+        let mut s = State::new(FloatingState {
+            p: Vector2::zeros(),
+            pd: Vector2::zeros(),
+            q,
+            qd,
+        });
+        s.modes = [FootMode::Stick, FootMode::Free];
+        s.anchor = [0.0, -TOUCH_DEPTH];
+        let (tau0, tau1) = (
+            m.actuation(&[3.0, -2.0, 1.0, 4.0]),
+            m.actuation(&[-5.0, 6.0, 2.0, -1.0]),
+        );
+        let (hip, torso) = (m.hip, m.torso.unwrap_or(m.hip));
+        let p0 = [
+            (hip, Vector2::new(-4.0, 0.0)),
+            (torso, Vector2::new(1.0, 2.0)),
+        ];
+        let p1 = [
+            (hip, Vector2::new(-9.0, 1.0)),
+            (torso, Vector2::new(0.5, -3.0)),
+        ];
+        let old = plant.rigid_eval(&c, &mut data, &s, &tau0, &p0).unwrap();
+        let reused = plant
+            .rigid_reuse(&c, &data, &s, &old, (&tau1, &p1))
+            .unwrap()
+            .unwrap();
+        let fresh = plant.rigid_eval(&c, &mut data, &s, &tau1, &p1).unwrap();
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-9 * (1.0 + b.abs());
+        for (a, b) in reused.rates.qd.iter().zip(fresh.rates.qd.iter()) {
+            assert!(close(*a, *b), "{a} vs {b}");
+        }
+        for k in 0..2 {
+            assert!(close(reused.rates.pd[k], fresh.rates.pd[k]));
+            assert!(close(reused.forces[0][k], fresh.forces[0][k]));
+            assert!(close(reused.guards[k], fresh.guards[k]));
+        }
+        // A push at another frame: not reused.
+        let p2 = [
+            (m.swing_foot, Vector2::new(1.0, 0.0)),
+            (torso, Vector2::zeros()),
+        ];
+        assert!(plant
+            .rigid_reuse(&c, &data, &s, &old, (&tau1, &p2))
+            .is_none());
+    }
 }

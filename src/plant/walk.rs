@@ -215,6 +215,8 @@ struct Runner<'a, const N: usize> {
     every: u64,
     /// The soft contact's forces over the last step (see `Plant::step`).
     last_forces: [Vector2<f64>; 2],
+    /// The rigid contact's evaluation at the last step's end (this step's start).
+    end: Option<super::rigid_step::RigidEval<N>>,
     window: Option<(f64, f64)>,
     t: f64,
     n: u64,
@@ -280,6 +282,7 @@ impl<'a, const N: usize> Runner<'a, N> {
             hip0: hip[1],
             x0: hip[0],
             last_forces,
+            end: None,
             window,
             t: 0.0,
             n: 0,
@@ -607,7 +610,25 @@ impl<'a, const N: usize> Runner<'a, N> {
                 self.record(controller, legs, &s, (u, force), feet, hip);
                 next_out += dt_out;
             }
-            match self.plant.step(&mut self.data, &s, &tau, &held[..n]) {
+            let stepped = match &ground.contact {
+                // The last step's end evaluation serves as this step's start.
+                GroundContact::Rigid(c) => {
+                    let last = self.end.take();
+                    let pushed = (&tau, &held[..n]);
+                    self.plant
+                        .rigid_step(c, &mut self.data, &s, pushed, last.as_ref())
+                        .map(|(state, end, evaluations)| {
+                            self.end = Some(end);
+                            super::floating::Stepped {
+                                state,
+                                forces: end.forces,
+                                evaluations,
+                            }
+                        })
+                }
+                _ => self.plant.step(&mut self.data, &s, &tau, &held[..n]),
+            };
+            match stepped {
                 Ok(stepped) => {
                     self.s = stepped.state;
                     self.last_forces = stepped.forces;

@@ -222,6 +222,17 @@ impl<const N: usize> FloatingInertia<N> {
         nalgebra::Matrix2::identity() / self.mass + (ja - self.jc) * xb
     }
 
+    /// The change of the accelerations from a generalised force `tau` on `q` (motor torques):
+    /// `Δq̈ = M̃⁻¹ τ`, `Δp̈ = −J_c Δq̈`.
+    pub fn torque_response(&self, tau: &VecN<N>) -> FloatingAcceleration<N> {
+        let mut qdd = *tau;
+        cholesky_solve(&self.l, &mut qdd);
+        FloatingAcceleration {
+            pdd: -(self.jc * qdd),
+            qdd,
+        }
+    }
+
     /// The total mass, kg.
     pub fn mass(&self) -> f64 {
         self.mass

@@ -493,6 +493,29 @@ impl<'a, const N: usize> Runner<'a, N> {
         out
     }
 
+    /// One step of the plant from `s` under the torques `tau` and the forces `pushes`; on rigid
+    /// ground from the last step's end evaluation (this step's start).
+    fn advance(
+        &mut self,
+        s: &State<N>,
+        tau: &VecN<N>,
+        pushes: super::floating::Pushes<'_>,
+    ) -> Result<super::floating::Stepped<N>, StepError> {
+        let GroundContact::Rigid(c) = &self.plant.ground.contact else {
+            return self.plant.step(&mut self.data, s, tau, pushes);
+        };
+        let last = self.end.take();
+        let (state, end, evaluations) =
+            self.plant
+                .rigid_step(c, &mut self.data, s, (tau, pushes), last.as_ref())?;
+        self.end = Some(end);
+        Ok(super::floating::Stepped {
+            state,
+            forces: end.forces,
+            evaluations,
+        })
+    }
+
     /// The loop: measure, maybe control, step; until the end or a fall.
     fn go(&mut self, controller: &mut HzdController<N>, legs: &LegSwap<N>) {
         let model = self.plant.model;
@@ -610,25 +633,7 @@ impl<'a, const N: usize> Runner<'a, N> {
                 self.record(controller, legs, &s, (u, force), feet, hip);
                 next_out += dt_out;
             }
-            let stepped = match &ground.contact {
-                // The last step's end evaluation serves as this step's start.
-                GroundContact::Rigid(c) => {
-                    let last = self.end.take();
-                    let pushed = (&tau, &held[..n]);
-                    self.plant
-                        .rigid_step(c, &mut self.data, &s, pushed, last.as_ref())
-                        .map(|(state, end, evaluations)| {
-                            self.end = Some(end);
-                            super::floating::Stepped {
-                                state,
-                                forces: end.forces,
-                                evaluations,
-                            }
-                        })
-                }
-                _ => self.plant.step(&mut self.data, &s, &tau, &held[..n]),
-            };
-            match stepped {
+            match self.advance(&s, &tau, &held[..n]) {
                 Ok(stepped) => {
                     self.s = stepped.state;
                     self.last_forces = stepped.forces;

@@ -396,19 +396,53 @@ fn analyze_reports_an_unstable_closed_loop_with_its_stable_range() {
     assert!(!stable.fell, "{:?}", stable.fall_reason);
     let unstable = walk(0.3);
     assert!(unstable.fell, "walked 10 s at an unstable ε_c");
-    // push-tolerance's zero there says where to look.
+    // push-tolerance's zero there says why, and its table carries the verdict per ε_c.
+    let out = std::env::temp_dir().join(format!("hzd-ndob-tol-{}.json", std::process::id()));
+    let _ = std::fs::remove_file(&out);
     let o = run(&[
         "push-tolerance",
         "--gaits",
         "rabbit",
         "--eps-c",
-        "0.3",
+        "0.1,0.3",
         "--tol",
         "1",
+        "--out",
+        out.to_str().unwrap(),
     ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
-        text.contains("0.0 N") && text.contains("gait analyze rabbit --eps-c 0.3"),
+        text.contains("0.0 N")
+            && text.contains("the closed loop is UNSTABLE at ε_c = 0.3 s")
+            && text.contains("stable at ε_c = 0.1 s"),
+        "{text}"
+    );
+    let table: Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    std::fs::remove_file(&out).unwrap();
+    let cl = &table["tables"][0]["closed_loop"];
+    assert_eq!(cl[0]["stable"], true, "{cl}");
+    assert_eq!(cl[1]["stable"], false, "{cl}");
+    assert_eq!(cl[1]["stable_eps_c_below"].as_f64(), Some(e), "{cl}");
+    // gait design checks the gait it writes at the ε_c given (default 0.1).
+    let design = |eps: &str| {
+        ok_json(&[
+            "gait", "design", "--speed", "0.75", "--eps-c", eps, "--json",
+        ])["closed_loop"]
+            .clone()
+    };
+    let d = design("0.3");
+    assert_eq!(d["stable"], false, "{d}");
+    assert!(d["spectral_radius"].as_f64().unwrap() >= 1.0, "{d}");
+    let below = d["stable_eps_c_below"].as_f64().unwrap();
+    assert!(below > 0.15 && below < 0.3, "{d}");
+    let d = design("0.1");
+    assert_eq!(d["stable"], true, "{d}");
+    assert!(d["spectral_radius"].as_f64().unwrap() < 1.0, "{d}");
+    let o = run(&["gait", "design", "--speed", "0.75", "--eps-c", "0.3"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("closed loop: UNSTABLE at ε_c = 0.3 s"),
         "{text}"
     );
 }

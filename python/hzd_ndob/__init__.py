@@ -21,6 +21,7 @@ import csv
 import io
 import json
 import os
+import warnings
 from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
@@ -205,14 +206,26 @@ class Gait:
         and the ground carries it at both ends), min_sustained_push (F: the same as
         sustained_push = (-F, 0)), degree, start (a gait name or file; default: the first gait
         from the model's geometry), mid_clearance, require_clearance, knee_margin,
-        friction_fraction, min_normal_fraction, max_evaluations. Raises `Error` if the result
-        violates a constraint."""
+        friction_fraction, min_normal_fraction, max_evaluations, eps_c (s, default 0.1: the
+        controller time constant at which the result's closed loop is checked). Raises `Error`
+        if the result violates a constraint; `design_info["closed_loop"]` says whether the
+        closed loop is stable at eps_c (spectral radius, and the stable range of ε_c when it
+        is not), and a `UserWarning` is issued when it is not."""
         source = model._source if isinstance(model, Model) else os.fspath(model)
         text, info = _core.gait_design(source, _options("gait design", dict(speed=speed, **options)))
         g = cls(text, "<designed>", source)
         g.design_info = json.loads(info)
         if g.design_info["violations"]:
             raise Error("the design is not feasible: " + "; ".join(g.design_info["violations"]))
+        cl = g.design_info.get("closed_loop")
+        if cl is not None and not cl["stable"]:
+            below = cl["stable_eps_c_below"]
+            warnings.warn(
+                f"the designed gait's closed loop is unstable at eps_c = {cl['eps_c']} s"
+                f" (spectral radius {cl['spectral_radius']})"
+                + (f"; it is stable for eps_c up to {below:.4f} s" if below is not None else ""),
+                stacklevel=2,
+            )
         return g
 
     def analyze(self, eps_c: float = 0.1, poincare: bool = True) -> Dict[str, Any]:

@@ -411,11 +411,17 @@ fn gait_analyze(
     .map_err(err)
 }
 
-fn design_settings(
-    v: &serde_json::Value,
-) -> Result<(DesignSettings, usize, Option<String>), String> {
+/// Design options beyond [`DesignSettings`]: the Bézier degree, the starting gait and the ε_c
+/// at which the result's closed loop is checked.
+struct DesignExtras {
+    degree: usize,
+    start: Option<String>,
+    eps_c: f64,
+}
+
+fn design_settings(v: &serde_json::Value) -> Result<(DesignSettings, DesignExtras), String> {
     let mut s = DesignSettings::default();
-    let (mut degree, mut start) = (5, None);
+    let (mut degree, mut start, mut eps_c) = (5, None, 0.1);
     let obj = v
         .as_object()
         .ok_or("the design options must be keyword arguments")?;
@@ -450,8 +456,9 @@ fn design_settings(
             "min_normal_fraction" => s.min_normal_fraction = num()?,
             "max_evaluations" => s.max_evaluations = x.as_u64().ok_or(format!("{k} = {x}: expected a whole number"))? as usize,
             "degree" => degree = x.as_u64().ok_or(format!("{k} = {x}: expected a whole number"))? as usize,
+            "eps_c" => eps_c = hzd_ndob::limits::EPS_C.check(num()?).map_err(|e| format!("eps_c: {e}"))?,
             "start" => start = Some(x.as_str().ok_or(format!("{k} = {x}: expected a gait name or file"))?.to_string()),
-            other => return Err(format!("unknown design option '{other}' (speed, min_sustained_push, sustained_push, degree, start, mid_clearance, require_clearance, knee_margin, friction_fraction, min_normal_fraction, max_evaluations)")),
+            other => return Err(format!("unknown design option '{other}' (speed, min_sustained_push, sustained_push, degree, start, eps_c, mid_clearance, require_clearance, knee_margin, friction_fraction, min_normal_fraction, max_evaluations)")),
         }
     }
     s.check().map_err(|e| e.to_string())?;
@@ -461,7 +468,14 @@ fn design_settings(
             "degree = {degree}: the Bézier degree must be from 3 to {max}"
         ));
     }
-    Ok((s, degree, start))
+    Ok((
+        s,
+        DesignExtras {
+            degree,
+            start,
+            eps_c,
+        },
+    ))
 }
 
 /// Design a gait for `model` (as `gait design`): options as JSON; returns the gait's TOML text
@@ -472,7 +486,7 @@ fn gait_design(py: Python<'_>, model: &str, options: &str) -> PyResult<(String, 
     let (model, options) = (model.to_string(), options.to_string());
     py.allow_threads(|| -> Result<(String, String), String> {
         let v: serde_json::Value = serde_json::from_str(&options).map_err(|e| e.to_string())?;
-        let (settings, degree, start) = design_settings(&v)?;
+        let (settings, DesignExtras { degree, start, eps_c }) = design_settings(&v)?;
         let m = AnyModel::load(&model).map_err(|e| e.to_string())?;
         with_model!(&m, m => {
             let start = match &start {
@@ -491,9 +505,18 @@ fn gait_design(py: Python<'_>, model: &str, options: &str) -> PyResult<(String, 
                 d.insert("degree".into(), (r.gait.degree() as i64).into());
             }
             file.record_model_source(&model, "./gait.toml");
+            let zd = hzd_ndob::gait::analyze(m, &r.gait, 0.0).map_err(|e| e.to_string())?;
+            let closed_loop = match zd.exists {
+                true => Some(
+                    hzd_ndob::analysis::poincare::closed_loop_stability(m, &r.gait, &zd, eps_c)
+                        .map_err(|e| e.to_string())?,
+                ),
+                false => None,
+            };
             let info = serde_json::json!({
                 "metrics": r.metrics, "violations": r.violations,
                 "status": r.status, "evaluations": r.evaluations,
+                "closed_loop": closed_loop,
             });
             Ok((file.to_toml(), info.to_string()))
         })

@@ -181,6 +181,16 @@ def test_gaits_read_design_analyze_and_write_as_the_cli(tmp_path):
     cli("gait", "design", "--model", walker, "--speed", "0.7", "--out", tmp_path / "cli.toml")
     a = hz.Gait.read(tmp_path / "cli.toml").analyze(poincare=False)
     assert a["metrics"] == back.analyze(poincare=False)["metrics"]
+    # The closed loop of the design is checked at eps_c, as the CLI's design does.
+    assert d.design_info["closed_loop"]["stable"] is True
+    cli_json = json.loads(cli("gait", "design", "--model", walker, "--speed", "0.7", "--json"))
+    assert d.design_info["closed_loop"] == cli_json["closed_loop"]
+    with pytest.warns(UserWarning, match="unstable at eps_c = 0.3 s"):
+        u = hz.Gait.design("rabbit", eps_c=0.3)
+    assert u.design_info["closed_loop"]["stable"] is False
+    assert 0.15 < u.design_info["closed_loop"]["stable_eps_c_below"] < 0.3
+    with pytest.raises(hz.Error, match="eps_c"):
+        hz.Gait.design("rabbit", eps_c=0.0)
     with pytest.raises(hz.Error, match="unknown design option 'sped'"):
         hz.Gait.design("rabbit", sped=0.7)
     with pytest.raises(hz.Error, match="degree = 20"):

@@ -150,6 +150,72 @@ pub fn analyze_poincare<const N: usize>(
     })
 }
 
+/// The closed loop's stability at one controller time constant: the full-order Poincaré map's
+/// spectral radius there and, when it is ≥ 1, the stable range of ε_c below it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ClosedLoopStability {
+    /// The controller time constant ε_c, s.
+    pub eps_c: f64,
+    /// The full-order map's spectral radius (`None`: a step near the orbit fell, or its
+    /// linearisation failed; see `error`).
+    pub spectral_radius: Option<f64>,
+    /// Spectral radius < 1.
+    pub stable: bool,
+    /// When unstable: the largest ε_c below at which the closed loop is stable, s (bisected to
+    /// 2 %; `None` if none down to 1/64 of `eps_c`).
+    pub stable_eps_c_below: Option<f64>,
+}
+
+impl ClosedLoopStability {
+    /// One line for a report: "stable (spectral radius 0.53)" or "UNSTABLE … stable for ε_c up
+    /// to …".
+    pub fn words(&self) -> String {
+        let radius = self
+            .spectral_radius
+            .map_or("a step near the orbit falls".to_string(), |r| {
+                format!("spectral radius {r:.4}")
+            });
+        if self.stable {
+            return format!("stable at ε_c = {} s ({radius})", self.eps_c);
+        }
+        let range = match self.stable_eps_c_below {
+            Some(e) => format!("it is stable for ε_c up to {e:.4} s"),
+            None => format!("no ε_c down to {:.4} s makes it stable", self.eps_c / 64.0),
+        };
+        format!(
+            "UNSTABLE at ε_c = {} s ({radius}{}): it leaves this orbit, so the robot cannot walk this gait with this controller; {range}",
+            self.eps_c,
+            if self.spectral_radius.is_some() { " ≥ 1" } else { "" }
+        )
+    }
+}
+
+/// The closed loop's stability on the gait's orbit at `eps_c` (the full-order Poincaré map,
+/// 4N+1 steps, and when unstable the bisection of [`stable_eps_c_limit`]). `Err` only for an
+/// `eps_c` outside its range.
+pub fn closed_loop_stability<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    zd: &ZeroDynamics<N>,
+    eps_c: f64,
+) -> Result<ClosedLoopStability, crate::control::ControlError> {
+    let ctrl = Controller::from_time_constant(eps_c)?;
+    let radius = analyze_poincare(model, gait, &ctrl, &orbit_state(zd), zd.step_time)
+        .ok()
+        .map(|p| p.spectral_radius());
+    let stable = radius.is_some_and(|r| r < 1.0);
+    Ok(ClosedLoopStability {
+        eps_c,
+        spectral_radius: radius,
+        stable,
+        stable_eps_c_below: if stable {
+            None
+        } else {
+            stable_eps_c_limit(model, gait, zd, eps_c)
+        },
+    })
+}
+
 /// The largest controller time constant ε_c (s) below `unstable` at which the closed loop's
 /// full-order Poincaré map is stable (spectral radius < 1): from `unstable` halved until stable
 /// (at most six times: as ε_c → 0 the radius tends to δ²_zero), then bisected to 2 %. `None`

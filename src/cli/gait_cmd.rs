@@ -53,6 +53,10 @@ pub struct DesignArgs {
     /// Knees stay bent by at least this much, rad.
     #[arg(long, default_value_t = 0.05, value_parser = |s: &str| limits::KNEE_MARGIN.parse(s))]
     knee_margin: f64,
+    /// Controller time constant at which the designed gait's closed loop is checked (the
+    /// full-order Poincaré map), s.
+    #[arg(long, default_value_t = 0.1, value_parser = |s: &str| limits::EPS_C.parse(s))]
+    eps_c: f64,
     /// Write the gait file here.
     #[arg(long)]
     out: Option<String>,
@@ -158,11 +162,12 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
     let mut file = GaitFile::from_gait(&r.gait);
     file.record_model_source(&a.model, a.out.as_deref().unwrap_or("./gait.toml"));
     let text = file.to_toml();
+    let closed_loop = closed_loop(m, &r.gait, a.eps_c)?;
     if a.json {
         println!(
             "{}",
             serde_json::to_string_pretty(
-                &json!({"metrics": r.metrics, "violations": r.violations, "status": r.status, "evaluations": r.evaluations, "wall_seconds": wall})
+                &json!({"metrics": r.metrics, "violations": r.violations, "status": r.status, "evaluations": r.evaluations, "wall_seconds": wall, "closed_loop": closed_loop})
             )?
         );
     } else if !r.metrics.speed.is_finite() {
@@ -182,6 +187,9 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
             "  cost ∫‖u‖²dt/L = {:.2}, peak torques {:.1?} N·m, δ²_zero = {:.4}",
             r.metrics.cost, r.metrics.peak_torque, r.metrics.delta2_zero
         );
+        if let Some(c) = &closed_loop {
+            println!("  closed loop: {}", c.words());
+        }
     }
     if !r.violations.is_empty() {
         bail!("the design is not feasible: {}", r.violations.join("; "));
@@ -199,6 +207,21 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
     }
     let _ = check(m, &r.gait, &settings)?;
     Ok(0)
+}
+
+/// The designed gait's closed-loop stability at `eps_c` (`None` without an orbit).
+fn closed_loop<const N: usize>(
+    m: &Model<N>,
+    gait: &Gait<N>,
+    eps_c: f64,
+) -> Result<Option<hzd_ndob::analysis::poincare::ClosedLoopStability>> {
+    let zd = analyze(m, gait, 0.0)?;
+    if !zd.exists {
+        return Ok(None);
+    }
+    Ok(Some(hzd_ndob::analysis::poincare::closed_loop_stability(
+        m, gait, &zd, eps_c,
+    )?))
 }
 
 fn analyze_cmd<const N: usize>(

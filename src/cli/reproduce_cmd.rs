@@ -8,6 +8,7 @@ use hzd_ndob::observer::{JumpMap, NdobSettings};
 use hzd_ndob::output::paper::reproduce;
 use hzd_ndob::output::write_json;
 use hzd_ndob::sim::Integrator;
+use hzd_ndob::with_model;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -142,6 +143,24 @@ pub struct ToleranceArgs {
     out: Option<PathBuf>,
 }
 
+/// The closed loop's stability on the base scenario's gait at each ε_c (the pinned model's
+/// full-order Poincaré map).
+fn closed_loop_at(
+    base: &hzd_ndob::scenario::Scenario,
+    eps: &[f64],
+) -> Result<Vec<hzd_ndob::analysis::poincare::ClosedLoopStability>> {
+    with_model!(base.model(), m => {
+        let gait = base.build(m)?.gait;
+        let zd = hzd_ndob::gait::analyze(m, &gait, 0.0)?;
+        if !zd.exists {
+            return Ok(Vec::new());
+        }
+        eps.iter()
+            .map(|&e| Ok(hzd_ndob::analysis::poincare::closed_loop_stability(m, &gait, &zd, e)?))
+            .collect()
+    })
+}
+
 /// How the table names a compensation.
 fn observer_label(o: &str) -> &str {
     match o {
@@ -227,6 +246,7 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
             }
         };
         let rows = tolerance_table(&base, &eps, a.tol, a.max)?;
+        let stability = closed_loop_at(&base, &eps)?;
         for r in &rows {
             let cap = |v: f64| {
                 if v >= a.max {
@@ -250,11 +270,14 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
                 why(&r.forward_ended_by),
                 r.runs
             );
-            let check = format!(
-                "`hzd-ndob gait analyze {} --eps-c {}` reports the closed loop's spectral radius and the stable ε_c",
-                g.trim(),
-                r.eps_c
-            );
+            let check = match stability.iter().find(|c| c.eps_c == r.eps_c) {
+                Some(c) if !c.stable => format!("the closed loop is {}", c.words()),
+                _ => format!(
+                    "`hzd-ndob gait analyze {} --eps-c {}` reports the closed loop's spectral radius and the stable ε_c",
+                    g.trim(),
+                    r.eps_c
+                ),
+            };
             if r.backward == 0.0 && r.forward == 0.0 {
                 println!(
                     "  no push survived either way: the robot does not walk 15 s unpushed at ε_c = {} ({}); is its closed loop stable there? {check}",
@@ -276,7 +299,10 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
                 }
             }
         }
-        all.push(json!({"gait": path, "rows": rows}));
+        for c in &stability {
+            println!("  {}: closed loop (rigid model) {}", g.trim(), c.words());
+        }
+        all.push(json!({"gait": path, "rows": rows, "closed_loop": stability}));
     }
     println!("computed in {:.1} s", t0.elapsed().as_secs_f64());
     if let Some(out) = &a.out {

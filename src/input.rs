@@ -63,7 +63,16 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
 /// A TOML error of a file as its place and the parser's message, without the file's line
 /// (which the parser's own display quotes): `line 3, column 7: invalid type …`.
 pub fn toml_error(text: &str, e: &toml::de::Error) -> String {
-    let message = e.message().trim().replace('\n', " ");
+    // serde names Rust types; a user reads TOML.
+    let message = e
+        .message()
+        .trim()
+        .replace('\n', " ")
+        .replace("expected f64", "expected a number")
+        .replace("expected usize", "expected a whole number")
+        .replace("expected u64", "expected a whole number")
+        .replace("expected a sequence", "expected a list [ … ]")
+        .replace("expected a boolean", "expected true or false");
     match e.span() {
         Some(s) => {
             let (line, column) = line_col(text, s.start);

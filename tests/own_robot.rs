@@ -280,6 +280,17 @@ fn bad_torso_rooted_descriptions_are_named() {
         (desc.clone(), urdf.replace("</robot>", "<transmission name=\"t\"><joint name=\"l_ankle\"/><actuator name=\"m\"><mechanicalReduction>10</mechanicalReduction></actuator></transmission></robot>"), "transmission 't' names joint 'l_ankle'"),
         (desc.clone(), urdf.replacen("effort=\"150\"", "effort=\"nan\"", 1), "<limit effort"),
         (desc.clone(), urdf.replacen("effort=\"150\"", "effort=\"-5\"", 1), "joint 'l_hip'"),
+        // No stance_foot for a torso-rooted URDF: say to add one, and where the legs end.
+        (desc.lines().filter(|l| !l.starts_with("stance_foot")).collect::<Vec<_>>().join("\n"), urdf.clone(), "no stance_foot: add `stance_foot = { link = \"…\", point = [x, y, z] }` to the description, the standing leg's contact point in that link's frame (the legs end at: l_shin, r_shin)"),
+        (desc.lines().filter(|l| !l.starts_with("stance_foot")).collect::<Vec<_>>().join("\n"), urdf.replace("<link name=\"base\"/>\n", "").replace("<joint name=\"floating_base\" type=\"floating\"><parent link=\"base\"/><child link=\"torso\"/></joint>\n", ""), "its root link 'torso' has mass 12 kg) and the description has no stance_foot"),
+        // The swing foot on the stance leg is refused at load, naming the leg.
+        (desc.replace("swing_foot = { link = \"r_shin\"", "swing_foot = { link = \"l_shin\""), urdf.clone(), "swing_foot is on link 'l_shin', which is on the stance leg (the links from the stance contact to the hip frame: l_shin → l_thigh)"),
+        // A contact point with the wrong sign: the legs are not mirror images through their feet.
+        (desc.replace("swing_foot = { link = \"r_shin\", point = [0.0, 0.0, -0.4]", "swing_foot = { link = \"r_shin\", point = [0.0, 0.0, 0.4]"), urdf.clone(), "check that swing_foot's point is the mirror of the stance contact"),
+        // Description values of the wrong type are named in TOML's words, not Rust's.
+        (desc.replace("hip = { link = \"torso\", point = [0.0, 0.0, 0.0] }", "hip = 5"), urdf.clone(), "expected a frame's name (\"torso\") or a point on a link"),
+        (desc.replace("stance_foot = { link = \"l_shin\", point = [0.0, 0.0, -0.4] }", "stance_foot = 5"), urdf.clone(), "expected a point on a link: { link = \"…\", point = [x, y, z] }"),
+        (format!("{desc}mu = \"high\"\n"), urdf.clone(), "expected a number"),
     ];
     for (d, u, want) in cases {
         std::fs::write(&p, &d).unwrap();
@@ -296,9 +307,23 @@ fn bad_torso_rooted_descriptions_are_named() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{want}: {err}");
         assert!(err.contains(want), "want '{want}' in: {err}");
+        assert!(!err.contains("struct") && !err.contains("enum"), "{err}");
         assert_eq!(err.trim().lines().count(), 1, "{err}");
         assert!(!out.exists(), "{want}: something was written");
     }
+    // A URDF alone: the hint lists what its description needs, stance_foot included.
+    std::fs::write(dir.join("lone.urdf"), &urdf).unwrap();
+    let o = run(&[
+        "model",
+        "info",
+        "--model",
+        dir.join("lone.urdf").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("with swing_foot and hip, and stance_foot for a URDF rooted at the torso"),
+        "{err}"
+    );
     // Nesting deep enough to exhaust a recursive parser is refused by depth.
     let deep = format!("{}{}", "<a>".repeat(30_000), "</a>".repeat(30_000));
     std::fs::write(dir.join("walker.urdf"), deep).unwrap();

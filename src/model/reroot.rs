@@ -19,7 +19,10 @@ use urdf_rs::{Joint, JointLimit, JointType, Link, LinkName, Robot, Vec3};
 
 /// A point fixed in a URDF link, in the link's frame, m.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
+#[serde(
+    deny_unknown_fields,
+    expecting = "a point on a link: { link = \"…\", point = [x, y, z] }"
+)]
 pub struct LinkPoint {
     /// The URDF link.
     pub link: String,

@@ -118,7 +118,10 @@ fn default_gravity() -> f64 {
 
 /// A frame named in a description: an existing frame (link) name, or a point on a link.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "expected a frame's name (\"torso\") or a point on a link ({ link = \"torso\", point = [x, y, z] })"
+)]
 pub enum FrameRef {
     /// A frame (every URDF link is one).
     Name(String),
@@ -140,7 +143,10 @@ pub enum RotorInertiaSource {
 
 /// A value given as one number for every actuated joint or one per actuated joint.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "expected one number for every actuated joint, or a list of one per actuated joint"
+)]
 pub enum TorqueLimit {
     /// One limit for every actuated joint, N·m.
     All(f64),
@@ -333,7 +339,7 @@ pub fn load_path(path: &Path) -> Result<ModelSpec, ModelError> {
         ModelError::Io { path, reason } => ModelError::Io {
             path,
             reason: format!(
-                "{reason} (a URDF needs a biped description beside it: {} with swing_foot, hip and mirror)",
+                "{reason} (a URDF needs a biped description beside it: {} with swing_foot and hip, and stance_foot for a URDF rooted at the torso or pelvis, or mirror for one rooted at the stance foot; see docs/models.md)",
                 desc_path.display()
             ),
         },
@@ -392,6 +398,8 @@ pub fn build_spec(
         if mirror.is_empty() {
             mirror = mirror_pairs(&robot, &swing_link)?;
         }
+    } else if let Some(reason) = torso_rooted(&robot) {
+        return Err(ModelError::Root(reason));
     }
     let desc = &Description {
         swing_foot: FrameRef::Name(swing_foot),
@@ -486,12 +494,43 @@ pub fn build_spec(
         touchdown: desc.touchdown,
         ignored: scan.ignored,
     };
+    swing_foot_beyond_hip(&spec)?;
     let mirror = mirror_permutation(&spec, &desc.mirror)?;
     let (r, c) = relabelling(&spec, &mirror)?;
     spec.mirror = mirror;
     spec.relabel_matrix = r;
     spec.relabel_offset = c;
     Ok(spec)
+}
+
+/// The swing foot hangs from the hip on the other leg: its link is not on the chain from the
+/// stance contact to the hip frame (that chain is the stance leg).
+fn swing_foot_beyond_hip(spec: &ModelSpec) -> Result<(), ModelError> {
+    let (foot, hip) = (&spec.frames[spec.swing_foot], &spec.frames[spec.hip]);
+    let mut chain = Vec::new();
+    // A hip frame at a body's joint is also on the parent's end (as the swing thigh's origin).
+    let at_joint = hip.offset[0].hypot(hip.offset[1]) < 1e-9;
+    let mut b = match spec.bodies[hip.body].parent {
+        Some(p) if at_joint => Some(p),
+        _ => Some(hip.body),
+    };
+    while let Some(x) = b {
+        chain.push(x);
+        b = spec.bodies[x].parent;
+    }
+    if !chain.contains(&foot.body) {
+        return Ok(());
+    }
+    let links: Vec<&str> = chain
+        .iter()
+        .rev()
+        .map(|&x| spec.bodies[x].link.as_str())
+        .collect();
+    Err(ModelError::Invalid(format!(
+        "swing_foot is on link '{}', which is on the stance leg (the links from the stance contact to the hip frame: {}): the swing foot is the other leg's contact point, on that leg's last link (the mirror of the stance foot's)",
+        spec.bodies[foot.body].link,
+        links.join(" → ")
+    )))
 }
 
 /// What each coordinate is, in words: the pivot (or, re-rooted, the pitch of the stance link)
@@ -585,6 +624,60 @@ fn joint_tree<'a>(
         }
     }
     Ok((link_index, parent_joint, children))
+}
+
+/// When a description has no `stance_foot`: why the URDF cannot be the stance-phase tree as it
+/// is, if it is written the floating-base way (rooted at a link with mass, or hanging from a
+/// floating, planar or prismatic joint), with what to add to the description.
+fn torso_rooted(robot: &urdf_rs::Robot) -> Option<String> {
+    let is_child = |l: &str| robot.joints.iter().any(|j| j.child.link == l);
+    let roots: Vec<&urdf_rs::Link> = robot.links.iter().filter(|l| !is_child(&l.name)).collect();
+    let [root] = roots[..] else { return None };
+    let base = robot.joints.iter().find(|j| {
+        j.parent.link == root.name
+            && matches!(
+                j.joint_type,
+                urdf_rs::JointType::Floating
+                    | urdf_rs::JointType::Planar
+                    | urdf_rs::JointType::Prismatic
+            )
+    });
+    let how = match (root.inertial.mass.value != 0.0, base) {
+        (true, _) => format!(
+            "its root link '{}' has mass {} kg",
+            root.name, root.inertial.mass.value
+        ),
+        (false, Some(j)) => format!(
+            "its root link '{}' carries the robot on joint '{}' of type {}",
+            root.name,
+            j.name,
+            format!("{:?}", j.joint_type).to_lowercase()
+        ),
+        (false, None) => return None,
+    };
+    let leaves: Vec<&str> = robot
+        .links
+        .iter()
+        .filter(|l| {
+            // A point frame (a massless child) does not make a link an inner one.
+            let heavy = |c: &str| {
+                robot
+                    .links
+                    .iter()
+                    .any(|x| x.name == c && x.inertial.mass.value > 0.0)
+            };
+            l.inertial.mass.value > 0.0
+                && !robot
+                    .joints
+                    .iter()
+                    .any(|j| j.parent.link == l.name && heavy(&j.child.link))
+        })
+        .map(|l| l.name.as_str())
+        .collect();
+    Some(format!(
+        "the URDF is written the floating-base way ({how}) and the description has no stance_foot: add `stance_foot = {{ link = \"…\", point = [x, y, z] }}` to the description, the standing leg's contact point in that link's frame (the legs end at: {}), and the model is re-rooted there; or root the URDF at a massless ground link with the stance-foot pivot",
+        leaves.join(", ")
+    ))
 }
 
 /// The stance-foot pivot: the one revolute joint from the one massless root link (the ground),
@@ -1048,13 +1141,37 @@ fn relabelling(spec: &ModelSpec, perm: &[usize]) -> Result<(Vec<Vec<f64>>, Vec<f
         }
         let (bn, bo) = (&spec.bodies[b], &spec.bodies[pb]);
         let c = apply(bo.com);
-        if (bn.mass - bo.mass).abs() > tol * (1.0 + bn.mass)
-            || (bn.inertia - bo.inertia).abs() > tol * (1.0 + bn.inertia)
-            || (bn.mass > 0.0 && (c[0] - bn.com[0]).hypot(c[1] - bn.com[1]) > tol)
-        {
+        let mut differ = Vec::new();
+        if (bn.mass - bo.mass).abs() > tol * (1.0 + bn.mass) {
+            differ.push(format!("mass {:.6} vs {:.6} kg", bn.mass, bo.mass));
+        }
+        if (bn.inertia - bo.inertia).abs() > tol * (1.0 + bn.inertia) {
+            differ.push(format!(
+                "inertia {:.6} vs {:.6} kg·m²",
+                bn.inertia, bo.inertia
+            ));
+        }
+        if bn.mass > 0.0 && (c[0] - bn.com[0]).hypot(c[1] - bn.com[1]) > tol {
+            differ.push(format!(
+                "the centre of mass of '{}' is at ({:.4}, {:.4}) m where the mirror of '{}''s puts it at ({:.4}, {:.4}) m (in the first link's frame, x forward, z up)",
+                bn.link, bn.com[0], bn.com[1], bo.link, c[0], c[1]
+            ));
+        }
+        if !differ.is_empty() {
+            // A leg that meets the ground is matched through its foot contact: a contact point
+            // given with the wrong sign turns the mirrored leg upside down.
+            let contact = new_anchors
+                .iter()
+                .chain(&old_anchors)
+                .any(|(a, _)| !matches!(a, Anchor::Body(_)));
+            let hint = if contact {
+                "; these links carry the feet, and the legs are matched through the contact points: check that swing_foot's point is the mirror of the stance contact (stance_foot's point, or the pivot), the same point in the other leg's frame (a sign?)"
+            } else {
+                ""
+            };
             return Err(err(format!(
-                "the links are not mirror images: mass {} vs {} kg, inertia {} vs {} kg·m², or centre of mass differs",
-                bn.mass, bo.mass, bn.inertia, bo.inertia
+                "the links are not mirror images: {}{hint}",
+                differ.join(", ")
             )));
         }
         delta[b] = -rho;

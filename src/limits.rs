@@ -151,6 +151,12 @@ pub const CONTROLLER_RATE: Limit = Limit::open_closed("the controller rate (Hz)"
 pub const NOISE_RATE: Limit = Limit::open_closed("the noise's sampling rate (Hz)", 0.0, 1e5);
 /// A sensor noise's standard deviation, rad or rad/s.
 pub const NOISE_STD: Limit = Limit::closed("a noise standard deviation (rad, rad/s)", 0.0, 100.0);
+/// The design's SLSQP evaluations per run (whole numbers).
+pub const DESIGN_EVALUATIONS: Limit = Limit::closed(
+    "the design's evaluations per optimiser run",
+    20.0,
+    100_000.0,
+);
 /// A gait's average walking speed, m/s.
 pub const SPEED: Limit = Limit::open_closed("the walking speed (m/s)", 0.0, 10.0);
 /// A factor on the orbit's phase rate at the start.

@@ -436,17 +436,18 @@ fn the_shipped_example_robot_loads() {
 }
 
 /// A compass biped (two joints: the stance pivot and a hip motor), as a stance-rooted URDF: two
-/// 1 m legs of 10 kg, each with its centre of mass 0.75 m from its foot (the hip's mass split
-/// between them) and 0.725 kg·m² about it, 100 N·m at the hip.
-fn compass(dir: &Path) -> PathBuf {
+/// legs of 10 kg and `length` m, each with its centre of mass 0.75 `length` from its foot (the
+/// hip's mass split between them) and `inertia` kg·m² about it, 100 N·m at the hip.
+fn compass(dir: &Path, inertia: f64, length: f64) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
     let leg = |z: f64| {
-        format!("<inertial><origin xyz=\"0 0 {z}\" rpy=\"0 0 0\"/><mass value=\"10\"/><inertia ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0.725\" iyz=\"0\" izz=\"0\"/></inertial>")
+        format!("<inertial><origin xyz=\"0 0 {z}\" rpy=\"0 0 0\"/><mass value=\"10\"/><inertia ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"{inertia}\" iyz=\"0\" izz=\"0\"/></inertial>")
     };
     let urdf = format!(
-        "<?xml version=\"1.0\"?>\n<robot name=\"compass\">\n<link name=\"world\"/>\n<joint name=\"stance_pivot\" type=\"revolute\"><parent link=\"world\"/><child link=\"stance_leg\"/><origin xyz=\"0 0 0\" rpy=\"0 0 0\"/><axis xyz=\"0 1 0\"/><limit lower=\"-3.14\" upper=\"3.14\" effort=\"0\" velocity=\"20\"/></joint>\n<link name=\"stance_leg\">{}</link>\n<joint name=\"hip\" type=\"revolute\"><parent link=\"stance_leg\"/><child link=\"swing_leg\"/><origin xyz=\"0 0 1\" rpy=\"0 0 0\"/><axis xyz=\"0 1 0\"/><limit lower=\"-3.14\" upper=\"3.14\" effort=\"100\" velocity=\"20\"/></joint>\n<link name=\"swing_leg\">{}</link>\n<joint name=\"foot\" type=\"fixed\"><parent link=\"swing_leg\"/><child link=\"swing_foot\"/><origin xyz=\"0 0 -1\" rpy=\"0 0 0\"/></joint>\n<link name=\"swing_foot\"/>\n</robot>\n",
-        leg(0.75),
-        leg(-0.25)
+        "<?xml version=\"1.0\"?>\n<robot name=\"compass\">\n<link name=\"world\"/>\n<joint name=\"stance_pivot\" type=\"revolute\"><parent link=\"world\"/><child link=\"stance_leg\"/><origin xyz=\"0 0 0\" rpy=\"0 0 0\"/><axis xyz=\"0 1 0\"/><limit lower=\"-3.14\" upper=\"3.14\" effort=\"0\" velocity=\"20\"/></joint>\n<link name=\"stance_leg\">{}</link>\n<joint name=\"hip\" type=\"revolute\"><parent link=\"stance_leg\"/><child link=\"swing_leg\"/><origin xyz=\"0 0 {length}\" rpy=\"0 0 0\"/><axis xyz=\"0 1 0\"/><limit lower=\"-3.14\" upper=\"3.14\" effort=\"100\" velocity=\"20\"/></joint>\n<link name=\"swing_leg\">{}</link>\n<joint name=\"foot\" type=\"fixed\"><parent link=\"swing_leg\"/><child link=\"swing_foot\"/><origin xyz=\"0 0 {}\" rpy=\"0 0 0\"/></joint>\n<link name=\"swing_foot\"/>\n</robot>\n",
+        leg(0.75 * length),
+        leg(-0.25 * length),
+        -length
     );
     std::fs::write(dir.join("compass.urdf"), urdf).unwrap();
     let p = dir.join("compass.toml");
@@ -551,7 +552,7 @@ fn design_and_walk(dir: &Path, model: &Path, speed: &str, extra: &[&str]) {
 #[test]
 fn a_compass_biped_and_seven_link_walkers_design_a_first_gait_and_walk() {
     let dir = tmp("first-gaits");
-    let c = compass(&dir.join("compass"));
+    let c = compass(&dir.join("compass"), 0.725, 1.0);
     let AnyModel::N2(m) = AnyModel::load(c.to_str().unwrap()).unwrap() else {
         panic!("two joints")
     };
@@ -569,6 +570,73 @@ fn a_compass_biped_and_seven_link_walkers_design_a_first_gait_and_walk() {
         let p = seven(&d, l);
         design_and_walk(&d, &p, "0.6", &[]);
     }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The compass biped with 0.675 kg·m² legs (issue 31), whose first design passed λ(θ) — the
+/// stance-foot angular momentum per θ̇ — through zero and reported 1.6e10 N·m: it designs and
+/// walks at 0.3 and 0.5 m/s. Around it (inertias 0.5–0.9 kg·m², legs 0.8–1.2 m, 0.3–0.6 m/s)
+/// every design is feasible or fails with its motors at their limit, never with unbounded
+/// torques, and its log ends with the verdict and the cost the check reports.
+#[test]
+fn compass_bipeds_around_the_first_design_design_or_say_why() {
+    let dir = tmp("compass-sweep");
+    let c = compass(&dir.join("c675"), 0.675, 1.0);
+    for speed in ["0.3", "0.5"] {
+        design_and_walk(&dir.join("c675"), &c, speed, &["--no-clearance"]);
+    }
+    let (mut feasible, mut bound) = (0, 0);
+    for (k, length) in [0.8, 1.0, 1.2].into_iter().enumerate() {
+        for (i, inertia) in [0.5, 0.65, 0.675, 0.7, 0.9].into_iter().enumerate() {
+            let p = compass(&dir.join(format!("c{k}{i}")), inertia, length);
+            let AnyModel::N2(m) = AnyModel::load(p.to_str().unwrap()).unwrap() else {
+                panic!("two joints")
+            };
+            let start = first_gait(&m, 5).unwrap();
+            for speed in [0.3, 0.45, 0.6] {
+                let settings = DesignSettings {
+                    speed,
+                    require_clearance: false,
+                    ..DesignSettings::default()
+                };
+                let r = design(&m, &start, &settings).unwrap();
+                let at = format!("I = {inertia}, L = {length}, {speed} m/s");
+                let peak = r.metrics.peak_torque[0];
+                assert!(
+                    peak.is_finite() && peak <= 1.05 * m.torque_limit[0],
+                    "{at}: {peak} N·m, {:?}",
+                    r.violations
+                );
+                if r.violations.is_empty() {
+                    feasible += 1;
+                    let said = format!(
+                        "result: feasible, cost {:.2} on the 401-point check grid",
+                        r.metrics.cost
+                    );
+                    assert!(r.status.ends_with(&said), "{at}: {}", r.status);
+                } else {
+                    assert!(
+                        r.status.contains("result: infeasible"),
+                        "{at}: {}",
+                        r.status
+                    );
+                    assert!(
+                        r.violations.iter().any(|v| v
+                            .contains("the robot cannot reach the speed within them")
+                            || v.starts_with("peak torque")
+                            || v.contains("the zero dynamics are singular")),
+                        "{at}: not a reason about the robot: {:?}",
+                        r.violations
+                    );
+                    bound += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        feasible >= 35,
+        "{feasible} of 45 feasible ({bound} torque-bound)"
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -57,12 +57,24 @@ pub struct DesignArgs {
     /// full-order Poincaré map), s.
     #[arg(long, default_value_t = 0.1, value_parser = |s: &str| limits::EPS_C.parse(s))]
     eps_c: f64,
+    /// SLSQP evaluations per optimiser run (the design makes a few runs).
+    #[arg(long, default_value_t = 300, value_parser = parse_evaluations)]
+    max_evaluations: usize,
     /// Write the gait file here.
     #[arg(long)]
     out: Option<String>,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
+}
+
+fn parse_evaluations(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a whole number"))?;
+    limits::DESIGN_EVALUATIONS.check(n as f64)?;
+    Ok(n)
 }
 
 #[derive(Args)]
@@ -144,6 +156,7 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
             .sustained_push
             .or(a.min_sustained_push.map(|f| [-f.abs(), 0.0])),
         friction_fraction: a.friction_fraction,
+        max_evaluations: a.max_evaluations,
         ..DesignSettings::default()
     };
     let t0 = std::time::Instant::now();
@@ -178,10 +191,17 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
         );
         println!("  optimiser: {}", r.status);
     } else {
-        println!(
-            "designed a {} gait at {:.4} m/s in {:.2} s ({} evaluations)",
-            m.name, r.metrics.speed, wall, r.evaluations
-        );
+        if r.violations.is_empty() {
+            println!(
+                "designed a {} gait at {:.4} m/s in {:.2} s ({} evaluations)",
+                m.name, r.metrics.speed, wall, r.evaluations
+            );
+        } else {
+            println!(
+                "found no feasible {} gait in {:.2} s ({} evaluations); the point kept walks at {:.4} m/s",
+                m.name, wall, r.evaluations, r.metrics.speed
+            );
+        }
         println!("  optimiser: {}", r.status);
         println!(
             "  cost ∫‖u‖²dt/L = {:.2}, peak torques {:.1?} N·m, δ²_zero = {:.4}",

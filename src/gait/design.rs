@@ -91,6 +91,12 @@ impl DesignSettings {
                 .check(v)
                 .map_err(|message| GaitError::Setting { setting, message })?;
         }
+        limits::DESIGN_EVALUATIONS
+            .check(self.max_evaluations as f64)
+            .map_err(|message| GaitError::Setting {
+                setting: "max_evaluations",
+                message,
+            })?;
         if let Some([b, f]) = self.sustained_push {
             for v in [b, f] {
                 limits::FORCE
@@ -278,6 +284,10 @@ impl<const N: usize> Problem<'_, N> {
             for v in out[4..].iter_mut() {
                 *v = -1.0;
             }
+            // And regular zero dynamics: λ keeps its sign, at least LAMBDA_FLOOR of its
+            // largest size (the margin alone is blind to a λ through zero, where θ̇ and the
+            // torques are unbounded).
+            out[4] = lambda_row(&zd.lambda);
             return out;
         }
         if !zd.exists {
@@ -464,7 +474,7 @@ pub fn design<const N: usize>(
         match p.best.take() {
             Some((cost, best)) if !feasible && !p.feasibility => {
                 words = format!(
-                    "{words}; its last point violates a constraint, so the cheapest feasible point it evaluated is kept (cost {cost:.2})"
+                    "{words}; its last point violates a constraint, so the cheapest feasible point it evaluated is kept (cost {cost:.2} on the optimiser's grid)"
                 );
                 (words, best, false)
             }
@@ -516,9 +526,43 @@ pub fn design<const N: usize>(
         at_limit,
     )?;
     let mut p = problem.borrow_mut();
-    let mut gait = p.gait_of(&x)?;
+    finish(&mut p, model, settings, status, &x)
+}
+
+/// The design's result at the point kept: the gait, the final check's metrics and violations,
+/// and the status with the check's verdict.
+fn finish<const N: usize>(
+    p: &mut Problem<'_, N>,
+    model: &Model<N>,
+    settings: &DesignSettings,
+    status: String,
+    x: &[f64],
+) -> Result<DesignResult<N>, GaitError> {
+    let mut gait = p.gait_of(x)?;
     gait.design = Some(design_record(settings));
-    let (metrics, violations) = check(model, &gait, settings)?;
+    let (metrics, mut violations) = check(model, &gait, settings)?;
+    // A speed missed with no limit binding: the budget ran out.
+    if let Some(v) = violations.iter_mut().find(|v| v.starts_with("speed")) {
+        if !v.contains("cannot reach") && status.contains("evaluation limit") {
+            v.push_str(&format!(
+                " (no limit binds there: the optimiser stopped at its evaluation limit, {}; more evaluations — gait design --max-evaluations, max_evaluations in Python — or a start near this speed may reach it)",
+                settings.max_evaluations
+            ));
+        }
+    }
+    // The stages' words end with what was kept, as the final check sees it.
+    let status = match violations.len() {
+        0 => format!(
+            "{status}; result: feasible, cost {:.2} on the {}-point check grid",
+            metrics.cost,
+            2 * PANELS + 1
+        ),
+        n => format!(
+            "{status}; result: infeasible on the {}-point check grid ({n} constraint{} violated)",
+            2 * PANELS + 1,
+            if n == 1 { "" } else { "s" }
+        ),
+    };
     Ok(DesignResult {
         gait,
         metrics,
@@ -679,7 +723,9 @@ fn improve<const N: usize>(
             p.cache_x.clear();
             p.cache_grad_x.clear();
         }
-        let (s, x1, _) = run(&x, settings.max_evaluations);
+        // A larger budget each time: a run that ends at its limit short of the speed band
+        // (nothing binding) usually needs only more steps.
+        let (s, x1, _) = run(&x, (restart + 1) * settings.max_evaluations);
         *status = format!("{status}; infeasible, restart {restart}: {s}");
         x = x1;
     }
@@ -782,6 +828,52 @@ fn restore<const N: usize>(
 /// normal force is not positive): `(ratio − f μ)/μ`; where the normal force is not positive,
 /// the cone in force terms, `max (|F_t| − f μ F_n)/(μ W)` (positive there), which still tells
 /// SLSQP which way is better.
+/// The design's limits a point is at (within 2 %) or past, in words: each motor's torque, the
+/// friction ratio (during the step and at the impact) against `friction_fraction` μ.
+fn binding<const N: usize>(model: &Model<N>, m: &GaitMetrics, s: &DesignSettings) -> Vec<String> {
+    let mut out: Vec<String> = m
+        .peak_torque
+        .iter()
+        .zip(&model.torque_limit)
+        .enumerate()
+        .filter(|(_, (p, l))| **p >= 0.98 * **l)
+        .map(|(j, (p, l))| {
+            format!(
+                "the torque at '{}' is at its limit, {p:.1} of {l} N·m",
+                model.joint_names[j + 1]
+            )
+        })
+        .collect();
+    let mu = s.friction_fraction * model.mu;
+    for (what, r) in [
+        ("friction ratio", m.max_friction_ratio),
+        ("impact friction ratio", m.impact_friction_ratio),
+    ] {
+        if r >= 0.98 * mu {
+            out.push(format!(
+                "the {what} is at the design's bound, {r:.3} of {} μ = {mu:.3}",
+                s.friction_fraction
+            ));
+        }
+    }
+    out
+}
+
+/// The smallest `|λ|` a feasibility phase accepts on the step, as a fraction of the largest.
+const LAMBDA_FLOOR: f64 = 0.1;
+
+/// `λ(θ)` keeps the sign it has at θ⁺ and stays above [`LAMBDA_FLOOR`] of its largest size
+/// (≤ 0 when it does).
+fn lambda_row(lambda: &[f64]) -> f64 {
+    let sign = lambda.first().map_or(1.0, |l| l.signum());
+    let largest = lambda.iter().fold(0.0_f64, |a, l| a.max(l.abs()));
+    if largest == 0.0 {
+        return 10.0;
+    }
+    let smallest = lambda.iter().fold(f64::INFINITY, |a, l| a.min(sign * l));
+    LAMBDA_FLOOR - smallest / largest
+}
+
 fn friction_row<const N: usize>(
     orbit: &[super::OrbitSample<N>],
     ratio: f64,
@@ -867,6 +959,12 @@ pub fn check<const N: usize>(
         s.mid_clearance,
     );
     let mut v = Vec::new();
+    if let Some(th) = zd.singular_at {
+        v.push(format!(
+            "the zero dynamics are singular at θ = {th:.4} rad: λ(θ), the stance-foot angular momentum per unit θ̇, passes through zero there, so the decoupling matrix is singular on the constraint surface and no finite torque holds the outputs (change the gait's virtual constraints there, or the robot's leg inertia or mass distribution)"
+        ));
+        return Ok((m, v));
+    }
     if !m.exists {
         v.push(format!(
             "no periodic orbit: δ² = {:.4}, δ² ζ* − max V_zero = {:.3} J",
@@ -875,8 +973,18 @@ pub fn check<const N: usize>(
         return Ok((m, v));
     }
     if (m.speed / s.speed - 1.0).abs() > SPEED_TOLERANCE + 1e-12 {
+        // Missed with the motors or the ground at their limits: the robot, not the
+        // optimiser, is the reason.
+        let limits = binding(model, &m, s);
+        let binding = match limits.is_empty() {
+            true => String::new(),
+            false => format!(
+                " (at this point {}: the robot cannot reach the speed within them)",
+                limits.join(", ")
+            ),
+        };
         v.push(format!(
-            "speed {:.5} m/s is not within ±{} % of {:.4} m/s",
+            "speed {:.5} m/s is not within ±{} % of {:.4} m/s{binding}",
             m.speed,
             100.0 * SPEED_TOLERANCE,
             s.speed
@@ -884,8 +992,10 @@ pub fn check<const N: usize>(
     }
     for (j, (p, l)) in m.peak_torque.iter().zip(&model.torque_limit).enumerate() {
         if p > l {
+            // Enough digits to show the excess of a point at the limit.
+            let prec = if *p < 1.001 * l { 4 } else { 1 };
             v.push(format!(
-                "peak torque {p:.1} N·m at '{}' exceeds {l}",
+                "peak torque {p:.prec$} N·m at '{}' exceeds {l}",
                 model.joint_names[j + 1]
             ));
         }

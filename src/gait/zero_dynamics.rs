@@ -35,8 +35,13 @@ pub struct ZeroDynamics<const N: usize> {
     pub v_max: f64,
     /// Fixed point `ζ*` of the restricted Poincaré map (pre-impact `½ ξ2²`), if `δ² ≠ 1`.
     pub zeta_star: f64,
-    /// A periodic orbit exists: `0 < δ² < 1`, `ζ* > 0` and `δ² ζ* > max V_zero`.
+    /// A periodic orbit exists: `0 < δ² < 1`, `ζ* > 0`, `δ² ζ* > max V_zero` and the zero
+    /// dynamics are regular over the step (`singular_at` is `None`).
     pub exists: bool,
+    /// The first θ of the grid where `λ(θ)` changes sign (rad), if it does: there the zero
+    /// dynamics are singular (`θ̇ = ξ2/λ` is unbounded; the decoupling matrix loses rank on
+    /// the constraint surface, so the outputs cannot be held with finite torque).
+    pub singular_at: Option<f64>,
     /// It is exponentially stable: `0 < δ² < 1` (the restricted Poincaré map's derivative).
     pub stable: bool,
     /// Step time, step length (swing foot ahead of stance foot at impact), speed.
@@ -142,7 +147,10 @@ pub fn analyze_on_grid<const N: usize>(
         f64::INFINITY
     };
     let stable = delta2 > 0.0 && delta2 < 1.0;
-    let exists = stable && zeta_star > 0.0 && delta2 * zeta_star > v_max;
+    let singular_at = (1..n_pts)
+        .find(|&i| lambda[i] * lambda[0] <= 0.0)
+        .map(|i| theta[i]);
+    let exists = stable && zeta_star > 0.0 && delta2 * zeta_star > v_max && singular_at.is_none();
     let step_length = {
         forward_kinematics(model, &mut d, &impact.q_minus);
         frame_position(model, &d, model.swing_foot)[0]
@@ -169,6 +177,7 @@ pub fn analyze_on_grid<const N: usize>(
         v_max,
         zeta_star,
         exists,
+        singular_at,
         stable,
         step_time,
         step_length,

@@ -402,6 +402,15 @@ fn the_readme_walks_a_new_robot_from_urdf_to_push_tolerance() {
         "{gait}"
     );
     assert!(dir.join("out/walker/push/summary.json").exists());
+    // Its legends name the relabelled coordinates by role, not by the URDF joint they start as.
+    let torques = std::fs::read_to_string(dir.join("out/walker/push/torques.svg")).unwrap();
+    for role in ["stance knee", "stance hip", "swing hip", "swing knee"] {
+        assert!(torques.contains(role), "{role} not in the torques' legend");
+    }
+    assert!(
+        !torques.contains("l_knee"),
+        "a URDF joint name in the legend"
+    );
     // The paper's experiment on this five-link robot names it, not RABBIT (issue 31).
     let o = common::bin()
         .args([

@@ -58,7 +58,7 @@ fn go<const N: usize>(
     write_impacts(&dir.file("impacts.csv"), &m.joint_names, r)
         .with_context(|| writing("impacts.csv"))?;
     let figures = if sc.file.output.plots {
-        write_run_figures(dir.staging(), &m.joint_names, r, run.push_window)
+        write_run_figures(dir.staging(), &m.role_names(), r, run.push_window)
             .map_err(|e| anyhow::anyhow!("writing the figures: {}", dir.located(e)))?
     } else {
         Vec::new()
@@ -148,8 +148,14 @@ fn go_floating<const N: usize>(
     write_floating_impacts(&dir.file("impacts.csv"), &run.run)
         .with_context(|| writing("impacts.csv"))?;
     let figures = if sc.file.output.plots {
-        write_floating_figures(dir.staging(), &m.joint_names, &run.run, run.run.push_window)
-            .map_err(|e| anyhow::anyhow!("writing the figures: {}", dir.located(e)))?
+        write_floating_figures(
+            dir.staging(),
+            &m.joint_names,
+            &m.role_names(),
+            &run.run,
+            run.run.push_window,
+        )
+        .map_err(|e| anyhow::anyhow!("writing the figures: {}", dir.located(e)))?
     } else {
         Vec::new()
     };

@@ -11,6 +11,7 @@ mod dynamics;
 mod error;
 mod impact;
 pub mod reroot;
+mod roles;
 pub mod spec;
 mod trig;
 pub mod urdf_scan;

@@ -128,10 +128,13 @@ pub fn write_floating_impacts<const N: usize>(
 /// `joint_angles` (the fixed labelling), `torques`, `outputs`, `disturbance` (d against d̂ per
 /// joint, the stance leg's coordinates), `ground_reaction` (each foot's tangential and normal
 /// force) and `hip` (its height, and the push). `shade`: the interval the disturbances act in;
-/// a fall is marked on the hip's height. Returns the names written.
+/// a fall is marked on the hip's height. `joints` names the fixed labelling's coordinates (the
+/// URDF's joints), `roles` the stance leg's ([`Model::role_names`](crate::model::Model::role_names)).
+/// Returns the names written.
 pub fn write_floating_figures<const N: usize>(
     dir: &Path,
     joints: &[String],
+    roles: &[String],
     r: &FloatingRun<N>,
     shade: Option<(f64, f64)>,
 ) -> Result<Vec<String>, super::OutputError> {
@@ -171,7 +174,7 @@ pub fn write_floating_figures<const N: usize>(
                 },
                 series("d̂".into(), 3, &|s| s.dhat[i]),
             ],
-            ..panel(&joints[i], "d, d̂ (N·m)", Vec::new())
+            ..panel(&roles[i], "d, d̂ (N·m)", Vec::new())
         })
         .collect();
     let feet = |k: usize, name: &str| {

@@ -413,7 +413,8 @@ pub const RUN_FIGURES: [&str; 6] = [
 /// The figures of one run, each as `<name>.png` + `<name>.svg` in `dir`: `joint_angles`,
 /// `torques`, `outputs`, `disturbance` (d against d̂ per joint), `phase_portrait` (θ, θ̇; curves
 /// break at impacts) and `ground_reaction`. `shade`: the interval the disturbances act in.
-/// Returns the names written.
+/// `joints` names the coordinates in legends: they are relabelled at every impact, so by their
+/// role ([`Model::role_names`](crate::model::Model::role_names)). Returns the names written.
 pub fn write_run_figures<const N: usize>(
     dir: &Path,
     joints: &[String],

@@ -488,7 +488,11 @@ fn the_any_sized_component_is_the_typed_one_and_names_bad_options() {
     let m = rabbit();
     let g = shipped_gait(&m);
     let zd = analyze(&m, &g, 0.0).unwrap();
-    let opts = ControllerOptions::parse("eps_c = 0.1\nobserver = \"hybrid\"\neps = 0.1\n").unwrap();
+    // The typed settings' choices: unsaturated, the jump map at a switch.
+    let opts = ControllerOptions::parse(
+        "eps_c = 0.1\nobserver = \"hybrid\"\neps = 0.1\nsaturate = false\nimpact = \"jump\"\n",
+    )
+    .unwrap();
     let mut any = AnyController::build("rabbit", "rabbit", &opts).unwrap();
     assert_eq!(any.nq(), 5);
     let s = ControllerSettings::ndob(0.1, 0.1, nu2_over_gait(&m, &g)).unwrap();
@@ -826,4 +830,99 @@ fn saturate_takes_the_models_limits_or_a_number() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("saturate = -3") && e.contains("positive"), "{e}");
+}
+
+/// The defaults of the component built from names (Python's and C's) are a real loop's:
+/// torques clamped to the model's limits, the estimate held through an impact; and a computed
+/// torque beyond 100 × the limit (a state far from the gait: q̇ × 1e3 here) is refused with the joint named, the component unchanged (the next good call gives the torques
+/// a fresh component gives).
+#[test]
+fn the_named_component_defaults_to_saturation_and_hold_and_refuses_absurd_torques() {
+    let o = ControllerOptions::default();
+    assert_eq!(o.impact, ImpactChoice::Hold);
+    assert_eq!(o.saturate, Saturate::Model(true));
+    let m = rabbit();
+    let zd = analyze(&m, &shipped_gait(&m), 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    // The nominal controller: the observer's own divergence bound would refuse these jumps
+    // of q̇ first.
+    let nominal = ControllerOptions::parse("observer = \"none\"").unwrap();
+    assert_eq!((nominal.impact, nominal.saturate), (o.impact, o.saturate));
+    let mut c = AnyController::build("rabbit", "rabbit", &nominal).unwrap();
+    let mut fresh = c.clone();
+    let mut u = [0.0; 4];
+    // Unsaturated the torque here is over the limit: clamped to it.
+    let fast = qd0 * 6.0;
+    c.step_slices(
+        0.0,
+        q0.as_slice(),
+        fast.as_slice(),
+        false,
+        None,
+        None,
+        &mut u,
+    )
+    .unwrap();
+    let limit = m.torque_limit[0];
+    assert!(
+        u.iter().any(|x| x.abs() == limit),
+        "{u:?}: not at the limit {limit}"
+    );
+    assert!(u.iter().all(|x| x.abs() <= limit), "{u:?}");
+    let absurd = qd0 * 1e3;
+    let e = c
+        .step_slices(
+            1e-3,
+            q0.as_slice(),
+            absurd.as_slice(),
+            false,
+            None,
+            None,
+            &mut u,
+        )
+        .unwrap_err();
+    assert!(
+        matches!(e, RuntimeError::TorqueBeyondBound { factor, .. } if factor == TORQUE_SANITY),
+        "{e}"
+    );
+    let text = e.to_string();
+    assert!(
+        text.contains("beyond the sanity bound") && text.contains("at joint 'stance_"),
+        "{text}"
+    );
+    // Refused: the next call is as if it had not happened.
+    let mut v = [0.0; 4];
+    c.step_slices(
+        2e-3,
+        q0.as_slice(),
+        qd0.as_slice(),
+        false,
+        None,
+        None,
+        &mut u,
+    )
+    .unwrap();
+    fresh
+        .step_slices(
+            0.0,
+            q0.as_slice(),
+            fast.as_slice(),
+            false,
+            None,
+            None,
+            &mut v,
+        )
+        .unwrap();
+    fresh
+        .step_slices(
+            2e-3,
+            q0.as_slice(),
+            qd0.as_slice(),
+            false,
+            None,
+            None,
+            &mut v,
+        )
+        .unwrap();
+    assert_eq!(u, v);
 }

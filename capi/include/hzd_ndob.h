@@ -37,7 +37,9 @@ typedef struct hzd_controller hzd_controller;
  * `options` as TOML text ("" or NULL: the defaults; keys: eps_c, saturate, observer, eps,
  * jump, discretization, impact, hold_max_time, hold_foot_speed, hold_unload_force, switch,
  * switch_height, switch_min_phase, initial_stance, labelling; `observer` and `jump` take the
- * names scenario files take). NULL on error, with the message written
+ * names scenario files take; by default the torques are clamped to the model's limits and the
+ * estimate is held through each impact: saturate = true, impact = "hold"; a torque computed
+ * beyond 100 x the model's limit is refused with HZD_ERR_OTHER). NULL on error, with the message written
  * to `err` (NUL-terminated, truncated to `err_len`; `err` may be NULL). */
 hzd_controller *hzd_controller_new(const char *model, const char *gait, const char *options,
                                    char *err, size_t err_len);

@@ -497,13 +497,15 @@ class Controller:
     motor torques. `q`, `qd` are in the fixed labelling (the model's coordinates with the first
     leg in stance, whichever leg is in stance now; from a floating base:
     `pinned_from_floating`). Options (all optional; a wrong key is an `Error`): eps_c (0.1),
-    saturate (False; True: the model's limits; a number: ± that many N·m), observer ("hybrid" | "standard" | "none" | "ideal", the names scenario files take
+    saturate (True, the default: the model's limits; a number: ± that many N·m; False), observer ("hybrid" | "standard" | "none" | "ideal", the names scenario files take
     for observer.kind), eps (0.1), jump ("paper" | "continuous" | "force_reestimate" |
     "paper_predicted"),
-    discretization ("exact" | "backward_euler" | "euler"), impact ("jump" | "hold"),
+    discretization ("exact" | "backward_euler" | "euler"), impact ("hold", the default: the
+    estimate held through a compliant impact | "jump": the paper's map, for rigid impacts),
     hold_max_time (0.03 s), hold_foot_speed (0.05 m/s), hold_unload_force (1 N), switch
     ("signal" | "foot_height"), switch_height (0 m), switch_min_phase (0.5), initial_stance
-    ("first" | "second"). See docs/runtime.md."""
+    ("first" | "second"). A torque computed beyond 100 × the model's limit (before
+    saturation) raises `Error`, naming the joint. See docs/runtime.md."""
 
     def __init__(self, model="rabbit", gait="rabbit", **options):
         source = model._source if isinstance(model, Model) else os.fspath(model)

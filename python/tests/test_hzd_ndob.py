@@ -401,3 +401,20 @@ def test_the_controllers_saturate_takes_a_number():
     with pytest.raises(hz.Error, match="saturate = -3"):
         hz.Controller("rabbit", "rabbit", saturate=-3)
     del m
+
+
+def test_the_controllers_defaults_saturate_and_an_absurd_torque_is_an_error():
+    # By default the model's limits clamp the torques (RABBIT: 150 N·m); a state whose torques
+    # come out beyond 100 × the limit is refused, naming the joint.
+    m = hz.Model("rabbit")
+    q0 = np.array([0.0294, -0.415, 0.521, 0.0386, 0.170])
+    unclamped = hz.Controller(m, "rabbit", observer="none", saturate=False)
+    clamped = hz.Controller(m, "rabbit", observer="none")
+    qd = np.array([-1.0, 3.0, -3.0, 3.0, -3.0]) * 4
+    u_free = unclamped.step(0.0, q0, qd)
+    assert np.max(np.abs(u_free)) > 150.0
+    u = clamped.step(0.0, q0, qd)
+    np.testing.assert_allclose(u, np.clip(u_free, -150.0, 150.0))
+    with pytest.raises(hz.Error, match="at joint 'stance_.*beyond the sanity bound"):
+        clamped.step(0.001, q0, qd * 1e3)
+    assert np.array_equal(clamped.step(0.002, q0, qd), u)

@@ -128,11 +128,18 @@ impl<const N: usize> ControlTerms<N> {
     /// compensation is applied: the continuous loop, the controller clock and the component.
     #[inline]
     pub fn compensated(&self, ctrl: &Controller, model: &Model<N>, w: Option<&VecN<N>>) -> VecN<N> {
+        let mut u = self.unclamped(w);
+        ctrl.clamp(model, &mut u);
+        u
+    }
+
+    /// The control law (25) before any clamping: `u_n − Π_d(q) w`.
+    #[inline]
+    pub fn unclamped(&self, w: Option<&VecN<N>>) -> VecN<N> {
         let mut u = self.u;
         if let Some(w) = w {
             u -= self.project(w);
         }
-        ctrl.clamp(model, &mut u);
         u
     }
 

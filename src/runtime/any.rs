@@ -19,8 +19,8 @@ use std::sync::Arc;
 ///
 /// ```toml
 /// eps_c = 0.1                 # output time constant, s
-/// saturate = false            # clamp the torques to the model's limits (true), or to ± a
-///                             # limit in N·m for every motor (a number)
+/// saturate = true             # clamp the torques to the model's limits (true), to ± a
+///                             # limit in N·m for every motor (a number), or not (false)
 /// observer = "hybrid"         # "hybrid" (the NDOB), "standard", another registered observer,
 ///                             # "none" (the nominal controller) or "ideal" (the true d, given
 ///                             # with each measurement)
@@ -28,7 +28,7 @@ use std::sync::Arc;
 /// jump = "paper"              # its jump map: "paper" (29), "continuous", "force_reestimate",
 ///                             # "paper_predicted"
 /// discretization = "exact"    # "exact", "backward_euler" or "euler"
-/// impact = "jump"             # "jump" (the map, then on) or "hold" (frozen until settled)
+/// impact = "hold"             # "hold" (frozen until settled) or "jump" (the map, then on)
 /// hold_max_time = 0.03        # s
 /// hold_foot_speed = 0.05      # m/s
 /// hold_unload_force = 1.0     # N
@@ -84,9 +84,11 @@ pub enum Saturate {
     Limit(f64),
 }
 
+/// The model's limits: a real loop's motors have them (the rigid simulator's scenarios default
+/// to `controller.saturate = false`, the paper's setting).
 impl Default for Saturate {
     fn default() -> Self {
-        Saturate::Model(false)
+        Saturate::Model(true)
     }
 }
 
@@ -94,10 +96,11 @@ impl Default for Saturate {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ImpactChoice {
-    /// Its jump map, then on.
-    #[default]
+    /// Its jump map, then on: for an instantaneous (rigid) impact.
     Jump,
-    /// Frozen until the impact has settled ([`HoldRule`]).
+    /// Frozen until the impact has settled ([`HoldRule`]): the default, safe on compliant
+    /// contact, where an impact lasts milliseconds and the jump map would absorb it into d̂.
+    #[default]
     Hold,
 }
 
@@ -137,7 +140,7 @@ impl Default for ControllerOptions {
             saturate: Saturate::default(),
             observer: "hybrid".into(),
             discretization: Discretization::Exact,
-            impact: ImpactChoice::Jump,
+            impact: ImpactChoice::Hold,
             hold_max_time: h.max_time,
             hold_foot_speed: h.foot_speed,
             hold_unload_force: h.unload_force,
@@ -348,7 +351,11 @@ impl AnyController {
                 let g = file
                     .to_gait($m, &path)
                     .map_err(|e| RuntimeError::Load(e.to_string()))?;
-                AnyController::$variant(options.build($m, &g)?)
+                AnyController::$variant(
+                    options
+                        .build($m, &g)?
+                        .with_torque_bound(super::TORQUE_SANITY),
+                )
             }};
         }
         Ok(match &m {

@@ -219,6 +219,9 @@ pub struct HzdController<const N: usize> {
     impact: ImpactHandling,
     /// ‖d̂‖ beyond which the estimate has diverged ([`divergence_bound`]).
     bound: f64,
+    /// Per motor, the size beyond which a computed torque is refused
+    /// ([`HzdController::with_torque_bound`]; none by default).
+    torque_bound: Option<(VecN<N>, f64)>,
     stance: Leg,
     /// The last sample: time, measured (q, q̇) in the model's coordinates for its stance leg.
     last: Option<(f64, VecN<N>, VecN<N>)>,
@@ -285,6 +288,7 @@ impl<const N: usize> HzdController<N> {
             observer,
             impact,
             bound: divergence_bound(model),
+            torque_bound: None,
             last: None,
             commanded: zero,
             hold_since: None,
@@ -379,6 +383,23 @@ impl<const N: usize> HzdController<N> {
         self.observer.clone_from(&self.observer_start);
     }
 
+    /// Refuse a step whose computed torque (before any saturation) exceeds `factor` × the
+    /// model's limit at some motor (a motor with no limit: `factor` × the robot's weight × its
+    /// standing hip height, [`divergence_bound`] / 100 × `factor`): such a torque says the state
+    /// is far outside what the gait's controller was made for (or the measurement is wrong),
+    /// and is an error ([`RuntimeError::TorqueBeyondBound`]) rather than a command.
+    pub fn with_torque_bound(mut self, factor: f64) -> Self {
+        let scale = divergence_bound(&self.model) / 100.0;
+        let bound = VecN::<N>::from_fn(|i, _| match i {
+            i if i + 1 < N && self.model.torque_limit[i].is_finite() => {
+                factor * self.model.torque_limit[i]
+            }
+            _ => factor * scale,
+        });
+        self.torque_bound = Some((bound, factor));
+        self
+    }
+
     /// One control sample: the motor torques (first N−1 entries, the caller's labelling's
     /// motor order: joint `i + 1`'s motor is entry `i`) to apply until the next call. A state
     /// that is not finite, time that does not increase, or a touch-down of a swing foot behind
@@ -424,8 +445,28 @@ impl<const N: usize> HzdController<N> {
                 });
             }
         }
-        // The control law (25).
-        let u = (self.terms).compensated(&self.settings.controller, &self.model, dhat.as_ref());
+        // The control law (25), checked against the sanity bound before any clamping (in the
+        // caller's labelling, whose joints are the model's).
+        let mut u = self.terms.unclamped(dhat.as_ref());
+        if let Some((bound, factor)) = &self.torque_bound {
+            let raw = match fixed {
+                true => self.swap.torque_from_stance(stance, &u),
+                false => u,
+            };
+            if let Some(index) = (0..N - 1).find(|&j| raw[j].abs() > bound[j]) {
+                if let Some(o) = self.observer.as_mut() {
+                    o.revert();
+                }
+                return Err(RuntimeError::TorqueBeyondBound {
+                    joint: self.model.joint_names[index + 1].clone(),
+                    index,
+                    value: raw[index],
+                    bound: bound[index],
+                    factor: *factor,
+                });
+            }
+        }
+        self.settings.controller.clamp(&self.model, &mut u);
         let out = match fixed {
             true => self.swap.torque_from_stance(stance, &u),
             false => u,

@@ -36,6 +36,10 @@ mod floating;
 mod legs;
 mod mjcf;
 
+/// The sanity bound of the components built from names (Python's and C's): a computed torque
+/// beyond this many times the model's limit is an error ([`HzdController::with_torque_bound`]).
+pub const TORQUE_SANITY: f64 = 100.0;
+
 pub use any::{AnyController, AnyStatus, ControllerOptions, ImpactChoice, Saturate, SwitchChoice};
 pub use controller::{
     ControllerSettings, HoldRule, HzdController, ImpactHandling, Labelling, Measurement,
@@ -124,6 +128,21 @@ pub enum RuntimeError {
     /// The ideal compensation was asked for and the measurement has no disturbance.
     #[error("the ideal compensation needs the true disturbance with every measurement (Measurement::disturbance)")]
     NoDisturbance,
+    /// A computed torque (before saturation) beyond the sanity bound
+    /// ([`HzdController::with_torque_bound`]).
+    #[error("torque u[{index}] = {value:.4e} N·m at joint '{joint}' (before saturation) is beyond the sanity bound {bound:.4e} N·m ({factor} × the model's limit): the measured state is far from anything the gait's controller was made for, or the measurement is wrong (units, signs, joint order); no torque returned")]
+    TorqueBeyondBound {
+        /// The model joint whose motor it is (stance labelling).
+        joint: String,
+        /// The torque's index, in the caller's labelling.
+        index: usize,
+        /// Its value, N·m.
+        value: f64,
+        /// The bound, N·m.
+        bound: f64,
+        /// The bound as a multiple of the model's limit.
+        factor: f64,
+    },
     /// The torques came out NaN or infinite: the measured state is beyond what the model's
     /// dynamics evaluate in floating point (e.g. |q̇| ≈ 1e200).
     #[error("torque u[{index}] = {value} is not a finite number: the measured state is beyond what the model's dynamics can evaluate (velocities of order 1e150 and up overflow); no torque returned")]

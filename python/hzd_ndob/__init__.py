@@ -30,12 +30,16 @@ import pandas as pd
 from . import _core
 from ._core import Error
 
-__all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep", "reproduce", "Controller",
+__all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep", "reproduce", "Controller", "FloatingMap",
            "pinned_from_floating", "floating_from_pinned", "floating_walk"]
 
 # The arrays in `dynamics` and `impact` results.
 _ARRAYS = {"q", "qd", "M", "h", "G", "B", "com", "qd_post", "impulse", "q_plus", "qd_plus",
            "old_stance_foot_velocity"}
+
+
+_F64 = np.dtype(np.float64)
+_ND = np.ndarray
 
 
 def _vector(name: str, x: Any, n: int) -> np.ndarray:
@@ -521,17 +525,28 @@ class Controller:
             g = os.fspath(gait)
         self._c = _core.Controller(source, g, _options("Controller", options))
         self.nq = self._c.nq
+        self._shape = (self.nq,)
 
     def step(self, t: float, q, qd, touchdown: bool = False, foot_speed=None,
              normal_force=None) -> np.ndarray:
         """One control sample: the N − 1 torques. `touchdown`: the swing foot has just touched
         down; `foot_speed`, `normal_force`: (first, second) leg, for the hold rule."""
-        n = self.nq
-        if not isinstance(touchdown, (bool, np.bool_)):
-            raise Error(f"touchdown: must be True or False, got {touchdown!r}")
-        return self._c.step(float(t), _vector("q", q, n), _vector("qd", qd, n), bool(touchdown),
-                            None if foot_speed is None else tuple(_vector("foot_speed", foot_speed, 2)),
-                            None if normal_force is None else tuple(_vector("normal_force", normal_force, 2)))
+        # The hot path: float64 vectors of the right length go straight through (the
+        # component checks that they are finite); anything else is converted and checked here.
+        shape = self._shape
+        if q.__class__ is not _ND or q.dtype is not _F64 or q.shape != shape:
+            q = _vector("q", q, self.nq)
+        if qd.__class__ is not _ND or qd.dtype is not _F64 or qd.shape != shape:
+            qd = _vector("qd", qd, self.nq)
+        if touchdown is not False and touchdown is not True:
+            if not isinstance(touchdown, np.bool_):
+                raise Error(f"touchdown: must be True or False, got {touchdown!r}")
+            touchdown = bool(touchdown)
+        if foot_speed is not None:
+            foot_speed = tuple(_vector("foot_speed", foot_speed, 2))
+        if normal_force is not None:
+            normal_force = tuple(_vector("normal_force", normal_force, 2))
+        return self._c.step(float(t), q, qd, touchdown, foot_speed, normal_force)
 
     @property
     def status(self) -> Dict[str, Any]:
@@ -576,6 +591,100 @@ def floating_walk(model="rabbit", gait="rabbit", *, ground=None, duration: float
     out = _core.floating_walk(source, g, _options("floating_walk", options), gj,
                               float(duration), float(push), q0, qd0)
     return json.loads(out)
+
+
+class FloatingMap:
+    """A floating base in your simulator's or robot's conventions → the model's pinned state
+    (fixed labelling), built once and then called every control period (`pinned` is the fast
+    path). The model's conventions: x forward, z up, angles about −y (a positive pitch turns
+    the base's z axis towards −x, as a MuJoCo hinge about (0, −1, 0) does), the
+    joints in `model.joints[1:]` order with the URDF's axes. Yours are given as `pitch` ("-y":
+    the model's; "+y": the opposite) and, for each model joint, its position in your joint
+    vector (`joints`: your joint names in your order, matched to the model's by name) and
+    sign (`signs`: +1 or −1 per model joint; default +1). `from_mujoco` reads all of that
+    from a MuJoCo model's joint axes."""
+
+    def __init__(self, model, frame: str = "torso", pitch: str = "-y", joints=None, signs=None):
+        self.model = model if isinstance(model, Model) else Model(model)
+        names = self.model.joints[1:]
+        theirs = list(names) if joints is None else [str(j) for j in joints]
+        missing = [n for n in names if n not in theirs]
+        if missing or len(theirs) != len(names):
+            raise Error(f"FloatingMap joints: expected the model's joints {names} in your order,"
+                        f" got {theirs}" + (f" (missing {missing})" if missing else ""))
+        order = [theirs.index(n) for n in names]
+        signs = [1.0] * len(names) if signs is None else [float(x) for x in signs]
+        if pitch not in ("-y", "+y"):
+            raise Error(f"FloatingMap pitch: expected \"-y\" or \"+y\", got {pitch!r}")
+        self.joints, self.signs, self.pitch = theirs, signs, pitch
+        self._map = _core.FloatingMap(self.model._m, frame, 1.0 if pitch == "-y" else -1.0,
+                                      order, signs)
+        self._fast = self._map.pinned
+
+    @classmethod
+    def from_mujoco(cls, model, mj_model, frame: str = "torso", pitch_joint=None, names=None):
+        """The map for a MuJoCo model of the robot with a planar floating base (two slides and
+        a hinge `pitch_joint`, default the first hinge; the tree rooted at the base body, whose
+        frame is the model's `frame`, upright at zero pitch, the legs as at the model's q = 0):
+        each model joint is the MuJoCo hinge of the same name (or `names[model_joint]`), its
+        sign from the hinge's axis and from which way round the two trees hold it. `map.joint_qpos`,
+        `map.joint_dof`, `map.base_qpos`, `map.base_dof` index `data.qpos` / `data.qvel`."""
+        import mujoco
+        m = model if isinstance(model, Model) else Model(model)
+        hinges = [j for j in range(mj_model.njnt) if mj_model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+        slides = [j for j in range(mj_model.njnt) if mj_model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE]
+        jname = lambda j: mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_JOINT, j)
+        if pitch_joint is None:
+            if not hinges:
+                raise Error("FloatingMap.from_mujoco: the MuJoCo model has no hinge joint")
+            pitch = hinges[0]
+        else:
+            pitch = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, pitch_joint)
+            if pitch < 0:
+                raise Error(f"FloatingMap.from_mujoco: no joint {pitch_joint!r}")
+        if len(slides) < 2:
+            raise Error("FloatingMap.from_mujoco: a planar floating base needs two slide joints (x, z)")
+        axis = lambda j: float(mj_model.jnt_axis[j][1])
+        for j in [pitch] + [h for h in hinges if h != pitch]:
+            a = mj_model.jnt_axis[j]
+            if abs(abs(a[1]) - 1.0) > 1e-9:
+                raise Error(f"FloatingMap.from_mujoco: hinge {jname(j)!r} has axis {list(a)}, not ±y")
+        names = names or {}
+        want = [names.get(n, n) for n in m.joints[1:]]
+        mj_joints = [jname(h) for h in hinges if h != pitch]
+        missing = [w for w in want if w not in mj_joints]
+        if missing:
+            raise Error(f"FloatingMap.from_mujoco: no MuJoCo hinge for {missing} (hinges: {mj_joints});"
+                        " give names={model_joint: mujoco_joint}")
+        ids = [mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, w) for w in want]
+        model_signs = m._m.axis_signs[1:]
+        # Yours turns a child by a_y θ about +y; the model's by −s q about +y: q = −a_y s θ,
+        # and the other way round for the model's joints between its stance pivot and `frame`
+        # (a tree rooted at `frame` has their parent and child swapped).
+        flipped = m._m.on_path_to(frame)[1:]
+        signs = [-axis(j) * s * (-1.0 if f else 1.0) for j, s, f in zip(ids, model_signs, flipped)]
+        fm = cls(m, frame, "-y" if axis(pitch) < 0 else "+y", joints=m.joints[1:], signs=signs)
+        fm.joint_qpos = np.array([mj_model.jnt_qposadr[j] for j in ids])
+        fm.joint_dof = np.array([mj_model.jnt_dofadr[j] for j in ids])
+        x, z = slides[0], slides[1]
+        fm.base_qpos = np.array([mj_model.jnt_qposadr[x], mj_model.jnt_qposadr[z], mj_model.jnt_qposadr[pitch]])
+        fm.base_dof = np.array([mj_model.jnt_dofadr[x], mj_model.jnt_dofadr[z], mj_model.jnt_dofadr[pitch]])
+        return fm
+
+    def pinned(self, base, base_rate, joints, joint_rates):
+        """`(q, qd)`: the model's pinned state (fixed labelling) of your base `[x, z, pitch]`,
+        its rates, and your joints and rates (float64 numpy vectors take the fast path)."""
+        try:
+            return self._fast(base, base_rate, joints, joint_rates)
+        except TypeError:
+            n = self.model.nq - 1
+            return self._fast(_vector("base", base, 3), _vector("base_rate", base_rate, 3),
+                              _vector("joints", joints, n), _vector("joint_rates", joint_rates, n))
+
+    def pinned_mujoco(self, data):
+        """`(q, qd)` from MuJoCo's `data` (a map made by `from_mujoco`)."""
+        return self._fast(data.qpos[self.base_qpos], data.qvel[self.base_dof],
+                          data.qpos[self.joint_qpos], data.qvel[self.joint_dof])
 
 
 def pinned_from_floating(model, frame: str, base, base_rate, joints, joint_rates) -> Dict[str, Any]:

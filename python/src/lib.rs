@@ -47,6 +47,22 @@ fn leg(stance: &str) -> PyResult<hzd_ndob::runtime::Leg> {
     }
 }
 
+/// A float64 vector of at most 7 entries (any strides) copied out of numpy without numpy's
+/// borrow tracking (the GIL is held and nothing runs Python between the read and the copy):
+/// the hot calls' inputs. Longer arrays are an error.
+fn copied(a: &Bound<'_, PyArray1<f64>>) -> PyResult<([f64; 7], usize)> {
+    // SAFETY: the array is read under the GIL and copied at once; no Python code runs between.
+    let v = unsafe { a.as_array() };
+    if v.len() > 7 {
+        return Err(err(format!("expected at most 7 entries, got {}", v.len())));
+    }
+    let mut out = [0.0; 7];
+    for (o, x) in out.iter_mut().zip(v.iter()) {
+        *o = *x;
+    }
+    Ok((out, v.len()))
+}
+
 fn check_len(what: &str, v: &[f64], n: usize) -> PyResult<()> {
     if v.len() != n {
         return Err(err(format!(
@@ -86,6 +102,22 @@ impl Model {
         let name = name.to_string();
         let inner = py.allow_threads(|| AnyModel::load(&name)).map_err(err)?;
         Ok(Model { inner })
+    }
+
+    /// Each joint's axis sign: the model's coordinate `q_i` turns its body by `sign_i q_i`
+    /// about −y (MuJoCo: a hinge about `(0, −sign_i, 0)`).
+    #[getter]
+    fn axis_signs(&self) -> Vec<f64> {
+        with_model!(&self.inner, m => m.sign.to_vec())
+    }
+
+    /// For each joint, whether it lies on the path from the stance pivot to `frame`'s body (a
+    /// tree rooted at that frame turns those joints the other way round).
+    fn on_path_to(&self, frame: &str) -> PyResult<Vec<bool>> {
+        with_model!(&self.inner, m => {
+            let f = hzd_ndob::runtime::base_frame(m, frame).map_err(err)?;
+            Ok(m.ancestor[m.frames[f].body].to_vec())
+        })
     }
 
     /// The model's name.
@@ -558,26 +590,27 @@ impl Controller {
         &mut self,
         py: Python<'py>,
         t: f64,
-        q: PyReadonlyArray1<'py, f64>,
-        qd: PyReadonlyArray1<'py, f64>,
+        q: &Bound<'py, PyArray1<f64>>,
+        qd: &Bound<'py, PyArray1<f64>>,
         touchdown: bool,
         foot_speed: Option<[f64; 2]>,
         normal_force: Option<[f64; 2]>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.inner.nq();
-        let mut u = vec![0.0; n - 1];
+        let (q, qd) = (copied(q)?, copied(qd)?);
+        let mut u = [0.0; 7];
         self.inner
             .step_slices(
                 t,
-                q.as_slice()?,
-                qd.as_slice()?,
+                &q.0[..q.1],
+                &qd.0[..qd.1],
                 touchdown,
                 foot_speed,
                 normal_force,
-                &mut u,
+                &mut u[..n - 1],
             )
             .map_err(err)?;
-        Ok(PyArray1::from_vec(py, u))
+        Ok(PyArray1::from_slice(py, &u[..n - 1]))
     }
 
     /// What the last call did: (stance, switched, holding, theta, s, dhat, y).
@@ -632,6 +665,115 @@ fn pinned_from_floating(
             [v2(p.feet_velocity[0].as_slice()), v2(p.feet_velocity[1].as_slice())],
         ))
     })
+}
+
+/// Two numpy vectors (a pinned state's q and q̇).
+type Vectors<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// A floating base in the caller's conventions → the pinned state (fixed labelling): the base
+/// frame, the sign of its pitch against the model's (angles about −y), and for each model joint
+/// `i + 1` the caller's joint `order[i]` times `signs[i]`. Built once; `pinned` is the hot call.
+#[pyclass(module = "hzd_ndob._core")]
+struct FloatingMap {
+    model: AnyModel,
+    frame: usize,
+    pitch_sign: f64,
+    order: Vec<usize>,
+    signs: Vec<f64>,
+}
+
+#[pymethods]
+impl FloatingMap {
+    #[new]
+    fn new(
+        model: &Model,
+        frame: &str,
+        pitch_sign: f64,
+        order: Vec<usize>,
+        signs: Vec<f64>,
+    ) -> PyResult<Self> {
+        let n = model.inner.nq();
+        let frame =
+            with_model!(&model.inner, m => hzd_ndob::runtime::base_frame(m, frame)).map_err(err)?;
+        if pitch_sign.abs() != 1.0 {
+            return Err(err(format!("pitch sign {pitch_sign}: expected +1 or -1")));
+        }
+        let mut seen = vec![false; n - 1];
+        if order.len() != n - 1 || signs.len() != n - 1 {
+            return Err(err(format!(
+                "joints: expected one caller joint and one sign for each of the model's {} joints, got {} and {}",
+                n - 1,
+                order.len(),
+                signs.len()
+            )));
+        }
+        for (&k, &s) in order.iter().zip(&signs) {
+            if k >= n - 1 || std::mem::replace(&mut seen[k], true) {
+                return Err(err(format!(
+                    "joints: the order {order:?} is not a permutation of 0..{}",
+                    n - 1
+                )));
+            }
+            if s.abs() != 1.0 {
+                return Err(err(format!("signs: {s} is not +1 or -1")));
+            }
+        }
+        Ok(FloatingMap {
+            model: model.inner.clone(),
+            frame,
+            pitch_sign,
+            order,
+            signs,
+        })
+    }
+
+    /// `(q, qd)` of the fixed labelling from the caller's base `[x, z, pitch]`, its rates and
+    /// the caller's joints and rates (numpy float64 vectors).
+    fn pinned<'py>(
+        &self,
+        py: Python<'py>,
+        base: &Bound<'py, PyArray1<f64>>,
+        base_rate: &Bound<'py, PyArray1<f64>>,
+        joints: &Bound<'py, PyArray1<f64>>,
+        joint_rates: &Bound<'py, PyArray1<f64>>,
+    ) -> PyResult<Vectors<'py>> {
+        let n = self.model.nq();
+        let [b, br, j, jr] = [base, base_rate, joints, joint_rates].map(copied);
+        let (b, br, j, jr) = (b?, br?, j?, jr?);
+        for (what, got, want) in [
+            ("base", b.1, 3),
+            ("base_rate", br.1, 3),
+            ("joints", j.1, n - 1),
+            ("joint_rates", jr.1, n - 1),
+        ] {
+            if got != want {
+                return Err(err(format!(
+                    "{what}: expected shape ({want},), got ({got},)"
+                )));
+            }
+        }
+        let map = |v: &[f64; 7]| -> Vec<f64> {
+            self.order
+                .iter()
+                .zip(&self.signs)
+                .map(|(&k, &s)| s * v[k])
+                .collect()
+        };
+        let s = hzd_ndob::runtime::Floating {
+            base: [b.0[0], b.0[1], self.pitch_sign * b.0[2]],
+            base_rate: [br.0[0], br.0[1], self.pitch_sign * br.0[2]],
+            joints: map(&j.0),
+            joint_rates: map(&jr.0),
+        };
+        with_model!(&self.model, m => {
+            let p = hzd_ndob::runtime::pinned_from_floating(m, &mut Data::new(m), self.frame, &s)
+                .map_err(err)?;
+            Ok((
+                PyArray1::from_slice(py, p.q.as_slice()),
+                PyArray1::from_slice(py, p.qd.as_slice()),
+            ))
+        })
+    }
 }
 
 /// The floating-base state (base `frame`) of the model's coordinates `(q, qd)` for the stance
@@ -743,6 +885,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Model>()?;
     m.add_class::<RunOutput>()?;
     m.add_class::<Controller>()?;
+    m.add_class::<FloatingMap>()?;
     m.add_function(wrap_pyfunction!(pinned_from_floating, m)?)?;
     m.add_function(wrap_pyfunction!(floating_from_pinned, m)?)?;
     m.add_function(wrap_pyfunction!(floating_walk, m)?)?;

@@ -95,3 +95,65 @@ def test_the_native_floating_plant_on_mujocos_contact_gives_mujocos_verdicts(tim
             assert abs(ours["speed"] / theirs["speed"] - 1.0) < 0.03, row
             if ours["fell"]:
                 assert abs(ours["time"] - theirs["fall_time"]) < 0.1, row
+
+
+# RABBIT written independently, as MuJoCo models of it usually are: rooted at the torso on a
+# planar base (slides, then a pitch hinge about +y), the swing leg first, hinges about both
+# +y and −y. Only the geometry matters here (0.4 m femurs and tibias, straight at zero).
+TORSO_ROOTED = """
+<mujoco><worldbody>
+<body name="torso" pos="0 0 1">
+  <joint name="bx" type="slide" axis="1 0 0"/><joint name="bz" type="slide" axis="0 0 1"/>
+  <joint name="pitch" type="hinge" axis="0 1 0"/>
+  <geom type="sphere" size="0.05" mass="12"/>
+  <body name="swing_femur">
+    <joint name="swing_hip" type="hinge" axis="0 -1 0"/><geom type="sphere" size="0.03" mass="6.8"/>
+    <body name="swing_tibia" pos="0 0 -0.4">
+      <joint name="swing_knee" type="hinge" axis="0 1 0"/><geom type="sphere" size="0.03" mass="3.2"/>
+      <site name="foot_second" pos="0 0 -0.4"/>
+    </body>
+  </body>
+  <body name="stance_femur">
+    <joint name="stance_hip" type="hinge" axis="0 1 0"/><geom type="sphere" size="0.03" mass="6.8"/>
+    <body name="stance_tibia" pos="0 0 -0.4">
+      <joint name="stance_knee" type="hinge" axis="0 -1 0"/><geom type="sphere" size="0.03" mass="3.2"/>
+      <site name="foot_first" pos="0 0 -0.4"/>
+    </body>
+  </body>
+</body>
+</worldbody></mujoco>
+"""
+
+
+def test_a_floating_map_from_a_mujoco_models_axes_puts_the_feet_where_mujoco_does():
+    # Random MuJoCo states → the model's pinned state through the map → the model's feet
+    # (its own kinematics) at MuJoCo's foot sites, and their velocities; a wrong sign or order
+    # anywhere would move a foot.
+    m = hz.Model("rabbit")
+    mm = mujoco.MjModel.from_xml_string(TORSO_ROOTED)
+    d = mujoco.MjData(mm)
+    fm = hz.FloatingMap.from_mujoco(m, mm, "torso", pitch_joint="pitch")
+    assert fm.pitch == "+y"
+    rng = np.random.default_rng(31)
+    sites = [mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_SITE, n) for n in ("foot_first", "foot_second")]
+    for _ in range(20):
+        d.qpos[:] = rng.uniform(-0.6, 0.6, mm.nq) + np.r_[0.0, 0.0, np.zeros(mm.nq - 2)]
+        d.qvel[:] = rng.uniform(-2.0, 2.0, mm.nv)
+        mujoco.mj_forward(mm, d)
+        q, qd = fm.pinned_mujoco(d)
+        base = d.qpos[fm.base_qpos] + np.array([0.0, 1.0, 0.0])  # the body sits 1 m up
+        p = hz.pinned_from_floating(m, "torso", base * [1, 1, -1], d.qvel[fm.base_dof] * [1, 1, -1],
+                                    q[1:], qd[1:])
+        np.testing.assert_allclose(p["q"], q, atol=1e-12)
+        for k, s in enumerate(sites):
+            np.testing.assert_allclose(p["feet"][k], d.site_xpos[s][[0, 2]], atol=1e-9)
+            jac = np.zeros((3, mm.nv))
+            mujoco.mj_jacSite(mm, d, jac, None, s)
+            np.testing.assert_allclose(p["feet_velocity"][k], (jac @ d.qvel)[[0, 2]], atol=1e-9)
+    # A joint MuJoCo does not have is named; an explicit map checks its own input.
+    with pytest.raises(hz.Error, match="no MuJoCo hinge for"):
+        hz.FloatingMap.from_mujoco(m, mm, "torso", pitch_joint="pitch", names={"stance_knee": "knee"})
+    with pytest.raises(hz.Error, match="in your order"):
+        hz.FloatingMap(m, "torso", joints=["stance_knee", "stance_hip"])
+    with pytest.raises(hz.Error, match="pitch"):
+        hz.FloatingMap(m, "torso", pitch="y")

@@ -19,18 +19,12 @@ def step():
     c.step(t[0], q0, qd0)
 
 
-def core_step():
-    t[0] += 1e-3
-    c._c.step(t[0], q0, qd0, False, None, None)
-
-
 fm = hz.FloatingMap(m, "torso")
 base, rate = np.array([0.3, 0.9, 0.1]), np.array([0.7, 0.0, 0.2])
 j, jr = q0[1:].copy(), qd0[1:].copy()
 
 for name, f in [
     ("Controller.step", step),
-    ("Controller.step, the Rust call alone", core_step),
     ("FloatingMap.pinned", lambda: fm.pinned(base, rate, j, jr)),
     ("pinned_from_floating", lambda: hz.pinned_from_floating(m, "torso", base, rate, j, jr)),
 ]:

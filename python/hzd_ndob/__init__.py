@@ -495,7 +495,7 @@ class Sweep:
         return _table(self.columns, rows)
 
 
-class Controller:
+class Controller(_core.Controller):
     """The HZD controller and the hybrid NDOB as a component for your own loop (MuJoCo, a
     robot): `u = c.step(t, q, qd, touchdown=...)` every control period returns the N − 1
     motor torques. `q`, `qd` are in the fixed labelling (the model's coordinates with the first
@@ -511,7 +511,7 @@ class Controller:
     ("first" | "second"). A torque computed beyond 100 × the model's limit (before
     saturation) raises `Error`, naming the joint. See docs/runtime.md."""
 
-    def __init__(self, model="rabbit", gait="rabbit", **options):
+    def __new__(cls, model="rabbit", gait="rabbit", **options):
         source = model._source if isinstance(model, Model) else os.fspath(model)
         if isinstance(gait, Gait):
             builtin = "<built-in>/models/gaits/"
@@ -523,41 +523,23 @@ class Controller:
                 g = gait.path
         else:
             g = os.fspath(gait)
-        self._c = _core.Controller(source, g, _options("Controller", options))
-        self.nq = self._c.nq
-        self._shape = (self.nq,)
+        return super().__new__(cls, source, g, _options("Controller", options))
 
-    def step(self, t: float, q, qd, touchdown: bool = False, foot_speed=None,
-             normal_force=None) -> np.ndarray:
-        """One control sample: the N − 1 torques. `touchdown`: the swing foot has just touched
-        down; `foot_speed`, `normal_force`: (first, second) leg, for the hold rule."""
-        # The hot path: float64 vectors of the right length go straight through (the
-        # component checks that they are finite); anything else is converted and checked here.
-        shape = self._shape
-        if q.__class__ is not _ND or q.dtype is not _F64 or q.shape != shape:
-            q = _vector("q", q, self.nq)
-        if qd.__class__ is not _ND or qd.dtype is not _F64 or qd.shape != shape:
-            qd = _vector("qd", qd, self.nq)
-        if touchdown is not False and touchdown is not True:
-            if not isinstance(touchdown, np.bool_):
-                raise Error(f"touchdown: must be True or False, got {touchdown!r}")
-            touchdown = bool(touchdown)
-        if foot_speed is not None:
-            foot_speed = tuple(_vector("foot_speed", foot_speed, 2))
-        if normal_force is not None:
-            normal_force = tuple(_vector("normal_force", normal_force, 2))
-        return self._c.step(float(t), q, qd, touchdown, foot_speed, normal_force)
+    # step(t, q, qd, touchdown=False, foot_speed=None, normal_force=None) is the extension's
+    # own method (no Python frame on the hot path): the N − 1 torques; `touchdown`: the swing
+    # foot has just touched down; `foot_speed`, `normal_force`: (first, second) leg, for the
+    # hold rule.
 
     @property
     def status(self) -> Dict[str, Any]:
         """What the last call did: stance, switched, holding, theta, s, dhat (N), y (N − 1)."""
-        stance, switched, holding, theta, s, dhat, y = self._c.status()
+        stance, switched, holding, theta, s, dhat, y = self.status_tuple()
         return dict(stance=stance, switched=switched, holding=holding, theta=theta, s=s,
                     dhat=np.array(dhat), y=np.array(y))
 
     def reset(self, stance: str = "first") -> None:
         """Start afresh (d̂ = 0) with `stance` in stance."""
-        self._c.reset(stance)
+        super().reset(stance)
 
 
 def floating_walk(model="rabbit", gait="rabbit", *, ground=None, duration: float = 15.0,

@@ -62,3 +62,21 @@ def floating_walk(
     model: str, gait: str, options: str, ground: str, duration: float, push: float,
     q0: Optional[List[float]] = None, qd0: Optional[List[float]] = None,
 ) -> str: ...
+
+class Controller:
+    def __new__(cls, model: str, gait: str, options: str) -> "Controller": ...
+    @property
+    def nq(self) -> int: ...
+    def step(
+        self,
+        t: float,
+        q: npt.ArrayLike,
+        qd: npt.ArrayLike,
+        touchdown: Optional[bool] = None,
+        foot_speed: Optional[npt.ArrayLike] = None,
+        normal_force: Optional[npt.ArrayLike] = None,
+    ) -> npt.NDArray[np.float64]: ...
+    def status_tuple(
+        self,
+    ) -> Tuple[str, bool, bool, float, float, List[float], List[float]]: ...
+    def reset(self, stance: str) -> None: ...

@@ -47,6 +47,46 @@ fn leg(stance: &str) -> PyResult<hzd_ndob::runtime::Leg> {
     }
 }
 
+/// `repr(x)`, for messages.
+fn repr(x: &Bound<'_, PyAny>) -> String {
+    x.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+}
+
+/// `x` as `n` numbers: a float64 numpy vector of length `n` copied at once; anything else
+/// through the Python layer's `_vector` (which converts, checks and names the argument).
+fn vector(py: Python<'_>, name: &str, x: &Bound<'_, PyAny>, n: usize) -> PyResult<[f64; 7]> {
+    if let Ok(a) = x.downcast::<PyArray1<f64>>() {
+        let (v, len) = copied(a)?;
+        if len == n {
+            return Ok(v);
+        }
+    }
+    let converted = py
+        .import("hzd_ndob")?
+        .getattr("_vector")?
+        .call1((name, x, n))?;
+    let a = converted.downcast::<PyArray1<f64>>()?;
+    Ok(copied(a)?.0)
+}
+
+/// `True`/`False` (or numpy's booleans), else an error naming the argument.
+fn boolean(name: &str, x: &Bound<'_, PyAny>) -> PyResult<bool> {
+    if let Ok(b) = x.downcast::<pyo3::types::PyBool>() {
+        return Ok(b.is_true());
+    }
+    let numpy_bool = x
+        .get_type()
+        .name()
+        .is_ok_and(|t| t == "bool" || t == "bool_");
+    if numpy_bool {
+        return x.is_truthy();
+    }
+    Err(err(format!(
+        "{name}: must be True or False, got {}",
+        repr(x)
+    )))
+}
+
 /// A float64 vector of at most 7 entries (any strides) copied out of numpy without numpy's
 /// borrow tracking (the GIL is held and nothing runs Python between the read and the copy):
 /// the hot calls' inputs. Longer arrays are an error.
@@ -556,8 +596,9 @@ fn gait_design(py: Python<'_>, model: &str, options: &str) -> PyResult<(String, 
     .map_err(err)
 }
 
-/// The HZD controller and the NDOB as a component (`hzd_ndob::runtime::AnyController`).
-#[pyclass(module = "hzd_ndob._core")]
+/// The HZD controller and the NDOB as a component (`hzd_ndob::runtime::AnyController`); the
+/// Python layer's `hzd_ndob.Controller` subclasses it (its `step` is this one's).
+#[pyclass(module = "hzd_ndob._core", subclass)]
 struct Controller {
     inner: hzd_ndob::runtime::AnyController,
 }
@@ -583,27 +624,46 @@ impl Controller {
         self.inner.nq()
     }
 
-    /// One control sample: the N − 1 motor torques (fixed labelling).
-    #[pyo3(signature = (t, q, qd, touchdown=false, foot_speed=None, normal_force=None))]
+    /// One control sample: the N − 1 motor torques (fixed labelling) to apply until the next
+    /// call. `q`, `qd`: the N coordinates and rates (float64 numpy vectors go straight
+    /// through; anything else is converted and checked); `touchdown`: the swing foot has just
+    /// touched down; `foot_speed`, `normal_force`: (first, second) leg, for the hold rule.
+    #[pyo3(signature = (t, q, qd, touchdown=None, foot_speed=None, normal_force=None))]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        t: f64,
-        q: &Bound<'py, PyArray1<f64>>,
-        qd: &Bound<'py, PyArray1<f64>>,
-        touchdown: bool,
-        foot_speed: Option<[f64; 2]>,
-        normal_force: Option<[f64; 2]>,
+        t: &Bound<'py, PyAny>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        touchdown: Option<&Bound<'py, PyAny>>,
+        foot_speed: Option<&Bound<'py, PyAny>>,
+        normal_force: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let n = self.inner.nq();
-        let (q, qd) = (copied(q)?, copied(qd)?);
+        let t: f64 = t
+            .extract()
+            .map_err(|_| err(format!("t: expected a number of seconds, got {}", repr(t))))?;
+        let (q, qd) = (vector(py, "q", q, n)?, vector(py, "qd", qd, n)?);
+        let touchdown = match touchdown {
+            None => false,
+            Some(b) => boolean("touchdown", b)?,
+        };
+        let pair = |name: &str, x: Option<&Bound<'py, PyAny>>| -> PyResult<Option<[f64; 2]>> {
+            x.filter(|x| !x.is_none())
+                .map(|x| vector(py, name, x, 2).map(|v| [v[0], v[1]]))
+                .transpose()
+        };
+        let (foot_speed, normal_force) = (
+            pair("foot_speed", foot_speed)?,
+            pair("normal_force", normal_force)?,
+        );
         let mut u = [0.0; 7];
         self.inner
             .step_slices(
                 t,
-                &q.0[..q.1],
-                &qd.0[..qd.1],
+                &q[..n],
+                &qd[..n],
                 touchdown,
                 foot_speed,
                 normal_force,
@@ -615,7 +675,7 @@ impl Controller {
 
     /// What the last call did: (stance, switched, holding, theta, s, dhat, y).
     #[allow(clippy::type_complexity)]
-    fn status(&self) -> (String, bool, bool, f64, f64, Vec<f64>, Vec<f64>) {
+    fn status_tuple(&self) -> (String, bool, bool, f64, f64, Vec<f64>, Vec<f64>) {
         let s = self.inner.status();
         (
             s.stance.name().to_string(),

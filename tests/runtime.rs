@@ -850,37 +850,21 @@ fn the_named_component_defaults_to_saturation_and_hold_and_refuses_absurd_torque
     assert_eq!((nominal.impact, nominal.saturate), (o.impact, o.saturate));
     let mut c = AnyController::build("rabbit", "rabbit", &nominal).unwrap();
     let mut fresh = c.clone();
-    let mut u = [0.0; 4];
+    let step = |c: &mut AnyController, t: f64, qd: &VecN<5>| {
+        let mut u = [0.0; 4];
+        c.step_slices(t, q0.as_slice(), qd.as_slice(), false, None, None, &mut u)
+            .map(|_| u)
+    };
     // Unsaturated the torque here is over the limit: clamped to it.
     let fast = qd0 * 6.0;
-    c.step_slices(
-        0.0,
-        q0.as_slice(),
-        fast.as_slice(),
-        false,
-        None,
-        None,
-        &mut u,
-    )
-    .unwrap();
+    let u = step(&mut c, 0.0, &fast).unwrap();
     let limit = m.torque_limit[0];
     assert!(
         u.iter().any(|x| x.abs() == limit),
         "{u:?}: not at the limit {limit}"
     );
     assert!(u.iter().all(|x| x.abs() <= limit), "{u:?}");
-    let absurd = qd0 * 1e3;
-    let e = c
-        .step_slices(
-            1e-3,
-            q0.as_slice(),
-            absurd.as_slice(),
-            false,
-            None,
-            None,
-            &mut u,
-        )
-        .unwrap_err();
+    let e = step(&mut c, 1e-3, &(qd0 * 1e3)).unwrap_err();
     assert!(
         matches!(e, RuntimeError::TorqueBeyondBound { factor, .. } if factor == TORQUE_SANITY),
         "{e}"
@@ -891,38 +875,7 @@ fn the_named_component_defaults_to_saturation_and_hold_and_refuses_absurd_torque
         "{text}"
     );
     // Refused: the next call is as if it had not happened.
-    let mut v = [0.0; 4];
-    c.step_slices(
-        2e-3,
-        q0.as_slice(),
-        qd0.as_slice(),
-        false,
-        None,
-        None,
-        &mut u,
-    )
-    .unwrap();
-    fresh
-        .step_slices(
-            0.0,
-            q0.as_slice(),
-            fast.as_slice(),
-            false,
-            None,
-            None,
-            &mut v,
-        )
-        .unwrap();
-    fresh
-        .step_slices(
-            2e-3,
-            q0.as_slice(),
-            qd0.as_slice(),
-            false,
-            None,
-            None,
-            &mut v,
-        )
-        .unwrap();
-    assert_eq!(u, v);
+    let u = step(&mut c, 2e-3, &qd0).unwrap();
+    step(&mut fresh, 0.0, &fast).unwrap();
+    assert_eq!(u, step(&mut fresh, 2e-3, &qd0).unwrap());
 }

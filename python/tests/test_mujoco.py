@@ -137,7 +137,7 @@ def test_a_floating_map_from_a_mujoco_models_axes_puts_the_feet_where_mujoco_doe
     rng = np.random.default_rng(31)
     sites = [mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_SITE, n) for n in ("foot_first", "foot_second")]
     for _ in range(20):
-        d.qpos[:] = rng.uniform(-0.6, 0.6, mm.nq) + np.r_[0.0, 0.0, np.zeros(mm.nq - 2)]
+        d.qpos[:] = rng.uniform(-0.6, 0.6, mm.nq)
         d.qvel[:] = rng.uniform(-2.0, 2.0, mm.nv)
         mujoco.mj_forward(mm, d)
         q, qd = fm.pinned_mujoco(d)

@@ -64,8 +64,10 @@ fn a_c_program_links_the_controller_and_gets_the_rust_torques() {
     let q0 = nalgebra::SVector::<f64, 5>::from_iterator(args[..5].iter().map(parse));
     let qd0 = nalgebra::SVector::<f64, 5>::from_iterator(args[5..].iter().map(parse));
     let nu2 = hzd::observer::nu2_over_gait(&m, &g);
-    let mut c =
-        HzdController::new(&m, &g, ControllerSettings::ndob(0.1, 0.1, nu2).unwrap()).unwrap();
+    // The component's defaults: torques clamped to the model's limits (150 N·m for RABBIT).
+    let mut settings = ControllerSettings::ndob(0.1, 0.1, nu2).unwrap();
+    settings.controller.saturate = true;
+    let mut c = HzdController::new(&m, &g, settings).unwrap();
     let rows: Vec<&str> = out.lines().filter(|l| l.starts_with("u ")).collect();
     assert_eq!(rows.len(), 200);
     for (k, row) in rows.iter().enumerate() {

@@ -208,7 +208,7 @@ fn push_tolerance_runs_on_the_floating_plant() {
             .find(|l| l.contains(&format!(" {label} ")))
             .unwrap();
         let cols: Vec<&str> = line.split_whitespace().collect();
-        cols[3].parse().unwrap()
+        cols[4].parse().unwrap()
     };
     let (nominal, ndob) = (backward("nominal"), backward("NDOB"));
     assert!(nominal > 3.0 && ndob > nominal + 1.5, "{text}");
@@ -222,6 +222,94 @@ fn push_tolerance_runs_on_the_floating_plant() {
     assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("no [[disturbance]]"), "{e}");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// Issue 33, item 1: `push-tolerance --ground` predicts each controller's margin on MuJoCo's
+/// soft contact beside the rigid model's, with the gait's unpushed walk there (slower, longer
+/// steps: the compliant impact loses energy); a ground that is not one is said in words
+/// naming it, before any table.
+#[test]
+fn push_tolerance_predicts_the_margins_on_a_ground_beside_the_rigid_models() {
+    let root = std::env::temp_dir().join(format!("hzd-ndob-ground-tol-{}", std::process::id()));
+    std::fs::create_dir_all(&root).unwrap();
+    let out = root.join("tol.json");
+    let o = run(&[
+        "push-tolerance",
+        "--gaits",
+        "rabbit",
+        "--eps-c",
+        "0.1",
+        "--tol",
+        "0.5",
+        "--max",
+        "20",
+        "--ground",
+        "mujoco-0.002",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let grounds = v["tables"][0]["grounds"].as_array().unwrap();
+    assert_eq!(grounds.len(), 2);
+    assert_eq!(grounds[0]["ground"], "rigid");
+    assert_eq!(grounds[1]["ground"], "mujoco-0.002");
+    let back = |g: usize, obs: &str| {
+        let rows = grounds[g]["rows"].as_array().unwrap();
+        let r = rows.iter().find(|r| r["observer"] == obs).unwrap();
+        r["backward"].as_f64().unwrap()
+    };
+    for g in 0..2 {
+        // The paper's contrast: the NDOB's margin above 10 N, the nominal controller's below.
+        assert!(back(g, "hybrid") > 10.0 && back(g, "none") < 10.0, "{text}");
+    }
+    // The rigid model's walk is the orbit's; on contact the steps are longer and slower.
+    let walk = |g: usize, k: &str| grounds[g]["unpushed"][k].as_f64().unwrap();
+    assert!((walk(0, "speed") - 0.7485).abs() < 1e-3, "{text}");
+    assert!(walk(1, "speed") < walk(0, "speed") && walk(1, "step_time") > walk(0, "step_time"));
+    assert!(
+        text.contains(
+            "rabbit on mujoco-0.002 (floating plant on MuJoCo's soft contact, solref [0.002, 1]"
+        ),
+        "{text}"
+    );
+    assert_eq!(v["tables"][0]["rows"], grounds[0]["rows"]);
+
+    let bad = root.join("ground.toml");
+    std::fs::write(&bad, "[plant]\nkind = \"floating\"\ndt = 0.5\n").unwrap();
+    for (ground, says) in [
+        (
+            "mujuco",
+            "ground 'mujuco': not a built-in ground".to_string(),
+        ),
+        (
+            "mujoco-0.0001",
+            "must be a number of seconds in [0.001, 1]".to_string(),
+        ),
+        (
+            bad.to_str().unwrap(),
+            format!("ground file {}: plant.dt", bad.display()),
+        ),
+    ] {
+        let o = run(&[
+            "push-tolerance",
+            "--gaits",
+            "rabbit",
+            "--eps-c",
+            "0.1",
+            "--ground",
+            ground,
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{ground}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(&says) && o.stdout.is_empty(), "{ground}: {e}");
+    }
     std::fs::remove_dir_all(&root).unwrap();
 }
 

@@ -31,7 +31,7 @@ from . import _core
 from ._core import Error
 
 __all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep", "reproduce", "Controller", "FloatingMap",
-           "pinned_from_floating", "floating_from_pinned", "floating_walk"]
+           "pinned_from_floating", "floating_from_pinned", "floating_walk", "push_tolerance"]
 
 # The arrays in `dynamics` and `impact` results.
 _ARRAYS = {"q", "qd", "M", "h", "G", "B", "com", "qd_post", "impulse", "q_plus", "qd_plus",
@@ -573,6 +573,70 @@ def floating_walk(model="rabbit", gait="rabbit", *, ground=None, duration: float
     out = _core.floating_walk(source, g, _options("floating_walk", options), gj,
                               float(duration), float(push), q0, qd0)
     return json.loads(out)
+
+
+def _ground_list(ground) -> List[Any]:
+    if ground is None:
+        return []
+    if isinstance(ground, (str, os.PathLike, dict)):
+        ground = [ground]
+    return [_plain("ground", g) if isinstance(g, dict) else os.fspath(g) for g in ground]
+
+
+def _kind(ending) -> Optional[str]:
+    return None if ending is None else ending["kind"]
+
+
+def push_tolerance(gaits="rabbit", *, model=None, ground=None, eps_c=0.1, tol: float = 0.1,
+                   max: float = 60.0) -> pd.DataFrame:
+    """`hzd-ndob push-tolerance --ground …`: the largest paper-shaped hip push (the trapezoid,
+    2→3 s, held to 6 s, 0 at 7 s; 15 s runs) each controller survives — nominal, NDOB (ε = 0.1,
+    the paper's jump map on the rigid model, the hold rule on compliant contact) and ideal
+    compensation — backward and forward, bisected to `tol` N up to `max` N, on the rigid
+    model and on each ground of `ground`, with the gait's unpushed walk there.
+
+    `gaits`: a gait (built-in name, file, or `Gait`) or a list of them. `ground`: a name
+    ("rigid"; "mujoco": MuJoCo's default contact, solref 0.02 s; "mujoco-<τ>", e.g.
+    "mujoco-0.005", run as MuJoCo runs the project's MJCF: semi-implicit Euler at 0.5 ms),
+    a TOML file with a scenario's [plant] table, a dict of that table (`kind` "floating"
+    unless given, an optional `name`), or a list of them; the rigid model is always the first.
+    On a floating ground the torques are saturated at the model's limits. `eps_c`: a number or
+    a list. Returns one row per gait, ground, ε_c and controller: backward, forward (N),
+    backward_ended_by, forward_ended_by (the fall rule of the weakest push not survived),
+    runs, walks_unpushed, speed (m/s) and step_time (s) of the unpushed walk (nominal, the
+    second half of the run), and `description` (the ground in words)."""
+    import tempfile
+    if isinstance(gaits, (str, os.PathLike, Gait)):
+        gaits = [gaits]
+    eps = [float(e) for e in (eps_c if isinstance(eps_c, (list, tuple, np.ndarray)) else [eps_c])]
+    gj = json.dumps(_ground_list(ground), allow_nan=False)
+    src = "" if model is None else (model._source if isinstance(model, Model) else os.fspath(model))
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="hzd-ndob-tolerance-") as tmp:
+        for i, g in enumerate(gaits):
+            if isinstance(g, Gait):
+                name, path, m = g.path, g.path, src or g.model
+                if not os.path.isfile(g.path):
+                    # A design (or a built-in read): its text, in a file for the runs.
+                    path = os.path.join(tmp, f"gait-{i}.toml")
+                    g.write(path)
+            else:
+                name = path = os.fspath(g)
+                m = src
+            out = json.loads(_core.push_tolerance(path, m, gj, eps, float(tol), float(max)))
+            for gm in out:
+                u = gm["unpushed"]
+                for r in gm["rows"]:
+                    label = {"none": "nominal", "hybrid": "NDOB"}.get(r["observer"], r["observer"])
+                    rows.append(dict(gait=name, ground=gm["ground"], eps_c=r["eps_c"],
+                                     controller=label, backward=r["backward"],
+                                     forward=r["forward"],
+                                     backward_ended_by=_kind(r["backward_ended_by"]),
+                                     forward_ended_by=_kind(r["forward_ended_by"]),
+                                     runs=r["runs"], walks_unpushed=u["walks"],
+                                     speed=u["speed"], step_time=u["step_time"],
+                                     description=gm["description"]))
+    return pd.DataFrame(rows)
 
 
 class FloatingMap:

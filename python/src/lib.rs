@@ -483,6 +483,70 @@ fn gait_analyze(
     .map_err(err)
 }
 
+/// The grounds of `push_tolerance`, from JSON: a name or file path each, or a `[plant]`
+/// table as an object (`kind` "floating" unless given; `name` optional).
+fn grounds_of(json: &str) -> Result<Vec<hzd_ndob::analysis::ground::GroundChoice>, String> {
+    use hzd_ndob::analysis::ground::GroundChoice;
+    let list: Vec<serde_json::Value> =
+        serde_json::from_str(json).map_err(|e| format!("ground: {e}"))?;
+    list.into_iter()
+        .enumerate()
+        .map(|(i, v)| match v {
+            serde_json::Value::String(s) => GroundChoice::parse(&s).map_err(|e| e.to_string()),
+            serde_json::Value::Object(mut o) => {
+                let name = match o.remove("name") {
+                    Some(serde_json::Value::String(n)) => n,
+                    Some(x) => return Err(format!("ground[{i}].name = {x}: expected a string")),
+                    None => format!("ground[{i}]"),
+                };
+                o.entry("kind").or_insert("floating".into());
+                let plant = serde_json::from_value(serde_json::Value::Object(o))
+                    .map_err(|e| format!("ground[{i}]: {e}"))?;
+                Ok(GroundChoice { name, plant })
+            }
+            x => Err(format!(
+                "ground[{i}] = {x}: expected a name (\"rigid\", \"mujoco\", \"mujoco-0.005\"), a file or a dict"
+            )),
+        })
+        .collect()
+}
+
+/// `push-tolerance --ground … --out` for one gait (a built-in name or a file) on `model`
+/// (`""`: the gait's), as JSON text: the margins on each ground (the rigid model first).
+#[pyfunction]
+fn push_tolerance(
+    py: Python<'_>,
+    gait: &str,
+    model: &str,
+    grounds: &str,
+    eps_c: Vec<f64>,
+    tol: f64,
+    max: f64,
+) -> PyResult<String> {
+    use hzd_ndob::analysis::ground::{ground_margins, GroundChoice};
+    let (gait, model, grounds) = (gait.to_string(), model.to_string(), grounds.to_string());
+    py.allow_threads(|| -> Result<String, String> {
+        hzd_ndob::analysis::tolerance::check_search(&eps_c, tol, max)?;
+        let mut list = grounds_of(&grounds)?;
+        if !list.iter().any(GroundChoice::is_rigid) {
+            list.insert(0, GroundChoice::rigid());
+        }
+        let (file, path) =
+            hzd_ndob::gait::builtin::load(&gait, &gait).map_err(|e| e.to_string())?;
+        let model = if model.is_empty() {
+            file.model_source(&path)
+        } else {
+            model
+        };
+        let models = ModelCache::default();
+        let base = hzd_ndob::analysis::tolerance::tolerance_scenario(&model, &gait, &models)
+            .map_err(|e| e.to_string())?;
+        let margins = ground_margins(&base, &list, &eps_c, tol, max).map_err(|e| e.to_string())?;
+        serde_json::to_string(&margins).map_err(|e| e.to_string())
+    })
+    .map_err(err)
+}
+
 /// Design options beyond [`DesignSettings`]: the Bézier degree, the starting gait and the ε_c
 /// at which the result's closed loop is checked.
 struct DesignExtras {
@@ -949,6 +1013,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pinned_from_floating, m)?)?;
     m.add_function(wrap_pyfunction!(floating_from_pinned, m)?)?;
     m.add_function(wrap_pyfunction!(floating_walk, m)?)?;
+    m.add_function(wrap_pyfunction!(push_tolerance, m)?)?;
     m.add_function(wrap_pyfunction!(check_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(reproduce, m)?)?;
     m.add_function(wrap_pyfunction!(column_units, m)?)?;

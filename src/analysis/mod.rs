@@ -2,6 +2,10 @@
 //! `experiments` feature, the paper's experiment, push tolerance and the controller-rate study.
 
 #[cfg(feature = "experiments")]
+pub mod ground;
+#[cfg(feature = "experiments")]
+mod ground_error;
+#[cfg(feature = "experiments")]
 pub mod paper;
 pub mod poincare;
 #[cfg(feature = "experiments")]

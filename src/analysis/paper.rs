@@ -24,6 +24,9 @@ pub enum ExperimentError {
     #[error(transparent)]
     /// A run's scenario is invalid (the settings, the model or the gait).
     Scenario(#[from] ScenarioError),
+    /// A ground to predict margins on is unknown or wrong.
+    #[error(transparent)]
+    Ground(#[from] super::ground_error::GroundError),
     /// The model does not have the joints the caller expects.
     #[error("model '{model}' has {joints} joints, not {expected}")]
     Joints {

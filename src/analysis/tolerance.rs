@@ -73,6 +73,26 @@ pub fn tolerance_scenario(
     Ok(s.scenario(models)?)
 }
 
+/// `base` with controller time constant `eps_c`, compensation `observer` (`"none"`,
+/// `"ideal"` or an observer's name, with the base's observer settings) and its first
+/// disturbance's magnitude `force` N.
+pub fn variant(
+    base: &Scenario,
+    models: &ModelCache,
+    eps_c: f64,
+    observer: &str,
+    force: f64,
+) -> Result<Scenario, ExperimentError> {
+    Ok(base.derive(
+        |f| {
+            f.controller.eps_c = eps_c;
+            f.observer = f.observer.with_kind(observer);
+            f.disturbances[0].profile.set_magnitude(force);
+        },
+        models,
+    )?)
+}
+
 /// How the run of `base` (a [`tolerance_scenario`]) with controller time constant `eps_c`,
 /// compensation `observer` (`"none"`, `"ideal"` or an observer's name, with the base's
 /// observer settings) and the trapezoid push of `force` N ends: `None` if the robot walks
@@ -84,14 +104,7 @@ pub fn outcome(
     observer: &str,
     force: f64,
 ) -> Result<Option<Ending>, ExperimentError> {
-    let sc = base.derive(
-        |f| {
-            f.controller.eps_c = eps_c;
-            f.observer = f.observer.with_kind(observer);
-            f.disturbances[0].profile.set_magnitude(force);
-        },
-        models,
-    )?;
+    let sc = variant(base, models, eps_c, observer, force)?;
     Ok(crate::with_model!(sc.model(), m => {
         let r = sc.run_stats(m)?.run;
         match r.fell {
@@ -155,6 +168,28 @@ pub fn push_limit(
         runs,
         ended_by,
     })
+}
+
+/// Check a search's settings, in words naming the setting: every ε_c within
+/// [`crate::limits::EPS_C`] (at least one), the tolerance positive and below the bound, the
+/// bound at most [`crate::disturbance::MAX_DISTURBANCE`].
+pub fn check_search(eps_cs: &[f64], tol: f64, max: f64) -> Result<(), String> {
+    if eps_cs.is_empty() {
+        return Err("eps_c: give at least one controller time constant".into());
+    }
+    for &e in eps_cs {
+        crate::limits::EPS_C
+            .check(e)
+            .map_err(|m| format!("eps_c: {m}"))?;
+    }
+    let bound = crate::disturbance::MAX_DISTURBANCE;
+    if !(tol > 0.0 && max > tol && max <= bound) {
+        return Err(format!(
+            "tol must be positive and below max, max at most {} N (tol {tol}, max {max})",
+            crate::disturbance::num(bound)
+        ));
+    }
+    Ok(())
 }
 
 /// The table for ε_c ∈ `eps_cs` and every compensation of [`OBSERVERS`], backward and

@@ -7,6 +7,7 @@ mod reproduce_cmd;
 mod run_cmd;
 mod sim_cmd;
 mod sweep_cmd;
+mod tolerance_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -44,7 +45,7 @@ enum Command {
     /// Reproduce the paper's push-recovery experiment (Section VI) and write its figures.
     Reproduce(reproduce_cmd::ReproduceArgs),
     /// Largest push each controller survives (nominal, NDOB, ideal) for several ε_c.
-    PushTolerance(reproduce_cmd::ToleranceArgs),
+    PushTolerance(tolerance_cmd::ToleranceArgs),
     /// The paper's push with the controller and the NDOB on a clock: how the rate and the
     /// observer's discretisation decide recovery.
     RateStudy(rate_cmd::RateArgs),
@@ -66,7 +67,7 @@ pub fn run() -> i32 {
         Command::MergeShards(a) => sweep_cmd::merge_shards(a),
         Command::Simulate(a) => sim_cmd::run(a),
         Command::Reproduce(a) => reproduce_cmd::run(a),
-        Command::PushTolerance(a) => reproduce_cmd::tolerance(a),
+        Command::PushTolerance(a) => tolerance_cmd::tolerance(a),
         Command::RateStudy(a) => rate_cmd::run(a),
     };
     match result {

@@ -446,3 +446,58 @@ fn analyze_reports_an_unstable_closed_loop_with_its_stable_range() {
         "{text}"
     );
 }
+
+/// Issue 33, item 1: `gait analyze --ground` predicts the push margins at its ε_c on the
+/// rigid model and on each ground, in its text and its JSON (the same numbers as
+/// `push-tolerance --ground`); a bad ground is one line, exit 2.
+#[test]
+fn gait_analyze_predicts_the_push_margins_on_a_ground() {
+    let v = ok_json(&[
+        "gait",
+        "analyze",
+        "rabbit",
+        "--no-poincare",
+        "--ground",
+        "mujoco",
+        "--json",
+    ]);
+    let g = v["ground_margins"].as_array().unwrap();
+    assert_eq!(g.len(), 2);
+    assert_eq!(
+        (g[0]["ground"].as_str(), g[1]["ground"].as_str()),
+        (Some("rigid"), Some("mujoco"))
+    );
+    let back = |i: usize, obs: &str| {
+        let rows = g[i]["rows"].as_array().unwrap();
+        rows.iter().find(|r| r["observer"] == obs).unwrap()["backward"]
+            .as_f64()
+            .unwrap()
+    };
+    // On MuJoCo's default contact the paper's −10 N is beyond both controllers (the issue's
+    // measurement in MuJoCo); on the rigid model it is within the NDOB's margin alone.
+    assert!(
+        back(1, "hybrid") < 10.0 && back(1, "none") < back(1, "hybrid"),
+        "{v}"
+    );
+    assert!(back(0, "hybrid") > 10.0 && back(0, "none") < 10.0, "{v}");
+    let o = run(&[
+        "gait",
+        "analyze",
+        "rabbit",
+        "--no-poincare",
+        "--ground",
+        "mujoco",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("    mujoco         walks 0.5") && text.contains("NDOB 6."),
+        "{text}"
+    );
+    let o = run(&["gait", "analyze", "rabbit", "--ground", "soft"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("--ground: ground 'soft'") && e.lines().count() == 1,
+        "{e}"
+    );
+}

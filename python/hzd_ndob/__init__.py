@@ -232,11 +232,17 @@ class Gait:
             )
         return g
 
-    def analyze(self, eps_c: float = 0.1, poincare: bool = True) -> Dict[str, Any]:
+    def analyze(self, eps_c: float = 0.1, poincare: bool = True, ground=None) -> Dict[str, Any]:
         """`hzd-ndob gait analyze --json`: invariance, zero dynamics, orbit, metrics, Poincaré
         eigenvalues (full order at `eps_c` when `poincare`), sustained-push limits,
-        violations."""
-        return json.loads(_core.gait_analyze(self.text, self.path, self.model, eps_c, poincare))
+        violations. With `ground` (as `push_tolerance`'s), also `ground_margins`: the push
+        margins at `eps_c` on the rigid model and each ground, as `push_tolerance`'s rows
+        (a list of dicts)."""
+        r = json.loads(_core.gait_analyze(self.text, self.path, self.model, eps_c, poincare))
+        if ground is not None:
+            t = push_tolerance(self, ground=ground, eps_c=eps_c)
+            r["ground_margins"] = t.to_dict("records")
+        return r
 
     def write(self, path) -> None:
         """Write the gait file; it records its model relative to `path`."""

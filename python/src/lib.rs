@@ -527,10 +527,7 @@ fn push_tolerance(
     let (gait, model, grounds) = (gait.to_string(), model.to_string(), grounds.to_string());
     py.allow_threads(|| -> Result<String, String> {
         hzd_ndob::analysis::tolerance::check_search(&eps_c, tol, max)?;
-        let mut list = grounds_of(&grounds)?;
-        if !list.iter().any(GroundChoice::is_rigid) {
-            list.insert(0, GroundChoice::rigid());
-        }
+        let list = GroundChoice::beside_rigid(grounds_of(&grounds)?);
         let (file, path) =
             hzd_ndob::gait::builtin::load(&gait, &gait).map_err(|e| e.to_string())?;
         let model = if model.is_empty() {

@@ -418,3 +418,34 @@ def test_the_controllers_defaults_saturate_and_an_absurd_torque_is_an_error():
     with pytest.raises(hz.Error, match="at joint 'stance_.*beyond the sanity bound"):
         clamped.step(0.001, q0, qd * 1e3)
     assert np.array_equal(clamped.step(0.002, q0, qd), u)
+
+
+def test_push_tolerance_on_a_ground_is_the_clis_and_bad_grounds_are_errors(tmp_path):
+    # Issue 33, item 1: the same margins as `push-tolerance --ground` (equal, not close), the
+    # rigid model first; a designed gait in memory works; a dict is a [plant] table.
+    out = tmp_path / "tol.json"
+    cli("push-tolerance", "--gaits", "rabbit", "--eps-c", "0.1", "--tol", "0.5", "--max", "20",
+        "--ground", "mujoco-0.002", "--out", out)
+    want = json.loads(out.read_text())["tables"][0]["grounds"]
+    t = hz.push_tolerance("rabbit", ground="mujoco-0.002", eps_c=0.1, tol=0.5, max=20)
+    assert list(t.ground.unique()) == ["rigid", "mujoco-0.002"]
+    for g in want:
+        for r in g["rows"]:
+            label = {"none": "nominal", "hybrid": "NDOB"}[r["observer"]] if r["observer"] != "ideal" else "ideal"
+            row = t[(t.ground == g["ground"]) & (t.controller == label)].iloc[0]
+            assert row.backward == r["backward"] and row.forward == r["forward"], (g, r)
+            assert row.speed == g["unpushed"]["speed"] and row.runs == r["runs"]
+    a = hz.Gait.read("rabbit").analyze(poincare=False, ground={"name": "stiff", "contact": {
+        "law": "mujoco", "solref": [0.002, 1.0]}, "dt": 0.0005, "method": "semi_implicit_euler"})
+    stiff = [r for r in a["ground_margins"] if r["ground"] == "stiff"]
+    assert len(stiff) == 3 and len(a["ground_margins"]) == 6
+    ndob = [r for r in stiff if r["controller"] == "NDOB"][0]
+    assert abs(ndob["backward"] - t[(t.ground == "mujoco-0.002") & (t.controller == "NDOB")].backward.iloc[0]) < 0.5
+    with pytest.raises(hz.Error, match="ground 'mujuco': not a built-in ground"):
+        hz.push_tolerance("rabbit", ground="mujuco")
+    with pytest.raises(hz.Error, match=r"ground\[0\]: unknown field `solrf`"):
+        hz.push_tolerance("rabbit", ground={"contact": {"law": "mujoco", "solrf": 1}})
+    with pytest.raises(hz.Error, match="eps_c: "):
+        hz.push_tolerance("rabbit", ground="mujoco", eps_c=1e-4)
+    with pytest.raises(hz.Error, match="tol must be positive"):
+        hz.push_tolerance("rabbit", ground="mujoco", tol=0.0)

@@ -157,3 +157,32 @@ def test_a_floating_map_from_a_mujoco_models_axes_puts_the_feet_where_mujoco_doe
         hz.FloatingMap(m, "torso", joints=["stance_knee", "stance_hip"])
     with pytest.raises(hz.Error, match="pitch"):
         hz.FloatingMap(m, "torso", pitch="y")
+
+
+def test_predicted_push_margins_on_mujocos_contact_hold_in_mujoco(tmp_path):
+    # Issue 33, item 2: `hz.push_tolerance(ground="mujoco-<τ>")` predicts the largest backward
+    # push of the paper's shape (15 s runs) that each controller survives; MuJoCo itself, from
+    # the same start with the same controller, survives the prediction less 1 N and does not
+    # survive it plus 1 N — so MuJoCo's margin is within 1 N — on the shipped gait and the two
+    # of the issue's table (designed for sustained pushes of 13 and 16 N backward), at
+    # solref 0.02 s, 0.005 s and 0.002 s. (The full bisection in MuJoCo, in the docs:
+    # python/examples/ground_margins.py.)
+    gaits = {"rabbit": "rabbit"}
+    for b in (13.0, 16.0):
+        p = tmp_path / f"push{int(b)}.toml"
+        hz.Gait.design("rabbit", speed=0.75, sustained_push=(-b, 10.0)).write(p)
+        gaits[f"-{int(b)}"] = str(p)
+    grounds = ["mujoco", "mujoco-0.005", "mujoco-0.002"]
+    for label, path in gaits.items():
+        t = hz.push_tolerance(path, ground=grounds, eps_c=0.1, tol=0.1)
+        r = hz.floating_walk("rabbit", path, duration=0.01)
+        start = (np.array(r["start"]["q"]), np.array(r["start"]["qd"]), r["step_time"])
+        for g, tc in zip(grounds, (0.02, 0.005, 0.002)):
+            for obs, name in (("none", "nominal"), ("hybrid", "NDOB")):
+                m = float(t[(t.ground == g) & (t.controller == name)].backward.iloc[0])
+                for force, walks in ((m - 1.0, True), (m + 1.0, False)):
+                    if force <= 0.0:
+                        continue
+                    run = mr.run(path, obs, -force, solref=(tc, 1.0), timestep=0.0005,
+                                 duration=15.0, start=start)
+                    assert (not run["fell"]) == walks, (label, g, name, m, force, run)

@@ -131,6 +131,15 @@ impl GroundChoice {
         given.split(',').map(Self::parse).collect()
     }
 
+    /// `list` with the rigid model first (added if it is not there): margins are read beside
+    /// the rigid model's.
+    pub fn beside_rigid(mut list: Vec<Self>) -> Vec<Self> {
+        if !list.iter().any(Self::is_rigid) {
+            list.insert(0, Self::rigid());
+        }
+        list
+    }
+
     /// Whether this is the paper's rigid model.
     pub fn is_rigid(&self) -> bool {
         self.plant.kind == PlantKind::Pinned

@@ -2,6 +2,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
+use hzd_ndob::analysis::ground::{ground_margins, GroundChoice, GroundMargins};
 use hzd_ndob::gait::design::{check, design, DesignSettings};
 use hzd_ndob::gait::start::first_gait;
 use hzd_ndob::gait::*;
@@ -91,6 +92,11 @@ pub struct AnalyzeArgs {
     /// Skip the full-order Poincaré map (it simulates 4N+1 steps).
     #[arg(long)]
     no_poincare: bool,
+    /// Also predict the push margins on these grounds, beside the rigid model's (as
+    /// `push-tolerance --ground`: rigid, mujoco, mujoco-<τ> or a [plant] file; comma separated)
+    /// at --eps-c, bisected to 0.1 N.
+    #[arg(long)]
+    ground: Option<String>,
     #[arg(long)]
     json: bool,
 }
@@ -244,6 +250,52 @@ fn closed_loop<const N: usize>(
     )?))
 }
 
+/// The push margins of the analysed gait on the rigid model and on `grounds`, at `--eps-c`.
+fn ground_margins_of(
+    a: &AnalyzeArgs,
+    file: &GaitFile,
+    path: &str,
+    grounds: &str,
+) -> Result<Vec<GroundMargins>> {
+    let mut list =
+        GroundChoice::parse_list(grounds).map_err(|e| anyhow::anyhow!("--ground: {e}"))?;
+    if !list.iter().any(GroundChoice::is_rigid) {
+        list.insert(0, GroundChoice::rigid());
+    }
+    let model = a.model.clone().unwrap_or_else(|| file.model_source(path));
+    let models = hzd_ndob::scenario::ModelCache::default();
+    let base = hzd_ndob::analysis::tolerance::tolerance_scenario(&model, &a.gait, &models)?;
+    Ok(ground_margins(&base, &list, &[a.eps_c], 0.1, 60.0)?)
+}
+
+/// The margins in a line per ground.
+fn print_margins(eps_c: f64, margins: &[GroundMargins]) {
+    println!("  largest trapezoid hip push survived (2→3 s, held to 6 s, 0 at 7 s; 15 s runs; ε_c = {eps_c}), backward / forward:");
+    for g in margins {
+        let u = &g.unpushed;
+        let walk = match (u.walks, u.speed, u.step_time) {
+            (true, Some(v), Some(t)) => format!("walks {v:.3} m/s, step {t:.3} s"),
+            _ => format!(
+                "does not walk unpushed ({})",
+                u.why.as_deref().unwrap_or("fell")
+            ),
+        };
+        let sides: Vec<String> = g
+            .rows
+            .iter()
+            .map(|r| {
+                let label = match r.observer.as_str() {
+                    "none" => "nominal",
+                    "hybrid" => "NDOB",
+                    o => o,
+                };
+                format!("{label} {:.1} / {:.1} N", r.backward, r.forward)
+            })
+            .collect();
+        println!("    {:<14} {walk}; {}", g.ground, sides.join(", "));
+    }
+}
+
 fn analyze_cmd<const N: usize>(
     m: &Model<N>,
     file: &GaitFile,
@@ -251,6 +303,10 @@ fn analyze_cmd<const N: usize>(
     a: &AnalyzeArgs,
 ) -> Result<i32> {
     let r = gait_report(m, file, path, a.eps_c, !a.no_poincare)?;
+    let margins = match &a.ground {
+        None => None,
+        Some(g) => Some(ground_margins_of(a, file, path, g)?),
+    };
     let (defect, metrics, back, fwd, violations) = (
         r.invariance_defect,
         &r.metrics,
@@ -258,7 +314,10 @@ fn analyze_cmd<const N: usize>(
         r.sustained_push_forward,
         &r.violations,
     );
-    let v = serde_json::to_value(&r)?;
+    let mut v = serde_json::to_value(&r)?;
+    if let Some(g) = &margins {
+        v["ground_margins"] = serde_json::to_value(g)?;
+    }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(0);
@@ -332,6 +391,9 @@ fn analyze_cmd<const N: usize>(
         ground(&r.ground_limit_backward),
         ground(&r.ground_limit_forward)
     );
+    if let Some(g) = &margins {
+        print_margins(a.eps_c, g);
+    }
     if violations.is_empty() && r.closed_loop_stable == Some(false) {
         println!(
             "  the design's constraints hold, but the closed loop is unstable at ε_c = {} (above)",

@@ -93,14 +93,9 @@ fn settings(a: &ToleranceArgs) -> Result<(Vec<f64>, Option<Vec<GroundChoice>>)> 
     })?;
     let grounds = match &a.ground {
         None => None,
-        Some(g) => {
-            let mut list =
-                GroundChoice::parse_list(g).map_err(|e| anyhow::anyhow!("--ground: {e}"))?;
-            if !list.iter().any(GroundChoice::is_rigid) {
-                list.insert(0, GroundChoice::rigid());
-            }
-            Some(list)
-        }
+        Some(g) => Some(GroundChoice::beside_rigid(
+            GroundChoice::parse_list(g).map_err(|e| anyhow::anyhow!("--ground: {e}"))?,
+        )),
     };
     Ok((eps, grounds))
 }

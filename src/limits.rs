@@ -109,10 +109,13 @@ impl Limit {
 
     /// Parse a command-line value and [`check`](Limit::check) it (for clap's `value_parser`).
     pub fn parse(&self, s: &str) -> Result<f64, String> {
-        let v: f64 = s
-            .trim()
-            .parse()
-            .map_err(|_| format!("'{s}' is not a number: {} is", self.what))?;
+        let v: f64 = s.trim().parse().map_err(|_| {
+            format!(
+                "'{s}' is not a number: {} must be in {}",
+                self.what,
+                self.interval()
+            )
+        })?;
         self.check(v)
     }
 }

@@ -501,3 +501,103 @@ fn gait_analyze_predicts_the_push_margins_on_a_ground() {
         "{e}"
     );
 }
+
+/// Issue 33, item 3: `gait design --ground G --contrast F` scans designs by their push
+/// margins on G and keeps the most robust contrast; here, on MuJoCo's default contact, a gait
+/// on which the NDOB survives the paper's −10 N with 2 N to spare and the nominal controller
+/// falls 2 N short — margins `push-tolerance` finds again on the gait written.
+#[test]
+fn a_gait_designed_for_a_contrast_on_a_ground_has_it() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-contrast-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let gait = dir.join("gait.toml");
+    let v = ok_json(&[
+        "gait",
+        "design",
+        "--ground",
+        "mujoco",
+        "--contrast",
+        "-10",
+        "--speeds",
+        "1.08",
+        "--contrast-reach",
+        "2",
+        "--json",
+        "--out",
+        gait.to_str().unwrap(),
+    ]);
+    assert_eq!(v["met"], true, "{v}");
+    let scan = v["candidates"].as_array().unwrap();
+    assert_eq!(scan.len(), 3, "{v}");
+    let kept = &scan[v["chosen"].as_u64().unwrap() as usize];
+    let (ndob, nominal) = (
+        kept["ndob_margin"].as_f64().unwrap(),
+        kept["nominal_margin"].as_f64().unwrap(),
+    );
+    assert!(ndob >= 12.0 && nominal <= 8.0, "{kept}");
+    let text = std::fs::read_to_string(&gait).unwrap();
+    assert!(
+        text.contains("contrast_ground = \"mujoco\"") && text.contains("--contrast -10"),
+        "{text}"
+    );
+    let out = dir.join("tol.json");
+    let o = run(&[
+        "push-tolerance",
+        "--gaits",
+        gait.to_str().unwrap(),
+        "--eps-c",
+        "0.1",
+        "--ground",
+        "mujoco",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let t: Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let rows = t["tables"][0]["grounds"][1]["rows"].as_array().unwrap();
+    let back = |obs: &str| {
+        rows.iter().find(|r| r["observer"] == obs).unwrap()["backward"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(
+        (back("hybrid") - ndob).abs() <= 0.15 && (back("none") - nominal).abs() <= 0.15,
+        "{t}"
+    );
+    // A scan that cannot reach the contrast says so and keeps the closest.
+    let o = run(&[
+        "gait",
+        "design",
+        "--ground",
+        "mujoco",
+        "--contrast",
+        "-10",
+        "--contrast-reach",
+        "0",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && text.contains("no gait of the scan meets both margins"),
+        "{text}"
+    );
+    for (args, says) in [
+        (&["--contrast", "-10"][..], "--ground"),
+        (
+            &[
+                "--ground",
+                "mujoco",
+                "--contrast",
+                "-10",
+                "--contrast-margin",
+                "20",
+            ][..],
+            "--contrast-margin 20: it must be positive",
+        ),
+    ] {
+        let o = run(&[&["gait", "design"][..], args].concat());
+        assert_eq!(o.status.code(), Some(2));
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(says), "{e}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -214,13 +214,29 @@ class Gait:
         controller time constant at which the result's closed loop is checked). Raises `Error`
         if the result violates a constraint; `design_info["closed_loop"]` says whether the
         closed loop is stable at eps_c (spectral radius, and the stable range of ε_c when it
-        is not), and a `UserWarning` is issued when it is not."""
+        is not), and a `UserWarning` is issued when it is not.
+
+        With `ground` (as `push_tolerance`'s, one) and `contrast` (a push in N, negative:
+        backward), `gait design --ground G --contrast F`: a scan of designs over `speeds` (a
+        list, default `[speed]`) and the sustained backward push they carry (from |F| by
+        `contrast_step` N up to |F| + `contrast_reach`), each judged by its push margins on the
+        ground; the gait kept is the most robust contrast (the NDOB survives |F| +
+        `contrast_margin`, default 2 N, the nominal controller not |F| − it).
+        `design_info["contrast"]` holds the scan (`candidates`, with `pareto`), `met` and
+        `chosen`; a `UserWarning` says when no gait meets both margins."""
         source = model._source if isinstance(model, Model) else os.fspath(model)
         text, info = _core.gait_design(source, _options("gait design", dict(speed=speed, **options)))
         g = cls(text, "<designed>", source)
         g.design_info = json.loads(info)
         if g.design_info["violations"]:
             raise Error("the design is not feasible: " + "; ".join(g.design_info["violations"]))
+        con = g.design_info.get("contrast")
+        if con is not None and not con["met"]:
+            k = con["candidates"][con["chosen"]]
+            warnings.warn(
+                f"no gait of the contrast scan meets both margins on {con['ground']}: the closest"
+                f" kept has the NDOB at {k['ndob_margin']:.2f} N and the nominal controller at"
+                f" {k['nominal_margin']:.2f} N ({k['slack']:+.2f} N short)", stacklevel=2)
         cl = g.design_info.get("closed_loop")
         if cl is not None and not cl["stable"]:
             below = cl["stable_eps_c_below"]

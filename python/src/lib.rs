@@ -538,10 +538,138 @@ fn push_tolerance(
         let models = ModelCache::default();
         let base = hzd_ndob::analysis::tolerance::tolerance_scenario(&model, &gait, &models)
             .map_err(|e| e.to_string())?;
-        let margins = ground_margins(&base, &list, &eps_c, tol, max).map_err(|e| e.to_string())?;
+        let margins =
+            ground_margins(&base, &models, &list, &eps_c, tol, max).map_err(|e| e.to_string())?;
         serde_json::to_string(&margins).map_err(|e| e.to_string())
     })
     .map_err(err)
+}
+
+/// The contrast design's options, taken out of `v` (`None`: no `ground`/`contrast`):
+/// `ground`, `contrast` (N), `contrast_margin`, `speeds`, `contrast_step`, `contrast_reach`.
+struct ContrastOptions {
+    ground: hzd_ndob::analysis::ground::GroundChoice,
+    push: f64,
+    margin: f64,
+    speeds: Option<Vec<f64>>,
+    step: f64,
+    reach: f64,
+}
+
+fn contrast_options(v: &mut serde_json::Value) -> Result<Option<ContrastOptions>, String> {
+    let Some(obj) = v.as_object_mut() else {
+        return Ok(None);
+    };
+    let (ground, push) = (obj.remove("ground"), obj.remove("contrast"));
+    let mut take = |k: &str, default: f64| match obj.remove(k) {
+        None | Some(serde_json::Value::Null) => Ok(default),
+        Some(x) => x.as_f64().ok_or(format!("{k} = {x}: expected a number")),
+    };
+    let (margin, step, reach) = (
+        take("contrast_margin", 2.0)?,
+        take("contrast_step", 1.0)?,
+        take("contrast_reach", 12.0)?,
+    );
+    let speeds = match obj.remove("speeds") {
+        None | Some(serde_json::Value::Null) => None,
+        Some(serde_json::Value::Array(a)) => Some(
+            a.iter()
+                .map(|x| x.as_f64().ok_or(format!("speeds: {x} is not a number")))
+                .collect::<Result<Vec<_>, _>>()?,
+        ),
+        Some(x) => return Err(format!("speeds = {x}: expected a list of speeds (m/s)")),
+    };
+    let (ground, push) = match (ground, push) {
+        (None, None) => return Ok(None),
+        (Some(g), Some(p)) => (g, p),
+        _ => return Err("give ground and contrast together (the ground the contrast is designed on, and the push in N)".into()),
+    };
+    let ground = match ground {
+        serde_json::Value::String(g) => {
+            hzd_ndob::analysis::ground::GroundChoice::parse(&g).map_err(|e| e.to_string())?
+        }
+        serde_json::Value::Array(_) => {
+            return Err("ground: give one ground for a contrast design".into())
+        }
+        other => grounds_of(&serde_json::Value::Array(vec![other]).to_string())?.remove(0),
+    };
+    let push = push
+        .as_f64()
+        .ok_or(format!("contrast = {push}: expected a number (N)"))?;
+    Ok(Some(ContrastOptions {
+        ground,
+        push,
+        margin,
+        speeds,
+        step,
+        reach,
+    }))
+}
+
+/// `gait design --ground … --contrast …` from Python: the kept gait's text and the scan.
+fn design_contrast<const N: usize>(
+    m: &RModel<N>,
+    model: &str,
+    options: &str,
+    start: &hzd_ndob::gait::Gait<N>,
+    c: ContrastOptions,
+    design: DesignSettings,
+    eps_c: f64,
+) -> Result<(String, String), String> {
+    use hzd_ndob::analysis::contrast::{design_for_contrast, ContrastSettings};
+    let s = ContrastSettings {
+        ground: c.ground,
+        push: c.push,
+        margin: c.margin,
+        speeds: c.speeds.unwrap_or_else(|| vec![design.speed]),
+        eps_c,
+        forward: design.sustained_push.map_or(10.0, |r| r[1]),
+        reach: c.reach,
+        step: c.step,
+        tol: 0.1,
+        design,
+    };
+    let r = design_for_contrast(m, model, start, &s).map_err(|e| e.to_string())?;
+    let (Some(i), Some(gait)) = (r.chosen, r.gait.as_ref()) else {
+        let why: Vec<String> = r
+            .candidates
+            .iter()
+            .filter_map(|c| c.failed.clone())
+            .collect();
+        return Err(format!(
+            "no design of the contrast scan is feasible: {}",
+            why.join("; ")
+        ));
+    };
+    let k = &r.candidates[i];
+    let mut file = GaitFile::from_gait(gait);
+    if let Some(d) = file.design.as_mut() {
+        d.insert(
+            "command".into(),
+            format!("hzd_ndob.Gait.design({model:?}, **{options})").into(),
+        );
+        d.insert("contrast_ground".into(), s.ground.name.clone().into());
+        d.insert("contrast_push".into(), s.push.into());
+        d.insert("ndob_margin".into(), k.ndob_margin.into());
+        d.insert("nominal_margin".into(), k.nominal_margin.into());
+    }
+    file.record_model_source(model, "./gait.toml");
+    let zd = hzd_ndob::gait::analyze(m, gait, 0.0).map_err(|e| e.to_string())?;
+    let closed_loop = match zd.exists {
+        true => Some(
+            hzd_ndob::analysis::poincare::closed_loop_stability(m, gait, &zd, eps_c)
+                .map_err(|e| e.to_string())?,
+        ),
+        false => None,
+    };
+    let info = serde_json::json!({
+        "metrics": r.metrics, "violations": Vec::<String>::new(),
+        "status": format!("contrast scan of {} designs", r.candidates.len()),
+        "closed_loop": closed_loop,
+        "contrast": {"ground": s.ground.name, "push": s.push, "margin": s.margin, "met": r.met(),
+                     "chosen": i, "candidates": r.candidates},
+    });
+    Ok((file.to_toml(), info.to_string()))
 }
 
 /// Design options beyond [`DesignSettings`]: the Bézier degree, the starting gait and the ε_c
@@ -618,7 +746,8 @@ fn design_settings(v: &serde_json::Value) -> Result<(DesignSettings, DesignExtra
 fn gait_design(py: Python<'_>, model: &str, options: &str) -> PyResult<(String, String)> {
     let (model, options) = (model.to_string(), options.to_string());
     py.allow_threads(|| -> Result<(String, String), String> {
-        let v: serde_json::Value = serde_json::from_str(&options).map_err(|e| e.to_string())?;
+        let mut v: serde_json::Value = serde_json::from_str(&options).map_err(|e| e.to_string())?;
+        let contrast = contrast_options(&mut v)?;
         let (settings, DesignExtras { degree, start, eps_c }) = design_settings(&v)?;
         let m = AnyModel::load(&model).map_err(|e| e.to_string())?;
         with_model!(&m, m => {
@@ -631,6 +760,9 @@ fn gait_design(py: Python<'_>, model: &str, options: &str) -> PyResult<(String, 
                         .map_err(|e| e.to_string())?
                 }
             };
+            if let Some(c) = contrast {
+                return design_contrast(m, &model, &options, &start, c, settings, eps_c);
+            }
             let r = design(m, &start, &settings).map_err(|e| e.to_string())?;
             let mut file = GaitFile::from_gait(&r.gait);
             if let Some(d) = file.design.as_mut() {

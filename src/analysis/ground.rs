@@ -273,24 +273,25 @@ pub struct GroundMargins {
 }
 
 /// The margins of `base` (a tolerance scenario: its first disturbance is the push) on each of
-/// `grounds`, for ε_c ∈ `eps_cs`, bisected to `tol` N up to `max` N.
+/// `grounds`, for ε_c ∈ `eps_cs`, bisected to `tol` N up to `max` N (`models`: where the
+/// runs find the base's model and gait).
 pub fn ground_margins(
     base: &Scenario,
+    models: &ModelCache,
     grounds: &[GroundChoice],
     eps_cs: &[f64],
     tol: f64,
     max: f64,
 ) -> Result<Vec<GroundMargins>, ExperimentError> {
-    let models = ModelCache::default();
     grounds
         .iter()
         .map(|g| {
-            let sc = g.apply(base, &models)?;
+            let sc = g.apply(base, models)?;
             Ok(GroundMargins {
                 ground: g.name.clone(),
                 description: g.words(),
-                unpushed: unpushed_walk(&sc, &models, eps_cs[0])?,
-                rows: tolerance_table(&sc, eps_cs, tol, max)?,
+                unpushed: unpushed_walk(&sc, models, eps_cs[0])?,
+                rows: tolerance_table(&sc, models, eps_cs, tol, max)?,
             })
         })
         .collect()

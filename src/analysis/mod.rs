@@ -2,6 +2,8 @@
 //! `experiments` feature, the paper's experiment, push tolerance and the controller-rate study.
 
 #[cfg(feature = "experiments")]
+pub mod contrast;
+#[cfg(feature = "experiments")]
 pub mod ground;
 #[cfg(feature = "experiments")]
 mod ground_error;

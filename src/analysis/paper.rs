@@ -24,6 +24,9 @@ pub enum ExperimentError {
     #[error(transparent)]
     /// A run's scenario is invalid (the settings, the model or the gait).
     Scenario(#[from] ScenarioError),
+    /// An experiment's settings are out of range (the message names the setting).
+    #[error("{0}")]
+    Settings(String),
     /// A ground to predict margins on is unknown or wrong.
     #[error(transparent)]
     Ground(#[from] super::ground_error::GroundError),

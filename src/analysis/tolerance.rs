@@ -193,14 +193,14 @@ pub fn check_search(eps_cs: &[f64], tol: f64, max: f64) -> Result<(), String> {
 }
 
 /// The table for ε_c ∈ `eps_cs` and every compensation of [`OBSERVERS`], backward and
-/// forward, on all cores.
+/// forward, on all cores (`models`: where the runs find the base's model and gait).
 pub fn tolerance_table(
     base: &Scenario,
+    models: &ModelCache,
     eps_cs: &[f64],
     tol: f64,
     max: f64,
 ) -> Result<Vec<ToleranceRow>, ExperimentError> {
-    let models = ModelCache::default();
     let mut jobs = Vec::new();
     for &e in eps_cs {
         for o in OBSERVERS {
@@ -212,7 +212,7 @@ pub fn tolerance_table(
         .flat_map(|&(e, o)| [(e, o, -1.0), (e, o, 1.0)])
         .collect::<Vec<_>>()
         .par_iter()
-        .map(|&(e, o, d)| push_limit(base, &models, e, o, d, tol, max))
+        .map(|&(e, o, d)| push_limit(base, models, e, o, d, tol, max))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(jobs
         .iter()

@@ -25,17 +25,17 @@ pub enum GaitCommand {
 pub struct DesignArgs {
     /// Built-in model name or model file.
     #[arg(long, default_value = "rabbit")]
-    model: String,
+    pub(super) model: String,
     /// Target average speed, m/s.
     #[arg(long, default_value_t = 0.75, value_parser = |s: &str| limits::SPEED.parse(s))]
-    speed: f64,
+    pub(super) speed: f64,
     /// The same as --sustained-push -F,0: the backward side only (N).
     #[arg(long, value_name = "F", conflicts_with = "sustained_push")]
     min_sustained_push: Option<f64>,
     /// Under sustained hip pushes from BACK to FWD N (e.g. -10,10) the orbit must exist and the
     /// ground carry it (normal force, friction within --friction-fraction of μ).
     #[arg(long, value_name = "BACK,FWD", value_parser = parse_range, allow_hyphen_values = true)]
-    sustained_push: Option<[f64; 2]>,
+    pub(super) sustained_push: Option<[f64; 2]>,
     /// Friction may use at most this fraction of μ (during the step, at impact, under pushes).
     #[arg(long, default_value_t = 0.9)]
     friction_fraction: f64,
@@ -57,16 +57,39 @@ pub struct DesignArgs {
     /// Controller time constant at which the designed gait's closed loop is checked (the
     /// full-order Poincaré map), s.
     #[arg(long, default_value_t = 0.1, value_parser = |s: &str| limits::EPS_C.parse(s))]
-    eps_c: f64,
+    pub(super) eps_c: f64,
     /// SLSQP evaluations per optimiser run (the design makes a few runs).
     #[arg(long, default_value_t = 300, value_parser = parse_evaluations)]
     max_evaluations: usize,
+    /// Design for a contrast on this ground (as `push-tolerance --ground`: mujoco,
+    /// mujoco-<τ>, rigid or a [plant] file): with --contrast, a scan of designs whose push
+    /// margins are measured there.
+    #[arg(long, requires = "contrast")]
+    pub(super) ground: Option<String>,
+    /// The push the contrast is for, N (negative: backward): on --ground the NDOB must survive
+    /// the paper's trapezoid of this magnitude plus --contrast-margin, the nominal controller
+    /// not even this magnitude less it. The scan raises the sustained backward push the
+    /// designs carry from |push| by --contrast-step up to --contrast-reach.
+    #[arg(long, requires = "ground", value_parser = |s: &str| limits::FORCE.parse(s))]
+    pub(super) contrast: Option<f64>,
+    /// How far each controller's margin must be from the push, N.
+    #[arg(long, default_value_t = 2.0)]
+    pub(super) contrast_margin: f64,
+    /// Target speeds the contrast scan designs for, comma separated, m/s [default: --speed].
+    #[arg(long)]
+    pub(super) speeds: Option<String>,
+    /// The scan's step in the sustained backward push, N.
+    #[arg(long, default_value_t = 1.0)]
+    pub(super) contrast_step: f64,
+    /// How far above |push| the scan's sustained backward push goes, N.
+    #[arg(long, default_value_t = 12.0)]
+    pub(super) contrast_reach: f64,
     /// Write the gait file here.
     #[arg(long)]
-    out: Option<String>,
+    pub(super) out: Option<String>,
     /// Print the result as JSON.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
 }
 
 fn parse_evaluations(s: &str) -> Result<usize, String> {
@@ -165,6 +188,9 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
         max_evaluations: a.max_evaluations,
         ..DesignSettings::default()
     };
+    if let Some(push) = a.contrast {
+        return super::contrast_cmd::run(m, a, &start, settings, push);
+    }
     let t0 = std::time::Instant::now();
     let mut r = design(m, &start, &settings)?;
     let wall = t0.elapsed().as_secs_f64();
@@ -265,7 +291,14 @@ fn ground_margins_of(
     let model = a.model.clone().unwrap_or_else(|| file.model_source(path));
     let models = hzd_ndob::scenario::ModelCache::default();
     let base = hzd_ndob::analysis::tolerance::tolerance_scenario(&model, &a.gait, &models)?;
-    Ok(ground_margins(&base, &list, &[a.eps_c], 0.1, 60.0)?)
+    Ok(ground_margins(
+        &base,
+        &models,
+        &list,
+        &[a.eps_c],
+        0.1,
+        60.0,
+    )?)
 }
 
 /// The margins in a line per ground.

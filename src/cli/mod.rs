@@ -1,5 +1,6 @@
 //! Command-line interface: parse arguments, run, print; errors are one line and exit 2.
 
+mod contrast_cmd;
 mod gait_cmd;
 mod model_cmd;
 mod rate_cmd;

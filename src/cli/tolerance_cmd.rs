@@ -267,7 +267,14 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
             .into(),
             plant: base.file.plant,
         }];
-        let margins = ground_margins(base, grounds.as_deref().unwrap_or(&own), &eps, a.tol, a.max)?;
+        let margins = ground_margins(
+            base,
+            &models,
+            grounds.as_deref().unwrap_or(&own),
+            &eps,
+            a.tol,
+            a.max,
+        )?;
         let stability = closed_loop_at(base, &eps)?;
         if all.is_empty() {
             // After the first gait's runs: a ground that cannot be set up is said alone.

@@ -488,6 +488,16 @@ impl ModelCache {
         g.insert(key, file.clone());
         Ok(file)
     }
+
+    /// Hold `file` as the gait `name`, a name no file has (e.g. `<design 0.9 m/s>`): a
+    /// scenario of this cache that names it runs it without a file (a design's candidates).
+    pub fn insert_gait(&self, name: &str, file: crate::gait::GaitFile) {
+        let mut g = self.gaits.lock().unwrap_or_else(|e| e.into_inner());
+        g.insert(
+            (name.to_string(), name.to_string()),
+            (file, name.to_string()),
+        );
+    }
 }
 
 /// A read and checked scenario.

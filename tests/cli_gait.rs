@@ -27,7 +27,7 @@ fn read_gait(name: &str) -> toml::Table {
 /// rad: the optimiser may stop at a slightly different iterate of the same optimum).
 #[test]
 fn shipped_gaits_are_reproducible_by_their_commands() {
-    for name in ["rabbit", "rabbit-efficient", "three-link"] {
+    for name in ["rabbit", "rabbit-efficient", "rabbit-mujoco", "three-link"] {
         let shipped = read_gait(name);
         let cmd = shipped["design"]["command"].as_str().unwrap().to_string();
         let args: Vec<&str> = cmd.split_whitespace().skip(1).collect();
@@ -521,15 +521,20 @@ fn a_gait_designed_for_a_contrast_on_a_ground_has_it() {
         "--speeds",
         "1.08",
         "--contrast-reach",
-        "2",
+        "4",
         "--json",
         "--out",
         gait.to_str().unwrap(),
     ]);
     assert_eq!(v["met"], true, "{v}");
     let scan = v["candidates"].as_array().unwrap();
-    assert_eq!(scan.len(), 3, "{v}");
+    assert_eq!(scan.len(), 5, "{v}");
+    // Near its margin the nominal walk is not monotone in the push: at sustained −10 N the
+    // bisection's margins meet the contrast, but the nominal controller walks 8.25 N. The
+    // grid sees it, and such a gait is not kept.
+    assert!(scan[0]["exceptions"][0] == "nominal walks 8.25 N", "{v}");
     let kept = &scan[v["chosen"].as_u64().unwrap() as usize];
+    assert!(kept["exceptions"].as_array().unwrap().is_empty(), "{kept}");
     let (ndob, nominal) = (
         kept["ndob_margin"].as_f64().unwrap(),
         kept["nominal_margin"].as_f64().unwrap(),
@@ -549,6 +554,11 @@ fn a_gait_designed_for_a_contrast_on_a_ground_has_it() {
         "0.1",
         "--ground",
         "mujoco",
+        // The scan's bisection bound (4 × 10 N): the same bisection, the same margins. (From
+        // 60 N the nominal one ends at 8.4 N, in a window where the nominal controller walks
+        // again above a push it does not survive: the margin is one edge, docs/theory.md.)
+        "--max",
+        "40",
         "--out",
         out.to_str().unwrap(),
     ]);
@@ -560,10 +570,7 @@ fn a_gait_designed_for_a_contrast_on_a_ground_has_it() {
             .as_f64()
             .unwrap()
     };
-    assert!(
-        (back("hybrid") - ndob).abs() <= 0.15 && (back("none") - nominal).abs() <= 0.15,
-        "{t}"
-    );
+    assert!(back("hybrid") == ndob && back("none") == nominal, "{t}");
     // A scan that cannot reach the contrast says so and keeps the closest.
     let o = run(&[
         "gait",

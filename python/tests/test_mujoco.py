@@ -186,3 +186,18 @@ def test_predicted_push_margins_on_mujocos_contact_hold_in_mujoco(tmp_path):
                     run = mr.run(path, obs, -force, solref=(tc, 1.0), timestep=0.0005,
                                  duration=15.0, start=start)
                     assert (not run["fell"]) == walks, (label, g, name, m, force, run)
+
+
+def test_the_gait_shipped_for_mujocos_default_contact_has_a_robust_contrast_there():
+    # Issue 33, items 3 and 5: `rabbit-mujoco` (`gait design --ground mujoco --contrast -10`)
+    # in MuJoCo itself at its default contact (solref 0.02 s): the NDOB walks every push of
+    # the paper's shape from 8 to 12 N (every 0.5 N); the nominal controller stops under every
+    # one from 8 N to the paper's 10 N — the contrast by 2 N on each side, as predicted.
+    r = hz.floating_walk("rabbit", "rabbit-mujoco", duration=0.01)
+    start = (np.array(r["start"]["q"]), np.array(r["start"]["qd"]), r["step_time"])
+    kw = dict(solref=(0.02, 1.0), timestep=0.0005, duration=15.0, start=start)
+    cases = [("hybrid", 8.0 + 0.5 * k, True) for k in range(9)]
+    cases += [("none", 8.0 + 0.5 * k, False) for k in range(5)]
+    for obs, push, walks in cases:
+        run = mr.run("rabbit-mujoco", obs, -push, **kw)
+        assert (not run["fell"]) == walks, (obs, push, run)

@@ -115,17 +115,25 @@ pub struct Candidate {
     pub ndob_margin: f64,
     /// The nominal controller's, N.
     pub nominal_margin: f64,
-    /// min(NDOB margin − |push|, |push| − nominal margin) − margin: ≥ 0 when the contrast is met.
+    /// min(NDOB margin − |push|, |push| − nominal margin) − margin: ≥ 0 when the bisected
+    /// margins meet the contrast.
     pub slack: f64,
+    /// Where the verdict on a grid of pushes (every [`GRID`] N from |push| − margin to
+    /// |push| + margin for the NDOB, to |push| for the nominal controller) is not the
+    /// contrast's: the NDOB falling or the nominal controller walking, e.g. "nominal walks
+    /// 8.25 N". Near a margin the verdict need not be monotone in the push (a walk can survive
+    /// a push just above one it does not), which a bisection cannot see; checked when the
+    /// slack is ≥ 0.
+    pub exceptions: Vec<String>,
     /// On the Pareto front of the feasible candidates (speed up, cost down, NDOB margin up,
     /// nominal margin down).
     pub pareto: bool,
 }
 
 impl Candidate {
-    /// Whether it meets both margins.
+    /// Whether it meets both margins, on the bisection and on the grid.
     pub fn meets(&self) -> bool {
-        self.failed.is_none() && self.slack >= 0.0
+        self.failed.is_none() && self.slack >= 0.0 && self.exceptions.is_empty()
     }
 }
 
@@ -169,6 +177,17 @@ fn dominates(a: &Candidate, b: &Candidate) -> bool {
 /// The most robust contrast: the largest slack, and of slacks equal to the bisection's
 /// tolerance `tol`, the cheapest.
 fn choose(candidates: &[Candidate], feasible: &[usize], tol: f64) -> Option<usize> {
+    // Those that meet on the grid too, if any.
+    let meeting: Vec<usize> = feasible
+        .iter()
+        .copied()
+        .filter(|&i| candidates[i].meets())
+        .collect();
+    let feasible = if meeting.is_empty() {
+        feasible
+    } else {
+        &meeting
+    };
     let best = feasible
         .iter()
         .map(|&i| candidates[i].slack)
@@ -178,6 +197,41 @@ fn choose(candidates: &[Candidate], feasible: &[usize], tol: f64) -> Option<usiz
         .copied()
         .filter(|&i| candidates[i].slack >= best - tol)
         .min_by(|&a, &b| candidates[a].cost.total_cmp(&candidates[b].cost))
+}
+
+/// The grid's spacing, N.
+pub const GRID: f64 = 0.25;
+
+/// The grid's verdicts that are not the contrast's (see [`Candidate::exceptions`]).
+fn exceptions(
+    base: &crate::scenario::Scenario,
+    models: &ModelCache,
+    s: &ContrastSettings,
+    dir: f64,
+) -> Result<Vec<String>, ExperimentError> {
+    let f = s.push.abs();
+    let n = (2.0 * s.margin / GRID).round() as usize;
+    let mut jobs = Vec::new();
+    for k in 0..=n {
+        let force = f - s.margin + k as f64 * GRID;
+        jobs.push(("hybrid", force));
+        if force <= f + 1e-9 {
+            jobs.push(("none", force));
+        }
+    }
+    let verdicts = jobs
+        .par_iter()
+        .map(|&(obs, force)| super::tolerance::survives(base, models, s.eps_c, obs, dir * force))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(jobs
+        .iter()
+        .zip(verdicts)
+        .filter(|&(&(obs, _), walks)| walks != (obs == "hybrid"))
+        .map(|(&(obs, force), _)| match obs {
+            "hybrid" => format!("NDOB falls {force} N"),
+            _ => format!("nominal walks {force} N"),
+        })
+        .collect())
 }
 
 /// One candidate: the inner design at `speed` carrying `b` N backward, and its margins on
@@ -204,6 +258,7 @@ fn candidate<const N: usize>(
         ndob_margin: f64::NAN,
         nominal_margin: f64::NAN,
         slack: f64::NEG_INFINITY,
+        exceptions: Vec::new(),
         pareto: false,
     };
     let r = match design(m, start, &settings) {
@@ -238,6 +293,9 @@ fn candidate<const N: usize>(
     c.ndob_margin = ndob?.limit;
     c.nominal_margin = nominal?.limit;
     c.slack = (c.ndob_margin - f).min(f - c.nominal_margin) - s.margin;
+    if c.slack >= 0.0 {
+        c.exceptions = exceptions(&base, models, s, dir)?;
+    }
     Ok((c, Some((r.gait, r.metrics))))
 }
 
@@ -312,6 +370,7 @@ mod tests {
             ndob_margin: ndob,
             nominal_margin: nominal,
             slack: 0.0,
+            exceptions: Vec::new(),
             pareto: false,
         }
     }
@@ -328,6 +387,12 @@ mod tests {
         }
         assert_eq!(choose(&v, &[0, 1, 2], 0.1), Some(2));
         assert_eq!(choose(&v, &[0, 1], 0.1), Some(0));
+        // One whose grid says otherwise is kept only when none meets.
+        v[2].exceptions.push("nominal walks 8.25 N".into());
+        assert_eq!(choose(&v, &[0, 1, 2], 0.1), Some(0));
+        v[0].exceptions.push("NDOB falls 11.75 N".into());
+        v[1].exceptions.push("NDOB falls 11.75 N".into());
+        assert_eq!(choose(&v, &[0, 1, 2], 0.1), Some(0));
         assert_eq!(choose(&v, &[], 0.1), None);
     }
 

@@ -54,7 +54,7 @@ fn print_scan<const N: usize>(s: &ContrastSettings, r: &ContrastDesign<N>) {
         "designs for a contrast under the paper's trapezoid of {} N on {} ({}), ε_c = {}: NDOB ≥ {} N, nominal ≤ {} N",
         s.push, s.ground.name, s.ground.words(), s.eps_c, f + s.margin, f - s.margin
     );
-    println!("     speed  sustained       cost  peak u    NDOB  nominal   slack");
+    println!("     speed  sustained       cost  peak u    NDOB  nominal   slack  (grid: the verdicts every 0.25 N within the margins)");
     for (i, c) in r.candidates.iter().enumerate() {
         let mark = match (r.chosen == Some(i), c.pareto) {
             (true, _) => "→",
@@ -67,7 +67,7 @@ fn print_scan<const N: usize>(s: &ContrastSettings, r: &ContrastDesign<N>) {
                 c.speed, -c.sustained_backward, s.forward
             ),
             None => println!(
-                "  {mark} {:>6} {:>6.1},{:<4} {:>8.1} {:>7.1} {:>7.2} {:>8.2} {:>+7.2}",
+                "  {mark} {:>6} {:>6.1},{:<4} {:>8.1} {:>7.1} {:>7.2} {:>8.2} {:>+7.2}  {}",
                 c.speed,
                 -c.sustained_backward,
                 s.forward,
@@ -75,7 +75,12 @@ fn print_scan<const N: usize>(s: &ContrastSettings, r: &ContrastDesign<N>) {
                 c.peak_torque,
                 c.ndob_margin,
                 c.nominal_margin,
-                c.slack
+                c.slack,
+                match (c.slack >= 0.0, c.exceptions.is_empty()) {
+                    (false, _) => String::new(),
+                    (true, true) => "grid: holds".to_string(),
+                    (true, false) => format!("grid: {}", c.exceptions.join(", ")),
+                }
             ),
         }
     }
@@ -103,8 +108,10 @@ pub fn run<const N: usize>(
     if let Some(k) = cmd.find(" --out") {
         cmd.truncate(k);
     }
+    let degree = gait.degree() as i64;
     if let Some(d) = gait.design.as_mut() {
         d.insert("command".into(), cmd.into());
+        d.insert("degree".into(), degree.into());
         d.insert("contrast_ground".into(), s.ground.name.clone().into());
         d.insert("contrast_push".into(), s.push.into());
         d.insert("ndob_margin".into(), c.ndob_margin.into());

@@ -9,6 +9,10 @@ pub const GAITS: &[(&str, &str)] = &[
         include_str!("../../models/gaits/rabbit-efficient.toml"),
     ),
     (
+        "rabbit-mujoco",
+        include_str!("../../models/gaits/rabbit-mujoco.toml"),
+    ),
+    (
         "three-link",
         include_str!("../../models/gaits/three-link.toml"),
     ),

@@ -29,6 +29,8 @@ SETTINGS += [(f"hold_max_time {t}", {"hold_max_time": t}) for t in (0.01, 0.06, 
 SETTINGS += [(f"hold_foot_speed {v}", {"hold_foot_speed": v}) for v in (0.02, 0.1, 0.2)]
 SETTINGS += [(f"eps {e}", {"eps": e}) for e in (0.03, 0.3)]
 SETTINGS += [("eps 0.03, hold_max_time 0.1", {"eps": 0.03, "hold_max_time": 0.1})]
+SETTINGS += [(f"jump {j} (held)", {"jump": j})
+             for j in ("continuous", "force_reestimate", "paper_predicted")]
 SETTINGS += [("no hold (jump map, then on)", {"impact": "jump"})]
 SETTINGS += [("nominal (no observer)", {"observer": "none"})]
 SETTINGS += [("ideal compensation", {"observer": "ideal"})]

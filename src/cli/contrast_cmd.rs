@@ -3,7 +3,7 @@
 //! (issue 33, item 3; [`hzd_ndob::analysis::contrast`]).
 
 use super::gait_cmd::DesignArgs;
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use hzd_ndob::analysis::contrast::{design_for_contrast, ContrastDesign, ContrastSettings};
 use hzd_ndob::analysis::ground::GroundChoice;
 use hzd_ndob::gait::design::DesignSettings;
@@ -103,11 +103,7 @@ pub fn run<const N: usize>(
         bail!("no design of the scan is feasible (each says why above)");
     };
     let c = &r.candidates[i];
-    let command: Vec<String> = std::env::args().skip(1).filter(|x| x != "--json").collect();
-    let mut cmd = format!("hzd-ndob {}", command.join(" "));
-    if let Some(k) = cmd.find(" --out") {
-        cmd.truncate(k);
-    }
+    let cmd = super::gait_cmd::design_command();
     let degree = gait.degree() as i64;
     if let Some(d) = gait.design.as_mut() {
         d.insert("command".into(), cmd.into());
@@ -146,16 +142,6 @@ pub fn run<const N: usize>(
             );
         }
     }
-    if let Some(out) = &a.out {
-        hzd_ndob::output::write_atomic(std::path::Path::new(out), |w| {
-            std::io::Write::write_all(w, text.as_bytes())
-        })
-        .with_context(|| format!("writing {out}"))?;
-        if !a.json {
-            println!("wrote {out}");
-        }
-    } else if !a.json {
-        print!("{text}");
-    }
+    super::gait_cmd::write_gait(a, &text)?;
     Ok(0)
 }

@@ -194,11 +194,7 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
     let t0 = std::time::Instant::now();
     let mut r = design(m, &start, &settings)?;
     let wall = t0.elapsed().as_secs_f64();
-    let command: Vec<String> = std::env::args().skip(1).filter(|x| x != "--json").collect();
-    let mut cmd = format!("hzd-ndob {}", command.join(" "));
-    if let Some(i) = cmd.find(" --out") {
-        cmd.truncate(i);
-    }
+    let cmd = design_command();
     let degree = r.gait.degree() as i64;
     if let Some(d) = r.gait.design.as_mut() {
         d.insert("command".into(), cmd.into());
@@ -246,6 +242,24 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
     if !r.violations.is_empty() {
         bail!("the design is not feasible: {}", r.violations.join("; "));
     }
+    write_gait(a, &text)?;
+    let _ = check(m, &r.gait, &settings)?;
+    Ok(0)
+}
+
+/// The command that designed a gait, as its `[design]` table records it (without `--out` and
+/// `--json`).
+pub(super) fn design_command() -> String {
+    let command: Vec<String> = std::env::args().skip(1).filter(|x| x != "--json").collect();
+    let mut cmd = format!("hzd-ndob {}", command.join(" "));
+    if let Some(i) = cmd.find(" --out") {
+        cmd.truncate(i);
+    }
+    cmd
+}
+
+/// Write a designed gait's text to `--out` (atomically), or print it.
+pub(super) fn write_gait(a: &DesignArgs, text: &str) -> Result<()> {
     if let Some(out) = &a.out {
         hzd_ndob::output::write_atomic(std::path::Path::new(out), |w| {
             std::io::Write::write_all(w, text.as_bytes())
@@ -257,8 +271,7 @@ fn design_cmd<const N: usize>(m: &Model<N>, a: &DesignArgs) -> Result<i32> {
     } else if !a.json {
         print!("{text}");
     }
-    let _ = check(m, &r.gait, &settings)?;
-    Ok(0)
+    Ok(())
 }
 
 /// The designed gait's closed-loop stability at `eps_c` (`None` without an orbit).

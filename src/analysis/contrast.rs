@@ -390,9 +390,10 @@ mod tests {
         // One whose grid says otherwise is kept only when none meets.
         v[2].exceptions.push("nominal walks 8.25 N".into());
         assert_eq!(choose(&v, &[0, 1, 2], 0.1), Some(0));
+        // When none meets, the largest slack again (of slacks within 0.1 N, the cheapest).
         v[0].exceptions.push("NDOB falls 11.75 N".into());
         v[1].exceptions.push("NDOB falls 11.75 N".into());
-        assert_eq!(choose(&v, &[0, 1, 2], 0.1), Some(0));
+        assert_eq!(choose(&v, &[0, 1, 2], 0.1), Some(2));
         assert_eq!(choose(&v, &[], 0.1), None);
     }
 

@@ -2,20 +2,23 @@
 the table of docs/runtime.md, "The same inside hzd-ndob".
 
     pip install ./python
-    python python/examples/floating_ground.py
+    python python/examples/floating_ground.py [GAIT …]    # default: rabbit rabbit-efficient rabbit-mujoco
 
 For each gait, contact time constant (`solref`) and controller: 15 s unpushed and under the
 paper's push with MuJoCo's semi-implicit Euler at its 0.5 ms step, and the push again converged
 in the step (RK4 at 0.1 ms; the controller every 0.5 ms in both).
 """
 
+import sys
+
 import hzd_ndob as hz
 
 
 def main() -> None:
+    gaits = sys.argv[1:] or ["rabbit", "rabbit-efficient", "rabbit-mujoco"]
     print("| gait | `solref` | controller | no push | paper's push, −10 N | push, RK4 at 0.1 ms |")
     print("| --- | --- | --- | --- | --- | --- |")
-    for gait in ("rabbit", "rabbit-efficient"):
+    for gait in gaits:
         for tc in (0.02, 0.005, 0.002):
             for obs in ("none", "hybrid"):
                 cells = []

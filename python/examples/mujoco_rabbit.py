@@ -1,7 +1,7 @@
 """RABBIT in MuJoCo (compliant contact, floating base) driven by hzd-ndob's controller component.
 
     pip install ./python mujoco
-    python python/examples/mujoco_rabbit.py            # the docs' table (docs/runtime.md)
+    python python/examples/mujoco_rabbit.py [GAIT …]   # the docs' table (docs/runtime.md)
 
 The MJCF comes from the model itself (`hz.Model("rabbit").mjcf(...)`: the same tree rooted at
 the first leg's foot on a planar floating base, so MuJoCo's qpos = [x, z, q] holds the model's
@@ -134,7 +134,7 @@ def run(gait: str = "rabbit", observer: str = "hybrid", push: float = -10.0,
 
 def main() -> int:
     print("gait              solref   controller  no push                 push −10 N")
-    for gait in ("rabbit", "rabbit-efficient"):
+    for gait in sys.argv[1:] or ("rabbit", "rabbit-efficient", "rabbit-mujoco"):
         for tc in (0.02, 0.005, 0.002):
             for obs in ("none", "hybrid"):
                 row = []

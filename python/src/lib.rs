@@ -630,7 +630,8 @@ fn design_contrast<const N: usize>(
         design,
     };
     let r = design_for_contrast(m, model, start, &s).map_err(|e| e.to_string())?;
-    let (Some(i), Some(gait)) = (r.chosen, r.gait.as_ref()) else {
+    let command = format!("hzd_ndob.Gait.design({model:?}, **{options})");
+    let (Some(i), Some(kept)) = (r.chosen, r.kept_gait(&s, &command)) else {
         let why: Vec<String> = r
             .candidates
             .iter()
@@ -641,27 +642,11 @@ fn design_contrast<const N: usize>(
             why.join("; ")
         ));
     };
-    let k = &r.candidates[i];
+    let gait = &kept;
     let mut file = GaitFile::from_gait(gait);
-    if let Some(d) = file.design.as_mut() {
-        d.insert(
-            "command".into(),
-            format!("hzd_ndob.Gait.design({model:?}, **{options})").into(),
-        );
-        d.insert("contrast_ground".into(), s.ground.name.clone().into());
-        d.insert("contrast_push".into(), s.push.into());
-        d.insert("ndob_margin".into(), k.ndob_margin.into());
-        d.insert("nominal_margin".into(), k.nominal_margin.into());
-    }
     file.record_model_source(model, "./gait.toml");
-    let zd = hzd_ndob::gait::analyze(m, gait, 0.0).map_err(|e| e.to_string())?;
-    let closed_loop = match zd.exists {
-        true => Some(
-            hzd_ndob::analysis::poincare::closed_loop_stability(m, gait, &zd, eps_c)
-                .map_err(|e| e.to_string())?,
-        ),
-        false => None,
-    };
+    let closed_loop =
+        hzd_ndob::analysis::poincare::closed_loop_of(m, gait, eps_c).map_err(|e| e.to_string())?;
     let info = serde_json::json!({
         "metrics": r.metrics, "violations": Vec::<String>::new(),
         "status": format!("contrast scan of {} designs", r.candidates.len()),
@@ -770,14 +755,8 @@ fn gait_design(py: Python<'_>, model: &str, options: &str) -> PyResult<(String, 
                 d.insert("degree".into(), (r.gait.degree() as i64).into());
             }
             file.record_model_source(&model, "./gait.toml");
-            let zd = hzd_ndob::gait::analyze(m, &r.gait, 0.0).map_err(|e| e.to_string())?;
-            let closed_loop = match zd.exists {
-                true => Some(
-                    hzd_ndob::analysis::poincare::closed_loop_stability(m, &r.gait, &zd, eps_c)
-                        .map_err(|e| e.to_string())?,
-                ),
-                false => None,
-            };
+            let closed_loop = hzd_ndob::analysis::poincare::closed_loop_of(m, &r.gait, eps_c)
+                .map_err(|e| e.to_string())?;
             let info = serde_json::json!({
                 "metrics": r.metrics, "violations": r.violations,
                 "status": r.status, "evaluations": r.evaluations,

@@ -155,6 +155,27 @@ impl<const N: usize> ContrastDesign<N> {
     pub fn met(&self) -> bool {
         self.chosen.is_some_and(|i| self.candidates[i].meets())
     }
+
+    /// The kept gait with what it was designed for recorded in its `[design]` table (the
+    /// Bézier degree, the ground, the push, both margins, the sustained push it carries) and
+    /// `command`: what a gait file keeps to be reproduced and judged.
+    pub fn kept_gait(&self, s: &ContrastSettings, command: &str) -> Option<Gait<N>> {
+        let (i, mut gait) = (self.chosen?, self.gait.clone()?);
+        let c = &self.candidates[i];
+        let degree = gait.degree() as i64;
+        let d = gait.design.get_or_insert_with(Default::default);
+        d.insert("command".into(), command.into());
+        d.insert("degree".into(), degree.into());
+        d.insert("contrast_ground".into(), s.ground.name.clone().into());
+        d.insert("contrast_push".into(), s.push.into());
+        d.insert("ndob_margin".into(), c.ndob_margin.into());
+        d.insert("nominal_margin".into(), c.nominal_margin.into());
+        d.insert(
+            "sustained_push".into(),
+            toml::Value::Array(vec![(-c.sustained_backward).into(), s.forward.into()]),
+        );
+        Some(gait)
+    }
 }
 
 /// Whether `a` dominates `b` (no worse in every objective, better in one).

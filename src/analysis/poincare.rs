@@ -190,6 +190,31 @@ impl ClosedLoopStability {
     }
 }
 
+/// Why a gait's closed-loop stability could not be computed.
+#[derive(Debug, Error)]
+pub enum ClosedLoopError {
+    /// The gait's zero dynamics.
+    #[error(transparent)]
+    Gait(#[from] crate::gait::GaitError),
+    /// The controller's time constant.
+    #[error(transparent)]
+    Control(#[from] crate::control::ControlError),
+}
+
+/// The closed loop's stability on `gait` at `eps_c` ([`closed_loop_stability`] on its zero
+/// dynamics; `None` when the gait has no periodic orbit).
+pub fn closed_loop_of<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    eps_c: f64,
+) -> Result<Option<ClosedLoopStability>, ClosedLoopError> {
+    let zd = crate::gait::analyze(model, gait, 0.0)?;
+    if !zd.exists {
+        return Ok(None);
+    }
+    Ok(Some(closed_loop_stability(model, gait, &zd, eps_c)?))
+}
+
 /// The closed loop's stability on the gait's orbit at `eps_c` (the full-order Poincaré map,
 /// 4N+1 steps, and when unstable the bisection of [`stable_eps_c_limit`]). `Err` only for an
 /// `eps_c` outside its range.

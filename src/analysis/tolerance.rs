@@ -12,6 +12,15 @@ use serde::Serialize;
 /// (ε = 0.1, the paper's jump map) and ideal compensation with the true disturbance.
 pub const OBSERVERS: [&str; 3] = ["none", "hybrid", "ideal"];
 
+/// How tables name a compensation of [`OBSERVERS`]: `nominal`, `NDOB`, `ideal`.
+pub fn label(observer: &str) -> &str {
+    match observer {
+        "none" => "nominal",
+        "hybrid" => "NDOB",
+        other => other,
+    }
+}
+
 /// One row of the tolerance table.
 #[derive(Debug, Clone, Serialize)]
 pub struct ToleranceRow {

@@ -98,25 +98,14 @@ pub fn run<const N: usize>(
     let t0 = std::time::Instant::now();
     let r = design_for_contrast(m, &a.model, start, &s)?;
     let wall = t0.elapsed().as_secs_f64();
-    let (Some(i), Some(mut gait)) = (r.chosen, r.gait.clone()) else {
+    let (Some(i), Some(gait)) = (
+        r.chosen,
+        r.kept_gait(&s, &super::gait_cmd::design_command()),
+    ) else {
         print_scan(&s, &r);
         bail!("no design of the scan is feasible (each says why above)");
     };
     let c = &r.candidates[i];
-    let cmd = super::gait_cmd::design_command();
-    let degree = gait.degree() as i64;
-    if let Some(d) = gait.design.as_mut() {
-        d.insert("command".into(), cmd.into());
-        d.insert("degree".into(), degree.into());
-        d.insert("contrast_ground".into(), s.ground.name.clone().into());
-        d.insert("contrast_push".into(), s.push.into());
-        d.insert("ndob_margin".into(), c.ndob_margin.into());
-        d.insert("nominal_margin".into(), c.nominal_margin.into());
-        d.insert(
-            "sustained_push".into(),
-            toml::Value::Array(vec![(-c.sustained_backward).into(), s.forward.into()]),
-        );
-    }
     let mut file = GaitFile::from_gait(&gait);
     file.record_model_source(&a.model, a.out.as_deref().unwrap_or("./gait.toml"));
     let text = file.to_toml();

@@ -280,13 +280,9 @@ fn closed_loop<const N: usize>(
     gait: &Gait<N>,
     eps_c: f64,
 ) -> Result<Option<hzd_ndob::analysis::poincare::ClosedLoopStability>> {
-    let zd = analyze(m, gait, 0.0)?;
-    if !zd.exists {
-        return Ok(None);
-    }
-    Ok(Some(hzd_ndob::analysis::poincare::closed_loop_stability(
-        m, gait, &zd, eps_c,
-    )?))
+    Ok(hzd_ndob::analysis::poincare::closed_loop_of(
+        m, gait, eps_c,
+    )?)
 }
 
 /// The push margins of the analysed gait on the rigid model and on `grounds`, at `--eps-c`.
@@ -330,11 +326,7 @@ fn print_margins(eps_c: f64, margins: &[GroundMargins]) {
             .rows
             .iter()
             .map(|r| {
-                let label = match r.observer.as_str() {
-                    "none" => "nominal",
-                    "hybrid" => "NDOB",
-                    o => o,
-                };
+                let label = hzd_ndob::analysis::tolerance::label(&r.observer);
                 format!("{label} {:.1} / {:.1} N", r.backward, r.forward)
             })
             .collect();

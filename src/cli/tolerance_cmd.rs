@@ -64,15 +64,6 @@ fn closed_loop_at(base: &Scenario, eps: &[f64]) -> Result<Vec<ClosedLoopStabilit
     })
 }
 
-/// How the table names a compensation.
-fn observer_label(o: &str) -> &str {
-    match o {
-        "none" => "nominal",
-        "hybrid" => "NDOB",
-        other => other,
-    }
-}
-
 /// The settings, checked: the ε_c list and the grounds (the rigid model first when grounds
 /// are given; `None`: the base scenario's own plant).
 fn settings(a: &ToleranceArgs) -> Result<(Vec<f64>, Option<Vec<GroundChoice>>)> {
@@ -173,7 +164,7 @@ fn print_row(
         gait,
         ground,
         r.eps_c,
-        observer_label(&r.observer),
+        hzd_ndob::analysis::tolerance::label(&r.observer),
         cap(r.backward),
         why(&r.backward_ended_by),
         cap(r.forward),

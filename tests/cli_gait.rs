@@ -370,6 +370,17 @@ fn analyze_reports_an_unstable_closed_loop_with_its_stable_range() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("UNSTABLE at ε_c = 0.3"), "{text}");
     assert!(!text.contains("all constraints hold"), "{text}");
+    // The extended map (robot and NDOB) is unstable there too, and no ε mends it: its own
+    // bisection of ε_c finds the robot's edge.
+    let o = &v["observer_stability"];
+    assert_eq!(o["stable"], false, "{o}");
+    assert!(o["eps_range"].is_null(), "{o}");
+    let ext = o["stable_eps_c_below"].as_f64().unwrap();
+    assert!(
+        (ext / e - 1.0).abs() < 0.03,
+        "extended {ext} against the robot's {e}"
+    );
+    assert!(text.contains("the extended orbit is UNSTABLE"), "{text}");
     let at = |eps: f64| {
         ok_json(&[
             "gait",
@@ -445,6 +456,45 @@ fn analyze_reports_an_unstable_closed_loop_with_its_stable_range() {
         text.contains("closed loop: UNSTABLE at ε_c = 0.3 s"),
         "{text}"
     );
+}
+
+/// Issue 30, item 3: `gait analyze` reports Proposition 6 numerically — the extended map of
+/// the robot and the hybrid NDOB at --eps with --jump, and the range of ε where it is stable —
+/// in its text and JSON, and warns when the chosen ε is outside it.
+#[test]
+fn analyze_reports_the_extended_orbit_of_proposition_6_and_its_range_of_eps() {
+    let v = ok_json(&["gait", "analyze", "rabbit", "--json"]);
+    let o = &v["observer_stability"];
+    assert_eq!(o["stable"], true, "{o}");
+    assert_eq!(o["jump"], "paper", "{o}");
+    let robot = (v["full_order_poincare_eigenvalues"][0]
+        .as_array()
+        .unwrap()
+        .iter())
+    .map(|x| x.as_f64().unwrap().powi(2))
+    .sum::<f64>()
+    .sqrt();
+    let radius = o["spectral_radius"].as_f64().unwrap();
+    assert!((radius - robot).abs() < 1e-6, "{radius} against {robot}");
+    assert_eq!(o["eps_range"]["high"]["kind"], "beyond", "{o}");
+    assert_eq!(o["eps_range"]["high"]["eps"], 100.0, "{o}");
+    assert!(o["fixed_estimate"].as_f64().unwrap() < 1e-9, "{o}");
+    let r = o["observer_radius"].as_f64().unwrap();
+    assert!(r > 0.0 && r < 0.05, "{o}");
+    let o = run(&["gait", "analyze", "rabbit", "--jump", "continuous"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("jump map continuous) the extended orbit is UNSTABLE")
+            && text.contains("stable for ε from")
+            && text.contains("the closed loop with the NDOB is unstable at ε = 0.1")
+            && !text.contains("all constraints hold"),
+        "{text}"
+    );
+    let o = run(&["gait", "analyze", "rabbit", "--eps", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("ε"), "{err}");
 }
 
 /// Issue 33, item 1: `gait analyze --ground` predicts the push margins at its ε_c on the

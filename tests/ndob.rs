@@ -1074,3 +1074,157 @@ fn the_ground_limit_of_a_sustained_push_is_survived_below_and_broken_above() {
         );
     }
 }
+
+/// Proposition 6 numerically: the extended Poincaré map of the robot and the NDOB (its
+/// estimate in the map) contains the robot's own map's eigenvalues; at d = 0 the estimate does
+/// not depend on the robot's state (the Jacobian is block-triangular), and its block is the
+/// transition matrix of `ė = −X⁻¹M⁻¹(q(t)) e` along the orbit (integrated here by RK4 on a
+/// densely sampled step), whose determinant is Liouville's `exp(−X⁻¹ ∫₀ᵀ tr M⁻¹ dt)`.
+#[test]
+fn the_extended_orbit_of_proposition_6_has_the_robots_spectrum_and_the_estimates_transition() {
+    use hzd_ndob::analysis::extended::{analyze_extended, observer_stability, Edge};
+    use hzd_ndob::analysis::poincare::{analyze_poincare, orbit_state};
+    let r = rig();
+    let x0 = orbit_state(&r.zd);
+    let robot = analyze_poincare(&r.m, &r.g, &r.ctrl, &x0, r.zd.step_time).unwrap();
+    // M⁻¹ along the orbit, from a densely sampled nominal step.
+    let settings = SimSettings {
+        duration: 2.0 * r.zd.step_time,
+        output_rate: 20_000.0,
+        stop_after_steps: Some(1),
+        ..SimSettings::default()
+    };
+    let (q0, qd0) = (
+        VecN::<5>::from_column_slice(&x0[..5]),
+        VecN::<5>::from_column_slice(&x0[5..]),
+    );
+    let run = simulate(&r.m, &r.g, &r.ctrl, &q0, &qd0, &settings, r.zd.step_time);
+    let mut data = Data::new(&r.m);
+    let mut path: Vec<(f64, MatN<5>)> = (run.samples.iter())
+        .map(|s| (s.t, crba(&r.m, &mut data, &s.q).try_inverse().unwrap()))
+        .collect();
+    let last = path.last().unwrap().1;
+    path.push((run.t_end, last));
+    for eps in [0.1, 30.0] {
+        let ndob = Ndob::new(eps, r.ndob.nu2, JumpMap::Paper).unwrap();
+        let cfg = LoopConfig::new(Compensation::Ndob(ndob), None);
+        let mut x = x0.clone();
+        x.extend([0.0; 5]);
+        let ext = analyze_extended(&r.m, &r.g, &r.ctrl, &cfg, &x, r.zd.step_time).unwrap();
+        // The fixed point is the orbit's, with d̂ = 0.
+        assert!(ext.map.residual < 1e-9, "{}", ext.map.residual);
+        for (a, b) in ext.map.fixed_point.iter().zip(&robot.fixed_point) {
+            assert!((a - b).abs() < 1e-8, "{a} vs {b}");
+        }
+        assert!(ext.map.fixed_point[10..].iter().all(|v| v.abs() < 1e-9));
+        // Every eigenvalue of the robot's map is one of the extended map's (the time-shift
+        // direction's ≈ 0 ones aside).
+        for e in robot.eigenvalues.iter().filter(|e| e.norm() > 1e-4) {
+            let near = (ext.map.eigenvalues.iter())
+                .map(|f| (f - e).norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                near < 1e-5 * (1.0 + e.norm()),
+                "ε = {eps}: robot eigenvalue {e} is not the extended map's (nearest {near:e})"
+            );
+        }
+        assert!(
+            ext.coupling < 1e-5,
+            "ε = {eps}: coupling {:e}",
+            ext.coupling
+        );
+        // The estimate's block against the transition matrix, by RK4 on the sampled M⁻¹.
+        let k = 1.0 / ndob.x();
+        let mut phi = MatN::<5>::identity();
+        let mut log_det = 0.0;
+        for w in path.windows(2) {
+            let ((t0, a), (t1, b)) = (w[0], w[1]);
+            let h = t1 - t0;
+            let mid = (a + b) * 0.5;
+            let f = |mi: &MatN<5>, p: &MatN<5>| -(mi * p) * k;
+            let k1 = f(&a, &phi);
+            let k2 = f(&mid, &(phi + k1 * (0.5 * h)));
+            let k3 = f(&mid, &(phi + k2 * (0.5 * h)));
+            let k4 = f(&b, &(phi + k3 * h));
+            phi += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+            log_det -= k * h * 0.5 * (a.trace() + b.trace());
+        }
+        let block = ext.jacobian.view((10, 10), (5, 5)).into_owned();
+        let rho = |m: &nalgebra::DMatrix<f64>| {
+            m.complex_eigenvalues()
+                .iter()
+                .map(|e| e.norm())
+                .fold(0.0, f64::max)
+        };
+        let predicted = rho(&nalgebra::DMatrix::from_column_slice(5, 5, phi.as_slice()));
+        assert!(
+            (ext.observer_radius - predicted).abs() < 1e-4 * predicted,
+            "ε = {eps}: the estimate's block radius {} against the transition matrix's {predicted}",
+            ext.observer_radius
+        );
+        assert!((rho(&block) - ext.observer_radius).abs() < 1e-12);
+        if eps > 1.0 {
+            // Slow enough that every mode of the block is measurable: Liouville.
+            let measured = block.determinant().ln();
+            assert!(
+                (measured - log_det).abs() < 1e-6 * log_det.abs(),
+                "ln det {measured} against Liouville's {log_det}"
+            );
+        }
+    }
+    let s = observer_stability(&r.m, &r.g, &r.zd, 0.1, JumpMap::Paper, 0.1);
+    assert!(s.stable, "{}", s.words());
+    let cap = hzd_ndob::analysis::extended::EPS_SEARCH_CAP;
+    let range = s.eps_range.expect("stable at 0.1 s");
+    assert_eq!(range.high, Edge::Beyond(cap), "{}", s.words());
+    assert!(s.fixed_estimate.unwrap() < 1e-9);
+}
+
+/// The stable range of ε that `observer_stability` reports is the simulator's: with the
+/// continuous jump map (no jump of z, so d̂ jumps by X⁻¹(q̇⁺ − q̇⁻) at every impact) a small ε
+/// is unstable; above the reported lower edge the robot started on the orbit with d̂ = 0 walks,
+/// well below it it falls at the first impact; and the fixed point is shifted off `O × {0}`.
+#[test]
+fn the_stable_range_of_eps_is_where_the_robot_walks_under_the_continuous_jump_map() {
+    use hzd_ndob::analysis::extended::{observer_stability, Edge};
+    let r = rig();
+    let s = observer_stability(&r.m, &r.g, &r.zd, 0.1, JumpMap::Continuous, 0.1);
+    assert!(!s.stable, "{}", s.words());
+    let range = s.eps_range.expect("a stable ε above 0.1 s");
+    let Edge::Found(low) = range.low else {
+        panic!("the lower edge is bisected: {}", s.words())
+    };
+    assert!(s.fixed_estimate.unwrap_or(1.0) > 1.0 || s.spectral_radius.is_none());
+    let walk = |eps: f64| {
+        let ndob = Ndob::new(eps, r.ndob.nu2, JumpMap::Continuous).unwrap();
+        let cfg = LoopConfig::new(Compensation::Ndob(ndob), None);
+        let settings = SimSettings {
+            duration: 20.0,
+            output_rate: 0.0,
+            ..SimSettings::default()
+        };
+        let (q0, qd0) = r.zd.orbit_start();
+        let run = simulate_loop(
+            &r.m,
+            &r.g,
+            &r.ctrl,
+            &cfg,
+            &q0,
+            &qd0,
+            &settings,
+            r.zd.step_time,
+        );
+        (run.fall.is_none(), run.steps)
+    };
+    let (walks, steps) = walk(1.15 * low);
+    assert!(walks && steps > 35, "ε = {}: {steps} steps", 1.15 * low);
+    let (walks, steps) = walk(0.85 * low);
+    assert!(!walks && steps <= 2, "ε = {}: {steps} steps", 0.85 * low);
+    // The paper's map at the same ε keeps the orbit's estimate at zero.
+    let p = observer_stability(&r.m, &r.g, &r.zd, 1.15 * low, JumpMap::Paper, 0.1);
+    assert!(
+        p.stable && p.fixed_estimate.unwrap() < 1e-6,
+        "{}",
+        p.words()
+    );
+}

@@ -248,13 +248,18 @@ class Gait:
             )
         return g
 
-    def analyze(self, eps_c: float = 0.1, poincare: bool = True, ground=None) -> Dict[str, Any]:
+    def analyze(self, eps_c: float = 0.1, poincare: bool = True, ground=None,
+                eps: float = 0.1, jump: str = "paper") -> Dict[str, Any]:
         """`hzd-ndob gait analyze --json`: invariance, zero dynamics, orbit, metrics, Poincaré
         eigenvalues (full order at `eps_c` when `poincare`), sustained-push limits,
-        violations. With `ground` (as `push_tolerance`'s), also `ground_margins`: the push
-        margins at `eps_c` on the rigid model and each ground, as `push_tolerance`'s rows
-        (a list of dicts)."""
-        r = json.loads(_core.gait_analyze(self.text, self.path, self.model, eps_c, poincare))
+        violations. With `poincare`, also `observer_stability`: Proposition 6 numerically,
+        the extended map of the robot and the hybrid NDOB (observer `eps`, its `jump` map) —
+        its spectral radius, the estimate's block and the stable range of ε (`eps_range`).
+        With `ground` (as `push_tolerance`'s), also `ground_margins`: the push margins at
+        `eps_c` on the rigid model and each ground, as `push_tolerance`'s rows (a list of
+        dicts)."""
+        r = json.loads(_core.gait_analyze(self.text, self.path, self.model, float(eps_c),
+                                          bool(poincare), float(eps), str(jump)))
         if ground is not None:
             t = push_tolerance(self, ground=ground, eps_c=eps_c)
             r["ground_margins"] = t.to_dict("records")

@@ -463,6 +463,8 @@ fn gait_for_file(text: &str, path: &str, model: &str, out: &str) -> PyResult<Str
 
 /// `gait analyze --json` of a gait's text on `model`, as JSON text.
 #[pyfunction]
+#[pyo3(signature = (text, path, model, eps_c, poincare, eps, jump))]
+#[allow(clippy::too_many_arguments)]
 fn gait_analyze(
     py: Python<'_>,
     text: &str,
@@ -470,13 +472,26 @@ fn gait_analyze(
     model: &str,
     eps_c: f64,
     poincare: bool,
+    eps: f64,
+    jump: &str,
 ) -> PyResult<String> {
+    let maps = hzd_ndob::output::report::MapSettings {
+        eps_c: hzd_ndob::limits::EPS_C
+            .check(eps_c)
+            .map_err(|e| err(format!("eps_c: {e}")))?,
+        eps: hzd_ndob::limits::OBSERVER_EPS
+            .check(eps)
+            .map_err(|e| err(format!("eps: {e}")))?,
+        jump: serde_json::from_value(serde_json::Value::String(jump.into()))
+            .map_err(|e| err(format!("jump: {e}")))?,
+        poincare,
+    };
     let (text, path, model) = (text.to_string(), path.to_string(), model.to_string());
     py.allow_threads(|| -> Result<String, String> {
         let file = GaitFile::parse(&text, &path).map_err(|e| e.to_string())?;
         let m = AnyModel::load(&model).map_err(|e| e.to_string())?;
         with_model!(&m, m => {
-            let r = gait_report(m, &file, &path, eps_c, poincare).map_err(|e| e.to_string())?;
+            let r = gait_report(m, &file, &path, maps).map_err(|e| e.to_string())?;
             serde_json::to_string(&r).map_err(|e| e.to_string())
         })
     })

@@ -167,6 +167,16 @@ def test_gaits_read_design_analyze_and_write_as_the_cli(tmp_path):
     assert g.model == "rabbit"
     want = json.loads(cli("gait", "analyze", "rabbit", "--json"))
     assert g.analyze() == want
+    # Proposition 6 numerically: the extended map of robot and NDOB, at another ε and jump map.
+    assert want["observer_stability"]["stable"] is True
+    slow = g.analyze(eps=np.float64(5.0), jump="continuous")
+    assert slow == json.loads(cli("gait", "analyze", "rabbit", "--eps", "5", "--jump", "continuous", "--json"))
+    assert slow["observer_stability"]["fixed_estimate"] > 1.0
+    assert slow["observer_stability"]["eps_range"]["low"]["kind"] == "found"
+    with pytest.raises(hz.Error, match="eps"):
+        g.analyze(eps=float("nan"))
+    with pytest.raises(hz.Error, match="jump"):
+        g.analyze(jump="bogus")
     # A design for the example robot from its URDF, written, read back and analysed as a file.
     walker = ROOT / "examples" / "own-robot" / "walker.toml"
     d = hz.Gait.design(hz.Model(walker), speed=0.7)

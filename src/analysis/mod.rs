@@ -1,8 +1,10 @@
-//! Analysis of simulated walking: the full-order Poincaré map of the closed loop; with the
+//! Analysis of simulated walking: the full-order Poincaré map of the closed loop, alone and
+//! with its observer (Proposition 6); with the
 //! `experiments` feature, the paper's experiment, push tolerance and the controller-rate study.
 
 #[cfg(feature = "experiments")]
 pub mod contrast;
+pub mod extended;
 #[cfg(feature = "experiments")]
 pub mod ground;
 #[cfg(feature = "experiments")]

@@ -95,12 +95,27 @@ pub fn analyze_poincare<const N: usize>(
     x0: &[f64],
     step_time: f64,
 ) -> Result<PoincareAnalysis, PoincareError> {
-    let tol = Tolerances {
+    let tol = map_tolerances();
+    fixed_point_spectrum(x0, |x| step_map(model, gait, ctrl, x, step_time, tol)).map(|(p, _)| p)
+}
+
+/// The tolerances every step of a Poincaré map is simulated at (tight: the Jacobian is taken
+/// by central differences of 1e-6).
+pub(crate) fn map_tolerances() -> Tolerances {
+    Tolerances {
         rtol: 1e-11,
         atol: 1e-13,
         ..Tolerances::default()
-    };
-    let n = 2 * N;
+    }
+}
+
+/// Newton on `P(x) = x` from `x0` (at most five iterations, to `‖P(x) − x‖∞ < 1e-11`), then
+/// the eigenvalues of DP by central differences (step `1e-6 (1 + |x_k|)`), and DP itself.
+pub(crate) fn fixed_point_spectrum(
+    x0: &[f64],
+    map: impl Fn(&[f64]) -> Result<Vec<f64>, PoincareError>,
+) -> Result<(PoincareAnalysis, DMatrix<f64>), PoincareError> {
+    let n = x0.len();
     let jac = |x: &[f64]| -> Result<DMatrix<f64>, PoincareError> {
         let mut j = DMatrix::<f64>::zeros(n, n);
         for k in 0..n {
@@ -109,8 +124,7 @@ pub fn analyze_poincare<const N: usize>(
             xp[k] += h;
             let mut xm = x.to_vec();
             xm[k] -= h;
-            let fp = step_map(model, gait, ctrl, &xp, step_time, tol)?;
-            let fm = step_map(model, gait, ctrl, &xm, step_time, tol)?;
+            let (fp, fm) = (map(&xp)?, map(&xm)?);
             for r in 0..n {
                 j[(r, k)] = (fp[r] - fm[r]) / (2.0 * h);
             }
@@ -122,7 +136,7 @@ pub fn analyze_poincare<const N: usize>(
     let mut iterations = 0;
     let mut dp = jac(&x)?;
     for _ in 0..5 {
-        let px = step_map(model, gait, ctrl, &x, step_time, tol)?;
+        let px = map(&x)?;
         let r = DVector::from_iterator(n, px.iter().zip(&x).map(|(a, b)| a - b));
         residual = r.amax();
         if residual < 1e-11 {
@@ -136,18 +150,25 @@ pub fn analyze_poincare<const N: usize>(
         }
         dp = jac(&x)?;
     }
-    let mut eig: Vec<Complex<f64>> = dp.complex_eigenvalues().iter().copied().collect();
+    let eigenvalues = sorted_eigenvalues(&dp);
+    let analysis = PoincareAnalysis {
+        fixed_point: x,
+        residual,
+        newton_iterations: iterations,
+        eigenvalues,
+    };
+    Ok((analysis, dp))
+}
+
+/// The eigenvalues of a square matrix, largest magnitude first.
+pub(crate) fn sorted_eigenvalues(m: &DMatrix<f64>) -> Vec<Complex<f64>> {
+    let mut eig: Vec<Complex<f64>> = m.complex_eigenvalues().iter().copied().collect();
     eig.sort_by(|a, b| {
         b.norm()
             .partial_cmp(&a.norm())
             .unwrap_or(std::cmp::Ordering::Equal)
     });
-    Ok(PoincareAnalysis {
-        fixed_point: x,
-        residual,
-        newton_iterations: iterations,
-        eigenvalues: eig,
-    })
+    eig
 }
 
 /// The closed loop's stability at one controller time constant: the full-order Poincaré map's
@@ -259,24 +280,33 @@ pub fn stable_eps_c_limit<const N: usize>(
         analyze_poincare(model, gait, &ctrl, &orbit_state(zd), zd.step_time)
             .is_ok_and(|p| p.spectral_radius() < 1.0)
     };
+    largest_stable_below(unstable, stable)
+}
+
+/// The largest value below `unstable` at which `stable` holds: halved from `unstable` until
+/// stable (at most six times), then bisected to 2 %. `None` if none down to `unstable`/64.
+pub(crate) fn largest_stable_below(unstable: f64, stable: impl Fn(f64) -> bool) -> Option<f64> {
     let mut hi = unstable;
-    let mut lo = None;
     for _ in 0..6 {
         let e = hi / 2.0;
         if stable(e) {
-            lo = Some(e);
-            break;
+            return Some(bisect(e, hi, stable));
         }
         hi = e;
     }
-    let mut lo = lo?;
-    while hi / lo > 1.02 {
-        let mid = 0.5 * (lo + hi);
+    None
+}
+
+/// Bisection (geometric) between a stable `good` and an unstable `bad`, either above the
+/// other, to a ratio of 1.02: the stable end.
+pub(crate) fn bisect(mut good: f64, mut bad: f64, stable: impl Fn(f64) -> bool) -> f64 {
+    while (bad / good).max(good / bad) > 1.02 {
+        let mid = (good * bad).sqrt();
         if stable(mid) {
-            lo = mid;
+            good = mid;
         } else {
-            hi = mid;
+            bad = mid;
         }
     }
-    Some(lo)
+    good
 }

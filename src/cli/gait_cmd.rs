@@ -8,7 +8,8 @@ use hzd_ndob::gait::start::first_gait;
 use hzd_ndob::gait::*;
 use hzd_ndob::limits;
 use hzd_ndob::model::*;
-use hzd_ndob::output::report::gait_report;
+use hzd_ndob::observer::JumpMap;
+use hzd_ndob::output::report::{gait_report, MapSettings};
 use hzd_ndob::with_model;
 use serde_json::json;
 
@@ -112,7 +113,15 @@ pub struct AnalyzeArgs {
     /// Controller time constant for the full-order Poincaré map, s.
     #[arg(long, default_value_t = 0.1, value_parser = |s: &str| limits::EPS_C.parse(s))]
     eps_c: f64,
-    /// Skip the full-order Poincaré map (it simulates 4N+1 steps).
+    /// The hybrid NDOB's ε for the extended Poincaré map (Proposition 6: the robot and the
+    /// observer's estimate together), s.
+    #[arg(long, default_value_t = 0.1, value_parser = |s: &str| limits::OBSERVER_EPS.parse(s))]
+    eps: f64,
+    /// The NDOB's jump map for the extended map.
+    #[arg(long, value_enum, default_value_t = JumpMap::Paper)]
+    jump: JumpMap,
+    /// Skip the full-order Poincaré maps (the robot's simulates 4N+1 steps; the extended
+    /// one's search for the stable range of ε, a few hundred).
     #[arg(long)]
     no_poincare: bool,
     /// Also predict the push margins on these grounds, beside the rigid model's (as
@@ -340,7 +349,13 @@ fn analyze_cmd<const N: usize>(
     path: &str,
     a: &AnalyzeArgs,
 ) -> Result<i32> {
-    let r = gait_report(m, file, path, a.eps_c, !a.no_poincare)?;
+    let maps = MapSettings {
+        eps_c: a.eps_c,
+        eps: a.eps,
+        jump: a.jump,
+        poincare: !a.no_poincare,
+    };
+    let r = gait_report(m, file, path, maps)?;
     let margins = match &a.ground {
         None => None,
         Some(g) => Some(ground_margins_of(a, file, path, g)?),
@@ -413,6 +428,9 @@ fn analyze_cmd<const N: usize>(
             );
         }
     }
+    if let Some(o) = &r.observer_stability {
+        println!("  {}", o.words());
+    }
     let fwd_text = if fwd.is_finite() {
         format!("{fwd:.2} N forward")
     } else {
@@ -432,10 +450,16 @@ fn analyze_cmd<const N: usize>(
     if let Some(g) = &margins {
         print_margins(a.eps_c, g);
     }
+    let observer_unstable = r.observer_stability.as_ref().is_some_and(|o| !o.stable);
     if violations.is_empty() && r.closed_loop_stable == Some(false) {
         println!(
             "  the design's constraints hold, but the closed loop is unstable at ε_c = {} (above)",
             a.eps_c
+        );
+    } else if violations.is_empty() && observer_unstable {
+        println!(
+            "  the design's constraints hold, but the closed loop with the NDOB is unstable at ε = {} (above)",
+            a.eps
         );
     } else if violations.is_empty() {
         println!("  all constraints hold");

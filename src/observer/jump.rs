@@ -35,6 +35,18 @@ pub enum JumpMap {
     PaperPredicted,
 }
 
+impl JumpMap {
+    /// The files' word for it.
+    pub fn name(self) -> &'static str {
+        match self {
+            JumpMap::Paper => "paper",
+            JumpMap::Continuous => "continuous",
+            JumpMap::ForceReestimate => "force_reestimate",
+            JumpMap::PaperPredicted => "paper_predicted",
+        }
+    }
+}
+
 /// What the observer sees of an impact: the controller's model (not the plant's), and the
 /// measured state just before the impact and just after it (relabelled).
 pub struct ImpactContext<'a, const N: usize> {

@@ -190,6 +190,10 @@ pub struct GaitReport {
     /// When it is not: the largest ε_c below at which it is, s (bisected to 2 %; none if none
     /// down to 1/64 of it).
     pub stable_eps_c_below: Option<f64>,
+    /// Proposition 6 numerically: the extended orbit of the robot and the hybrid NDOB (its
+    /// estimate in the full-order map) at the report's ε and ε_c, and the stable range of ε
+    /// (none if the full-order map was not computed).
+    pub observer_stability: Option<crate::analysis::extended::ObserverStability>,
     /// Largest sustained backward hip push with a periodic orbit, N.
     #[serde(rename = "sustained_push_backward_N")]
     pub sustained_push_backward: f64,
@@ -205,16 +209,46 @@ pub struct GaitReport {
     pub violations: Vec<String>,
 }
 
+/// What a gait report's full-order Poincaré maps are taken at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MapSettings {
+    /// The controller's time constant ε_c, s.
+    pub eps_c: f64,
+    /// The hybrid NDOB's ε (the extended map), s.
+    pub eps: f64,
+    /// Its jump map.
+    pub jump: crate::observer::JumpMap,
+    /// Compute the maps at all (they simulate 4N+1 and about 6N+2 steps per setting).
+    pub poincare: bool,
+}
+
+impl Default for MapSettings {
+    /// The paper's: ε_c = ε = 0.1 s, its jump map (29), the maps computed.
+    fn default() -> Self {
+        MapSettings {
+            eps_c: 0.1,
+            eps: 0.1,
+            jump: crate::observer::JumpMap::Paper,
+            poincare: true,
+        }
+    }
+}
+
 /// Analyse the gait of `file` (at `path`) on `m`: checked against the settings it was designed
-/// with (defaults where it does not say), with the full-order Poincaré map at controller time
-/// constant `eps_c` when `poincare`.
+/// with (defaults where it does not say), with the full-order Poincaré maps of the robot and of
+/// the robot with the hybrid NDOB at `maps` when `maps.poincare`.
 pub fn gait_report<const N: usize>(
     m: &Model<N>,
     file: &crate::gait::GaitFile,
     path: &str,
-    eps_c: f64,
-    poincare: bool,
+    maps: MapSettings,
 ) -> Result<GaitReport, ReportError> {
+    let MapSettings {
+        eps_c,
+        eps,
+        jump,
+        poincare,
+    } = maps;
     use crate::analysis::poincare::{analyze_poincare, orbit_state};
     use crate::gait::design::{check, sustained_push_limit, DesignSettings};
     let g0 = file.to_gait_unchecked(m, path)?;
@@ -270,6 +304,8 @@ pub fn gait_report<const N: usize>(
         )?)
     };
     let stable = map.as_ref().map(|p| p.spectral_radius() < 1.0);
+    let observer_stability = (poincare && zd.exists)
+        .then(|| crate::analysis::extended::observer_stability(m, &gait, &zd, eps, jump, eps_c));
     Ok(GaitReport {
         gait: path.to_string(),
         model: m.name.clone(),
@@ -295,6 +331,7 @@ pub fn gait_report<const N: usize>(
             Some(false) => crate::analysis::poincare::stable_eps_c_limit(m, &gait, &zd, eps_c),
             _ => None,
         },
+        observer_stability,
         sustained_push_backward: back,
         sustained_push_forward: fwd,
         ground_limit_backward: ground_back,

@@ -353,14 +353,23 @@ impl<'a, const N: usize> LoopRhs<'a, N> {
     }
 
     /// The state `[q, q̇]` at the start of a run, with an observer `[q, q̇, ẽ]` where
-    /// `ẽ(0) = −d(0, q0)`: the estimate starts at `d̂(0) = 0`.
-    pub fn initial_state(&mut self, q0: &VecN<N>, qd0: &VecN<N>) -> Vec<f64> {
+    /// `ẽ(0) = d̂(0) − d(0, q0)`: the estimate starts at `dhat0`, or at `d̂(0) = 0` without one.
+    pub fn initial_state(
+        &mut self,
+        q0: &VecN<N>,
+        qd0: &VecN<N>,
+        dhat0: Option<&VecN<N>>,
+    ) -> Vec<f64> {
         let mut x = [q0.as_slice(), qd0.as_slice()].concat();
         if let Some(o) = &self.lp.observer {
             let plant = self.lp.plant();
             forward_kinematics(plant, &mut self.data, q0);
             let d0 = self.lp.dist.total(plant, &self.data, 0.0);
-            x.extend_from_slice(o.initial_error(&d0).as_slice());
+            let e0 = match dhat0 {
+                Some(dhat) => o.error(dhat, &d0, None),
+                None => o.initial_error(&d0),
+            };
+            x.extend_from_slice(e0.as_slice());
         }
         x
     }

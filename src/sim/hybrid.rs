@@ -47,6 +47,39 @@ pub fn simulate_loop<const N: usize>(
     settings: &SimSettings,
     nominal_step_time: f64,
 ) -> SimResult<N> {
+    let start = Start {
+        q0,
+        qd0,
+        dhat0: None,
+    };
+    simulate_from(model, gait, ctrl, cfg, start, settings, nominal_step_time)
+}
+
+/// Where a run starts: the robot's state and, with an observer, its estimate `d̂(0)` (`None`:
+/// `d̂(0) = 0`).
+#[derive(Debug, Clone, Copy)]
+pub struct Start<'a, const N: usize> {
+    /// Positions at the start of a step.
+    pub q0: &'a VecN<N>,
+    /// Velocities.
+    pub qd0: &'a VecN<N>,
+    /// The continuous observer's estimate at the start (ignored without one; a sampled
+    /// observer on a controller clock starts at `d̂ = 0`).
+    pub dhat0: Option<&'a VecN<N>>,
+}
+
+/// [`simulate_loop`] from a given start, the observer's estimate included: the map a
+/// Poincaré analysis of the robot and its observer together iterates.
+pub fn simulate_from<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    ctrl: &Controller,
+    cfg: &LoopConfig<N>,
+    start: Start<N>,
+    settings: &SimSettings,
+    nominal_step_time: f64,
+) -> SimResult<N> {
+    let Start { q0, qd0, dhat0 } = start;
     let dist = Disturbances::start(&cfg.disturbances, cfg.plant_or(model));
     let lp = ClosedLoop::new(ctrl, model, gait, cfg, dist, settings.observer_error_weight);
     let use_ark = match settings.integrator {
@@ -56,7 +89,7 @@ pub fn simulate_loop<const N: usize>(
     };
     let rules = FallRules::new(settings, cfg.plant_or(model), nominal_step_time);
     let mut sys = LoopRhs::new(lp);
-    let x = sys.initial_state(q0, qd0);
+    let x = sys.initial_state(q0, qd0, dhat0);
     if use_ark {
         let mut a = Ark548::new(x.len(), settings.tol);
         a.second_order = N;

@@ -30,7 +30,7 @@ pub use config::{
 };
 pub use eval::{LoopError, LoopEval};
 pub use fall::Fall;
-pub use hybrid::{simulate, simulate_loop};
+pub use hybrid::{simulate, simulate_from, simulate_loop, Start};
 pub use record::{ImpactRecord, Sample, SimResult};
 pub use stats::{RunIntegrals, RunStats, RunSummary};
 pub use stepper::{SplitSystem, Stepper};

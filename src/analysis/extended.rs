@@ -16,7 +16,7 @@
 //! map measures ε* there.
 
 use super::poincare::{
-    bisect, fixed_point_spectrum, largest_stable_below, map_tolerances, orbit_state,
+    bisect, fixed_point_spectrum, largest_stable_below, map_tolerances, one_step, orbit_state,
     sorted_eigenvalues, PoincareAnalysis, PoincareError,
 };
 use crate::control::Controller;
@@ -24,7 +24,7 @@ use crate::gait::{Gait, ZeroDynamics};
 use crate::model::{Model, VecN};
 use crate::observer::{nu2_over_gait, JumpMap, Ndob};
 use crate::sim::ode::Tolerances;
-use crate::sim::{simulate_from, Compensation, LoopConfig, SimSettings, Start};
+use crate::sim::{Compensation, LoopConfig, Start};
 use nalgebra::DMatrix;
 
 /// The largest ε the search for ε* tries, s (1000 × the paper's 0.1 s: an observer that slow
@@ -66,25 +66,12 @@ pub fn extended_step_map<const N: usize>(
     let q = VecN::<N>::from_column_slice(&x[..N]);
     let qd = VecN::<N>::from_column_slice(&x[N..2 * N]);
     let dhat = VecN::<N>::from_column_slice(&x[2 * N..3 * N]);
-    let settings = SimSettings {
-        duration: 4.0 * step_time,
-        tol,
-        output_rate: 0.0,
-        stop_after_steps: Some(1),
-        ..SimSettings::default()
-    };
     let start = Start {
         q0: &q,
         qd0: &qd,
         dhat0: Some(&dhat),
     };
-    let r = simulate_from(model, gait, ctrl, cfg, start, &settings, step_time);
-    if let Some(f) = r.fall {
-        return Err(PoincareError::Fell(f));
-    }
-    if r.steps != 1 {
-        return Err(PoincareError::NoImpact);
-    }
+    let r = one_step(model, gait, ctrl, cfg, start, step_time, tol)?;
     let dhat = r.final_dhat.ok_or(PoincareError::NoImpact)?;
     Ok([r.final_q.as_slice(), r.final_qd.as_slice(), dhat.as_slice()].concat())
 }

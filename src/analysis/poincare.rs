@@ -11,7 +11,7 @@ use crate::gait::{Gait, ZeroDynamics};
 use crate::model::{Model, VecN};
 use crate::sim::ode::Tolerances;
 use crate::sim::Fall;
-use crate::sim::{simulate, SimSettings};
+use crate::sim::{simulate_from, LoopConfig, SimResult, SimSettings, Start};
 use nalgebra::{Complex, DMatrix, DVector};
 use thiserror::Error;
 
@@ -70,6 +70,27 @@ pub fn step_map<const N: usize>(
 ) -> Result<Vec<f64>, PoincareError> {
     let q = VecN::<N>::from_column_slice(&x[..N]);
     let qd = VecN::<N>::from_column_slice(&x[N..]);
+    let start = Start {
+        q0: &q,
+        qd0: &qd,
+        dhat0: None,
+    };
+    let cfg = LoopConfig::default();
+    let r = one_step(model, gait, ctrl, &cfg, start, step_time, tol)?;
+    Ok(r.final_q.iter().chain(r.final_qd.iter()).copied().collect())
+}
+
+/// The run of one step under `cfg` from `start` (at most 4 step times): `Err` if it falls or
+/// meets no impact.
+pub(crate) fn one_step<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    ctrl: &Controller,
+    cfg: &LoopConfig<N>,
+    start: Start<N>,
+    step_time: f64,
+    tol: Tolerances,
+) -> Result<SimResult<N>, PoincareError> {
     let settings = SimSettings {
         duration: 4.0 * step_time,
         tol,
@@ -77,14 +98,14 @@ pub fn step_map<const N: usize>(
         stop_after_steps: Some(1),
         ..SimSettings::default()
     };
-    let r = simulate(model, gait, ctrl, &q, &qd, &settings, step_time);
+    let r = simulate_from(model, gait, ctrl, cfg, start, &settings, step_time);
     if let Some(f) = r.fall {
         return Err(PoincareError::Fell(f));
     }
     if r.steps != 1 {
         return Err(PoincareError::NoImpact);
     }
-    Ok(r.final_q.iter().chain(r.final_qd.iter()).copied().collect())
+    Ok(r)
 }
 
 /// Newton on `P(x) = x` from `x0`, then the eigenvalues of DP by central differences.

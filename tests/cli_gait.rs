@@ -658,3 +658,68 @@ fn a_gait_designed_for_a_contrast_on_a_ground_has_it() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Issue 30, item 4: `iss-study` writes its table, JSON and figure; its JSON's rows are its
+/// CSV's; a bad family or amplitude list is one line, exit 2, with nothing written.
+#[test]
+fn iss_study_writes_its_table_json_and_figure_and_refuses_bad_families() {
+    let dir = std::env::temp_dir().join(format!("hzd-ndob-iss-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("study");
+    let args = |families: &str, amplitudes: &str| {
+        run(&[
+            "iss-study",
+            "--families",
+            families,
+            "--amplitudes",
+            amplitudes,
+            "--duration",
+            "8",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let o = args("sinusoid-2,random-3", "0.5,1");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("sinusoid 2 Hz") && stdout.contains("random pulses (seed 3)"),
+        "{stdout}"
+    );
+    for f in [
+        "iss-study.csv",
+        "iss-study.json",
+        "iss-study.png",
+        "iss-study.svg",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let csv = std::fs::read_to_string(out.join("iss-study.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 12, "{csv}");
+    let v: Value =
+        serde_json::from_slice(&std::fs::read(out.join("iss-study.json")).unwrap()).unwrap();
+    assert_eq!(v["gains"].as_array().unwrap().len(), 6);
+    for (line, row) in csv.lines().skip(1).zip(v["rows"].as_array().unwrap()) {
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells[0], row["family"].as_str().unwrap());
+        // (serde_json's parser may be one ulp off the shortest decimal)
+        let (c, j) = (
+            cells[5].parse::<f64>().unwrap(),
+            row["bound_state"].as_f64().unwrap(),
+        );
+        assert!((c - j).abs() <= 1e-15 * c.abs(), "{line}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    for (families, amplitudes, says) in [
+        ("sinusoid-2,wobble", "1", "'wobble' is not a family"),
+        ("sinusoid-x", "1", "'x' is not a number"),
+        ("constant-forward", "2,1", "ascend"),
+        ("constant-forward", "1,abc", "--amplitudes"),
+    ] {
+        let o = args(families, amplitudes);
+        assert_eq!(o.status.code(), Some(2), "{families} {amplitudes}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says) && err.lines().count() == 1, "{err}");
+        assert!(!out.exists(), "an error wrote {}", out.display());
+    }
+}

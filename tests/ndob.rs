@@ -1228,3 +1228,112 @@ fn the_stable_range_of_eps_is_where_the_robot_walks_under_the_continuous_jump_ma
         p.words()
     );
 }
+
+/// Theorem 1 numerically: the ultimate bound of the distance to the orbit is linear in the
+/// push's amplitude at small amplitudes for every controller; under a constant push the ideal
+/// compensation's bound is the distance from the orbit to the pushed zero dynamics' orbit
+/// (which the closed loop converges to); and bad settings are refused.
+#[test]
+fn the_ultimate_bound_grows_linearly_with_the_push_and_is_the_pushed_orbits_distance() {
+    use hzd_ndob::analysis::iss::{iss_study, Family, IssError, IssSettings};
+    let r = rig();
+    let settings = IssSettings {
+        families: vec![
+            Family::Constant { sign: -1.0 },
+            Family::Sinusoid { frequency: 2.0 },
+            Family::RandomPulses { seed: 7 },
+        ],
+        amplitudes: vec![0.25, 0.5, 1.0],
+        ..IssSettings::default()
+    };
+    let s = iss_study(&r.m, &r.g, &settings).unwrap();
+    assert_eq!(s.rows.len(), 27);
+    let bound = |family: &str, c: &str, a: f64| {
+        let row = (s.rows.iter())
+            .find(|x| x.family == family && x.controller == c && x.amplitude == a)
+            .unwrap();
+        row.bound_state
+            .unwrap_or_else(|| panic!("{family} {c} {a}: fell"))
+    };
+    for family in [
+        "constant backward",
+        "sinusoid 2 Hz",
+        "random pulses (seed 7)",
+    ] {
+        for c in ["nominal", "NDOB", "ideal"] {
+            for a in [0.25, 0.5] {
+                let ratio = bound(family, c, 2.0 * a) / bound(family, c, a);
+                assert!(
+                    (ratio - 2.0).abs() < 0.1,
+                    "{family} {c}: bound({})/bound({a}) = {ratio}",
+                    2.0 * a
+                );
+            }
+            let g = (s.gains.iter())
+                .find(|g| g.family == family && g.controller == c)
+                .unwrap();
+            assert_eq!(g.linear_up_to, Some(1.0), "{g:?}");
+            let slope = g.slope.unwrap();
+            assert!(
+                (slope - bound(family, c, 1.0)).abs() < 0.05 * slope,
+                "{g:?}"
+            );
+        }
+    }
+    // The ideal compensation under a constant push walks the pushed zero dynamics' orbit.
+    let x_star = hzd_ndob::analysis::poincare::orbit_state(&r.zd);
+    for a in [0.25, 1.0] {
+        let pushed = analyze(&r.m, &r.g, -a).unwrap();
+        let x = hzd_ndob::analysis::poincare::orbit_state(&pushed);
+        let d: f64 = x
+            .iter()
+            .zip(&x_star)
+            .map(|(p, q)| (p - q).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let b = bound("constant backward", "ideal", a);
+        assert!(
+            (b - d).abs() < 1e-3 * d,
+            "{a} N: bound {b} against the pushed orbit's {d}"
+        );
+    }
+    // The NDOB's estimate error is bounded and linear too; the NDOB halves the nominal gain
+    // against a 2 Hz sinusoid (measured 0.49).
+    let ndob = |a: f64| {
+        (s.rows.iter())
+            .find(|x| x.family == "sinusoid 2 Hz" && x.controller == "NDOB" && x.amplitude == a)
+            .and_then(|x| x.bound_estimate)
+            .unwrap()
+    };
+    assert!((ndob(1.0) / ndob(0.5) - 2.0).abs() < 0.1);
+    let gain = |c: &str| {
+        (s.gains.iter())
+            .find(|g| g.family == "sinusoid 2 Hz" && g.controller == c)
+            .and_then(|g| g.slope)
+            .unwrap()
+    };
+    assert!(gain("NDOB") < 0.6 * gain("nominal"));
+    for bad in [
+        IssSettings {
+            amplitudes: vec![1.0, 0.5],
+            ..IssSettings::default()
+        },
+        IssSettings {
+            amplitudes: vec![f64::NAN],
+            ..IssSettings::default()
+        },
+        IssSettings {
+            families: vec![Family::Sinusoid { frequency: 0.0 }],
+            ..IssSettings::default()
+        },
+        IssSettings {
+            duration: 1.0,
+            ..IssSettings::default()
+        },
+    ] {
+        assert!(
+            matches!(iss_study(&r.m, &r.g, &bad), Err(IssError::Setting(_))),
+            "{bad:?}"
+        );
+    }
+}

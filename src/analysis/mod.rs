@@ -1,6 +1,7 @@
 //! Analysis of simulated walking: the full-order Poincaré map of the closed loop, alone and
 //! with its observer (Proposition 6); with the
-//! `experiments` feature, the paper's experiment, push tolerance and the controller-rate study.
+//! `experiments` feature, the paper's experiment, push tolerance, the controller-rate study and
+//! the input-to-state gain study (Theorem 1).
 
 #[cfg(feature = "experiments")]
 pub mod contrast;
@@ -9,6 +10,8 @@ pub mod extended;
 pub mod ground;
 #[cfg(feature = "experiments")]
 mod ground_error;
+#[cfg(feature = "experiments")]
+pub mod iss;
 #[cfg(feature = "experiments")]
 pub mod paper;
 pub mod poincare;

@@ -2,6 +2,7 @@
 
 mod contrast_cmd;
 mod gait_cmd;
+mod iss_cmd;
 mod model_cmd;
 mod rate_cmd;
 mod reproduce_cmd;
@@ -50,6 +51,9 @@ enum Command {
     /// The paper's push with the controller and the NDOB on a clock: how the rate and the
     /// observer's discretisation decide recovery.
     RateStudy(rate_cmd::RateArgs),
+    /// Theorem 1 numerically: the ultimate bound of the distance to the orbit against the size
+    /// of hip pushes (constant, sinusoidal, random), nominal vs NDOB vs ideal, and the gains.
+    IssStudy(iss_cmd::IssArgs),
 }
 
 /// A gait file by built-in name or path: the parsed file and the name to report.
@@ -70,6 +74,7 @@ pub fn run() -> i32 {
         Command::Reproduce(a) => reproduce_cmd::run(a),
         Command::PushTolerance(a) => tolerance_cmd::tolerance(a),
         Command::RateStudy(a) => rate_cmd::run(a),
+        Command::IssStudy(a) => iss_cmd::run(a),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,353 @@
+//! Theorem 1 numerically: the ultimate bound of the distance to the extended orbit against the
+//! disturbance's size, for families of hip pushes, for the nominal controller, the hybrid NDOB
+//! and the ideal compensation.
+//!
+//! Theorem 1 states local input-to-state stability: from near the orbit, the distance to
+//! `O_ext` is eventually at most ω_d, a class-K function of the disturbance's size (its
+//! tangential part, its rate and its jumps at the impacts, all proportional to the push's
+//! amplitude for one shape). Each run starts on the orbit (`d̂ = 0`), walks `duration` s under
+//! the push, and its ultimate bound is the largest distance at the impacts of the second half:
+//! `‖[q⁺; q̇⁺] − x*‖₂` from the orbit's post-impact state (the Poincaré section's distance) and,
+//! with the NDOB, `‖e_d⁺‖∞ = ‖d̂⁺ − d⁺‖∞`. Linear at small amplitudes if the theorem's gain is,
+//! its slope is the gain a user quotes; where the ratio leaves the line, or the robot falls,
+//! the local region ends.
+
+use crate::control::Controller;
+use crate::disturbance::{Disturbance, DisturbanceError, Profile};
+use crate::gait::{Gait, GaitError};
+use crate::model::Model;
+use crate::observer::{nu2_over_gait, JumpMap, Ndob, ObserverError};
+use crate::sim::{simulate_loop, Compensation, LoopConfig, SimSettings};
+use rayon::prelude::*;
+use serde::Serialize;
+use thiserror::Error;
+
+/// A family of hip pushes, each scaled by an amplitude (N, horizontal, at the hip).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Family {
+    /// `a` from t = 0 on (the sign: +1 forward, −1 backward).
+    Constant {
+        /// +1 or −1.
+        sign: f64,
+    },
+    /// `a sin(2π f t)` from t = 0.
+    Sinusoid {
+        /// f, Hz.
+        frequency: f64,
+    },
+    /// Pulses of 0.1 s, one in every 0.5–1.5 s (uniform), each of ±(0.5–1)·a (uniform, random
+    /// sign), from a fixed seed: the same train at every amplitude.
+    RandomPulses {
+        /// The seed of the train.
+        seed: u64,
+    },
+}
+
+impl Family {
+    /// Its name in tables: `constant backward`, `sinusoid 2 Hz`, `random pulses (seed 1)`.
+    pub fn name(&self) -> String {
+        match *self {
+            Family::Constant { sign } if sign < 0.0 => "constant backward".into(),
+            Family::Constant { .. } => "constant forward".into(),
+            Family::Sinusoid { frequency } => format!("sinusoid {frequency} Hz"),
+            Family::RandomPulses { seed } => format!("random pulses (seed {seed})"),
+        }
+    }
+
+    /// Its profile at amplitude `a` over a run of `duration` s.
+    pub fn profile(&self, a: f64, duration: f64) -> Profile {
+        match *self {
+            Family::Constant { sign } => Profile::Step {
+                time: 0.0,
+                magnitude: sign * a,
+            },
+            Family::Sinusoid { frequency } => Profile::Sinusoid {
+                amplitude: a,
+                frequency,
+                phase: 0.0,
+                start: 0.0,
+            },
+            Family::RandomPulses { seed } => {
+                // The simulator's counter-based generator: channel 0 the gaps, 1 the sizes,
+                // 2 the signs.
+                let u = |channel: u64, k: u64| crate::sim::noise::uniform(seed, channel, k);
+                let mut parts = Vec::new();
+                let mut t = 0.5 + u(0, 0);
+                let mut k = 0;
+                while t + 0.1 < duration {
+                    let sign = if u(2, k) < 0.5 { -1.0 } else { 1.0 };
+                    parts.push(Profile::Pulse {
+                        start: t,
+                        end: t + 0.1,
+                        magnitude: sign * (0.5 + 0.5 * u(1, k)) * a,
+                    });
+                    k += 1;
+                    t += 0.1 + 0.5 + u(0, k);
+                }
+                Profile::Sum { parts }
+            }
+        }
+    }
+}
+
+/// What the study runs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct IssSettings {
+    /// The families.
+    pub families: Vec<Family>,
+    /// The amplitudes, N, ascending and positive.
+    pub amplitudes: Vec<f64>,
+    /// The length of each run, s (the bound is taken over its second half).
+    pub duration: f64,
+    /// The NDOB's ε, s (the paper's jump map).
+    pub eps: f64,
+    /// The controller's ε_c, s.
+    pub eps_c: f64,
+}
+
+impl Default for IssSettings {
+    /// Both constant pushes, sinusoids at 0.5, 1, 2 and 4 Hz, one random train; 0.25 N
+    /// by factors of 2 to 64 N; 20 s runs; ε = ε_c = 0.1 s.
+    fn default() -> Self {
+        IssSettings {
+            families: vec![
+                Family::Constant { sign: -1.0 },
+                Family::Constant { sign: 1.0 },
+                Family::Sinusoid { frequency: 0.5 },
+                Family::Sinusoid { frequency: 1.0 },
+                Family::Sinusoid { frequency: 2.0 },
+                Family::Sinusoid { frequency: 4.0 },
+                Family::RandomPulses { seed: 1 },
+            ],
+            amplitudes: (0..9).map(|k| 0.25 * 2f64.powi(k)).collect(),
+            duration: 20.0,
+            eps: 0.1,
+            eps_c: 0.1,
+        }
+    }
+}
+
+/// Why the study could not run.
+#[derive(Debug, Error)]
+pub enum IssError {
+    /// The gait's zero dynamics.
+    #[error(transparent)]
+    Gait(#[from] GaitError),
+    /// The gait has no periodic orbit to be near.
+    #[error("the gait has no periodic orbit")]
+    NoOrbit,
+    /// A setting.
+    #[error("{0}")]
+    Setting(String),
+    /// The hip push.
+    #[error(transparent)]
+    Disturbance(#[from] DisturbanceError),
+    /// The observer's settings.
+    #[error(transparent)]
+    Observer(#[from] ObserverError),
+    /// The controller's time constant.
+    #[error(transparent)]
+    Control(#[from] crate::control::ControlError),
+}
+
+/// The controllers the study compares, in its table's order.
+pub const CONTROLLERS: [&str; 3] = ["nominal", "NDOB", "ideal"];
+
+/// One run.
+#[derive(Debug, Clone, Serialize)]
+pub struct IssRow {
+    /// The family's name.
+    pub family: String,
+    /// The amplitude, N.
+    pub amplitude: f64,
+    /// One of [`CONTROLLERS`].
+    pub controller: &'static str,
+    /// It fell (then no bound).
+    pub fell: bool,
+    /// When, s.
+    pub fall_time: Option<f64>,
+    /// The ultimate bound of `‖[q⁺; q̇⁺] − x*‖₂` (rad, rad/s).
+    pub bound_state: Option<f64>,
+    /// The ultimate bound of `‖d̂⁺ − d⁺‖∞`, N·m (NDOB only).
+    pub bound_estimate: Option<f64>,
+}
+
+/// The gain of one family and controller.
+#[derive(Debug, Clone, Serialize)]
+pub struct Gain {
+    /// The family's name.
+    pub family: String,
+    /// One of [`CONTROLLERS`].
+    pub controller: &'static str,
+    /// The slope of the state's bound against the amplitude over the linear region (least
+    /// squares through the origin), per N.
+    pub slope: Option<f64>,
+    /// The largest amplitude whose bound/amplitude is within 20 % of the smallest amplitude's,
+    /// every smaller one too: the linear region, N.
+    pub linear_up_to: Option<f64>,
+    /// The largest amplitude the robot walked, every smaller one too, N.
+    pub survives_up_to: Option<f64>,
+}
+
+/// The study.
+#[derive(Debug, Clone, Serialize)]
+pub struct IssStudy {
+    /// What was run.
+    pub settings: IssSettings,
+    /// The orbit's post-impact state `x*`.
+    pub fixed_point: Vec<f64>,
+    /// Every run: for each family, each amplitude, each controller.
+    pub rows: Vec<IssRow>,
+    /// For each family and controller.
+    pub gains: Vec<Gain>,
+}
+
+/// Run the study on `gait` (in parallel on all cores).
+pub fn iss_study<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    settings: &IssSettings,
+) -> Result<IssStudy, IssError> {
+    check(settings)?;
+    let zd = crate::gait::analyze(model, gait, 0.0)?;
+    if !zd.exists {
+        return Err(IssError::NoOrbit);
+    }
+    let ctrl = Controller::from_time_constant(settings.eps_c)?;
+    let ndob = Ndob::new(settings.eps, nu2_over_gait(model, gait), JumpMap::Paper)?;
+    // The push is checked once, before the runs.
+    Disturbance::horizontal_force(
+        model,
+        "hip",
+        Profile::Step {
+            time: 0.0,
+            magnitude: 1.0,
+        },
+    )?;
+    let (q0, qd0) = zd.orbit_start();
+    let x_star: Vec<f64> = q0.iter().chain(qd0.iter()).copied().collect();
+    let plan: Vec<(Family, f64, usize)> = (settings.families.iter())
+        .flat_map(|&f| {
+            (settings.amplitudes.iter()).flat_map(move |&a| (0..3).map(move |c| (f, a, c)))
+        })
+        .collect();
+    let rows: Vec<IssRow> = plan
+        .par_iter()
+        .map(|&(family, a, c)| {
+            let push =
+                Disturbance::horizontal_force(model, "hip", family.profile(a, settings.duration))
+                    .expect("checked above");
+            let compensation = match c {
+                0 => Compensation::None,
+                1 => Compensation::Ndob(ndob),
+                _ => Compensation::Ideal,
+            };
+            let cfg = LoopConfig::new(compensation, Some(push));
+            let sim = SimSettings {
+                duration: settings.duration,
+                output_rate: 0.0,
+                ..SimSettings::default()
+            };
+            let r = simulate_loop(model, gait, &ctrl, &cfg, &q0, &qd0, &sim, zd.step_time);
+            let late = r.impacts.iter().filter(|i| i.t >= 0.5 * settings.duration);
+            let (mut state, mut estimate) = (None::<f64>, None::<f64>);
+            for i in late {
+                let dx = (i.q_plus.iter().chain(i.qd_plus.iter()))
+                    .zip(&x_star)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                state = Some(state.map_or(dx, |s| s.max(dx)));
+                if c == 1 {
+                    let e = (i.dhat_plus - i.d_plus).amax();
+                    estimate = Some(estimate.map_or(e, |s| s.max(e)));
+                }
+            }
+            IssRow {
+                family: family.name(),
+                amplitude: a,
+                controller: CONTROLLERS[c],
+                fell: r.fell,
+                fall_time: r.fall_time,
+                bound_state: if r.fell { None } else { state },
+                bound_estimate: if r.fell { None } else { estimate },
+            }
+        })
+        .collect();
+    let gains = (settings.families.iter())
+        .flat_map(|f| CONTROLLERS.iter().map(move |c| (f.name(), *c)))
+        .map(|(family, controller)| {
+            let of: Vec<&IssRow> = (rows.iter())
+                .filter(|r| r.family == family && r.controller == controller)
+                .collect();
+            gain(family, controller, &of)
+        })
+        .collect();
+    Ok(IssStudy {
+        settings: settings.clone(),
+        fixed_point: x_star,
+        rows,
+        gains,
+    })
+}
+
+/// The settings' ranges: at least one family and amplitude, amplitudes positive and
+/// ascending, the run at least 4 s, sinusoid frequencies positive.
+fn check(s: &IssSettings) -> Result<(), IssError> {
+    let bad = |m: String| Err(IssError::Setting(m));
+    if s.families.is_empty() || s.amplitudes.is_empty() {
+        return bad("give at least one family and one amplitude".into());
+    }
+    if let Some(a) = (s.amplitudes.iter()).find(|a| !(a.is_finite() && **a > 0.0)) {
+        return bad(format!(
+            "amplitude {a}: an amplitude is a positive number of N"
+        ));
+    }
+    if s.amplitudes.windows(2).any(|w| w[1] <= w[0]) {
+        return bad("the amplitudes must ascend".into());
+    }
+    crate::limits::FORCE
+        .check(*s.amplitudes.last().unwrap_or(&0.0))
+        .map_err(|m| IssError::Setting(format!("amplitude: {m}")))?;
+    if !(s.duration.is_finite() && s.duration >= 4.0 && s.duration <= 1e4) {
+        return bad(format!(
+            "duration {}: a run lasts 4 to 10000 s (its second half gives the bound)",
+            s.duration
+        ));
+    }
+    for f in &s.families {
+        if let Family::Sinusoid { frequency } = *f {
+            if !(frequency.is_finite() && frequency > 0.0 && frequency <= 1e3) {
+                return bad(format!("sinusoid frequency {frequency}: 0 < f ≤ 1000 Hz"));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The gain of one family and controller from its rows (amplitude ascending).
+fn gain(family: String, controller: &'static str, rows: &[&IssRow]) -> Gain {
+    let walked: Vec<(f64, f64)> = (rows.iter())
+        .map_while(|r| r.bound_state.map(|b| (r.amplitude, b)))
+        .collect();
+    let survives_up_to = walked.last().map(|p| p.0);
+    let linear: Vec<(f64, f64)> = match walked.first() {
+        None => Vec::new(),
+        Some(&(a0, b0)) => (walked.iter())
+            .take_while(|(a, b)| ((b / a) / (b0 / a0) - 1.0).abs() <= 0.2)
+            .copied()
+            .collect(),
+    };
+    let slope = (!linear.is_empty()).then(|| {
+        let (num, den) = (linear.iter()).fold((0.0, 0.0), |(n, d), (a, b)| (n + a * b, d + a * a));
+        num / den
+    });
+    Gain {
+        family,
+        controller,
+        slope,
+        linear_up_to: linear.last().map(|p| p.0),
+        survives_up_to,
+    }
+}

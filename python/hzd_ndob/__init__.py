@@ -31,7 +31,7 @@ from . import _core
 from ._core import Error
 
 __all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep", "reproduce", "Controller", "FloatingMap",
-           "pinned_from_floating", "floating_from_pinned", "floating_walk", "push_tolerance"]
+           "pinned_from_floating", "floating_from_pinned", "floating_walk", "push_tolerance", "iss_study"]
 
 # The arrays in `dynamics` and `impact` results.
 _ARRAYS = {"q", "qd", "M", "h", "G", "B", "com", "qd_post", "impulse", "q_plus", "qd_plus",
@@ -612,6 +612,36 @@ def _ground_list(ground) -> List[Any]:
 
 def _kind(ending) -> Optional[str]:
     return None if ending is None else ending["kind"]
+
+
+def iss_study(gait="rabbit", *, model=None, families=None, amplitudes=None,
+              duration: float = 20.0, eps: float = 0.1, eps_c: float = 0.1) -> Dict[str, Any]:
+    """`hzd-ndob iss-study`: Theorem 1 numerically. For each push family and amplitude (N) and
+    each controller (nominal, NDOB at `eps`, ideal), a `duration` s run from the orbit; its
+    ultimate bound is the largest `‖[q⁺; q̇⁺] − x*‖₂` (and, NDOB, `‖d̂⁺ − d⁺‖∞`) at the impacts
+    of the second half. `families`: words as the CLI's ("constant-backward",
+    "constant-forward", "sinusoid-<f Hz>", "random-<seed>"); `None`: the CLI's defaults, as
+    for `amplitudes`. Returns `rows` (a DataFrame: family, amplitude, controller, fell,
+    fall_time, bound_state, bound_estimate), `gains` (a DataFrame: family, controller, slope,
+    linear_up_to, survives_up_to), `fixed_point` (x*, numpy) and `settings`."""
+    import tempfile
+    if isinstance(families, str):
+        families = [families]
+    fam = [] if families is None else [str(f) for f in families]
+    amps = [] if amplitudes is None else [float(a) for a in np.atleast_1d(amplitudes)]
+    src = "" if model is None else (model._source if isinstance(model, Model) else os.fspath(model))
+    with tempfile.TemporaryDirectory(prefix="hzd-ndob-iss-") as tmp:
+        if isinstance(gait, Gait):
+            path, src = gait.path, src or gait.model
+            if not os.path.isfile(gait.path):
+                path = os.path.join(tmp, "gait.toml")
+                gait.write(path)
+        else:
+            path = os.fspath(gait)
+        out = json.loads(_core.iss_study(path, src, fam, amps, float(duration), float(eps),
+                                         float(eps_c)))
+    return dict(rows=pd.DataFrame(out["rows"]), gains=pd.DataFrame(out["gains"]),
+                fixed_point=np.array(out["fixed_point"]), settings=out["settings"])
 
 
 def push_tolerance(gaits="rabbit", *, model=None, ground=None, eps_c=0.1, tol: float = 0.1,

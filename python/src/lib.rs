@@ -560,6 +560,66 @@ fn push_tolerance(
     .map_err(err)
 }
 
+/// `hzd-ndob iss-study` for one gait (a built-in name or a file) on `model` (`""`: the
+/// gait's), as the JSON text of its `iss-study.json`.
+#[pyfunction]
+#[pyo3(signature = (gait, model, families, amplitudes, duration, eps, eps_c))]
+#[allow(clippy::too_many_arguments)]
+fn iss_study(
+    py: Python<'_>,
+    gait: &str,
+    model: &str,
+    families: Vec<String>,
+    amplitudes: Vec<f64>,
+    duration: f64,
+    eps: f64,
+    eps_c: f64,
+) -> PyResult<String> {
+    use hzd_ndob::analysis::iss::{Family, IssSettings};
+    // `None` from Python (the defaults) comes as an empty list.
+    let base = IssSettings::default();
+    let families = match families.is_empty() {
+        true => base.families,
+        false => (families.iter())
+            .map(|w| Family::parse(w).map_err(|e| err(format!("families: {e}"))))
+            .collect::<PyResult<Vec<_>>>()?,
+    };
+    let settings = IssSettings {
+        families,
+        amplitudes: match amplitudes.is_empty() {
+            true => base.amplitudes,
+            false => amplitudes,
+        },
+        duration: hzd_ndob::limits::DURATION
+            .check(duration)
+            .map_err(|e| err(format!("duration: {e}")))?,
+        eps: hzd_ndob::limits::OBSERVER_EPS
+            .check(eps)
+            .map_err(|e| err(format!("eps: {e}")))?,
+        eps_c: hzd_ndob::limits::EPS_C
+            .check(eps_c)
+            .map_err(|e| err(format!("eps_c: {e}")))?,
+    };
+    let (gait, model) = (gait.to_string(), model.to_string());
+    py.allow_threads(|| -> Result<String, String> {
+        let (file, path) =
+            hzd_ndob::gait::builtin::load(&gait, &gait).map_err(|e| e.to_string())?;
+        let model = if model.is_empty() {
+            file.model_source(&path)
+        } else {
+            model
+        };
+        let m = AnyModel::load(&model).map_err(|e| e.to_string())?;
+        with_model!(&m, m => {
+            let g = file.to_gait(m, &path).map_err(|e| e.to_string())?;
+            let study = hzd_ndob::analysis::iss::iss_study(m, &g, &settings)
+                .map_err(|e| e.to_string())?;
+            serde_json::to_string(&study).map_err(|e| e.to_string())
+        })
+    })
+    .map_err(err)
+}
+
 /// The contrast design's options, taken out of `v` (`None`: no `ground`/`contrast`):
 /// `ground`, `contrast` (N), `contrast_margin`, `speeds`, `contrast_step`, `contrast_reach`.
 struct ContrastOptions {
@@ -1137,6 +1197,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(floating_from_pinned, m)?)?;
     m.add_function(wrap_pyfunction!(floating_walk, m)?)?;
     m.add_function(wrap_pyfunction!(push_tolerance, m)?)?;
+    m.add_function(wrap_pyfunction!(iss_study, m)?)?;
     m.add_function(wrap_pyfunction!(check_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(reproduce, m)?)?;
     m.add_function(wrap_pyfunction!(column_units, m)?)?;

@@ -459,3 +459,24 @@ def test_push_tolerance_on_a_ground_is_the_clis_and_bad_grounds_are_errors(tmp_p
         hz.push_tolerance("rabbit", ground="mujoco", eps_c=1e-4)
     with pytest.raises(hz.Error, match="tol must be positive"):
         hz.push_tolerance("rabbit", ground="mujoco", tol=0.0)
+
+
+def test_iss_study_is_the_clis_and_bad_families_are_errors(tmp_path):
+    """Theorem 1's gain study from Python: the same rows and gains as `hzd-ndob iss-study`."""
+    s = hz.iss_study("rabbit", families=["sinusoid-2", "constant-backward"],
+                     amplitudes=np.array([0.5, 1.0]), duration=8)
+    cli("iss-study", "--families", "sinusoid-2,constant-backward", "--amplitudes", "0.5,1",
+        "--duration", "8", "--out", tmp_path / "iss")
+    want = json.loads((tmp_path / "iss" / "iss-study.json").read_text())
+    assert len(s["rows"]) == 12 and len(s["gains"]) == 6
+    for got, w in zip(s["rows"].to_dict("records"), want["rows"]):
+        assert got["family"] == w["family"] and got["controller"] == w["controller"]
+        assert got["bound_state"] == pytest.approx(w["bound_state"], rel=1e-12)
+    assert list(s["gains"]["slope"]) == pytest.approx([g["slope"] for g in want["gains"]], rel=1e-12)
+    assert s["fixed_point"].shape == (10,)
+    with pytest.raises(hz.Error, match="'wobble' is not a family"):
+        hz.iss_study(families=["wobble"])
+    with pytest.raises(hz.Error, match="ascend"):
+        hz.iss_study(families="sinusoid-1", amplitudes=[2, 1])
+    with pytest.raises(hz.Error, match="eps"):
+        hz.iss_study(families="sinusoid-1", eps=float("nan"))

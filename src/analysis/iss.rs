@@ -55,6 +55,30 @@ impl Family {
         }
     }
 
+    /// A family by its word: `constant-backward`, `constant-forward`, `sinusoid-<f Hz>`,
+    /// `random-<seed>`; the error says what is wrong with it.
+    pub fn parse(word: &str) -> Result<Family, String> {
+        let w = word.trim();
+        match w {
+            "constant-backward" => return Ok(Family::Constant { sign: -1.0 }),
+            "constant-forward" => return Ok(Family::Constant { sign: 1.0 }),
+            _ => {}
+        }
+        if let Some(f) = w.strip_prefix("sinusoid-") {
+            let frequency =
+                (f.parse::<f64>()).map_err(|_| format!("'{w}': '{f}' is not a number"))?;
+            return Ok(Family::Sinusoid { frequency });
+        }
+        if let Some(k) = w.strip_prefix("random-") {
+            let seed =
+                (k.parse::<u64>()).map_err(|_| format!("'{w}': '{k}' is not a whole number"))?;
+            return Ok(Family::RandomPulses { seed });
+        }
+        Err(format!(
+            "'{w}' is not a family (constant-backward, constant-forward, sinusoid-<f Hz>, random-<seed>)"
+        ))
+    }
+
     /// Its profile at amplitude `a` over a run of `duration` s.
     pub fn profile(&self, a: f64, duration: f64) -> Profile {
         match *self {

@@ -3,7 +3,7 @@
 //! NDOB and the ideal compensation; the gains and where the linear region ends
 //! (docs/theory.md, "Theorem 1 numerically").
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, Context, Result};
 use clap::Args;
 use hzd_ndob::analysis::iss::{iss_study, Family, IssRow, IssSettings, IssStudy, CONTROLLERS};
 use hzd_ndob::limits;
@@ -45,34 +45,6 @@ pub struct IssArgs {
     eps_c: f64,
 }
 
-/// A family by its flag word.
-fn family(word: &str) -> Result<Family> {
-    let w = word.trim();
-    let number = |s: &str| -> Result<f64> {
-        s.parse::<f64>()
-            .map_err(|_| anyhow!("--families: '{w}': '{s}' is not a number"))
-    };
-    Ok(match w {
-        "constant-backward" => Family::Constant { sign: -1.0 },
-        "constant-forward" => Family::Constant { sign: 1.0 },
-        _ => {
-            if let Some(f) = w.strip_prefix("sinusoid-") {
-                Family::Sinusoid {
-                    frequency: number(f)?,
-                }
-            } else if let Some(s) = w.strip_prefix("random-") {
-                Family::RandomPulses {
-                    seed: s
-                        .parse()
-                        .map_err(|_| anyhow!("--families: '{w}': '{s}' is not a whole number"))?,
-                }
-            } else {
-                bail!("--families: '{w}' is not a family (constant-backward, constant-forward, sinusoid-<f Hz>, random-<seed>)")
-            }
-        }
-    })
-}
-
 fn settings(a: &IssArgs) -> Result<IssSettings> {
     let mut s = IssSettings {
         duration: a.duration,
@@ -81,7 +53,9 @@ fn settings(a: &IssArgs) -> Result<IssSettings> {
         ..IssSettings::default()
     };
     if let Some(f) = &a.families {
-        s.families = f.split(',').map(family).collect::<Result<_>>()?;
+        s.families = (f.split(','))
+            .map(|w| Family::parse(w).map_err(|e| anyhow!("--families: {e}")))
+            .collect::<Result<_>>()?;
     }
     if let Some(list) = &a.amplitudes {
         s.amplitudes = (list.split(','))

@@ -6,13 +6,15 @@
 //! [`Ndob`] holds the settings and the formulas; [`Observer`] is the component a simulation
 //! runs: its state, its flow (with the stiff part an implicit integrator treats implicitly) and
 //! its jump at an impact, whose maps live in [`jump`]. On a controller clock the observer is
-//! [`DiscreteObserver`], (16)–(17) discretised over a sample period ([`discrete`]).
+//! [`DiscreteObserver`], (16)–(17) discretised over a sample period ([`discrete`]). Beside it,
+//! the generalized-momentum observer ([`momentum`]).
 
 pub mod discrete;
 mod family;
 mod flow;
 mod interface;
 pub mod jump;
+pub mod momentum;
 mod ndob;
 pub mod registry;
 
@@ -22,8 +24,9 @@ pub use interface::{
     Discretization, FlowInput, FlowObserver, ObserverFamily, SampleTerms, SampledObserver,
 };
 pub use jump::{ImpactContext, JumpMap};
+pub use momentum::{MomentumFlow, MomentumObserver, SampledMomentum};
 pub use ndob::{divergence_bound, nu2_over_gait, Ndob, ObserverError, MAX_EPS};
 pub use registry::{
-    observer_names, register, NdobSettings, ObserverChoice, ObserverConfig, ObserverKind,
-    StandardNdobSettings,
+    observer_names, register, MomentumSettings, NdobSettings, ObserverChoice, ObserverConfig,
+    ObserverKind, StandardNdobSettings,
 };

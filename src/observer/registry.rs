@@ -6,10 +6,11 @@
 //! component's options that are not its own), [`ObserverConfig::check`] holds every field to its
 //! range once, where it is read, and [`ObserverConfig::family`] builds the observer for a run on
 //! a model and a gait. The built-in ones are the hybrid NDOB (`"hybrid"`, [`NdobSettings`]) and
-//! the standard NDOB without a jump map (`"standard"`, [`StandardNdobSettings`]); another is one
+//! the standard NDOB without a jump map (`"standard"`, [`StandardNdobSettings`]) and the
+//! generalized-momentum observer (`"momentum"`, [`MomentumSettings`]); another is one
 //! call to [`register`] (as `tests/observer_seam.rs` does from outside the crate).
 
-use super::{nu2_over_gait, JumpMap, Ndob, ObserverError, ObserverFamily};
+use super::{nu2_over_gait, JumpMap, MomentumObserver, Ndob, ObserverError, ObserverFamily};
 use crate::gait::Gait;
 use crate::model::Model;
 use serde::de::DeserializeOwned;
@@ -188,6 +189,11 @@ fn registry() -> &'static RwLock<Vec<Entry>> {
                 read: read::<StandardNdobSettings>,
                 keys: keys::<StandardNdobSettings>,
             },
+            Entry {
+                name: "momentum".into(),
+                read: read::<MomentumSettings>,
+                keys: keys::<MomentumSettings>,
+            },
         ])
     })
 }
@@ -360,6 +366,45 @@ impl ObserverConfig for StandardNdobSettings {
 
     fn ndob<const N: usize>(&self, model: &Model<N>, gait: &Gait<N>) -> Option<Ndob> {
         self.hybrid().ndob(model, gait)
+    }
+}
+
+/// The generalized-momentum observer's settings (`kind = "momentum"`, [`MomentumObserver`]):
+/// ε = 1/K_O and whether its integral restarts at an impact.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MomentumSettings {
+    /// ε = 1/K_O, s ([`crate::limits::OBSERVER_EPS`]).
+    pub eps: f64,
+    /// Restart the residual's integral at an impact, so that `r⁺ = r⁻` (default); `false`: the
+    /// impulse enters the residual.
+    pub reset: bool,
+}
+
+impl Default for MomentumSettings {
+    fn default() -> Self {
+        MomentumSettings {
+            eps: 0.1,
+            reset: true,
+        }
+    }
+}
+
+impl ObserverConfig for MomentumSettings {
+    fn check(&self) -> Result<(), ObserverError> {
+        check_eps(self.eps)
+    }
+
+    fn family<const N: usize>(
+        &self,
+        model: &Model<N>,
+        gait: &Gait<N>,
+    ) -> Result<Arc<dyn ObserverFamily<N>>, ObserverError> {
+        Ok(Arc::new(MomentumObserver {
+            eps: self.eps,
+            reset: self.reset,
+            nu2: nu2_over_gait(model, gait),
+        }))
     }
 }
 

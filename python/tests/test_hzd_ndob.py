@@ -279,6 +279,11 @@ def test_the_controller_component_walks_a_pinned_rabbit_and_refuses_bad_input():
     assert u.shape == (4,)
     np.testing.assert_allclose(u, nominal.step(0.0, q, qd), atol=1e-12)
     np.testing.assert_allclose(u, u_run, atol=1e-9)
+    # The generalized-momentum observer by name, its settings checked by it.
+    mo = hz.Controller(m, "rabbit", observer="momentum", eps=0.1, reset=True)
+    np.testing.assert_allclose(mo.step(0.0, q, qd), u, atol=1e-12)
+    with pytest.raises(hz.Error, match="reset"):
+        hz.Controller(m, "rabbit", observer="momentum", reset="yes")
     st = c.status
     assert st["stance"] == "first" and not st["switched"] and st["dhat"].shape == (5,)
     with pytest.raises(hz.Error, match="finite"):

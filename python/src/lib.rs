@@ -340,6 +340,17 @@ fn run_scenario_text(py: Python<'_>, text: &str, path: &str) -> PyResult<RunOutp
     .map_err(err)
 }
 
+/// `v` held to `limit`, or `hz.Error` naming the option `name`.
+fn within(limit: hzd_ndob::limits::Limit, name: &str, v: f64) -> PyResult<f64> {
+    limit.check(v).map_err(|e| err(format!("{name}: {e}")))
+}
+
+/// A jump map by its word (`paper`, `continuous`, …), or `hz.Error`.
+fn jump_map(word: &str) -> PyResult<hzd_ndob::observer::JumpMap> {
+    serde_json::from_value(serde_json::Value::String(word.into()))
+        .map_err(|e| err(format!("jump: {e}")))
+}
+
 /// `hzd-ndob reproduce`: the paper's experiment written into `out`; `summary.json` as text.
 #[pyfunction]
 #[pyo3(signature = (out, gait, push, eps, eps_c, jump, integrator))]
@@ -354,9 +365,7 @@ fn reproduce(
     jump: &str,
     integrator: &str,
 ) -> PyResult<String> {
-    let jump: hzd_ndob::observer::JumpMap =
-        serde_json::from_value(serde_json::Value::String(jump.into()))
-            .map_err(|e| err(format!("jump: {e}")))?;
+    let jump = jump_map(jump)?;
     let integrator: hzd_ndob::sim::Integrator =
         serde_json::from_value(serde_json::Value::String(integrator.into()))
             .map_err(|e| err(format!("integrator: {e}")))?;
@@ -476,14 +485,9 @@ fn gait_analyze(
     jump: &str,
 ) -> PyResult<String> {
     let maps = hzd_ndob::output::report::MapSettings {
-        eps_c: hzd_ndob::limits::EPS_C
-            .check(eps_c)
-            .map_err(|e| err(format!("eps_c: {e}")))?,
-        eps: hzd_ndob::limits::OBSERVER_EPS
-            .check(eps)
-            .map_err(|e| err(format!("eps: {e}")))?,
-        jump: serde_json::from_value(serde_json::Value::String(jump.into()))
-            .map_err(|e| err(format!("jump: {e}")))?,
+        eps_c: within(hzd_ndob::limits::EPS_C, "eps_c", eps_c)?,
+        eps: within(hzd_ndob::limits::OBSERVER_EPS, "eps", eps)?,
+        jump: jump_map(jump)?,
         poincare,
     };
     let (text, path, model) = (text.to_string(), path.to_string(), model.to_string());
@@ -590,15 +594,9 @@ fn iss_study(
             true => base.amplitudes,
             false => amplitudes,
         },
-        duration: hzd_ndob::limits::DURATION
-            .check(duration)
-            .map_err(|e| err(format!("duration: {e}")))?,
-        eps: hzd_ndob::limits::OBSERVER_EPS
-            .check(eps)
-            .map_err(|e| err(format!("eps: {e}")))?,
-        eps_c: hzd_ndob::limits::EPS_C
-            .check(eps_c)
-            .map_err(|e| err(format!("eps_c: {e}")))?,
+        duration: within(hzd_ndob::limits::DURATION, "duration", duration)?,
+        eps: within(hzd_ndob::limits::OBSERVER_EPS, "eps", eps)?,
+        eps_c: within(hzd_ndob::limits::EPS_C, "eps_c", eps_c)?,
     };
     let (gait, model) = (gait.to_string(), model.to_string());
     py.allow_threads(|| -> Result<String, String> {

@@ -823,3 +823,25 @@ fn a_survival_map_takes_a_category_axis_or_one_row() {
     assert!(svg.contains("observer kind: hybrid") && svg.contains("push (N)"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The momentum observer is a value of the `observer.kind` axis like the NDOB, and the
+/// setting both have (`observer.eps`) an axis over both.
+#[test]
+fn a_sweep_runs_the_momentum_observer_beside_the_ndob() {
+    let text = small("").replace(
+        "values = [\"none\", \"hybrid\"]",
+        "values = [\"hybrid\", \"momentum\"]\n\n[[axis]]\nkey = \"observer.eps\"\nvalues = [0.05, 0.1]",
+    );
+    let sw = parse(&text).unwrap();
+    assert_eq!(sw.len(), 12);
+    let t = sw.run(Shard::ALL, None, &|| {}).unwrap();
+    let (kind, push, fell) = (col(&t, "observer_kind"), col(&t, "push_N"), col(&t, "fell"));
+    let momentum: Vec<_> = t.rows.iter().filter(|r| r[kind] == "momentum").collect();
+    assert_eq!(momentum.len(), 6);
+    for r in &t.rows {
+        assert!(r.last().unwrap().is_empty(), "no errors: {r:?}");
+    }
+    for r in momentum.iter().filter(|r| r[push] == "-5.0") {
+        assert_eq!(r[fell], "false", "{r:?}");
+    }
+}

@@ -1247,7 +1247,7 @@ fn the_ultimate_bound_grows_linearly_with_the_push_and_is_the_pushed_orbits_dist
         ..IssSettings::default()
     };
     let s = iss_study(&r.m, &r.g, &settings).unwrap();
-    assert_eq!(s.rows.len(), 27);
+    assert_eq!(s.rows.len(), 36);
     let bound = |family: &str, c: &str, a: f64| {
         let row = (s.rows.iter())
             .find(|x| x.family == family && x.controller == c && x.amplitude == a)
@@ -1260,7 +1260,7 @@ fn the_ultimate_bound_grows_linearly_with_the_push_and_is_the_pushed_orbits_dist
         "sinusoid 2 Hz",
         "random pulses (seed 7)",
     ] {
-        for c in ["nominal", "NDOB", "ideal"] {
+        for c in ["nominal", "NDOB", "momentum", "ideal"] {
             for a in [0.25, 0.5] {
                 let ratio = bound(family, c, 2.0 * a) / bound(family, c, a);
                 assert!(

@@ -617,8 +617,9 @@ def _kind(ending) -> Optional[str]:
 def iss_study(gait="rabbit", *, model=None, families=None, amplitudes=None,
               duration: float = 20.0, eps: float = 0.1, eps_c: float = 0.1) -> Dict[str, Any]:
     """`hzd-ndob iss-study`: Theorem 1 numerically. For each push family and amplitude (N) and
-    each controller (nominal, NDOB at `eps`, ideal), a `duration` s run from the orbit; its
-    ultimate bound is the largest `‖[q⁺; q̇⁺] − x*‖₂` (and, NDOB, `‖d̂⁺ − d⁺‖∞`) at the impacts
+    each controller (nominal, NDOB at `eps`, the momentum observer at `eps`, ideal), a
+    `duration` s run from the orbit; its ultimate bound is the largest `‖[q⁺; q̇⁺] − x*‖₂` (and,
+    for the observers, `‖d̂⁺ − d⁺‖∞`) at the impacts
     of the second half. `families`: words as the CLI's ("constant-backward",
     "constant-forward", "sinusoid-<f Hz>", "random-<seed>"); `None`: the CLI's defaults, as
     for `amplitudes`. Returns `rows` (a DataFrame: family, amplitude, controller, fell,

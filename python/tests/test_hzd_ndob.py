@@ -473,7 +473,7 @@ def test_iss_study_is_the_clis_and_bad_families_are_errors(tmp_path):
     cli("iss-study", "--families", "sinusoid-2,constant-backward", "--amplitudes", "0.5,1",
         "--duration", "8", "--out", tmp_path / "iss")
     want = json.loads((tmp_path / "iss" / "iss-study.json").read_text())
-    assert len(s["rows"]) == 12 and len(s["gains"]) == 6
+    assert len(s["rows"]) == 16 and len(s["gains"]) == 8
     for got, w in zip(s["rows"].to_dict("records"), want["rows"]):
         assert got["family"] == w["family"] and got["controller"] == w["controller"]
         assert got["bound_state"] == pytest.approx(w["bound_state"], rel=1e-12)

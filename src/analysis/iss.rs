@@ -1,6 +1,6 @@
 //! Theorem 1 numerically: the ultimate bound of the distance to the extended orbit against the
-//! disturbance's size, for families of hip pushes, for the nominal controller, the hybrid NDOB
-//! and the ideal compensation.
+//! disturbance's size, for families of hip pushes, for the nominal controller, the hybrid NDOB,
+//! the generalized-momentum observer and the ideal compensation.
 //!
 //! Theorem 1 states local input-to-state stability: from near the orbit, the distance to
 //! `O_ext` is eventually at most ω_d, a class-K function of the disturbance's size (its
@@ -8,7 +8,7 @@
 //! amplitude for one shape). Each run starts on the orbit (`d̂ = 0`), walks `duration` s under
 //! the push, and its ultimate bound is the largest distance at the impacts of the second half:
 //! `‖[q⁺; q̇⁺] − x*‖₂` from the orbit's post-impact state (the Poincaré section's distance) and,
-//! with the NDOB, `‖e_d⁺‖∞ = ‖d̂⁺ − d⁺‖∞`. Linear at small amplitudes if the theorem's gain is,
+//! with an observer, `‖e_d⁺‖∞ = ‖d̂⁺ − d⁺‖∞`. Linear at small amplitudes if the theorem's gain is,
 //! its slope is the gain a user quotes; where the ratio leaves the line, or the robot falls,
 //! the local region ends.
 
@@ -16,7 +16,7 @@ use crate::control::Controller;
 use crate::disturbance::{Disturbance, DisturbanceError, Profile};
 use crate::gait::{Gait, GaitError};
 use crate::model::Model;
-use crate::observer::{nu2_over_gait, JumpMap, Ndob, ObserverError};
+use crate::observer::{nu2_over_gait, JumpMap, MomentumObserver, Ndob, ObserverError};
 use crate::sim::{simulate_loop, Compensation, LoopConfig, SimSettings};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -175,8 +175,9 @@ pub enum IssError {
     Control(#[from] crate::control::ControlError),
 }
 
-/// The controllers the study compares, in its table's order.
-pub const CONTROLLERS: [&str; 3] = ["nominal", "NDOB", "ideal"];
+/// The controllers the study compares, in its table's order: the nominal controller, the
+/// hybrid NDOB, the generalized-momentum observer (with its reset) and the ideal compensation.
+pub const CONTROLLERS: [&str; 4] = ["nominal", "NDOB", "momentum", "ideal"];
 
 /// One run.
 #[derive(Debug, Clone, Serialize)]
@@ -193,7 +194,7 @@ pub struct IssRow {
     pub fall_time: Option<f64>,
     /// The ultimate bound of `‖[q⁺; q̇⁺] − x*‖₂` (rad, rad/s).
     pub bound_state: Option<f64>,
-    /// The ultimate bound of `‖d̂⁺ − d⁺‖∞`, N·m (NDOB only).
+    /// The ultimate bound of `‖d̂⁺ − d⁺‖∞`, N·m (the observers only).
     pub bound_estimate: Option<f64>,
 }
 
@@ -239,7 +240,14 @@ pub fn iss_study<const N: usize>(
         return Err(IssError::NoOrbit);
     }
     let ctrl = Controller::from_time_constant(settings.eps_c)?;
-    let ndob = Ndob::new(settings.eps, nu2_over_gait(model, gait), JumpMap::Paper)?;
+    let nu2 = nu2_over_gait(model, gait);
+    let ndob = Ndob::new(settings.eps, nu2, JumpMap::Paper)?;
+    let momentum: std::sync::Arc<dyn crate::observer::ObserverFamily<N>> =
+        std::sync::Arc::new(MomentumObserver {
+            eps: settings.eps,
+            reset: true,
+            nu2,
+        });
     // The push is checked once, before the runs.
     Disturbance::horizontal_force(
         model,
@@ -253,7 +261,7 @@ pub fn iss_study<const N: usize>(
     let x_star: Vec<f64> = q0.iter().chain(qd0.iter()).copied().collect();
     let plan: Vec<(Family, f64, usize)> = (settings.families.iter())
         .flat_map(|&f| {
-            (settings.amplitudes.iter()).flat_map(move |&a| (0..3).map(move |c| (f, a, c)))
+            (settings.amplitudes.iter()).flat_map(move |&a| (0..4).map(move |c| (f, a, c)))
         })
         .collect();
     let rows: Vec<IssRow> = plan
@@ -265,6 +273,7 @@ pub fn iss_study<const N: usize>(
             let compensation = match c {
                 0 => Compensation::None,
                 1 => Compensation::Ndob(ndob),
+                2 => Compensation::Observer(momentum.clone()),
                 _ => Compensation::Ideal,
             };
             let cfg = LoopConfig::new(compensation, Some(push));
@@ -283,7 +292,7 @@ pub fn iss_study<const N: usize>(
                     .sum::<f64>()
                     .sqrt();
                 state = Some(state.map_or(dx, |s| s.max(dx)));
-                if c == 1 {
+                if c == 1 || c == 2 {
                     let e = (i.dhat_plus - i.d_plus).amax();
                     estimate = Some(estimate.map_or(e, |s| s.max(e)));
                 }

@@ -1,6 +1,6 @@
 //! `hzd-ndob iss-study`: Theorem 1 numerically — the ultimate bound of the distance to the
 //! orbit against the size of hip pushes of several shapes, for the nominal controller, the
-//! NDOB and the ideal compensation; the gains and where the linear region ends
+//! NDOB, the momentum observer and the ideal compensation; the gains and where the linear region ends
 //! (docs/theory.md, "Theorem 1 numerically").
 
 use anyhow::{anyhow, Context, Result};
@@ -164,6 +164,7 @@ fn panels(study: &IssStudy) -> Vec<Panel> {
     let colors = [
         RGBColor(30, 80, 200),
         RGBColor(0, 0, 0),
+        RGBColor(0, 150, 60),
         RGBColor(200, 60, 30),
     ];
     let families: Vec<String> = (study.settings.families.iter()).map(|f| f.name()).collect();

@@ -52,7 +52,8 @@ enum Command {
     /// observer's discretisation decide recovery.
     RateStudy(rate_cmd::RateArgs),
     /// Theorem 1 numerically: the ultimate bound of the distance to the orbit against the size
-    /// of hip pushes (constant, sinusoidal, random), nominal vs NDOB vs ideal, and the gains.
+    /// of hip pushes (constant, sinusoidal, random), nominal vs NDOB vs momentum observer vs
+    /// ideal, and the gains.
     IssStudy(iss_cmd::IssArgs),
 }
 

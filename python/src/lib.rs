@@ -340,6 +340,18 @@ fn run_scenario_text(py: Python<'_>, text: &str, path: &str) -> PyResult<RunOutp
     .map_err(err)
 }
 
+/// A gait by built-in name or file, with the model to run it on: `model`, or (`""`) the one
+/// its file records.
+fn gait_and_model(gait: &str, model: String) -> Result<(GaitFile, String, String), String> {
+    let (file, path) = hzd_ndob::gait::builtin::load(gait, gait).map_err(|e| e.to_string())?;
+    let model = if model.is_empty() {
+        file.model_source(&path)
+    } else {
+        model
+    };
+    Ok((file, path, model))
+}
+
 /// `v` held to `limit`, or `hz.Error` naming the option `name`.
 fn within(limit: hzd_ndob::limits::Limit, name: &str, v: f64) -> PyResult<f64> {
     limit.check(v).map_err(|e| err(format!("{name}: {e}")))
@@ -547,13 +559,7 @@ fn push_tolerance(
     py.allow_threads(|| -> Result<String, String> {
         hzd_ndob::analysis::tolerance::check_search(&eps_c, tol, max)?;
         let list = GroundChoice::beside_rigid(grounds_of(&grounds)?);
-        let (file, path) =
-            hzd_ndob::gait::builtin::load(&gait, &gait).map_err(|e| e.to_string())?;
-        let model = if model.is_empty() {
-            file.model_source(&path)
-        } else {
-            model
-        };
+        let (_, _, model) = gait_and_model(&gait, model)?;
         let models = ModelCache::default();
         let base = hzd_ndob::analysis::tolerance::tolerance_scenario(&model, &gait, &models)
             .map_err(|e| e.to_string())?;
@@ -600,13 +606,7 @@ fn iss_study(
     };
     let (gait, model) = (gait.to_string(), model.to_string());
     py.allow_threads(|| -> Result<String, String> {
-        let (file, path) =
-            hzd_ndob::gait::builtin::load(&gait, &gait).map_err(|e| e.to_string())?;
-        let model = if model.is_empty() {
-            file.model_source(&path)
-        } else {
-            model
-        };
+        let (file, path, model) = gait_and_model(&gait, model)?;
         let m = AnyModel::load(&model).map_err(|e| e.to_string())?;
         with_model!(&m, m => {
             let g = file.to_gait(m, &path).map_err(|e| e.to_string())?;

@@ -248,28 +248,20 @@ pub fn iss_study<const N: usize>(
             reset: true,
             nu2,
         });
-    // The push is checked once, before the runs.
-    Disturbance::horizontal_force(
-        model,
-        "hip",
-        Profile::Step {
-            time: 0.0,
-            magnitude: 1.0,
-        },
-    )?;
     let (q0, qd0) = zd.orbit_start();
     let x_star: Vec<f64> = q0.iter().chain(qd0.iter()).copied().collect();
-    let plan: Vec<(Family, f64, usize)> = (settings.families.iter())
-        .flat_map(|&f| {
-            (settings.amplitudes.iter()).flat_map(move |&a| (0..4).map(move |c| (f, a, c)))
-        })
-        .collect();
+    // Every push is built (and checked) before the runs.
+    let mut plan = Vec::new();
+    for &family in &settings.families {
+        for &a in &settings.amplitudes {
+            let profile = family.profile(a, settings.duration);
+            let push = Disturbance::horizontal_force(model, "hip", profile)?;
+            plan.extend((0..CONTROLLERS.len()).map(|c| (family, a, c, push.clone())));
+        }
+    }
     let rows: Vec<IssRow> = plan
-        .par_iter()
-        .map(|&(family, a, c)| {
-            let push =
-                Disturbance::horizontal_force(model, "hip", family.profile(a, settings.duration))
-                    .expect("checked above");
+        .into_par_iter()
+        .map(|(family, a, c, push)| {
             let compensation = match c {
                 0 => Compensation::None,
                 1 => Compensation::Ndob(ndob),

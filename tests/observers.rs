@@ -1,7 +1,9 @@
 //! The observer family beside the NDOB (issue 30, item 1): the generalized-momentum observer
 //! (`observer::momentum`) — its estimate's dynamics against the closed form, its rule at the
 //! impact (the reset's `r⁺ = r⁻`, and without it the impulse `(p⁺ − p⁻)/ε`), and the paper's
-//! push through a scenario file, continuous and on a 1 kHz clock, and the component.
+//! push through a scenario file, continuous and on a 1 kHz clock, and the component; and the
+//! extended-state observer on the outputs (`observer::eso`): its filter of `Π_d d`, `Π_d B = I`
+//! at every configuration, its two impact rules, and the paper's push by every path.
 
 mod common;
 use common::*;
@@ -135,6 +137,211 @@ fn the_momentum_observer_walks_the_paper_push_from_a_scenario_file_and_the_compo
         hzd_ndob::runtime::ControllerOptions::parse("observer = \"momentum\"\neps = 0.1").unwrap();
     let mut any = hzd_ndob::runtime::AnyController::build("rabbit", "rabbit", &opts).unwrap();
     let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let mut u = [0.0; 4];
+    for k in 0..50 {
+        let t = k as f64 * 1e-3;
+        let q = q0 + qd0 * t;
+        any.step_slices(t, q.as_slice(), qd0.as_slice(), false, None, None, &mut u)
+            .unwrap();
+        assert!(u.iter().all(|x| x.is_finite()));
+    }
+}
+
+fn eso(eps: f64, impact: EsoImpact, m: &Model<5>, g: &Gait<5>) -> Compensation<5> {
+    let o = ExtendedStateObserver {
+        eps,
+        impact,
+        nu2: nu2_over_gait(m, g),
+        gait: Arc::new(g.clone()),
+    };
+    Compensation::Observer(Arc::new(o))
+}
+
+/// Under a constant matched disturbance `d = B c` (no torque on the unactuated joint)
+/// `Π_d d = c` at every q, so the observer's estimate is `d̂ = (1 − e^{−t/ε}) d` — through every
+/// impact with `at_impact = "hold"`, restarting from 0 at each one with `"zero"` — and its
+/// unactuated entry stays 0; at every impact `Π_d(q⁺) d̂⁺` is `Π_d(q⁻) d̂⁻` (hold) or 0 (zero),
+/// formed independently from the gait's outputs.
+#[test]
+fn the_extended_state_observer_filters_the_matched_disturbance_and_holds_or_zeroes_it_at_impacts() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let c = VecN::<5>::from_column_slice(&[0.0, 2.0, -1.5, 1.0, 0.8]);
+    let d = Disturbance::Generalised {
+        vector: c,
+        profile: Profile::Step {
+            time: 0.0,
+            magnitude: 1.0,
+        },
+        onset: Onset::Time,
+    };
+    let s = SimSettings {
+        duration: 3.0,
+        output_rate: 200.0,
+        tol: hzd_ndob::sim::ode::Tolerances {
+            rtol: 1e-10,
+            atol: 1e-12,
+            ..Default::default()
+        },
+        ..SimSettings::default()
+    };
+    let (q0, qd0) = zd.orbit_start();
+    let mut data = Data::new(&m);
+    let mut project = |q: &VecN<5>, w: &VecN<5>| {
+        let m_inv = crba(&m, &mut data, q).try_inverse().unwrap();
+        hzd_ndob::control::project_at(&g, q, &m_inv, w).unwrap()
+    };
+    for impact in [EsoImpact::Hold, EsoImpact::Zero] {
+        let eps = 0.05;
+        let cfg = LoopConfig::new(eso(eps, impact, &m, &g), Some(d.clone()));
+        let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time);
+        assert!(!r.fell, "{:?}", r.fall_reason);
+        assert!(r.impacts.len() >= 3, "{} impacts", r.impacts.len());
+        for x in r.samples.iter().filter(|x| x.t > 0.0) {
+            let since = match impact {
+                EsoImpact::Hold => x.t,
+                EsoImpact::Zero => {
+                    x.t - r
+                        .impacts
+                        .iter()
+                        .map(|i| i.t)
+                        .filter(|t| *t <= x.t)
+                        .fold(0.0, f64::max)
+                }
+            };
+            let want = c * (1.0 - (-since / eps).exp());
+            assert!(
+                (x.dhat - want).amax() < 1e-6 * c.amax(),
+                "{impact:?}, t = {}: {:?} against {want:?}",
+                x.t,
+                x.dhat
+            );
+        }
+        for i in &r.impacts {
+            assert_eq!(i.dhat_plus[0], 0.0);
+            let (before, after) = (
+                project(&i.q_minus, &i.dhat_minus),
+                project(&i.q_plus, &i.dhat_plus),
+            );
+            // Π_d B = I: the compensation is the estimate's actuated part at both configurations.
+            let tau = VecN::<5>::from_fn(|k, _| if k < 4 { i.dhat_minus[k + 1] } else { 0.0 });
+            assert!(
+                (before - tau).amax() < 1e-9 * c.amax(),
+                "{before:?} against {tau:?}"
+            );
+            let want = match impact {
+                EsoImpact::Hold => before,
+                EsoImpact::Zero => VecN::<5>::zeros(),
+            };
+            assert!(
+                (after - want).amax() < 1e-9 * c.amax(),
+                "{impact:?}: Π_d d̂ after the impact {after:?}, not {want:?}"
+            );
+        }
+    }
+}
+
+/// Under the paper's push (not matched) the estimate's compensation `Π_d d̂` is the first-order
+/// filter of the ideal one, `Π_d d`, along the motion (which lags it: `Π_d(q) d` swings within a
+/// step and jumps at the impact); and by name in a scenario file (`kind = "eso"`),
+/// continuous and on a 1 kHz clock, the robot walks where the nominal controller stops; a
+/// wrong setting is refused with its key; the component takes it by its options.
+#[test]
+fn the_extended_state_observer_walks_the_paper_push_by_every_path() {
+    let m = rabbit();
+    let path = format!(
+        "{}/examples/scenarios/paper-ndob-push.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&path).unwrap();
+    let start = text.find("[observer]").unwrap();
+    let end = start + text[start..].find("\n[").unwrap();
+    let with = |observer: &str, extra: &str| {
+        let t = format!("{}{observer}{}", &text[..start], &text[end..]);
+        t.replace("eps_c = 0.1", &format!("eps_c = 0.1\n{extra}"))
+    };
+    let g = shipped_gait(&m);
+    let mut data = Data::new(&m);
+    for extra in ["", "rate = 1000.0"] {
+        for impact in ["hold", "zero"] {
+            let sc = Scenario::parse(
+                &with(
+                    &format!("[observer]\nkind = \"eso\"\neps = 0.1\nat_impact = \"{impact}\""),
+                    extra,
+                ),
+                "s.toml",
+            )
+            .unwrap();
+            let r = sc.run(&m).unwrap();
+            assert!(
+                !r.result.fell,
+                "{extra} {impact}: {:?}",
+                r.result.fall_reason
+            );
+            assert!(
+                r.result.steps > 25,
+                "{extra} {impact}: {} steps",
+                r.result.steps
+            );
+            // From each impact to the next, the filter of Π_d d along the recorded motion
+            // (exact for an input linear between samples), from the recorded estimate after the
+            // impact, gives the recorded estimate at every sample.
+            let x = &r.result.samples;
+            let (mut worst, mut scale) = (0.0f64, 0.0f64);
+            let mut tau: Option<VecN<5>> = None;
+            for k in 1..x.len() {
+                let mut at = |x: &hzd_ndob::sim::Sample<5>, w: &VecN<5>| {
+                    let m_inv = crba(&m, &mut data, &x.q).try_inverse().unwrap();
+                    hzd_ndob::control::project_at(&g, &x.q, &m_inv, w).unwrap()
+                };
+                let (a, b) = (&x[k - 1], &x[k]);
+                if a.step != b.step || b.t - a.t < 1e-9 || b.t < 2.5 || b.t > 6.0 {
+                    tau = None;
+                    continue;
+                }
+                let (pa, pb) = (at(a, &a.d), at(b, &b.d));
+                let prev = tau.unwrap_or_else(|| at(a, &a.dhat));
+                let (h, eps) = (b.t - a.t, 0.1);
+                let e = (-h / eps).exp();
+                // τ̇ = (p(t) − τ)/ε with p linear from pa to pb over h.
+                let slope = (pb - pa) / h;
+                let next = pb - slope * eps + (prev - pa + slope * eps) * e;
+                let got = at(b, &b.dhat);
+                worst = worst.max((got - next).amax());
+                scale = scale.max(pb.amax());
+                tau = Some(next);
+            }
+            // On the clock the estimate is held for up to 1 ms between updates and filters a
+            // difference quotient: measured 3.2 % there, 0.2 % in the flow.
+            let limit = if extra.is_empty() { 2e-3 } else { 5e-2 };
+            assert!(
+                worst < limit * scale,
+                "{extra} {impact}: Π_d d̂ is off the filter of Π_d d by {worst} (of {scale})"
+            );
+        }
+    }
+    for (observer, says) in [
+        ("[observer]\nkind = \"eso\"\neps = 0.0", "eps"),
+        (
+            "[observer]\nkind = \"eso\"\nat_impact = \"keep\"",
+            "at_impact",
+        ),
+        ("[observer]\nkind = \"eso\"\nreset = true", "\"momentum\""),
+    ] {
+        let e = Scenario::parse(&with(observer, ""), "s.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(says), "{observer}: {e}");
+    }
+    let opts = hzd_ndob::runtime::ControllerOptions::parse(
+        "observer = \"eso\"\neps = 0.1\nat_impact = \"zero\"",
+    )
+    .unwrap();
+    let mut any = hzd_ndob::runtime::AnyController::build("rabbit", "rabbit", &opts).unwrap();
     let zd = analyze(&m, &g, 0.0).unwrap();
     let (q0, qd0) = zd.orbit_start();
     let mut u = [0.0; 4];

@@ -824,16 +824,16 @@ fn a_survival_map_takes_a_category_axis_or_one_row() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The momentum observer is a value of the `observer.kind` axis like the NDOB, and the
-/// setting both have (`observer.eps`) an axis over both.
+/// The momentum and extended-state observers are values of the `observer.kind` axis like the
+/// NDOB, and the setting all have (`observer.eps`) an axis over all.
 #[test]
-fn a_sweep_runs_the_momentum_observer_beside_the_ndob() {
+fn a_sweep_runs_the_momentum_and_extended_state_observers_beside_the_ndob() {
     let text = small("").replace(
         "values = [\"none\", \"hybrid\"]",
-        "values = [\"hybrid\", \"momentum\"]\n\n[[axis]]\nkey = \"observer.eps\"\nvalues = [0.05, 0.1]",
+        "values = [\"hybrid\", \"momentum\", \"eso\"]\n\n[[axis]]\nkey = \"observer.eps\"\nvalues = [0.05, 0.1]",
     );
     let sw = parse(&text).unwrap();
-    assert_eq!(sw.len(), 12);
+    assert_eq!(sw.len(), 18);
     let t = sw.run(Shard::ALL, None, &|| {}).unwrap();
     let (kind, push, fell) = (col(&t, "observer_kind"), col(&t, "push_N"), col(&t, "fell"));
     let momentum: Vec<_> = t.rows.iter().filter(|r| r[kind] == "momentum").collect();
@@ -842,6 +842,11 @@ fn a_sweep_runs_the_momentum_observer_beside_the_ndob() {
         assert!(r.last().unwrap().is_empty(), "no errors: {r:?}");
     }
     for r in momentum.iter().filter(|r| r[push] == "-5.0") {
+        assert_eq!(r[fell], "false", "{r:?}");
+    }
+    let eso: Vec<_> = t.rows.iter().filter(|r| r[kind] == "eso").collect();
+    assert_eq!(eso.len(), 6);
+    for r in eso.iter().filter(|r| r[push] == "-5.0") {
         assert_eq!(r[fell], "false", "{r:?}");
     }
 }

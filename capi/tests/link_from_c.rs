@@ -78,20 +78,25 @@ fn a_c_program_links_the_controller_and_gets_the_rust_torques() {
         let from_c: Vec<f64> = row[2..].split(' ').map(|x| x.parse().unwrap()).collect();
         assert_eq!(from_c, u.as_slice()[..4].to_vec(), "call {k}");
     }
-    // The momentum observer by its options text: C's torques are the Rust component's.
-    let opts =
-        ControllerOptions::parse("observer = \"momentum\"\neps = 0.1\nreset = true").unwrap();
-    let mut any = AnyController::build("rabbit", "rabbit", &opts).unwrap();
-    let rows: Vec<&str> = out.lines().filter(|l| l.starts_with("m ")).collect();
-    assert_eq!(rows.len(), 200);
-    for (k, row) in rows.iter().enumerate() {
-        let t = k as f64 * 1e-3;
-        let q = q0 + qd0 * t;
-        let mut u = [0.0; 4];
-        any.step_slices(t, q.as_slice(), qd0.as_slice(), false, None, None, &mut u)
-            .unwrap();
-        let from_c: Vec<f64> = row[2..].split(' ').map(|x| x.parse().unwrap()).collect();
-        assert_eq!(from_c, u.to_vec(), "momentum call {k}");
+    // The momentum and extended-state observers by their options text: C's torques are the
+    // Rust component's.
+    for (tag, text) in [
+        ("m ", "observer = \"momentum\"\neps = 0.1\nreset = true"),
+        ("e ", "observer = \"eso\"\neps = 0.1\nat_impact = \"hold\""),
+    ] {
+        let opts = ControllerOptions::parse(text).unwrap();
+        let mut any = AnyController::build("rabbit", "rabbit", &opts).unwrap();
+        let rows: Vec<&str> = out.lines().filter(|l| l.starts_with(tag)).collect();
+        assert_eq!(rows.len(), 200, "{tag}");
+        for (k, row) in rows.iter().enumerate() {
+            let t = k as f64 * 1e-3;
+            let q = q0 + qd0 * t;
+            let mut u = [0.0; 4];
+            any.step_slices(t, q.as_slice(), qd0.as_slice(), false, None, None, &mut u)
+                .unwrap();
+            let from_c: Vec<f64> = row[2..].split(' ').map(|x| x.parse().unwrap()).collect();
+            assert_eq!(from_c, u.to_vec(), "{tag}call {k}");
+        }
     }
     for (tag, want) in [
         ("options error:", "unknown field `epss`"),

@@ -1,7 +1,7 @@
 /* Links hzd-ndob's C ABI and drives RABBIT's controller: reads the orbit's start (q0, qd0, 5
  * numbers each) from argv, steps 200 times at 1 kHz along q0 + qd0 t, prints each call's
  * torques, then exercises the errors; then the same steps with the generalized-momentum
- * observer. Run by capi/tests/link_from_c.rs. */
+ * observer and with the extended-state observer. Run by capi/tests/link_from_c.rs. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -53,20 +53,23 @@ int main(int argc, char **argv) {
     printf("null %d\n", rc);
     hzd_controller_free(c);
     hzd_controller_free(NULL);
-    /* The generalized-momentum observer, by name. */
-    hzd_controller *mc = hzd_controller_new("rabbit", "rabbit",
-                                            "observer = \"momentum\"\neps = 0.1\nreset = true",
-                                            err, sizeof err);
-    if (mc == NULL) {
-        printf("momentum new failed: %s\n", err);
-        return 96;
+    /* The generalized-momentum and the extended-state observers, by name (rows "m " and "e "). */
+    const char *others[2] = {"observer = \"momentum\"\neps = 0.1\nreset = true",
+                             "observer = \"eso\"\neps = 0.1\nat_impact = \"hold\""};
+    const char tags[2] = {'m', 'e'};
+    for (int o = 0; o < 2; o++) {
+        hzd_controller *mc = hzd_controller_new("rabbit", "rabbit", others[o], err, sizeof err);
+        if (mc == NULL) {
+            printf("%c new failed: %s\n", tags[o], err);
+            return 96;
+        }
+        for (int k = 0; k < 200; k++) {
+            double t = k * 1e-3;
+            for (int i = 0; i < 5; i++) q[i] = q0[i] + qd0[i] * t;
+            if (hzd_controller_step(mc, t, q, qd0, 5, 0, NULL, NULL, u, 4) != HZD_OK) return 97;
+            printf("%c %.17g %.17g %.17g %.17g\n", tags[o], u[0], u[1], u[2], u[3]);
+        }
+        hzd_controller_free(mc);
     }
-    for (int k = 0; k < 200; k++) {
-        double t = k * 1e-3;
-        for (int i = 0; i < 5; i++) q[i] = q0[i] + qd0[i] * t;
-        if (hzd_controller_step(mc, t, q, qd0, 5, 0, NULL, NULL, u, 4) != HZD_OK) return 97;
-        printf("m %.17g %.17g %.17g %.17g\n", u[0], u[1], u[2], u[3]);
-    }
-    hzd_controller_free(mc);
     return 0;
 }

@@ -284,6 +284,11 @@ def test_the_controller_component_walks_a_pinned_rabbit_and_refuses_bad_input():
     np.testing.assert_allclose(mo.step(0.0, q, qd), u, atol=1e-12)
     with pytest.raises(hz.Error, match="reset"):
         hz.Controller(m, "rabbit", observer="momentum", reset="yes")
+    # The extended-state observer likewise; on the orbit (no disturbance) all agree.
+    eo = hz.Controller(m, "rabbit", observer="eso", eps=0.1, at_impact="zero")
+    np.testing.assert_allclose(eo.step(0.0, q, qd), u, atol=1e-12)
+    with pytest.raises(hz.Error, match="at_impact"):
+        hz.Controller(m, "rabbit", observer="eso", at_impact="keep")
     st = c.status
     assert st["stance"] == "first" and not st["switched"] and st["dhat"].shape == (5,)
     with pytest.raises(hz.Error, match="finite"):

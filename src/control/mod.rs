@@ -215,16 +215,7 @@ pub fn unsaturated_after_dynamics<const N: usize>(
     let o = &out.outputs;
     // (∂y/∂q's last row is zero.)
     out.jw = mul_leading_rows(&o.dy_dq, &out.m_inv);
-    // A = ∂h/∂q M⁻¹ B: column j of B is e_{j+1}.
-    let a = &mut out.a;
-    for i in 0..N - 1 {
-        for j in 0..N - 1 {
-            a[(i, j)] = out.jw[(i, j + 1)];
-        }
-        a[(i, N - 1)] = 0.0;
-        a[(N - 1, i)] = 0.0;
-    }
-    a[(N - 1, N - 1)] = 1.0;
+    decoupling_from(&out.jw, &mut out.a);
     out.lf2h = o.drift - out.jw * out.h;
     out.lf2h[N - 1] = 0.0;
     let mut v = -(o.y * ctrl.kp + o.y_dot * ctrl.kd) - out.lf2h;
@@ -235,4 +226,43 @@ pub fn unsaturated_after_dynamics<const N: usize>(
     out.u = out.lu.solve(&v);
     out.u[N - 1] = 0.0;
     Ok(())
+}
+
+/// The decoupling matrix `A = ∂h/∂q M⁻¹ B` (eq. 21) from `jw = ∂h/∂q M⁻¹`, padded to N×N with
+/// 1 in the last diagonal entry: column j of `B = [0; I]` is `e_{j+1}`.
+#[inline(always)]
+fn decoupling_from<const N: usize>(jw: &MatN<N>, a: &mut MatN<N>) {
+    for i in 0..N - 1 {
+        for j in 0..N - 1 {
+            a[(i, j)] = jw[(i, j + 1)];
+        }
+        a[(i, N - 1)] = 0.0;
+        a[(N - 1, i)] = 0.0;
+    }
+    a[(N - 1, N - 1)] = 1.0;
+}
+
+/// `Π_d(q) w = A⁻¹ ∂h/∂q M⁻¹ w` (eq. 22) at `q` from the gait and `M⁻¹(q)` alone, for a
+/// component that forms it without the controller's terms (the extended-state observer): the
+/// first N−1 entries, the last 0. An error where A is singular, as the controller's.
+pub fn project_at<const N: usize>(
+    gait: &Gait<N>,
+    q: &VecN<N>,
+    m_inv: &MatN<N>,
+    w: &VecN<N>,
+) -> Result<VecN<N>, ControlError> {
+    let mut o = Outputs::zeroed();
+    gait.outputs_into(q, &VecN::<N>::zeros(), &mut o);
+    let jw = mul_leading_rows(&o.dy_dq, m_inv);
+    let mut a = MatN::<N>::zeros();
+    decoupling_from(&jw, &mut a);
+    let mut lu = Lu::identity();
+    if !(lu.factor_padded(&a) && lu.min_pivot_ratio > 1e-10) {
+        return Err(ControlError::Decoupling { theta: o.theta });
+    }
+    let mut v = jw * w;
+    v[N - 1] = 0.0;
+    let mut p = lu.solve(&v);
+    p[N - 1] = 0.0;
+    Ok(p)
 }

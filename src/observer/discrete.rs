@@ -220,6 +220,7 @@ mod tests {
         let mut last = 0.0;
         for k in 0..=samples {
             let now = SampleTerms {
+                q: VecN::<3>::zeros(),
                 qd: qdd * (k as f64 * period),
                 m,
                 h: g,
@@ -280,6 +281,7 @@ mod tests {
         o.update(
             h,
             &SampleTerms {
+                q: VecN::<3>::zeros(),
                 qd: qd0,
                 m,
                 h: g,
@@ -292,6 +294,7 @@ mod tests {
             .update(
                 h,
                 &SampleTerms {
+                    q: VecN::<3>::zeros(),
                     qd: qd0 + qdd * h,
                     m,
                     h: g,

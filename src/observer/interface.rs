@@ -25,6 +25,8 @@ use std::fmt::Debug;
 /// One sample's measurement and the controller model's dynamics there.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SampleTerms<const N: usize> {
+    /// Measured positions.
+    pub q: VecN<N>,
     /// Measured velocities.
     pub qd: VecN<N>,
     /// `M(q)` of the controller's model at the measured q.

@@ -7,9 +7,11 @@
 //! runs: its state, its flow (with the stiff part an implicit integrator treats implicitly) and
 //! its jump at an impact, whose maps live in [`jump`]. On a controller clock the observer is
 //! [`DiscreteObserver`], (16)–(17) discretised over a sample period ([`discrete`]). Beside it,
-//! the generalized-momentum observer ([`momentum`]).
+//! the generalized-momentum observer ([`momentum`]) and the extended-state observer on the
+//! outputs ([`eso`]).
 
 pub mod discrete;
+pub mod eso;
 mod family;
 mod flow;
 mod interface;
@@ -19,6 +21,7 @@ mod ndob;
 pub mod registry;
 
 pub use discrete::DiscreteObserver;
+pub use eso::{EsoFlow, EsoImpact, ExtendedStateObserver, SampledEso};
 pub use flow::Observer;
 pub use interface::{
     Discretization, FlowInput, FlowObserver, ObserverFamily, SampleTerms, SampledObserver,
@@ -27,6 +30,6 @@ pub use jump::{ImpactContext, JumpMap};
 pub use momentum::{MomentumFlow, MomentumObserver, SampledMomentum};
 pub use ndob::{divergence_bound, nu2_over_gait, Ndob, ObserverError, MAX_EPS};
 pub use registry::{
-    observer_names, register, MomentumSettings, NdobSettings, ObserverChoice, ObserverConfig,
-    ObserverKind, StandardNdobSettings,
+    observer_names, register, EsoSettings, MomentumSettings, NdobSettings, ObserverChoice,
+    ObserverConfig, ObserverKind, StandardNdobSettings,
 };

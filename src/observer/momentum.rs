@@ -99,6 +99,17 @@ impl<const N: usize> FlowObserver<N> for MomentumFlow {
     }
 }
 
+/// The factor `G` by which a first-order filter `ẋ = (w − x)/ε` with `w` frozen over a period
+/// keeps `x − w` over it, `a = h/ε`: `1 − a` (Euler), `1/(1 + a)` (backward Euler), `e^{−a}`
+/// (exact).
+pub(crate) fn filter_gain(discretization: Discretization, a: f64) -> f64 {
+    match discretization {
+        Discretization::Euler => 1.0 - a,
+        Discretization::BackwardEuler => 1.0 / (1.0 + a),
+        Discretization::Exact => (-a).exp(),
+    }
+}
+
 /// The momentum observer on a controller clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SampledMomentum<const N: usize> {
@@ -138,12 +149,7 @@ impl<const N: usize> SampledObserver<N> for SampledMomentum<N> {
         self.before = (self.dhat, self.prev);
         if let Some(p) = self.prev.filter(|_| h > 0.0) {
             let w = p.m * (now.qd - p.qd) / h + now.h - bu;
-            let a = h / self.observer.eps;
-            let g = match self.discretization {
-                Discretization::Euler => 1.0 - a,
-                Discretization::BackwardEuler => 1.0 / (1.0 + a),
-                Discretization::Exact => (-a).exp(),
-            };
+            let g = filter_gain(self.discretization, h / self.observer.eps);
             self.dhat = w + (self.dhat - w) * g;
         }
         self.prev = Some(*now);

@@ -7,10 +7,14 @@
 //! range once, where it is read, and [`ObserverConfig::family`] builds the observer for a run on
 //! a model and a gait. The built-in ones are the hybrid NDOB (`"hybrid"`, [`NdobSettings`]) and
 //! the standard NDOB without a jump map (`"standard"`, [`StandardNdobSettings`]) and the
-//! generalized-momentum observer (`"momentum"`, [`MomentumSettings`]); another is one
+//! generalized-momentum observer (`"momentum"`, [`MomentumSettings`]) and the extended-state
+//! observer on the outputs (`"eso"`, [`EsoSettings`]); another is one
 //! call to [`register`] (as `tests/observer_seam.rs` does from outside the crate).
 
-use super::{nu2_over_gait, JumpMap, MomentumObserver, Ndob, ObserverError, ObserverFamily};
+use super::{
+    nu2_over_gait, EsoImpact, ExtendedStateObserver, JumpMap, MomentumObserver, Ndob,
+    ObserverError, ObserverFamily,
+};
 use crate::gait::Gait;
 use crate::model::Model;
 use serde::de::DeserializeOwned;
@@ -193,6 +197,11 @@ fn registry() -> &'static RwLock<Vec<Entry>> {
                 name: "momentum".into(),
                 read: read::<MomentumSettings>,
                 keys: keys::<MomentumSettings>,
+            },
+            Entry {
+                name: "eso".into(),
+                read: read::<EsoSettings>,
+                keys: keys::<EsoSettings>,
             },
         ])
     })
@@ -404,6 +413,46 @@ impl ObserverConfig for MomentumSettings {
             eps: self.eps,
             reset: self.reset,
             nu2: nu2_over_gait(model, gait),
+        }))
+    }
+}
+
+/// The extended-state observer's settings (`kind = "eso"`, [`ExtendedStateObserver`]):
+/// ε = 1/ω_o and its rule at an impact.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EsoSettings {
+    /// ε = 1/ω_o, s: each output channel's time constant ([`crate::limits::OBSERVER_EPS`]).
+    pub eps: f64,
+    /// At an impact: `"hold"` the estimate per output channel (default) or `"zero"` it. (Not
+    /// `impact`: the component's options use that word for its own impact handling.)
+    pub at_impact: EsoImpact,
+}
+
+impl Default for EsoSettings {
+    fn default() -> Self {
+        EsoSettings {
+            eps: 0.1,
+            at_impact: EsoImpact::Hold,
+        }
+    }
+}
+
+impl ObserverConfig for EsoSettings {
+    fn check(&self) -> Result<(), ObserverError> {
+        check_eps(self.eps)
+    }
+
+    fn family<const N: usize>(
+        &self,
+        model: &Model<N>,
+        gait: &Gait<N>,
+    ) -> Result<Arc<dyn ObserverFamily<N>>, ObserverError> {
+        Ok(Arc::new(ExtendedStateObserver {
+            eps: self.eps,
+            impact: self.at_impact,
+            nu2: nu2_over_gait(model, gait),
+            gait: Arc::new(gait.clone()),
         }))
     }
 }

@@ -590,6 +590,7 @@ impl<const N: usize> HzdController<N> {
             return Ok(None);
         };
         let now = SampleTerms {
+            q: *q,
             qd: *qd,
             m: self.terms.m,
             h: self.terms.h,

@@ -18,6 +18,11 @@ pub enum DynamicsError {
     )]
     /// The result is not finite although the inputs were (an absurd state, q̇ = 1e200).
     NotFinite,
+    #[error(
+        "the decoupling matrix is singular at this state (the outputs cannot be steered here)"
+    )]
+    /// `A = ∂h/∂q M⁻¹ B` is singular (an observer in the outputs' space cannot form `Π_d`).
+    SingularDecoupling,
 }
 
 /// Cholesky factorisation `A = L Lᵀ` of a symmetric positive definite `A` into `l` (lower

@@ -1,0 +1,222 @@
+//! The linear extended-state observer on the output dynamics (Han, "From PID to active
+//! disturbance rejection control", IEEE T-IE 56(3), 2009; the bandwidth parameterisation of
+//! Gao, "Scaling and bandwidth-parameterization based controller tuning", ACC 2003; in
+//! input–output linearising designs, Freidovich & Khalil, "Performance recovery of
+//! feedback-linearization-based designs", IEEE T-AC 53(10), 2008).
+//!
+//! The outputs obey `ÿ = L_f²h + A(q) u + f` (eq. 20 with the disturbance), where the "total
+//! disturbance" `f = ∂h/∂q M⁻¹ d` is all the outputs feel of `d` (and of the model's error).
+//! The observer estimates `f` in the space of the N−1 outputs, not `d` in the joints': it
+//! knows nothing of what `d` does to the zero dynamics. With `ẏ` measured (q and q̇ are), its
+//! reduced order is one filter per output channel of bandwidth `ω_o = 1/ε`:
+//! `f̂ = ξ + ω_o ẏ`, `ξ̇ = −ω_o ξ − ω_o (ω_o ẏ + L_f²h + A u)`, so `d/dt f̂ = ω_o (f − f̂)`.
+//!
+//! The state kept is the input-equivalent disturbance `τ̂ = A⁻¹ f̂`: the torques that cancel
+//! it, `u = u_n − τ̂`, which is the ideal compensation `Π_d d` once `τ̂` has converged. Its rate
+//! is `d/dt τ̂ = ω_o (Π_d(q) (M q̈ + h − B u) − τ̂)` — `A⁻¹` inside the filter, so that a
+//! constant `Π_d d` is tracked without lag. It hands the control law (25) the matched
+//! generalised force `d̂ = B τ̂` (zero on the unactuated joint), for which `Π_d(q) B = I` gives
+//! back `Π_d d̂ = τ̂` at every `q`. So its `d̂` is not an estimate of `d`: only `Π_d (d̂ − d)`,
+//! the compensation's error, measures it.
+//!
+//! **At an impact** the channels are the outputs, defined by the legs' roles, so they carry
+//! through the relabelling: `at_impact = "hold"` keeps `τ̂⁺ = τ̂⁻` (ADRC's continuous state), the
+//! compensation torques continuous, although `Π_d d` itself jumps (the disturbance acts on other
+//! joints in the new labelling): the output-space estimate cannot map through the impact,
+//! because it does not know `d`. `at_impact = "zero"` restarts it at `τ̂⁺ = 0`.
+//!
+//! **On a clock** it filters `Π_d(q_k) w` with the momentum observer's `w` (see
+//! [`super::momentum`]): `τ̂_k = τ_k + G (τ̂_{k−1} − τ_k)`, the same `G`.
+
+use super::interface::{Discretization, FlowInput, FlowObserver, SampleTerms, SampledObserver};
+use super::momentum::filter_gain;
+use super::{ImpactContext, ObserverFamily};
+use crate::control::{project_at, ControlTerms};
+use crate::disturbance::Disturbance;
+use crate::gait::Gait;
+use crate::model::{DynamicsError, MatN, Model, VecN};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// What the extended-state observer does at an impact.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EsoImpact {
+    /// Keep the estimate per output channel: `τ̂⁺ = τ̂⁻`.
+    #[default]
+    Hold,
+    /// Restart it: `τ̂⁺ = 0`.
+    Zero,
+}
+
+/// The extended-state observer's settings and formulas, on one gait (whose outputs it lives
+/// in).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExtendedStateObserver<const N: usize> {
+    /// ε = 1/ω_o, s: each channel's time constant.
+    pub eps: f64,
+    /// Its rule at an impact.
+    pub impact: EsoImpact,
+    /// ν2 (M's largest eigenvalue over the gait): only the error's scale in step-size control.
+    pub nu2: f64,
+    /// The gait whose outputs it observes (the controller's).
+    pub gait: Arc<Gait<N>>,
+}
+
+impl<const N: usize> ExtendedStateObserver<N> {
+    /// The input-equivalent disturbance a generalised force `w` gives at `q`: `Π_d(q) w` as the
+    /// matched `B Π_d(q) w`. Where `A` is singular (the controller fails there too) `None`.
+    #[inline]
+    fn matched(&self, q: &VecN<N>, m_inv: &MatN<N>, w: &VecN<N>) -> Option<VecN<N>> {
+        project_at(&self.gait, q, m_inv, w)
+            .ok()
+            .map(|tau| ControlTerms::actuate(&tau))
+    }
+
+    /// The estimate just after an impact.
+    fn impact_jump(&self, dhat_minus: &VecN<N>) -> VecN<N> {
+        match self.impact {
+            EsoImpact::Hold => *dhat_minus,
+            EsoImpact::Zero => VecN::<N>::zeros(),
+        }
+    }
+}
+
+/// The extended-state observer in the simulator's flow.
+#[derive(Debug, Clone)]
+pub struct EsoFlow<const N: usize> {
+    /// Its settings.
+    pub observer: ExtendedStateObserver<N>,
+    /// The weight of its error in step-size control.
+    pub error_weight: f64,
+}
+
+impl<const N: usize> FlowObserver<N> for EsoFlow<N> {
+    /// `d/dt d̂ = B ω_o (Π_d(q)(M q̈ + h − B u) − τ̂)`; where `A` is singular the estimate is
+    /// held (the controller stops the run there).
+    #[inline]
+    fn rates(&self, i: &FlowInput<N>, dhat: &VecN<N>) -> (VecN<N>, VecN<N>) {
+        let w = i.m * i.qdd + i.h - i.bu;
+        let rate = match self.observer.matched(i.q, i.m_inv, &w) {
+            Some(target) => (target - dhat) / self.observer.eps,
+            None => VecN::<N>::zeros(),
+        };
+        (rate, rate)
+    }
+
+    /// As the NDOB's at the same ε (see [`super::MomentumFlow`]).
+    #[inline]
+    fn error_scale(&self, velocity_scale: f64) -> f64 {
+        self.error_weight * velocity_scale * self.observer.nu2 / self.observer.eps
+    }
+
+    fn jump(&mut self, ctx: &mut ImpactContext<N>) -> Result<VecN<N>, DynamicsError> {
+        Ok(self.observer.impact_jump(&ctx.dhat_minus))
+    }
+
+    fn box_clone(&self) -> Box<dyn FlowObserver<N>> {
+        Box::new(self.clone())
+    }
+}
+
+/// The extended-state observer on a controller clock.
+#[derive(Debug, Clone)]
+pub struct SampledEso<const N: usize> {
+    /// Its settings.
+    pub observer: ExtendedStateObserver<N>,
+    /// The discretisation.
+    pub discretization: Discretization,
+    dhat: VecN<N>,
+    prev: Option<SampleTerms<N>>,
+    before: (VecN<N>, Option<SampleTerms<N>>),
+}
+
+impl<const N: usize> SampledEso<N> {
+    /// Starting at `d̂ = 0`.
+    pub fn new(observer: ExtendedStateObserver<N>, discretization: Discretization) -> Self {
+        SampledEso {
+            observer,
+            discretization,
+            dhat: VecN::<N>::zeros(),
+            prev: None,
+            before: (VecN::<N>::zeros(), None),
+        }
+    }
+}
+
+impl<const N: usize> SampledObserver<N> for SampledEso<N> {
+    fn estimate(&self) -> VecN<N> {
+        self.dhat
+    }
+
+    fn update(
+        &mut self,
+        h: f64,
+        now: &SampleTerms<N>,
+        bu: &VecN<N>,
+    ) -> Result<VecN<N>, DynamicsError> {
+        self.before = (self.dhat, self.prev);
+        if let Some(p) = self.prev.filter(|_| h > 0.0) {
+            let w = p.m * (now.qd - p.qd) / h + now.h - bu;
+            let target = self
+                .observer
+                .matched(&now.q, &now.m_inv, &w)
+                .ok_or(DynamicsError::SingularDecoupling)?;
+            let g = filter_gain(self.discretization, h / self.observer.eps);
+            self.dhat = target + (self.dhat - target) * g;
+        }
+        self.prev = Some(*now);
+        Ok(self.dhat)
+    }
+
+    fn hold(&mut self, now: &SampleTerms<N>) {
+        self.before = (self.dhat, self.prev);
+        self.prev = Some(*now);
+    }
+
+    fn on_impact(
+        &mut self,
+        _ctx: &mut ImpactContext<N>,
+        now: &SampleTerms<N>,
+    ) -> Result<VecN<N>, DynamicsError> {
+        self.before = (self.dhat, self.prev);
+        self.dhat = self.observer.impact_jump(&self.dhat);
+        self.prev = Some(*now);
+        Ok(self.dhat)
+    }
+
+    fn revert(&mut self) {
+        (self.dhat, self.prev) = self.before;
+    }
+
+    fn box_clone(&self) -> Box<dyn SampledObserver<N>> {
+        Box::new(self.clone())
+    }
+}
+
+impl<const N: usize> ObserverFamily<N> for ExtendedStateObserver<N> {
+    fn name(&self) -> &str {
+        "extended-state observer"
+    }
+
+    fn flow(
+        &self,
+        _model: &Model<N>,
+        _disturbances: &[Disturbance<N>],
+        error_weight: f64,
+    ) -> Box<dyn FlowObserver<N>> {
+        Box::new(EsoFlow {
+            observer: self.clone(),
+            error_weight,
+        })
+    }
+
+    fn sampled(
+        &self,
+        _model: &Model<N>,
+        _disturbances: &[Disturbance<N>],
+        discretization: Discretization,
+    ) -> Box<dyn SampledObserver<N>> {
+        Box::new(SampledEso::new(self.clone(), discretization))
+    }
+}

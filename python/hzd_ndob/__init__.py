@@ -30,7 +30,7 @@ import pandas as pd
 from . import _core
 from ._core import Error
 
-__all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep", "reproduce", "Controller", "FloatingMap",
+__all__ = ["Error", "Model", "Gait", "Scenario", "Run", "run", "Sweep", "reproduce", "Controller", "FloatingMap", "benchmark",
            "pinned_from_floating", "floating_from_pinned", "floating_walk", "push_tolerance", "iss_study"]
 
 # The arrays in `dynamics` and `impact` results.
@@ -643,6 +643,40 @@ def iss_study(gait="rabbit", *, model=None, families=None, amplitudes=None,
                                          float(eps_c)))
     return dict(rows=pd.DataFrame(out["rows"]), gains=pd.DataFrame(out["gains"]),
                 fixed_point=np.array(out["fixed_point"]), settings=out["settings"])
+
+
+def benchmark(gait="rabbit", *, model=None, eps: float = 0.1, eps_grid=None,
+              ground="mujoco-0.005", random_runs: int = 8, random_amplitude: float = 10.0,
+              tol: float = 0.25, max: float = 40.0, calls: int = 20000) -> Dict[str, Any]:
+    """`hzd-ndob benchmark`: every observer (the hybrid NDOB "hybrid", the generalized-momentum
+    observer "momentum", the extended-state observer "eso") beside the nominal controller
+    ("none") and the ideal compensation ("ideal"), on the cases of the CLI — the paper's push,
+    the links ±20 % heavier than the controller's model, sensor noise, quantisation and a
+    1 ms delay on a 1 kHz clock, `random_runs` seeded random push trains of
+    `random_amplitude` N, and the floating plant on `ground` (None: no such case) — at the
+    common `eps` and at each observer's best ε of `eps_grid` (by backward push tolerance,
+    bisected to `tol` N up to `max` N). Returns `rows` (a DataFrame: case, controller,
+    tuning, eps, runs, survival, steps, rms_output, rms_ed, rms_compensation_error,
+    peak_torque, torque_noise), `tuning` (a DataFrame: controller, eps, backward, forward),
+    `best_eps` (a dict), `cost` (a DataFrame: controller, micros_per_call) and `settings`."""
+    import tempfile
+    grid = [] if eps_grid is None else [float(e) for e in np.atleast_1d(eps_grid)]
+    src = "" if model is None else (model._source if isinstance(model, Model) else os.fspath(model))
+    with tempfile.TemporaryDirectory(prefix="hzd-ndob-benchmark-") as tmp:
+        if isinstance(gait, Gait):
+            path, src = gait.path, src or gait.model
+            if not os.path.isfile(gait.path):
+                path = os.path.join(tmp, "gait.toml")
+                gait.write(path)
+        else:
+            path = os.fspath(gait)
+        out = json.loads(_core.benchmark(path, src, float(eps), grid,
+                                         None if ground is None else str(ground),
+                                         int(random_runs), float(random_amplitude), float(tol),
+                                         float(max), int(calls)))
+    return dict(rows=pd.DataFrame(out["rows"]), tuning=pd.DataFrame(out["tuning"]),
+                best_eps=dict(out["best_eps"]), cost=pd.DataFrame(out["cost"]),
+                settings=out["settings"])
 
 
 def push_tolerance(gaits="rabbit", *, model=None, ground=None, eps_c=0.1, tol: float = 0.1,

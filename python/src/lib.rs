@@ -618,6 +618,54 @@ fn iss_study(
     .map_err(err)
 }
 
+/// `hzd-ndob benchmark`: the observers side by side (`analysis::benchmark`), as JSON.
+#[pyfunction]
+#[pyo3(signature = (gait, model, eps, eps_grid, ground, random_runs, random_amplitude, tol, max, calls))]
+#[allow(clippy::too_many_arguments)]
+fn benchmark(
+    py: Python<'_>,
+    gait: &str,
+    model: &str,
+    eps: f64,
+    eps_grid: Vec<f64>,
+    ground: Option<String>,
+    random_runs: u64,
+    random_amplitude: f64,
+    tol: f64,
+    max: f64,
+    calls: usize,
+) -> PyResult<String> {
+    use hzd_ndob::analysis::benchmark::BenchmarkSettings;
+    if !(1..=1000).contains(&random_runs) {
+        return Err(err(format!(
+            "random_runs: {random_runs} is not in 1..=1000"
+        )));
+    }
+    let base = BenchmarkSettings::default();
+    let (gait, model) = (gait.to_string(), model.to_string());
+    py.allow_threads(|| -> Result<String, String> {
+        let (_, _, model) = gait_and_model(&gait, model)?;
+        let settings = BenchmarkSettings {
+            model,
+            gait,
+            eps,
+            eps_grid: match eps_grid.is_empty() {
+                true => base.eps_grid,
+                false => eps_grid,
+            },
+            ground,
+            random_seeds: (1..=random_runs).collect(),
+            random_amplitude,
+            tol,
+            max,
+            calls,
+        };
+        let b = hzd_ndob::analysis::benchmark::benchmark(&settings).map_err(|e| e.to_string())?;
+        serde_json::to_string(&b).map_err(|e| e.to_string())
+    })
+    .map_err(err)
+}
+
 /// The contrast design's options, taken out of `v` (`None`: no `ground`/`contrast`):
 /// `ground`, `contrast` (N), `contrast_margin`, `speeds`, `contrast_step`, `contrast_reach`.
 struct ContrastOptions {
@@ -1196,6 +1244,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(floating_walk, m)?)?;
     m.add_function(wrap_pyfunction!(push_tolerance, m)?)?;
     m.add_function(wrap_pyfunction!(iss_study, m)?)?;
+    m.add_function(wrap_pyfunction!(benchmark, m)?)?;
     m.add_function(wrap_pyfunction!(check_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(reproduce, m)?)?;
     m.add_function(wrap_pyfunction!(column_units, m)?)?;

@@ -471,6 +471,27 @@ def test_push_tolerance_on_a_ground_is_the_clis_and_bad_grounds_are_errors(tmp_p
         hz.push_tolerance("rabbit", ground="mujoco", tol=0.0)
 
 
+def test_the_benchmark_is_the_clis_and_bad_settings_are_errors(tmp_path):
+    """The observers' benchmark from Python: the same rows and tuning as `hzd-ndob benchmark`."""
+    b = hz.benchmark("rabbit", eps_grid=[0.05, 0.2], ground=None, random_runs=1, tol=1.0,
+                     calls=200)
+    cli("benchmark", "--eps-grid", "0.05,0.2", "--ground", "none", "--random-runs", "1",
+        "--tol", "1", "--calls", "200", "--out", tmp_path / "b")
+    want = json.loads((tmp_path / "b" / "benchmark.json").read_text())
+    assert len(b["rows"]) == len(want["rows"]) == 7 * 8
+    for got, w in zip(b["rows"].to_dict("records"), want["rows"]):
+        assert (got["case"], got["controller"], got["tuning"]) == (w["case"], w["controller"], w["tuning"])
+        assert got["survival"] == w["survival"]
+        assert got["rms_output"] == pytest.approx(w["rms_output"], rel=1e-12)
+    assert list(b["tuning"]["backward"]) == [p["backward"] for p in want["tuning"]]
+    assert set(b["best_eps"]) == {"hybrid", "momentum", "eso"}
+    assert list(b["cost"]["controller"]) == ["none", "hybrid", "momentum", "eso"]
+    with pytest.raises(hz.Error, match="mujuco"):
+        hz.benchmark(ground="mujuco")
+    with pytest.raises(hz.Error, match="eps"):
+        hz.benchmark(eps=float("nan"))
+
+
 def test_iss_study_is_the_clis_and_bad_families_are_errors(tmp_path):
     """Theorem 1's gain study from Python: the same rows and gains as `hzd-ndob iss-study`."""
     s = hz.iss_study("rabbit", families=["sinusoid-2", "constant-backward"],

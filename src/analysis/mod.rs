@@ -4,6 +4,8 @@
 //! the input-to-state gain study (Theorem 1).
 
 #[cfg(feature = "experiments")]
+pub mod benchmark;
+#[cfg(feature = "experiments")]
 pub mod contrast;
 pub mod extended;
 #[cfg(feature = "experiments")]

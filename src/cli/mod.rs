@@ -1,5 +1,6 @@
 //! Command-line interface: parse arguments, run, print; errors are one line and exit 2.
 
+mod benchmark_cmd;
 mod contrast_cmd;
 mod gait_cmd;
 mod iss_cmd;
@@ -55,6 +56,10 @@ enum Command {
     /// of hip pushes (constant, sinusoidal, random), nominal vs NDOB vs momentum observer vs
     /// ideal, and the gains.
     IssStudy(iss_cmd::IssArgs),
+    /// The observers side by side: NDOB, momentum observer and extended-state observer beside
+    /// the nominal controller and the ideal compensation, on the paper's push, model mismatch,
+    /// sensor noise, quantisation, a clock with delay, random pushes and a compliant ground.
+    Benchmark(benchmark_cmd::BenchmarkArgs),
 }
 
 /// A gait file by built-in name or path: the parsed file and the name to report.
@@ -76,6 +81,7 @@ pub fn run() -> i32 {
         Command::PushTolerance(a) => tolerance_cmd::tolerance(a),
         Command::RateStudy(a) => rate_cmd::run(a),
         Command::IssStudy(a) => iss_cmd::run(a),
+        Command::Benchmark(a) => benchmark_cmd::run(a),
     };
     match result {
         Ok(code) => code,

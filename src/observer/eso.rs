@@ -28,7 +28,9 @@
 //! **On a clock** it filters `Π_d(q_k) w` with the momentum observer's `w` (see
 //! [`super::momentum`]): `τ̂_k = τ_k + G (τ̂_{k−1} − τ_k)`, the same `G`.
 
-use super::interface::{Discretization, FlowInput, FlowObserver, SampleTerms, SampledObserver};
+use super::interface::{
+    Discretization, FlowInput, FlowObserver, Noisy, SampleTerms, SampledObserver,
+};
 use super::momentum::filter_gain;
 use super::{ImpactContext, ObserverFamily};
 use crate::control::{project_at, ControlTerms};
@@ -102,6 +104,16 @@ impl<const N: usize> FlowObserver<N> for EsoFlow<N> {
             None => VecN::<N>::zeros(),
         };
         (rate, rate)
+    }
+
+    /// `f̂ = ξ + ω_o ẏ` is formed from the measured `ẏ = ∂h/∂q q̇`: `τ̂` moves by
+    /// `ω_o A⁻¹ ∂h/∂q n_q̇ = Π_d(q) M n_q̇/ε`, as `d̂ = B τ̂`.
+    #[inline]
+    fn noise_offset(&self, noise: &Noisy<N>) -> VecN<N> {
+        let w = noise.m * noise.qd / self.observer.eps;
+        self.observer
+            .matched(noise.q, noise.m_inv, &w)
+            .unwrap_or_else(VecN::<N>::zeros)
     }
 
     /// As the NDOB's at the same ε (see [`super::MomentumFlow`]).

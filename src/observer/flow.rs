@@ -6,7 +6,7 @@
 //! `L = X⁻¹M⁻¹`, up to ν2/(ε ν1) ≈ 3000 s⁻¹ for RABBIT at ε = 0.1: an implicit–explicit
 //! integrator takes that part implicitly ([`Observer::stiff`], [`Observer::solve_stage`]).
 
-use super::interface::{FlowInput, FlowObserver};
+use super::interface::{FlowInput, FlowObserver, Noisy};
 use super::jump::{force_attachment, jump, ImpactContext};
 use super::Ndob;
 use crate::disturbance::{Attachment, Disturbance};
@@ -128,8 +128,8 @@ impl<const N: usize> FlowObserver<N> for Observer<N> {
     }
 
     #[inline]
-    fn noise_offset(&self, noise_qd: &VecN<N>) -> VecN<N> {
-        noise_qd / self.x()
+    fn noise_offset(&self, noise: &Noisy<N>) -> VecN<N> {
+        noise.qd / self.x()
     }
 
     fn is_stiff(&self) -> bool {

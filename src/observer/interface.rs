@@ -82,6 +82,20 @@ pub struct FlowInput<'a, const N: usize> {
     pub qdd: &'a VecN<N>,
 }
 
+/// Velocity-measurement noise as an observer's flow sees it: the noise, and the measured
+/// positions with the controller model's `M` and `M⁻¹` there.
+#[derive(Debug, Clone, Copy)]
+pub struct Noisy<'a, const N: usize> {
+    /// The noise on the velocities `n_q̇`.
+    pub qd: &'a VecN<N>,
+    /// The measured positions.
+    pub q: &'a VecN<N>,
+    /// `M(q)` of the controller's model at them.
+    pub m: &'a MatN<N>,
+    /// `M⁻¹`.
+    pub m_inv: &'a MatN<N>,
+}
+
 /// A disturbance observer in continuous time: its estimate's rate, its stiff part (which the
 /// implicit–explicit integrator takes implicitly), and its jump at an impact.
 pub trait FlowObserver<const N: usize>: Debug + Send + Sync {
@@ -89,18 +103,19 @@ pub trait FlowObserver<const N: usize>: Debug + Send + Sync {
     /// `(ż, ż + X⁻¹q̈)` (16); an observer whose variable is `d̂` itself gives the rate twice.
     fn rates(&self, input: &FlowInput<N>, dhat: &VecN<N>) -> (VecN<N>, VecN<N>);
 
-    /// What velocity-measurement noise `n_q̇` adds to the estimate at once (the NDOB's
-    /// `d̂ = z + X⁻¹q̇` is formed from the measured q̇: `X⁻¹ n_q̇`). Default: nothing.
-    fn noise_offset(&self, noise_qd: &VecN<N>) -> VecN<N> {
-        let _ = noise_qd;
+    /// What velocity-measurement noise `n_q̇` adds to the estimate at once, the estimate being
+    /// formed from the measured q̇ (the NDOB's `d̂ = z + X⁻¹q̇`: `X⁻¹ n_q̇`; a momentum
+    /// residual's `K_O M(q) q̇`: `M n_q̇/ε`). Default: nothing.
+    fn noise_offset(&self, noise: &Noisy<N>) -> VecN<N> {
+        let _ = noise;
         VecN::<N>::zeros()
     }
 
     /// The estimate from the simulator's state `ẽ`, the true `d` and the velocity noise now:
     /// `d̂ = ẽ + d + noise_offset(n_q̇)`.
     #[inline]
-    fn estimate(&self, err: &VecN<N>, d: &VecN<N>, noise_qd: Option<&VecN<N>>) -> VecN<N> {
-        match noise_qd {
+    fn estimate(&self, err: &VecN<N>, d: &VecN<N>, noise: Option<&Noisy<N>>) -> VecN<N> {
+        match noise {
             Some(n) => err + d + self.noise_offset(n),
             None => err + d,
         }
@@ -109,8 +124,8 @@ pub trait FlowObserver<const N: usize>: Debug + Send + Sync {
     /// The simulator's state for an estimate: [`FlowObserver::estimate`] inverted (after a
     /// jump).
     #[inline]
-    fn error(&self, dhat: &VecN<N>, d: &VecN<N>, noise_qd: Option<&VecN<N>>) -> VecN<N> {
-        match noise_qd {
+    fn error(&self, dhat: &VecN<N>, d: &VecN<N>, noise: Option<&Noisy<N>>) -> VecN<N> {
+        match noise {
             Some(n) => dhat - d - self.noise_offset(n),
             None => dhat - d,
         }

@@ -24,7 +24,7 @@ pub use discrete::DiscreteObserver;
 pub use eso::{EsoFlow, EsoImpact, ExtendedStateObserver, SampledEso};
 pub use flow::Observer;
 pub use interface::{
-    Discretization, FlowInput, FlowObserver, ObserverFamily, SampleTerms, SampledObserver,
+    Discretization, FlowInput, FlowObserver, Noisy, ObserverFamily, SampleTerms, SampledObserver,
 };
 pub use jump::{ImpactContext, JumpMap};
 pub use momentum::{MomentumFlow, MomentumObserver, SampledMomentum};

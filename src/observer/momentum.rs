@@ -21,7 +21,9 @@
 //! `d̂_k = w + G (d̂_{k−1} − w)` with `G` = `1 − h/ε` (Euler), `1/(1 + h/ε)` (backward Euler) or
 //! `exp(−h/ε)` (exact for frozen `w`).
 
-use super::interface::{Discretization, FlowInput, FlowObserver, SampleTerms, SampledObserver};
+use super::interface::{
+    Discretization, FlowInput, FlowObserver, Noisy, SampleTerms, SampledObserver,
+};
 use super::{ImpactContext, ObserverFamily};
 use crate::disturbance::Disturbance;
 use crate::model::{crba, DynamicsError, MatN, Model, VecN};
@@ -66,6 +68,12 @@ impl<const N: usize> FlowObserver<N> for MomentumFlow {
     fn rates(&self, i: &FlowInput<N>, dhat: &VecN<N>) -> (VecN<N>, VecN<N>) {
         let rate = (i.m * i.qdd + i.h - i.bu - dhat) / self.observer.eps;
         (rate, rate)
+    }
+
+    /// `K_O M(q) n_q̇ = M n_q̇/ε`: the residual is formed from the measured momentum.
+    #[inline]
+    fn noise_offset(&self, noise: &Noisy<N>) -> VecN<N> {
+        noise.m * noise.qd / self.observer.eps
     }
 
     fn is_stiff(&self) -> bool {

@@ -13,7 +13,7 @@ use crate::control::{unsaturated_after_dynamics, unsaturated_into, ControlTerms,
 use crate::disturbance::Disturbances;
 use crate::gait::Gait;
 use crate::model::*;
-use crate::observer::{FlowInput, FlowObserver};
+use crate::observer::{FlowInput, FlowObserver, Noisy};
 
 /// Where the observer's state starts in the simulator's state `[q, q̇, ẽ]`.
 pub(crate) const fn observer_offset<const N: usize>() -> usize {
@@ -182,7 +182,15 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
             (_, Some(o)) => {
                 let e = match observed {
                     Observed::Estimate(v) => v,
-                    Observed::Error(v) => o.estimate(&v, &d, noise.as_ref().map(|n| &n.1)),
+                    Observed::Error(v) => {
+                        let noisy = noise.as_ref().map(|n| Noisy {
+                            qd: &n.1,
+                            q: &qm,
+                            m: &c.m,
+                            m_inv: &c.m_inv,
+                        });
+                        o.estimate(&v, &d, noisy.as_ref())
+                    }
                 };
                 (e, Some(e))
             }

@@ -8,7 +8,7 @@ use super::fall::Fall;
 use super::ode::Event;
 use crate::gait::Gait;
 use crate::model::*;
-use crate::observer::ImpactContext;
+use crate::observer::{ImpactContext, Noisy};
 use nalgebra::Vector2;
 
 /// One impact.
@@ -235,7 +235,14 @@ pub(crate) fn jump<const N: usize>(
     if let Some(o) = &sys.lp.observer {
         // The state is the estimate's error without its measurement noise X⁻¹ n_q̇ (which the
         // evaluations add back).
-        let e_plus = o.error(&dhat_plus, &after.d, noise.as_ref().map(|n| &n.1));
+        let q_measured = noise.map(|n| r.q_plus + n.0);
+        let noisy = noise.as_ref().zip(q_measured.as_ref()).map(|(n, q)| Noisy {
+            qd: &n.1,
+            q,
+            m: &after.terms.m,
+            m_inv: &after.terms.m_inv,
+        });
+        let e_plus = o.error(&dhat_plus, &after.d, noisy.as_ref());
         x[observer_offset::<N>()..].copy_from_slice(e_plus.as_slice());
     }
     walk.step += 1;

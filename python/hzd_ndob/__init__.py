@@ -632,17 +632,23 @@ def iss_study(gait="rabbit", *, model=None, families=None, amplitudes=None,
     amps = [] if amplitudes is None else [float(a) for a in np.atleast_1d(amplitudes)]
     src = "" if model is None else (model._source if isinstance(model, Model) else os.fspath(model))
     with tempfile.TemporaryDirectory(prefix="hzd-ndob-iss-") as tmp:
-        if isinstance(gait, Gait):
-            path, src = gait.path, src or gait.model
-            if not os.path.isfile(gait.path):
-                path = os.path.join(tmp, "gait.toml")
-                gait.write(path)
-        else:
-            path = os.fspath(gait)
+        path, src = _gait_file(gait, src, tmp)
         out = json.loads(_core.iss_study(path, src, fam, amps, float(duration), float(eps),
                                          float(eps_c)))
     return dict(rows=pd.DataFrame(out["rows"]), gains=pd.DataFrame(out["gains"]),
                 fixed_point=np.array(out["fixed_point"]), settings=out["settings"])
+
+
+def _gait_file(gait, src, tmp):
+    """A gait (a `Gait`, a built-in name or a path) as a path the native side reads, written
+    into `tmp` if the `Gait` has no file, and the model source (`src`, or the `Gait`'s)."""
+    if not isinstance(gait, Gait):
+        return os.fspath(gait), src
+    if os.path.isfile(gait.path):
+        return gait.path, src or gait.model
+    path = os.path.join(tmp, "gait.toml")
+    gait.write(path)
+    return path, src or gait.model
 
 
 def benchmark(gait="rabbit", *, model=None, eps: float = 0.1, eps_grid=None,
@@ -663,13 +669,7 @@ def benchmark(gait="rabbit", *, model=None, eps: float = 0.1, eps_grid=None,
     grid = [] if eps_grid is None else [float(e) for e in np.atleast_1d(eps_grid)]
     src = "" if model is None else (model._source if isinstance(model, Model) else os.fspath(model))
     with tempfile.TemporaryDirectory(prefix="hzd-ndob-benchmark-") as tmp:
-        if isinstance(gait, Gait):
-            path, src = gait.path, src or gait.model
-            if not os.path.isfile(gait.path):
-                path = os.path.join(tmp, "gait.toml")
-                gait.write(path)
-        else:
-            path = os.fspath(gait)
+        path, src = _gait_file(gait, src, tmp)
         out = json.loads(_core.benchmark(path, src, float(eps), grid,
                                          None if ground is None else str(ground),
                                          int(random_runs), float(random_amplitude), float(tol),

@@ -282,23 +282,17 @@ fn cases(
 /// ±(0.5–1)·`a` (uniform, random sign) — the random family of the ISS study
 /// ([`super::iss::Family::RandomPulses`]) with its steps ramped.
 pub fn random_pushes(seed: u64, a: f64, duration: f64) -> Profile {
-    let u = |channel: u64, k: u64| crate::sim::noise::uniform(seed, channel, k);
-    let mut parts = Vec::new();
-    let mut t = 0.5 + u(0, 0);
-    let mut k = 0;
-    while t + 0.1 < duration {
-        let sign = if u(2, k) < 0.5 { -1.0 } else { 1.0 };
-        parts.push(Profile::Trapezoid {
-            start: t,
-            full: t + 0.02,
-            hold_end: t + 0.08,
-            end: t + 0.1,
-            magnitude: sign * (0.5 + 0.5 * u(1, k)) * a,
-        });
-        k += 1;
-        t += 0.1 + 0.5 + u(0, k);
+    Profile::Sum {
+        parts: (super::iss::pulse_train(seed, a, duration).into_iter())
+            .map(|(start, magnitude)| Profile::Trapezoid {
+                start,
+                full: start + 0.02,
+                hold_end: start + 0.08,
+                end: start + 0.1,
+                magnitude,
+            })
+            .collect(),
     }
-    Profile::Sum { parts }
 }
 
 /// Encoder resolution of the quantisation case: 14 bits a turn, rad.

@@ -92,27 +92,35 @@ impl Family {
                 phase: 0.0,
                 start: 0.0,
             },
-            Family::RandomPulses { seed } => {
-                // The simulator's counter-based generator: channel 0 the gaps, 1 the sizes,
-                // 2 the signs.
-                let u = |channel: u64, k: u64| crate::sim::noise::uniform(seed, channel, k);
-                let mut parts = Vec::new();
-                let mut t = 0.5 + u(0, 0);
-                let mut k = 0;
-                while t + 0.1 < duration {
-                    let sign = if u(2, k) < 0.5 { -1.0 } else { 1.0 };
-                    parts.push(Profile::Pulse {
-                        start: t,
-                        end: t + 0.1,
-                        magnitude: sign * (0.5 + 0.5 * u(1, k)) * a,
-                    });
-                    k += 1;
-                    t += 0.1 + 0.5 + u(0, k);
-                }
-                Profile::Sum { parts }
-            }
+            Family::RandomPulses { seed } => Profile::Sum {
+                parts: (pulse_train(seed, a, duration).into_iter())
+                    .map(|(start, magnitude)| Profile::Pulse {
+                        start,
+                        end: start + 0.1,
+                        magnitude,
+                    })
+                    .collect(),
+            },
         }
     }
+}
+
+/// The seeded train of [`Family::RandomPulses`] at amplitude `a` within `duration` s: each
+/// pulse's start (s; it lasts 0.1 s, one in every 0.5–1.5 s, uniform) and magnitude
+/// (±(0.5–1)·`a`, uniform, random sign). The simulator's counter-based generator: channel 0
+/// the gaps, 1 the sizes, 2 the signs.
+pub fn pulse_train(seed: u64, a: f64, duration: f64) -> Vec<(f64, f64)> {
+    let u = |channel: u64, k: u64| crate::sim::noise::uniform(seed, channel, k);
+    let mut out = Vec::new();
+    let mut t = 0.5 + u(0, 0);
+    let mut k = 0;
+    while t + 0.1 < duration {
+        let sign = if u(2, k) < 0.5 { -1.0 } else { 1.0 };
+        out.push((t, sign * (0.5 + 0.5 * u(1, k)) * a));
+        k += 1;
+        t += 0.1 + 0.5 + u(0, k);
+    }
+    out
 }
 
 /// What the study runs.

@@ -28,10 +28,10 @@
 //! **On a clock** it filters `Π_d(q_k) w` with the momentum observer's `w` (see
 //! [`super::momentum`]): `τ̂_k = τ_k + G (τ̂_{k−1} − τ_k)`, the same `G`.
 
+use super::first_order::{FirstOrderFilter, SampledFirstOrder};
 use super::interface::{
     Discretization, FlowInput, FlowObserver, Noisy, SampleTerms, SampledObserver,
 };
-use super::momentum::filter_gain;
 use super::{ImpactContext, ObserverFamily};
 use crate::control::{project_at, ControlTerms};
 use crate::disturbance::Disturbance;
@@ -132,77 +132,28 @@ impl<const N: usize> FlowObserver<N> for EsoFlow<N> {
 }
 
 /// The extended-state observer on a controller clock.
-#[derive(Debug, Clone)]
-pub struct SampledEso<const N: usize> {
-    /// Its settings.
-    pub observer: ExtendedStateObserver<N>,
-    /// The discretisation.
-    pub discretization: Discretization,
-    dhat: VecN<N>,
-    prev: Option<SampleTerms<N>>,
-    before: (VecN<N>, Option<SampleTerms<N>>),
-}
+pub type SampledEso<const N: usize> = SampledFirstOrder<N, ExtendedStateObserver<N>>;
 
-impl<const N: usize> SampledEso<N> {
-    /// Starting at `d̂ = 0`.
-    pub fn new(observer: ExtendedStateObserver<N>, discretization: Discretization) -> Self {
-        SampledEso {
-            observer,
-            discretization,
-            dhat: VecN::<N>::zeros(),
-            prev: None,
-            before: (VecN::<N>::zeros(), None),
-        }
-    }
-}
-
-impl<const N: usize> SampledObserver<N> for SampledEso<N> {
-    fn estimate(&self) -> VecN<N> {
-        self.dhat
+impl<const N: usize> FirstOrderFilter<N> for ExtendedStateObserver<N> {
+    fn eps(&self) -> f64 {
+        self.eps
     }
 
-    fn update(
-        &mut self,
-        h: f64,
+    /// `B Π_d(q_k) w` with the momentum observer's `w`.
+    fn input(
+        &self,
+        prev: &SampleTerms<N>,
         now: &SampleTerms<N>,
         bu: &VecN<N>,
+        h: f64,
     ) -> Result<VecN<N>, DynamicsError> {
-        self.before = (self.dhat, self.prev);
-        if let Some(p) = self.prev.filter(|_| h > 0.0) {
-            let w = p.m * (now.qd - p.qd) / h + now.h - bu;
-            let target = self
-                .observer
-                .matched(&now.q, &now.m_inv, &w)
-                .ok_or(DynamicsError::SingularDecoupling)?;
-            let g = filter_gain(self.discretization, h / self.observer.eps);
-            self.dhat = target + (self.dhat - target) * g;
-        }
-        self.prev = Some(*now);
-        Ok(self.dhat)
+        let w = prev.m * (now.qd - prev.qd) / h + now.h - bu;
+        self.matched(&now.q, &now.m_inv, &w)
+            .ok_or(DynamicsError::SingularDecoupling)
     }
 
-    fn hold(&mut self, now: &SampleTerms<N>) {
-        self.before = (self.dhat, self.prev);
-        self.prev = Some(*now);
-    }
-
-    fn on_impact(
-        &mut self,
-        _ctx: &mut ImpactContext<N>,
-        now: &SampleTerms<N>,
-    ) -> Result<VecN<N>, DynamicsError> {
-        self.before = (self.dhat, self.prev);
-        self.dhat = self.observer.impact_jump(&self.dhat);
-        self.prev = Some(*now);
-        Ok(self.dhat)
-    }
-
-    fn revert(&mut self) {
-        (self.dhat, self.prev) = self.before;
-    }
-
-    fn box_clone(&self) -> Box<dyn SampledObserver<N>> {
-        Box::new(self.clone())
+    fn impact_jump(&self, ctx: &mut ImpactContext<N>) -> VecN<N> {
+        ExtendedStateObserver::impact_jump(self, &ctx.dhat_minus)
     }
 }
 

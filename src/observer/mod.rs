@@ -13,6 +13,7 @@
 pub mod discrete;
 pub mod eso;
 mod family;
+mod first_order;
 mod flow;
 mod interface;
 pub mod jump;
@@ -22,6 +23,7 @@ pub mod registry;
 
 pub use discrete::DiscreteObserver;
 pub use eso::{EsoFlow, EsoImpact, ExtendedStateObserver, SampledEso};
+pub use first_order::{filter_gain, FirstOrderFilter, SampledFirstOrder};
 pub use flow::Observer;
 pub use interface::{
     Discretization, FlowInput, FlowObserver, Noisy, ObserverFamily, SampleTerms, SampledObserver,

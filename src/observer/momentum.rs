@@ -21,6 +21,7 @@
 //! `d̂_k = w + G (d̂_{k−1} − w)` with `G` = `1 − h/ε` (Euler), `1/(1 + h/ε)` (backward Euler) or
 //! `exp(−h/ε)` (exact for frozen `w`).
 
+use super::first_order::{FirstOrderFilter, SampledFirstOrder};
 use super::interface::{
     Discretization, FlowInput, FlowObserver, Noisy, SampleTerms, SampledObserver,
 };
@@ -107,86 +108,27 @@ impl<const N: usize> FlowObserver<N> for MomentumFlow {
     }
 }
 
-/// The factor `G` by which a first-order filter `ẋ = (w − x)/ε` with `w` frozen over a period
-/// keeps `x − w` over it, `a = h/ε`: `1 − a` (Euler), `1/(1 + a)` (backward Euler), `e^{−a}`
-/// (exact).
-pub(crate) fn filter_gain(discretization: Discretization, a: f64) -> f64 {
-    match discretization {
-        Discretization::Euler => 1.0 - a,
-        Discretization::BackwardEuler => 1.0 / (1.0 + a),
-        Discretization::Exact => (-a).exp(),
-    }
-}
-
 /// The momentum observer on a controller clock.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SampledMomentum<const N: usize> {
-    /// Its settings.
-    pub observer: MomentumObserver,
-    /// The discretisation.
-    pub discretization: Discretization,
-    dhat: VecN<N>,
-    prev: Option<SampleTerms<N>>,
-    before: (VecN<N>, Option<SampleTerms<N>>),
-}
+pub type SampledMomentum<const N: usize> = SampledFirstOrder<N, MomentumObserver>;
 
-impl<const N: usize> SampledMomentum<N> {
-    /// Starting at `d̂ = 0`.
-    pub fn new(observer: MomentumObserver, discretization: Discretization) -> Self {
-        SampledMomentum {
-            observer,
-            discretization,
-            dhat: VecN::<N>::zeros(),
-            prev: None,
-            before: (VecN::<N>::zeros(), None),
-        }
-    }
-}
-
-impl<const N: usize> SampledObserver<N> for SampledMomentum<N> {
-    fn estimate(&self) -> VecN<N> {
-        self.dhat
+impl<const N: usize> FirstOrderFilter<N> for MomentumObserver {
+    fn eps(&self) -> f64 {
+        self.eps
     }
 
-    fn update(
-        &mut self,
-        h: f64,
+    /// `w = M_{k−1} Δq̇/h + h(q_k, q̇_k) − B u`.
+    fn input(
+        &self,
+        prev: &SampleTerms<N>,
         now: &SampleTerms<N>,
         bu: &VecN<N>,
+        h: f64,
     ) -> Result<VecN<N>, DynamicsError> {
-        self.before = (self.dhat, self.prev);
-        if let Some(p) = self.prev.filter(|_| h > 0.0) {
-            let w = p.m * (now.qd - p.qd) / h + now.h - bu;
-            let g = filter_gain(self.discretization, h / self.observer.eps);
-            self.dhat = w + (self.dhat - w) * g;
-        }
-        self.prev = Some(*now);
-        Ok(self.dhat)
+        Ok(prev.m * (now.qd - prev.qd) / h + now.h - bu)
     }
 
-    fn hold(&mut self, now: &SampleTerms<N>) {
-        self.before = (self.dhat, self.prev);
-        self.prev = Some(*now);
-    }
-
-    fn on_impact(
-        &mut self,
-        ctx: &mut ImpactContext<N>,
-        now: &SampleTerms<N>,
-    ) -> Result<VecN<N>, DynamicsError> {
-        self.before = (self.dhat, self.prev);
-        ctx.dhat_minus = self.dhat;
-        self.dhat = self.observer.impact_jump(ctx);
-        self.prev = Some(*now);
-        Ok(self.dhat)
-    }
-
-    fn revert(&mut self) {
-        (self.dhat, self.prev) = self.before;
-    }
-
-    fn box_clone(&self) -> Box<dyn SampledObserver<N>> {
-        Box::new(*self)
+    fn impact_jump(&self, ctx: &mut ImpactContext<N>) -> VecN<N> {
+        MomentumObserver::impact_jump(self, ctx)
     }
 }
 

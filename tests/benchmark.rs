@@ -2,7 +2,8 @@
 //! tables, JSON and figure, and its rows say what the observers are known to do: on the paper's
 //! push the nominal controller stops and every observer walks; the ESO has no `‖e_d‖` (its `d̂`
 //! is not an estimate of `d`), the ideal compensation no compensation error; torque noise only
-//! under sensor noise; each best ε on the grid, at least as tolerant as the common one.
+//! under sensor noise, where every observer adds to it; each best ε on the grid, at least as
+//! tolerant as the others.
 
 mod common;
 use common::run;
@@ -83,6 +84,23 @@ fn the_benchmark_writes_its_tables_and_figure_and_its_rows_hold_what_is_known() 
             }
         );
     }
+    // Each observer's estimate carries the measured velocity's noise into the torques (the
+    // NDOB's X⁻¹n, the momentum residual's M n/ε, the ESO's B Π_d M n/ε): more torque noise
+    // than the nominal controller's, which the ideal compensation adds nothing to.
+    let noise = |kind: &str| {
+        row("sensor noise", kind, "common")["torque_noise"]
+            .as_f64()
+            .unwrap()
+    };
+    for kind in ["hybrid", "momentum", "eso"] {
+        assert!(
+            noise(kind) > 1.2 * noise("none"),
+            "{kind}: {} against {}",
+            noise(kind),
+            noise("none")
+        );
+    }
+    assert!((noise("ideal") - noise("none")).abs() < 0.05 * noise("none"));
     // The ideal compensation cancels the push on the outputs (the flow, no mismatch).
     let ideal = row("paper push", "ideal", "common")["rms_output"]
         .as_f64()

@@ -353,3 +353,26 @@ fn the_extended_state_observer_walks_the_paper_push_by_every_path() {
         assert!(u.iter().all(|x| x.is_finite()));
     }
 }
+
+/// Every setting of every registered observer reaches the observer through the component's
+/// options (Python's keywords, C's options text) — no observer's key is one the component takes
+/// for itself (as `impact` is), which would swallow it silently.
+#[test]
+fn no_observer_setting_is_swallowed_by_the_components_own_options() {
+    for name in observer_names() {
+        let defaults = registry::parse(&name, &toml::Table::new())
+            .unwrap()
+            .settings();
+        assert!(!defaults.is_empty() || name == "none", "{name}");
+        for (key, value) in &defaults {
+            let text = format!("observer = \"{name}\"\n{key} = {value}");
+            let opts = hzd_ndob::runtime::ControllerOptions::parse(&text)
+                .unwrap_or_else(|e| panic!("{text}: {e}"));
+            assert_eq!(
+                opts.observer_settings.get(key),
+                Some(value),
+                "{name}.{key}: taken by the component, not handed to the observer"
+            );
+        }
+    }
+}

@@ -45,8 +45,8 @@ fn the_benchmark_writes_its_tables_and_figure_and_its_rows_hold_what_is_known() 
     let v: Value =
         serde_json::from_slice(&std::fs::read(out.join("benchmark.json")).unwrap()).unwrap();
     let rows = v["rows"].as_array().unwrap();
-    // Seven cases (no ground), five controllers, three of them twice (common and best).
-    assert_eq!(rows.len(), 7 * 8);
+    // Seven cases (no ground), six controllers, four of them twice (common and best).
+    assert_eq!(rows.len(), 7 * 10);
     let csv = std::fs::read_to_string(out.join("benchmark.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + rows.len());
     let row = |case: &str, kind: &str, tuning: &str| {
@@ -55,7 +55,7 @@ fn the_benchmark_writes_its_tables_and_figure_and_its_rows_hold_what_is_known() 
             .unwrap_or_else(|| panic!("{case} {kind} {tuning}"))
     };
     assert_eq!(row("paper push", "none", "common")["survival"], 0.0);
-    for kind in ["hybrid", "momentum", "eso", "ideal"] {
+    for kind in ["hybrid", "momentum", "eso", "kalman", "ideal"] {
         assert_eq!(row("paper push", kind, "common")["survival"], 1.0, "{kind}");
     }
     for r in rows {
@@ -108,7 +108,7 @@ fn the_benchmark_writes_its_tables_and_figure_and_its_rows_hold_what_is_known() 
     assert!(ideal < 1e-6, "{ideal}");
     let tuning = v["tuning"].as_array().unwrap();
     // Nominal, ideal, and each observer at 0.05, 0.1 (the common ε) and 0.2.
-    assert_eq!(tuning.len(), 2 + 3 * 3);
+    assert_eq!(tuning.len(), 2 + 4 * 3);
     for (o, best) in v["best_eps"]
         .as_array()
         .unwrap()
@@ -125,7 +125,7 @@ fn the_benchmark_writes_its_tables_and_figure_and_its_rows_hold_what_is_known() 
         };
         assert!(at(best) >= at(0.05).max(at(0.2)), "{o}");
     }
-    assert_eq!(v["cost"].as_array().unwrap().len(), 4);
+    assert_eq!(v["cost"].as_array().unwrap().len(), 5);
     let _ = std::fs::remove_dir_all(&dir);
     for (grid, ground, says) in [
         ("0.05,x", "none", "--eps-grid: 'x' is not a number"),

@@ -3,7 +3,9 @@
 //! impact (the reset's `r⁺ = r⁻`, and without it the impulse `(p⁺ − p⁻)/ε`), and the paper's
 //! push through a scenario file, continuous and on a 1 kHz clock, and the component; and the
 //! extended-state observer on the outputs (`observer::eso`): its filter of `Π_d d`, `Π_d B = I`
-//! at every configuration, its two impact rules, and the paper's push by every path.
+//! at every configuration, its two impact rules, and the paper's push by every path; and the
+//! Kalman filter (`observer::kalman`): its estimate on the Riccati curve's closed form through
+//! the impacts, its variance's growth there, and the paper's push by every path.
 
 mod common;
 use common::*;
@@ -374,5 +376,126 @@ fn no_observer_setting_is_swallowed_by_the_components_own_options() {
                 "{name}.{key}: taken by the component, not handed to the observer"
             );
         }
+    }
+}
+
+/// Under a constant generalised disturbance `c` the Kalman filter's error `e = c − d̂` obeys
+/// `ė = −k(t) e` with `k = π/ε` on the Riccati curve, so from each reset `(t_k, π_k, e_k)`,
+/// `e(t) = e_k / (cosh λτ + π_k sinh λτ)`; at each impact `d̂⁺ = d̂⁻` and the variance grows by
+/// `impact_variance` — here followed independently, impact by impact, from the recorded times.
+#[test]
+fn the_kalman_filter_follows_its_riccati_closed_form_through_the_impacts() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let ctrl = Controller::from_time_constant(0.1).unwrap();
+    let c = VecN::<5>::from_column_slice(&[0.0, 2.0, -1.5, 1.0, 0.8]);
+    let d = Disturbance::Generalised {
+        vector: c,
+        profile: Profile::Step {
+            time: 0.0,
+            magnitude: 1.0,
+        },
+        onset: Onset::Time,
+    };
+    let s = SimSettings {
+        duration: 3.0,
+        output_rate: 200.0,
+        tol: hzd_ndob::sim::ode::Tolerances {
+            rtol: 1e-10,
+            atol: 1e-12,
+            ..Default::default()
+        },
+        ..SimSettings::default()
+    };
+    let (q0, qd0) = zd.orbit_start();
+    for impact_variance in [0.0, 20.0] {
+        let f = KalmanFilter {
+            eps: 0.2,
+            prior: 3.0,
+            impact_variance,
+            nu2: nu2_over_gait(&m, &g),
+        };
+        let cfg = LoopConfig::new(Compensation::Observer(Arc::new(f)), Some(d.clone()));
+        let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time);
+        assert!(!r.fell, "{:?}", r.fall_reason);
+        assert!(r.impacts.len() >= 3);
+        // The resets: the start, then each impact with the variance it had plus the growth.
+        let mut resets = vec![(0.0, f.prior, c)];
+        for i in &r.impacts {
+            assert_eq!(i.dhat_plus, i.dhat_minus, "d̂⁺ = d̂⁻");
+            let (t0, pi0, _) = *resets.last().unwrap();
+            let pi = f.variance_after(pi0, i.t - t0) + impact_variance;
+            resets.push((i.t, pi, c - i.dhat_minus));
+        }
+        for x in r.samples.iter().filter(|x| x.t > 0.0) {
+            let &(t0, pi0, e0) = resets.iter().rev().find(|(t, ..)| *t <= x.t).unwrap();
+            let l = (x.t - t0) / f.eps;
+            let want = c - e0 / (l.cosh() + pi0 * l.sinh());
+            assert!(
+                (x.dhat - want).amax() < 1e-6 * c.amax(),
+                "impact variance {impact_variance}, t = {}: {:?} against {want:?}",
+                x.t,
+                x.dhat
+            );
+        }
+    }
+}
+
+/// By name (`kind = "kalman"`) from a scenario file, continuous and at 1 kHz, the Kalman filter
+/// walks the paper's push; wrong settings are refused by key; the component takes it.
+#[test]
+fn the_kalman_filter_walks_the_paper_push_from_a_scenario_file_and_the_component() {
+    let m = rabbit();
+    let path = format!(
+        "{}/examples/scenarios/paper-ndob-push.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&path).unwrap();
+    let start = text.find("[observer]").unwrap();
+    let end = start + text[start..].find("\n[").unwrap();
+    let with = |observer: &str, extra: &str| {
+        let t = format!("{}{observer}{}", &text[..start], &text[end..]);
+        t.replace("eps_c = 0.1", &format!("eps_c = 0.1\n{extra}"))
+    };
+    for extra in ["", "rate = 1000.0"] {
+        let sc = Scenario::parse(
+            &with(
+                "[observer]\nkind = \"kalman\"\neps = 0.1\nprior = 10.0\nimpact_variance = 10.0",
+                extra,
+            ),
+            "s.toml",
+        )
+        .unwrap();
+        let r = sc.run(&m).unwrap();
+        assert!(!r.result.fell, "{extra}: {:?}", r.result.fall_reason);
+        assert!(r.result.steps > 25, "{extra}: {} steps", r.result.steps);
+    }
+    for (observer, says) in [
+        ("[observer]\nkind = \"kalman\"\nprior = -1.0", "prior"),
+        (
+            "[observer]\nkind = \"kalman\"\nimpact_variance = 1e9",
+            "impact_variance",
+        ),
+        ("[observer]\nkind = \"kalman\"\neps = 0.0", "eps"),
+    ] {
+        let e = Scenario::parse(&with(observer, ""), "s.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(says), "{observer}: {e}");
+    }
+    let opts =
+        hzd_ndob::runtime::ControllerOptions::parse("observer = \"kalman\"\neps = 0.1").unwrap();
+    let mut any = hzd_ndob::runtime::AnyController::build("rabbit", "rabbit", &opts).unwrap();
+    let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let mut u = [0.0; 4];
+    for k in 0..50 {
+        let t = k as f64 * 1e-3;
+        let q = q0 + qd0 * t;
+        any.step_slices(t, q.as_slice(), qd0.as_slice(), false, None, None, &mut u)
+            .unwrap();
+        assert!(u.iter().all(|x| x.is_finite()));
     }
 }

@@ -824,16 +824,16 @@ fn a_survival_map_takes_a_category_axis_or_one_row() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The momentum and extended-state observers are values of the `observer.kind` axis like the
-/// NDOB, and the setting all have (`observer.eps`) an axis over all.
+/// The momentum, extended-state and Kalman observers are values of the `observer.kind` axis like
+/// the NDOB, and the setting all have (`observer.eps`) an axis over all.
 #[test]
 fn a_sweep_runs_the_momentum_and_extended_state_observers_beside_the_ndob() {
     let text = small("").replace(
         "values = [\"none\", \"hybrid\"]",
-        "values = [\"hybrid\", \"momentum\", \"eso\"]\n\n[[axis]]\nkey = \"observer.eps\"\nvalues = [0.05, 0.1]",
+        "values = [\"hybrid\", \"momentum\", \"eso\", \"kalman\"]\n\n[[axis]]\nkey = \"observer.eps\"\nvalues = [0.05, 0.1]",
     );
     let sw = parse(&text).unwrap();
-    assert_eq!(sw.len(), 18);
+    assert_eq!(sw.len(), 24);
     let t = sw.run(Shard::ALL, None, &|| {}).unwrap();
     let (kind, push, fell) = (col(&t, "observer_kind"), col(&t, "push_N"), col(&t, "fell"));
     let momentum: Vec<_> = t.rows.iter().filter(|r| r[kind] == "momentum").collect();
@@ -844,9 +844,11 @@ fn a_sweep_runs_the_momentum_and_extended_state_observers_beside_the_ndob() {
     for r in momentum.iter().filter(|r| r[push] == "-5.0") {
         assert_eq!(r[fell], "false", "{r:?}");
     }
-    let eso: Vec<_> = t.rows.iter().filter(|r| r[kind] == "eso").collect();
-    assert_eq!(eso.len(), 6);
-    for r in eso.iter().filter(|r| r[push] == "-5.0") {
-        assert_eq!(r[fell], "false", "{r:?}");
+    for observer in ["eso", "kalman"] {
+        let rows: Vec<_> = t.rows.iter().filter(|r| r[kind] == observer).collect();
+        assert_eq!(rows.len(), 6);
+        for r in rows.iter().filter(|r| r[push] == "-5.0") {
+            assert_eq!(r[fell], "false", "{observer}: {r:?}");
+        }
     }
 }

@@ -1,7 +1,7 @@
 /* Links hzd-ndob's C ABI and drives RABBIT's controller: reads the orbit's start (q0, qd0, 5
  * numbers each) from argv, steps 200 times at 1 kHz along q0 + qd0 t, prints each call's
  * torques, then exercises the errors; then the same steps with the generalized-momentum
- * observer and with the extended-state observer. Run by capi/tests/link_from_c.rs. */
+ * observer, the extended-state observer and the Kalman filter. Run by capi/tests/link_from_c.rs. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -53,11 +53,13 @@ int main(int argc, char **argv) {
     printf("null %d\n", rc);
     hzd_controller_free(c);
     hzd_controller_free(NULL);
-    /* The generalized-momentum and the extended-state observers, by name (rows "m " and "e "). */
-    const char *others[2] = {"observer = \"momentum\"\neps = 0.1\nreset = true",
-                             "observer = \"eso\"\neps = 0.1\nat_impact = \"hold\""};
-    const char tags[2] = {'m', 'e'};
-    for (int o = 0; o < 2; o++) {
+    /* The generalized-momentum, extended-state and Kalman observers, by name (rows "m ", "e ",
+     * "k "). */
+    const char *others[3] = {"observer = \"momentum\"\neps = 0.1\nreset = true",
+                             "observer = \"eso\"\neps = 0.1\nat_impact = \"hold\"",
+                             "observer = \"kalman\"\neps = 0.1\nprior = 10.0"};
+    const char tags[3] = {'m', 'e', 'k'};
+    for (int o = 0; o < 3; o++) {
         hzd_controller *mc = hzd_controller_new("rabbit", "rabbit", others[o], err, sizeof err);
         if (mc == NULL) {
             printf("%c new failed: %s\n", tags[o], err);

@@ -655,7 +655,8 @@ def benchmark(gait="rabbit", *, model=None, eps: float = 0.1, eps_grid=None,
               ground="mujoco-0.005", random_runs: int = 8, random_amplitude: float = 10.0,
               tol: float = 0.25, max: float = 40.0, calls: int = 20000) -> Dict[str, Any]:
     """`hzd-ndob benchmark`: every observer (the hybrid NDOB "hybrid", the generalized-momentum
-    observer "momentum", the extended-state observer "eso") beside the nominal controller
+    observer "momentum", the extended-state observer "eso", the Kalman filter "kalman") beside
+    the nominal controller
     ("none") and the ideal compensation ("ideal"), on the cases of the CLI — the paper's push,
     the links ±20 % heavier than the controller's model, sensor noise, quantisation and a
     1 ms delay on a 1 kHz clock, `random_runs` seeded random push trains of

@@ -1,5 +1,5 @@
 //! The observers' benchmark (issue 30, item 2): every observer of the family — the hybrid NDOB,
-//! the generalized-momentum observer, the extended-state observer — beside the nominal
+//! the generalized-momentum observer, the extended-state observer, the Kalman filter — beside the nominal
 //! controller and the ideal compensation, against the same cases, each a variant of the paper's
 //! scenario ([`PaperSettings::scenario`]): the paper's push; the plant's links 20 % heavier and
 //! 20 % lighter than the controller's model; sensor noise; encoder quantisation on a 1 kHz
@@ -27,19 +27,20 @@ use crate::scenario::{MismatchSection, ModelCache, NoiseSection, PerJoint, Scena
 use rayon::prelude::*;
 use serde::Serialize;
 
-/// The controllers compared, by `observer.kind`: the nominal controller, the three observers,
+/// The controllers compared, by `observer.kind`: the nominal controller, the four observers,
 /// the ideal compensation.
-pub const CONTROLLERS: [&str; 5] = ["none", "hybrid", "momentum", "eso", "ideal"];
+pub const CONTROLLERS: [&str; 6] = ["none", "hybrid", "momentum", "eso", "kalman", "ideal"];
 
 /// The observers among [`CONTROLLERS`] (the ones with an ε to tune).
-pub const OBSERVERS: [&str; 3] = ["hybrid", "momentum", "eso"];
+pub const OBSERVERS: [&str; 4] = ["hybrid", "momentum", "eso", "kalman"];
 
-/// How tables name a controller: `nominal`, `NDOB`, `momentum`, `ESO`, `ideal`.
+/// How tables name a controller: `nominal`, `NDOB`, `momentum`, `ESO`, `Kalman`, `ideal`.
 pub fn label(kind: &str) -> &str {
     match kind {
         "none" => "nominal",
         "hybrid" => "NDOB",
         "eso" => "ESO",
+        "kalman" => "Kalman",
         other => other,
     }
 }

@@ -1,5 +1,5 @@
 //! `hzd-ndob benchmark`: every observer (the hybrid NDOB, the generalized-momentum observer,
-//! the extended-state observer) beside the nominal controller and the ideal compensation on the
+//! the extended-state observer, the Kalman filter) beside the nominal controller and the ideal compensation on the
 //! same cases — the paper's push, model mismatch, sensor noise, quantisation, a clock with
 //! delay, random pushes, a compliant ground — at a common ε and at each one's best, with push
 //! tolerance and the cost per call (docs/theory.md, "The observers' benchmark").
@@ -218,11 +218,12 @@ fn print_benchmark(b: &Benchmark) {
     }
 }
 
-const COLORS: [RGBColor; 5] = [
+const COLORS: [RGBColor; 6] = [
     RGBColor(0, 0, 0),
     RGBColor(30, 80, 200),
     RGBColor(0, 150, 60),
     RGBColor(200, 120, 0),
+    RGBColor(140, 60, 170),
     RGBColor(200, 60, 30),
 ];
 
@@ -230,7 +231,7 @@ const COLORS: [RGBColor; 5] = [
 /// case (common ε).
 fn panels(b: &Benchmark) -> Vec<Panel> {
     let tolerance = |backward: bool| {
-        let series = (OBSERVERS.iter().zip(&COLORS[1..4]))
+        let series = (OBSERVERS.iter().zip(&COLORS[1..5]))
             .map(|(o, c)| Series {
                 label: label(o).into(),
                 color: *c,

@@ -56,7 +56,8 @@ enum Command {
     /// of hip pushes (constant, sinusoidal, random), nominal vs NDOB vs momentum observer vs
     /// ideal, and the gains.
     IssStudy(iss_cmd::IssArgs),
-    /// The observers side by side: NDOB, momentum observer and extended-state observer beside
+    /// The observers side by side: NDOB, momentum observer, extended-state observer and Kalman
+    /// filter beside
     /// the nominal controller and the ideal compensation, on the paper's push, model mismatch,
     /// sensor noise, quantisation, a clock with delay, random pushes and a compliant ground.
     Benchmark(benchmark_cmd::BenchmarkArgs),

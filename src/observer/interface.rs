@@ -66,6 +66,8 @@ impl Discretization {
 /// the controller model's dynamics there, the applied input and the resulting motion.
 #[derive(Debug, Clone, Copy)]
 pub struct FlowInput<'a, const N: usize> {
+    /// The time, s.
+    pub t: f64,
     /// The measured positions.
     pub q: &'a VecN<N>,
     /// The measured velocities.
@@ -86,6 +88,8 @@ pub struct FlowInput<'a, const N: usize> {
 /// positions with the controller model's `M` and `M⁻¹` there.
 #[derive(Debug, Clone, Copy)]
 pub struct Noisy<'a, const N: usize> {
+    /// The time, s.
+    pub t: f64,
     /// The noise on the velocities `n_q̇`.
     pub qd: &'a VecN<N>,
     /// The measured positions.

@@ -50,6 +50,8 @@ impl JumpMap {
 /// What the observer sees of an impact: the controller's model (not the plant's), and the
 /// measured state just before the impact and just after it (relabelled).
 pub struct ImpactContext<'a, const N: usize> {
+    /// When the observer meets the impact, s.
+    pub t: f64,
     /// The controller's model.
     pub model: &'a Model<N>,
     /// Scratch space for the jump's kinematics.
@@ -99,6 +101,7 @@ pub fn jump<const N: usize>(
         q_plus,
         qd_plus,
         dhat_minus,
+        ..
     } = ctx;
     Ok(match (map, at.as_mut()) {
         (JumpMap::ForceReestimate, Some(old)) => {

@@ -7,8 +7,8 @@
 //! runs: its state, its flow (with the stiff part an implicit integrator treats implicitly) and
 //! its jump at an impact, whose maps live in [`jump`]. On a controller clock the observer is
 //! [`DiscreteObserver`], (16)–(17) discretised over a sample period ([`discrete`]). Beside it,
-//! the generalized-momentum observer ([`momentum`]) and the extended-state observer on the
-//! outputs ([`eso`]).
+//! the generalized-momentum observer ([`momentum`]), the extended-state observer on the
+//! outputs ([`eso`]) and a Kalman filter with a random-walk disturbance ([`kalman`]).
 
 pub mod discrete;
 pub mod eso;
@@ -17,6 +17,7 @@ mod first_order;
 mod flow;
 mod interface;
 pub mod jump;
+pub mod kalman;
 pub mod momentum;
 mod ndob;
 pub mod registry;
@@ -29,9 +30,10 @@ pub use interface::{
     Discretization, FlowInput, FlowObserver, Noisy, ObserverFamily, SampleTerms, SampledObserver,
 };
 pub use jump::{ImpactContext, JumpMap};
+pub use kalman::{KalmanFilter, KalmanFlow, SampledKalman};
 pub use momentum::{MomentumFlow, MomentumObserver, SampledMomentum};
 pub use ndob::{divergence_bound, nu2_over_gait, Ndob, ObserverError, MAX_EPS};
 pub use registry::{
-    observer_names, register, EsoSettings, MomentumSettings, NdobSettings, ObserverChoice,
-    ObserverConfig, ObserverKind, StandardNdobSettings,
+    observer_names, register, EsoSettings, KalmanSettings, MomentumSettings, NdobSettings,
+    ObserverChoice, ObserverConfig, ObserverKind, StandardNdobSettings,
 };

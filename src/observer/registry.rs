@@ -8,11 +8,12 @@
 //! a model and a gait. The built-in ones are the hybrid NDOB (`"hybrid"`, [`NdobSettings`]) and
 //! the standard NDOB without a jump map (`"standard"`, [`StandardNdobSettings`]) and the
 //! generalized-momentum observer (`"momentum"`, [`MomentumSettings`]) and the extended-state
-//! observer on the outputs (`"eso"`, [`EsoSettings`]); another is one
+//! observer on the outputs (`"eso"`, [`EsoSettings`]) and the Kalman filter (`"kalman"`,
+//! [`KalmanSettings`]); another is one
 //! call to [`register`] (as `tests/observer_seam.rs` does from outside the crate).
 
 use super::{
-    nu2_over_gait, EsoImpact, ExtendedStateObserver, JumpMap, MomentumObserver, Ndob,
+    nu2_over_gait, EsoImpact, ExtendedStateObserver, JumpMap, KalmanFilter, MomentumObserver, Ndob,
     ObserverError, ObserverFamily,
 };
 use crate::gait::Gait;
@@ -202,6 +203,11 @@ fn registry() -> &'static RwLock<Vec<Entry>> {
                 name: "eso".into(),
                 read: read::<EsoSettings>,
                 keys: keys::<EsoSettings>,
+            },
+            Entry {
+                name: "kalman".into(),
+                read: read::<KalmanSettings>,
+                keys: keys::<KalmanSettings>,
             },
         ])
     })
@@ -453,6 +459,60 @@ impl ObserverConfig for EsoSettings {
             impact: self.at_impact,
             nu2: nu2_over_gait(model, gait),
             gait: Arc::new(gait.clone()),
+        }))
+    }
+}
+
+/// The Kalman filter's settings (`kind = "kalman"`, [`KalmanFilter`]): ε = √(r/q), the prior
+/// variance and what an impact adds to it (both in units of the steady state's).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KalmanSettings {
+    /// ε = √(r/q), s: the steady state's time constant ([`crate::limits::OBSERVER_EPS`]).
+    pub eps: f64,
+    /// The variance at the start, in units of the steady state's: 0 to 1e6 (default 10).
+    pub prior: f64,
+    /// What an impact adds to the variance, in the same units: 0 to 1e6 (default 10).
+    pub impact_variance: f64,
+}
+
+impl Default for KalmanSettings {
+    fn default() -> Self {
+        KalmanSettings {
+            eps: 0.1,
+            prior: 10.0,
+            impact_variance: 10.0,
+        }
+    }
+}
+
+impl ObserverConfig for KalmanSettings {
+    fn check(&self) -> Result<(), ObserverError> {
+        check_eps(self.eps)?;
+        for (key, v) in [
+            ("prior", self.prior),
+            ("impact_variance", self.impact_variance),
+        ] {
+            if !(0.0..=1e6).contains(&v) {
+                return Err(ObserverError::Setting {
+                    key: Some(key.into()),
+                    message: format!("{v} is not allowed: {key} must be in [0, 1e6]"),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn family<const N: usize>(
+        &self,
+        model: &Model<N>,
+        gait: &Gait<N>,
+    ) -> Result<Arc<dyn ObserverFamily<N>>, ObserverError> {
+        Ok(Arc::new(KalmanFilter {
+            eps: self.eps,
+            prior: self.prior,
+            impact_variance: self.impact_variance,
+            nu2: nu2_over_gait(model, gait),
         }))
     }
 }

@@ -599,6 +599,7 @@ impl<const N: usize> HzdController<N> {
         let dhat = match (switched, self.last) {
             (true, Some((_, q_minus, qd_minus))) => {
                 let mut ctx = ImpactContext {
+                    t: m.t,
                     model: &self.model,
                     data: &mut self.data,
                     q_minus,

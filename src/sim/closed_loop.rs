@@ -184,6 +184,7 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
                     Observed::Estimate(v) => v,
                     Observed::Error(v) => {
                         let noisy = noise.as_ref().map(|n| Noisy {
+                            t,
                             qd: &n.1,
                             q: &qm,
                             m: &c.m,
@@ -204,6 +205,7 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
             // (16) with the controller's model at the measured state.
             Some(o) => {
                 let input = FlowInput {
+                    t,
                     q: &qm,
                     qd: &qdm,
                     m: &c.m,

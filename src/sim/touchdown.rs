@@ -177,6 +177,7 @@ pub(crate) fn jump<const N: usize>(
         None => VecN::<N>::zeros(),
         Some(o) => o
             .jump(&mut ImpactContext {
+                t: te,
                 model,
                 data: &mut sys.data,
                 q_minus,
@@ -237,6 +238,7 @@ pub(crate) fn jump<const N: usize>(
         // evaluations add back).
         let q_measured = noise.map(|n| r.q_plus + n.0);
         let noisy = noise.as_ref().zip(q_measured.as_ref()).map(|(n, q)| Noisy {
+            t: te,
             qd: &n.1,
             q,
             m: &after.terms.m,

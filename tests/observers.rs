@@ -18,28 +18,16 @@ use hzd_ndob::scenario::Scenario;
 use hzd_ndob::sim::*;
 use std::sync::Arc;
 
-fn momentum(eps: f64, reset: bool, m: &Model<5>, g: &Gait<5>) -> Compensation<5> {
-    let o = MomentumObserver {
-        eps,
-        reset,
-        nu2: nu2_over_gait(m, g),
-    };
-    Compensation::Observer(Arc::new(o))
-}
+/// The constant generalised disturbance of the filter tests (no torque on the unactuated joint).
+const CONSTANT: [f64; 5] = [0.0, 2.0, -1.5, 1.0, 0.8];
 
-/// Under a constant generalised disturbance the residual obeys `ṙ = (d − r)/ε`: from `d̂(0) = 0`,
-/// `d̂(t) = (1 − e^{−t/ε}) d` until the first impact, on every joint alike; with the reset the
-/// estimate is continuous through every impact, and without it jumps by `(p⁺ − p⁻)/ε` with
-/// `p = M(q) q̇` before and after (relabelled).
-#[test]
-fn the_momentum_residual_is_a_first_order_filter_and_its_reset_keeps_it_through_the_impact() {
-    let m = rabbit();
-    let g = shipped_gait(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
+/// A 3 s run from the orbit of `g` under `CONSTANT` from t = 0, with `compensation`, at tight
+/// tolerances, sampled at 200 Hz.
+fn under_constant(m: &Model<5>, g: &Gait<5>, compensation: Compensation<5>) -> SimResult<5> {
+    let zd = analyze(m, g, 0.0).unwrap();
     let ctrl = Controller::from_time_constant(0.1).unwrap();
-    let c = VecN::<5>::from_column_slice(&[0.0, 2.0, -1.5, 1.0, 0.8]);
     let d = Disturbance::Generalised {
-        vector: c,
+        vector: VecN::<5>::from_column_slice(&CONSTANT),
         profile: Profile::Step {
             time: 0.0,
             magnitude: 1.0,
@@ -57,10 +45,31 @@ fn the_momentum_residual_is_a_first_order_filter_and_its_reset_keeps_it_through_
         ..SimSettings::default()
     };
     let (q0, qd0) = zd.orbit_start();
+    let cfg = LoopConfig::new(compensation, Some(d));
+    simulate_loop(m, g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time)
+}
+
+fn momentum(eps: f64, reset: bool, m: &Model<5>, g: &Gait<5>) -> Compensation<5> {
+    let o = MomentumObserver {
+        eps,
+        reset,
+        nu2: nu2_over_gait(m, g),
+    };
+    Compensation::Observer(Arc::new(o))
+}
+
+/// Under a constant generalised disturbance the residual obeys `ṙ = (d − r)/ε`: from `d̂(0) = 0`,
+/// `d̂(t) = (1 − e^{−t/ε}) d` until the first impact, on every joint alike; with the reset the
+/// estimate is continuous through every impact, and without it jumps by `(p⁺ − p⁻)/ε` with
+/// `p = M(q) q̇` before and after (relabelled).
+#[test]
+fn the_momentum_residual_is_a_first_order_filter_and_its_reset_keeps_it_through_the_impact() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let c = VecN::<5>::from_column_slice(&CONSTANT);
     for reset in [true, false] {
         let eps = 0.05;
-        let cfg = LoopConfig::new(momentum(eps, reset, &m, &g), Some(d.clone()));
-        let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time);
+        let r = under_constant(&m, &g, momentum(eps, reset, &m, &g));
         assert!(!r.fell, "{:?}", r.fall_reason);
         let t1 = r.impacts[0].t;
         for x in r.samples.iter().filter(|x| x.t > 0.0 && x.t < t1) {
@@ -170,28 +179,7 @@ fn eso(eps: f64, impact: EsoImpact, m: &Model<5>, g: &Gait<5>) -> Compensation<5
 fn the_extended_state_observer_filters_the_matched_disturbance_and_holds_or_zeroes_it_at_impacts() {
     let m = rabbit();
     let g = shipped_gait(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let ctrl = Controller::from_time_constant(0.1).unwrap();
-    let c = VecN::<5>::from_column_slice(&[0.0, 2.0, -1.5, 1.0, 0.8]);
-    let d = Disturbance::Generalised {
-        vector: c,
-        profile: Profile::Step {
-            time: 0.0,
-            magnitude: 1.0,
-        },
-        onset: Onset::Time,
-    };
-    let s = SimSettings {
-        duration: 3.0,
-        output_rate: 200.0,
-        tol: hzd_ndob::sim::ode::Tolerances {
-            rtol: 1e-10,
-            atol: 1e-12,
-            ..Default::default()
-        },
-        ..SimSettings::default()
-    };
-    let (q0, qd0) = zd.orbit_start();
+    let c = VecN::<5>::from_column_slice(&CONSTANT);
     let mut data = Data::new(&m);
     let mut project = |q: &VecN<5>, w: &VecN<5>| {
         let m_inv = crba(&m, &mut data, q).try_inverse().unwrap();
@@ -199,8 +187,7 @@ fn the_extended_state_observer_filters_the_matched_disturbance_and_holds_or_zero
     };
     for impact in [EsoImpact::Hold, EsoImpact::Zero] {
         let eps = 0.05;
-        let cfg = LoopConfig::new(eso(eps, impact, &m, &g), Some(d.clone()));
-        let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time);
+        let r = under_constant(&m, &g, eso(eps, impact, &m, &g));
         assert!(!r.fell, "{:?}", r.fall_reason);
         assert!(r.impacts.len() >= 3, "{} impacts", r.impacts.len());
         for x in r.samples.iter().filter(|x| x.t > 0.0) {
@@ -387,28 +374,7 @@ fn no_observer_setting_is_swallowed_by_the_components_own_options() {
 fn the_kalman_filter_follows_its_riccati_closed_form_through_the_impacts() {
     let m = rabbit();
     let g = shipped_gait(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let ctrl = Controller::from_time_constant(0.1).unwrap();
-    let c = VecN::<5>::from_column_slice(&[0.0, 2.0, -1.5, 1.0, 0.8]);
-    let d = Disturbance::Generalised {
-        vector: c,
-        profile: Profile::Step {
-            time: 0.0,
-            magnitude: 1.0,
-        },
-        onset: Onset::Time,
-    };
-    let s = SimSettings {
-        duration: 3.0,
-        output_rate: 200.0,
-        tol: hzd_ndob::sim::ode::Tolerances {
-            rtol: 1e-10,
-            atol: 1e-12,
-            ..Default::default()
-        },
-        ..SimSettings::default()
-    };
-    let (q0, qd0) = zd.orbit_start();
+    let c = VecN::<5>::from_column_slice(&CONSTANT);
     for impact_variance in [0.0, 20.0] {
         let f = KalmanFilter {
             eps: 0.2,
@@ -416,8 +382,7 @@ fn the_kalman_filter_follows_its_riccati_closed_form_through_the_impacts() {
             impact_variance,
             nu2: nu2_over_gait(&m, &g),
         };
-        let cfg = LoopConfig::new(Compensation::Observer(Arc::new(f)), Some(d.clone()));
-        let r = simulate_loop(&m, &g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time);
+        let r = under_constant(&m, &g, Compensation::Observer(Arc::new(f)));
         assert!(!r.fell, "{:?}", r.fall_reason);
         assert!(r.impacts.len() >= 3);
         // The resets: the start, then each impact with the variance it had plus the growth.

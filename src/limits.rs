@@ -130,6 +130,15 @@ pub const DURATION: Limit = Limit::closed("the simulated time (s)", 1e-6, MAX_TI
 pub const EPS_C: Limit = Limit::closed("the controller time constant ε_c (s)", 1e-3, 100.0);
 /// The observer's ε, s (`X = (ε/ν2) I`).
 pub const OBSERVER_EPS: Limit = Limit::closed("the observer's ε (s)", 1e-6, MAX_EPS);
+/// The extended Kalman filter's encoder angle noise σ_q, rad (its measurement covariance must
+/// be positive definite; 1 rad is no encoder).
+pub const EKF_Q_NOISE: Limit = Limit::closed("the angle noise σ_q (rad)", 1e-9, 1.0);
+/// The extended Kalman filter's velocity noise σ_q̇, rad/s.
+pub const EKF_QD_NOISE: Limit = Limit::closed("the velocity noise σ_q̇ (rad/s)", 1e-9, 10.0);
+/// The extended Kalman filter's disturbance standard deviations (at the start, per impact),
+/// N·m.
+pub const EKF_DISTURBANCE_STD: Limit =
+    Limit::closed("the disturbance's standard deviation (N·m)", 0.0, 1e6);
 /// The integrator's relative tolerance (below 1e-13 the error estimate is rounding).
 pub const RTOL: Limit = Limit {
     what: "the relative tolerance",

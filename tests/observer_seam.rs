@@ -104,8 +104,8 @@ impl<const N: usize> ObserverFamily<N> for Residual {
         "residual filter"
     }
 
-    fn flow(&self, _: &Model<N>, _: &[Disturbance<N>], _: f64) -> Box<dyn FlowObserver<N>> {
-        Box::new(*self)
+    fn flow(&self, _: &Model<N>, _: &[Disturbance<N>], _: f64) -> Option<Box<dyn FlowObserver<N>>> {
+        Some(Box::new(*self))
     }
 
     fn sampled(

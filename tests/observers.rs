@@ -5,7 +5,10 @@
 //! extended-state observer on the outputs (`observer::eso`): its filter of `Π_d d`, `Π_d B = I`
 //! at every configuration, its two impact rules, and the paper's push by every path; and the
 //! Kalman filter (`observer::kalman`): its estimate on the Riccati curve's closed form through
-//! the impacts, its variance's growth there, and the paper's push by every path.
+//! the impacts, its variance's growth there, and the paper's push by every path; and the
+//! extended Kalman filter on `[q, q̇, d]` (`observer::ekf`, on a clock only): every joint's
+//! disturbance, the unactuated one's too, through the impacts, and the paper's push by every
+//! path.
 
 mod common;
 use common::*;
@@ -24,6 +27,16 @@ const CONSTANT: [f64; 5] = [0.0, 2.0, -1.5, 1.0, 0.8];
 /// A 3 s run from the orbit of `g` under `CONSTANT` from t = 0, with `compensation`, at tight
 /// tolerances, sampled at 200 Hz.
 fn under_constant(m: &Model<5>, g: &Gait<5>, compensation: Compensation<5>) -> SimResult<5> {
+    under_constant_on(m, g, compensation, None)
+}
+
+/// [`under_constant`] with the controller and observer on `clock`.
+fn under_constant_on(
+    m: &Model<5>,
+    g: &Gait<5>,
+    compensation: Compensation<5>,
+    clock: Option<ControllerClock>,
+) -> SimResult<5> {
     let zd = analyze(m, g, 0.0).unwrap();
     let ctrl = Controller::from_time_constant(0.1).unwrap();
     let d = Disturbance::Generalised {
@@ -45,7 +58,8 @@ fn under_constant(m: &Model<5>, g: &Gait<5>, compensation: Compensation<5>) -> S
         ..SimSettings::default()
     };
     let (q0, qd0) = zd.orbit_start();
-    let cfg = LoopConfig::new(compensation, Some(d));
+    let mut cfg = LoopConfig::new(compensation, Some(d));
+    cfg.clock = clock;
     simulate_loop(m, g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time)
 }
 
@@ -451,6 +465,124 @@ fn the_kalman_filter_walks_the_paper_push_from_a_scenario_file_and_the_component
     }
     let opts =
         hzd_ndob::runtime::ControllerOptions::parse("observer = \"kalman\"\neps = 0.1").unwrap();
+    let mut any = hzd_ndob::runtime::AnyController::build("rabbit", "rabbit", &opts).unwrap();
+    let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let mut u = [0.0; 4];
+    for k in 0..50 {
+        let t = k as f64 * 1e-3;
+        let q = q0 + qd0 * t;
+        any.step_slices(t, q.as_slice(), qd0.as_slice(), false, None, None, &mut u)
+            .unwrap();
+        assert!(u.iter().all(|x| x.is_finite()));
+    }
+}
+
+fn ekf(m: &Model<5>, g: &Gait<5>) -> ExtendedKalmanFilter {
+    ExtendedKalmanFilter {
+        eps: 0.1,
+        q_noise: 1e-4,
+        qd_noise: 1e-3,
+        prior_std: 10.0,
+        impact_std: 2.0,
+        nu2: nu2_over_gait(m, g),
+    }
+}
+
+/// On a 1 kHz clock under a constant generalised disturbance, the extended Kalman filter
+/// estimates all of it — the unactuated joint's 0 too, which no output-space observer sees — to
+/// 1e-4 of its size by the first impact (its large prior makes it learn fast; measured 7e-7) and
+/// 1e-6 N·m at 3 s, after six impacts (measured 5e-10; the impact rule itself is
+/// `observer::ekf`'s unit test). Without a clock the run stops at once, saying the filter needs
+/// one.
+#[test]
+fn the_extended_kalman_filter_estimates_every_joints_disturbance_through_the_impacts() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let c = VecN::<5>::from_column_slice(&CONSTANT);
+    let clock = ControllerClock {
+        rate: 1000.0,
+        delay: 0,
+        quantization: None,
+        impact: ImpactDetection::NextSample,
+        discretization: Discretization::Exact,
+        motor_lag: None,
+    };
+    let f = Arc::new(ekf(&m, &g));
+    let r = under_constant_on(&m, &g, Compensation::Observer(f.clone()), Some(clock));
+    assert!(!r.fell, "{:?}", r.fall_reason);
+    assert!(r.impacts.len() >= 4);
+    let first = r.impacts[0].t;
+    let before = r.samples.iter().rfind(|x| x.t < first).unwrap();
+    assert!(
+        (before.dhat - c).amax() < 1e-4 * c.amax(),
+        "at {} s: {:?}",
+        before.t,
+        before.dhat
+    );
+    let last = r.samples.last().unwrap();
+    assert!(r.impacts.len() >= 6 && r.impacts.last().unwrap().t < last.t);
+    assert!((last.dhat - c).amax() < 1e-6, "at 3 s: {:?}", last.dhat);
+    let r = under_constant(&m, &g, Compensation::Observer(f));
+    let why = r.fall_reason.unwrap_or_default();
+    assert!(r.fell && why.contains("controller clock only"), "{why}");
+}
+
+/// By name (`kind = "ekf"`) from a scenario file on a 1 kHz clock, the extended Kalman filter
+/// walks the paper's push where the nominal controller falls; without `controller.rate` the
+/// file is refused at `observer.kind`; wrong settings are refused by key; the component takes it
+/// by its options.
+#[test]
+fn the_extended_kalman_filter_walks_the_paper_push_from_a_scenario_file_and_the_component() {
+    let m = rabbit();
+    let path = format!(
+        "{}/examples/scenarios/paper-ndob-push.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&path).unwrap();
+    let start = text.find("[observer]").unwrap();
+    let end = start + text[start..].find("\n[").unwrap();
+    let with = |observer: &str, extra: &str| {
+        let t = format!("{}{observer}{}", &text[..start], &text[end..]);
+        t.replace("eps_c = 0.1", &format!("eps_c = 0.1\n{extra}"))
+    };
+    let all = "[observer]\nkind = \"ekf\"\neps = 0.1\nq_noise = 1e-4\nqd_noise = 1e-3\nprior_std = 10.0\nimpact_std = 2.0";
+    let sc = Scenario::parse(&with(all, "rate = 1000.0"), "s.toml").unwrap();
+    let r = sc.run(&m).unwrap();
+    assert!(!r.result.fell, "{:?}", r.result.fall_reason);
+    assert!(r.result.steps > 25, "{} steps", r.result.steps);
+    let nominal = Scenario::parse(
+        &with("[observer]\nkind = \"none\"", "rate = 1000.0"),
+        "s.toml",
+    )
+    .unwrap()
+    .run(&m)
+    .unwrap();
+    assert!(nominal.result.fell);
+    let e = Scenario::parse(&with(all, ""), "s.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("observer.kind")
+            && e.contains("controller clock only")
+            && e.contains("controller.rate"),
+        "{e}"
+    );
+    for (observer, says) in [
+        ("[observer]\nkind = \"ekf\"\nq_noise = 0.0", "q_noise"),
+        ("[observer]\nkind = \"ekf\"\nqd_noise = 100.0", "qd_noise"),
+        ("[observer]\nkind = \"ekf\"\nprior_std = -1.0", "prior_std"),
+        ("[observer]\nkind = \"ekf\"\nimpact_std = 1e9", "impact_std"),
+        ("[observer]\nkind = \"ekf\"\nprior = 10.0", "prior"),
+    ] {
+        let e = Scenario::parse(&with(observer, "rate = 1000.0"), "s.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(says), "{observer}: {e}");
+    }
+    let opts =
+        hzd_ndob::runtime::ControllerOptions::parse("observer = \"ekf\"\neps = 0.1").unwrap();
     let mut any = hzd_ndob::runtime::AnyController::build("rabbit", "rabbit", &opts).unwrap();
     let g = shipped_gait(&m);
     let zd = analyze(&m, &g, 0.0).unwrap();

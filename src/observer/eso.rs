@@ -167,11 +167,11 @@ impl<const N: usize> ObserverFamily<N> for ExtendedStateObserver<N> {
         _model: &Model<N>,
         _disturbances: &[Disturbance<N>],
         error_weight: f64,
-    ) -> Box<dyn FlowObserver<N>> {
-        Box::new(EsoFlow {
+    ) -> Option<Box<dyn FlowObserver<N>>> {
+        Some(Box::new(EsoFlow {
             observer: self.clone(),
             error_weight,
-        })
+        }))
     }
 
     fn sampled(

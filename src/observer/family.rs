@@ -18,8 +18,13 @@ impl<const N: usize> ObserverFamily<N> for Ndob {
         model: &Model<N>,
         disturbances: &[crate::disturbance::Disturbance<N>],
         error_weight: f64,
-    ) -> Box<dyn FlowObserver<N>> {
-        Box::new(Observer::new(*self, error_weight, model, disturbances))
+    ) -> Option<Box<dyn FlowObserver<N>>> {
+        Some(Box::new(Observer::new(
+            *self,
+            error_weight,
+            model,
+            disturbances,
+        )))
     }
 
     fn sampled(

@@ -226,13 +226,15 @@ pub trait ObserverFamily<const N: usize>: Debug + Send + Sync {
 
     /// The continuous form for a run of `model` (the controller's) under `disturbances` (an
     /// observer may take where a force acts from them, never its value), its estimate's error
-    /// held to `error_weight` of the velocities' tolerance in step-size control.
+    /// held to `error_weight` of the velocities' tolerance in step-size control. `None`: the
+    /// observer has no continuous form and runs on a controller clock only (a run without one
+    /// is refused, naming it).
     fn flow(
         &self,
         model: &Model<N>,
         disturbances: &[Disturbance<N>],
         error_weight: f64,
-    ) -> Box<dyn FlowObserver<N>>;
+    ) -> Option<Box<dyn FlowObserver<N>>>;
 
     /// The discrete form on a controller clock, discretised as `discretization` says (an
     /// observer with one discretisation may ignore it), starting at `d̂ = 0`.

@@ -202,12 +202,12 @@ impl<const N: usize> ObserverFamily<N> for KalmanFilter {
         _model: &Model<N>,
         _disturbances: &[Disturbance<N>],
         error_weight: f64,
-    ) -> Box<dyn FlowObserver<N>> {
-        Box::new(KalmanFlow {
+    ) -> Option<Box<dyn FlowObserver<N>>> {
+        Some(Box::new(KalmanFlow {
             filter: *self,
             since: (0.0, self.prior),
             error_weight,
-        })
+        }))
     }
 
     /// One discrete filter (the discretisation setting does not apply).

@@ -8,9 +8,11 @@
 //! its jump at an impact, whose maps live in [`jump`]. On a controller clock the observer is
 //! [`DiscreteObserver`], (16)–(17) discretised over a sample period ([`discrete`]). Beside it,
 //! the generalized-momentum observer ([`momentum`]), the extended-state observer on the
-//! outputs ([`eso`]) and a Kalman filter with a random-walk disturbance ([`kalman`]).
+//! outputs ([`eso`]), a Kalman filter with a random-walk disturbance ([`kalman`]) and, on a
+//! clock only, an extended Kalman filter on `[q, q̇, d]` ([`ekf`]).
 
 pub mod discrete;
+pub mod ekf;
 pub mod eso;
 mod family;
 mod first_order;
@@ -23,6 +25,7 @@ mod ndob;
 pub mod registry;
 
 pub use discrete::DiscreteObserver;
+pub use ekf::{ExtendedKalmanFilter, SampledEkf};
 pub use eso::{EsoFlow, EsoImpact, ExtendedStateObserver, SampledEso};
 pub use first_order::{filter_gain, FirstOrderFilter, SampledFirstOrder};
 pub use flow::Observer;
@@ -34,6 +37,6 @@ pub use kalman::{KalmanFilter, KalmanFlow, SampledKalman};
 pub use momentum::{MomentumFlow, MomentumObserver, SampledMomentum};
 pub use ndob::{divergence_bound, nu2_over_gait, Ndob, ObserverError, MAX_EPS};
 pub use registry::{
-    observer_names, register, EsoSettings, KalmanSettings, MomentumSettings, NdobSettings,
-    ObserverChoice, ObserverConfig, ObserverKind, StandardNdobSettings,
+    observer_names, register, EkfSettings, EsoSettings, KalmanSettings, MomentumSettings,
+    NdobSettings, ObserverChoice, ObserverConfig, ObserverKind, StandardNdobSettings,
 };

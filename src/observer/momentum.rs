@@ -142,11 +142,11 @@ impl<const N: usize> ObserverFamily<N> for MomentumObserver {
         _model: &Model<N>,
         _disturbances: &[Disturbance<N>],
         error_weight: f64,
-    ) -> Box<dyn FlowObserver<N>> {
-        Box::new(MomentumFlow {
+    ) -> Option<Box<dyn FlowObserver<N>>> {
+        Some(Box::new(MomentumFlow {
             observer: *self,
             error_weight,
-        })
+        }))
     }
 
     fn sampled(

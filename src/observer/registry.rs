@@ -9,12 +9,13 @@
 //! the standard NDOB without a jump map (`"standard"`, [`StandardNdobSettings`]) and the
 //! generalized-momentum observer (`"momentum"`, [`MomentumSettings`]) and the extended-state
 //! observer on the outputs (`"eso"`, [`EsoSettings`]) and the Kalman filter (`"kalman"`,
-//! [`KalmanSettings`]); another is one
+//! [`KalmanSettings`]) and, on a controller clock only, the extended Kalman filter (`"ekf"`,
+//! [`EkfSettings`]); another is one
 //! call to [`register`] (as `tests/observer_seam.rs` does from outside the crate).
 
 use super::{
-    nu2_over_gait, EsoImpact, ExtendedStateObserver, JumpMap, KalmanFilter, MomentumObserver, Ndob,
-    ObserverError, ObserverFamily,
+    nu2_over_gait, EsoImpact, ExtendedKalmanFilter, ExtendedStateObserver, JumpMap, KalmanFilter,
+    MomentumObserver, Ndob, ObserverError, ObserverFamily,
 };
 use crate::gait::Gait;
 use crate::model::Model;
@@ -50,6 +51,12 @@ pub trait ObserverConfig:
         let _ = (model, gait);
         None
     }
+
+    /// Does the observer run on a controller clock only (its family has no flow form)? Then a
+    /// scenario without `controller.rate` is refused where it is read. Default: no.
+    fn clock_only(&self) -> bool {
+        false
+    }
 }
 
 /// [`ObserverConfig`] without its generic methods, so that settings of any type are one value.
@@ -61,6 +68,8 @@ trait Erased: Debug + Send + Sync {
     fn ndob_any(&self, model: &dyn Any, gait: &dyn Any) -> Option<Box<dyn Any>>;
     /// The settings as a TOML table (every field, defaults included).
     fn table(&self) -> toml::Table;
+    /// [`ObserverConfig::clock_only`].
+    fn clock_only(&self) -> bool;
 }
 
 /// Calls `$call` with the model and gait downcast to the first size `N` that fits.
@@ -93,6 +102,10 @@ impl<T: ObserverConfig> Erased for T {
     fn table(&self) -> toml::Table {
         toml::Table::try_from(self).unwrap_or_default()
     }
+
+    fn clock_only(&self) -> bool {
+        ObserverConfig::clock_only(self)
+    }
 }
 
 /// An observer chosen by name with its settings, read and checked ([`parse`]).
@@ -117,6 +130,11 @@ impl ObserverChoice {
     /// Its settings as a TOML table, defaults filled in.
     pub fn settings(&self) -> toml::Table {
         self.settings.table()
+    }
+
+    /// Does it run on a controller clock only ([`ObserverConfig::clock_only`])?
+    pub fn clock_only(&self) -> bool {
+        self.settings.clock_only()
     }
 
     /// The observer for runs of `model` on `gait`.
@@ -208,6 +226,11 @@ fn registry() -> &'static RwLock<Vec<Entry>> {
                 name: "kalman".into(),
                 read: read::<KalmanSettings>,
                 keys: keys::<KalmanSettings>,
+            },
+            Entry {
+                name: "ekf".into(),
+                read: read::<EkfSettings>,
+                keys: keys::<EkfSettings>,
             },
         ])
     })
@@ -311,13 +334,7 @@ impl Default for NdobSettings {
 
 /// ε held to [`crate::limits::OBSERVER_EPS`].
 fn check_eps(eps: f64) -> Result<(), ObserverError> {
-    crate::limits::OBSERVER_EPS
-        .check(eps)
-        .map(|_| ())
-        .map_err(|message| ObserverError::Setting {
-            key: Some("eps".into()),
-            message,
-        })
+    check_limit("eps", crate::limits::OBSERVER_EPS, eps)
 }
 
 impl ObserverConfig for NdobSettings {
@@ -514,6 +531,77 @@ impl ObserverConfig for KalmanSettings {
             impact_variance: self.impact_variance,
             nu2: nu2_over_gait(model, gait),
         }))
+    }
+}
+
+/// The extended Kalman filter's settings (`kind = "ekf"`, [`ExtendedKalmanFilter`]; on a
+/// controller clock only): ε, the encoders' noise and the disturbance's uncertainty at the start
+/// and at each impact.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EkfSettings {
+    /// ε, s: the slowest disturbance mode's time constant ([`crate::limits::OBSERVER_EPS`]).
+    pub eps: f64,
+    /// The encoders' angle noise σ_q, rad ([`crate::limits::EKF_Q_NOISE`]; default 1e-4).
+    pub q_noise: f64,
+    /// The velocity noise σ_q̇, rad/s ([`crate::limits::EKF_QD_NOISE`]; default 1e-3).
+    pub qd_noise: f64,
+    /// The disturbance's standard deviation at the start, N·m: 0 to 1e6 (default 10).
+    pub prior_std: f64,
+    /// What an impact adds to it (in quadrature), N·m: 0 to 1e6 (default 2).
+    pub impact_std: f64,
+}
+
+impl Default for EkfSettings {
+    fn default() -> Self {
+        EkfSettings {
+            eps: 0.1,
+            q_noise: 1e-4,
+            qd_noise: 1e-3,
+            prior_std: 10.0,
+            impact_std: 2.0,
+        }
+    }
+}
+
+/// `v` at `key` within `limit`, as an observer's setting error.
+fn check_limit(key: &str, limit: crate::limits::Limit, v: f64) -> Result<(), ObserverError> {
+    limit
+        .check(v)
+        .map(|_| ())
+        .map_err(|message| ObserverError::Setting {
+            key: Some(key.into()),
+            message,
+        })
+}
+
+impl ObserverConfig for EkfSettings {
+    fn check(&self) -> Result<(), ObserverError> {
+        use crate::limits::{EKF_DISTURBANCE_STD, EKF_QD_NOISE, EKF_Q_NOISE};
+        check_eps(self.eps)?;
+        check_limit("q_noise", EKF_Q_NOISE, self.q_noise)?;
+        check_limit("qd_noise", EKF_QD_NOISE, self.qd_noise)?;
+        check_limit("prior_std", EKF_DISTURBANCE_STD, self.prior_std)?;
+        check_limit("impact_std", EKF_DISTURBANCE_STD, self.impact_std)
+    }
+
+    fn family<const N: usize>(
+        &self,
+        model: &Model<N>,
+        gait: &Gait<N>,
+    ) -> Result<Arc<dyn ObserverFamily<N>>, ObserverError> {
+        Ok(Arc::new(ExtendedKalmanFilter {
+            eps: self.eps,
+            q_noise: self.q_noise,
+            qd_noise: self.qd_noise,
+            prior_std: self.prior_std,
+            impact_std: self.impact_std,
+            nu2: nu2_over_gait(model, gait),
+        }))
+    }
+
+    fn clock_only(&self) -> bool {
+        true
     }
 }
 

@@ -921,7 +921,7 @@ impl Scenario {
     fn read_observer(&self) -> Result<ObserverKind, ScenarioError> {
         use crate::observer::ObserverError;
         let o = &self.file.observer;
-        ObserverKind::parse(&o.kind, &o.settings).map_err(|e| match &e {
+        let kind = ObserverKind::parse(&o.kind, &o.settings).map_err(|e| match &e {
             ObserverError::Setting { key, message } => match key {
                 Some(k) => self.error(&[Seg::Key("observer"), Seg::Key(k)], message.clone()),
                 None => self.error(&[Seg::Key("observer")], message.clone()),
@@ -930,7 +930,19 @@ impl Scenario {
                 self.error(&[Seg::Key("observer"), Seg::Key("kind")], e.to_string())
             }
             _ => self.error(&[Seg::Key("observer")], e.to_string()),
-        })
+        })?;
+        match &kind {
+            ObserverKind::Observer(c) if c.clock_only() && self.file.controller.rate.is_none() => {
+                Err(self.error(
+                    &[Seg::Key("observer"), Seg::Key("kind")],
+                    format!(
+                        "\"{}\" runs on a controller clock only (it filters sampled measurements): give controller.rate (Hz) too",
+                        c.name()
+                    ),
+                ))
+            }
+            _ => Ok(kind),
+        }
     }
 
     /// The file with `[observer]`'s settings as the observer read them (its defaults filled

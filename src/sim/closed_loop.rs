@@ -80,7 +80,7 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
         dist: Disturbances<'a, N>,
         observer_weight: f64,
     ) -> Self {
-        let (digital, setup_error) = match cfg
+        let (digital, mut setup_error) = match cfg
             .clock
             .map(|c| Digital::new(c, &cfg.compensation, ctrl, model, gait, &cfg.disturbances))
         {
@@ -90,7 +90,11 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
         };
         let observer = match cfg.compensation.family() {
             Some(f) if cfg.clock.is_none() => {
-                Some(f.flow(model, &cfg.disturbances, observer_weight))
+                let flow = f.flow(model, &cfg.disturbances, observer_weight);
+                if flow.is_none() {
+                    setup_error = Some(LoopError::ClockOnly(f.name().to_string()));
+                }
+                flow
             }
             _ => None,
         };

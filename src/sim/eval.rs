@@ -23,6 +23,9 @@ pub enum LoopError {
     /// The controller component of a controller clock cannot be built.
     #[error("the controller component: {0}")]
     Component(crate::runtime::RuntimeError),
+    /// The observer has no continuous form and the run has no controller clock.
+    #[error("the {0} runs on a controller clock only (it filters sampled measurements): give the run a controller rate")]
+    ClockOnly(String),
 }
 
 /// Everything the closed loop computes at one state.

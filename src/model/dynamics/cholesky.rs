@@ -23,6 +23,11 @@ pub enum DynamicsError {
     )]
     /// `A = ∂h/∂q M⁻¹ B` is singular (an observer in the outputs' space cannot form `Π_d`).
     SingularDecoupling,
+    #[error(
+        "the Kalman filter's innovation covariance is not positive definite (a NaN in its state?)"
+    )]
+    /// A Kalman filter's `H P Hᵀ + R` is not positive definite.
+    CovarianceNotPositiveDefinite,
 }
 
 /// Cholesky factorisation `A = L Lᵀ` of a symmetric positive definite `A` into `l` (lower

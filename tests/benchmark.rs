@@ -45,8 +45,8 @@ fn the_benchmark_writes_its_tables_and_figure_and_its_rows_hold_what_is_known() 
     let v: Value =
         serde_json::from_slice(&std::fs::read(out.join("benchmark.json")).unwrap()).unwrap();
     let rows = v["rows"].as_array().unwrap();
-    // Seven cases (no ground), six controllers, four of them twice (common and best).
-    assert_eq!(rows.len(), 7 * 10);
+    // Seven cases (no ground), seven controllers, five of them twice (common and best).
+    assert_eq!(rows.len(), 7 * 12);
     let csv = std::fs::read_to_string(out.join("benchmark.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + rows.len());
     let row = |case: &str, kind: &str, tuning: &str| {
@@ -55,7 +55,7 @@ fn the_benchmark_writes_its_tables_and_figure_and_its_rows_hold_what_is_known() 
             .unwrap_or_else(|| panic!("{case} {kind} {tuning}"))
     };
     assert_eq!(row("paper push", "none", "common")["survival"], 0.0);
-    for kind in ["hybrid", "momentum", "eso", "kalman", "ideal"] {
+    for kind in ["hybrid", "momentum", "eso", "kalman", "ekf", "ideal"] {
         assert_eq!(row("paper push", kind, "common")["survival"], 1.0, "{kind}");
     }
     for r in rows {
@@ -86,7 +86,8 @@ fn the_benchmark_writes_its_tables_and_figure_and_its_rows_hold_what_is_known() 
     }
     // Each observer's estimate carries the measured velocity's noise into the torques (the
     // NDOB's X⁻¹n, the momentum residual's M n/ε, the ESO's B Π_d M n/ε): more torque noise
-    // than the nominal controller's, which the ideal compensation adds nothing to.
+    // than the nominal controller's, which the ideal compensation adds nothing to. The EKF,
+    // which weighs the noise it is told of against its model, adds less than any of them.
     let noise = |kind: &str| {
         row("sensor noise", kind, "common")["torque_noise"]
             .as_f64()
@@ -101,6 +102,14 @@ fn the_benchmark_writes_its_tables_and_figure_and_its_rows_hold_what_is_known() 
         );
     }
     assert!((noise("ideal") - noise("none")).abs() < 0.05 * noise("none"));
+    for kind in ["hybrid", "momentum", "eso", "kalman"] {
+        assert!(
+            noise("ekf") < noise(kind),
+            "ekf {} against {kind} {}",
+            noise("ekf"),
+            noise(kind)
+        );
+    }
     // The ideal compensation cancels the push on the outputs (the flow, no mismatch).
     let ideal = row("paper push", "ideal", "common")["rms_output"]
         .as_f64()
@@ -108,7 +117,7 @@ fn the_benchmark_writes_its_tables_and_figure_and_its_rows_hold_what_is_known() 
     assert!(ideal < 1e-6, "{ideal}");
     let tuning = v["tuning"].as_array().unwrap();
     // Nominal, ideal, and each observer at 0.05, 0.1 (the common ε) and 0.2.
-    assert_eq!(tuning.len(), 2 + 4 * 3);
+    assert_eq!(tuning.len(), 2 + 5 * 3);
     for (o, best) in v["best_eps"]
         .as_array()
         .unwrap()
@@ -125,7 +134,7 @@ fn the_benchmark_writes_its_tables_and_figure_and_its_rows_hold_what_is_known() 
         };
         assert!(at(best) >= at(0.05).max(at(0.2)), "{o}");
     }
-    assert_eq!(v["cost"].as_array().unwrap().len(), 5);
+    assert_eq!(v["cost"].as_array().unwrap().len(), 6);
     let _ = std::fs::remove_dir_all(&dir);
     for (grid, ground, says) in [
         ("0.05,x", "none", "--eps-grid: 'x' is not a number"),

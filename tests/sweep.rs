@@ -852,3 +852,39 @@ fn a_sweep_runs_the_momentum_and_extended_state_observers_beside_the_ndob() {
         }
     }
 }
+
+/// The extended Kalman filter, which runs on a controller clock only, is a value of the
+/// `observer.kind` axis with a clock set by an axis of one value; without one, the sweep is
+/// refused where it is read, at the axis, with the reason.
+#[test]
+fn a_sweep_runs_the_extended_kalman_filter_on_a_clock_and_says_why_not_without_one() {
+    let kinds = small("").replace(
+        "values = [\"none\", \"hybrid\"]",
+        "values = [\"hybrid\", \"ekf\"]",
+    );
+    let clocked = kinds.replace(
+        "[[axis]]\nkey = \"duration\"",
+        "[[axis]]\nkey = \"controller.rate\"\nvalues = [1000.0]\n\n[[axis]]\nkey = \"duration\"",
+    );
+    let t = parse(&clocked)
+        .unwrap()
+        .run(Shard::ALL, None, &|| {})
+        .unwrap();
+    let (kind, push, fell) = (col(&t, "observer_kind"), col(&t, "push_N"), col(&t, "fell"));
+    assert_eq!(t.rows.len(), 6);
+    for r in &t.rows {
+        assert!(r.last().unwrap().is_empty(), "no errors: {r:?}");
+    }
+    let ekf: Vec<_> = t.rows.iter().filter(|r| r[kind] == "ekf").collect();
+    assert_eq!(ekf.len(), 3);
+    for r in ekf.iter().filter(|r| r[push] == "-5.0") {
+        assert_eq!(r[fell], "false", "{r:?}");
+    }
+    let e = parse(&kinds).unwrap_err().to_string();
+    assert!(
+        e.contains("axis[1].key")
+            && e.contains("observer_kind = ekf")
+            && e.contains("controller clock only"),
+        "{e}"
+    );
+}

@@ -78,12 +78,13 @@ fn a_c_program_links_the_controller_and_gets_the_rust_torques() {
         let from_c: Vec<f64> = row[2..].split(' ').map(|x| x.parse().unwrap()).collect();
         assert_eq!(from_c, u.as_slice()[..4].to_vec(), "call {k}");
     }
-    // The momentum, extended-state and Kalman observers by their options text: C's torques are the
+    // The momentum, extended-state, Kalman and extended Kalman observers by their options text: C's torques are the
     // Rust component's.
     for (tag, text) in [
         ("m ", "observer = \"momentum\"\neps = 0.1\nreset = true"),
         ("e ", "observer = \"eso\"\neps = 0.1\nat_impact = \"hold\""),
         ("k ", "observer = \"kalman\"\neps = 0.1\nprior = 10.0"),
+        ("x ", "observer = \"ekf\"\neps = 0.1\nqd_noise = 1e-3"),
     ] {
         let opts = ControllerOptions::parse(text).unwrap();
         let mut any = AnyController::build("rabbit", "rabbit", &opts).unwrap();

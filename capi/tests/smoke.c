@@ -53,13 +53,14 @@ int main(int argc, char **argv) {
     printf("null %d\n", rc);
     hzd_controller_free(c);
     hzd_controller_free(NULL);
-    /* The generalized-momentum, extended-state and Kalman observers, by name (rows "m ", "e ",
-     * "k "). */
-    const char *others[3] = {"observer = \"momentum\"\neps = 0.1\nreset = true",
+    /* The generalized-momentum, extended-state, Kalman and extended Kalman observers, by name
+     * (rows "m ", "e ", "k ", "x "). */
+    const char *others[4] = {"observer = \"momentum\"\neps = 0.1\nreset = true",
                              "observer = \"eso\"\neps = 0.1\nat_impact = \"hold\"",
-                             "observer = \"kalman\"\neps = 0.1\nprior = 10.0"};
-    const char tags[3] = {'m', 'e', 'k'};
-    for (int o = 0; o < 3; o++) {
+                             "observer = \"kalman\"\neps = 0.1\nprior = 10.0",
+                             "observer = \"ekf\"\neps = 0.1\nqd_noise = 1e-3"};
+    const char tags[4] = {'m', 'e', 'k', 'x'};
+    for (int o = 0; o < 4; o++) {
         hzd_controller *mc = hzd_controller_new("rabbit", "rabbit", others[o], err, sizeof err);
         if (mc == NULL) {
             printf("%c new failed: %s\n", tags[o], err);

@@ -294,6 +294,11 @@ def test_the_controller_component_walks_a_pinned_rabbit_and_refuses_bad_input():
     np.testing.assert_allclose(ko.step(0.0, q, qd), u, atol=1e-12)
     with pytest.raises(hz.Error, match="prior"):
         hz.Controller(m, "rabbit", observer="kalman", prior=-1.0)
+    # And the extended Kalman filter on [q, q̇, d] (the component is its clock).
+    xo = hz.Controller(m, "rabbit", observer="ekf", eps=0.1, q_noise=1e-4, qd_noise=1e-3)
+    np.testing.assert_allclose(xo.step(0.0, q, qd), u, atol=1e-12)
+    with pytest.raises(hz.Error, match="qd_noise"):
+        hz.Controller(m, "rabbit", observer="ekf", qd_noise=0.0)
     st = c.status
     assert st["stance"] == "first" and not st["switched"] and st["dhat"].shape == (5,)
     with pytest.raises(hz.Error, match="finite"):
@@ -483,14 +488,14 @@ def test_the_benchmark_is_the_clis_and_bad_settings_are_errors(tmp_path):
     cli("benchmark", "--eps-grid", "0.05,0.2", "--ground", "none", "--random-runs", "1",
         "--tol", "1", "--calls", "200", "--out", tmp_path / "b")
     want = json.loads((tmp_path / "b" / "benchmark.json").read_text())
-    assert len(b["rows"]) == len(want["rows"]) == 7 * 10
+    assert len(b["rows"]) == len(want["rows"]) == 7 * 12
     for got, w in zip(b["rows"].to_dict("records"), want["rows"]):
         assert (got["case"], got["controller"], got["tuning"]) == (w["case"], w["controller"], w["tuning"])
         assert got["survival"] == w["survival"]
         assert got["rms_output"] == pytest.approx(w["rms_output"], rel=1e-12)
     assert list(b["tuning"]["backward"]) == [p["backward"] for p in want["tuning"]]
-    assert set(b["best_eps"]) == {"hybrid", "momentum", "eso", "kalman"}
-    assert list(b["cost"]["controller"]) == ["none", "hybrid", "momentum", "eso", "kalman"]
+    assert set(b["best_eps"]) == {"hybrid", "momentum", "eso", "kalman", "ekf"}
+    assert list(b["cost"]["controller"]) == ["none", "hybrid", "momentum", "eso", "kalman", "ekf"]
     with pytest.raises(hz.Error, match="mujuco"):
         hz.benchmark(ground="mujuco")
     with pytest.raises(hz.Error, match="eps"):

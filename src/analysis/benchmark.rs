@@ -1,5 +1,6 @@
 //! The observers' benchmark (issue 30, item 2): every observer of the family — the hybrid NDOB,
-//! the generalized-momentum observer, the extended-state observer, the Kalman filter — beside the nominal
+//! the generalized-momentum observer, the extended-state observer, the Kalman filter, the
+//! extended Kalman filter (on a 1 kHz clock in every case: it has no continuous form) — beside the nominal
 //! controller and the ideal compensation, against the same cases, each a variant of the paper's
 //! scenario ([`PaperSettings::scenario`]): the paper's push; the plant's links 20 % heavier and
 //! 20 % lighter than the controller's model; sensor noise; encoder quantisation on a 1 kHz
@@ -27,20 +28,28 @@ use crate::scenario::{MismatchSection, ModelCache, NoiseSection, PerJoint, Scena
 use rayon::prelude::*;
 use serde::Serialize;
 
-/// The controllers compared, by `observer.kind`: the nominal controller, the four observers,
+/// The controllers compared, by `observer.kind`: the nominal controller, the five observers,
 /// the ideal compensation.
-pub const CONTROLLERS: [&str; 6] = ["none", "hybrid", "momentum", "eso", "kalman", "ideal"];
+pub const CONTROLLERS: [&str; 7] = [
+    "none", "hybrid", "momentum", "eso", "kalman", "ekf", "ideal",
+];
 
 /// The observers among [`CONTROLLERS`] (the ones with an ε to tune).
-pub const OBSERVERS: [&str; 4] = ["hybrid", "momentum", "eso", "kalman"];
+pub const OBSERVERS: [&str; 5] = ["hybrid", "momentum", "eso", "kalman", "ekf"];
 
-/// How tables name a controller: `nominal`, `NDOB`, `momentum`, `ESO`, `Kalman`, `ideal`.
+/// The controller clock of an observer that runs on one only (the EKF), in the cases without
+/// one, Hz.
+pub const CLOCK_ONLY_RATE: f64 = 1000.0;
+
+/// How tables name a controller: `nominal`, `NDOB`, `momentum`, `ESO`, `Kalman`, `EKF`,
+/// `ideal`.
 pub fn label(kind: &str) -> &str {
     match kind {
         "none" => "nominal",
         "hybrid" => "NDOB",
         "eso" => "ESO",
         "kalman" => "Kalman",
+        "ekf" => "EKF",
         other => other,
     }
 }
@@ -310,19 +319,27 @@ fn noise() -> NoiseSection {
     }
 }
 
-/// `sc` with the controller `kind` at `eps` (ignored without an observer).
+/// `sc` with the controller `kind` at `eps` (ignored without an observer); an observer that
+/// runs on a clock only gets one at [`CLOCK_ONLY_RATE`] where `sc` has none (on the pinned
+/// plant; the floating plant samples the controller at its steps).
 fn with_controller(
     sc: &Scenario,
     kind: &str,
     eps: f64,
     models: &ModelCache,
 ) -> Result<Scenario, ExperimentError> {
+    let floating = sc.is_floating();
     Ok(sc.derive(
         |f| {
             f.observer = f.observer.with_kind(kind);
             f.observer
                 .settings
                 .insert("eps".into(), toml::Value::Float(eps));
+            let clock_only = crate::observer::registry::parse(kind, &f.observer.settings)
+                .is_ok_and(|c| c.clock_only());
+            if clock_only && !floating && f.controller.rate.is_none() {
+                f.controller.rate = Some(CLOCK_ONLY_RATE);
+            }
         },
         models,
     )?)

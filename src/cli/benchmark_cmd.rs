@@ -218,12 +218,13 @@ fn print_benchmark(b: &Benchmark) {
     }
 }
 
-const COLORS: [RGBColor; 6] = [
+const COLORS: [RGBColor; 7] = [
     RGBColor(0, 0, 0),
     RGBColor(30, 80, 200),
     RGBColor(0, 150, 60),
     RGBColor(200, 120, 0),
     RGBColor(140, 60, 170),
+    RGBColor(0, 160, 170),
     RGBColor(200, 60, 30),
 ];
 
@@ -231,7 +232,7 @@ const COLORS: [RGBColor; 6] = [
 /// case (common ε).
 fn panels(b: &Benchmark) -> Vec<Panel> {
     let tolerance = |backward: bool| {
-        let series = (OBSERVERS.iter().zip(&COLORS[1..5]))
+        let series = (OBSERVERS.iter().zip(&COLORS[1..6]))
             .map(|(o, c)| Series {
                 label: label(o).into(),
                 color: *c,

@@ -932,7 +932,11 @@ impl Scenario {
             _ => self.error(&[Seg::Key("observer")], e.to_string()),
         })?;
         match &kind {
-            ObserverKind::Observer(c) if c.clock_only() && self.file.controller.rate.is_none() => {
+            ObserverKind::Observer(c)
+                if c.clock_only()
+                    && self.file.controller.rate.is_none()
+                    && self.file.plant.kind != plant::PlantKind::Floating =>
+            {
                 Err(self.error(
                     &[Seg::Key("observer"), Seg::Key("kind")],
                     format!(

@@ -63,6 +63,38 @@ fn under_constant_on(
     simulate_loop(m, g, &ctrl, &cfg, &q0, &qd0, &s, zd.step_time)
 }
 
+/// The paper's push scenario (`examples/scenarios/paper-ndob-push.toml`) with its `[observer]`
+/// table replaced by `observer` and the lines `extra` added to `[controller]`.
+fn paper_scenario(observer: &str, extra: &str) -> String {
+    let path = format!(
+        "{}/examples/scenarios/paper-ndob-push.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&path).unwrap();
+    let start = text.find("[observer]").unwrap();
+    let end = start + text[start..].find("\n[").unwrap();
+    let t = format!("{}{observer}{}", &text[..start], &text[end..]);
+    t.replace("eps_c = 0.1", &format!("eps_c = 0.1\n{extra}"))
+}
+
+/// The component built from the options text `options` on RABBIT's shipped gait, stepped 50
+/// times at 1 kHz along the orbit: every torque finite.
+fn component_runs_the_orbit(options: &str) {
+    let m = rabbit();
+    let opts = hzd_ndob::runtime::ControllerOptions::parse(options).unwrap();
+    let mut any = hzd_ndob::runtime::AnyController::build("rabbit", "rabbit", &opts).unwrap();
+    let zd = analyze(&m, &shipped_gait(&m), 0.0).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let mut u = [0.0; 4];
+    for k in 0..50 {
+        let t = k as f64 * 1e-3;
+        let q = q0 + qd0 * t;
+        any.step_slices(t, q.as_slice(), qd0.as_slice(), false, None, None, &mut u)
+            .unwrap();
+        assert!(u.iter().all(|x| x.is_finite()), "{options}: {u:?}");
+    }
+}
+
 fn momentum(eps: f64, reset: bool, m: &Model<5>, g: &Gait<5>) -> Compensation<5> {
     let o = MomentumObserver {
         eps,
@@ -119,17 +151,7 @@ fn the_momentum_residual_is_a_first_order_filter_and_its_reset_keeps_it_through_
 #[test]
 fn the_momentum_observer_walks_the_paper_push_from_a_scenario_file_and_the_component() {
     let m = rabbit();
-    let path = format!(
-        "{}/examples/scenarios/paper-ndob-push.toml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap();
-    let start = text.find("[observer]").unwrap();
-    let end = start + text[start..].find("\n[").unwrap();
-    let with = |observer: &str, extra: &str| {
-        let t = format!("{}{observer}{}", &text[..start], &text[end..]);
-        t.replace("eps_c = 0.1", &format!("eps_c = 0.1\n{extra}"))
-    };
+    let with = paper_scenario;
     for extra in ["", "rate = 1000.0"] {
         let sc = Scenario::parse(
             &with("[observer]\nkind = \"momentum\"\neps = 0.1", extra),
@@ -158,20 +180,7 @@ fn the_momentum_observer_walks_the_paper_push_from_a_scenario_file_and_the_compo
             .to_string();
         assert!(e.contains(says), "{observer}: {e}");
     }
-    let opts =
-        hzd_ndob::runtime::ControllerOptions::parse("observer = \"momentum\"\neps = 0.1").unwrap();
-    let mut any = hzd_ndob::runtime::AnyController::build("rabbit", "rabbit", &opts).unwrap();
-    let g = shipped_gait(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let (q0, qd0) = zd.orbit_start();
-    let mut u = [0.0; 4];
-    for k in 0..50 {
-        let t = k as f64 * 1e-3;
-        let q = q0 + qd0 * t;
-        any.step_slices(t, q.as_slice(), qd0.as_slice(), false, None, None, &mut u)
-            .unwrap();
-        assert!(u.iter().all(|x| x.is_finite()));
-    }
+    component_runs_the_orbit("observer = \"momentum\"\neps = 0.1");
 }
 
 fn eso(eps: f64, impact: EsoImpact, m: &Model<5>, g: &Gait<5>) -> Compensation<5> {
@@ -256,17 +265,7 @@ fn the_extended_state_observer_filters_the_matched_disturbance_and_holds_or_zero
 #[test]
 fn the_extended_state_observer_walks_the_paper_push_by_every_path() {
     let m = rabbit();
-    let path = format!(
-        "{}/examples/scenarios/paper-ndob-push.toml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap();
-    let start = text.find("[observer]").unwrap();
-    let end = start + text[start..].find("\n[").unwrap();
-    let with = |observer: &str, extra: &str| {
-        let t = format!("{}{observer}{}", &text[..start], &text[end..]);
-        t.replace("eps_c = 0.1", &format!("eps_c = 0.1\n{extra}"))
-    };
+    let with = paper_scenario;
     let g = shipped_gait(&m);
     let mut data = Data::new(&m);
     for extra in ["", "rate = 1000.0"] {
@@ -340,21 +339,7 @@ fn the_extended_state_observer_walks_the_paper_push_by_every_path() {
             .to_string();
         assert!(e.contains(says), "{observer}: {e}");
     }
-    let opts = hzd_ndob::runtime::ControllerOptions::parse(
-        "observer = \"eso\"\neps = 0.1\nat_impact = \"zero\"",
-    )
-    .unwrap();
-    let mut any = hzd_ndob::runtime::AnyController::build("rabbit", "rabbit", &opts).unwrap();
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let (q0, qd0) = zd.orbit_start();
-    let mut u = [0.0; 4];
-    for k in 0..50 {
-        let t = k as f64 * 1e-3;
-        let q = q0 + qd0 * t;
-        any.step_slices(t, q.as_slice(), qd0.as_slice(), false, None, None, &mut u)
-            .unwrap();
-        assert!(u.iter().all(|x| x.is_finite()));
-    }
+    component_runs_the_orbit("observer = \"eso\"\neps = 0.1\nat_impact = \"zero\"");
 }
 
 /// Every setting of every registered observer reaches the observer through the component's
@@ -426,17 +411,7 @@ fn the_kalman_filter_follows_its_riccati_closed_form_through_the_impacts() {
 #[test]
 fn the_kalman_filter_walks_the_paper_push_from_a_scenario_file_and_the_component() {
     let m = rabbit();
-    let path = format!(
-        "{}/examples/scenarios/paper-ndob-push.toml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap();
-    let start = text.find("[observer]").unwrap();
-    let end = start + text[start..].find("\n[").unwrap();
-    let with = |observer: &str, extra: &str| {
-        let t = format!("{}{observer}{}", &text[..start], &text[end..]);
-        t.replace("eps_c = 0.1", &format!("eps_c = 0.1\n{extra}"))
-    };
+    let with = paper_scenario;
     for extra in ["", "rate = 1000.0"] {
         let sc = Scenario::parse(
             &with(
@@ -463,20 +438,7 @@ fn the_kalman_filter_walks_the_paper_push_from_a_scenario_file_and_the_component
             .to_string();
         assert!(e.contains(says), "{observer}: {e}");
     }
-    let opts =
-        hzd_ndob::runtime::ControllerOptions::parse("observer = \"kalman\"\neps = 0.1").unwrap();
-    let mut any = hzd_ndob::runtime::AnyController::build("rabbit", "rabbit", &opts).unwrap();
-    let g = shipped_gait(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let (q0, qd0) = zd.orbit_start();
-    let mut u = [0.0; 4];
-    for k in 0..50 {
-        let t = k as f64 * 1e-3;
-        let q = q0 + qd0 * t;
-        any.step_slices(t, q.as_slice(), qd0.as_slice(), false, None, None, &mut u)
-            .unwrap();
-        assert!(u.iter().all(|x| x.is_finite()));
-    }
+    component_runs_the_orbit("observer = \"kalman\"\neps = 0.1");
 }
 
 fn ekf(m: &Model<5>, g: &Gait<5>) -> ExtendedKalmanFilter {
@@ -536,17 +498,7 @@ fn the_extended_kalman_filter_estimates_every_joints_disturbance_through_the_imp
 #[test]
 fn the_extended_kalman_filter_walks_the_paper_push_from_a_scenario_file_and_the_component() {
     let m = rabbit();
-    let path = format!(
-        "{}/examples/scenarios/paper-ndob-push.toml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap();
-    let start = text.find("[observer]").unwrap();
-    let end = start + text[start..].find("\n[").unwrap();
-    let with = |observer: &str, extra: &str| {
-        let t = format!("{}{observer}{}", &text[..start], &text[end..]);
-        t.replace("eps_c = 0.1", &format!("eps_c = 0.1\n{extra}"))
-    };
+    let with = paper_scenario;
     let all = "[observer]\nkind = \"ekf\"\neps = 0.1\nq_noise = 1e-4\nqd_noise = 1e-3\nprior_std = 10.0\nimpact_std = 2.0";
     let sc = Scenario::parse(&with(all, "rate = 1000.0"), "s.toml").unwrap();
     let r = sc.run(&m).unwrap();
@@ -581,18 +533,5 @@ fn the_extended_kalman_filter_walks_the_paper_push_from_a_scenario_file_and_the_
             .to_string();
         assert!(e.contains(says), "{observer}: {e}");
     }
-    let opts =
-        hzd_ndob::runtime::ControllerOptions::parse("observer = \"ekf\"\neps = 0.1").unwrap();
-    let mut any = hzd_ndob::runtime::AnyController::build("rabbit", "rabbit", &opts).unwrap();
-    let g = shipped_gait(&m);
-    let zd = analyze(&m, &g, 0.0).unwrap();
-    let (q0, qd0) = zd.orbit_start();
-    let mut u = [0.0; 4];
-    for k in 0..50 {
-        let t = k as f64 * 1e-3;
-        let q = q0 + qd0 * t;
-        any.step_slices(t, q.as_slice(), qd0.as_slice(), false, None, None, &mut u)
-            .unwrap();
-        assert!(u.iter().all(|x| x.is_finite()));
-    }
+    component_runs_the_orbit("observer = \"ekf\"\neps = 0.1");
 }

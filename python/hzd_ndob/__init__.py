@@ -528,8 +528,9 @@ class Controller(_core.Controller):
     motor torques. `q`, `qd` are in the fixed labelling (the model's coordinates with the first
     leg in stance, whichever leg is in stance now; from a floating base:
     `pinned_from_floating`). Options (all optional; a wrong key is an `Error`): eps_c (0.1),
-    saturate (True, the default: the model's limits; a number: ± that many N·m; False), observer ("hybrid" | "standard" | "none" | "ideal", the names scenario files take
-    for observer.kind), eps (0.1), jump ("paper" | "continuous" | "force_reestimate" |
+    saturate (True, the default: the model's limits; a number: ± that many N·m; False), observer ("hybrid" | "standard" | "momentum" | "eso" | "kalman" | "ekf" | "none" |
+    "ideal", the names scenario files take for observer.kind, with each observer's own keys as
+    options), eps (0.1), jump ("paper" | "continuous" | "force_reestimate" |
     "paper_predicted"),
     discretization ("exact" | "backward_euler" | "euler"), impact ("hold", the default: the
     estimate held through a compliant impact | "jump": the paper's map, for rigid impacts),
@@ -655,8 +656,8 @@ def benchmark(gait="rabbit", *, model=None, eps: float = 0.1, eps_grid=None,
               ground="mujoco-0.005", random_runs: int = 8, random_amplitude: float = 10.0,
               tol: float = 0.25, max: float = 40.0, calls: int = 20000) -> Dict[str, Any]:
     """`hzd-ndob benchmark`: every observer (the hybrid NDOB "hybrid", the generalized-momentum
-    observer "momentum", the extended-state observer "eso", the Kalman filter "kalman") beside
-    the nominal controller
+    observer "momentum", the extended-state observer "eso", the Kalman filter "kalman", the
+    extended Kalman filter "ekf", on a 1 kHz clock) beside the nominal controller
     ("none") and the ideal compensation ("ideal"), on the cases of the CLI — the paper's push,
     the links ±20 % heavier than the controller's model, sensor noise, quantisation and a
     1 ms delay on a 1 kHz clock, `random_runs` seeded random push trains of

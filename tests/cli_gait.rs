@@ -695,10 +695,10 @@ fn iss_study_writes_its_table_json_and_figure_and_refuses_bad_families() {
         assert!(out.join(f).exists(), "{f}");
     }
     let csv = std::fs::read_to_string(out.join("iss-study.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 16, "{csv}");
+    assert_eq!(csv.lines().count(), 1 + 2 * 2 * 7, "{csv}");
     let v: Value =
         serde_json::from_slice(&std::fs::read(out.join("iss-study.json")).unwrap()).unwrap();
-    assert_eq!(v["gains"].as_array().unwrap().len(), 8);
+    assert_eq!(v["gains"].as_array().unwrap().len(), 2 * 7);
     for (line, row) in csv.lines().skip(1).zip(v["rows"].as_array().unwrap()) {
         let cells: Vec<&str> = line.split(',').collect();
         assert_eq!(cells[0], row["family"].as_str().unwrap());

@@ -1247,7 +1247,13 @@ fn the_ultimate_bound_grows_linearly_with_the_push_and_is_the_pushed_orbits_dist
         ..IssSettings::default()
     };
     let s = iss_study(&r.m, &r.g, &settings).unwrap();
-    assert_eq!(s.rows.len(), 36);
+    assert_eq!(s.rows.len(), 3 * 3 * 7);
+    // The EKF's loop on its 1 kHz clock has its own orbit, near x*, with a small floor.
+    assert!(
+        s.clock_orbit.offset < 0.02 && s.clock_orbit.spread < 1e-3,
+        "{:?}",
+        s.clock_orbit
+    );
     let bound = |family: &str, c: &str, a: f64| {
         let row = (s.rows.iter())
             .find(|x| x.family == family && x.controller == c && x.amplitude == a)
@@ -1260,14 +1266,44 @@ fn the_ultimate_bound_grows_linearly_with_the_push_and_is_the_pushed_orbits_dist
         "sinusoid 2 Hz",
         "random pulses (seed 7)",
     ] {
-        for c in ["nominal", "NDOB", "momentum", "ideal"] {
+        for c in hzd_ndob::analysis::iss::CONTROLLERS {
+            let row = |a: f64| {
+                (s.rows.iter())
+                    .find(|x| x.family == family && x.controller == c && x.amplitude == a)
+                    .unwrap()
+            };
             for a in [0.25, 0.5] {
                 let ratio = bound(family, c, 2.0 * a) / bound(family, c, a);
+                // On its clock the EKF's bound is known only to its orbit's spread.
+                let floor = match c {
+                    "EKF" => 2.0 * s.clock_orbit.spread / bound(family, c, a),
+                    _ => 0.0,
+                };
                 assert!(
-                    (ratio - 2.0).abs() < 0.1,
+                    (ratio - 2.0).abs() < 0.1 + floor,
                     "{family} {c}: bound({})/bound({a}) = {ratio}",
                     2.0 * a
                 );
+                // The disturbance's measured size scales with the push (the sup over a
+                // random train depends on where its pulses land in the steps, which drifts
+                // with the push: 1.74–2.06 measured, so only its rate's absence is checked).
+                let (small, large) = (row(a), row(2.0 * a));
+                for (what, x, y) in [
+                    ("‖d∥‖∞", small.d_tangential, large.d_tangential),
+                    ("Δd", small.d_jump, large.d_jump),
+                ] {
+                    assert!(
+                        family.starts_with("random") || (y / x - 2.0).abs() < 0.1,
+                        "{family} {c} {what}: {x} → {y}"
+                    );
+                }
+                match (small.d_rate, large.d_rate) {
+                    (Some(x), Some(y)) => {
+                        assert!((y / x - 2.0).abs() < 0.1, "{family} {c} ḋ: {x} → {y}")
+                    }
+                    (None, None) => assert!(family.starts_with("random")),
+                    other => panic!("{family} {c}: {other:?}"),
+                }
             }
             let g = (s.gains.iter())
                 .find(|g| g.family == family && g.controller == c)

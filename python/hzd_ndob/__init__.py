@@ -618,14 +618,17 @@ def _kind(ending) -> Optional[str]:
 def iss_study(gait="rabbit", *, model=None, families=None, amplitudes=None,
               duration: float = 20.0, eps: float = 0.1, eps_c: float = 0.1) -> Dict[str, Any]:
     """`hzd-ndob iss-study`: Theorem 1 numerically. For each push family and amplitude (N) and
-    each controller (nominal, NDOB at `eps`, the momentum observer at `eps`, ideal), a
-    `duration` s run from the orbit; its ultimate bound is the largest `‖[q⁺; q̇⁺] − x*‖₂` (and,
-    for the observers, `‖d̂⁺ − d⁺‖∞`) at the impacts
+    each controller (nominal, NDOB, momentum, ESO, Kalman, EKF on a 1 kHz clock, all at `eps`;
+    ideal), a `duration` s run from the orbit; its ultimate bound is the largest
+    `‖[q⁺; q̇⁺] − x*‖₂` (the EKF's from its clocked loop's own orbit; and, for the observers that
+    estimate d, `‖d̂⁺ − d⁺‖∞`) at the impacts
     of the second half. `families`: words as the CLI's ("constant-backward",
     "constant-forward", "sinusoid-<f Hz>", "random-<seed>"); `None`: the CLI's defaults, as
     for `amplitudes`. Returns `rows` (a DataFrame: family, amplitude, controller, fell,
-    fall_time, bound_state, bound_estimate), `gains` (a DataFrame: family, controller, slope,
-    linear_up_to, survives_up_to), `fixed_point` (x*, numpy) and `settings`."""
+    fall_time, bound_state, bound_estimate, d_tangential, d_rate, d_jump), `gains` (a
+    DataFrame: family, controller, slope, slope_tangential, linear_up_to, survives_up_to),
+    `fixed_point` (x*, numpy), `clock_orbit` (the EKF loop's: rate, state, offset, spread) and
+    `settings`."""
     import tempfile
     if isinstance(families, str):
         families = [families]
@@ -637,7 +640,8 @@ def iss_study(gait="rabbit", *, model=None, families=None, amplitudes=None,
         out = json.loads(_core.iss_study(path, src, fam, amps, float(duration), float(eps),
                                          float(eps_c)))
     return dict(rows=pd.DataFrame(out["rows"]), gains=pd.DataFrame(out["gains"]),
-                fixed_point=np.array(out["fixed_point"]), settings=out["settings"])
+                fixed_point=np.array(out["fixed_point"]), clock_orbit=out["clock_orbit"],
+                settings=out["settings"])
 
 
 def _gait_file(gait, src, tmp):

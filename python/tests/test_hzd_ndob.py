@@ -509,12 +509,14 @@ def test_iss_study_is_the_clis_and_bad_families_are_errors(tmp_path):
     cli("iss-study", "--families", "sinusoid-2,constant-backward", "--amplitudes", "0.5,1",
         "--duration", "8", "--out", tmp_path / "iss")
     want = json.loads((tmp_path / "iss" / "iss-study.json").read_text())
-    assert len(s["rows"]) == 16 and len(s["gains"]) == 8
+    assert len(s["rows"]) == 28 and len(s["gains"]) == 14
     for got, w in zip(s["rows"].to_dict("records"), want["rows"]):
         assert got["family"] == w["family"] and got["controller"] == w["controller"]
         assert got["bound_state"] == pytest.approx(w["bound_state"], rel=1e-12)
     assert list(s["gains"]["slope"]) == pytest.approx([g["slope"] for g in want["gains"]], rel=1e-12)
     assert s["fixed_point"].shape == (10,)
+    assert s["clock_orbit"] == want["clock_orbit"]
+    assert list(s["rows"]["d_tangential"]) == pytest.approx([r["d_tangential"] for r in want["rows"]], rel=1e-12)
     with pytest.raises(hz.Error, match="'wobble' is not a family"):
         hz.iss_study(families=["wobble"])
     with pytest.raises(hz.Error, match="ascend"):

@@ -1,6 +1,8 @@
 //! Theorem 1 numerically: the ultimate bound of the distance to the extended orbit against the
-//! disturbance's size, for families of hip pushes, for the nominal controller, the hybrid NDOB,
-//! the generalized-momentum observer and the ideal compensation.
+//! disturbance's size, for families of hip pushes, for the nominal controller, every observer
+//! of the family (the hybrid NDOB, the generalized-momentum observer, the extended-state
+//! observer, the Kalman filter, and the extended Kalman filter on a 1 kHz clock) and the ideal
+//! compensation.
 //!
 //! Theorem 1 states local input-to-state stability: from near the orbit, the distance to
 //! `O_ext` is eventually at most ω_d, a class-K function of the disturbance's size (its
@@ -11,15 +13,29 @@
 //! with an observer, `‖e_d⁺‖∞ = ‖d̂⁺ − d⁺‖∞`. Linear at small amplitudes if the theorem's gain is,
 //! its slope is the gain a user quotes; where the ratio leaves the line, or the robot falls,
 //! the local region ends.
+//!
+//! **The disturbance's size.** Besides the amplitude each run measures the theorem's inputs
+//! along its own motion: `‖d^∥‖∞`, the tangential part of Lemma 1 (`d = B d^∩ + M d^∥`,
+//! `∂h/∂q d^∥ = 0`, so `d^∥ = M⁻¹(I − B Π_d) d`; rad/s²), `‖ḋ‖∞` (by differences of the 200 Hz
+//! record within a step; none for the pulse trains, whose edges are jumps the theorem excludes
+//! from the flow) and the largest jump `‖d⁺ − d⁻‖∞` at an impact; the gain is also given
+//! against `‖d^∥‖∞`.
+//!
+//! **On a clock** (the EKF) the unpushed loop does not walk the continuous orbit: sampling and
+//! the held torque move its post-impact state by about 7e-3 (RABBIT at 1 kHz) and the impacts'
+//! phase within a period jitters it. Its bound is taken from its own orbit — the mean
+//! post-impact state of an unpushed run's second half ([`ClockOrbit`]) — and that run's spread
+//! about it is the floor below which its bound says nothing.
 
 use crate::control::Controller;
 use crate::disturbance::{Disturbance, DisturbanceError, Profile};
 use crate::gait::{Gait, GaitError};
 use crate::model::Model;
-use crate::observer::{nu2_over_gait, JumpMap, MomentumObserver, Ndob, ObserverError};
-use crate::sim::{simulate_loop, Compensation, LoopConfig, SimSettings};
+use crate::observer::{nu2_over_gait, JumpMap, Ndob, ObserverError, ObserverFamily};
+use crate::sim::{simulate_loop, Compensation, ControllerClock, LoopConfig, SimSettings};
 use rayon::prelude::*;
 use serde::Serialize;
+use std::sync::Arc;
 use thiserror::Error;
 
 /// A family of hip pushes, each scaled by an amplitude (N, horizontal, at the hip).
@@ -132,7 +148,8 @@ pub struct IssSettings {
     pub amplitudes: Vec<f64>,
     /// The length of each run, s (the bound is taken over its second half).
     pub duration: f64,
-    /// The NDOB's ε, s (the paper's jump map).
+    /// Every observer's ε, s (the NDOB with the paper's jump map, each other with its
+    /// defaults).
     pub eps: f64,
     /// The controller's ε_c, s.
     pub eps_c: f64,
@@ -184,8 +201,29 @@ pub enum IssError {
 }
 
 /// The controllers the study compares, in its table's order: the nominal controller, the
-/// hybrid NDOB, the generalized-momentum observer (with its reset) and the ideal compensation.
-pub const CONTROLLERS: [&str; 4] = ["nominal", "NDOB", "momentum", "ideal"];
+/// hybrid NDOB, the generalized-momentum observer (with its reset), the extended-state observer,
+/// the Kalman filter, the extended Kalman filter and the ideal compensation.
+pub const CONTROLLERS: [&str; 7] = [
+    "nominal", "NDOB", "momentum", "ESO", "Kalman", "EKF", "ideal",
+];
+
+/// The registry's name of each observer among [`CONTROLLERS`] after the NDOB.
+const KINDS: [(&str, &str); 4] = [
+    ("momentum", "momentum"),
+    ("ESO", "eso"),
+    ("Kalman", "kalman"),
+    ("EKF", "ekf"),
+];
+
+/// The clock of the observers that run on one only (the EKF): 1 kHz, no delay.
+const CLOCK: ControllerClock = ControllerClock {
+    rate: 1000.0,
+    delay: 0,
+    quantization: None,
+    impact: crate::sim::ImpactDetection::NextSample,
+    discretization: crate::observer::Discretization::Exact,
+    motor_lag: None,
+};
 
 /// One run.
 #[derive(Debug, Clone, Serialize)]
@@ -202,8 +240,15 @@ pub struct IssRow {
     pub fall_time: Option<f64>,
     /// The ultimate bound of `‖[q⁺; q̇⁺] − x*‖₂` (rad, rad/s).
     pub bound_state: Option<f64>,
-    /// The ultimate bound of `‖d̂⁺ − d⁺‖∞`, N·m (the observers only).
+    /// The ultimate bound of `‖d̂⁺ − d⁺‖∞`, N·m (the observers that estimate `d`: not the
+    /// ESO, whose `d̂ = B τ̂` is a matched equivalent).
     pub bound_estimate: Option<f64>,
+    /// `‖d^∥‖∞` along the run, rad/s² (the module's definition).
+    pub d_tangential: f64,
+    /// `‖ḋ‖∞` along the run, N·m/s (none for the pulse trains).
+    pub d_rate: Option<f64>,
+    /// The largest `‖d⁺ − d⁻‖∞` at an impact, N·m.
+    pub d_jump: f64,
 }
 
 /// The gain of one family and controller.
@@ -216,11 +261,26 @@ pub struct Gain {
     /// The slope of the state's bound against the amplitude over the linear region (least
     /// squares through the origin), per N.
     pub slope: Option<f64>,
+    /// The same against `‖d^∥‖∞` (per rad/s²), over the same runs.
+    pub slope_tangential: Option<f64>,
     /// The largest amplitude whose bound/amplitude is within 20 % of the smallest amplitude's,
     /// every smaller one too: the linear region, N.
     pub linear_up_to: Option<f64>,
     /// The largest amplitude the robot walked, every smaller one too, N.
     pub survives_up_to: Option<f64>,
+}
+
+/// The orbit of the loop on a clock, from an unpushed run: where its bounds are measured from.
+#[derive(Debug, Clone, Serialize)]
+pub struct ClockOrbit {
+    /// The clock, Hz.
+    pub rate: f64,
+    /// The mean post-impact state over the unpushed run's second half.
+    pub state: Vec<f64>,
+    /// Its distance from `x*`.
+    pub offset: f64,
+    /// The largest distance of that run's post-impact states from `state`: the floor.
+    pub spread: f64,
 }
 
 /// The study.
@@ -230,6 +290,8 @@ pub struct IssStudy {
     pub settings: IssSettings,
     /// The orbit's post-impact state `x*`.
     pub fixed_point: Vec<f64>,
+    /// The EKF's loop on its clock: its own orbit (its bounds are from it).
+    pub clock_orbit: ClockOrbit,
     /// Every run: for each family, each amplitude, each controller.
     pub rows: Vec<IssRow>,
     /// For each family and controller.
@@ -248,16 +310,32 @@ pub fn iss_study<const N: usize>(
         return Err(IssError::NoOrbit);
     }
     let ctrl = Controller::from_time_constant(settings.eps_c)?;
-    let nu2 = nu2_over_gait(model, gait);
-    let ndob = Ndob::new(settings.eps, nu2, JumpMap::Paper)?;
-    let momentum: std::sync::Arc<dyn crate::observer::ObserverFamily<N>> =
-        std::sync::Arc::new(MomentumObserver {
-            eps: settings.eps,
-            reset: true,
-            nu2,
-        });
+    let ndob = Ndob::new(settings.eps, nu2_over_gait(model, gait), JumpMap::Paper)?;
+    let eps = toml::Table::from_iter([("eps".to_string(), toml::Value::Float(settings.eps))]);
+    let mut observers: Vec<Arc<dyn ObserverFamily<N>>> = Vec::new();
+    for (_, kind) in KINDS {
+        observers.push(crate::observer::registry::parse(kind, &eps)?.family(model, gait)?);
+    }
     let (q0, qd0) = zd.orbit_start();
     let x_star: Vec<f64> = q0.iter().chain(qd0.iter()).copied().collect();
+    let run = |compensation: Compensation<N>, push: Option<Disturbance<N>>, clocked: bool| {
+        let mut cfg = LoopConfig::new(compensation, push);
+        if clocked {
+            cfg.clock = Some(CLOCK);
+        }
+        let sim = SimSettings {
+            duration: settings.duration,
+            output_rate: 200.0,
+            ..SimSettings::default()
+        };
+        simulate_loop(model, gait, &ctrl, &cfg, &q0, &qd0, &sim, zd.step_time)
+    };
+    let ekf = KINDS.iter().position(|(n, _)| *n == "EKF").unwrap_or(0);
+    let clock_orbit = clock_orbit(
+        &run(Compensation::Observer(observers[ekf].clone()), None, true),
+        &x_star,
+        settings.duration,
+    )?;
     // Every push is built (and checked) before the runs.
     let mut plan = Vec::new();
     for &family in &settings.families {
@@ -270,41 +348,40 @@ pub fn iss_study<const N: usize>(
     let rows: Vec<IssRow> = plan
         .into_par_iter()
         .map(|(family, a, c, push)| {
-            let compensation = match c {
-                0 => Compensation::None,
-                1 => Compensation::Ndob(ndob),
-                2 => Compensation::Observer(momentum.clone()),
+            let controller = CONTROLLERS[c];
+            let observer = KINDS.iter().position(|(name, _)| *name == controller);
+            let compensation = match (controller, observer) {
+                ("nominal", _) => Compensation::None,
+                ("NDOB", _) => Compensation::Ndob(ndob),
+                (_, Some(k)) => Compensation::Observer(observers[k].clone()),
                 _ => Compensation::Ideal,
             };
-            let cfg = LoopConfig::new(compensation, Some(push));
-            let sim = SimSettings {
-                duration: settings.duration,
-                output_rate: 0.0,
-                ..SimSettings::default()
-            };
-            let r = simulate_loop(model, gait, &ctrl, &cfg, &q0, &qd0, &sim, zd.step_time);
+            let clocked = controller == "EKF";
+            let r = run(compensation, Some(push), clocked);
+            let reference = if clocked { &clock_orbit.state } else { &x_star };
             let late = r.impacts.iter().filter(|i| i.t >= 0.5 * settings.duration);
             let (mut state, mut estimate) = (None::<f64>, None::<f64>);
+            let estimates_d = !matches!(controller, "nominal" | "ESO" | "ideal");
             for i in late {
-                let dx = (i.q_plus.iter().chain(i.qd_plus.iter()))
-                    .zip(&x_star)
-                    .map(|(a, b)| (a - b).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
+                let dx = distance(i, reference);
                 state = Some(state.map_or(dx, |s| s.max(dx)));
-                if c == 1 || c == 2 {
+                if estimates_d {
                     let e = (i.dhat_plus - i.d_plus).amax();
                     estimate = Some(estimate.map_or(e, |s| s.max(e)));
                 }
             }
+            let size = disturbance_size(model, gait, &r);
             IssRow {
                 family: family.name(),
                 amplitude: a,
-                controller: CONTROLLERS[c],
+                controller,
                 fell: r.fell,
                 fall_time: r.fall_time,
                 bound_state: if r.fell { None } else { state },
                 bound_estimate: if r.fell { None } else { estimate },
+                d_tangential: size.0,
+                d_rate: (!matches!(family, Family::RandomPulses { .. })).then_some(size.1),
+                d_jump: size.2,
             }
         })
         .collect();
@@ -320,9 +397,86 @@ pub fn iss_study<const N: usize>(
     Ok(IssStudy {
         settings: settings.clone(),
         fixed_point: x_star,
+        clock_orbit,
         rows,
         gains,
     })
+}
+
+/// `‖[q⁺; q̇⁺] − x‖₂` at an impact.
+fn distance<const N: usize>(i: &crate::sim::ImpactRecord<N>, x: &[f64]) -> f64 {
+    (i.q_plus.iter().chain(i.qd_plus.iter()))
+        .zip(x)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The clocked loop's own orbit from its unpushed run `r` (the impacts of the second half).
+fn clock_orbit<const N: usize>(
+    r: &crate::sim::SimResult<N>,
+    x_star: &[f64],
+    duration: f64,
+) -> Result<ClockOrbit, IssError> {
+    let late: Vec<_> = (r.impacts.iter())
+        .filter(|i| i.t >= 0.5 * duration)
+        .collect();
+    if r.fell || late.is_empty() {
+        return Err(IssError::Setting(format!(
+            "the EKF's loop on its {} Hz clock does not walk unpushed ({}): no orbit to measure its bounds from",
+            CLOCK.rate,
+            r.fall_reason.as_deref().unwrap_or("no impact in the run's second half")
+        )));
+    }
+    let mut state = vec![0.0; 2 * N];
+    for i in &late {
+        for (s, v) in state
+            .iter_mut()
+            .zip(i.q_plus.iter().chain(i.qd_plus.iter()))
+        {
+            *s += v / late.len() as f64;
+        }
+    }
+    let offset = (state.iter().zip(x_star))
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let spread = late.iter().map(|i| distance(i, &state)).fold(0.0, f64::max);
+    Ok(ClockOrbit {
+        rate: CLOCK.rate,
+        state,
+        offset,
+        spread,
+    })
+}
+
+/// The disturbance's size along a run's record: `(‖d^∥‖∞, ‖ḋ‖∞ by differences within a step,
+/// the largest ‖d⁺ − d⁻‖∞ at an impact)` (the module's definitions).
+fn disturbance_size<const N: usize>(
+    model: &Model<N>,
+    gait: &Gait<N>,
+    r: &crate::sim::SimResult<N>,
+) -> (f64, f64, f64) {
+    let mut data = crate::model::Data::new(model);
+    let mut tangential = 0.0f64;
+    for x in &r.samples {
+        let m = *crate::model::crba(model, &mut data, &x.q);
+        let Some(m_inv) = m.try_inverse() else {
+            continue;
+        };
+        if let Ok(matched) = crate::control::project_at(gait, &x.q, &m_inv, &x.d) {
+            let bd = crate::control::ControlTerms::actuate(&matched);
+            tangential = tangential.max((m_inv * (x.d - bd)).amax());
+        }
+    }
+    let rate = (r.samples.windows(2))
+        .filter(|w| w[0].step == w[1].step && w[1].t > w[0].t)
+        .map(|w| (w[1].d - w[0].d).amax() / (w[1].t - w[0].t))
+        .fold(0.0, f64::max);
+    let jump = (r.impacts.iter())
+        .map(|i| (i.d_plus - i.d_minus).amax())
+        .fold(0.0, f64::max);
+    (tangential, rate, jump)
 }
 
 /// The settings' ranges: at least one family and amplitude, amplitudes positive and
@@ -372,15 +526,65 @@ fn gain(family: String, controller: &'static str, rows: &[&IssRow]) -> Gain {
             .copied()
             .collect(),
     };
-    let slope = (!linear.is_empty()).then(|| {
-        let (num, den) = (linear.iter()).fold((0.0, 0.0), |(n, d), (a, b)| (n + a * b, d + a * a));
-        num / den
-    });
+    let through_origin = |points: &[(f64, f64)]| {
+        (!points.is_empty()).then(|| {
+            let (num, den) =
+                (points.iter()).fold((0.0, 0.0), |(n, d), (a, b)| (n + a * b, d + a * a));
+            num / den
+        })
+    };
+    let slope = through_origin(&linear);
+    let tangential: Vec<(f64, f64)> = (rows.iter().zip(&linear))
+        .map(|(r, &(_, b))| (r.d_tangential, b))
+        .collect();
     Gain {
         family,
         controller,
         slope,
+        slope_tangential: through_origin(&tangential),
         linear_up_to: linear.last().map(|p| p.0),
         survives_up_to,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::model::{crba, AnyModel, Data, VecN};
+
+    /// Lemma 1's decomposition as the study forms it: `d^∥ = M⁻¹(d − B Π_d d)` lies in the
+    /// kernel of `∂h/∂q` (1e-10 of its size), at configurations along RABBIT's shipped gait and
+    /// for disturbances on every joint.
+    #[test]
+    fn the_tangential_part_is_in_the_kernel_of_the_outputs() {
+        let AnyModel::N5(m) = AnyModel::load("rabbit").unwrap() else {
+            panic!("five joints")
+        };
+        let file = crate::gait::GaitFile::parse(
+            crate::gait::builtin::gait_text("rabbit").unwrap(),
+            "rabbit",
+        )
+        .unwrap();
+        let g = file.to_gait(&m, "rabbit").unwrap();
+        let zd = crate::gait::analyze(&m, &g, 0.0).unwrap();
+        let (q0, qd0) = zd.orbit_start();
+        let mut data = Data::new(&m);
+        for k in 0..5 {
+            let q = q0 + qd0 * (0.08 * k as f64);
+            let d = VecN::<5>::new(1.0, -2.0, 0.5, 3.0, -1.5) * (1.0 + k as f64);
+            let m_inv = crba(&m, &mut data, &q).try_inverse().unwrap();
+            let matched = crate::control::project_at(&g, &q, &m_inv, &d).unwrap();
+            let tangential = m_inv * (d - crate::control::ControlTerms::actuate(&matched));
+            let mut o = crate::gait::Outputs::zeroed();
+            g.outputs_into(&q, &VecN::<5>::zeros(), &mut o);
+            let along = o.dy_dq * tangential;
+            assert!(
+                along.rows(0, 4).amax() < 1e-10 * tangential.amax(),
+                "k = {k}: ∂h/∂q d∥ = {along:?} for d∥ = {tangential:?}"
+            );
+            assert!(
+                tangential.amax() > 1e-3,
+                "a disturbance with a tangential part"
+            );
+        }
     }
 }

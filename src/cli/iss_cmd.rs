@@ -1,6 +1,6 @@
 //! `hzd-ndob iss-study`: Theorem 1 numerically — the ultimate bound of the distance to the
-//! orbit against the size of hip pushes of several shapes, for the nominal controller, the
-//! NDOB, the momentum observer and the ideal compensation; the gains and where the linear region ends
+//! orbit against the size of hip pushes of several shapes, for the nominal controller, every
+//! observer and the ideal compensation; the gains and where the linear region ends
 //! (docs/theory.md, "Theorem 1 numerically").
 
 use anyhow::{anyhow, Context, Result};
@@ -120,16 +120,18 @@ fn print_study(study: &IssStudy, gait: &str) {
         s.duration, s.eps, s.eps_c
     );
     println!(
-        "{:<24} {:<8} {:>12} {:>14} {:>14}",
-        "family", "control", "gain per N", "linear to N", "walks to N"
+        "{:<24} {:<8} {:>12} {:>14} {:>14} {:>14}",
+        "family", "control", "gain per N", "per rad/s² d∥", "linear to N", "walks to N"
     );
     let n = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x}"));
+    let e = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4e}"));
     for g in &study.gains {
         println!(
-            "{:<24} {:<8} {:>12} {:>14} {:>14}",
+            "{:<24} {:<8} {:>12} {:>14} {:>14} {:>14}",
             g.family,
             g.controller,
-            g.slope.map_or("-".into(), |x| format!("{x:.4e}")),
+            e(g.slope),
+            e(g.slope_tangential),
             n(g.linear_up_to),
             n(g.survives_up_to)
         );
@@ -138,19 +140,22 @@ fn print_study(study: &IssStudy, gait: &str) {
 
 fn write_csv(path: &Path, rows: &[IssRow]) -> Result<()> {
     let mut out = String::from(
-        "family,amplitude_n,controller,fell,fall_time_s,bound_state,bound_estimate_nm\n",
+        "family,amplitude_n,controller,fell,fall_time_s,bound_state,bound_estimate_nm,d_tangential,d_rate_nm_per_s,d_jump_nm\n",
     );
     let n = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
     for r in rows {
         out.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{}\n",
             r.family,
             r.amplitude,
             r.controller,
             r.fell,
             n(r.fall_time),
             n(r.bound_state),
-            n(r.bound_estimate)
+            n(r.bound_estimate),
+            r.d_tangential,
+            n(r.d_rate),
+            r.d_jump
         ));
     }
     Ok(hzd_ndob::output::write_atomic(path, |w| {
@@ -162,9 +167,12 @@ fn write_csv(path: &Path, rows: &[IssRow]) -> Result<()> {
 /// controller; a run that fell ends its curve.
 fn panels(study: &IssStudy) -> Vec<Panel> {
     let colors = [
-        RGBColor(30, 80, 200),
         RGBColor(0, 0, 0),
+        RGBColor(30, 80, 200),
         RGBColor(0, 150, 60),
+        RGBColor(200, 120, 0),
+        RGBColor(140, 60, 170),
+        RGBColor(0, 160, 170),
         RGBColor(200, 60, 30),
     ];
     let families: Vec<String> = (study.settings.families.iter()).map(|f| f.name()).collect();

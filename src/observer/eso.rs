@@ -94,15 +94,14 @@ pub struct EsoFlow<const N: usize> {
 }
 
 impl<const N: usize> FlowObserver<N> for EsoFlow<N> {
-    /// `d/dt d̂ = B ω_o (Π_d(q)(M q̈ + h − B u) − τ̂)`; where `A` is singular the estimate is
-    /// held (the controller stops the run there).
+    /// `d/dt d̂ = B ω_o (Π_d(q)(M q̈ + h − B u) − τ̂)`, with the controller's `Π_d` at the
+    /// measured state (its decoupling matrix is regular there, or the controller has stopped
+    /// the run).
     #[inline]
     fn rates(&self, i: &FlowInput<N>, dhat: &VecN<N>) -> (VecN<N>, VecN<N>) {
         let w = i.m * i.qdd + i.h - i.bu;
-        let rate = match self.observer.matched(i.q, i.m_inv, &w) {
-            Some(target) => (target - dhat) / self.observer.eps,
-            None => VecN::<N>::zeros(),
-        };
+        let target = ControlTerms::actuate(&i.terms.project(&w));
+        let rate = (target - dhat) / self.observer.eps;
         (rate, rate)
     }
 
@@ -111,9 +110,7 @@ impl<const N: usize> FlowObserver<N> for EsoFlow<N> {
     #[inline]
     fn noise_offset(&self, noise: &Noisy<N>) -> VecN<N> {
         let w = noise.m * noise.qd / self.observer.eps;
-        self.observer
-            .matched(noise.q, noise.m_inv, &w)
-            .unwrap_or_else(VecN::<N>::zeros)
+        ControlTerms::actuate(&noise.terms.project(&w))
     }
 
     /// As the NDOB's at the same ε (see [`super::MomentumFlow`]).

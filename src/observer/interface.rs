@@ -17,6 +17,7 @@
 //! applies `d`. An observer never sees `d` itself.
 
 use super::jump::ImpactContext;
+use crate::control::ControlTerms;
 use crate::disturbance::Disturbance;
 use crate::model::{DynamicsError, MatN, Model, VecN};
 use serde::{Deserialize, Serialize};
@@ -82,6 +83,8 @@ pub struct FlowInput<'a, const N: usize> {
     pub bu: &'a VecN<N>,
     /// The plant's accelerations `q̈` (what differentiating the measured `q̇` gives).
     pub qdd: &'a VecN<N>,
+    /// The controller's terms at the measured state (its `Π_d`: [`ControlTerms::project`]).
+    pub terms: &'a ControlTerms<N>,
 }
 
 /// Velocity-measurement noise as an observer's flow sees it: the noise, and the measured
@@ -98,6 +101,8 @@ pub struct Noisy<'a, const N: usize> {
     pub m: &'a MatN<N>,
     /// `M⁻¹`.
     pub m_inv: &'a MatN<N>,
+    /// The controller's terms at the measured state (its `Π_d`: [`ControlTerms::project`]).
+    pub terms: &'a ControlTerms<N>,
 }
 
 /// A disturbance observer in continuous time: its estimate's rate, its stiff part (which the

@@ -193,6 +193,7 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
                             q: &qm,
                             m: &c.m,
                             m_inv: &c.m_inv,
+                            terms: c,
                         });
                         o.estimate(&v, &d, noisy.as_ref())
                     }
@@ -217,6 +218,7 @@ impl<'a, const N: usize> ClosedLoop<'a, N> {
                     h: &c.h,
                     bu: &bu,
                     qdd: &qdd,
+                    terms: c,
                 };
                 o.rates(&input, &dhat)
             }

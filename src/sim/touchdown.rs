@@ -243,6 +243,7 @@ pub(crate) fn jump<const N: usize>(
             q,
             m: &after.terms.m,
             m_inv: &after.terms.m_inv,
+            terms: &after.terms,
         });
         let e_plus = o.error(&dhat_plus, &after.d, noisy.as_ref());
         x[observer_offset::<N>()..].copy_from_slice(e_plus.as_slice());

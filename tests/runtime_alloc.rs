@@ -1,5 +1,7 @@
 //! `HzdController::step` allocates nothing (a counting global allocator, in a test binary of
-//! its own): 3,000 calls across impacts, with the NDOB and its hold rule.
+//! its own): 3,000 calls across impacts, with the NDOB and its hold rule; and 3,000 with the
+//! extended Kalman filter (its 3N × 3N buffers allocated once, when it is built). One test
+//! function runs both, since the counter is global (another test thread would count).
 
 mod common;
 use common::*;
@@ -27,6 +29,11 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn a_control_step_allocates_nothing() {
+    the_ndob_step_allocates_nothing();
+    the_extended_kalman_filters_step_allocates_nothing();
+}
+
+fn the_ndob_step_allocates_nothing() {
     let m = rabbit();
     let g = shipped_gait(&m);
     let zd = analyze(&m, &g, 0.0).unwrap();
@@ -78,4 +85,48 @@ fn a_control_step_allocates_nothing() {
         after - before
     );
     assert!(switches > 0, "the calls crossed no switch");
+}
+
+fn the_extended_kalman_filters_step_allocates_nothing() {
+    let m = rabbit();
+    let g = shipped_gait(&m);
+    let zd = analyze(&m, &g, 0.0).unwrap();
+    let opts = ControllerOptions::parse("observer = \"ekf\"\neps = 0.1").unwrap();
+    let mut c = AnyController::build("rabbit", "rabbit", &opts).unwrap();
+    let (q0, qd0) = zd.orbit_start();
+    let states: Vec<_> = (0..300)
+        .map(|k| {
+            let t = k as f64 * 0.001;
+            (q0 + qd0 * t, qd0)
+        })
+        .collect();
+    let mut u = [0.0; 4];
+    // The first call builds nothing more, but start the count after it anyway.
+    c.step_slices(
+        0.0,
+        q0.as_slice(),
+        qd0.as_slice(),
+        false,
+        None,
+        None,
+        &mut u,
+    )
+    .unwrap();
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let mut t = 0.0;
+    for _ in 0..10 {
+        for (q, qd) in &states {
+            t += 0.001;
+            c.step_slices(t, q.as_slice(), qd.as_slice(), false, None, None, &mut u)
+                .unwrap();
+        }
+    }
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert_eq!(
+        after - before,
+        0,
+        "{} allocations in 3,000 calls",
+        after - before
+    );
+    assert!(u.iter().all(|x| x.is_finite()));
 }

@@ -90,7 +90,6 @@ pub struct SampledEkf<const N: usize> {
     before: (DVector<f64>, DMatrix<f64>, bool),
     a: DMatrix<f64>,
     f: DMatrix<f64>,
-    ft: DMatrix<f64>,
     fp: DMatrix<f64>,
     s: DMatrix<f64>,
     top: DMatrix<f64>,
@@ -112,7 +111,6 @@ impl<const N: usize> SampledEkf<N> {
             before: (DVector::zeros(n3), DMatrix::zeros(n3, n3), false),
             a: DMatrix::zeros(n3, n3),
             f: DMatrix::zeros(n3, n3),
-            ft: DMatrix::zeros(n3, n3),
             fp: DMatrix::zeros(n3, n3),
             s: DMatrix::zeros(n2, n2),
             top: DMatrix::zeros(n2, n3),
@@ -212,14 +210,13 @@ impl<const N: usize> SampledEkf<N> {
     fn predict(&mut self, h: f64, bu: &VecN<N>) -> Result<(), DynamicsError> {
         let m_inv = self.linearise_and_step(h, bu)?;
         // F = I + hA + h²A²/2 (A² into fp as scratch).
-        self.fp.gemm(1.0, &self.a, &self.a, 0.0);
+        mul_into(&mut self.fp, &self.a, &self.a, false);
         self.f.fill_with_identity();
         let half_h2 = h * h / 2.0;
         self.f.zip_apply(&self.a, |f, a| *f += h * a);
         self.f.zip_apply(&self.fp, |f, a2| *f += half_h2 * a2);
-        self.fp.gemm(1.0, &self.f, &self.p, 0.0);
-        self.f.transpose_to(&mut self.ft);
-        self.p.gemm(1.0, &self.fp, &self.ft, 0.0);
+        mul_into(&mut self.fp, &self.f, &self.p, false);
+        mul_into(&mut self.p, &self.fp, &self.f, true);
         self.add_process_noise(h, &m_inv);
         symmetrise(&mut self.p);
         Ok(())
@@ -281,6 +278,31 @@ impl<const N: usize> SampledEkf<N> {
             return Err(DynamicsError::NotFinite);
         }
         Ok(())
+    }
+}
+
+/// `out = a b` (`transpose_b`: `a bᵀ`) for square matrices of one size, in place of nalgebra's
+/// `gemm`, whose packing buffers are allocated at every call; zeros of `b` are skipped (`A` is
+/// mostly zeros).
+fn mul_into(out: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>, transpose_b: bool) {
+    let n = a.nrows();
+    let (out, a, b) = (out.as_mut_slice(), a.as_slice(), b.as_slice());
+    out.fill(0.0);
+    for j in 0..n {
+        for k in 0..n {
+            let c = if transpose_b {
+                b[j + k * n]
+            } else {
+                b[k + j * n]
+            };
+            if c == 0.0 {
+                continue;
+            }
+            let (col, a_k) = (&mut out[j * n..(j + 1) * n], &a[k * n..(k + 1) * n]);
+            for (o, x) in col.iter_mut().zip(a_k) {
+                *o += x * c;
+            }
+        }
     }
 }
 

@@ -1250,7 +1250,9 @@ fn the_ultimate_bound_grows_linearly_with_the_push_and_is_the_pushed_orbits_dist
     assert_eq!(s.rows.len(), 3 * 3 * 7);
     // The EKF's loop on its 1 kHz clock has its own orbit, near x*, with a small floor.
     assert!(
-        s.clock_orbit.offset < 0.02 && s.clock_orbit.spread < 1e-3,
+        s.clock_orbit
+            .as_ref()
+            .is_some_and(|o| o.offset < 0.02 && o.spread < 1e-3),
         "{:?}",
         s.clock_orbit
     );
@@ -1276,7 +1278,7 @@ fn the_ultimate_bound_grows_linearly_with_the_push_and_is_the_pushed_orbits_dist
                 let ratio = bound(family, c, 2.0 * a) / bound(family, c, a);
                 // On its clock the EKF's bound is known only to its orbit's spread.
                 let floor = match c {
-                    "EKF" => 2.0 * s.clock_orbit.spread / bound(family, c, a),
+                    "EKF" => 2.0 * s.clock_orbit.as_ref().unwrap().spread / bound(family, c, a),
                     _ => 0.0,
                 };
                 assert!(

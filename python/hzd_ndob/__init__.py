@@ -627,7 +627,8 @@ def iss_study(gait="rabbit", *, model=None, families=None, amplitudes=None,
     for `amplitudes`. Returns `rows` (a DataFrame: family, amplitude, controller, fell,
     fall_time, bound_state, bound_estimate, d_tangential, d_rate, d_jump), `gains` (a
     DataFrame: family, controller, slope, slope_tangential, linear_up_to, survives_up_to),
-    `fixed_point` (x*, numpy), `clock_orbit` (the EKF loop's: rate, state, offset, spread) and
+    `fixed_point` (x*, numpy), `clock_orbit` (the EKF loop's: rate, state, offset, spread; None if it does not walk
+    unpushed) and
     `settings`."""
     import tempfile
     if isinstance(families, str):

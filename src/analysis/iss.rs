@@ -290,8 +290,9 @@ pub struct IssStudy {
     pub settings: IssSettings,
     /// The orbit's post-impact state `x*`.
     pub fixed_point: Vec<f64>,
-    /// The EKF's loop on its clock: its own orbit (its bounds are from it).
-    pub clock_orbit: ClockOrbit,
+    /// The EKF's loop on its clock: its own orbit (its bounds are from it); `None` when that
+    /// loop does not walk unpushed (its bounds are then from `x*`, and its runs fall).
+    pub clock_orbit: Option<ClockOrbit>,
     /// Every run: for each family, each amplitude, each controller.
     pub rows: Vec<IssRow>,
     /// For each family and controller.
@@ -335,7 +336,7 @@ pub fn iss_study<const N: usize>(
         &run(Compensation::Observer(observers[ekf].clone()), None, true),
         &x_star,
         settings.duration,
-    )?;
+    );
     // Every push is built (and checked) before the runs.
     let mut plan = Vec::new();
     for &family in &settings.families {
@@ -358,7 +359,10 @@ pub fn iss_study<const N: usize>(
             };
             let clocked = controller == "EKF";
             let r = run(compensation, Some(push), clocked);
-            let reference = if clocked { &clock_orbit.state } else { &x_star };
+            let reference = match (&clock_orbit, clocked) {
+                (Some(o), true) => &o.state,
+                _ => &x_star,
+            };
             let late = r.impacts.iter().filter(|i| i.t >= 0.5 * settings.duration);
             let (mut state, mut estimate) = (None::<f64>, None::<f64>);
             let estimates_d = !matches!(controller, "nominal" | "ESO" | "ideal");
@@ -412,21 +416,18 @@ fn distance<const N: usize>(i: &crate::sim::ImpactRecord<N>, x: &[f64]) -> f64 {
         .sqrt()
 }
 
-/// The clocked loop's own orbit from its unpushed run `r` (the impacts of the second half).
+/// The clocked loop's own orbit from its unpushed run `r` (the impacts of the second half);
+/// `None` if it falls or has no impact there.
 fn clock_orbit<const N: usize>(
     r: &crate::sim::SimResult<N>,
     x_star: &[f64],
     duration: f64,
-) -> Result<ClockOrbit, IssError> {
+) -> Option<ClockOrbit> {
     let late: Vec<_> = (r.impacts.iter())
         .filter(|i| i.t >= 0.5 * duration)
         .collect();
     if r.fell || late.is_empty() {
-        return Err(IssError::Setting(format!(
-            "the EKF's loop on its {} Hz clock does not walk unpushed ({}): no orbit to measure its bounds from",
-            CLOCK.rate,
-            r.fall_reason.as_deref().unwrap_or("no impact in the run's second half")
-        )));
+        return None;
     }
     let mut state = vec![0.0; 2 * N];
     for i in &late {
@@ -442,7 +443,7 @@ fn clock_orbit<const N: usize>(
         .sum::<f64>()
         .sqrt();
     let spread = late.iter().map(|i| distance(i, &state)).fold(0.0, f64::max);
-    Ok(ClockOrbit {
+    Some(ClockOrbit {
         rate: CLOCK.rate,
         state,
         offset,

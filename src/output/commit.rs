@@ -10,14 +10,16 @@
 //! folder if the process was killed before it ([`recover`]). The technique is a write-ahead
 //! undo log over `rename(2)`, which replaces a name atomically and never writes through one
 //! (Gray & Reuter, *Transaction Processing*, 1993, ch. 9–10).
+//!
+//! Where the folder allows it, a run that replaces the outputs commits instead by one exchange
+//! of the folder with a sibling that holds the new outputs ([`super::exchange`]): one atomic
+//! step, with no window at all; the record then only names that sibling, for the clean-up.
 
-use super::fresh::{create_new, fresh_name};
+use super::faults;
+use super::fresh::{create_new, exists, fresh_name};
+use super::manifest::{manifest_text, plain, read_manifest, Manifest, MANIFEST};
 use super::OutputError;
 use std::path::Path;
-
-/// The manifest an output folder keeps: the files the last committed run wrote there, one
-/// name per line after its header.
-pub const MANIFEST: &str = ".hzd-ndob-manifest";
 
 /// A commit's record, in its staging folder while it moves files.
 pub(crate) const RECORD: &str = ".hzd-ndob-commit";
@@ -26,60 +28,8 @@ pub(crate) const RECORD: &str = ".hzd-ndob-commit";
 /// commit point.
 pub(crate) const ASIDE: &str = ".hzd-ndob-previous";
 
-/// The manifest's first line.
-const MANIFEST_HEADER: &str = "# hzd-ndob outputs: the files below were written by hzd-ndob and are replaced by its next run into this folder";
-
 /// The record's first line.
 const RECORD_HEADER: &str = "# hzd-ndob commit record";
-
-/// The manifest line that names the commit which wrote it.
-const ID_PREFIX: &str = "# commit ";
-
-/// A folder's manifest as read.
-#[derive(Debug, Default, Clone, PartialEq)]
-pub(crate) struct Manifest {
-    /// The files it lists.
-    pub names: Vec<String>,
-    /// The commit that wrote it (none for one written part-way through a commit).
-    pub id: Option<String>,
-}
-
-/// Whether `name` can be an output's name in a manifest or a record (a plain name).
-fn plain(name: &str) -> bool {
-    !name.is_empty() && !name.contains('/') && name != "." && name != ".." && !name.starts_with('#')
-}
-
-/// Whether anything (a symlink included) is at `p`.
-fn exists(p: &Path) -> bool {
-    std::fs::symlink_metadata(p).is_ok()
-}
-
-/// The manifest of `dir` (`None`: none). A manifest that is a symlink or not a regular file
-/// counts as none.
-pub(crate) fn read_manifest(dir: &Path) -> Result<Option<Manifest>, OutputError> {
-    let p = dir.join(MANIFEST);
-    match std::fs::symlink_metadata(&p) {
-        Ok(m) if m.is_file() => {}
-        Ok(_) => return Ok(None),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(OutputError::file(&p, e)),
-    }
-    let text = crate::input::read_text(&p, crate::input::MAX_TEXT_FILE)
-        .map_err(|e| OutputError::file(&p, e))?;
-    let mut lines = text.lines();
-    if lines.next() != Some(MANIFEST_HEADER) {
-        return Ok(None);
-    }
-    let mut m = Manifest::default();
-    for l in lines {
-        if let Some(id) = l.strip_prefix(ID_PREFIX) {
-            m.id = Some(id.to_string());
-        } else if plain(l) {
-            m.names.push(l.to_string());
-        }
-    }
-    Ok(Some(m))
-}
 
 /// Write `text` as the file `name` of `staging` (exclusively) and rename it to `to`.
 fn put(staging: &Path, name: &str, text: &str, to: &Path) -> Result<(), OutputError> {
@@ -100,14 +50,7 @@ fn write_manifest(
     names: &[String],
     id: Option<&str>,
 ) -> Result<(), OutputError> {
-    let mut text = format!("{MANIFEST_HEADER}\n");
-    if let Some(id) = id {
-        text.push_str(&format!("{ID_PREFIX}{id}\n"));
-    }
-    for n in names {
-        text.push_str(n);
-        text.push('\n');
-    }
+    let text = manifest_text(names, id, None);
     put(staging, MANIFEST, &text, &dir.join(MANIFEST))
 }
 
@@ -121,11 +64,16 @@ struct Record {
     install: Vec<String>,
     /// The previous run's files it removes.
     retire: Vec<String>,
+    /// The sibling folder of its exchange, if it tries one.
+    exchange: Option<String>,
 }
 
 impl Record {
     fn text(&self) -> String {
         let mut t = format!("{RECORD_HEADER}\nid {}\n", self.id);
+        if let Some(x) = &self.exchange {
+            t.push_str(&format!("exchange {x}\n"));
+        }
         if let Some(p) = &self.previous {
             t.push_str(&format!("manifest {}\n", p.id.as_deref().unwrap_or("")));
             for n in &p.names {
@@ -157,10 +105,11 @@ impl Record {
             let (key, name) = l.split_once(' ').unwrap_or((l, ""));
             match key {
                 "id" => r.id = name.to_string(),
+                "exchange" => r.exchange = Some(name.to_string()),
                 "manifest" => {
                     r.previous = Some(Manifest {
-                        names: Vec::new(),
                         id: (!name.is_empty()).then(|| name.to_string()),
+                        ..Manifest::default()
                     })
                 }
                 _ if !plain(name) => {}
@@ -178,21 +127,36 @@ impl Record {
 
 /// Commit the files staged in `staging` (a folder inside `dir`) as `install`, retiring the
 /// previous run's files `retire`, and leave the manifest listing `listed`. `previous` is the
-/// manifest before. On an error every previous file is back in place and the manifest as it
-/// was; the error says so.
+/// manifest before. With `exchange` (a run that replaces the outputs) the commit is one
+/// exchange of folders where the folder allows it ([`super::exchange`]), else the undo log.
+/// On an error every previous file is back in place and the manifest as it was; the error
+/// says so.
 pub(crate) fn run(
     dir: &Path,
     staging: &Path,
     previous: Option<Manifest>,
-    install: Vec<String>,
-    retire: Vec<String>,
+    (install, retire): (Vec<String>, Vec<String>),
     listed: &[String],
+    exchange: bool,
 ) -> Result<(), OutputError> {
+    #[cfg(target_os = "linux")]
+    let plan = exchange
+        .then(|| {
+            let gone: Vec<String> = install.iter().chain(&retire).cloned().collect();
+            super::exchange::plan(dir, staging, &gone)
+        })
+        .flatten();
+    #[cfg(not(target_os = "linux"))]
+    let plan: Option<(std::path::PathBuf, Vec<String>)> = {
+        let _ = exchange; // (no exchange elsewhere than Linux)
+        None
+    };
     let rec = Record {
         id: fresh_name(),
         previous,
         install,
         retire,
+        exchange: (plan.as_ref()).and_then(|(p, _)| Some(p.file_name()?.to_string_lossy().into())),
     };
     put(
         staging,
@@ -200,6 +164,13 @@ pub(crate) fn run(
         &rec.text(),
         &staging.join(RECORD),
     )?;
+    #[cfg(target_os = "linux")]
+    if let Some(plan) = plan {
+        let text = manifest_text(listed, Some(&rec.id), rec.exchange.as_deref());
+        if super::exchange::run(dir, staging, plan, &rec.install, &text)? {
+            return Ok(());
+        }
+    }
     let undo = |e: OutputError| {
         match roll_back(dir, staging, &rec) {
         Ok(()) => e.with_reason(|r| format!("{r} (nothing changed: the previous outputs are kept)")),
@@ -279,6 +250,10 @@ pub(crate) fn recover(dir: &Path, staging: &Path) -> Result<(), OutputError> {
     let Some(rec) = Record::read(staging) else {
         return Ok(());
     };
+    #[cfg(target_os = "linux")]
+    if let Some(x) = &rec.exchange {
+        super::exchange::recover(dir, staging, x);
+    }
     let done = read_manifest(dir)?.is_some_and(|m| m.id.as_deref() == Some(rec.id.as_str()));
     if done {
         return Ok(());
@@ -288,53 +263,6 @@ pub(crate) fn recover(dir: &Path, staging: &Path) -> Result<(), OutputError> {
             format!("{r} (restoring the previous outputs after a run was killed during its commit)")
         })
     })
-}
-
-/// Faults injected into a commit's moves, for the tests: the `k`-th move fails (as a full disk
-/// or a vanished folder would), or the process "dies" there (no undo: the next writer's
-/// [`recover`] must).
-pub(crate) mod faults {
-    use super::OutputError;
-    use std::cell::Cell;
-    use std::path::Path;
-
-    thread_local! {
-        static AT: Cell<Option<(usize, bool)>> = const { Cell::new(None) };
-        static KILLED: Cell<bool> = const { Cell::new(false) };
-    }
-
-    /// Make the `k`-th move (from 0) of this thread's next commit fail, as an error or as a
-    /// kill.
-    #[cfg(test)]
-    pub fn fail_at(k: usize, kill: bool) {
-        AT.with(|a| a.set(Some((k, kill))));
-        KILLED.with(|c| c.set(false));
-    }
-
-    /// Whether the injected fault was a kill.
-    #[cfg(test)]
-    pub fn killed() -> bool {
-        KILLED.with(|c| c.get())
-    }
-
-    /// Before each move.
-    pub fn step(at: &Path) -> Result<(), OutputError> {
-        if !cfg!(test) {
-            return Ok(());
-        }
-        match AT.with(|a| a.get()) {
-            Some((0, kill)) => {
-                AT.with(|a| a.set(None));
-                KILLED.with(|c| c.set(kill));
-                Err(OutputError::file(at, "injected fault"))
-            }
-            Some((k, kill)) => {
-                AT.with(|a| a.set(Some((k - 1, kill))));
-                Ok(())
-            }
-            None => Ok(()),
-        }
-    }
 }
 
 #[cfg(test)]
@@ -349,6 +277,7 @@ mod tests {
         let m = |names: &[&str], id: Option<&str>| Manifest {
             names: names.iter().map(|n| n.to_string()).collect(),
             id: id.map(String::from),
+            retired: None,
         };
         for previous in [None, Some(m(&[], None)), Some(m(&["a.csv"], Some("y")))] {
             let r = Record {
@@ -356,6 +285,7 @@ mod tests {
                 previous,
                 install: vec!["b.png".into(), "c d.json".into()],
                 retire: vec!["a.csv".into()],
+                exchange: Some(format!("{}x", super::super::STAGING_PREFIX)),
             };
             std::fs::write(d.join(RECORD), r.text()).unwrap();
             assert_eq!(Record::read(&d), Some(r));

@@ -10,10 +10,11 @@
 //! symlink planted at its name), under a name no other process can guess in advance, and moved
 //! into place by `rename`, which replaces a name and never writes through it.
 
-use super::commit::{self, Manifest, ASIDE, MANIFEST, RECORD};
+use super::commit::{self, ASIDE, RECORD};
 use super::fresh::host_tag;
 pub use super::fresh::{create_new, fresh_name, STAGING_PREFIX};
 use super::lock::{FolderLock, Role, LOCK};
+use super::manifest::{self, Manifest, MANIFEST};
 use super::OutputError;
 use std::path::{Path, PathBuf};
 
@@ -139,7 +140,7 @@ impl OutputDir {
 
     /// Refuse a folder with files of the user's and no manifest.
     fn check_ours(dir: &Path) -> Result<Manifest, OutputError> {
-        if let Some(m) = commit::read_manifest(dir)? {
+        if let Some(m) = manifest::read_manifest(dir)? {
             return Ok(m);
         }
         let theirs = user_entries(dir)?;
@@ -160,6 +161,11 @@ impl OutputDir {
     /// always a dead writer's; a staging folder without one is judged by its pid, and only on
     /// the machine that made it (a cluster's live shard elsewhere is never touched).
     fn clean_up(dir: &Path) -> Result<(), OutputError> {
+        // A writer killed just after its exchange left the previous outputs beside the folder.
+        #[cfg(target_os = "linux")]
+        if let Some(x) = manifest::read_manifest(dir)?.and_then(|m| m.retired) {
+            super::exchange::recover(dir, dir, &x);
+        }
         let Ok(entries) = std::fs::read_dir(dir) else {
             return Ok(());
         };
@@ -234,7 +240,7 @@ impl OutputDir {
         self.committed = true;
         let _commits = self.lock.commit()?;
         // Read under the commit lock: another shard's commit since `create` is kept.
-        let before = commit::read_manifest(&self.dir)?;
+        let before = manifest::read_manifest(&self.dir)?;
         let before_names = before.as_ref().map_or_else(Vec::new, |m| m.names.clone());
         let mut names: Vec<String> = std::fs::read_dir(&self.staging)
             .map_err(|e| OutputError::file(&self.staging, e))?
@@ -276,13 +282,14 @@ impl OutputDir {
                 (Vec::new(), l)
             }
         };
+        let replacing = self.role == Role::Replacing;
         commit::run(
             &self.dir,
             &self.staging,
             before,
-            names.clone(),
-            retire,
+            (names.clone(), retire),
             &listed,
+            replacing,
         )?;
         let _ = std::fs::remove_dir_all(&self.staging);
         Ok(names)
@@ -503,14 +510,18 @@ mod tests {
         std::fs::remove_dir_all(&d).unwrap();
     }
 
-    /// Every file of a folder but the lock, with its content.
+    /// Every file of a folder but the lock, with its content (the manifest's without the
+    /// names of commits, which differ from run to run).
     fn snapshot(d: &Path) -> Vec<(String, String)> {
         names(d)
             .into_iter()
             .filter(|n| n != LOCK)
             .map(|n| {
                 let text = std::fs::read_to_string(d.join(&n)).unwrap_or_else(|_| "<dir>".into());
-                (n, text)
+                let text: Vec<&str> = (text.lines())
+                    .filter(|l| !l.starts_with("# commit ") && !l.starts_with("# retired "))
+                    .collect();
+                (n, text.join("\n"))
             })
             .collect()
     }
@@ -519,6 +530,8 @@ mod tests {
     /// there is undone by the next writer, before anything else.
     #[test]
     fn a_commit_cut_short_leaves_the_previous_outputs_whole() {
+        // The undo log (the exchange has its own test below).
+        super::super::faults::disable_exchange(true);
         let d = temp("cut");
         let stage = |files: &[&str], tag: &str| {
             let o = OutputDir::create(&d).unwrap();
@@ -537,7 +550,7 @@ mod tests {
         for kill in [false, true] {
             for k in 0..6 {
                 let mut o = stage(&new, "new");
-                commit::faults::fail_at(k, kill);
+                super::super::faults::fail_at(k, kill);
                 let e = o.commit().unwrap_err().to_string();
                 assert!(e.contains("injected fault"), "{e}");
                 if kill {
@@ -556,6 +569,129 @@ mod tests {
         let after: Vec<String> = snapshot(&d).into_iter().map(|(n, _)| n).collect();
         assert_eq!(after, [MANIFEST, "a.csv", "b.png", "d.txt", "notes.txt"]);
         std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    /// The folder's inode (which an exchange changes and the undo log keeps).
+    #[cfg(target_os = "linux")]
+    fn inode(p: &Path) -> u64 {
+        use std::os::unix::fs::MetadataExt;
+        std::fs::symlink_metadata(p).unwrap().ino()
+    }
+
+    /// The entries of `parent` a commit leaves beside its folder (none once it is done).
+    fn siblings(parent: &Path) -> Vec<String> {
+        let mut v = names(parent);
+        v.retain(|n| n.starts_with(STAGING_PREFIX));
+        v
+    }
+
+    /// A run that replaces the outputs commits by one exchange of folders: the folder then
+    /// holds the new outputs, your files (the same files: hard links), its mode; an error
+    /// before the exchange falls back to the undo log, a kill before it leaves the previous
+    /// outputs exactly, a kill after it the new ones, and the next writer removes what was
+    /// left beside the folder (moving back a file made in it meanwhile).
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_commit_by_exchange_is_one_step_and_keeps_your_files() {
+        use std::os::unix::fs::PermissionsExt;
+        let parent = temp("exchange");
+        let d = parent.join("out");
+        let stage = |files: &[&str], tag: &str| {
+            let o = OutputDir::create(&d).unwrap();
+            for f in files {
+                std::fs::write(o.file(f), format!("{tag} {f}")).unwrap();
+            }
+            o
+        };
+        let old = ["a.csv", "b.png", "c.json"];
+        let new = ["a.csv", "b.png", "d.txt"];
+        stage(&old, "old").commit().unwrap();
+        std::fs::write(d.join("notes.txt"), "mine").unwrap();
+        std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o750)).unwrap();
+        let notes = inode(&d.join("notes.txt"));
+        let before = snapshot(&d);
+        let ino = inode(&d);
+        stage(&new, "new").commit().unwrap();
+        let after = snapshot(&d);
+        let listed: Vec<&str> = after.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(listed, [MANIFEST, "a.csv", "b.png", "d.txt", "notes.txt"]);
+        assert_eq!(after[1].1, "new a.csv");
+        assert_eq!(after[0].1.lines().count(), 4, "{}", after[0].1);
+        assert_ne!(inode(&d), ino, "the folder was exchanged");
+        assert_eq!(inode(&d.join("notes.txt")), notes);
+        let mode = std::fs::metadata(&d).unwrap().permissions().mode() & 0o7777;
+        assert_eq!(mode, 0o750);
+        assert!(siblings(&parent).is_empty());
+        // Steps: the sibling made, 5 links (lock, notes.txt, 3 outputs), the manifest, the
+        // exchange, then past it.
+        let reset = || {
+            stage(&old, "old").commit().unwrap();
+            assert_eq!(snapshot(&d), before);
+        };
+        for k in 0..9 {
+            reset();
+            let ino = inode(&d);
+            let mut o = stage(&new, "new");
+            super::super::faults::fail_at(k, false);
+            o.commit().unwrap();
+            assert_eq!(snapshot(&d), after, "error at step {k}");
+            assert_eq!(inode(&d) != ino, k == 8, "exchanged, error at step {k}");
+            assert!(siblings(&parent).is_empty(), "error at step {k}");
+        }
+        for k in 0..9 {
+            reset();
+            let mut o = stage(&new, "new");
+            super::super::faults::fail_at(k, true);
+            assert!(o.commit().is_err());
+            o.die();
+            let whole = if k < 8 { &before } else { &after };
+            let mut seen = snapshot(&d);
+            seen.retain(|(n, _)| !n.starts_with(STAGING_PREFIX));
+            assert_eq!(&seen, whole, "kill at step {k} (before the clean-up)");
+            if k == 8 {
+                let [x] = &siblings(&parent)[..] else {
+                    panic!("{:?}", siblings(&parent))
+                };
+                std::fs::write(parent.join(x).join("late.txt"), "made meanwhile").unwrap();
+            }
+            drop(OutputDir::create(&d).unwrap());
+            assert!(siblings(&parent).is_empty(), "kill at step {k}");
+            if k == 8 {
+                let late = std::fs::read_to_string(d.join("late.txt")).unwrap();
+                assert_eq!(late, "made meanwhile");
+                std::fs::remove_file(d.join("late.txt")).unwrap();
+            }
+            assert_eq!(&snapshot(&d), whole, "kill at step {k}, cleaned up");
+        }
+        // A folder inside (yours) cannot be linked: the undo log, same result.
+        std::fs::create_dir(d.join("mine")).unwrap();
+        let ino = inode(&d);
+        stage(&new, "newer").commit().unwrap();
+        assert_eq!(inode(&d), ino);
+        assert_eq!(
+            std::fs::read_to_string(d.join("d.txt")).unwrap(),
+            "newer d.txt"
+        );
+        std::fs::remove_dir(d.join("mine")).unwrap();
+        // Through a symlink to the folder: the undo log (the link stays a link).
+        let link = parent.join("link");
+        std::os::unix::fs::symlink(&d, &link).unwrap();
+        let mut o = OutputDir::create(&link).unwrap();
+        std::fs::write(o.file("e.txt"), "via link").unwrap();
+        o.commit().unwrap();
+        assert_eq!(inode(&d), ino);
+        assert!(std::fs::symlink_metadata(&link).unwrap().is_symlink());
+        assert_eq!(
+            std::fs::read_to_string(d.join("e.txt")).unwrap(),
+            "via link"
+        );
+        drop(o);
+        // Shards add to a folder they share: the undo log.
+        let mut s = OutputDir::create_adding(&d, Some(0)).unwrap();
+        std::fs::write(s.file("runs.shard-0-of-2.csv"), "0").unwrap();
+        s.commit().unwrap();
+        assert_eq!(inode(&d), ino);
+        std::fs::remove_dir_all(&parent).unwrap();
     }
 
     /// One writer per folder: a second is refused with words, shards share it (never one
@@ -585,7 +721,7 @@ mod tests {
         s2.commit().unwrap();
         s1.commit().unwrap();
         drop((s1, s2));
-        let m = commit::read_manifest(&d).unwrap().unwrap();
+        let m = manifest::read_manifest(&d).unwrap().unwrap();
         assert_eq!(m.names, ["runs.shard-1-of-2.csv", "runs.shard-2-of-2.csv"]);
         // A lock file planted as a symlink is not followed.
         let e2 = temp("lock-link");

@@ -62,3 +62,8 @@ pub fn create_new(path: &Path) -> std::io::Result<std::fs::File> {
         .create_new(true)
         .open(path)
 }
+
+/// Whether anything (a symlink included) is at `p`.
+pub(crate) fn exists(p: &Path) -> bool {
+    std::fs::symlink_metadata(p).is_ok()
+}

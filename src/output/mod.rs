@@ -4,16 +4,18 @@ pub mod animation;
 mod commit;
 mod dir;
 mod error;
+mod exchange;
+mod faults;
 mod floating;
 mod fresh;
 mod lock;
+mod manifest;
 pub mod paper;
 pub mod plots;
 pub mod report;
 
 pub use crate::sim::RunSummary;
 use crate::sim::SimResult;
-pub use commit::MANIFEST;
 pub(crate) use dir::TempFile;
 pub use dir::{check_writable, create_new, fresh_name, write_atomic, OutputDir, STAGING_PREFIX};
 pub use error::OutputError;
@@ -23,6 +25,7 @@ pub use floating::{
     FLOATING_IMPACT_COLUMNS,
 };
 pub use lock::LOCK;
+pub use manifest::MANIFEST;
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;

@@ -313,6 +313,94 @@ fn push_tolerance_predicts_the_margins_on_a_ground_beside_the_rigid_models() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
+/// `push-tolerance --grid`: every push of a grid run, each way. Where survival is monotone in
+/// the push (the default gait on the rigid model) the grid's first fall is one step above its
+/// last walk and the bisection's edge lies between; on MuJoCo's default contact the nominal
+/// controller of `rabbit-mujoco` walks pushes above its first fall (8.2–8.4 N), which the
+/// bisection's one edge cannot show. Bad spacings are refused naming the flag.
+#[test]
+fn a_grid_check_shows_the_windows_a_bisection_cannot_see() {
+    use hzd_ndob::analysis::ground::GroundChoice;
+    use hzd_ndob::analysis::tolerance::{grid_check, push_limit, survives, tolerance_scenario};
+    let models = hzd_ndob::scenario::ModelCache::default();
+    let base = tolerance_scenario("rabbit", "rabbit-mujoco", &models).unwrap();
+    let ground = &GroundChoice::parse_list("mujoco").unwrap()[0];
+    let soft = ground.apply(&base, &models).unwrap();
+    let g = grid_check(&soft, &models, 0.1, "none", -1.0, 0.1, 10.0).unwrap();
+    let (first, last) = (g.first_fall.unwrap(), g.last_walk.unwrap());
+    assert!(g.walks_above_first_fall >= 1 && last > first, "{g:?}");
+    assert!(first <= 8.0 + 1e-9 && last >= 8.3 - 1e-9, "{g:?}");
+    assert_eq!(g.runs, 100);
+    // The verdicts are the runs' own (deterministic): the last walk walks, the first fall falls.
+    assert!(survives(&soft, &models, 0.1, "none", -last).unwrap());
+    assert!(!survives(&soft, &models, 0.1, "none", -first).unwrap());
+    let edge = push_limit(&soft, &models, 0.1, "none", -1.0, 0.1, 10.0)
+        .unwrap()
+        .limit;
+    assert!(
+        edge >= first - 0.1 - 1e-9 && edge <= last + 0.1,
+        "{edge} vs {g:?}"
+    );
+
+    let rigid = tolerance_scenario("rabbit", "rabbit", &models).unwrap();
+    let g = grid_check(&rigid, &models, 0.1, "none", -1.0, 0.5, 12.0).unwrap();
+    let (first, last) = (g.first_fall.unwrap(), g.last_walk.unwrap());
+    assert_eq!((g.walks_above_first_fall, first - last), (0, 0.5), "{g:?}");
+    let edge = push_limit(&rigid, &models, 0.1, "none", -1.0, 0.1, 12.0)
+        .unwrap()
+        .limit;
+    assert!(edge >= last && edge < first, "{edge} vs {g:?}");
+
+    let root = std::env::temp_dir().join(format!("hzd-ndob-grid-tol-{}", std::process::id()));
+    std::fs::create_dir_all(&root).unwrap();
+    let out = root.join("tol.json");
+    let args = [
+        "push-tolerance",
+        "--gaits",
+        "rabbit",
+        "--eps-c",
+        "0.1",
+        "--max",
+        "12",
+    ];
+    let o = run(&[
+        &args[..],
+        &["--grid", "0.5", "--out", out.to_str().unwrap()],
+    ]
+    .concat());
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}");
+    assert!(
+        text.contains(&format!(
+            "backward, every 0.5 N: first fall {first} N, last walk {last} N (every push of the grid above it falls)"
+        )),
+        "{text}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let row = &v["tables"][0]["rows"][0];
+    assert_eq!(row["observer"], "none");
+    assert_eq!(row["backward_grid"]["first_fall"].as_f64(), Some(first));
+    assert_eq!(row["backward_grid"]["runs"], 24);
+    for (grid, says) in [
+        (
+            "0",
+            "--grid must be positive and at most --max (12 N): it is 0",
+        ),
+        (
+            "0.001",
+            "--grid 0.001 N up to --max 12 N is 12000 pushes a direction",
+        ),
+    ] {
+        let o = run(&[&args[..], &["--grid", grid]].concat());
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            o.status.code() == Some(2) && e.contains(says),
+            "{grid}: {e}"
+        );
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
 /// `law = "rigid"` in a scenario runs the rigid plant the API runs (1 ms step, the 1 kHz
 /// clock); RK4 is its only method, and its μ is checked with the key named.
 #[test]

@@ -687,7 +687,7 @@ def benchmark(gait="rabbit", *, model=None, eps: float = 0.1, eps_grid=None,
 
 
 def push_tolerance(gaits="rabbit", *, model=None, ground=None, eps_c=0.1, tol: float = 0.1,
-                   max: float = 60.0) -> pd.DataFrame:
+                   max: float = 60.0, grid=None) -> pd.DataFrame:
     """`hzd-ndob push-tolerance --ground …`: the largest paper-shaped hip push (the trapezoid,
     2→3 s, held to 6 s, 0 at 7 s; 15 s runs) each controller survives — nominal, NDOB (ε = 0.1,
     the paper's jump map on the rigid model, the hold rule on compliant contact) and ideal
@@ -703,7 +703,11 @@ def push_tolerance(gaits="rabbit", *, model=None, ground=None, eps_c=0.1, tol: f
     a list. Returns one row per gait, ground, ε_c and controller: backward, forward (N),
     backward_ended_by, forward_ended_by (the fall rule of the weakest push not survived),
     runs, walks_unpushed, speed (m/s) and step_time (s) of the unpushed walk (nominal, the
-    second half of the run), and `description` (the ground in words)."""
+    second half of the run), and `description` (the ground in words). With `grid` (a spacing,
+    N), every push of that grid up to `max` is run too, each way, adding for each side
+    `<side>_first_fall` (the smallest push of the grid not survived, NaN if none),
+    `<side>_last_walk` (the largest survived, NaN if none) and `<side>_walks_above_first_fall`
+    (pushes above the first fall that walk: windows the bisection cannot see)."""
     import tempfile
     if isinstance(gaits, (str, os.PathLike, Gait)):
         gaits = [gaits]
@@ -711,6 +715,7 @@ def push_tolerance(gaits="rabbit", *, model=None, ground=None, eps_c=0.1, tol: f
     gj = json.dumps(_ground_list(ground), allow_nan=False)
     src = "" if model is None else (model._source if isinstance(model, Model) else os.fspath(model))
     rows = []
+    nan = lambda v: float("nan") if v is None else v  # noqa: E731 (a grid's "none")
     with tempfile.TemporaryDirectory(prefix="hzd-ndob-tolerance-") as tmp:
         for i, g in enumerate(gaits):
             if isinstance(g, Gait):
@@ -722,7 +727,8 @@ def push_tolerance(gaits="rabbit", *, model=None, ground=None, eps_c=0.1, tol: f
             else:
                 name = path = os.fspath(g)
                 m = src
-            out = json.loads(_core.push_tolerance(path, m, gj, eps, float(tol), float(max)))
+            out = json.loads(_core.push_tolerance(path, m, gj, eps, float(tol), float(max),
+                                                  None if grid is None else float(grid)))
             for gm in out:
                 u = gm["unpushed"]
                 for r in gm["rows"]:
@@ -735,6 +741,11 @@ def push_tolerance(gaits="rabbit", *, model=None, ground=None, eps_c=0.1, tol: f
                                      runs=r["runs"], walks_unpushed=u["walks"],
                                      speed=u["speed"], step_time=u["step_time"],
                                      description=gm["description"]))
+                    for side in ("backward", "forward") if grid is not None else ():
+                        g = r[f"{side}_grid"]
+                        rows[-1][f"{side}_first_fall"] = nan(g["first_fall"])
+                        rows[-1][f"{side}_last_walk"] = nan(g["last_walk"])
+                        rows[-1][f"{side}_walks_above_first_fall"] = g["walks_above_first_fall"]
     return pd.DataFrame(rows)
 
 

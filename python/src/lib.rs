@@ -542,9 +542,12 @@ fn grounds_of(json: &str) -> Result<Vec<hzd_ndob::analysis::ground::GroundChoice
         .collect()
 }
 
-/// `push-tolerance --ground … --out` for one gait (a built-in name or a file) on `model`
-/// (`""`: the gait's), as JSON text: the margins on each ground (the rigid model first).
+/// `push-tolerance --ground … [--grid] --out` for one gait (a built-in name or a file) on
+/// `model` (`""`: the gait's), as JSON text: the margins on each ground (the rigid model
+/// first).
 #[pyfunction]
+#[pyo3(signature = (gait, model, grounds, eps_c, tol, max, grid=None))]
+#[allow(clippy::too_many_arguments)]
 fn push_tolerance(
     py: Python<'_>,
     gait: &str,
@@ -553,18 +556,22 @@ fn push_tolerance(
     eps_c: Vec<f64>,
     tol: f64,
     max: f64,
+    grid: Option<f64>,
 ) -> PyResult<String> {
     use hzd_ndob::analysis::ground::{ground_margins, GroundChoice};
     let (gait, model, grounds) = (gait.to_string(), model.to_string(), grounds.to_string());
     py.allow_threads(|| -> Result<String, String> {
         hzd_ndob::analysis::tolerance::check_search(&eps_c, tol, max)?;
+        if let Some(g) = grid {
+            hzd_ndob::analysis::tolerance::check_grid(g, max)?;
+        }
         let list = GroundChoice::beside_rigid(grounds_of(&grounds)?);
         let (_, _, model) = gait_and_model(&gait, model)?;
         let models = ModelCache::default();
         let base = hzd_ndob::analysis::tolerance::tolerance_scenario(&model, &gait, &models)
             .map_err(|e| e.to_string())?;
-        let margins =
-            ground_margins(&base, &models, &list, &eps_c, tol, max).map_err(|e| e.to_string())?;
+        let margins = ground_margins(&base, &models, &list, &eps_c, tol, max, grid)
+            .map_err(|e| e.to_string())?;
         serde_json::to_string(&margins).map_err(|e| e.to_string())
     })
     .map_err(err)

@@ -481,6 +481,30 @@ def test_push_tolerance_on_a_ground_is_the_clis_and_bad_grounds_are_errors(tmp_p
         hz.push_tolerance("rabbit", ground="mujoco", tol=0.0)
 
 
+def test_push_tolerance_on_a_grid_is_the_clis_and_bad_spacings_are_errors(tmp_path):
+    # Every push of a 0.5 N grid, each way: the same first falls and last walks as
+    # `push-tolerance --grid`; on the rigid model the bisected edge lies between them.
+    out = tmp_path / "tol.json"
+    cli("push-tolerance", "--gaits", "rabbit", "--eps-c", "0.1", "--max", "12", "--grid", "0.5",
+        "--out", out)
+    want = json.loads(out.read_text())["tables"][0]["rows"]
+    t = hz.push_tolerance("rabbit", eps_c=0.1, max=12, grid=0.5)
+    assert len(t) == len(want) == 3
+    for r, (_, row) in zip(want, t.iterrows()):
+        for side in ("backward", "forward"):
+            g = r[f"{side}_grid"]
+            first, last = row[f"{side}_first_fall"], row[f"{side}_last_walk"]
+            assert (first if g["first_fall"] is not None else None) == g["first_fall"]
+            assert last == g["last_walk"]
+            assert row[f"{side}_walks_above_first_fall"] == g["walks_above_first_fall"]
+            if g["first_fall"] is not None:
+                assert last <= row[side] < first, (side, row)
+    assert "backward_first_fall" not in hz.push_tolerance("three-link", eps_c=0.1, max=5).columns
+    for bad in (0.0, float("nan"), 1e-3):
+        with pytest.raises(hz.Error, match="grid"):
+            hz.push_tolerance("rabbit", eps_c=0.1, max=12, grid=bad)
+
+
 def test_the_benchmark_is_the_clis_and_bad_settings_are_errors(tmp_path):
     """The observers' benchmark from Python: the same rows and tuning as `hzd-ndob benchmark`."""
     b = hz.benchmark("rabbit", eps_grid=[0.05, 0.2], ground=None, random_runs=1, tol=1.0,

@@ -273,8 +273,9 @@ pub struct GroundMargins {
 }
 
 /// The margins of `base` (a tolerance scenario: its first disturbance is the push) on each of
-/// `grounds`, for ε_c ∈ `eps_cs`, bisected to `tol` N up to `max` N (`models`: where the
-/// runs find the base's model and gait).
+/// `grounds`, for ε_c ∈ `eps_cs`, bisected to `tol` N up to `max` N, and with `grid` checked
+/// on that grid too ([`super::tolerance::grid_check`]) (`models`: where the runs find the
+/// base's model and gait).
 pub fn ground_margins(
     base: &Scenario,
     models: &ModelCache,
@@ -282,6 +283,7 @@ pub fn ground_margins(
     eps_cs: &[f64],
     tol: f64,
     max: f64,
+    grid: Option<f64>,
 ) -> Result<Vec<GroundMargins>, ExperimentError> {
     grounds
         .iter()
@@ -291,7 +293,7 @@ pub fn ground_margins(
                 ground: g.name.clone(),
                 description: g.words(),
                 unpushed: unpushed_walk(&sc, models, eps_cs[0])?,
-                rows: tolerance_table(&sc, models, eps_cs, tol, max)?,
+                rows: tolerance_table(&sc, models, eps_cs, tol, max, grid)?,
             })
         })
         .collect()

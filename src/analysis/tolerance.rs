@@ -2,6 +2,13 @@
 //! survives (walks to the end of the 15 s run), found by bisection. Every run is the paper's
 //! scenario ([`PaperSettings::scenario`]) with the controller, the observer and the push's
 //! magnitude changed.
+//!
+//! A bisection finds one edge between a push survived and one not. Near a fall, survival need
+//! not be monotone in the push (a walk can survive a push just above one that ends it: the fall
+//! depends on where in the step the push catches the robot), so the edge need not be "every
+//! smaller push is survived". [`grid_check`] runs every push of a grid and reports the first
+//! push not survived and the largest survived: the two numbers a robust claim needs (below the
+//! first fall, every grid push walks; above the last walk, every grid push falls).
 
 use super::paper::{ExperimentError, PaperSettings};
 use crate::scenario::{ModelCache, Scenario};
@@ -38,6 +45,29 @@ pub struct ToleranceRow {
     /// The same forward.
     pub forward_ended_by: Option<Ending>,
     /// Simulations the bisection took.
+    pub runs: usize,
+    /// The backward pushes of a grid, if one was asked for ([`grid_check`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub backward_grid: Option<GridCheck>,
+    /// The same forward.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub forward_grid: Option<GridCheck>,
+}
+
+/// The verdicts on a grid of pushes in one direction: every `step` N from `step` to the
+/// search bound.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GridCheck {
+    /// The grid's spacing, N.
+    pub step: f64,
+    /// The smallest push of the grid not survived, N (`None`: all were).
+    pub first_fall: Option<f64>,
+    /// The largest push of the grid survived, N (`None`: none was).
+    pub last_walk: Option<f64>,
+    /// Pushes of the grid above the first fall that were survived (windows of survival; 0
+    /// where survival is monotone on the grid).
+    pub walks_above_first_fall: usize,
+    /// Simulations it took.
     pub runs: usize,
 }
 
@@ -179,6 +209,56 @@ pub fn push_limit(
     })
 }
 
+/// The largest number of pushes a grid check runs in one direction ([`grid_check`]).
+pub const MAX_GRID_POINTS: usize = 2000;
+
+/// Run every push of `step`, `2 step`, … up to `max` N in `direction` (−1 backward, +1
+/// forward), on all cores, and report the first not survived and the largest survived.
+pub fn grid_check(
+    base: &Scenario,
+    models: &ModelCache,
+    eps_c: f64,
+    observer: &str,
+    direction: f64,
+    step: f64,
+    max: f64,
+) -> Result<GridCheck, ExperimentError> {
+    let n = ((max / step) + 1e-9).floor() as usize;
+    // (Rounded to 1e-9 N: 0.1 × 117 is 11.7, not 11.700000000000001.)
+    let pushes: Vec<f64> = (1..=n)
+        .map(|k| (k as f64 * step * 1e9).round() / 1e9)
+        .collect();
+    let walks = pushes
+        .par_iter()
+        .map(|&f| survives(base, models, eps_c, observer, direction.signum() * f))
+        .collect::<Result<Vec<bool>, _>>()?;
+    let first = walks.iter().position(|w| !w);
+    Ok(GridCheck {
+        step,
+        first_fall: first.map(|i| pushes[i]),
+        last_walk: walks.iter().rposition(|&w| w).map(|i| pushes[i]),
+        walks_above_first_fall: first.map_or(0, |i| walks[i..].iter().filter(|&&w| w).count()),
+        runs: n,
+    })
+}
+
+/// Check a grid's spacing against the search bound `max`, in words naming the setting: positive,
+/// at most `max`, and at most [`MAX_GRID_POINTS`] pushes a direction.
+pub fn check_grid(step: f64, max: f64) -> Result<(), String> {
+    if !(step > 0.0 && step <= max) {
+        return Err(format!(
+            "grid must be positive and at most max ({max} N): it is {step}"
+        ));
+    }
+    if max / step > MAX_GRID_POINTS as f64 {
+        return Err(format!(
+            "grid {step} N up to max {max} N is {:.0} pushes a direction, more than {MAX_GRID_POINTS}: give a coarser grid or a smaller max",
+            (max / step).floor()
+        ));
+    }
+    Ok(())
+}
+
 /// Check a search's settings, in words naming the setting: every ε_c within
 /// [`crate::limits::EPS_C`] (at least one), the tolerance positive and below the bound, the
 /// bound at most [`crate::disturbance::MAX_DISTURBANCE`].
@@ -202,13 +282,15 @@ pub fn check_search(eps_cs: &[f64], tol: f64, max: f64) -> Result<(), String> {
 }
 
 /// The table for ε_c ∈ `eps_cs` and every compensation of [`OBSERVERS`], backward and
-/// forward, on all cores (`models`: where the runs find the base's model and gait).
+/// forward, on all cores (`models`: where the runs find the base's model and gait); with
+/// `grid` (a spacing, N, checked by [`check_grid`]) each side's [`grid_check`] too.
 pub fn tolerance_table(
     base: &Scenario,
     models: &ModelCache,
     eps_cs: &[f64],
     tol: f64,
     max: f64,
+    grid: Option<f64>,
 ) -> Result<Vec<ToleranceRow>, ExperimentError> {
     let mut jobs = Vec::new();
     for &e in eps_cs {
@@ -223,10 +305,19 @@ pub fn tolerance_table(
         .par_iter()
         .map(|&(e, o, d)| push_limit(base, models, e, o, d, tol, max))
         .collect::<Result<Vec<_>, _>>()?;
+    let grids = match grid {
+        None => vec![None; 2 * jobs.len()],
+        Some(step) => (jobs.iter())
+            .flat_map(|&(e, o)| [(e, o, -1.0), (e, o, 1.0)])
+            .collect::<Vec<_>>()
+            .par_iter()
+            .map(|&(e, o, d)| grid_check(base, models, e, o, d, step, max).map(Some))
+            .collect::<Result<Vec<_>, _>>()?,
+    };
     Ok(jobs
         .iter()
-        .zip(limits.chunks(2))
-        .map(|(&(eps_c, observer), pair)| ToleranceRow {
+        .zip(limits.chunks(2).zip(grids.chunks(2)))
+        .map(|(&(eps_c, observer), (pair, grid))| ToleranceRow {
             eps_c,
             observer: observer.to_string(),
             backward: pair[0].limit,
@@ -234,6 +325,8 @@ pub fn tolerance_table(
             backward_ended_by: pair[0].ended_by.clone(),
             forward_ended_by: pair[1].ended_by.clone(),
             runs: pair[0].runs + pair[1].runs,
+            backward_grid: grid[0].clone(),
+            forward_grid: grid[1].clone(),
         })
         .collect())
 }

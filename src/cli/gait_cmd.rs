@@ -316,6 +316,7 @@ fn ground_margins_of(
         &[a.eps_c],
         0.1,
         60.0,
+        None,
     )?)
 }
 

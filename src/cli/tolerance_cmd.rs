@@ -5,7 +5,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use hzd_ndob::analysis::ground::{ground_margins, GroundChoice, GroundMargins};
 use hzd_ndob::analysis::poincare::ClosedLoopStability;
-use hzd_ndob::analysis::tolerance::{tolerance_scenario, Ending, ToleranceRow};
+use hzd_ndob::analysis::tolerance::{tolerance_scenario, Ending, GridCheck, ToleranceRow};
 use hzd_ndob::output::write_json;
 use hzd_ndob::scenario::{ModelCache, Scenario};
 use hzd_ndob::with_model;
@@ -44,6 +44,11 @@ pub struct ToleranceArgs {
     /// Search bound, N.
     #[arg(long, default_value_t = 60.0)]
     max: f64,
+    /// Also run every push of this spacing (N) up to --max, each way, and report the first
+    /// push not survived and the largest survived on that grid: the bisection finds one edge,
+    /// and near a fall survival need not be monotone in the push.
+    #[arg(long)]
+    grid: Option<f64>,
     /// Also write the table as JSON here.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -82,6 +87,10 @@ fn settings(a: &ToleranceArgs) -> Result<(Vec<f64>, Option<Vec<GroundChoice>>)> 
         let e = e.replacen("below max, max", "below --max, --max", 1);
         anyhow::anyhow!("--{e}")
     })?;
+    if let Some(g) = a.grid {
+        hzd_ndob::analysis::tolerance::check_grid(g, a.max)
+            .map_err(|e| anyhow::anyhow!("--{}", e.replace(" max", " --max")))?;
+    }
     let grounds = match &a.ground {
         None => None,
         Some(g) => Some(GroundChoice::beside_rigid(
@@ -198,6 +207,33 @@ fn print_row(
             );
         }
     }
+    for (side, g) in [("backward", &r.backward_grid), ("forward", &r.forward_grid)] {
+        if let Some(g) = g {
+            println!("  {}", grid_words(side, g));
+        }
+    }
+}
+
+/// A grid check in a line: where the first fall and the last walk are, and any windows.
+fn grid_words(side: &str, g: &GridCheck) -> String {
+    let n = |v: Option<f64>| v.map_or_else(|| "none".into(), |v| format!("{v} N"));
+    let windows = match g.walks_above_first_fall {
+        0 => "every push of the grid above it falls".to_string(),
+        k => format!("{k} push(es) of the grid above it walk"),
+    };
+    match g.first_fall {
+        None => format!(
+            "{side}, every {} N: every push up to {} walks",
+            g.step,
+            n(g.last_walk)
+        ),
+        Some(_) => format!(
+            "{side}, every {} N: first fall {}, last walk {} ({windows})",
+            g.step,
+            n(g.first_fall),
+            n(g.last_walk)
+        ),
+    }
 }
 
 /// The unpushed walk on each ground, in a line each.
@@ -265,6 +301,7 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
             &eps,
             a.tol,
             a.max,
+            a.grid,
         )?;
         let stability = closed_loop_at(base, &eps)?;
         if all.is_empty() {
@@ -286,7 +323,7 @@ pub fn tolerance(a: ToleranceArgs) -> Result<i32> {
     if let Some(out) = &a.out {
         write_json(
             out,
-            &json!({"tolerance": a.tol, "max": a.max, "tables": all}),
+            &json!({"tolerance": a.tol, "max": a.max, "grid": a.grid, "tables": all}),
         )
         .with_context(|| format!("writing {}", out.display()))?;
     }

@@ -27,7 +27,13 @@ fn read_gait(name: &str) -> toml::Table {
 /// rad: the optimiser may stop at a slightly different iterate of the same optimum).
 #[test]
 fn shipped_gaits_are_reproducible_by_their_commands() {
-    for name in ["rabbit", "rabbit-efficient", "rabbit-mujoco", "three-link"] {
+    for name in [
+        "rabbit",
+        "rabbit-efficient",
+        "rabbit-mujoco",
+        "rabbit-mujoco-strict",
+        "three-link",
+    ] {
         let shipped = read_gait(name);
         let cmd = shipped["design"]["command"].as_str().unwrap().to_string();
         let args: Vec<&str> = cmd.split_whitespace().skip(1).collect();
@@ -592,7 +598,9 @@ fn a_gait_designed_for_a_contrast_on_a_ground_has_it() {
     assert!(ndob >= 12.0 && nominal <= 8.0, "{kept}");
     let text = std::fs::read_to_string(&gait).unwrap();
     assert!(
-        text.contains("contrast_ground = \"mujoco\"") && text.contains("--contrast -10"),
+        text.contains("contrast_ground = \"mujoco\"")
+            && text.contains("contrast_grid = 0.25")
+            && text.contains("--contrast -10"),
         "{text}"
     );
     let out = dir.join("tol.json");
@@ -649,6 +657,17 @@ fn a_gait_designed_for_a_contrast_on_a_ground_has_it() {
                 "20",
             ][..],
             "--contrast-margin 20: it must be positive",
+        ),
+        (
+            &[
+                "--ground",
+                "mujoco",
+                "--contrast",
+                "-10",
+                "--contrast-grid",
+                "0",
+            ][..],
+            "--contrast-grid 0: it must be in [0.01, 2] N (at most the margin)",
         ),
     ] {
         let o = run(&[&["gait", "design"][..], args].concat());

@@ -4,6 +4,9 @@ the table of docs/runtime.md, "The same inside hzd-ndob".
     pip install ./python
     python python/examples/floating_ground.py [GAIT …]    # default: rabbit rabbit-efficient rabbit-mujoco
 
+Each gait runs at the controller time constant its contrast was designed for
+(`hz.Gait.contrast_eps_c`: 0.1, the paper's, for gaits without one).
+
 For each gait, contact time constant (`solref`) and controller: 15 s unpushed and under the
 paper's push with MuJoCo's semi-implicit Euler at its 0.5 ms step, and the push again converged
 in the step (RK4 at 0.1 ms; the controller every 0.5 ms in both).
@@ -29,7 +32,8 @@ def main() -> None:
                     for push in pushes:
                         r = hz.floating_walk("rabbit", gait, ground=ground, duration=15.0,
                                              push=push, observer=obs, eps=0.1, impact="hold",
-                                             jump="paper", saturate=True)
+                                             jump="paper", saturate=True,
+                                             eps_c=hz.Gait.read(gait).contrast_eps_c)
                         cells.append(f"falls {r['time']:.2f} s" if r["fell"] else
                                      f"walks, {r['steps']} steps, {r['speed']:.3f} m/s")
                 name = "NDOB" if obs == "hybrid" else "nominal"

@@ -3,6 +3,9 @@
     pip install ./python mujoco
     python python/examples/mujoco_rabbit.py [GAIT …]   # the docs' table (docs/runtime.md)
 
+Each gait runs at the controller time constant its contrast was designed for (its `[design]`
+table's `contrast_eps_c`; 0.1, the paper's, for the others).
+
 The MJCF comes from the model itself (`hz.Model("rabbit").mjcf(...)`: the same tree rooted at
 the first leg's foot on a planar floating base, so MuJoCo's qpos = [x, z, q] holds the model's
 coordinates). Every MuJoCo step the controller gets q, qd, a touch-down signal from the swing
@@ -58,8 +61,8 @@ def orbit_start(gait: str):
 def run(gait: str = "rabbit", observer: str = "hybrid", push: float = -10.0,
         solref=(0.002, 1.0), timestep: float = 0.0005, duration: float = 10.0,
         impact: str = "hold", jump: str = "paper", foot_radius: float = 0.005,
-        saturate: bool = True, start=None) -> dict:
-    """One MuJoCo run; returns fell, fall_time, why, steps, distance, speed, RMS ‖y‖ over the
+        saturate: bool = True, start=None, eps_c: float = 0.1) -> dict:
+    """One MuJoCo run (the controller's time constant `eps_c`, s); returns fell, fall_time, why, steps, distance, speed, RMS ‖y‖ over the
     controller's calls (rad), and the largest ‖u‖ (N·m) and ‖d̂‖ (N·m) it used. `start`:
     (q, qd, step_time) instead of the orbit's start from a short simulator run."""
     m = hz.Model("rabbit")
@@ -70,8 +73,8 @@ def run(gait: str = "rabbit", observer: str = "hybrid", push: float = -10.0,
     d.qpos[:] = np.r_[0.0, foot_radius, q0]
     d.qvel[:] = np.r_[0.0, 0.0, qd0]
     mujoco.mj_forward(mm, d)
-    c = hz.Controller(m, gait, observer=observer, eps=0.1, impact=impact, jump=jump,
-                      saturate=saturate)
+    c = hz.Controller(m, gait, observer=observer, eps=0.1, eps_c=eps_c, impact=impact,
+                      jump=jump, saturate=saturate)
     feet = [mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("foot_first", "foot_second")]
     torso = mujoco.mj_name2id(mm, mujoco.mjtObj.mjOBJ_BODY, "torso")  # its origin is the hip
     hip0 = d.xpos[torso][2]
@@ -139,7 +142,8 @@ def main() -> int:
             for obs in ("none", "hybrid"):
                 row = []
                 for push in (0.0, -10.0):
-                    r = run(gait, obs, push, solref=(tc, 1.0), duration=15.0)
+                    r = run(gait, obs, push, solref=(tc, 1.0), duration=15.0,
+                            eps_c=hz.Gait.read(gait).contrast_eps_c)
                     row.append(f"fell {r['fall_time']:.2f} s" if r["fell"]
                                else f"walks {r['steps']} steps {r['speed']:.3f} m/s "
                                     f"RMS|y| {r['rms_y']:.2e}")

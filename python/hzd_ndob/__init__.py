@@ -187,7 +187,7 @@ class Model:
 
 class Gait:
     """A gait (Bézier virtual constraints, hybrid invariant): a built-in name (`rabbit`,
-    `rabbit-efficient`, `rabbit-mujoco`, `three-link`), a gait file, or a design. It knows its model (the one
+    `rabbit-efficient`, `rabbit-mujoco`, `rabbit-mujoco-strict`, `three-link`), a gait file, or a design. It knows its model (the one
     its file records) unless given `model`."""
 
     def __init__(self, text: str, path: str, model: Optional[str] = None):
@@ -221,7 +221,9 @@ class Gait:
         list, default `[speed]`) and the sustained backward push they carry (from |F| by
         `contrast_step` N up to |F| + `contrast_reach`), each judged by its push margins on the
         ground; the gait kept is the most robust contrast (the NDOB survives |F| +
-        `contrast_margin`, default 2 N, the nominal controller not |F| − it).
+        `contrast_margin`, default 2 N, the nominal controller not |F| − it; a design whose
+        bisected margins meet that is checked on a grid every `contrast_grid` N, default
+        0.25, within the margins).
         `design_info["contrast"]` holds the scan (`candidates`, with `pareto`), `met` and
         `chosen`; a `UserWarning` says when no gait meets both margins."""
         source = model._source if isinstance(model, Model) else os.fspath(model)
@@ -264,6 +266,15 @@ class Gait:
             t = push_tolerance(self, ground=ground, eps_c=eps_c)
             r["ground_margins"] = t.to_dict("records")
         return r
+
+    @property
+    def contrast_eps_c(self) -> float:
+        """The controller time constant ε_c (s) at which the gait's contrast was designed
+        (`gait design --ground … --contrast … --eps-c`, recorded as `contrast_eps_c` in its
+        `[design]` table), or 0.1, the paper's, for a gait without one: run it there."""
+        import re
+        m = re.search(r"^contrast_eps_c\s*=\s*(\S+)\s*$", self.text, re.M)
+        return float(m.group(1)) if m else 0.1
 
     def write(self, path) -> None:
         """Write the gait file; it records its model relative to `path`."""

@@ -674,7 +674,8 @@ fn benchmark(
 }
 
 /// The contrast design's options, taken out of `v` (`None`: no `ground`/`contrast`):
-/// `ground`, `contrast` (N), `contrast_margin`, `speeds`, `contrast_step`, `contrast_reach`.
+/// `ground`, `contrast` (N), `contrast_margin`, `speeds`, `contrast_step`, `contrast_reach`,
+/// `contrast_grid`.
 struct ContrastOptions {
     ground: hzd_ndob::analysis::ground::GroundChoice,
     push: f64,
@@ -682,6 +683,7 @@ struct ContrastOptions {
     speeds: Option<Vec<f64>>,
     step: f64,
     reach: f64,
+    grid: f64,
 }
 
 fn contrast_options(v: &mut serde_json::Value) -> Result<Option<ContrastOptions>, String> {
@@ -693,10 +695,11 @@ fn contrast_options(v: &mut serde_json::Value) -> Result<Option<ContrastOptions>
         None | Some(serde_json::Value::Null) => Ok(default),
         Some(x) => x.as_f64().ok_or(format!("{k} = {x}: expected a number")),
     };
-    let (margin, step, reach) = (
+    let (margin, step, reach, grid) = (
         take("contrast_margin", 2.0)?,
         take("contrast_step", 1.0)?,
         take("contrast_reach", 12.0)?,
+        take("contrast_grid", hzd_ndob::analysis::contrast::DEFAULT_GRID)?,
     );
     let speeds = match obj.remove("speeds") {
         None | Some(serde_json::Value::Null) => None,
@@ -731,6 +734,7 @@ fn contrast_options(v: &mut serde_json::Value) -> Result<Option<ContrastOptions>
         speeds,
         step,
         reach,
+        grid,
     }))
 }
 
@@ -755,6 +759,7 @@ fn design_contrast<const N: usize>(
         reach: c.reach,
         step: c.step,
         tol: 0.1,
+        grid: c.grid,
         design,
     };
     let r = design_for_contrast(m, model, start, &s).map_err(|e| e.to_string())?;

@@ -505,6 +505,20 @@ def test_push_tolerance_on_a_grid_is_the_clis_and_bad_spacings_are_errors(tmp_pa
             hz.push_tolerance("rabbit", eps_c=0.1, max=12, grid=bad)
 
 
+def test_a_gait_designed_for_a_contrast_from_python_has_it_on_its_grid():
+    # Issue 33, item 3, from Python: the scan of `gait design --ground mujoco --contrast -10`
+    # at ε_c = 0.12 (one candidate here), its grid every 0.1 N; the gait records the ε_c.
+    g = hz.Gait.design("rabbit", speed=1.12, degree=4, eps_c=0.12, ground="mujoco",
+                       contrast=-10, contrast_reach=0, contrast_grid=0.1)
+    c = g.design_info["contrast"]
+    assert c["met"] and len(c["candidates"]) == 1, c
+    k = c["candidates"][c["chosen"]]
+    assert k["ndob_margin"] >= 12 and k["nominal_margin"] <= 8 and k["exceptions"] == [], k
+    assert g.contrast_eps_c == 0.12 and "contrast_grid = 0.1" in g.text
+    with pytest.raises(hz.Error, match=r"contrast_grid 0: it must be in \[0.01, 2\] N"):
+        hz.Gait.design("rabbit", speed=1.12, ground="mujoco", contrast=-10, contrast_grid=0)
+
+
 def test_the_benchmark_is_the_clis_and_bad_settings_are_errors(tmp_path):
     """The observers' benchmark from Python: the same rows and tuning as `hzd-ndob benchmark`."""
     b = hz.benchmark("rabbit", eps_grid=[0.05, 0.2], ground=None, random_runs=1, tol=1.0,

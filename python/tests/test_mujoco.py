@@ -201,3 +201,20 @@ def test_the_gait_shipped_for_mujocos_default_contact_has_a_robust_contrast_ther
     for obs, push, walks in cases:
         run = mr.run("rabbit-mujoco", obs, -push, **kw)
         assert (not run["fell"]) == walks, (obs, push, run)
+
+
+def test_the_strict_gait_keeps_its_contrast_in_mujoco_on_every_push_with_a_newton_to_spare():
+    # Issue 33, items 3 and 5, strictly: `rabbit-mujoco-strict` at the ε_c its contrast was
+    # designed for (0.12 s, in its [design] table) in MuJoCo at its default contact: the NDOB
+    # walks every push from 10 to 13 N, the nominal controller walks unpushed and stops under
+    # every push from 7 to 10 N (every 0.5 N here; every 0.05 N in docs/theory.md).
+    g = hz.Gait.read("rabbit-mujoco-strict")
+    assert g.contrast_eps_c == 0.12 and hz.Gait.read("rabbit").contrast_eps_c == 0.1
+    r = hz.floating_walk("rabbit", "rabbit-mujoco-strict", duration=0.01)
+    start = (np.array(r["start"]["q"]), np.array(r["start"]["qd"]), r["step_time"])
+    kw = dict(solref=(0.02, 1.0), timestep=0.0005, duration=15.0, start=start, eps_c=0.12)
+    cases = [("hybrid", 10.0 + 0.5 * k, True) for k in range(7)]
+    cases += [("none", 0.0, True)] + [("none", 7.0 + 0.5 * k, False) for k in range(7)]
+    for obs, push, walks in cases:
+        run = mr.run("rabbit-mujoco-strict", obs, -push, **kw)
+        assert (not run["fell"]) == walks, (obs, push, run)

@@ -48,6 +48,9 @@ pub struct ContrastSettings {
     pub step: f64,
     /// The bisection's tolerance, N.
     pub tol: f64,
+    /// The spacing of the grid on which a candidate whose bisected margins meet the contrast
+    /// is checked, N ([`DEFAULT_GRID`]; a window narrower than it can be missed).
+    pub grid: f64,
     /// Everything else of the inner designs (speed and sustained push are set per candidate).
     pub design: DesignSettings,
 }
@@ -74,6 +77,12 @@ impl ContrastSettings {
             return Err(format!(
                 "contrast_step {}: it must be in [0.1, 100] N",
                 self.step
+            ));
+        }
+        if !(self.grid >= 0.01 && self.grid <= self.margin) {
+            return Err(format!(
+                "contrast_grid {}: it must be in [0.01, {}] N (at most the margin)",
+                self.grid, self.margin
             ));
         }
         if !(self.reach >= 0.0 && self.reach / self.step <= 100.0) {
@@ -118,7 +127,7 @@ pub struct Candidate {
     /// min(NDOB margin − |push|, |push| − nominal margin) − margin: ≥ 0 when the bisected
     /// margins meet the contrast.
     pub slack: f64,
-    /// Where the verdict on a grid of pushes (every [`GRID`] N from |push| − margin to
+    /// Where the verdict on a grid of pushes (every [`ContrastSettings::grid`] N from |push| − margin to
     /// |push| + margin for the NDOB, to |push| for the nominal controller) is not the
     /// contrast's: the NDOB falling or the nominal controller walking, e.g. "nominal walks
     /// 8.25 N". Near a margin the verdict need not be monotone in the push (a walk can survive
@@ -157,7 +166,8 @@ impl<const N: usize> ContrastDesign<N> {
     }
 
     /// The kept gait with what it was designed for recorded in its `[design]` table (the
-    /// Bézier degree, the ground, the push, both margins, the sustained push it carries) and
+    /// Bézier degree, the ground, the push, the grid, the controller's ε_c of the runs, both
+    /// margins, the sustained push it carries) and
     /// `command`: what a gait file keeps to be reproduced and judged.
     pub fn kept_gait(&self, s: &ContrastSettings, command: &str) -> Option<Gait<N>> {
         let (i, mut gait) = (self.chosen?, self.gait.clone()?);
@@ -168,6 +178,8 @@ impl<const N: usize> ContrastDesign<N> {
         d.insert("degree".into(), degree.into());
         d.insert("contrast_ground".into(), s.ground.name.clone().into());
         d.insert("contrast_push".into(), s.push.into());
+        d.insert("contrast_grid".into(), s.grid.into());
+        d.insert("contrast_eps_c".into(), s.eps_c.into());
         d.insert("ndob_margin".into(), c.ndob_margin.into());
         d.insert("nominal_margin".into(), c.nominal_margin.into());
         d.insert(
@@ -220,8 +232,8 @@ fn choose(candidates: &[Candidate], feasible: &[usize], tol: f64) -> Option<usiz
         .min_by(|&a, &b| candidates[a].cost.total_cmp(&candidates[b].cost))
 }
 
-/// The grid's spacing, N.
-pub const GRID: f64 = 0.25;
+/// The grid's spacing by default, N.
+pub const DEFAULT_GRID: f64 = 0.25;
 
 /// The grid's verdicts that are not the contrast's (see [`Candidate::exceptions`]).
 fn exceptions(
@@ -231,10 +243,11 @@ fn exceptions(
     dir: f64,
 ) -> Result<Vec<String>, ExperimentError> {
     let f = s.push.abs();
-    let n = (2.0 * s.margin / GRID).round() as usize;
+    let n = (2.0 * s.margin / s.grid + 1e-9).floor() as usize;
     let mut jobs = Vec::new();
     for k in 0..=n {
-        let force = f - s.margin + k as f64 * GRID;
+        // (Rounded to 1e-9 N, as the tolerance table's grid.)
+        let force = ((f - s.margin + k as f64 * s.grid) * 1e9).round() / 1e9;
         jobs.push(("hybrid", force));
         if force <= f + 1e-9 {
             jobs.push(("none", force));

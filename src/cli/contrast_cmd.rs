@@ -37,6 +37,7 @@ fn settings(a: &DesignArgs, design: DesignSettings, push: f64) -> Result<Contras
         reach: a.contrast_reach,
         step: a.contrast_step,
         tol: 0.1,
+        grid: a.contrast_grid,
         design,
     };
     // The library names the settings as Python's keywords; here they are flags.
@@ -54,7 +55,7 @@ fn print_scan<const N: usize>(s: &ContrastSettings, r: &ContrastDesign<N>) {
         "designs for a contrast under the paper's trapezoid of {} N on {} ({}), ε_c = {}: NDOB ≥ {} N, nominal ≤ {} N",
         s.push, s.ground.name, s.ground.words(), s.eps_c, f + s.margin, f - s.margin
     );
-    println!("     speed  sustained       cost  peak u    NDOB  nominal   slack  (grid: the verdicts every 0.25 N within the margins)");
+    println!("     speed  sustained       cost  peak u    NDOB  nominal   slack  (grid: the verdicts every {} N within the margins)", s.grid);
     for (i, c) in r.candidates.iter().enumerate() {
         let mark = match (r.chosen == Some(i), c.pareto) {
             (true, _) => "→",

@@ -85,6 +85,11 @@ pub struct DesignArgs {
     /// How far above |push| the scan's sustained backward push goes, N.
     #[arg(long, default_value_t = 12.0)]
     pub(super) contrast_reach: f64,
+    /// The spacing of the grid on which a design whose bisected margins meet the contrast is
+    /// checked, N (every push from |push| − margin to |push| + margin for the NDOB, to |push|
+    /// for the nominal controller): a window of survival narrower than it can be missed.
+    #[arg(long, default_value_t = hzd_ndob::analysis::contrast::DEFAULT_GRID)]
+    pub(super) contrast_grid: f64,
     /// Write the gait file here.
     #[arg(long)]
     pub(super) out: Option<String>,
@@ -105,7 +110,7 @@ fn parse_evaluations(s: &str) -> Result<usize, String> {
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 pub struct AnalyzeArgs {
-    /// Gait: built-in name (rabbit, rabbit-efficient, rabbit-mujoco, three-link) or a gait file.
+    /// Gait: built-in name (rabbit, rabbit-efficient, rabbit-mujoco, rabbit-mujoco-strict, three-link) or a gait file.
     gait: String,
     /// Model (default: the one the gait file records).
     #[arg(long)]

@@ -13,6 +13,10 @@ pub const GAITS: &[(&str, &str)] = &[
         include_str!("../../models/gaits/rabbit-mujoco.toml"),
     ),
     (
+        "rabbit-mujoco-strict",
+        include_str!("../../models/gaits/rabbit-mujoco-strict.toml"),
+    ),
+    (
         "three-link",
         include_str!("../../models/gaits/three-link.toml"),
     ),

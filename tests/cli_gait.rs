@@ -32,6 +32,7 @@ fn shipped_gaits_are_reproducible_by_their_commands() {
         "rabbit-efficient",
         "rabbit-mujoco",
         "rabbit-mujoco-strict",
+        "rabbit-mujoco-stiff",
         "three-link",
     ] {
         let shipped = read_gait(name);

@@ -402,24 +402,35 @@ fn a_grid_check_shows_the_windows_a_bisection_cannot_see() {
 }
 
 /// Issue 33, items 3 and 5, strictly: `rabbit-mujoco-strict` (designed at ε_c = 0.12 with its
-/// contrast checked every 0.05 N) keeps the contrast on every push of a 0.1 N grid on MuJoCo's
-/// default contact, with 1 N to spare: the nominal controller walks unpushed and falls under
-/// every push from 7 N up (the 2 N margin asks from 8 N), the NDOB walks every push to 13 N
-/// (it asks to 12 N).
+/// contrast checked every 0.05 N) on MuJoCo's default contact, and `rabbit-mujoco-stiff` (ε_c
+/// = 0.16) on stiff contact (solref 0.005 s), keep the contrast on every push of a 0.1 N grid
+/// with 1 N to spare: the nominal controller walks unpushed and falls under every push from
+/// 7 N up (the 2 N margin asks from 8 N), the NDOB walks every push to 13 N (it asks to 12 N).
 #[test]
-fn the_strict_gait_keeps_its_contrast_on_every_push_of_a_grid() {
+fn the_strict_gaits_keep_their_contrast_on_every_push_of_a_grid() {
     use hzd_ndob::analysis::ground::GroundChoice;
     use hzd_ndob::analysis::tolerance::{grid_check, survives, tolerance_scenario};
     let models = hzd_ndob::scenario::ModelCache::default();
-    let base = tolerance_scenario("rabbit", "rabbit-mujoco-strict", &models).unwrap();
-    let soft = GroundChoice::parse_list("mujoco").unwrap()[0]
-        .apply(&base, &models)
-        .unwrap();
-    assert!(survives(&soft, &models, 0.12, "none", 0.0).unwrap());
-    let nominal = grid_check(&soft, &models, 0.12, "none", -1.0, 0.1, 10.0).unwrap();
-    assert!(nominal.last_walk.is_some_and(|w| w < 7.0), "{nominal:?}");
-    let ndob = grid_check(&soft, &models, 0.12, "hybrid", -1.0, 0.1, 13.0).unwrap();
-    assert_eq!(ndob.first_fall, None, "{ndob:?}");
+    for (gait, ground, eps_c) in [
+        ("rabbit-mujoco-strict", "mujoco", 0.12),
+        ("rabbit-mujoco-stiff", "mujoco-0.005", 0.16),
+    ] {
+        let base = tolerance_scenario("rabbit", gait, &models).unwrap();
+        let soft = GroundChoice::parse_list(ground).unwrap()[0]
+            .apply(&base, &models)
+            .unwrap();
+        assert!(
+            survives(&soft, &models, eps_c, "none", 0.0).unwrap(),
+            "{gait}"
+        );
+        let nominal = grid_check(&soft, &models, eps_c, "none", -1.0, 0.1, 10.0).unwrap();
+        assert!(
+            nominal.last_walk.is_some_and(|w| w < 7.0),
+            "{gait}: {nominal:?}"
+        );
+        let ndob = grid_check(&soft, &models, eps_c, "hybrid", -1.0, 0.1, 13.0).unwrap();
+        assert_eq!(ndob.first_fall, None, "{gait}: {ndob:?}");
+    }
 }
 
 /// `law = "rigid"` in a scenario runs the rigid plant the API runs (1 ms step, the 1 kHz

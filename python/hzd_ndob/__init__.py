@@ -187,7 +187,7 @@ class Model:
 
 class Gait:
     """A gait (Bézier virtual constraints, hybrid invariant): a built-in name (`rabbit`,
-    `rabbit-efficient`, `rabbit-mujoco`, `rabbit-mujoco-strict`, `three-link`), a gait file, or a design. It knows its model (the one
+    `rabbit-efficient`, `rabbit-mujoco`, `rabbit-mujoco-strict`, `rabbit-mujoco-stiff`, `three-link`), a gait file, or a design. It knows its model (the one
     its file records) unless given `model`."""
 
     def __init__(self, text: str, path: str, model: Optional[str] = None):

@@ -203,18 +203,21 @@ def test_the_gait_shipped_for_mujocos_default_contact_has_a_robust_contrast_ther
         assert (not run["fell"]) == walks, (obs, push, run)
 
 
-def test_the_strict_gait_keeps_its_contrast_in_mujoco_on_every_push_with_a_newton_to_spare():
-    # Issue 33, items 3 and 5, strictly: `rabbit-mujoco-strict` at the ε_c its contrast was
-    # designed for (0.12 s, in its [design] table) in MuJoCo at its default contact: the NDOB
-    # walks every push from 10 to 13 N, the nominal controller walks unpushed and stops under
-    # every push from 7 to 10 N (every 0.5 N here; every 0.05 N in docs/theory.md).
-    g = hz.Gait.read("rabbit-mujoco-strict")
-    assert g.contrast_eps_c == 0.12 and hz.Gait.read("rabbit").contrast_eps_c == 0.1
-    r = hz.floating_walk("rabbit", "rabbit-mujoco-strict", duration=0.01)
+@pytest.mark.parametrize("gait,solref", [("rabbit-mujoco-strict", 0.02), ("rabbit-mujoco-stiff", 0.005)])
+def test_the_strict_gaits_keep_their_contrast_in_mujoco_on_every_push_with_a_newton_to_spare(gait, solref):
+    # Issue 33, items 3 and 5, strictly: each gait at the ε_c its contrast was designed for (in
+    # its [design] table: 0.12 s, 0.16 s) in MuJoCo on its ground (MuJoCo's default contact;
+    # stiff contact, solref 0.005 s): the NDOB walks every push from 10 to 13 N, the nominal
+    # controller walks unpushed and stops under every push from 7 to 10 N (every 0.5 N here;
+    # every 0.05 N in docs/theory.md).
+    g = hz.Gait.read(gait)
+    assert g.contrast_eps_c in (0.12, 0.16) and hz.Gait.read("rabbit").contrast_eps_c == 0.1
+    r = hz.floating_walk("rabbit", gait, duration=0.01)
     start = (np.array(r["start"]["q"]), np.array(r["start"]["qd"]), r["step_time"])
-    kw = dict(solref=(0.02, 1.0), timestep=0.0005, duration=15.0, start=start, eps_c=0.12)
+    kw = dict(solref=(solref, 1.0), timestep=0.0005, duration=15.0, start=start,
+              eps_c=g.contrast_eps_c)
     cases = [("hybrid", 10.0 + 0.5 * k, True) for k in range(7)]
     cases += [("none", 0.0, True)] + [("none", 7.0 + 0.5 * k, False) for k in range(7)]
     for obs, push, walks in cases:
-        run = mr.run("rabbit-mujoco-strict", obs, -push, **kw)
+        run = mr.run(gait, obs, -push, **kw)
         assert (not run["fell"]) == walks, (obs, push, run)

@@ -110,7 +110,7 @@ fn parse_evaluations(s: &str) -> Result<usize, String> {
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 pub struct AnalyzeArgs {
-    /// Gait: built-in name (rabbit, rabbit-efficient, rabbit-mujoco, rabbit-mujoco-strict, three-link) or a gait file.
+    /// Gait: built-in name (rabbit, rabbit-efficient, rabbit-mujoco, rabbit-mujoco-strict, rabbit-mujoco-stiff, three-link) or a gait file.
     gait: String,
     /// Model (default: the one the gait file records).
     #[arg(long)]

@@ -18,7 +18,7 @@ pub struct SimArgs {
     /// Model (default: the one the gait file records).
     #[arg(long)]
     model: Option<String>,
-    /// Gait: built-in name (rabbit, rabbit-efficient, rabbit-mujoco, rabbit-mujoco-strict, three-link) or a gait file.
+    /// Gait: built-in name (rabbit, rabbit-efficient, rabbit-mujoco, rabbit-mujoco-strict, rabbit-mujoco-stiff, three-link) or a gait file.
     #[arg(long, default_value = "rabbit")]
     gait: String,
     /// Simulated time, s.

@@ -17,6 +17,10 @@ pub const GAITS: &[(&str, &str)] = &[
         include_str!("../../models/gaits/rabbit-mujoco-strict.toml"),
     ),
     (
+        "rabbit-mujoco-stiff",
+        include_str!("../../models/gaits/rabbit-mujoco-stiff.toml"),
+    ),
+    (
         "three-link",
         include_str!("../../models/gaits/three-link.toml"),
     ),

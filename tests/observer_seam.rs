@@ -272,21 +272,6 @@ fn registered() {
     ONCE.call_once(|| register::<ResidualSettings>("residual").unwrap());
 }
 
-/// The paper's push scenario with `[observer]` and `[controller]` as given, as a file.
-fn paper_push_file(observer: &str, controller: &str) -> String {
-    let path = format!(
-        "{}/examples/scenarios/paper-ndob-push.toml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap();
-    let start = text.find("[observer]").unwrap();
-    let end = start + text[start..].find("\n[").unwrap();
-    let text = format!("{}{observer}{}", &text[..start], &text[end..]);
-    let at = text.find("[controller]").unwrap();
-    let end = at + text[at..].find("\n[").unwrap();
-    format!("{}{controller}{}", &text[..at], &text[end..])
-}
-
 /// By name in a scenario file: `kind = "residual"` with its `tau` runs the filter, in
 /// continuous time and on a 1 kHz clock, and walks the push as the hand-built run above does;
 /// its settings are read and checked by it, at their line.
@@ -298,7 +283,7 @@ fn a_registered_observer_is_named_in_scenario_files() {
         "[controller]\neps_c = 0.1",
         "[controller]\neps_c = 0.1\nrate = 1000.0",
     ] {
-        let text = paper_push_file("[observer]\nkind = \"residual\"\ntau = 0.02", controller);
+        let text = paper_file_with("[observer]\nkind = \"residual\"\ntau = 0.02", controller);
         let sc = Scenario::parse(&text, "residual.toml").unwrap();
         let run = sc.run(&m).unwrap();
         eprintln!(
@@ -328,7 +313,7 @@ fn a_registered_observer_is_named_in_scenario_files() {
         ),
         ("kind = \"residul\"", "observer.kind", "\"residual\""),
     ] {
-        let text = paper_push_file(
+        let text = paper_file_with(
             &format!("[observer]\n{observer}"),
             "[controller]\neps_c = 0.1",
         );

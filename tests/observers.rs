@@ -66,15 +66,10 @@ fn under_constant_on(
 /// The paper's push scenario (`examples/scenarios/paper-ndob-push.toml`) with its `[observer]`
 /// table replaced by `observer` and the lines `extra` added to `[controller]`.
 fn paper_scenario(observer: &str, extra: &str) -> String {
-    let path = format!(
-        "{}/examples/scenarios/paper-ndob-push.toml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap();
-    let start = text.find("[observer]").unwrap();
-    let end = start + text[start..].find("\n[").unwrap();
-    let t = format!("{}{observer}{}", &text[..start], &text[end..]);
-    t.replace("eps_c = 0.1", &format!("eps_c = 0.1\n{extra}"))
+    paper_file_with(
+        observer,
+        &format!("[controller]\neps_c = 0.1\nsaturate = false\n{extra}"),
+    )
 }
 
 /// The component built from the options text `options` on RABBIT's shipped gait, stepped 50

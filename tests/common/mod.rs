@@ -119,3 +119,20 @@ pub fn paper_push(m: &Model<5>, force: f64) -> hzd_ndob::disturbance::Disturbanc
     let profile = hzd_ndob::disturbance::Profile::paper_push(force);
     hzd_ndob::disturbance::Disturbance::horizontal_force(m, "hip", profile).unwrap()
 }
+
+/// The text of `examples/scenarios/paper-ndob-push.toml` (the paper's push, the NDOB) with its
+/// `[observer]` table replaced by `observer` and its `[controller]` table by `controller`
+/// (each a whole table, header included).
+pub fn paper_file_with(observer: &str, controller: &str) -> String {
+    let path = format!(
+        "{}/examples/scenarios/paper-ndob-push.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    for (header, table) in [("[observer]", observer), ("[controller]", controller)] {
+        let start = text.find(header).unwrap();
+        let end = start + text[start..].find("\n[").unwrap();
+        text = format!("{}{table}{}", &text[..start], &text[end..]);
+    }
+    text
+}

@@ -83,3 +83,39 @@ fn write_gif_15s(b: divan::Bencher) {
     let dir = out_dir("gif");
     b.bench_local(|| write_gif(&dir.join("a.gif"), &f, (720, 360)).unwrap());
 }
+
+/// Ten small outputs staged and committed into a folder that holds the previous run's ten and
+/// a file of yours: with `undo_log`, a folder of yours inside too, which cannot be hard-linked,
+/// so the commit falls back from the exchange of folders to the undo log.
+fn commit_ten(b: divan::Bencher, undo_log: bool) {
+    let dir = out_dir(if undo_log {
+        "commit-undo"
+    } else {
+        "commit-exchange"
+    });
+    let stage = || {
+        let o = hzd_ndob::output::OutputDir::create(&dir).unwrap();
+        for i in 0..10 {
+            std::fs::write(o.file(&format!("f{i}.csv")), "1,2,3\n").unwrap();
+        }
+        o
+    };
+    stage().commit().unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    if undo_log {
+        std::fs::create_dir_all(dir.join("mine")).unwrap();
+    }
+    b.bench_local(|| stage().commit().unwrap());
+}
+
+/// An output folder's commit by one exchange of folders (`OutputDir::commit`; Linux).
+#[divan::bench(sample_count = 50)]
+fn commit_ten_files_exchange(b: divan::Bencher) {
+    commit_ten(b, false);
+}
+
+/// The same by the undo log (the fallback).
+#[divan::bench(sample_count = 50)]
+fn commit_ten_files_undo_log(b: divan::Bencher) {
+    commit_ten(b, true);
+}

@@ -27,6 +27,16 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// 300 states along the orbit's first step at 1 kHz, extrapolated from its start.
+fn orbit_states(
+    zd: &hzd_ndob::gait::ZeroDynamics<5>,
+) -> Vec<(hzd_ndob::model::VecN<5>, hzd_ndob::model::VecN<5>)> {
+    let (q0, qd0) = zd.orbit_start();
+    (0..300)
+        .map(|k| (q0 + qd0 * (k as f64 * 0.001), qd0))
+        .collect()
+}
+
 #[test]
 fn a_control_step_allocates_nothing() {
     the_ndob_step_allocates_nothing();
@@ -47,17 +57,11 @@ fn the_ndob_step_allocates_nothing() {
     };
     let mut c = HzdController::new(&m, &g, s).unwrap();
     let swap = LegSwap::new(&m).unwrap();
-    let (q0, qd0) = zd.orbit_start();
     // States along the orbit's first step, extrapolated, in the labelling of either leg, so
     // that the foot-height rule switches and the hold runs; the touch-downs signalled at a
     // step's start are refused (the swing foot is behind), and the errors allocate nothing
     // either.
-    let states: Vec<_> = (0..300)
-        .map(|k| {
-            let t = k as f64 * 0.001;
-            (q0 + qd0 * t, qd0)
-        })
-        .collect();
+    let states = orbit_states(&zd);
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut t = 0.0;
     let mut switches = 0;
@@ -94,12 +98,7 @@ fn the_extended_kalman_filters_step_allocates_nothing() {
     let opts = ControllerOptions::parse("observer = \"ekf\"\neps = 0.1").unwrap();
     let mut c = AnyController::build("rabbit", "rabbit", &opts).unwrap();
     let (q0, qd0) = zd.orbit_start();
-    let states: Vec<_> = (0..300)
-        .map(|k| {
-            let t = k as f64 * 0.001;
-            (q0 + qd0 * t, qd0)
-        })
-        .collect();
+    let states = orbit_states(&zd);
     let mut u = [0.0; 4];
     // The first call builds nothing more, but start the count after it anyway.
     c.step_slices(

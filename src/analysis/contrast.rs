@@ -246,8 +246,7 @@ fn exceptions(
     let n = (2.0 * s.margin / s.grid + 1e-9).floor() as usize;
     let mut jobs = Vec::new();
     for k in 0..=n {
-        // (Rounded to 1e-9 N, as the tolerance table's grid.)
-        let force = ((f - s.margin + k as f64 * s.grid) * 1e9).round() / 1e9;
+        let force = super::tolerance::grid_push(f - s.margin + k as f64 * s.grid);
         jobs.push(("hybrid", force));
         if force <= f + 1e-9 {
             jobs.push(("none", force));

@@ -209,6 +209,11 @@ pub fn push_limit(
     })
 }
 
+/// A grid's push, N, rounded to 1e-9 N (so that 0.1 × 117 is 11.7, not 11.700000000000001).
+pub(crate) fn grid_push(push: f64) -> f64 {
+    (push * 1e9).round() / 1e9
+}
+
 /// The largest number of pushes a grid check runs in one direction ([`grid_check`]).
 pub const MAX_GRID_POINTS: usize = 2000;
 
@@ -224,10 +229,7 @@ pub fn grid_check(
     max: f64,
 ) -> Result<GridCheck, ExperimentError> {
     let n = ((max / step) + 1e-9).floor() as usize;
-    // (Rounded to 1e-9 N: 0.1 × 117 is 11.7, not 11.700000000000001.)
-    let pushes: Vec<f64> = (1..=n)
-        .map(|k| (k as f64 * step * 1e9).round() / 1e9)
-        .collect();
+    let pushes: Vec<f64> = (1..=n).map(|k| grid_push(k as f64 * step)).collect();
     let walks = pushes
         .par_iter()
         .map(|&f| survives(base, models, eps_c, observer, direction.signum() * f))
